@@ -1,0 +1,288 @@
+//! The `metasurf` command line.
+//!
+//! How it works: clap parses a subcommand; each subcommand is a `run_*` function returning
+//! `anyhow::Result`, so every failure reaches the user as one message with its context chain.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use metasurf_core::atoms::AtomLookup;
+use metasurf_core::metrics::Metrics;
+use metasurf_core::ply::{rows_vec2, write_ply};
+use metasurf_core::scene::{Scene, BUILTIN, DEFAULT_SCENE};
+use metasurf_core::sim::Simulation;
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(Parser, Debug)]
+#[command(name = "metasurf", version, about = "Point-based visualisation of metaballs and SPH fluids")]
+struct Cli {
+    /// Print less (no progress bar).
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scene on the CPU reference and print surface-quality metrics over simulated time.
+    Simulate(SimulateArgs),
+    /// List the built-in scenes, or print one as TOML to copy and edit.
+    Scenes {
+        /// Print this scene's TOML.
+        #[arg(long)]
+        show: Option<String>,
+    },
+}
+
+#[derive(Args, Debug)]
+struct SimulateArgs {
+    /// A built-in scene name or a path to a scene TOML file.
+    #[arg(long, default_value = DEFAULT_SCENE)]
+    scene: String,
+    /// Number of steps to run.
+    #[arg(long, conflicts_with = "seconds", help_heading = "Duration")]
+    steps: Option<u64>,
+    /// Simulated seconds to run (default 3).
+    #[arg(long, help_heading = "Duration")]
+    seconds: Option<f64>,
+    /// Seconds of simulated time between reported frames.
+    #[arg(long, default_value_t = 0.1, help_heading = "Duration")]
+    frame_interval: f64,
+    /// Turn global dispersion (§7.4) off: repulsion alone spreads the particles.
+    #[arg(long, help_heading = "Method")]
+    no_dispersion: bool,
+    /// Override the number of surface particles (the spacing scales to cover the same area).
+    #[arg(long, help_heading = "Method")]
+    particles: Option<usize>,
+    /// Atom lookup: inverted (the chapter's), traditional or brute-force.
+    #[arg(long, value_parser = parse_lookup, help_heading = "Method")]
+    lookup: Option<AtomLookup>,
+    /// Print one JSON object instead of a table.
+    #[arg(long, help_heading = "Output")]
+    json: bool,
+    /// Write surface_NNNN.ply, atoms_NNNN.ply per frame and params.json into this folder.
+    #[arg(long, value_name = "DIR", help_heading = "Output")]
+    export: Option<PathBuf>,
+}
+
+fn parse_lookup(s: &str) -> Result<AtomLookup, String> {
+    match s {
+        "inverted" => Ok(AtomLookup::Inverted),
+        "traditional" => Ok(AtomLookup::Traditional),
+        "brute-force" => Ok(AtomLookup::BruteForce),
+        _ => Err(format!("'{s}' is not one of inverted, traditional, brute-force")),
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => run_simulate(args, cli.quiet),
+        Command::Scenes { show } => run_scenes(show),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run_scenes(show: Option<String>) -> Result<()> {
+    if let Some(name) = show {
+        let Some((_, src)) = BUILTIN.iter().find(|(n, _)| *n == name) else {
+            bail!("no built-in scene '{name}' (try `metasurf scenes`)");
+        };
+        print!("{src}");
+        return Ok(());
+    }
+    for (name, _) in BUILTIN {
+        let s = Scene::load(name)?;
+        let marker = if name == DEFAULT_SCENE { " (default)" } else { "" };
+        println!("{name:<10}{marker}\n    {}", s.description);
+    }
+    Ok(())
+}
+
+/// The derived quantities needed to recompute the field and the metrics from exported files.
+#[derive(Serialize)]
+struct Params<'a> {
+    scene: &'a Scene,
+    h_a: f64,
+    s_a: f64,
+    iso: f64,
+    h_p: f64,
+    s_p: f64,
+    splat_radius: f64,
+    dispersion_threshold: f64,
+    dt: f64,
+    kernel_atoms: &'static str,
+    kernel_particles: &'static str,
+}
+
+impl<'a> Params<'a> {
+    fn of(scene: &'a Scene) -> Self {
+        let s = &scene.surface;
+        Self {
+            scene,
+            h_a: scene.field.h_a,
+            s_a: scene.field.s_a,
+            iso: scene.field.iso,
+            h_p: s.h_p(),
+            s_p: s.s_p(),
+            splat_radius: s.splat_radius(),
+            dispersion_threshold: s.dispersion_threshold(),
+            dt: scene.dt,
+            kernel_atoms: "poly6: F = s_a * sum 315/(64 pi h_a^9) (h_a^2 - r^2)^3",
+            kernel_particles: "spiky: sigma = s_p * sum 15/(pi h_p^6) (h_p - r)^3",
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Frame {
+    t: f64,
+    step: u64,
+    #[serde(flatten)]
+    metrics: Metrics,
+    dispersed: u64,
+    rescued: u64,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    scene: &'a str,
+    params: Params<'a>,
+    frames: &'a [Frame],
+}
+
+fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
+    let mut scene = Scene::load(&args.scene).context("loading the scene")?;
+    if args.no_dispersion {
+        scene.surface.dispersion = false;
+    }
+    if let Some(n) = args.particles {
+        if n == 0 {
+            bail!("--particles must be at least 1");
+        }
+        scene.surface = scene.surface.with_count(n);
+    }
+    if let Some(l) = args.lookup {
+        scene.lookup = l;
+    }
+    if !(args.frame_interval > 0.0) {
+        bail!("--frame-interval must be positive");
+    }
+    let steps = match (args.steps, args.seconds) {
+        (Some(n), _) => n,
+        (None, Some(s)) if s >= 0.0 && s.is_finite() => (s / scene.dt).round() as u64,
+        (None, Some(s)) => bail!("--seconds must be a non-negative number, got {s}"),
+        (None, None) => (3.0 / scene.dt).round() as u64,
+    };
+    let every = ((args.frame_interval / scene.dt).round() as u64).max(1);
+    if let Some(dir) = &args.export {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let path = dir.join("params.json");
+        let json = serde_json::to_string_pretty(&Params::of(&scene))?;
+        std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let mut sim = Simulation::new(scene).context("building the scene")?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(steps), ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut frames = Vec::new();
+    let record = |sim: &Simulation, frames: &mut Vec<Frame>| -> Result<()> {
+        let frame = Frame {
+            t: sim.time,
+            step: sim.steps,
+            metrics: sim.metrics(),
+            dispersed: sim.dispersed_total,
+            rescued: sim.rescued_total,
+        };
+        if let Some(dir) = &args.export {
+            export_frame(dir, frames.len(), sim)?;
+        }
+        frames.push(frame);
+        Ok(())
+    };
+    record(&sim, &mut frames)?;
+    for s in 1..=steps {
+        sim.step();
+        if s % every == 0 || s == steps {
+            record(&sim, &mut frames)?;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let out = std::io::stdout();
+    let mut out = out.lock();
+    if args.json {
+        let report = Report { scene: &sim.scene.name, params: Params::of(&sim.scene), frames: &frames };
+        serde_json::to_writer(&mut out, &report)?;
+        writeln!(out)?;
+    } else {
+        print_table(&mut out, &sim, &frames)?;
+    }
+    Ok(())
+}
+
+fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Result<()> {
+    let s = &sim.scene;
+    writeln!(
+        out,
+        "scene {}: {} atoms, {} surface particles, h_a {}, h_p {:.4}, splat radius {:.4}, dispersion {}",
+        s.name,
+        sim.atoms().len(),
+        s.surface.count,
+        s.field.h_a,
+        s.surface.h_p(),
+        s.surface.splat_radius(),
+        if s.surface.dispersion { "on" } else { "off" }
+    )?;
+    writeln!(
+        out,
+        "{:>7} {:>7} {:>13} {:>13} {:>9} {:>8} {:>7} {:>10} {:>9} {:>9}",
+        "t [s]", "count", "adh rms [ha]", "adh max [ha]", "holes %", "nn cv", "off", "dispersed", "rescued", "area"
+    )?;
+    for f in frames {
+        let m = &f.metrics;
+        writeln!(
+            out,
+            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>8.4} {:>7} {:>10} {:>9} {:>9.4}",
+            f.t,
+            m.count,
+            m.adherence_rms,
+            m.adherence_max,
+            100.0 * m.hole_fraction,
+            m.uniformity_cv,
+            m.off_surface,
+            f.dispersed,
+            f.rescued,
+            m.area
+        )?;
+    }
+    Ok(())
+}
+
+fn export_frame(dir: &Path, k: usize, sim: &Simulation) -> Result<()> {
+    let surf = &sim.surface;
+    let path = dir.join(format!("surface_{k:04}.ply"));
+    let rows = rows_vec2(&surf.pos, &surf.normal, Some(&surf.sigma));
+    let file = std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    write_ply(std::io::BufWriter::new(file), &["x", "y", "z", "nx", "ny", "nz", "density"], &rows)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let atoms = sim.atoms();
+    let path = dir.join(format!("atoms_{k:04}.ply"));
+    let rows = rows_vec2(&atoms.pos, &atoms.vel, None);
+    let file = std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    write_ply(std::io::BufWriter::new(file), &["x", "y", "z", "vx", "vy", "vz"], &rows)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}

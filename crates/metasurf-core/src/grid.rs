@@ -1,0 +1,154 @@
+//! An exact uniform-grid neighbour search over points (surface particles, SPH atoms, samples).
+//!
+//! How it works: points are binned into cubic cells over their bounding box by a counting sort
+//! (count per cell, exclusive prefix sum, scatter), the layout the GPU compute grid will use. A
+//! radius query visits every cell the query box overlaps and tests distances, so nothing is lost.
+//! The cell count is capped; past the cap the cells grow, which keeps queries exact but slower.
+
+use glam::DVec3;
+
+const MAX_CELLS: f64 = 16.0e6;
+
+#[derive(Debug, Clone)]
+pub struct PointGrid {
+    lo: DVec3,
+    cell: f64,
+    dims: [usize; 3],
+    /// Exclusive prefix sum of per-cell counts; `starts[c]..starts[c + 1]` indexes `sorted`.
+    starts: Vec<u32>,
+    /// Point indices sorted by cell.
+    sorted: Vec<u32>,
+    points: Vec<DVec3>,
+}
+
+impl PointGrid {
+    pub fn build(points: &[DVec3], cell: f64) -> Self {
+        assert!(cell > 0.0 && cell.is_finite(), "grid cell size must be positive");
+        let (mut lo, mut hi) = (DVec3::ZERO, DVec3::ZERO);
+        if let Some(&p) = points.first() {
+            (lo, hi) = points.iter().fold((p, p), |(l, h), &q| (l.min(q), h.max(q)));
+        }
+        let mut cell = cell;
+        let mut ext = ((hi - lo) / cell).floor() + DVec3::ONE;
+        while ext.x * ext.y * ext.z > MAX_CELLS {
+            cell *= 1.5;
+            ext = ((hi - lo) / cell).floor() + DVec3::ONE;
+        }
+        let dims = [ext.x as usize, ext.y as usize, ext.z as usize];
+        let mut grid = Self {
+            lo,
+            cell,
+            dims,
+            starts: vec![0; dims[0] * dims[1] * dims[2] + 1],
+            sorted: vec![0; points.len()],
+            points: points.to_vec(),
+        };
+        let keys: Vec<usize> = points.iter().map(|&p| grid.flat(grid.cell_of(p))).collect();
+        for &k in &keys {
+            grid.starts[k + 1] += 1;
+        }
+        for c in 0..grid.starts.len() - 1 {
+            grid.starts[c + 1] += grid.starts[c];
+        }
+        let mut fill = grid.starts.clone();
+        for (i, &k) in keys.iter().enumerate() {
+            grid.sorted[fill[k] as usize] = i as u32;
+            fill[k] += 1;
+        }
+        grid
+    }
+
+    pub fn points(&self) -> &[DVec3] {
+        &self.points
+    }
+
+    #[inline]
+    fn cell_of(&self, p: DVec3) -> [usize; 3] {
+        let c = ((p - self.lo) / self.cell).floor();
+        [
+            (c.x.max(0.0) as usize).min(self.dims[0] - 1),
+            (c.y.max(0.0) as usize).min(self.dims[1] - 1),
+            (c.z.max(0.0) as usize).min(self.dims[2] - 1),
+        ]
+    }
+
+    #[inline]
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+    }
+
+    /// Calls `f(j, p_j, |x − p_j|²)` for every point with `|x − p_j| < radius`.
+    #[inline]
+    pub fn for_each_within(&self, x: DVec3, radius: f64, mut f: impl FnMut(usize, DVec3, f64)) {
+        if self.points.is_empty() {
+            return;
+        }
+        let lo = self.cell_of(x - DVec3::splat(radius));
+        let hi = self.cell_of(x + DVec3::splat(radius));
+        let r2 = radius * radius;
+        for cz in lo[2]..=hi[2] {
+            for cy in lo[1]..=hi[1] {
+                let row = (cz * self.dims[1] + cy) * self.dims[0];
+                let (a, b) = (self.starts[row + lo[0]], self.starts[row + hi[0] + 1]);
+                for &j in &self.sorted[a as usize..b as usize] {
+                    let p = self.points[j as usize];
+                    let d2 = (p - x).length_squared();
+                    if d2 < r2 {
+                        f(j as usize, p, d2);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The nearest point to `x` other than `exclude`, with its distance.
+    pub fn nearest(&self, x: DVec3, exclude: Option<usize>) -> Option<(usize, f64)> {
+        let n_other = self.points.len() - usize::from(exclude.is_some_and(|e| e < self.points.len()));
+        if n_other == 0 {
+            return None;
+        }
+        let mut radius = self.cell;
+        loop {
+            let mut best: Option<(usize, f64)> = None;
+            self.for_each_within(x, radius, |j, _, d2| {
+                if Some(j) != exclude && best.is_none_or(|(_, b)| d2 < b) {
+                    best = Some((j, d2));
+                }
+            });
+            if let Some((j, d2)) = best {
+                return Some((j, d2.sqrt()));
+            }
+            radius *= 2.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    #[test]
+    fn radius_query_and_nearest_match_brute_force() {
+        let mut rng = Rng::new(11);
+        let pts: Vec<DVec3> = (0..2000).map(|_| rng.vec3() * 3.0 - DVec3::ONE).collect();
+        let grid = PointGrid::build(&pts, 0.2);
+        for q in 0..200 {
+            let x = rng.vec3() * 3.4 - DVec3::splat(1.2);
+            let r = 0.05 + 0.4 * rng.next_f64();
+            let mut got = Vec::new();
+            grid.for_each_within(x, r, |j, _, _| got.push(j));
+            got.sort_unstable();
+            let want: Vec<usize> =
+                (0..pts.len()).filter(|&j| (pts[j] - x).length() < r).collect();
+            assert_eq!(got, want, "query {q}");
+            let (j, d) = grid.nearest(x, Some(q)).expect("points exist");
+            let best = (0..pts.len())
+                .filter(|&k| k != q)
+                .map(|k| (pts[k] - x).length())
+                .fold(f64::INFINITY, f64::min);
+            assert_eq!(d, best);
+            assert_ne!(j, q);
+        }
+    }
+}

@@ -1,0 +1,26 @@
+//! metasurf-core: the CPU model of "Point-Based Visualization of Metaballs on a GPU"
+//! (van Kooten, van den Bergen, Telea; GPU Gems 3, ch. 7).
+//!
+//! How it works: fluid atoms ([`atoms`], from [`sph`] or [`metaballs`]) define the density field
+//! F of [`field`] (Eq. 1), looked up through the chapter's spatial [`hash`]. Surface particles
+//! ([`surface`]) are held on F = iso by the velocity constraint of Eq. 2, spread by SPH repulsion
+//! (Eq. 5–8) and global dispersion (Eq. 9–12). [`metrics`] measures how well they sample the
+//! surface against reference points from [`isosurface`]. [`scene`] loads the TOML scenes and
+//! [`sim`] steps one. Everything is f64 and written for clarity: it is the oracle for the GPU.
+
+pub mod atoms;
+pub mod field;
+pub mod grid;
+pub mod hash;
+pub mod isosurface;
+pub mod kernels;
+pub mod metaballs;
+pub mod metrics;
+pub mod ply;
+pub mod rng;
+pub mod scene;
+pub mod sim;
+pub mod sph;
+pub mod surface;
+
+pub use glam::DVec3;

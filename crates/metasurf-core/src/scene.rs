@@ -1,0 +1,271 @@
+//! Scenes: a small TOML file says where the atoms come from and how the surface is sampled.
+//!
+//! How it works: [`Scene`] deserialises with `deny_unknown_fields`, so a misspelt key is an error
+//! that names the file, line and column. The built-in scenes are TOML files in `scenes/`, embedded
+//! with `include_str!`; [`Scene::load`] takes a built-in name or a path. A scene has exactly one
+//! atom source: `[sph]` (a fluid filled into a container) or `[metaballs]` (animated, no physics).
+
+use crate::atoms::{AtomLookup, Atoms};
+use crate::field::FieldParams;
+use crate::metaballs::MetaballParams;
+use crate::sph::{Container, SphParams};
+use crate::surface::SurfaceParams;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The built-in scenes: (name, TOML source).
+pub const BUILTIN: [(&str, &str); 6] = [
+    ("glass", include_str!("../scenes/glass.toml")),
+    ("blob", include_str!("../scenes/blob.toml")),
+    ("cylinder", include_str!("../scenes/cylinder.toml")),
+    ("dam-break", include_str!("../scenes/dam-break.toml")),
+    ("droplets", include_str!("../scenes/droplets.toml")),
+    ("lava", include_str!("../scenes/lava.toml")),
+];
+
+/// The default scene.
+pub const DEFAULT_SCENE: &str = "glass";
+
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SceneError {
+    #[error("unknown scene '{name}': not a built-in scene ({}) and no such file", builtin_names())]
+    Unknown { name: String },
+    #[error("cannot read scene file {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("invalid scene {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("invalid scene {origin}: {message}")]
+    Invalid { origin: String, message: String },
+}
+
+fn builtin_names() -> String {
+    BUILTIN.map(|(n, _)| n).join(", ")
+}
+
+/// A region filled with atoms on a cubic lattice of the fluid's spacing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Fill {
+    Box {
+        min: [f64; 3],
+        max: [f64; 3],
+        #[serde(default)]
+        velocity: [f64; 3],
+    },
+    Sphere {
+        centre: [f64; 3],
+        radius: f64,
+        #[serde(default)]
+        velocity: [f64; 3],
+        /// Angular velocity of a rigid spin about the centre.
+        #[serde(default)]
+        spin: [f64; 3],
+    },
+    /// A vertical cylinder.
+    Cylinder {
+        centre: [f64; 2],
+        radius: f64,
+        bottom: f64,
+        top: f64,
+        #[serde(default)]
+        velocity: [f64; 3],
+    },
+}
+
+impl Fill {
+    fn contains(&self, p: DVec3) -> bool {
+        match self {
+            Fill::Box { min, max, .. } => p.cmpge(DVec3::from(*min)).all() && p.cmple(DVec3::from(*max)).all(),
+            Fill::Sphere { centre, radius, .. } => (p - DVec3::from(*centre)).length() <= *radius,
+            Fill::Cylinder { centre, radius, bottom, top, .. } => {
+                let d = glam::DVec2::new(p.x - centre[0], p.z - centre[1]);
+                d.length() <= *radius && p.y >= *bottom && p.y <= *top
+            }
+        }
+    }
+
+    fn bounds(&self) -> (DVec3, DVec3) {
+        match self {
+            Fill::Box { min, max, .. } => (DVec3::from(*min), DVec3::from(*max)),
+            Fill::Sphere { centre, radius, .. } => {
+                (DVec3::from(*centre) - *radius, DVec3::from(*centre) + *radius)
+            }
+            Fill::Cylinder { centre, radius, bottom, top, .. } => (
+                DVec3::new(centre[0] - radius, *bottom, centre[1] - radius),
+                DVec3::new(centre[0] + radius, *top, centre[1] + radius),
+            ),
+        }
+    }
+
+    fn velocity(&self, p: DVec3) -> DVec3 {
+        match self {
+            Fill::Box { velocity, .. } | Fill::Cylinder { velocity, .. } => DVec3::from(*velocity),
+            Fill::Sphere { centre, velocity, spin, .. } => {
+                DVec3::from(*velocity) + DVec3::from(*spin).cross(p - DVec3::from(*centre))
+            }
+        }
+    }
+
+    /// Lattice points of spacing `dx` inside the shape, offset by dx/2 from its lower corner.
+    pub fn atoms(&self, dx: f64) -> Atoms {
+        let (lo, hi) = self.bounds();
+        let n = ((hi - lo) / dx).floor();
+        let mut atoms = Atoms::default();
+        for k in 0..n.z as usize {
+            for j in 0..n.y as usize {
+                for i in 0..n.x as usize {
+                    let p = lo + (DVec3::new(i as f64, j as f64, k as f64) + 0.5) * dx;
+                    if self.contains(p) {
+                        atoms.pos.push(p);
+                        atoms.vel.push(self.velocity(p));
+                    }
+                }
+            }
+        }
+        atoms
+    }
+}
+
+/// An SPH atom source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphSpec {
+    pub fluid: SphParams,
+    pub container: Container,
+    pub fill: Vec<Fill>,
+}
+
+/// Camera of the scene, for renderers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    pub eye: [f64; 3],
+    pub target: [f64; 3],
+    #[serde(default = "default_fov")]
+    pub fov_y_degrees: f64,
+}
+
+fn default_fov() -> f64 {
+    40.0
+}
+
+/// A scene file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Time step of the surface-particle loop, seconds.
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    #[serde(default)]
+    pub seed: u32,
+    pub field: FieldParams,
+    pub surface: SurfaceParams,
+    #[serde(default)]
+    pub lookup: AtomLookup,
+    pub camera: Option<CameraSpec>,
+    pub sph: Option<SphSpec>,
+    pub metaballs: Option<MetaballParams>,
+}
+
+fn default_dt() -> f64 {
+    0.01
+}
+
+impl Scene {
+    /// A built-in scene by name, or a scene file by path.
+    pub fn load(name_or_path: &str) -> Result<Self, SceneError> {
+        if let Some((_, src)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            return Self::parse(src, &format!("built-in '{name_or_path}'"));
+        }
+        let path = Path::new(name_or_path);
+        if !path.exists() {
+            return Err(SceneError::Unknown { name: name_or_path.to_string() });
+        }
+        let src = std::fs::read_to_string(path)
+            .map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
+        Self::parse(&src, &path.display().to_string())
+    }
+
+    /// Parses and validates TOML; `origin` names the source in errors.
+    pub fn parse(src: &str, origin: &str) -> Result<Self, SceneError> {
+        let scene: Scene = toml::from_str(src)
+            .map_err(|e| SceneError::Parse { origin: origin.to_string(), message: e.to_string() })?;
+        scene.validate().map_err(|message| SceneError::Invalid { origin: origin.to_string(), message })?;
+        Ok(scene)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let positive = |v: f64, what: &str| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("{what} must be a positive number, got {v}"))
+            }
+        };
+        positive(self.dt, "dt")?;
+        positive(self.field.h_a, "field.h_a")?;
+        positive(self.field.s_a, "field.s_a")?;
+        positive(self.field.iso, "field.iso")?;
+        positive(self.surface.spacing, "surface.spacing")?;
+        positive(self.surface.h_p_factor, "surface.h_p_factor")?;
+        positive(self.surface.dispersion_interval, "surface.dispersion_interval")?;
+        if self.surface.count == 0 {
+            return Err("surface.count must be at least 1".into());
+        }
+        match (&self.sph, &self.metaballs) {
+            (Some(s), None) => {
+                positive(s.fluid.spacing, "sph.fluid.spacing")?;
+                positive(s.fluid.stiffness, "sph.fluid.stiffness")?;
+                if s.fill.is_empty() {
+                    return Err("[sph] needs at least one [[sph.fill]] region".into());
+                }
+                Ok(())
+            }
+            (None, Some(m)) => {
+                if m.count == 0 {
+                    return Err("metaballs.count must be at least 1".into());
+                }
+                positive(m.period_min, "metaballs.period_min")?;
+                positive(m.period_max, "metaballs.period_max")
+            }
+            (Some(_), Some(_)) => Err("give either [sph] or [metaballs], not both".into()),
+            (None, None) => Err("give an atom source: [sph] or [metaballs]".into()),
+        }
+    }
+
+    /// Built-in scene names.
+    pub fn builtin_names() -> Vec<&'static str> {
+        BUILTIN.iter().map(|(n, _)| *n).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_scene_parses() {
+        for name in Scene::builtin_names() {
+            let s = Scene::load(name).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(s.name, name);
+        }
+    }
+
+    #[test]
+    fn unknown_key_names_the_place() {
+        let src = BUILTIN[0].1.replace("iso =", "isolevel =");
+        let e = Scene::parse(&src, "test.toml").expect_err("must fail").to_string();
+        assert!(e.contains("test.toml") && e.contains("line") && e.contains("isolevel"), "{e}");
+    }
+
+    #[test]
+    fn unknown_scene_is_a_clear_error() {
+        let e = Scene::load("no-such-scene").expect_err("must fail").to_string();
+        assert!(e.contains("no-such-scene") && e.contains("glass"), "{e}");
+    }
+}
