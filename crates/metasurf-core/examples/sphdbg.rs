@@ -10,7 +10,7 @@ fn main() {
     }}}
     let vel: Vec<DVec3> = (0..pos.len()).map(|i| DVec3::new(((i*7919)%13) as f64 / 13.0 - 0.5, ((i*104729)%11) as f64 / 11.0 - 0.5, ((i*31)%7) as f64 / 7.0 - 0.5) * args[5]).collect();
     let p = SphParams { spacing: 0.05, smoothing: 2.0, rest_density: 1000.0, stiffness: k, viscosity: mu, artificial_viscosity: args[7],
-        negative_pressure: args[6], gravity: [0.0, -args[3], 0.0], restitution: 0.3, attractors: vec![] };
+        negative_pressure: args[6], gravity: [0.0, -args[3], 0.0], restitution: args[8], attractors: vec![] };
     let mut f = SphFluid::new(p, if args[4] > 0.0 { Container::Box { min: [0.0; 3], max: [0.4, 1.0, 0.4] } } else { Container::Open }, Atoms { pos, vel });
     for s in 0..400 {
         let n = (0.01f64 / dtmax).ceil() as usize;

@@ -42,7 +42,7 @@ impl FieldParams {
 }
 
 /// Everything one evaluation at a point yields.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FieldSample {
     /// F(x).
     pub f: f64,
@@ -58,6 +58,20 @@ pub struct FieldSample {
     pub env_weight: f64,
     /// Atoms within h_a.
     pub neighbours: u32,
+}
+
+impl Default for FieldSample {
+    fn default() -> Self {
+        Self {
+            f: 0.0,
+            grad: DVec3::ZERO,
+            hess: DMat3::ZERO,
+            fq_qdot: 0.0,
+            d_env: DVec3::ZERO,
+            env_weight: 0.0,
+            neighbours: 0,
+        }
+    }
 }
 
 /// The field of one frame's atoms.
@@ -99,7 +113,7 @@ impl<'a> Field<'a> {
     pub fn sample(&self, x: DVec3) -> FieldSample {
         let s_a = self.params.s_a;
         let h2 = self.kernel.h * self.kernel.h;
-        let mut out = FieldSample::default();
+        let mut out = FieldSample::default(); // zero Hessian (glam's own default is the identity)
         let mut env = DVec3::ZERO;
         self.index.for_each_candidate(x, self.kernel.h, |a, v| {
             let r = x - a;

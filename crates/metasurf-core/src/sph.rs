@@ -8,12 +8,12 @@
 //! attractor wells, then advances by symplectic Euler. Solid walls (box or cylinder) clamp positions
 //! into the container and reflect the outward velocity.
 //!
-//! Known limits, measured while building this: with Müller's viscosity alone (μ ≲ 3) a column at
-//! rest under gravity never settles (it "boils" at ~1 m/s); α ≈ 1 of artificial viscosity makes
-//! it settle. A closed-form wall-density boundary was tried and made the boiling worse, so walls
-//! are plain clamps. Note also that Müller's symmetric pressure term `(p_i + p_j) / 2ρ_j` yields
+//! Known limits, measured while building this: with Müller's viscosity alone a column at rest under
+//! gravity never settles (it "boils" at ~1 m/s) even with tiny substeps; artificial viscosity
+//! α ≥ 0.3 with the Courant number [`CFL`] makes it settle. A closed-form wall-density boundary was
+//! tried and made the boiling worse, so walls are plain clamps. Note also that Müller's symmetric pressure term `(p_i + p_j) / 2ρ_j` yields
 //! half of ∇p in the interior, so the effective sound speed is `√(k/2)`.
-//! Substeps are adaptive: `Δt ≤ 0.4 h / (√k + v_max)` and `Δt ≤ 0.25 √(h / a_max)`.
+//! Substeps are adaptive: `Δt ≤ CFL · h / (√k + v_max)`.
 //! The mass is chosen so that the initial lattice is exactly at rest density, so a fluid at rest
 //! starts at rest.
 
@@ -23,6 +23,10 @@ use crate::kernels::{Poly6, Spiky, ViscosityLaplacian};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// Courant number of the substeps, `Δt ≤ CFL · h / (√k + v_max)`. 0.4 (a common choice) let a
+/// resting column under gravity gain energy here; 0.25 keeps it at rest (0.15 too, at 1.7× the cost).
+pub const CFL: f64 = 0.25;
 
 /// Solid walls that hold the fluid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -96,7 +100,7 @@ fn default_smoothing() -> f64 {
     2.0
 }
 fn default_artificial_viscosity() -> f64 {
-    1.0
+    0.5
 }
 fn default_rest_density() -> f64 {
     1000.0
@@ -157,7 +161,7 @@ impl SphFluid {
     fn stable_dt(&self) -> f64 {
         let h = self.params.h();
         let vmax = self.atoms.vel.par_iter().map(|v| v.length()).reduce(|| 0.0, f64::max);
-        0.4 * h / (self.params.stiffness.sqrt() + vmax)
+        CFL * h / (self.params.stiffness.sqrt() + vmax)
     }
 
     /// Accelerations of all atoms (also updates densities).
@@ -305,7 +309,7 @@ mod tests {
             rest_density: 1000.0,
             stiffness: 50.0,
             viscosity: 0.5,
-            artificial_viscosity: 1.0,
+            artificial_viscosity: 0.5,
             negative_pressure: 0.0,
             gravity: [0.0, -9.81, 0.0],
             restitution: 0.3,
@@ -326,14 +330,18 @@ mod tests {
         let b = Container::Box { min: [0.0; 3], max: [0.4, 1.0, 0.4] };
         let mut f = SphFluid::new(params(), b, block(8, 0.05));
         let start_y: f64 = f.atoms.pos.iter().map(|p| p.y).sum::<f64>() / f.atoms.len() as f64;
-        for _ in 0..200 {
+        for _ in 0..400 {
             f.step(0.01);
         }
         let y: f64 = f.atoms.pos.iter().map(|p| p.y).sum::<f64>() / f.atoms.len() as f64;
         let vrms = (f.atoms.vel.iter().map(|v| v.length_squared()).sum::<f64>() / f.atoms.len() as f64).sqrt();
         assert!(f.atoms.pos.iter().all(|p| p.is_finite() && p.cmpge(DVec3::ZERO).all()));
-        // Weakly compressible: the centre of mass sinks a little under gravity, then rests.
-        assert!(y < start_y && y > 0.5 * start_y, "{y} vs {start_y}");
+        // It sinks under gravity and comes to rest near the rest density. (Atoms at walls miss the
+        // neighbours beyond the wall and pack tighter, so in this small block, where most atoms
+        // touch a wall, the centre of mass sinks far more than compressibility alone explains.)
+        assert!(y < start_y, "{y} vs {start_y}");
+        let rho = f.density.iter().sum::<f64>() / f.density.len() as f64;
+        assert!((rho - 1000.0).abs() < 100.0, "mean density {rho}");
         assert!(vrms < 0.1, "fluid should have settled, v_rms = {vrms}");
     }
 

@@ -92,7 +92,7 @@ mod defaults {
         true
     }
     pub fn dispersion_interval() -> f64 {
-        0.25
+        0.1
     }
     pub fn one() -> f64 {
         1.0
