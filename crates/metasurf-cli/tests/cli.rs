@@ -1,0 +1,80 @@
+//! The `metasurf` binary end to end: JSON output, export files that suffice to recompute the
+//! metrics independently, and clear errors for bad input.
+
+use metasurf_core::atoms::{AtomIndex, AtomLookup, Atoms};
+use metasurf_core::field::{Field, FieldParams};
+use metasurf_core::metrics::{adherence, rms_max};
+use metasurf_core::ply::read_ply;
+use metasurf_core::DVec3;
+use std::process::Command;
+
+fn metasurf(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_metasurf")).args(args).output().expect("runs")
+}
+
+#[test]
+fn simulate_json_has_the_documented_shape() {
+    let out = metasurf(&["simulate", "--scene", "lava", "--steps", "20", "--frame-interval", "0.1", "--particles", "512", "--json", "-q"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["scene"], "lava");
+    assert!(v["params"]["h_a"].as_f64().is_some() && v["params"]["splat_radius"].as_f64().is_some());
+    let frames = v["frames"].as_array().expect("frames");
+    assert_eq!(frames.len(), 3, "t = 0, 0.1, 0.2");
+    for f in frames {
+        for key in ["t", "count", "adherence_rms", "adherence_max", "hole_fraction", "uniformity_cv"] {
+            assert!(f[key].is_number(), "frame lacks {key}: {f}");
+        }
+        assert_eq!(f["count"], 512);
+    }
+}
+
+#[test]
+fn exported_files_suffice_to_recompute_adherence() {
+    let dir = std::env::temp_dir().join(format!("metasurf-export-{}", std::process::id()));
+    let d = dir.to_str().expect("utf-8 path");
+    let out = metasurf(&["simulate", "--scene", "lava", "--steps", "10", "--frame-interval", "0.1", "--particles", "512", "--json", "-q", "--export", d]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let params: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("params.json")).expect("params.json")).expect("json");
+    let fp = FieldParams {
+        h_a: params["h_a"].as_f64().expect("h_a"),
+        s_a: params["s_a"].as_f64().expect("s_a"),
+        iso: params["iso"].as_f64().expect("iso"),
+    };
+    for key in ["h_p", "s_p", "splat_radius"] {
+        assert!(params[key].as_f64().is_some(), "params.json lacks {key}");
+    }
+    let (names, atoms) = read_ply(&std::fs::read(dir.join("atoms_0001.ply")).expect("atoms ply")).expect("valid");
+    assert_eq!(names, ["x", "y", "z", "vx", "vy", "vz"]);
+    let (names, surf) = read_ply(&std::fs::read(dir.join("surface_0001.ply")).expect("surface ply")).expect("valid");
+    assert_eq!(names, ["x", "y", "z", "nx", "ny", "nz", "density"]);
+    assert_eq!(surf.len(), 512);
+    let atoms = Atoms {
+        pos: atoms.iter().map(|r| DVec3::new(r[0], r[1], r[2])).collect(),
+        vel: atoms.iter().map(|r| DVec3::new(r[3], r[4], r[5])).collect(),
+    };
+    let index = AtomIndex::build(&atoms, fp.h_a, AtomLookup::BruteForce);
+    let pos: Vec<DVec3> = surf.iter().map(|r| DVec3::new(r[0], r[1], r[2])).collect();
+    let (rms, max) = rms_max(&adherence(&Field::new(fp, &index), &pos));
+    let frame = &report["frames"][1];
+    assert!((rms - frame["adherence_rms"].as_f64().expect("rms")).abs() <= 1e-12 * (1.0 + rms));
+    assert!((max - frame["adherence_max"].as_f64().expect("max")).abs() <= 1e-12 * (1.0 + max));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_bad_scene_file_is_named_with_its_line() {
+    let path = std::env::temp_dir().join(format!("metasurf-bad-{}.toml", std::process::id()));
+    std::fs::write(&path, "name = \"x\"\n[field]\nh_a = 0.1\ns_a = 1.0\niso = \"high\"\n").expect("write");
+    let out = metasurf(&["simulate", "--scene", path.to_str().expect("utf-8"), "--steps", "1"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(path.to_str().expect("utf-8")) && err.contains("line 5"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    std::fs::remove_file(&path).ok();
+    let out = metasurf(&["simulate", "--scene", "no-such-scene"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scene 'no-such-scene'"));
+}

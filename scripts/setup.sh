@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Installs what metasurf needs to build and test on a fresh Debian machine: a C toolchain and,
+# if cargo is missing, Rust through rustup. Safe to run again; it skips what is there.
+set -euo pipefail
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+if ! command -v cc >/dev/null 2>&1 || ! command -v pkg-config >/dev/null 2>&1; then
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq build-essential pkg-config curl ca-certificates >/dev/null
+fi
+if ! command -v cargo >/dev/null 2>&1; then
+  if [ -x "$HOME/.cargo/bin/cargo" ]; then
+    echo "cargo is in ~/.cargo/bin: run 'source ~/.cargo/env' or open a new shell" >&2
+  else
+    curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs | sh -s -- -y --profile minimal
+  fi
+  # shellcheck disable=SC1091
+  . "$HOME/.cargo/env"
+fi
+need="1.85"
+have=$(rustc --version | awk '{print $2}')
+if [ "$(printf '%s\n%s\n' "$need" "$have" | sort -V | head -n1)" != "$need" ]; then
+  echo "rustc $have is older than $need: run 'rustup update stable'" >&2
+  exit 1
+fi
