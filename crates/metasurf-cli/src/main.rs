@@ -16,7 +16,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
-#[command(name = "metasurf", version, about = "Point-based visualisation of metaballs and SPH fluids")]
+#[command(
+    name = "metasurf",
+    version,
+    about = "Point-based visualisation of metaballs and SPH fluids"
+)]
 struct Cli {
     /// Print less (no progress bar).
     #[arg(short, long, global = true)]
@@ -224,7 +228,8 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
     let out = std::io::stdout();
     let mut out = out.lock();
     if args.json {
-        let report = Report { scene: &sim.scene.name, params: Params::of(&sim.scene), frames: &frames };
+        let report =
+            Report { scene: &sim.scene.name, params: Params::of(&sim.scene), frames: &frames };
         serde_json::to_writer(&mut out, &report)?;
         writeln!(out)?;
     } else {
@@ -249,7 +254,16 @@ fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Resu
     writeln!(
         out,
         "{:>7} {:>7} {:>13} {:>13} {:>9} {:>8} {:>7} {:>10} {:>9} {:>9}",
-        "t [s]", "count", "adh rms [ha]", "adh max [ha]", "holes %", "nn cv", "off", "dispersed", "rescued", "area"
+        "t [s]",
+        "count",
+        "adh rms [ha]",
+        "adh max [ha]",
+        "holes %",
+        "nn cv",
+        "off",
+        "dispersed",
+        "rescued",
+        "area"
     )?;
     for f in frames {
         let m = &f.metrics;
@@ -275,13 +289,15 @@ fn export_frame(dir: &Path, k: usize, sim: &Simulation) -> Result<()> {
     let surf = &sim.surface;
     let path = dir.join(format!("surface_{k:04}.ply"));
     let rows = rows_vec2(&surf.pos, &surf.normal, Some(&surf.sigma));
-    let file = std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    let file =
+        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
     write_ply(std::io::BufWriter::new(file), &["x", "y", "z", "nx", "ny", "nz", "density"], &rows)
         .with_context(|| format!("writing {}", path.display()))?;
     let atoms = sim.atoms();
     let path = dir.join(format!("atoms_{k:04}.ply"));
     let rows = rows_vec2(&atoms.pos, &atoms.vel, None);
-    let file = std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    let file =
+        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
     write_ply(std::io::BufWriter::new(file), &["x", "y", "z", "vx", "vy", "vz"], &rows)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())

@@ -14,15 +14,31 @@ fn metasurf(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn simulate_json_has_the_documented_shape() {
-    let out = metasurf(&["simulate", "--scene", "lava", "--steps", "20", "--frame-interval", "0.1", "--particles", "512", "--json", "-q"]);
+    let out = metasurf(&[
+        "simulate",
+        "--scene",
+        "lava",
+        "--steps",
+        "20",
+        "--frame-interval",
+        "0.1",
+        "--particles",
+        "512",
+        "--json",
+        "-q",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(v["scene"], "lava");
-    assert!(v["params"]["h_a"].as_f64().is_some() && v["params"]["splat_radius"].as_f64().is_some());
+    assert!(
+        v["params"]["h_a"].as_f64().is_some() && v["params"]["splat_radius"].as_f64().is_some()
+    );
     let frames = v["frames"].as_array().expect("frames");
     assert_eq!(frames.len(), 3, "t = 0, 0.1, 0.2");
     for f in frames {
-        for key in ["t", "count", "adherence_rms", "adherence_max", "hole_fraction", "uniformity_cv"] {
+        for key in
+            ["t", "count", "adherence_rms", "adherence_max", "hole_fraction", "uniformity_cv"]
+        {
             assert!(f[key].is_number(), "frame lacks {key}: {f}");
         }
         assert_eq!(f["count"], 512);
@@ -33,11 +49,26 @@ fn simulate_json_has_the_documented_shape() {
 fn exported_files_suffice_to_recompute_adherence() {
     let dir = std::env::temp_dir().join(format!("metasurf-export-{}", std::process::id()));
     let d = dir.to_str().expect("utf-8 path");
-    let out = metasurf(&["simulate", "--scene", "lava", "--steps", "10", "--frame-interval", "0.1", "--particles", "512", "--json", "-q", "--export", d]);
+    let out = metasurf(&[
+        "simulate",
+        "--scene",
+        "lava",
+        "--steps",
+        "10",
+        "--frame-interval",
+        "0.1",
+        "--particles",
+        "512",
+        "--json",
+        "-q",
+        "--export",
+        d,
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     let params: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("params.json")).expect("params.json")).expect("json");
+        serde_json::from_slice(&std::fs::read(dir.join("params.json")).expect("params.json"))
+            .expect("json");
     let fp = FieldParams {
         h_a: params["h_a"].as_f64().expect("h_a"),
         s_a: params["s_a"].as_f64().expect("s_a"),
@@ -46,9 +77,12 @@ fn exported_files_suffice_to_recompute_adherence() {
     for key in ["h_p", "s_p", "splat_radius"] {
         assert!(params[key].as_f64().is_some(), "params.json lacks {key}");
     }
-    let (names, atoms) = read_ply(&std::fs::read(dir.join("atoms_0001.ply")).expect("atoms ply")).expect("valid");
+    let (names, atoms) =
+        read_ply(&std::fs::read(dir.join("atoms_0001.ply")).expect("atoms ply")).expect("valid");
     assert_eq!(names, ["x", "y", "z", "vx", "vy", "vz"]);
-    let (names, surf) = read_ply(&std::fs::read(dir.join("surface_0001.ply")).expect("surface ply")).expect("valid");
+    let (names, surf) =
+        read_ply(&std::fs::read(dir.join("surface_0001.ply")).expect("surface ply"))
+            .expect("valid");
     assert_eq!(names, ["x", "y", "z", "nx", "ny", "nz", "density"]);
     assert_eq!(surf.len(), 512);
     let atoms = Atoms {
@@ -67,7 +101,8 @@ fn exported_files_suffice_to_recompute_adherence() {
 #[test]
 fn a_bad_scene_file_is_named_with_its_line() {
     let path = std::env::temp_dir().join(format!("metasurf-bad-{}.toml", std::process::id()));
-    std::fs::write(&path, "name = \"x\"\n[field]\nh_a = 0.1\ns_a = 1.0\niso = \"high\"\n").expect("write");
+    std::fs::write(&path, "name = \"x\"\n[field]\nh_a = 0.1\ns_a = 1.0\niso = \"high\"\n")
+        .expect("write");
     let out = metasurf(&["simulate", "--scene", path.to_str().expect("utf-8"), "--steps", "1"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);

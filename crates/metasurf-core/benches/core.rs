@@ -72,8 +72,12 @@ fn surface(c: &mut Criterion) {
     }
     for lookup in ["inverted", "traditional"] {
         let index = match lookup {
-            "inverted" => AtomIndex::build_hash(sim.atoms(), sim.scene.field.h_a, HashKind::Inverted, None),
-            _ => AtomIndex::build_hash(sim.atoms(), sim.scene.field.h_a, HashKind::Traditional, None),
+            "inverted" => {
+                AtomIndex::build_hash(sim.atoms(), sim.scene.field.h_a, HashKind::Inverted, None)
+            }
+            _ => {
+                AtomIndex::build_hash(sim.atoms(), sim.scene.field.h_a, HashKind::Traditional, None)
+            }
         };
         let field = Field::new(sim.scene.field, &index);
         let mut surf = sim.surface.clone();

@@ -143,7 +143,13 @@ impl<'a> Field<'a> {
     /// Moves `x` onto the surface C = 0 by damped Newton steps along ∇F,
     /// `x ← x − C ∇F / |∇F|²`, each step at most `max_step` long. Returns the point and whether it
     /// converged to |C|/|∇F| < `tol`. Where |∇F| vanishes it stops rather than jump.
-    pub fn project(&self, mut x: DVec3, max_step: f64, tol: f64, iterations: usize) -> (DVec3, bool) {
+    pub fn project(
+        &self,
+        mut x: DVec3,
+        max_step: f64,
+        tol: f64,
+        iterations: usize,
+    ) -> (DVec3, bool) {
         for _ in 0..iterations {
             let (f, g) = self.value_grad(x);
             let c = f - self.params.iso;

@@ -103,7 +103,8 @@ impl PointGrid {
 
     /// The nearest point to `x` other than `exclude`, with its distance.
     pub fn nearest(&self, x: DVec3, exclude: Option<usize>) -> Option<(usize, f64)> {
-        let n_other = self.points.len() - usize::from(exclude.is_some_and(|e| e < self.points.len()));
+        let n_other =
+            self.points.len() - usize::from(exclude.is_some_and(|e| e < self.points.len()));
         if n_other == 0 {
             return None;
         }
@@ -139,8 +140,7 @@ mod tests {
             let mut got = Vec::new();
             grid.for_each_within(x, r, |j, _, _| got.push(j));
             got.sort_unstable();
-            let want: Vec<usize> =
-                (0..pts.len()).filter(|&j| (pts[j] - x).length() < r).collect();
+            let want: Vec<usize> = (0..pts.len()).filter(|&j| (pts[j] - x).length() < r).collect();
             assert_eq!(got, want, "query {q}");
             let (j, d) = grid.nearest(x, Some(q)).expect("points exist");
             let best = (0..pts.len())

@@ -74,7 +74,8 @@ impl HashParams {
     /// H of Eq. 4 for an integer cell.
     #[inline]
     pub fn hash_cell(&self, c: [i64; 3]) -> u32 {
-        let v = PRIMES[0].wrapping_mul(c[0])
+        let v = PRIMES[0]
+            .wrapping_mul(c[0])
             .wrapping_add(PRIMES[1].wrapping_mul(c[1]))
             .wrapping_add(PRIMES[2].wrapping_mul(c[2]));
         v.rem_euclid(self.buckets as i64) as u32

@@ -69,8 +69,16 @@ impl ScalarGrid {
 
     /// Marching tetrahedra at `level`.
     pub fn triangulate(&self, level: f64) -> Mesh {
-        const CORNERS: [[usize; 3]; 8] =
-            [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]];
+        const CORNERS: [[usize; 3]; 8] = [
+            [0, 0, 0],
+            [1, 0, 0],
+            [1, 1, 0],
+            [0, 1, 0],
+            [0, 0, 1],
+            [1, 0, 1],
+            [1, 1, 1],
+            [0, 1, 1],
+        ];
         // Six tetrahedra sharing the diagonal 0–6.
         const TETS: [[usize; 4]; 6] =
             [[0, 6, 1, 2], [0, 6, 2, 3], [0, 6, 3, 7], [0, 6, 7, 4], [0, 6, 4, 5], [0, 6, 5, 1]];
@@ -130,7 +138,13 @@ pub struct ReferenceSamples {
 }
 
 /// Draws `n` points uniformly by area on the isosurface of the field.
-pub fn reference_samples(field: &Field, atoms: &Atoms, cell: f64, n: usize, seed: u32) -> ReferenceSamples {
+pub fn reference_samples(
+    field: &Field,
+    atoms: &Atoms,
+    cell: f64,
+    n: usize,
+    seed: u32,
+) -> ReferenceSamples {
     let grid = ScalarGrid::sample(atoms, field.params, cell);
     let mesh = grid.triangulate(field.params.iso);
     let mut cumulative = Vec::with_capacity(mesh.triangles.len());

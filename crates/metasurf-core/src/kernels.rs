@@ -62,7 +62,8 @@ impl Poly6 {
         }
         let d = self.h2 - r2;
         let outer = DMat3::from_cols(r * r.x, r * r.y, r * r.z);
-        DMat3::from_diagonal(DVec3::splat(-6.0 * self.norm * d * d)) + outer * (24.0 * self.norm * d)
+        DMat3::from_diagonal(DVec3::splat(-6.0 * self.norm * d * d))
+            + outer * (24.0 * self.norm * d)
     }
 
     /// The distance at which `s · W = level`, i.e. the radius of the isosurface of one isolated
@@ -179,9 +180,15 @@ mod tests {
     fn poly6_gradient_and_hessian_match_central_differences() {
         let k = Poly6::new(1.3);
         let e = 1e-5;
-        for x in [DVec3::new(0.3, -0.2, 0.5), DVec3::new(-0.9, 0.1, 0.2), DVec3::new(0.01, 0.0, 0.0)] {
+        for x in
+            [DVec3::new(0.3, -0.2, 0.5), DVec3::new(-0.9, 0.1, 0.2), DVec3::new(0.01, 0.0, 0.0)]
+        {
             let g = central_grad(|y| k.value(y), x, e);
-            assert!((g - k.gradient(x)).length() < 1e-7 * (1.0 + g.length()), "{g} vs {}", k.gradient(x));
+            assert!(
+                (g - k.gradient(x)).length() < 1e-7 * (1.0 + g.length()),
+                "{g} vs {}",
+                k.gradient(x)
+            );
             let h = k.hessian(x);
             for (axis, col) in [(DVec3::X, h.x_axis), (DVec3::Y, h.y_axis), (DVec3::Z, h.z_axis)] {
                 let fd = (k.gradient(x + axis * e) - k.gradient(x - axis * e)) / (2.0 * e);

@@ -53,7 +53,9 @@ pub fn read_ply(bytes: &[u8]) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
     for line in header.lines() {
         let words: Vec<&str> = line.split_whitespace().collect();
         match words.as_slice() {
-            ["element", "vertex", n] => count = Some(n.parse::<usize>().map_err(|e| e.to_string())?),
+            ["element", "vertex", n] => {
+                count = Some(n.parse::<usize>().map_err(|e| e.to_string())?)
+            }
             ["property", "double", n] => names.push(n.to_string()),
             ["property", ..] => return Err(format!("unsupported property line '{line}'")),
             _ => {}

@@ -77,7 +77,9 @@ pub enum Fill {
 impl Fill {
     fn contains(&self, p: DVec3) -> bool {
         match self {
-            Fill::Box { min, max, .. } => p.cmpge(DVec3::from(*min)).all() && p.cmple(DVec3::from(*max)).all(),
+            Fill::Box { min, max, .. } => {
+                p.cmpge(DVec3::from(*min)).all() && p.cmple(DVec3::from(*max)).all()
+            }
             Fill::Sphere { centre, radius, .. } => (p - DVec3::from(*centre)).length() <= *radius,
             Fill::Cylinder { centre, radius, bottom, top, .. } => {
                 let d = glam::DVec2::new(p.x - centre[0], p.z - centre[1]);
@@ -193,9 +195,13 @@ impl Scene {
 
     /// Parses and validates TOML; `origin` names the source in errors.
     pub fn parse(src: &str, origin: &str) -> Result<Self, SceneError> {
-        let scene: Scene = toml::from_str(src)
-            .map_err(|e| SceneError::Parse { origin: origin.to_string(), message: e.to_string() })?;
-        scene.validate().map_err(|message| SceneError::Invalid { origin: origin.to_string(), message })?;
+        let scene: Scene = toml::from_str(src).map_err(|e| SceneError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        scene
+            .validate()
+            .map_err(|message| SceneError::Invalid { origin: origin.to_string(), message })?;
         Ok(scene)
     }
 

@@ -38,7 +38,10 @@ impl AtomSource {
         } else if let Some(m) = &scene.metaballs {
             Ok(Self::Metaballs(Metaballs::new(m.clone(), scene.seed)))
         } else {
-            Err(SceneError::Invalid { origin: scene.name.clone(), message: "no atom source".into() })
+            Err(SceneError::Invalid {
+                origin: scene.name.clone(),
+                message: "no atom source".into(),
+            })
         }
     }
 
@@ -75,7 +78,15 @@ impl Simulation {
         let source = AtomSource::from_scene(&scene)?;
         let surface =
             SurfaceParticles::new(scene.surface.clone(), scene.field, source.atoms(), scene.seed);
-        Ok(Self { scene, source, surface, time: 0.0, steps: 0, dispersed_total: 0, rescued_total: 0 })
+        Ok(Self {
+            scene,
+            source,
+            surface,
+            time: 0.0,
+            steps: 0,
+            dispersed_total: 0,
+            rescued_total: 0,
+        })
     }
 
     pub fn atoms(&self) -> &Atoms {

@@ -212,17 +212,17 @@ impl SphFluid {
                     let vr = (vel[i] - vel[j]).dot(r);
                     if vr < 0.0 {
                         let mu_ij = h * vr / (d2 + 0.01 * h * h);
-                        let pi_ij = -p.artificial_viscosity * sound * mu_ij / (0.5 * (rho[i] + rho[j]));
+                        let pi_ij =
+                            -p.artificial_viscosity * sound * mu_ij / (0.5 * (rho[i] + rho[j]));
                         f -= gw * (m * rho[i] * pi_ij);
                     }
-                    f += (vel[j] - vel[i]) * (p.viscosity * m / rho[j] * visc.laplacian_r(d2.sqrt()));
+                    f += (vel[j] - vel[i])
+                        * (p.viscosity * m / rho[j] * visc.laplacian_r(d2.sqrt()));
                 });
                 let mut a = f / rho[i] + gravity;
-                if let Some((k, c)) = wells
-                    .iter()
-                    .enumerate()
-                    .min_by(|(_, c1), (_, c2)| (xi - **c1).length().total_cmp(&(xi - **c2).length()))
-                {
+                if let Some((k, c)) = wells.iter().enumerate().min_by(|(_, c1), (_, c2)| {
+                    (xi - **c1).length().total_cmp(&(xi - **c2).length())
+                }) {
                     a -= (xi - *c) * p.attractors[k].strength;
                 }
                 a
@@ -294,7 +294,9 @@ mod tests {
         for i in 0..n {
             for j in 0..n {
                 for k in 0..n {
-                    pos.push(DVec3::new(i as f64, j as f64, k as f64) * dx + DVec3::splat(dx * 0.5));
+                    pos.push(
+                        DVec3::new(i as f64, j as f64, k as f64) * dx + DVec3::splat(dx * 0.5),
+                    );
                 }
             }
         }
@@ -334,7 +336,9 @@ mod tests {
             f.step(0.01);
         }
         let y: f64 = f.atoms.pos.iter().map(|p| p.y).sum::<f64>() / f.atoms.len() as f64;
-        let vrms = (f.atoms.vel.iter().map(|v| v.length_squared()).sum::<f64>() / f.atoms.len() as f64).sqrt();
+        let vrms = (f.atoms.vel.iter().map(|v| v.length_squared()).sum::<f64>()
+            / f.atoms.len() as f64)
+            .sqrt();
         assert!(f.atoms.pos.iter().all(|p| p.is_finite() && p.cmpge(DVec3::ZERO).all()));
         // It sinks under gravity and comes to rest near the rest density. (Atoms at walls miss the
         // neighbours beyond the wall and pack tighter, so in this small block, where most atoms

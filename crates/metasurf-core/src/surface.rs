@@ -198,7 +198,14 @@ pub fn integrate_repulsion_velocity(d_rep: DVec3, force: DVec3, dt: f64, damping
 /// The constrained velocity of Eq. 2:
 /// `ṗ = D − (F^x·D + F^q·q̇ + φ C) / max(F^x·F^x, ε²) · F^x`.
 #[inline]
-pub fn constrained_velocity(grad: DVec3, fq_qdot: f64, c: f64, d: DVec3, phi: f64, eps: f64) -> DVec3 {
+pub fn constrained_velocity(
+    grad: DVec3,
+    fq_qdot: f64,
+    c: f64,
+    d: DVec3,
+    phi: f64,
+    eps: f64,
+) -> DVec3 {
     let g2 = grad.length_squared().max(eps * eps);
     d - grad * ((grad.dot(d) + fq_qdot + phi * c) / g2)
 }
@@ -404,7 +411,8 @@ impl SurfaceParticles {
                     for attempt in 0..8 {
                         let q = pick(stream::RESCUE, attempt);
                         if q != i && this.on_surface(q, h_a) {
-                            let (x, ok) = border_point(field, this.pos[q], this.normal[q], h_p, angle);
+                            let (x, ok) =
+                                border_point(field, this.pos[q], this.normal[q], h_p, angle);
                             return (Move::Rescue(x, ok), timer);
                         }
                     }

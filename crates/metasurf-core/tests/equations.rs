@@ -59,11 +59,20 @@ fn gradient_and_hessian_of_f_match_central_differences() {
         checked += 1;
         let smp = field.sample(x);
         for (a, axis) in DVec3::AXES.iter().enumerate() {
-            let fd = (field.value_grad(x + *axis * e).0 - field.value_grad(x - *axis * e).0) / (2.0 * e);
-            assert!((fd - smp.grad[a]).abs() < 1e-6 * (1.0 + smp.grad.length()), "∂F/∂x{a}: {fd} vs {}", smp.grad[a]);
-            let gfd = (field.value_grad(x + *axis * e).1 - field.value_grad(x - *axis * e).1) / (2.0 * e);
+            let fd =
+                (field.value_grad(x + *axis * e).0 - field.value_grad(x - *axis * e).0) / (2.0 * e);
+            assert!(
+                (fd - smp.grad[a]).abs() < 1e-6 * (1.0 + smp.grad.length()),
+                "∂F/∂x{a}: {fd} vs {}",
+                smp.grad[a]
+            );
+            let gfd =
+                (field.value_grad(x + *axis * e).1 - field.value_grad(x - *axis * e).1) / (2.0 * e);
             let col = smp.hess.col(a);
-            assert!((gfd - col).length() < 1e-5 * (1.0 + col.length()), "Hessian column {a}: {gfd} vs {col}");
+            assert!(
+                (gfd - col).length() < 1e-5 * (1.0 + col.length()),
+                "Hessian column {a}: {gfd} vs {col}"
+            );
         }
     }
 }
@@ -78,12 +87,18 @@ fn fq_qdot_is_the_time_derivative_of_f_under_atom_motion() {
     let e = 1e-6;
     let moved = |sign: f64| {
         let pos = atoms.pos.iter().zip(&atoms.vel).map(|(p, v)| *p + *v * (sign * e)).collect();
-        AtomIndex::build(&Atoms { pos, vel: atoms.vel.clone() }, params().h_a, AtomLookup::BruteForce)
+        AtomIndex::build(
+            &Atoms { pos, vel: atoms.vel.clone() },
+            params().h_a,
+            AtomLookup::BruteForce,
+        )
     };
     let (plus, minus) = (moved(1.0), moved(-1.0));
     for _ in 0..50 {
         let x = point_in_support(&field, &mut rng);
-        let fd = (Field::new(params(), &plus).value_grad(x).0 - Field::new(params(), &minus).value_grad(x).0) / (2.0 * e);
+        let fd = (Field::new(params(), &plus).value_grad(x).0
+            - Field::new(params(), &minus).value_grad(x).0)
+            / (2.0 * e);
         let got = field.sample(x).fq_qdot;
         assert!((fd - got).abs() < 1e-6 * (1.0 + got.abs()), "{fd} vs {got}");
     }
@@ -147,7 +162,11 @@ fn equation_2_is_tangent_on_a_static_surface_and_feedback_pulls_c_to_zero() {
         // Moving along ṗ changes C at the rate −φ C (central difference).
         let dt = 1e-7 / (1.0 + v.length());
         let dc = (field.value_grad(x + v * dt).0 - field.value_grad(x - v * dt).0) / (2.0 * dt);
-        assert!((dc + phi * c).abs() < 1e-5 * (1.0 + v.length() * smp.grad.length()), "{dc} vs {}", -phi * c);
+        assert!(
+            (dc + phi * c).abs() < 1e-5 * (1.0 + v.length() * smp.grad.length()),
+            "{dc} vs {}",
+            -phi * c
+        );
         // On the surface (project first) the velocity is tangent.
         let (y, ok) = field.project(x, 0.1, 1e-12, 50);
         if ok {
@@ -172,7 +191,11 @@ fn uniformly_moving_fluid_carries_its_particles_along() {
     for _ in 0..100 {
         let x = point_in_support(&field, &mut rng);
         let smp = field.sample(x);
-        assert!((smp.d_env - u).length() < 1e-12 * u.length().max(1.0), "D_env {} vs {u}", smp.d_env);
+        assert!(
+            (smp.d_env - u).length() < 1e-12 * u.length().max(1.0),
+            "D_env {} vs {u}",
+            smp.d_env
+        );
         // With D = D_env, C = 0 and no repulsion, Eq. 2 returns the fluid velocity exactly.
         let v = constrained_velocity(smp.grad, smp.fq_qdot, 0.0, smp.d_env, 5.0, 0.0);
         assert!((v - u).length() < 1e-9 * (1.0 + u.length()), "{v} vs {u}");
@@ -232,7 +255,11 @@ fn repulsion_is_minus_the_gradient_of_sigma() {
     let (sigma, force) = repulsion(&pos, h, sp);
     let kernel = metasurf_core::kernels::Spiky::new(h);
     let sigma_at = |x: DVec3, skip: usize| {
-        pos.iter().enumerate().filter(|(j, _)| *j != skip).map(|(_, p)| sp * kernel.value(x - *p)).sum::<f64>()
+        pos.iter()
+            .enumerate()
+            .filter(|(j, _)| *j != skip)
+            .map(|(_, p)| sp * kernel.value(x - *p))
+            .sum::<f64>()
     };
     let e = 1e-6;
     for i in 0..pos.len() {
@@ -243,7 +270,11 @@ fn repulsion_is_minus_the_gradient_of_sigma() {
             let ax = DVec3::AXES[a] * e;
             fd[a] = -(sigma_at(pos[i] + ax, i) - sigma_at(pos[i] - ax, i)) / (2.0 * e);
         }
-        assert!((fd - force[i]).length() < 1e-4 * (1.0 + fd.length()), "f[{i}]: {fd} vs {}", force[i]);
+        assert!(
+            (fd - force[i]).length() < 1e-4 * (1.0 + fd.length()),
+            "f[{i}]: {fd} vs {}",
+            force[i]
+        );
     }
 }
 
@@ -287,6 +318,9 @@ fn vanishing_gradient_neither_blows_up_nor_loses_the_particle() {
     assert_eq!(surf.len(), 202);
     for p in &surf.pos {
         let (f, g) = field.value_grad(*p);
-        assert!(g.length() > 0.0 && (f - fp.iso).abs() / g.length() < 1e-3 * fp.h_a, "particle at {p} is off the surface");
+        assert!(
+            g.length() > 0.0 && (f - fp.iso).abs() / g.length() < 1e-3 * fp.h_a,
+            "particle at {p} is off the surface"
+        );
     }
 }

@@ -3,7 +3,12 @@
 use metasurf_core::scene::Scene;
 use metasurf_core::sim::Simulation;
 
-fn frames(name: &str, seconds: f64, every: f64, dispersion: bool) -> Vec<(f64, metasurf_core::metrics::Metrics)> {
+fn frames(
+    name: &str,
+    seconds: f64,
+    every: f64,
+    dispersion: bool,
+) -> Vec<(f64, metasurf_core::metrics::Metrics)> {
     let mut scene = Scene::load(name).expect("built-in scene");
     scene.surface.dispersion = dispersion;
     let mut sim = Simulation::new(scene).expect("scene builds");
@@ -24,15 +29,22 @@ fn frames(name: &str, seconds: f64, every: f64, dispersion: bool) -> Vec<(f64, m
 #[test]
 fn every_scene_meets_the_quality_bars() {
     for name in Scene::builtin_names() {
-        let f: Vec<_> = frames(name, 3.0, 0.25, true).into_iter().filter(|(t, _)| *t > 1.0 + 1e-9).collect();
+        let f: Vec<_> =
+            frames(name, 3.0, 0.25, true).into_iter().filter(|(t, _)| *t > 1.0 + 1e-9).collect();
         let n = f.len() as f64;
         let adh = f.iter().map(|(_, m)| m.adherence_rms).sum::<f64>() / n;
         let holes = f.iter().map(|(_, m)| m.hole_fraction).sum::<f64>() / n;
         let worst_off = f.iter().map(|(_, m)| m.off_surface).max().unwrap_or(0);
-        eprintln!("{name}: adherence rms {adh:.5} h_a, holes {:.3}%, max off-surface {worst_off}", 100.0 * holes);
+        eprintln!(
+            "{name}: adherence rms {adh:.5} h_a, holes {:.3}%, max off-surface {worst_off}",
+            100.0 * holes
+        );
         assert!(adh <= 0.01, "{name}: adherence RMS {adh} h_a");
         assert!(holes < 0.01, "{name}: hole fraction {holes}");
-        assert!(f.iter().all(|(_, m)| m.reference_points > 10_000), "{name}: too few reference points");
+        assert!(
+            f.iter().all(|(_, m)| m.reference_points > 10_000),
+            "{name}: too few reference points"
+        );
     }
 }
 
@@ -44,7 +56,12 @@ fn dispersion_converges_faster_than_repulsion_alone_on_the_cylinder() {
     let without = frames("cylinder", 1.0, 0.5, false);
     for ((t, a), (_, b)) in with.iter().zip(&without) {
         eprintln!("t {t}: cv with {:.4}, without {:.4}", a.uniformity_cv, b.uniformity_cv);
-        assert!(a.uniformity_cv < 0.9 * b.uniformity_cv, "t {t}: {} vs {}", a.uniformity_cv, b.uniformity_cv);
+        assert!(
+            a.uniformity_cv < 0.9 * b.uniformity_cv,
+            "t {t}: {} vs {}",
+            a.uniformity_cv,
+            b.uniformity_cv
+        );
         assert!(a.hole_fraction <= b.hole_fraction);
     }
 }
@@ -63,8 +80,14 @@ fn ten_thousand_steps_on_every_scene_lose_nothing() {
             sim.step();
             if step % 1000 == 0 {
                 assert_eq!(sim.surface.len(), n);
-                assert!(sim.surface.pos.iter().all(|p| p.is_finite()), "{name}: NaN at step {step}");
-                assert!(sim.atoms().pos.iter().all(|p| p.is_finite()), "{name}: atom NaN at step {step}");
+                assert!(
+                    sim.surface.pos.iter().all(|p| p.is_finite()),
+                    "{name}: NaN at step {step}"
+                );
+                assert!(
+                    sim.atoms().pos.iter().all(|p| p.is_finite()),
+                    "{name}: atom NaN at step {step}"
+                );
             }
         }
         let m = sim.metrics();
