@@ -22,6 +22,11 @@ fn seed() -> u32 {
     s
 }
 
+/// Surface parameters at the library defaults, for `count` particles of target spacing `spacing`.
+fn surface_params(count: usize, spacing: f64) -> SurfaceParams {
+    toml::from_str(&format!("count = {count}\nspacing = {spacing}")).expect("valid surface params")
+}
+
 fn params() -> FieldParams {
     FieldParams { h_a: 0.3, s_a: 0.01, iso: 1.0 }
 }
@@ -211,21 +216,8 @@ fn one_atom_gives_a_sphere_of_the_radius_computed_by_hand() {
     assert!((fp.single_atom_radius().expect("reachable") - 0.5).abs() < 1e-12);
     let centre = DVec3::new(0.3, -0.2, 0.1);
     let atoms = Atoms { pos: vec![centre], vel: vec![DVec3::ZERO] };
-    let sp = SurfaceParams {
-        count: 400,
-        spacing: (std::f64::consts::PI / 400.0).sqrt(), // sphere area / n
-        h_p_factor: 2.0,
-        repulsion: 40.0,
-        damping: 20.0,
-        feedback: 40.0,
-        dispersion: true,
-        dispersion_interval: 0.1,
-        threshold_scale: 1.0,
-        splat_factor: 1.0,
-        max_step: 0.25,
-        rescue_distance: 0.5,
-    };
-    // Start off the surface: placement on a sphere of radius 0.7 instead of 0.5.
+    let sp = surface_params(400, (std::f64::consts::PI / 400.0).sqrt()); // sphere area / n
+                                                                         // Start off the surface: placement on a sphere of radius 0.7 instead of 0.5.
     let pos = initial_placement(&atoms, 400, 0.7);
     let mut surf = SurfaceParticles::from_positions(sp, pos, seed());
     let index = AtomIndex::build(&atoms, 1.0, AtomLookup::Inverted);
@@ -296,20 +288,7 @@ fn vanishing_gradient_neither_blows_up_nor_loses_the_particle() {
     let mut start = initial_placement(&atoms, 200, 0.1);
     start.push(centre);
     start.push(DVec3::splat(5.0));
-    let sp = SurfaceParams {
-        count: start.len(),
-        spacing: 0.03,
-        h_p_factor: 2.0,
-        repulsion: 40.0,
-        damping: 20.0,
-        feedback: 40.0,
-        dispersion: true,
-        dispersion_interval: 0.1,
-        threshold_scale: 1.0,
-        splat_factor: 1.0,
-        max_step: 0.25,
-        rescue_distance: 0.5,
-    };
+    let sp = surface_params(start.len(), 0.03);
     let mut surf = SurfaceParticles::from_positions(sp, start, seed());
     for _ in 0..100 {
         surf.step(&field, 0.01);
