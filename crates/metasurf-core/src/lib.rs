@@ -7,6 +7,21 @@
 //! (Eq. 5–8) and global dispersion (Eq. 9–12). [`metrics`] measures how well they sample the
 //! surface against reference points from [`isosurface`]. [`scene`] loads the TOML scenes and
 //! [`sim`] steps one. Everything is f64 and written for clarity: it is the oracle for the GPU.
+//!
+//! ```
+//! use metasurf_core::scene::Scene;
+//! use metasurf_core::sim::Simulation;
+//!
+//! let mut scene = Scene::load("lava").unwrap();
+//! scene.surface = scene.surface.with_count(512); // fewer particles, same area covered
+//! let mut sim = Simulation::new(scene).unwrap();
+//! for _ in 0..20 {
+//!     sim.step();
+//! }
+//! let m = sim.metrics();
+//! assert_eq!(m.count, 512);
+//! assert!(m.adherence_rms < 0.01); // in units of h_a
+//! ```
 
 pub mod atoms;
 pub mod field;

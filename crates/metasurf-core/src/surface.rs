@@ -23,6 +23,7 @@
 //!   `ε = 1e-3 · iso / h_a`, and a step moves at most `max_step · h_a`, so nothing blows up.
 //! - A particle that has left the surface (`|C| / |∇F| > rescue_distance · h_a`, e.g. deep inside
 //!   the fluid after the initial placement, or stranded by an atom that flew off) is *rescued*:
+//!   projected back by Newton steps from where it is, or, where those fail (∇F ≈ 0 deep inside),
 //!   moved like a dispersed particle to the border of a random particle that is on the surface.
 //!   This runs with or without dispersion, so no particle is ever lost.
 
@@ -407,7 +408,12 @@ impl SurfaceParticles {
                 };
                 let angle = uniform(seed ^ stream::ANGLE, i as u32, step);
                 if !this.on_surface(i, h_a) {
-                    // Rescue: up to 8 tries to find a particle that is on the surface.
+                    // Rescue, first locally: Newton steps from where the particle is.
+                    let (x, ok) = field.project(this.pos[i], 0.25 * h_a, 1e-6 * h_a, 12);
+                    if ok {
+                        return (Move::Rescue(x, true), timer);
+                    }
+                    // Else up to 8 tries to find a particle that is on the surface.
                     for attempt in 0..8 {
                         let q = pick(stream::RESCUE, attempt);
                         if q != i && this.on_surface(q, h_a) {
