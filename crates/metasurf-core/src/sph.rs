@@ -10,8 +10,11 @@
 //!
 //! Known limits, measured while building this: with Müller's viscosity alone a column at rest under
 //! gravity never settles (it "boils" at ~1 m/s) even with tiny substeps; artificial viscosity
-//! α ≥ 0.3 with the Courant number [`CFL`] makes it settle. A closed-form wall-density boundary was
-//! tried and made the boiling worse, so walls are plain clamps. Note also that Müller's symmetric pressure term `(p_i + p_j) / 2ρ_j` yields
+//! α ≥ 0.3 with the Courant number [`CFL`] makes it settle. A closed-form wall boundary (the wall as
+//! fluid at rest beyond it: poly6 density Φ(s), the matching pressure push, wall viscosity) was
+//! tried twice: it keeps the volume far better (an 8³ block in a tight box settles with its centre
+//! of mass at 0.12 instead of 0.093; 0.17–0.19 would be physical) but never comes to rest
+//! (v_rms ≈ 0.07 m/s versus 0.016), so walls are plain clamps and atoms pack tighter at walls. Note also that Müller's symmetric pressure term `(p_i + p_j) / 2ρ_j` yields
 //! half of ∇p in the interior, so the effective sound speed is `√(k/2)`.
 //! Substeps are adaptive: `Δt ≤ CFL · h / (√k + v_max)`.
 //! The mass is chosen so that the initial lattice is exactly at rest density, so a fluid at rest
