@@ -18,6 +18,8 @@ pub struct PointGrid {
     starts: Vec<u32>,
     /// Point indices sorted by cell.
     sorted: Vec<u32>,
+    /// The points in the same (cell) order, so a query reads contiguous memory.
+    sorted_points: Vec<DVec3>,
     points: Vec<DVec3>,
 }
 
@@ -41,6 +43,7 @@ impl PointGrid {
             dims,
             starts: vec![0; dims[0] * dims[1] * dims[2] + 1],
             sorted: vec![0; points.len()],
+            sorted_points: Vec::new(),
             points: points.to_vec(),
         };
         let keys: Vec<usize> = points.iter().map(|&p| grid.flat(grid.cell_of(p))).collect();
@@ -55,6 +58,7 @@ impl PointGrid {
             grid.sorted[fill[k] as usize] = i as u32;
             fill[k] += 1;
         }
+        grid.sorted_points = grid.sorted.iter().map(|&j| points[j as usize]).collect();
         grid
     }
 
@@ -90,11 +94,11 @@ impl PointGrid {
             for cy in lo[1]..=hi[1] {
                 let row = (cz * self.dims[1] + cy) * self.dims[0];
                 let (a, b) = (self.starts[row + lo[0]], self.starts[row + hi[0] + 1]);
-                for &j in &self.sorted[a as usize..b as usize] {
-                    let p = self.points[j as usize];
+                for k in a as usize..b as usize {
+                    let p = self.sorted_points[k];
                     let d2 = (p - x).length_squared();
                     if d2 < r2 {
-                        f(j as usize, p, d2);
+                        f(self.sorted[k] as usize, p, d2);
                     }
                 }
             }
