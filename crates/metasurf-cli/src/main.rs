@@ -44,12 +44,22 @@ enum Command {
 #[derive(Args, Debug)]
 struct SimulateArgs {
     /// A built-in scene name or a path to a scene TOML file.
-    #[arg(long, default_value = DEFAULT_SCENE)]
+    #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
     scene: String,
+    /// Particle files (legacy VTK, e.g. SPlisHSPlasH's ParticleData_*.vtk), one per frame, taken in
+    /// the order of the number in their names. The field settings are derived from the data.
+    #[arg(long, num_args = 1.., value_name = "FILE", help_heading = "Input files")]
+    input: Vec<PathBuf>,
+    /// Frames per second of the --input sequence.
+    #[arg(long, default_value_t = 25.0, help_heading = "Input files")]
+    fps: f64,
+    /// h_a as a multiple of the input's median particle spacing.
+    #[arg(long, default_value_t = 2.0, help_heading = "Input files")]
+    smoothing: f64,
     /// Number of steps to run.
     #[arg(long, conflicts_with = "seconds", help_heading = "Duration")]
     steps: Option<u64>,
-    /// Simulated seconds to run (default 3).
+    /// Simulated seconds to run (default 3, or the length of the --input sequence).
     #[arg(long, help_heading = "Duration")]
     seconds: Option<f64>,
     /// Seconds of simulated time between reported frames.
@@ -162,14 +172,24 @@ struct Report<'a> {
 }
 
 fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
-    let mut scene = Scene::load(&args.scene).context("loading the scene")?;
+    if args.particles == Some(0) {
+        bail!("--particles must be at least 1");
+    }
+    let mut scene = if args.input.is_empty() {
+        Scene::load(&args.scene).context("loading the scene")?
+    } else {
+        if !(args.fps > 0.0) || !(args.smoothing > 0.0) {
+            bail!("--fps and --smoothing must be positive");
+        }
+        let mut paths = args.input.clone();
+        paths.sort_by_key(|p| natural_key(p));
+        Scene::from_files(paths, args.fps, args.particles.unwrap_or(8192), args.smoothing)
+            .context("reading the input files")?
+    };
     if args.no_dispersion {
         scene.surface.dispersion = false;
     }
     if let Some(n) = args.particles {
-        if n == 0 {
-            bail!("--particles must be at least 1");
-        }
         scene.surface = scene.surface.with_count(n);
     }
     if let Some(l) = args.lookup {
@@ -182,7 +202,10 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
         (Some(n), _) => n,
         (None, Some(s)) if s >= 0.0 && s.is_finite() => (s / scene.dt).round() as u64,
         (None, Some(s)) => bail!("--seconds must be a non-negative number, got {s}"),
-        (None, None) => (3.0 / scene.dt).round() as u64,
+        (None, None) => match &scene.files {
+            Some(f) => ((f.paths.len() - 1) as f64 / f.fps / scene.dt).round() as u64,
+            None => (3.0 / scene.dt).round() as u64,
+        },
     };
     let every = ((args.frame_interval / scene.dt).round() as u64).max(1);
     if let Some(dir) = &args.export {
@@ -236,6 +259,28 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
         print_table(&mut out, &sim, &frames)?;
     }
     Ok(())
+}
+
+/// Sort key that orders `frame_2` before `frame_10`: the text with every digit run replaced by
+/// a fixed-width number.
+fn natural_key(p: &Path) -> Vec<(String, u64)> {
+    let name = p.to_string_lossy();
+    let mut out = Vec::new();
+    let mut text = String::new();
+    let mut digits = String::new();
+    for ch in name.chars() {
+        if ch.is_ascii_digit() {
+            digits.push(ch);
+        } else {
+            if !digits.is_empty() {
+                out.push((std::mem::take(&mut text), digits.parse().unwrap_or(u64::MAX)));
+                digits.clear();
+            }
+            text.push(ch);
+        }
+    }
+    out.push((text, digits.parse().unwrap_or(0)));
+    out
 }
 
 fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Result<()> {

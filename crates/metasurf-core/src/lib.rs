@@ -37,5 +37,6 @@ pub mod scene;
 pub mod sim;
 pub mod sph;
 pub mod surface;
+pub mod vtk;
 
 pub use glam::DVec3;

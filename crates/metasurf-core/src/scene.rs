@@ -3,7 +3,9 @@
 //! How it works: [`Scene`] deserialises with `deny_unknown_fields`, so a misspelt key is an error
 //! that names the file, line and column. The built-in scenes are TOML files in `scenes/`, embedded
 //! with `include_str!`; [`Scene::load`] takes a built-in name or a path. A scene has exactly one
-//! atom source: `[sph]` (a fluid filled into a container) or `[metaballs]` (animated, no physics).
+//! atom source: `[sph]` (a fluid filled into a container), `[metaballs]` (animated, no physics) or
+//! `[files]` (frames of particle files, e.g. SPlisHSPlasH output; [`Scene::from_files`] derives
+//! the field settings from the data).
 
 use crate::atoms::{AtomLookup, Atoms};
 use crate::field::FieldParams;
@@ -38,6 +40,8 @@ pub enum SceneError {
     Parse { origin: String, message: String },
     #[error("invalid scene {origin}: {message}")]
     Invalid { origin: String, message: String },
+    #[error(transparent)]
+    File(#[from] crate::vtk::VtkError),
 }
 
 fn builtin_names() -> String {
@@ -172,6 +176,17 @@ pub struct Scene {
     pub camera: Option<CameraSpec>,
     pub sph: Option<SphSpec>,
     pub metaballs: Option<MetaballParams>,
+    pub files: Option<FilesSpec>,
+}
+
+/// Atoms read from a sequence of particle files (legacy VTK), one file per frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilesSpec {
+    /// The frames in order (relative paths are relative to the scene file).
+    pub paths: Vec<PathBuf>,
+    /// Frames per second of the sequence.
+    pub fps: f64,
 }
 
 fn default_dt() -> f64 {
@@ -190,7 +205,69 @@ impl Scene {
         }
         let src = std::fs::read_to_string(path)
             .map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
-        Self::parse(&src, &path.display().to_string())
+        let mut scene = Self::parse(&src, &path.display().to_string())?;
+        if let (Some(files), Some(dir)) = (&mut scene.files, path.parent()) {
+            for p in &mut files.paths {
+                if p.is_relative() {
+                    *p = dir.join(&*p);
+                }
+            }
+        }
+        Ok(scene)
+    }
+
+    /// A scene over particle files with settings derived from the data: the atom spacing d_a is
+    /// the median nearest-neighbour distance of the first frame; h_a = `smoothing` · d_a,
+    /// s_a = d_a³ (so F ≈ 1 inside the fluid) and iso = 0.5; `count` surface particles at the
+    /// spacing that covers the first frame's isosurface area.
+    pub fn from_files(
+        paths: Vec<PathBuf>,
+        fps: f64,
+        count: usize,
+        smoothing: f64,
+    ) -> Result<Self, SceneError> {
+        let origin = paths.first().map(|p| p.display().to_string()).unwrap_or_default();
+        let invalid = |message: String| SceneError::Invalid { origin: origin.clone(), message };
+        let first = paths.first().ok_or_else(|| invalid("no input files".into()))?;
+        let frame = crate::vtk::read_vtk(first)?;
+        if frame.positions.len() < 2 {
+            return Err(invalid("the first frame has fewer than two particles".into()));
+        }
+        let grid = crate::grid::PointGrid::build(&frame.positions, 1e-3);
+        let mut nn: Vec<f64> = (0..frame.positions.len())
+            .filter_map(|i| grid.nearest(frame.positions[i], Some(i)).map(|(_, d)| d))
+            .collect();
+        nn.sort_by(f64::total_cmp);
+        let d_a = nn[nn.len() / 2];
+        if !(d_a > 0.0) {
+            return Err(invalid("particles coincide: the median neighbour distance is 0".into()));
+        }
+        let field = FieldParams { h_a: smoothing * d_a, s_a: d_a.powi(3), iso: 0.5 };
+        let atoms = Atoms { vel: vec![DVec3::ZERO; frame.positions.len()], pos: frame.positions };
+        let index = crate::atoms::AtomIndex::build(&atoms, field.h_a, AtomLookup::Inverted);
+        let f = crate::field::Field::new(field, &index);
+        let area = crate::isosurface::reference_samples(&f, &atoms, 0.25 * field.h_a, 1, 0).area;
+        if !(area > 0.0) {
+            return Err(invalid("the first frame has no isosurface at iso 0.5".into()));
+        }
+        let surface: SurfaceParams =
+            toml::from_str(&format!("count = {count}\nspacing = {}", (area / count as f64).sqrt()))
+                .map_err(|e| invalid(e.to_string()))?;
+        let scene = Scene {
+            name: first.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            description: format!("{} particle files from {}", paths.len(), first.display()),
+            dt: 0.01,
+            seed: 0,
+            field,
+            surface,
+            lookup: AtomLookup::Inverted,
+            camera: None,
+            sph: None,
+            metaballs: None,
+            files: Some(FilesSpec { paths, fps }),
+        };
+        scene.validate().map_err(invalid)?;
+        Ok(scene)
     }
 
     /// Parses and validates TOML; `origin` names the source in errors.
@@ -223,6 +300,16 @@ impl Scene {
         if self.surface.count == 0 {
             return Err("surface.count must be at least 1".into());
         }
+        if let Some(f) = &self.files {
+            positive(f.fps, "files.fps")?;
+            if f.paths.is_empty() {
+                return Err("files.paths is empty".into());
+            }
+            if self.sph.is_some() || self.metaballs.is_some() {
+                return Err("give one atom source: [sph], [metaballs] or [files]".into());
+            }
+            return Ok(());
+        }
         match (&self.sph, &self.metaballs) {
             (Some(s), None) => {
                 positive(s.fluid.spacing, "sph.fluid.spacing")?;
@@ -240,7 +327,7 @@ impl Scene {
                 positive(m.period_max, "metaballs.period_max")
             }
             (Some(_), Some(_)) => Err("give either [sph] or [metaballs], not both".into()),
-            (None, None) => Err("give an atom source: [sph] or [metaballs]".into()),
+            (None, None) => Err("give an atom source: [sph], [metaballs] or [files]".into()),
         }
     }
 

@@ -136,9 +136,10 @@ impl SurfaceParams {
 }
 
 /// Initial placement (§7.4, end): an equal number of particles on a sphere of radius `radius` around
-/// every atom (the first `n mod m` atoms get one more), in polar coordinates with the height z and
-/// the angle θ both varying linearly over the particles of one atom (θ by the golden angle, which
-/// spreads them evenly).
+/// every atom, in polar coordinates with the height z and the angle θ both varying linearly over
+/// the particles of one atom (θ by the golden angle, which spreads them evenly). Where n is not a
+/// multiple of m, atom j gets ⌊(j+1)n/m⌋ − ⌊jn/m⌋ particles, so the extra ones (or, for n < m,
+/// the only ones) are spread evenly over the atom list rather than given to its first atoms.
 pub fn initial_placement(atoms: &Atoms, count: usize, radius: f64) -> Vec<DVec3> {
     let m = atoms.len();
     if m == 0 {
@@ -147,7 +148,7 @@ pub fn initial_placement(atoms: &Atoms, count: usize, radius: f64) -> Vec<DVec3>
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let mut out = Vec::with_capacity(count);
     for j in 0..m {
-        let k = count / m + usize::from(j < count % m);
+        let k = ((j + 1) * count) / m - (j * count) / m;
         for i in 0..k {
             let z = 1.0 - 2.0 * (i as f64 + 0.5) / k as f64;
             let r = (1.0 - z * z).sqrt();

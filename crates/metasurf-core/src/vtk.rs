@@ -1,0 +1,361 @@
+//! Reader for legacy VTK particle files (`# vtk DataFile Version 2.0–5.1`, ASCII or BINARY),
+//! as SPlisHSPlasH and splashsurf write them.
+//!
+//! How it works: the header is read line by line; each keyword announces how many values of which
+//! type follow, either as whitespace-separated text (ASCII) or as big-endian binary (BINARY). We
+//! read `POINTS` and every `POINT_DATA` array (`SCALARS`, `VECTORS`, `NORMALS`, `FIELD`), and skip
+//! cells and cell data by their declared sizes. Any mismatch (too few bytes, a count that differs
+//! from the point count, an unknown keyword or type) is an error that names the byte offset or
+//! the line, never a partial read. Written by hand: the crates that read VTK (`vtkio`) are far
+//! larger than this and do not report positions in errors.
+
+use glam::DVec3;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One frame of particles.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ParticleFrame {
+    pub positions: Vec<DVec3>,
+    /// Point arrays by name: (components, values row by row).
+    pub attributes: BTreeMap<String, (usize, Vec<f64>)>,
+}
+
+impl ParticleFrame {
+    /// A three-component array called `velocity`, `vel` or `v`, if present.
+    pub fn velocities(&self) -> Option<Vec<DVec3>> {
+        ["velocity", "vel", "v"].iter().find_map(|n| self.vectors(n))
+    }
+
+    /// The one-component array `id`, if present, as integers.
+    pub fn ids(&self) -> Option<Vec<u64>> {
+        let (c, v) = self.attributes.get("id")?;
+        (*c == 1).then(|| v.iter().map(|&x| x as u64).collect())
+    }
+
+    fn vectors(&self, name: &str) -> Option<Vec<DVec3>> {
+        let (c, v) = self.attributes.get(name)?;
+        (*c == 3).then(|| v.chunks_exact(3).map(|a| DVec3::new(a[0], a[1], a[2])).collect())
+    }
+}
+
+/// A reading error: the file, where in it, and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {place}: {message}")]
+pub struct VtkError {
+    pub path: String,
+    /// "line N" for header text, "byte N" for binary data.
+    pub place: String,
+    pub message: String,
+}
+
+/// Reads a legacy VTK file.
+pub fn read_vtk(path: &Path) -> Result<ParticleFrame, VtkError> {
+    let bytes = std::fs::read(path).map_err(|e| VtkError {
+        path: path.display().to_string(),
+        place: "open".into(),
+        message: e.to_string(),
+    })?;
+    parse_vtk(&bytes, &path.display().to_string())
+}
+
+struct Cursor<'a> {
+    b: &'a [u8],
+    at: usize,
+    line: usize,
+    name: &'a str,
+    binary: bool,
+}
+
+impl<'a> Cursor<'a> {
+    fn err(&self, message: impl Into<String>) -> VtkError {
+        VtkError {
+            path: self.name.into(),
+            place: format!("line {}", self.line),
+            message: message.into(),
+        }
+    }
+
+    /// An error in ASCII data: the line of byte `offset`.
+    fn err_text(&self, offset: usize, message: impl Into<String>) -> VtkError {
+        let line = 1 + self.b[..offset.min(self.b.len())].iter().filter(|&&c| c == b'\n').count();
+        VtkError { path: self.name.into(), place: format!("line {line}"), message: message.into() }
+    }
+
+    fn err_byte(&self, message: impl Into<String>) -> VtkError {
+        VtkError {
+            path: self.name.into(),
+            place: format!("byte {}", self.at),
+            message: message.into(),
+        }
+    }
+
+    /// The next non-empty text line, or None at the end.
+    fn line(&mut self) -> Option<String> {
+        while self.at < self.b.len() {
+            let end = self.b[self.at..]
+                .iter()
+                .position(|&c| c == b'\n')
+                .map_or(self.b.len(), |p| self.at + p);
+            let text = String::from_utf8_lossy(&self.b[self.at..end]).trim().to_string();
+            // Counted from the offset, since ASCII data and binary blocks span lines too.
+            self.line = 1 + self.b[..self.at].iter().filter(|&&c| c == b'\n').count();
+            self.at = (end + 1).min(self.b.len());
+            if !text.is_empty() {
+                return Some(text);
+            }
+        }
+        None
+    }
+
+    fn ascii_token(&mut self) -> Option<&'a [u8]> {
+        while self.at < self.b.len() && self.b[self.at].is_ascii_whitespace() {
+            self.at += 1;
+        }
+        let start = self.at;
+        while self.at < self.b.len() && !self.b[self.at].is_ascii_whitespace() {
+            self.at += 1;
+        }
+        (self.at > start).then(|| &self.b[start..self.at])
+    }
+
+    /// `n` values of VTK type `ty`, converted to f64.
+    fn values(&mut self, n: usize, ty: &str) -> Result<Vec<f64>, VtkError> {
+        let size = match ty {
+            "float" | "int" | "unsigned_int" | "vtktypeint32" => 4,
+            "double" | "long" | "unsigned_long" | "vtktypeint64" | "vtktypeuint64" => 8,
+            "short" | "unsigned_short" => 2,
+            "char" | "unsigned_char" | "bit" => 1,
+            _ => return Err(self.err(format!("unknown data type '{ty}'"))),
+        };
+        if !self.binary {
+            let mut out = Vec::with_capacity(n);
+            for k in 0..n {
+                let tok = self.ascii_token().ok_or_else(|| {
+                    self.err_text(self.at, format!("expected {n} values, file ends after {k}"))
+                })?;
+                let text = std::str::from_utf8(tok).unwrap_or("");
+                let start = self.at - tok.len();
+                let v = text
+                    .parse::<f64>()
+                    .map_err(|_| self.err_text(start, format!("'{text}' is not a number")))?;
+                out.push(v);
+            }
+            return Ok(out);
+        }
+        let need = n.checked_mul(size).ok_or_else(|| self.err("value count overflows"))?;
+        if self.b.len() - self.at < need {
+            return Err(self.err_byte(format!(
+                "{n} {ty} values need {need} bytes, only {} left",
+                self.b.len() - self.at
+            )));
+        }
+        let data = &self.b[self.at..self.at + need];
+        self.at += need;
+        let arr = |c: &[u8]| -> [u8; 8] {
+            let mut a = [0u8; 8];
+            a[..c.len()].copy_from_slice(c);
+            a
+        };
+        Ok(data
+            .chunks_exact(size)
+            .map(|c| {
+                let a = arr(c);
+                match ty {
+                    "float" => f32::from_be_bytes([a[0], a[1], a[2], a[3]]) as f64,
+                    "double" => f64::from_be_bytes(a),
+                    "int" | "vtktypeint32" => i32::from_be_bytes([a[0], a[1], a[2], a[3]]) as f64,
+                    "unsigned_int" => u32::from_be_bytes([a[0], a[1], a[2], a[3]]) as f64,
+                    "long" | "vtktypeint64" => i64::from_be_bytes(a) as f64,
+                    "unsigned_long" | "vtktypeuint64" => u64::from_be_bytes(a) as f64,
+                    "short" => i16::from_be_bytes([a[0], a[1]]) as f64,
+                    "unsigned_short" => u16::from_be_bytes([a[0], a[1]]) as f64,
+                    "char" => a[0] as i8 as f64,
+                    _ => a[0] as f64,
+                }
+            })
+            .collect())
+    }
+}
+
+fn number(c: &Cursor, words: &[&str], k: usize) -> Result<usize, VtkError> {
+    words
+        .get(k)
+        .and_then(|w| w.parse().ok())
+        .ok_or_else(|| c.err(format!("'{}' needs a count as word {}", words.join(" "), k + 1)))
+}
+
+fn word<'w>(c: &Cursor, words: &[&'w str], k: usize) -> Result<&'w str, VtkError> {
+    words
+        .get(k)
+        .copied()
+        .ok_or_else(|| c.err(format!("'{}' is missing word {}", words.join(" "), k + 1)))
+}
+
+/// Parses the bytes of a legacy VTK file; `name` is used in errors.
+pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
+    let mut c = Cursor { b: bytes, at: 0, line: 0, name, binary: false };
+    let magic = c.line().unwrap_or_default();
+    if !magic.starts_with("# vtk DataFile") {
+        return Err(c.err("not a legacy VTK file (no '# vtk DataFile' header)"));
+    }
+    c.line(); // title
+    match c.line().as_deref() {
+        Some("BINARY") => c.binary = true,
+        Some("ASCII") => {}
+        other => return Err(c.err(format!("expected ASCII or BINARY, found {other:?}"))),
+    }
+    let mut frame = ParticleFrame::default();
+    let mut n_points: Option<usize> = None;
+    let mut section_points = false;
+    let mut section_len = 0usize;
+    while let Some(line) = c.line() {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        match words[0] {
+            "DATASET" => {
+                let kind = word(&c, &words, 1)?;
+                if !matches!(kind, "UNSTRUCTURED_GRID" | "POLYDATA" | "STRUCTURED_GRID") {
+                    return Err(c.err(format!("dataset {kind} holds no particles")));
+                }
+            }
+            "POINTS" => {
+                let n = number(&c, &words, 1)?;
+                let v = c.values(3 * n, word(&c, &words, 2)?)?;
+                frame.positions = v.chunks_exact(3).map(|a| DVec3::new(a[0], a[1], a[2])).collect();
+                n_points = Some(n);
+            }
+            "CELLS" | "VERTICES" | "LINES" | "POLYGONS" => {
+                let (n, size) = (number(&c, &words, 1)?, number(&c, &words, 2)?);
+                // Version 5.x: OFFSETS and CONNECTIVITY arrays follow; 4.x: `size` ints.
+                let save = (c.at, c.line);
+                match c.line() {
+                    Some(l) if l.starts_with("OFFSETS") => {
+                        let ty = l.split_whitespace().nth(1).unwrap_or("vtktypeint64").to_string();
+                        c.values(n, &ty)?;
+                        let l2 = c.line().unwrap_or_default();
+                        let ty2 =
+                            l2.split_whitespace().nth(1).unwrap_or("vtktypeint64").to_string();
+                        if !l2.starts_with("CONNECTIVITY") {
+                            return Err(c.err("expected CONNECTIVITY after OFFSETS"));
+                        }
+                        c.values(size, &ty2)?;
+                    }
+                    _ => {
+                        (c.at, c.line) = save;
+                        c.values(size, "int")?;
+                    }
+                }
+            }
+            "CELL_TYPES" => {
+                let n = number(&c, &words, 1)?;
+                c.values(n, "int")?;
+            }
+            "POINT_DATA" | "CELL_DATA" => {
+                section_points = words[0] == "POINT_DATA";
+                section_len = number(&c, &words, 1)?;
+                if section_points && Some(section_len) != n_points {
+                    return Err(c.err(format!("POINT_DATA {section_len} but {n_points:?} points")));
+                }
+            }
+            "SCALARS" | "VECTORS" | "NORMALS" => {
+                let name = word(&c, &words, 1)?.to_string();
+                let ty = word(&c, &words, 2)?.to_string();
+                let comps = if words[0] == "SCALARS" {
+                    words.get(3).and_then(|w| w.parse().ok()).unwrap_or(1)
+                } else {
+                    3
+                };
+                if words[0] == "SCALARS" {
+                    match c.line() {
+                        Some(l) if l.starts_with("LOOKUP_TABLE") => {}
+                        other => {
+                            return Err(c.err(format!("expected LOOKUP_TABLE, found {other:?}")))
+                        }
+                    }
+                }
+                let v = c.values(comps * section_len, &ty)?;
+                if section_points {
+                    frame.attributes.insert(name, (comps, v));
+                }
+            }
+            "FIELD" => {
+                let arrays = number(&c, &words, 2)?;
+                for _ in 0..arrays {
+                    let l = c.line().ok_or_else(|| c.err("file ends inside FIELD"))?;
+                    let w: Vec<&str> = l.split_whitespace().collect();
+                    let (comps, tuples) = (number(&c, &w, 1)?, number(&c, &w, 2)?);
+                    let v = c.values(comps * tuples, word(&c, &w, 3)?)?;
+                    if section_points {
+                        if tuples != section_len {
+                            return Err(c.err(format!(
+                                "array {} has {tuples} tuples, {section_len} points",
+                                w[0]
+                            )));
+                        }
+                        frame.attributes.insert(w[0].to_string(), (comps, v));
+                    }
+                }
+            }
+            "METADATA" => {
+                // Skip to the blank line that ends the block.
+                while c.at < bytes.len() {
+                    let end = bytes[c.at..]
+                        .iter()
+                        .position(|&b| b == b'\n')
+                        .map_or(bytes.len(), |p| c.at + p);
+                    let blank = bytes[c.at..end].iter().all(|b| b.is_ascii_whitespace());
+                    c.at = (end + 1).min(bytes.len());
+                    if blank {
+                        break;
+                    }
+                }
+            }
+            "LOOKUP_TABLE" | "COLOR_SCALARS" | "TEXTURE_COORDINATES" | "TENSORS" => {
+                return Err(c.err(format!("'{}' is not supported here", words[0])));
+            }
+            other => return Err(c.err(format!("unknown keyword '{other}'"))),
+        }
+    }
+    if n_points.is_none() {
+        return Err(c.err("no POINTS section"));
+    }
+    if frame.positions.iter().any(|p| !p.is_finite()) {
+        return Err(c.err("POINTS holds a value that is not finite"));
+    }
+    Ok(frame)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ascii_file_with_point_data() {
+        let src = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 2 3\n\
+                   POINT_DATA 2\nVECTORS velocity double\n1 0 0 0 1 0\nSCALARS id int 1\nLOOKUP_TABLE default\n7 9\n";
+        let f = parse_vtk(src.as_bytes(), "a.vtk").expect("parses");
+        assert_eq!(f.positions, vec![DVec3::ZERO, DVec3::new(1.0, 2.0, 3.0)]);
+        assert_eq!(f.velocities(), Some(vec![DVec3::X, DVec3::Y]));
+        assert_eq!(f.ids(), Some(vec![7, 9]));
+    }
+
+    #[test]
+    fn truncated_binary_names_the_byte() {
+        let mut b =
+            b"# vtk DataFile Version 4.1\nt\nBINARY\nDATASET UNSTRUCTURED_GRID\nPOINTS 2 float\n"
+                .to_vec();
+        b.extend_from_slice(&[0u8; 20]);
+        let e = parse_vtk(&b, "t.vtk").expect_err("too short").to_string();
+        assert!(e.starts_with("t.vtk: byte 77: 6 float values need 24 bytes, only 20 left"), "{e}");
+    }
+
+    #[test]
+    fn bad_text_names_the_line() {
+        let src = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 x\n";
+        let e = parse_vtk(src.as_bytes(), "b.vtk").expect_err("bad").to_string();
+        assert!(e.contains("b.vtk: line 6") && e.contains("'x' is not a number"), "{e}");
+        let src = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\nWHATEVER 3\n";
+        let e = parse_vtk(src.as_bytes(), "c.vtk").expect_err("bad").to_string();
+        assert!(e.contains("c.vtk: line 7: unknown keyword 'WHATEVER'"), "{e}");
+    }
+}

@@ -1,0 +1,89 @@
+//! Real SPH frames from ../shared/data (SPlisHSPlasH and splashsurf samples): reading them and
+//! running the surface particles on them.
+
+use metasurf_core::scene::Scene;
+use metasurf_core::sim::Simulation;
+use metasurf_core::vtk::read_vtk;
+use std::path::PathBuf;
+
+/// `../shared/data` beside the checkout (or `METASURF_DATA`). Missing data fails the test: it is
+/// part of the project's test inputs, not optional.
+fn data() -> PathBuf {
+    let dir = std::env::var_os("METASURF_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    assert!(dir.is_dir(), "test data not found at {} (set METASURF_DATA)", dir.display());
+    dir
+}
+
+#[test]
+fn every_shared_vtk_file_reads_with_its_documented_count() {
+    let d = data();
+    let cases = [
+        ("splashsurf/cube_8_particles.vtk", 8),
+        ("splashsurf/cube_2366_particles.vtk", 2366),
+        ("splashsurf/double_dam_break_frame_26_4732_particles.vtk", 4732),
+        ("splashsurf/hilbert2_7954_particles.vtk", 7954),
+    ];
+    for (file, n) in cases {
+        let f = read_vtk(&d.join(file)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(f.positions.len(), n, "{file}");
+        assert!(f.positions.iter().all(|p| p.is_finite()));
+    }
+    for k in [1, 5, 10, 15, 20, 26] {
+        let path = d.join(format!("splishsplash-dambreak-r0.02/vtk/ParticleData_Fluid_{k}.vtk"));
+        let f = read_vtk(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(f.positions.len(), 13_824);
+        let v = f.velocities().expect("SPlisHSPlasH writes velocity");
+        assert_eq!(v.len(), 13_824);
+        let mut ids = f.ids().expect("SPlisHSPlasH writes id");
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), 13_824, "ids are unique");
+        let (_, rho) = &f.attributes["density"];
+        // Rest density 1000: interior particles near it, free-surface and splash ones lower.
+        let max = rho.iter().copied().fold(0.0, f64::max);
+        assert!(
+            rho.iter().all(|r| *r > 100.0) && (950.0..1200.0).contains(&max),
+            "densities, max {max}"
+        );
+        if k == 1 {
+            // Frame 1 of a dam break: the fluid is still a block at rest (nearly).
+            assert!(v.iter().map(|v| v.length()).fold(0.0, f64::max) < 1.0);
+        }
+    }
+}
+
+#[test]
+fn a_truncated_file_is_an_error_naming_the_byte() {
+    let src = data().join("splashsurf/cube_2366_particles.vtk");
+    let bytes = std::fs::read(&src).expect("read");
+    let path = std::env::temp_dir().join(format!("metasurf-truncated-{}.vtk", std::process::id()));
+    std::fs::write(&path, &bytes[..bytes.len() / 3]).expect("write");
+    let e = read_vtk(&path).expect_err("truncated").to_string();
+    std::fs::remove_file(&path).ok();
+    assert!(e.contains("metasurf-truncated") && e.contains("byte") && e.contains("only"), "{e}");
+}
+
+#[test]
+fn surface_particles_follow_the_splishsplash_dam_break() {
+    let d = data().join("splishsplash-dambreak-r0.02/vtk");
+    let paths = [1, 5].map(|k| d.join(format!("ParticleData_Fluid_{k}.vtk"))).to_vec();
+    // Frames 1 and 5 of a 25 fps export are 0.16 s apart.
+    let scene = Scene::from_files(paths, 25.0 / 4.0, 4096, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        (scene.field.h_a - 0.08).abs() < 1e-3,
+        "median spacing is 2 × radius 0.02: h_a {}",
+        scene.field.h_a
+    );
+    let mut sim = Simulation::new(scene).expect("builds");
+    for _ in 0..16 {
+        sim.step();
+    }
+    let m = sim.metrics();
+    eprintln!("{m:?}");
+    assert_eq!(m.count, 4096);
+    assert!(sim.surface.pos.iter().all(|p| p.is_finite()));
+    assert!(m.adherence_rms < 0.01, "adherence {}", m.adherence_rms);
+    assert_eq!(m.off_surface, 0);
+}
