@@ -162,6 +162,10 @@ struct Frame {
     metrics: Metrics,
     dispersed: u64,
     rescued: u64,
+    /// Last atom-hash construction: time (ms), pool size, mean bucket length.
+    hash_build_ms: Option<f64>,
+    hash_pool_size: Option<usize>,
+    hash_mean_bucket: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -232,6 +236,9 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
             metrics: sim.metrics(),
             dispersed: sim.dispersed_total,
             rescued: sim.rescued_total,
+            hash_build_ms: sim.last_hash.map(|h| h.build_time.as_secs_f64() * 1e3),
+            hash_pool_size: sim.last_hash.map(|h| h.pool_size),
+            hash_mean_bucket: sim.last_hash.map(|h| h.mean_bucket_len),
         };
         if let Some(dir) = &args.export {
             export_frame(dir, frames.len(), sim)?;
@@ -325,6 +332,16 @@ fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Resu
             f.dispersed,
             f.rescued,
             m.area
+        )?;
+    }
+    if let Some(h) = sim.last_hash {
+        writeln!(
+            out,
+            "atom lookup {:?}: last build {:.2} ms, pool {} elements, {:.1} per occupied bucket",
+            s.lookup,
+            h.build_time.as_secs_f64() * 1e3,
+            h.pool_size,
+            h.mean_bucket_len
         )?;
     }
     Ok(())

@@ -22,7 +22,7 @@ pub struct Mesh {
 
 impl Mesh {
     pub fn area(&self) -> f64 {
-        self.triangles.iter().map(|t| triangle_area(t)).sum()
+        self.triangles.iter().map(triangle_area).sum()
     }
 }
 
@@ -112,7 +112,8 @@ fn tetrahedron(v: [(DVec3, f64); 4], level: f64, out: &mut Vec<[DVec3; 3]>) {
         let t = (level - a.1) / (b.1 - a.1);
         a.0 + (b.0 - a.0) * t
     };
-    let (ins, outs): (Vec<&(DVec3, f64)>, Vec<&(DVec3, f64)>) = v.iter().partition(|x| x.1 > level);
+    type Corners<'a> = Vec<&'a (DVec3, f64)>;
+    let (ins, outs): (Corners, Corners) = v.iter().partition(|x| x.1 > level);
     match (ins.len(), outs.len()) {
         (1, 3) | (3, 1) => {
             let (one, three) = if ins.len() == 1 { (ins[0], &outs) } else { (outs[0], &ins) };

@@ -144,6 +144,8 @@ pub struct Simulation {
     /// Dispersion and rescue moves summed over all steps.
     pub dispersed_total: u64,
     pub rescued_total: u64,
+    /// Construction cost of the last atom hash (None for brute force).
+    pub last_hash: Option<crate::hash::BuildStats>,
 }
 
 impl Simulation {
@@ -159,6 +161,7 @@ impl Simulation {
             steps: 0,
             dispersed_total: 0,
             rescued_total: 0,
+            last_hash: None,
         })
     }
 
@@ -178,6 +181,9 @@ impl Simulation {
     pub fn step(&mut self) {
         let dt = self.scene.dt;
         let index = self.index();
+        if let AtomIndex::Hash(h) = &index {
+            self.last_hash = Some(h.stats);
+        }
         let field = Field::new(self.scene.field, &index);
         self.surface.step(&field, dt);
         self.source.step(dt);

@@ -255,12 +255,12 @@ pub fn resolve_walls(container: &Container, x: &mut DVec3, v: &mut DVec3, restit
         if *x < lo {
             *x = lo;
             if *v < 0.0 {
-                *v = -restitution * *v;
+                *v *= -restitution;
             }
         } else if *x > hi {
             *x = hi;
             if *v > 0.0 {
-                *v = -restitution * *v;
+                *v *= -restitution;
             }
         }
     };
