@@ -68,6 +68,10 @@ struct SimulateArgs {
     /// Turn global dispersion (§7.4) off: repulsion alone spreads the particles.
     #[arg(long, help_heading = "Method")]
     no_dispersion: bool,
+    /// Fill holes every S seconds: uncovered points of the true surface get the densest particles
+    /// (an extension for surfaces that split off; 0 = off, the scene's setting by default).
+    #[arg(long, value_name = "S", help_heading = "Method")]
+    fill_interval: Option<f64>,
     /// Override the number of surface particles (the spacing scales to cover the same area).
     #[arg(long, help_heading = "Method")]
     particles: Option<usize>,
@@ -162,6 +166,7 @@ struct Frame {
     metrics: Metrics,
     dispersed: u64,
     rescued: u64,
+    filled: u64,
     /// Last atom-hash construction: time (ms), pool size, mean bucket length.
     hash_build_ms: Option<f64>,
     hash_pool_size: Option<usize>,
@@ -195,6 +200,12 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
     }
     if let Some(n) = args.particles {
         scene.surface = scene.surface.with_count(n);
+    }
+    if let Some(f) = args.fill_interval {
+        if !(f >= 0.0) {
+            bail!("--fill-interval must be zero or positive");
+        }
+        scene.surface.fill_interval = f;
     }
     if let Some(l) = args.lookup {
         scene.lookup = l;
@@ -236,6 +247,7 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
             metrics: sim.metrics(),
             dispersed: sim.dispersed_total,
             rescued: sim.rescued_total,
+            filled: sim.filled_total,
             hash_build_ms: sim.last_hash.map(|h| h.build_time.as_secs_f64() * 1e3),
             hash_pool_size: sim.last_hash.map(|h| h.pool_size),
             hash_mean_bucket: sim.last_hash.map(|h| h.mean_bucket_len),

@@ -218,8 +218,10 @@ impl Scene {
 
     /// A scene over particle files with settings derived from the data: the atom spacing d_a is
     /// the median nearest-neighbour distance of the first frame; h_a = `smoothing` · d_a,
-    /// s_a = d_a³ (so F ≈ 1 inside the fluid) and iso = 0.5; `count` surface particles at the
-    /// spacing that covers the first frame's isosurface area.
+    /// s_a = d_a³ (so F ≈ 1 inside the fluid) and iso = 0.5. The `count` surface particles get
+    /// the spacing that covers the largest isosurface area among up to 8 evenly chosen frames, so
+    /// the splats still cover the surface when it grows (a dam break more than doubles it), and
+    /// hole filling every 0.1 s.
     pub fn from_files(
         paths: Vec<PathBuf>,
         fps: f64,
@@ -243,16 +245,30 @@ impl Scene {
             return Err(invalid("particles coincide: the median neighbour distance is 0".into()));
         }
         let field = FieldParams { h_a: smoothing * d_a, s_a: d_a.powi(3), iso: 0.5 };
-        let atoms = Atoms { vel: vec![DVec3::ZERO; frame.positions.len()], pos: frame.positions };
-        let index = crate::atoms::AtomIndex::build(&atoms, field.h_a, AtomLookup::Inverted);
-        let f = crate::field::Field::new(field, &index);
-        let area = crate::isosurface::reference_samples(&f, &atoms, 0.25 * field.h_a, 1, 0).area;
-        if !(area > 0.0) {
-            return Err(invalid("the first frame has no isosurface at iso 0.5".into()));
+        let samples = paths.len().min(8);
+        let mut area: f64 = 0.0;
+        for k in 0..samples {
+            let path = &paths[k * (paths.len() - 1) / (samples - 1).max(1)];
+            let pos = if k == 0 {
+                frame.positions.clone()
+            } else {
+                crate::vtk::read_vtk(path)?.positions
+            };
+            let atoms = Atoms { vel: vec![DVec3::ZERO; pos.len()], pos };
+            let index = crate::atoms::AtomIndex::build(&atoms, field.h_a, AtomLookup::Inverted);
+            let f = crate::field::Field::new(field, &index);
+            area = area
+                .max(crate::isosurface::reference_samples(&f, &atoms, 0.25 * field.h_a, 1, 0).area);
         }
-        let surface: SurfaceParams =
-            toml::from_str(&format!("count = {count}\nspacing = {}", (area / count as f64).sqrt()))
-                .map_err(|e| invalid(e.to_string()))?;
+        if !(area > 0.0) {
+            return Err(invalid("the frames have no isosurface at iso 0.5".into()));
+        }
+        // Hole filling on: real data splits off droplets that dispersion cannot reach.
+        let surface: SurfaceParams = toml::from_str(&format!(
+            "count = {count}\nspacing = {}\nfill_interval = 0.1",
+            (area / count as f64).sqrt()
+        ))
+        .map_err(|e| invalid(e.to_string()))?;
         let scene = Scene {
             name: first.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
             description: format!("{} particle files from {}", paths.len(), first.display()),

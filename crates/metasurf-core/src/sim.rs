@@ -146,6 +146,8 @@ pub struct Simulation {
     pub rescued_total: u64,
     /// Construction cost of the last atom hash (None for brute force).
     pub last_hash: Option<crate::hash::BuildStats>,
+    /// Particles moved by hole filling, summed over all steps.
+    pub filled_total: u64,
 }
 
 impl Simulation {
@@ -162,6 +164,7 @@ impl Simulation {
             dispersed_total: 0,
             rescued_total: 0,
             last_hash: None,
+            filled_total: 0,
         })
     }
 
@@ -186,11 +189,36 @@ impl Simulation {
         }
         let field = Field::new(self.scene.field, &index);
         self.surface.step(&field, dt);
+        let every = self.scene.surface.fill_interval;
+        if every > 0.0 && ((self.time + dt) / every).floor() > (self.time / every).floor() {
+            self.filled_total += self.fill_holes(&field) as u64;
+        }
         self.source.step(dt);
         self.dispersed_total += self.surface.last.dispersed as u64;
         self.rescued_total += self.surface.last.rescued as u64;
         self.time += dt;
         self.steps += 1;
+    }
+
+    /// One hole-filling pass (see [`crate::surface::SurfaceParams::fill_interval`]): reference
+    /// points, half as many as particles, and those no particle covers.
+    fn fill_holes(&mut self, field: &Field) -> usize {
+        let h_a = self.scene.field.h_a;
+        let seed = self.scene.seed ^ 0x6f11 ^ self.steps as u32;
+        let n = (self.surface.len() / 2).max(64);
+        let refs = crate::isosurface::reference_samples(field, self.atoms(), 0.25 * h_a, n, seed);
+        let radius = self.scene.surface.splat_radius();
+        let grid = crate::grid::PointGrid::build(&self.surface.pos, radius);
+        let uncovered: Vec<_> = refs
+            .points
+            .into_iter()
+            .filter(|x| {
+                let mut covered = false;
+                grid.for_each_within(*x, radius, |_, _, _| covered = true);
+                !covered
+            })
+            .collect();
+        self.surface.fill_holes(&uncovered, h_a)
     }
 
     pub fn metric_settings(&self) -> MetricSettings {

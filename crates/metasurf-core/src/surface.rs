@@ -74,6 +74,12 @@ pub struct SurfaceParams {
     /// Distance from the surface (units of h_a) beyond which a particle is rescued.
     #[serde(default = "defaults::rescue_distance")]
     pub rescue_distance: f64,
+    /// Hole filling (not in the chapter; 0 = off): every `fill_interval` seconds, points of the
+    /// true isosurface with no particle within the splat radius each receive the particle of
+    /// highest σ. This gives particles to surface parts that have none, such as newly split-off
+    /// droplets, which dispersion cannot reach (the chapter's §7.7 names this weakness).
+    #[serde(default)]
+    pub fill_interval: f64,
 }
 
 mod defaults {
@@ -105,6 +111,9 @@ mod defaults {
         0.5
     }
 }
+
+/// At most this fraction of the particles moves in one hole-filling pass.
+pub const FILL_MAX_FRACTION: f64 = 0.02;
 
 impl SurfaceParams {
     pub fn h_p(&self) -> f64 {
@@ -463,6 +472,38 @@ impl SurfaceParticles {
             self.moved[i] = true;
         }
         stats
+    }
+}
+
+impl SurfaceParticles {
+    /// Hole filling: moves the densest on-surface particles onto `uncovered` surface points (each
+    /// already on F = iso), skipping points within the splat radius of one already filled, at
+    /// most [`FILL_MAX_FRACTION`] of the particles. Returns how many moved.
+    pub fn fill_holes(&mut self, uncovered: &[DVec3], h_a: f64) -> usize {
+        let max = ((self.len() as f64 * FILL_MAX_FRACTION) as usize).max(1);
+        let r2 = self.params.splat_radius().powi(2);
+        let mut placed: Vec<DVec3> = Vec::new();
+        // Spread the choice over the list (reference points come in mesh order, i.e. clustered).
+        let stride = (uncovered.len() / max).max(1);
+        for k in 0..stride {
+            for x in uncovered.iter().skip(k).step_by(stride) {
+                if placed.len() >= max {
+                    break;
+                }
+                if placed.iter().all(|p| (*p - *x).length_squared() >= r2) {
+                    placed.push(*x);
+                }
+            }
+        }
+        let mut donors: Vec<usize> = (0..self.len()).filter(|&i| self.on_surface(i, h_a)).collect();
+        donors.sort_by(|&a, &b| self.sigma[b].total_cmp(&self.sigma[a]));
+        let moves = placed.len().min(donors.len());
+        for (x, &i) in placed.iter().zip(&donors).take(moves) {
+            self.pos[i] = *x;
+            self.d_rep[i] = DVec3::ZERO;
+            self.vel[i] = DVec3::ZERO;
+        }
+        moves
     }
 }
 

@@ -303,3 +303,58 @@ fn vanishing_gradient_neither_blows_up_nor_loses_the_particle() {
         );
     }
 }
+
+#[test]
+fn hole_filling_gives_particles_to_a_component_that_has_none() {
+    // Two separate one-atom spheres; all particles start on the first. Dispersion and repulsion
+    // never reach the second (the chapter's §7.7 weakness); hole filling does.
+    let iso = 315.0 / (64.0 * std::f64::consts::PI) * 0.75f64.powi(3); // radius 0.5 at h = 1
+    let fp = FieldParams { h_a: 1.0, s_a: 1.0, iso };
+    let atoms = Atoms { pos: vec![DVec3::ZERO, DVec3::X * 3.0], vel: vec![DVec3::ZERO; 2] };
+    let index = AtomIndex::build(&atoms, 1.0, AtomLookup::Inverted);
+    let field = Field::new(fp, &index);
+    let only_first = Atoms { pos: vec![DVec3::ZERO], vel: vec![DVec3::ZERO] };
+    let n = 1000;
+    let pos = initial_placement(&only_first, n, 0.5);
+    let mut surf = SurfaceParticles::from_positions(
+        surface_params(n, (2.0 * std::f64::consts::PI / n as f64).sqrt()),
+        pos,
+        seed(),
+    );
+    for _ in 0..20 {
+        surf.step(&field, 0.01);
+    }
+    let r = surf.params.splat_radius();
+    let refs = metasurf_core::isosurface::reference_samples(&field, &atoms, 0.1, 4000, seed());
+    let uncovered: Vec<DVec3> = refs
+        .points
+        .iter()
+        .copied()
+        .filter(|x| surf.pos.iter().all(|p| (*p - *x).length() >= r))
+        .collect();
+    assert!(
+        uncovered.iter().all(|x| (*x - DVec3::X * 3.0).length() < 0.51),
+        "only the second sphere is bare"
+    );
+    assert!(
+        uncovered.len() > 1500,
+        "about half the reference points are bare: {}",
+        uncovered.len()
+    );
+    let densest = surf.sigma.iter().copied().fold(0.0, f64::max);
+    let before = surf.pos.clone();
+    let moved = surf.fill_holes(&uncovered, 1.0);
+    assert_eq!(moved, (n as f64 * metasurf_core::surface::FILL_MAX_FRACTION) as usize);
+    let changed: Vec<usize> = (0..n).filter(|&i| surf.pos[i] != before[i]).collect();
+    assert_eq!(changed.len(), moved);
+    for (a, &i) in changed.iter().enumerate() {
+        assert!(
+            ((surf.pos[i] - DVec3::X * 3.0).length() - 0.5).abs() < 1e-6,
+            "moved onto the second sphere"
+        );
+        for &j in &changed[a + 1..] {
+            assert!((surf.pos[i] - surf.pos[j]).length() >= r, "filled points are a splat apart");
+        }
+    }
+    assert!(changed.iter().any(|&i| surf.sigma[i] == densest), "the densest particle is a donor");
+}
