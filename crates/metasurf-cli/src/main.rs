@@ -46,8 +46,9 @@ struct SimulateArgs {
     /// A built-in scene name or a path to a scene TOML file.
     #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
     scene: String,
-    /// Particle files (legacy VTK, e.g. SPlisHSPlasH's ParticleData_*.vtk), one per frame, taken in
-    /// the order of the number in their names. The field settings are derived from the data.
+    /// Particle files, one per frame: legacy VTK (.vtk) or BGEO (.bgeo, .bgeo.gz), as
+    /// SPlisHSPlasH and partio write them, taken in the order of the number in their names. The
+    /// field settings are derived from the data.
     #[arg(long, num_args = 1.., value_name = "FILE", help_heading = "Input files")]
     input: Vec<PathBuf>,
     /// Frames per second of the --input sequence.

@@ -25,6 +25,7 @@
 
 pub mod atoms;
 pub mod field;
+pub mod formats;
 pub mod grid;
 pub mod hash;
 pub mod isosurface;
@@ -37,6 +38,5 @@ pub mod scene;
 pub mod sim;
 pub mod sph;
 pub mod surface;
-pub mod vtk;
 
 pub use glam::DVec3;

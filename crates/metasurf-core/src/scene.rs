@@ -41,7 +41,7 @@ pub enum SceneError {
     #[error("invalid scene {origin}: {message}")]
     Invalid { origin: String, message: String },
     #[error(transparent)]
-    File(#[from] crate::vtk::VtkError),
+    File(#[from] crate::formats::FormatError),
 }
 
 fn builtin_names() -> String {
@@ -231,7 +231,7 @@ impl Scene {
         let origin = paths.first().map(|p| p.display().to_string()).unwrap_or_default();
         let invalid = |message: String| SceneError::Invalid { origin: origin.clone(), message };
         let first = paths.first().ok_or_else(|| invalid("no input files".into()))?;
-        let frame = crate::vtk::read_vtk(first)?;
+        let frame = crate::formats::read(first)?;
         if frame.positions.len() < 2 {
             return Err(invalid("the first frame has fewer than two particles".into()));
         }
@@ -252,7 +252,7 @@ impl Scene {
             let pos = if k == 0 {
                 frame.positions.clone()
             } else {
-                crate::vtk::read_vtk(path)?.positions
+                crate::formats::read(path)?.positions
             };
             let atoms = Atoms { vel: vec![DVec3::ZERO; pos.len()], pos };
             let index = crate::atoms::AtomIndex::build(&atoms, field.h_a, AtomLookup::Inverted);

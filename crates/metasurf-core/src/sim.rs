@@ -39,7 +39,7 @@ impl FrameSequence {
         let mut frames = Vec::new();
         let mut ids = Vec::new();
         for p in paths {
-            let f = crate::vtk::read_vtk(p)?;
+            let f = crate::formats::read(p)?;
             let vel = f.velocities().unwrap_or_else(|| vec![glam::DVec3::ZERO; f.positions.len()]);
             let mut atoms = Atoms { pos: f.positions.clone(), vel };
             // Sort by id so that particle k is the same particle in every frame.

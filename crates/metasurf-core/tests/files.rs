@@ -1,9 +1,9 @@
 //! Real SPH frames from ../shared/data (SPlisHSPlasH and splashsurf samples): reading them and
 //! running the surface particles on them.
 
+use metasurf_core::formats::read as read_particles;
 use metasurf_core::scene::Scene;
 use metasurf_core::sim::Simulation;
-use metasurf_core::vtk::read_vtk;
 use std::path::PathBuf;
 
 /// `../shared/data` beside the checkout (or `METASURF_DATA`). Missing data fails the test: it is
@@ -26,13 +26,13 @@ fn every_shared_vtk_file_reads_with_its_documented_count() {
         ("splashsurf/hilbert2_7954_particles.vtk", 7954),
     ];
     for (file, n) in cases {
-        let f = read_vtk(&d.join(file)).unwrap_or_else(|e| panic!("{e}"));
+        let f = read_particles(&d.join(file)).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(f.positions.len(), n, "{file}");
         assert!(f.positions.iter().all(|p| p.is_finite()));
     }
     for k in [1, 5, 10, 15, 20, 26] {
         let path = d.join(format!("splishsplash-dambreak-r0.02/vtk/ParticleData_Fluid_{k}.vtk"));
-        let f = read_vtk(&path).unwrap_or_else(|e| panic!("{e}"));
+        let f = read_particles(&path).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(f.positions.len(), 13_824);
         let v = f.velocities().expect("SPlisHSPlasH writes velocity");
         assert_eq!(v.len(), 13_824);
@@ -60,7 +60,7 @@ fn a_truncated_file_is_an_error_naming_the_byte() {
     let bytes = std::fs::read(&src).expect("read");
     let path = std::env::temp_dir().join(format!("metasurf-truncated-{}.vtk", std::process::id()));
     std::fs::write(&path, &bytes[..bytes.len() / 3]).expect("write");
-    let e = read_vtk(&path).expect_err("truncated").to_string();
+    let e = read_particles(&path).expect_err("truncated").to_string();
     std::fs::remove_file(&path).ok();
     assert!(e.contains("metasurf-truncated") && e.contains("byte") && e.contains("only"), "{e}");
 }
@@ -86,4 +86,34 @@ fn surface_particles_follow_the_splishsplash_dam_break() {
     assert!(sim.surface.pos.iter().all(|p| p.is_finite()));
     assert!(m.adherence_rms < 0.01, "adherence {}", m.adherence_rms);
     assert_eq!(m.off_surface, 0);
+}
+
+#[test]
+fn bgeo_and_vtk_exports_of_the_same_frames_agree_exactly() {
+    let d = data();
+    let f = read_particles(&d.join("splashsurf/dam_break_frame_23_24389_particles.bgeo"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(f.positions.len(), 24_389);
+    for k in [1, 10, 26] {
+        let dir = d.join("splishsplash-dambreak-r0.02");
+        let b = read_particles(&dir.join(format!("bgeo/ParticleData_Fluid_{k}.bgeo")))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let v = read_particles(&dir.join(format!("vtk/ParticleData_Fluid_{k}.vtk")))
+            .unwrap_or_else(|e| panic!("{e}"));
+        // Both hold the f32 values SPlisHSPlasH computed; match particles by id.
+        let (bi, vi) = (b.ids().expect("bgeo ids"), v.ids().expect("vtk ids"));
+        let mut by_id = std::collections::HashMap::new();
+        for (n, id) in vi.iter().enumerate() {
+            by_id.insert(*id, n);
+        }
+        let (bv, vv) =
+            (b.velocities().expect("bgeo velocity"), v.velocities().expect("vtk velocity"));
+        assert_eq!(bi.len(), vi.len());
+        for (n, id) in bi.iter().enumerate() {
+            let m = by_id[id];
+            assert_eq!(b.positions[n], v.positions[m], "frame {k}, id {id}");
+            assert_eq!(bv[n], vv[m]);
+            assert_eq!(b.attributes["density"].1[n], v.attributes["density"].1[m]);
+        }
+    }
 }

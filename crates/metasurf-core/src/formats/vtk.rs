@@ -9,45 +9,9 @@
 //! the line, never a partial read. Written by hand: the crates that read VTK (`vtkio`) are far
 //! larger than this and do not report positions in errors.
 
+use super::{FormatError as VtkError, ParticleFrame};
 use glam::DVec3;
-use std::collections::BTreeMap;
 use std::path::Path;
-
-/// One frame of particles.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct ParticleFrame {
-    pub positions: Vec<DVec3>,
-    /// Point arrays by name: (components, values row by row).
-    pub attributes: BTreeMap<String, (usize, Vec<f64>)>,
-}
-
-impl ParticleFrame {
-    /// A three-component array called `velocity`, `vel` or `v`, if present.
-    pub fn velocities(&self) -> Option<Vec<DVec3>> {
-        ["velocity", "vel", "v"].iter().find_map(|n| self.vectors(n))
-    }
-
-    /// The one-component array `id`, if present, as integers.
-    pub fn ids(&self) -> Option<Vec<u64>> {
-        let (c, v) = self.attributes.get("id")?;
-        (*c == 1).then(|| v.iter().map(|&x| x as u64).collect())
-    }
-
-    fn vectors(&self, name: &str) -> Option<Vec<DVec3>> {
-        let (c, v) = self.attributes.get(name)?;
-        (*c == 3).then(|| v.chunks_exact(3).map(|a| DVec3::new(a[0], a[1], a[2])).collect())
-    }
-}
-
-/// A reading error: the file, where in it, and what is wrong.
-#[derive(Debug, thiserror::Error)]
-#[error("{path}: {place}: {message}")]
-pub struct VtkError {
-    pub path: String,
-    /// "line N" for header text, "byte N" for binary data.
-    pub place: String,
-    pub message: String,
-}
 
 /// Reads a legacy VTK file.
 pub fn read_vtk(path: &Path) -> Result<ParticleFrame, VtkError> {
