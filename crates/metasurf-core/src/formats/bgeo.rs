@@ -137,9 +137,9 @@ pub fn parse_bgeo(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError
     let data = r.take(need, &format!("{points} points of {} bytes", width * 4))?;
     let word = |k: usize| [data[4 * k], data[4 * k + 1], data[4 * k + 2], data[4 * k + 3]];
     let f = |k: usize| f32::from_be_bytes(word(k)) as f64;
-    let mut frame = ParticleFrame::default();
-    frame.positions =
+    let positions =
         (0..points).map(|p| DVec3::new(f(p * width), f(p * width + 1), f(p * width + 2))).collect();
+    let mut frame = ParticleFrame { positions, ..ParticleFrame::default() };
     let mut offset = 4;
     for (attr, size, is_int) in defs {
         let mut values = Vec::with_capacity(points * size);
