@@ -96,7 +96,7 @@ impl HashParams {
         (x.clamp(lo, hi) - x).length_squared()
     }
 
-    /// The distinct buckets of every cell that a sphere overlaps, in first-seen order.
+    /// The distinct buckets of every cell that a sphere overlaps, in increasing order.
     fn buckets_overlapping(&self, centre: DVec3, radius: f64, out: &mut Vec<u32>) {
         out.clear();
         let lo = self.cell_of(centre - DVec3::splat(radius));
@@ -107,14 +107,13 @@ impl HashParams {
                 for cx in lo[0]..=hi[0] {
                     let c = [cx, cy, cz];
                     if self.cell_dist2(c, centre) < r2 {
-                        let b = self.hash_cell(c);
-                        if !out.contains(&b) {
-                            out.push(b);
-                        }
+                        out.push(self.hash_cell(c));
                     }
                 }
             }
         }
+        out.sort_unstable();
+        out.dedup();
     }
 }
 

@@ -172,7 +172,8 @@ impl SphFluid {
         let p = &self.params;
         let h = p.h();
         let (poly, spiky, visc) = (Poly6::new(h), Spiky::new(h), ViscosityLaplacian::new(h));
-        let grid = PointGrid::build(&self.atoms.pos, h);
+        // Cells of h/2: a query tests 5³ half cells, ~40% fewer candidates than 3³ cells of h.
+        let grid = PointGrid::build(&self.atoms.pos, 0.5 * h);
         let m = self.mass;
         let pos = &self.atoms.pos;
         let vel = &self.atoms.vel;
