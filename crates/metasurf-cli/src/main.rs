@@ -23,8 +23,11 @@ use std::path::{Path, PathBuf};
 )]
 struct Cli {
     /// Print less (no progress bar).
-    #[arg(short, long, global = true)]
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
     quiet: bool,
+    /// Print more: the effective settings (JSON) on standard error before running.
+    #[arg(short, long, global = true)]
+    verbose: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -82,6 +85,9 @@ struct SimulateArgs {
     /// Print one JSON object instead of a table.
     #[arg(long, help_heading = "Output")]
     json: bool,
+    /// Write the table or JSON to this file instead of standard output.
+    #[arg(short, long, value_name = "FILE", help_heading = "Output")]
+    output: Option<PathBuf>,
     /// Write surface_NNNN.ply, atoms_NNNN.ply per frame and params.json into this folder.
     #[arg(long, value_name = "DIR", help_heading = "Output")]
     export: Option<PathBuf>,
@@ -99,7 +105,7 @@ fn parse_lookup(s: &str) -> Result<AtomLookup, String> {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Simulate(args) => run_simulate(args, cli.quiet),
+        Command::Simulate(args) => run_simulate(args, cli.quiet, cli.verbose),
         Command::Scenes { show } => run_scenes(show),
     };
     if let Err(e) = result {
@@ -181,7 +187,7 @@ struct Report<'a> {
     frames: &'a [Frame],
 }
 
-fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
+fn run_simulate(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     if args.particles == Some(0) {
         bail!("--particles must be at least 1");
     }
@@ -230,6 +236,9 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
         let json = serde_json::to_string_pretty(&Params::of(&scene))?;
         std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
     }
+    if verbose {
+        eprintln!("{}", serde_json::to_string_pretty(&Params::of(&scene))?);
+    }
     let mut sim = Simulation::new(scene).context("building the scene")?;
     let bar = if quiet {
         ProgressBar::hidden()
@@ -268,8 +277,12 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let out = std::io::stdout();
-    let mut out = out.lock();
+    let mut out: Box<dyn Write> = match &args.output {
+        Some(path) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+        )),
+        None => Box::new(std::io::stdout().lock()),
+    };
     if args.json {
         let report =
             Report { scene: &sim.scene.name, params: Params::of(&sim.scene), frames: &frames };
@@ -278,6 +291,7 @@ fn run_simulate(args: SimulateArgs, quiet: bool) -> Result<()> {
     } else {
         print_table(&mut out, &sim, &frames)?;
     }
+    out.flush().context("writing the output")?;
     Ok(())
 }
 
