@@ -31,7 +31,7 @@ use crate::atoms::Atoms;
 use crate::field::{curvature_scalar, tangent_frame, Field, FieldParams};
 use crate::grid::PointGrid;
 use crate::kernels::Spiky;
-use crate::rng::uniform;
+use crate::rng::{pcg_hash, uniform};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -411,9 +411,11 @@ impl SurfaceParticles {
                 if fire {
                     timer += p.dispersion_interval;
                 }
+                // A random particle index for (stream, attempt), fresh for each particle and step.
                 let pick = |s: u32, attempt: u32| {
-                    let u = uniform(seed, s.wrapping_mul(97).wrapping_add(attempt), step);
-                    let u = uniform(u.to_bits() as u32, i as u32, s);
+                    let key =
+                        seed ^ pcg_hash(step ^ pcg_hash(s.wrapping_mul(64).wrapping_add(attempt)));
+                    let u = uniform(key, i as u32, s);
                     ((u * n as f64) as usize).min(n - 1)
                 };
                 let angle = uniform(seed ^ stream::ANGLE, i as u32, step);
