@@ -12,23 +12,19 @@ fn metasurf(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_metasurf")).args(args).output().expect("runs")
 }
 
+/// `simulate --json` on `lava` with 512 particles, frames every 0.1 s; asserts success.
+fn lava_json(steps: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["simulate", "--scene", "lava", "--steps", steps, "--frame-interval", "0.1"];
+    args.extend(["--particles", "512", "--json", "-q"]);
+    args.extend(extra);
+    let out = metasurf(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
 #[test]
 fn simulate_json_has_the_documented_shape() {
-    let out = metasurf(&[
-        "simulate",
-        "--scene",
-        "lava",
-        "--steps",
-        "20",
-        "--frame-interval",
-        "0.1",
-        "--particles",
-        "512",
-        "--json",
-        "-q",
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let v = lava_json("20", &[]);
     assert_eq!(v["scene"], "lava");
     assert!(
         v["params"]["h_a"].as_f64().is_some() && v["params"]["splat_radius"].as_f64().is_some()
@@ -49,23 +45,7 @@ fn simulate_json_has_the_documented_shape() {
 fn exported_files_suffice_to_recompute_adherence() {
     let dir = std::env::temp_dir().join(format!("metasurf-export-{}", std::process::id()));
     let d = dir.to_str().expect("utf-8 path");
-    let out = metasurf(&[
-        "simulate",
-        "--scene",
-        "lava",
-        "--steps",
-        "10",
-        "--frame-interval",
-        "0.1",
-        "--particles",
-        "512",
-        "--json",
-        "-q",
-        "--export",
-        d,
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let report = lava_json("10", &["--export", d]);
     let params: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("params.json")).expect("params.json"))
             .expect("json");
