@@ -49,7 +49,7 @@ struct SimulateArgs {
     /// A built-in scene name or a path to a scene TOML file.
     #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
     scene: String,
-    /// Particle files, one per frame: legacy VTK (.vtk) or BGEO (.bgeo, .bgeo.gz), as
+    /// Particle files, one per frame: legacy VTK (.vtk), VTK XML (.vtu) or BGEO (.bgeo, .bgeo.gz), as
     /// SPlisHSPlasH and partio write them, taken in the order of the number in their names. The
     /// field settings are derived from the data.
     #[arg(long, num_args = 1.., value_name = "FILE", help_heading = "Input files")]

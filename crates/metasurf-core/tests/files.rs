@@ -117,3 +117,17 @@ fn bgeo_and_vtk_exports_of_the_same_frames_agree_exactly() {
         }
     }
 }
+
+#[test]
+fn the_splashsurf_vtu_sample_reads_with_zlib_appended_data() {
+    let f = read_particles(&data().join("splashsurf/fluid_250_particles.vtu"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(f.positions.len(), 250);
+    assert_eq!(f.velocities().map(|v| v.len()), Some(250));
+    let mut ids = f.ids().expect("splashsurf's index array");
+    ids.sort_unstable();
+    // The decoded index array is exactly the one-based ids 1..=250, a check on the decompression.
+    assert_eq!(ids, (1..=250).collect::<Vec<u64>>());
+    let (_, rho) = &f.attributes["density"];
+    assert!(rho.iter().all(|r| r.is_finite() && *r > 0.0));
+}

@@ -2,11 +2,12 @@
 //!
 //! How it works: every reader returns a [`ParticleFrame`] (positions plus named point arrays) or a
 //! [`FormatError`] naming the file and the place (line or byte) of the problem. [`read`] picks the
-//! reader from the extension: `.vtk` (legacy VTK), `.bgeo` / `.bgeo.gz` (Houdini BGEO as partio and
-//! SPlisHSPlasH write it).
+//! reader from the extension: `.vtk` (legacy VTK), `.vtu` (VTK XML unstructured grid), `.bgeo` /
+//! `.bgeo.gz` (Houdini BGEO as partio and SPlisHSPlasH write it).
 
 pub mod bgeo;
 pub mod vtk;
+pub mod vtu;
 
 use glam::DVec3;
 use std::collections::BTreeMap;
@@ -59,13 +60,15 @@ pub fn read(path: &Path) -> Result<ParticleFrame, FormatError> {
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
     if name.ends_with(".vtk") {
         vtk::read_vtk(path)
+    } else if name.ends_with(".vtu") {
+        vtu::read_vtu(path)
     } else if name.ends_with(".bgeo") || name.ends_with(".bgeo.gz") || name.ends_with(".geo") {
         bgeo::read_bgeo(path)
     } else {
         Err(FormatError {
             path: path.display().to_string(),
             place: "name".into(),
-            message: "unknown particle format (expected .vtk, .bgeo or .bgeo.gz)".into(),
+            message: "unknown particle format (expected .vtk, .vtu, .bgeo or .bgeo.gz)".into(),
         })
     }
 }
