@@ -129,6 +129,11 @@ fn tetrahedron(v: [(DVec3, f64); 4], level: f64, out: &mut Vec<[DVec3; 3]>) {
     }
 }
 
+/// The area of the isosurface F = iso, from its marching-tetrahedra mesh at grid spacing `cell`.
+pub fn area(atoms: &Atoms, field: FieldParams, cell: f64) -> f64 {
+    ScalarGrid::sample(atoms, field, cell).triangulate(field.iso).area()
+}
+
 /// Reference points on the isosurface, with the mesh area they were drawn from.
 #[derive(Debug, Clone)]
 pub struct ReferenceSamples {

@@ -71,21 +71,25 @@ pub fn rms_max(v: &[f64]) -> (f64, f64) {
     (rms, v.iter().copied().fold(0.0, f64::max))
 }
 
+/// The reference points with no particle within `radius` (the holes; also what hole filling fills).
+pub fn uncovered(refs: &[DVec3], pos: &[DVec3], radius: f64) -> Vec<DVec3> {
+    let grid = PointGrid::build(pos, radius);
+    refs.par_iter()
+        .copied()
+        .filter(|&x| {
+            let mut covered = false;
+            grid.for_each_within(x, radius, |_, _, _| covered = true);
+            !covered
+        })
+        .collect()
+}
+
 /// Fraction of `refs` with no particle within `radius`.
 pub fn hole_fraction(refs: &[DVec3], pos: &[DVec3], radius: f64) -> f64 {
     if refs.is_empty() {
         return 0.0;
     }
-    let grid = PointGrid::build(pos, radius);
-    let holes = refs
-        .par_iter()
-        .filter(|&&x| {
-            let mut covered = false;
-            grid.for_each_within(x, radius, |_, _, _| covered = true);
-            !covered
-        })
-        .count();
-    holes as f64 / refs.len() as f64
+    uncovered(refs, pos, radius).len() as f64 / refs.len() as f64
 }
 
 /// Coefficient of variation of nearest-neighbour distances.

@@ -247,18 +247,15 @@ impl Scene {
         let field = FieldParams { h_a: smoothing * d_a, s_a: d_a.powi(3), iso: 0.5 };
         let samples = paths.len().min(8);
         let mut area: f64 = 0.0;
+        let mut first_positions = Some(frame.positions);
         for k in 0..samples {
             let path = &paths[k * (paths.len() - 1) / (samples - 1).max(1)];
-            let pos = if k == 0 {
-                frame.positions.clone()
-            } else {
-                crate::formats::read(path)?.positions
+            let pos = match first_positions.take() {
+                Some(p) => p,
+                None => crate::formats::read(path)?.positions,
             };
             let atoms = Atoms { vel: vec![DVec3::ZERO; pos.len()], pos };
-            let index = crate::atoms::AtomIndex::build(&atoms, field.h_a, AtomLookup::Inverted);
-            let f = crate::field::Field::new(field, &index);
-            area = area
-                .max(crate::isosurface::reference_samples(&f, &atoms, 0.25 * field.h_a, 1, 0).area);
+            area = area.max(crate::isosurface::area(&atoms, field, 0.25 * field.h_a));
         }
         if !(area > 0.0) {
             return Err(invalid("the frames have no isosurface at iso 0.5".into()));

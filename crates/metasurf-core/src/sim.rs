@@ -208,16 +208,7 @@ impl Simulation {
         let n = (self.surface.len() / 2).max(64);
         let refs = crate::isosurface::reference_samples(field, self.atoms(), 0.25 * h_a, n, seed);
         let radius = self.scene.surface.splat_radius();
-        let grid = crate::grid::PointGrid::build(&self.surface.pos, radius);
-        let uncovered: Vec<_> = refs
-            .points
-            .into_iter()
-            .filter(|x| {
-                let mut covered = false;
-                grid.for_each_within(*x, radius, |_, _, _| covered = true);
-                !covered
-            })
-            .collect();
+        let uncovered = crate::metrics::uncovered(&refs.points, &self.surface.pos, radius);
         self.surface.fill_holes(&uncovered, h_a)
     }
 
