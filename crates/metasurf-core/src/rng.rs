@@ -15,11 +15,23 @@ pub fn pcg_hash(v: u32) -> u32 {
     (word >> 22) ^ word
 }
 
+/// The 32 random bits for (seed, stream, counter).
+#[inline]
+pub fn bits(seed: u32, stream: u32, counter: u32) -> u32 {
+    pcg_hash(seed ^ pcg_hash(stream ^ pcg_hash(counter)))
+}
+
 /// A uniform number in [0, 1) for (seed, stream, counter).
 #[inline]
 pub fn uniform(seed: u32, stream: u32, counter: u32) -> f64 {
-    let h = pcg_hash(seed ^ pcg_hash(stream ^ pcg_hash(counter)));
-    h as f64 * (1.0 / 4_294_967_296.0)
+    bits(seed, stream, counter) as f64 * (1.0 / 4_294_967_296.0)
+}
+
+/// A uniform index in 0..n for (seed, stream, counter): `⌊bits · n / 2³²⌋`, in integers, so the
+/// GPU (shaders/common/rng.wgsl) picks the same index bit for bit.
+#[inline]
+pub fn index(seed: u32, stream: u32, counter: u32, n: u32) -> u32 {
+    ((bits(seed, stream, counter) as u64 * n as u64) >> 32) as u32
 }
 
 /// A small sequential generator on top of [`uniform`], for scene set-up and tests.

@@ -189,14 +189,35 @@ impl Simulation {
         }
         let field = Field::new(self.scene.field, &index);
         self.surface.step(&field, dt);
-        let every = self.scene.surface.fill_interval;
-        if every > 0.0 && ((self.time + dt) / every).floor() > (self.time / every).floor() {
+        if self.fill_due() {
             self.filled_total += self.fill_holes(&field) as u64;
         }
-        self.source.step(dt);
         self.dispersed_total += self.surface.last.dispersed as u64;
         self.rescued_total += self.surface.last.rescued as u64;
-        self.time += dt;
+        self.advance();
+    }
+
+    /// Whether a hole-filling pass runs at the end of the current step.
+    pub fn fill_due(&self) -> bool {
+        let (dt, every) = (self.scene.dt, self.scene.surface.fill_interval);
+        every > 0.0 && ((self.time + dt) / every).floor() > (self.time / every).floor()
+    }
+
+    /// One hole-filling pass on the current atoms (for surface steppers outside this struct, such
+    /// as the GPU solver, which sync `surface` first). Returns how many particles moved.
+    pub fn fill_holes_now(&mut self) -> usize {
+        let index = self.index();
+        let field = Field::new(self.scene.field, &index);
+        let moved = self.fill_holes(&field);
+        self.filled_total += moved as u64;
+        moved
+    }
+
+    /// The atom half of a step: the atoms advance by dt and the clock moves on. [`Self::step`]
+    /// calls it after the surface step; a GPU surface stepper calls it after its own.
+    pub fn advance(&mut self) {
+        self.source.step(self.scene.dt);
+        self.time += self.scene.dt;
         self.steps += 1;
     }
 

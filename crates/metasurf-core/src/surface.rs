@@ -31,7 +31,7 @@ use crate::atoms::Atoms;
 use crate::field::{curvature_scalar, tangent_frame, Field, FieldParams};
 use crate::grid::PointGrid;
 use crate::kernels::Spiky;
-use crate::rng::{pcg_hash, uniform};
+use crate::rng::{index, pcg_hash, uniform};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -111,6 +111,10 @@ mod defaults {
         0.5
     }
 }
+
+/// Convergence tolerance of the projections of rescue and dispersion, in units of h_a (loose
+/// enough for f32 on the GPU, where positions carry about 1e-7 relative error).
+pub const PROJECT_TOL: f64 = 1e-4;
 
 /// At most this fraction of the particles moves in one hole-filling pass.
 pub const FILL_MAX_FRACTION: f64 = 0.02;
@@ -304,7 +308,7 @@ pub fn border_point(field: &Field, q: DVec3, normal_q: DVec3, h_p: f64, u: f64) 
     let a = std::f64::consts::TAU * u;
     let x = q + (t1 * a.cos() + t2 * a.sin()) * h_p;
     let h_a = field.params.h_a;
-    field.project(x, 0.25 * h_a, 1e-6 * h_a, 12)
+    field.project(x, 0.25 * h_a, PROJECT_TOL * h_a, 12)
 }
 
 /// RNG streams, so every decision is a pure function of (seed, particle, step).
@@ -415,13 +419,12 @@ impl SurfaceParticles {
                 let pick = |s: u32, attempt: u32| {
                     let key =
                         seed ^ pcg_hash(step ^ pcg_hash(s.wrapping_mul(64).wrapping_add(attempt)));
-                    let u = uniform(key, i as u32, s);
-                    ((u * n as f64) as usize).min(n - 1)
+                    (index(key, i as u32, s, n as u32) as usize).min(n - 1)
                 };
                 let angle = uniform(seed ^ stream::ANGLE, i as u32, step);
                 if !this.on_surface(i, h_a) {
                     // Rescue, first locally: Newton steps from where the particle is.
-                    let (x, ok) = field.project(this.pos[i], 0.25 * h_a, 1e-6 * h_a, 12);
+                    let (x, ok) = field.project(this.pos[i], 0.25 * h_a, PROJECT_TOL * h_a, 12);
                     if ok {
                         return (Move::Rescue(x, true), timer);
                     }

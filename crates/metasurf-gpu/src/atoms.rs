@@ -1,0 +1,210 @@
+//! Fluid atoms on the GPU, three ways (selectable with [`AtomStructure`]):
+//! - `Grid` (default): positions and velocities are uploaded as they are and a uniform grid with
+//!   cells ≥ h_a is built on the GPU each step by a counting sort, so nothing but the raw atoms
+//!   crosses the bus;
+//! - `InvertedHash`: the chapter's inverted hash, built on the CPU (metasurf_core::hash) and
+//!   uploaded each frame as index table plus attribute pools; a query reads one bucket;
+//! - `TraditionalHash`: the same upload with one insertion per atom; a query reads every bucket its
+//!   sphere overlaps.
+//!
+//! All three fill the same group-1 bind group (info, index, position pool, velocity pool), so the
+//! field code in `shaders/common/field.wgsl` is shared and only the lookup is spliced in.
+
+use crate::error::GpuError;
+use crate::gpu_data::GridInfo;
+use crate::passes::grid::GridBuild;
+use crate::shader::AtomsModule;
+use crate::timing::PassTimer;
+use crate::util::{bind, storage, vec4s, write};
+use metasurf_core::atoms::Atoms;
+use metasurf_core::hash::{BuildStats, HashKind, HashParams, SpatialHash};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AtomStructure {
+    #[default]
+    Grid,
+    InvertedHash,
+    TraditionalHash,
+}
+
+impl AtomStructure {
+    pub const ALL: [AtomStructure; 3] = [Self::Grid, Self::InvertedHash, Self::TraditionalHash];
+
+    pub fn module(self) -> AtomsModule {
+        match self {
+            Self::Grid => AtomsModule::Grid,
+            Self::InvertedHash => AtomsModule::Inverted,
+            Self::TraditionalHash => AtomsModule::Traditional,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Grid => "grid",
+            Self::InvertedHash => "inverted-hash",
+            Self::TraditionalHash => "traditional-hash",
+        }
+    }
+}
+
+/// The atoms of the current frame on the GPU.
+#[derive(Debug)]
+pub struct GpuAtoms {
+    pub kind: AtomStructure,
+    h_a: f64,
+    m: usize,
+    raw_pos: wgpu::Buffer,
+    raw_vel: wgpu::Buffer,
+    grid: Option<GridBuild>,
+    info: wgpu::Buffer,
+    index: wgpu::Buffer,
+    pool_pos: wgpu::Buffer,
+    pool_vel: wgpu::Buffer,
+    /// The group-1 bind group of the field passes.
+    pub bind: wgpu::BindGroup,
+    /// Cost of the last CPU hash build (hash variants only).
+    pub last_build: Option<BuildStats>,
+    /// Bytes uploaded by the last [`GpuAtoms::upload`].
+    pub last_upload_bytes: u64,
+}
+
+fn cap_bytes(b: &wgpu::Buffer) -> u64 {
+    b.size()
+}
+
+impl GpuAtoms {
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        layout: &wgpu::BindGroupLayout,
+        kind: AtomStructure,
+        h_a: f64,
+        atoms: &Atoms,
+    ) -> Result<Self, GpuError> {
+        let s = |l: &str| storage(device, l, 16);
+        let mut me = Self {
+            kind,
+            h_a,
+            m: usize::MAX,
+            raw_pos: s("metasurf.atoms.pos"),
+            raw_vel: s("metasurf.atoms.vel"),
+            grid: None,
+            info: storage(device, "metasurf.atoms.info", 48),
+            index: s("metasurf.atoms.index"),
+            pool_pos: s("metasurf.atoms.pool_pos"),
+            pool_vel: s("metasurf.atoms.pool_vel"),
+            bind: bind(
+                device,
+                "metasurf.atoms.bind",
+                layout,
+                &[&s("a"), &s("b"), &s("c"), &s("d")],
+            ),
+            last_build: None,
+            last_upload_bytes: 0,
+        };
+        me.upload(device, queue, layout, atoms)?;
+        Ok(me)
+    }
+
+    /// Uploads one frame's atoms (and, for the hash variants, builds the hash on the CPU first).
+    pub fn upload(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        layout: &wgpu::BindGroupLayout,
+        atoms: &Atoms,
+    ) -> Result<(), GpuError> {
+        let pos = vec4s(&atoms.pos);
+        let vel = vec4s(&atoms.vel);
+        match self.kind {
+            AtomStructure::Grid => {
+                if atoms.len() != self.m {
+                    let m = atoms.len();
+                    self.raw_pos = storage(device, "metasurf.atoms.pos", m as u64 * 16);
+                    self.raw_vel = storage(device, "metasurf.atoms.vel", m as u64 * 16);
+                    let cap = (2 * m as u32).max(4096);
+                    let grid = GridBuild::new(
+                        device,
+                        "atoms.grid",
+                        &self.raw_pos,
+                        Some(&self.raw_vel),
+                        m as u32,
+                        cap,
+                        self.h_a as f32,
+                    )?;
+                    self.bind = bind(
+                        device,
+                        "metasurf.atoms.bind",
+                        layout,
+                        &[&grid.info, &grid.cells, &grid.sorted_pos, &grid.sorted_vel],
+                    );
+                    self.grid = Some(grid);
+                    self.m = m;
+                }
+                write(queue, &self.raw_pos, &pos);
+                write(queue, &self.raw_vel, &vel);
+                self.last_upload_bytes = 32 * atoms.len() as u64;
+            }
+            AtomStructure::InvertedHash | AtomStructure::TraditionalHash => {
+                let hk = if self.kind == AtomStructure::InvertedHash {
+                    HashKind::Inverted
+                } else {
+                    HashKind::Traditional
+                };
+                let params = HashParams::for_atoms(atoms, self.h_a, hk);
+                let h = SpatialHash::build(atoms, self.h_a, hk, params);
+                self.last_build = Some(h.stats);
+                let index: Vec<u32> = h.index.iter().flat_map(|e| [e[0], e[1]]).collect();
+                let pp = vec4s(&h.pool_pos);
+                let pv = vec4s(&h.pool_vel);
+                let info = GridInfo {
+                    origin: [-params.offset as f32; 3],
+                    cell: params.cell_size as f32,
+                    dims: [params.buckets, 1, 1],
+                    ncells: params.buckets,
+                    hi: [0.0; 3],
+                    inv_cell: (1.0 / params.cell_size) as f32,
+                };
+                let mut rebind = false;
+                let mut ensure = |buf: &mut wgpu::Buffer, bytes: u64, label: &str| {
+                    if cap_bytes(buf) < bytes.max(16) {
+                        *buf = storage(device, label, bytes + bytes / 2);
+                        rebind = true;
+                    }
+                };
+                ensure(&mut self.index, index.len() as u64 * 4, "metasurf.atoms.index");
+                ensure(&mut self.pool_pos, pp.len() as u64 * 16, "metasurf.atoms.pool_pos");
+                ensure(&mut self.pool_vel, pv.len() as u64 * 16, "metasurf.atoms.pool_vel");
+                if rebind || self.m == usize::MAX {
+                    self.bind = bind(
+                        device,
+                        "metasurf.atoms.bind",
+                        layout,
+                        &[&self.info, &self.index, &self.pool_pos, &self.pool_vel],
+                    );
+                }
+                self.m = atoms.len();
+                write(queue, &self.info, &[info]);
+                write(queue, &self.index, &index);
+                write(queue, &self.pool_pos, &pp);
+                write(queue, &self.pool_vel, &pv);
+                self.last_upload_bytes = 48 + index.len() as u64 * 4 + 32 * pp.len() as u64;
+            }
+        }
+        Ok(())
+    }
+
+    /// Records the per-step GPU work (the grid build; nothing for the uploaded hashes).
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        if let Some(g) = &self.grid {
+            g.encode(enc, timer, "atoms.grid");
+        }
+    }
+
+    /// The GPU-built grid (Grid variant only), for tests.
+    pub fn grid(&self) -> Option<&GridBuild> {
+        self.grid.as_ref()
+    }
+}

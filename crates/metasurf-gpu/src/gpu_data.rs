@@ -1,0 +1,73 @@
+//! The structs shared with WGSL (`shaders/common/params.wgsl` and the passes' own uniforms).
+//!
+//! How it works: every struct is `#[repr(C)]` + `bytemuck::Pod` and holds only 4-byte scalars or
+//! arrays of them laid out as WGSL lays them out; a compile-time assertion pins each size, and a
+//! test (`tests/shaders.rs`) checks the sizes against naga's layout of the composed shaders.
+
+use bytemuck::{Pod, Zeroable};
+
+/// `SimParams` of params.wgsl: the constants of one step.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct SimParams {
+    pub n: u32,
+    pub m: u32,
+    pub seed: u32,
+    pub step: u32,
+    pub h_a: f32,
+    /// s_a · 315 / (64 π h_a⁹).
+    pub fa: f32,
+    pub iso: f32,
+    pub eps: f32,
+    pub h_p: f32,
+    /// s_p · 15 / (π h_p⁶).
+    pub fp: f32,
+    pub dt: f32,
+    pub damping: f32,
+    pub feedback: f32,
+    pub splat_radius: f32,
+    pub max_step: f32,
+    pub rescue_dist: f32,
+    pub dispersion: u32,
+    pub disp_interval: f32,
+    pub threshold: f32,
+    pub proj_tol: f32,
+    pub proj_max_step: f32,
+    pub raster_size: u32,
+    pub _pad: [u32; 2],
+}
+const _: () = assert!(size_of::<SimParams>() == 96);
+
+/// `GridInfo` of params.wgsl: a dense grid (origin, cell, dims) or a hash (origin = −c,
+/// dims\[0\] = buckets).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct GridInfo {
+    pub origin: [f32; 3],
+    pub cell: f32,
+    pub dims: [u32; 3],
+    pub ncells: u32,
+    pub hi: [f32; 3],
+    pub inv_cell: f32,
+}
+const _: () = assert!(size_of::<GridInfo>() == 48);
+
+/// `BuildParams` of grid_build.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct BuildParams {
+    pub n: u32,
+    pub cap: u32,
+    pub radius: f32,
+    pub _pad: u32,
+}
+const _: () = assert!(size_of::<BuildParams>() == 16);
+
+/// `ScanParams` of scan.wgsl and `CopyParams` of copy.wgsl: one length.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct LenParams {
+    pub n: u32,
+    pub _pad: [u32; 3],
+}
+const _: () = assert!(size_of::<LenParams>() == 16);

@@ -1,0 +1,65 @@
+//! The constrain pass (`shaders/constrain.wgsl`): Eq. 2 with D_env and damped D_rep, the normal,
+//! the curvature scalar and the distance to the surface.
+
+use super::ComputeStage;
+use crate::error::GpuError;
+use crate::shader::AtomsModule;
+use crate::timing::PassTimer;
+use crate::util::{bind, dispatch, Kind};
+
+#[derive(Debug)]
+pub struct Constrain {
+    stage: ComputeStage,
+    bind: wgpu::BindGroup,
+    n: u32,
+}
+
+/// The particle buffers the field passes use.
+#[derive(Debug, Clone, Copy)]
+pub struct FieldPassBuffers<'a> {
+    pub params: &'a wgpu::Buffer,
+    pub pos: &'a wgpu::Buffer,
+    pub rep: &'a wgpu::Buffer,
+    pub d_rep: &'a wgpu::Buffer,
+    pub vel: &'a wgpu::Buffer,
+    pub normal: &'a wgpu::Buffer,
+    pub dist: &'a wgpu::Buffer,
+    pub timer: &'a wgpu::Buffer,
+    pub target: &'a wgpu::Buffer,
+    pub stats: &'a wgpu::Buffer,
+}
+
+impl Constrain {
+    pub fn new(
+        device: &wgpu::Device,
+        atoms_layout: &wgpu::BindGroupLayout,
+        atoms: AtomsModule,
+        b: FieldPassBuffers,
+        n: u32,
+    ) -> Result<Self, GpuError> {
+        use Kind::*;
+        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite];
+        let stage =
+            ComputeStage::new(device, "constrain", "cs_main", &kinds, Some((atoms_layout, atoms)))?;
+        let bind = bind(
+            device,
+            "metasurf.constrain.bind",
+            &stage.layout,
+            &[b.params, b.pos, b.rep, b.d_rep, b.vel, b.normal, b.dist],
+        );
+        Ok(Self { stage, bind, n })
+    }
+
+    pub fn encode(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        timer: &mut PassTimer,
+        atoms: &wgpu::BindGroup,
+    ) {
+        let mut pass = timer.compute_pass(enc, "constrain");
+        pass.set_pipeline(&self.stage.pipeline);
+        pass.set_bind_group(0, &self.bind, &[]);
+        pass.set_bind_group(1, atoms, &[]);
+        dispatch(&mut pass, self.n);
+    }
+}

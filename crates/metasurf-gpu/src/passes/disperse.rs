@@ -1,0 +1,52 @@
+//! The dispersion and rescue pass (`shaders/disperse.wgsl`).
+
+use super::constrain::FieldPassBuffers;
+use super::ComputeStage;
+use crate::error::GpuError;
+use crate::shader::AtomsModule;
+use crate::timing::PassTimer;
+use crate::util::{bind, dispatch, Kind};
+
+#[derive(Debug)]
+pub struct Disperse {
+    stage: ComputeStage,
+    bind: wgpu::BindGroup,
+    n: u32,
+}
+
+impl Disperse {
+    pub fn new(
+        device: &wgpu::Device,
+        atoms_layout: &wgpu::BindGroupLayout,
+        atoms: AtomsModule,
+        b: FieldPassBuffers,
+        n: u32,
+    ) -> Result<Self, GpuError> {
+        use Kind::*;
+        let kinds = [
+            Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+        ];
+        let stage =
+            ComputeStage::new(device, "disperse", "cs_main", &kinds, Some((atoms_layout, atoms)))?;
+        let bind = bind(
+            device,
+            "metasurf.disperse.bind",
+            &stage.layout,
+            &[b.params, b.pos, b.normal, b.dist, b.rep, b.timer, b.target, b.d_rep, b.vel, b.stats],
+        );
+        Ok(Self { stage, bind, n })
+    }
+
+    pub fn encode(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        timer: &mut PassTimer,
+        atoms: &wgpu::BindGroup,
+    ) {
+        let mut pass = timer.compute_pass(enc, "disperse");
+        pass.set_pipeline(&self.stage.pipeline);
+        pass.set_bind_group(0, &self.bind, &[]);
+        pass.set_bind_group(1, atoms, &[]);
+        dispatch(&mut pass, self.n);
+    }
+}

@@ -1,0 +1,37 @@
+//! The position update (`shaders/integrate.wgsl`).
+
+use super::ComputeStage;
+use crate::error::GpuError;
+use crate::timing::PassTimer;
+use crate::util::{bind, dispatch, Kind};
+
+#[derive(Debug)]
+pub struct Integrate {
+    stage: ComputeStage,
+    bind: wgpu::BindGroup,
+    n: u32,
+}
+
+impl Integrate {
+    pub fn new(
+        device: &wgpu::Device,
+        params: &wgpu::Buffer,
+        pos: &wgpu::Buffer,
+        vel: &wgpu::Buffer,
+        target: &wgpu::Buffer,
+        n: u32,
+    ) -> Result<Self, GpuError> {
+        let kinds = [Kind::Uniform, Kind::ReadWrite, Kind::Read, Kind::Read];
+        let stage = ComputeStage::new(device, "integrate", "cs_main", &kinds, None)?;
+        let bind =
+            bind(device, "metasurf.integrate.bind", &stage.layout, &[params, pos, vel, target]);
+        Ok(Self { stage, bind, n })
+    }
+
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        let mut pass = timer.compute_pass(enc, "integrate");
+        pass.set_pipeline(&self.stage.pipeline);
+        pass.set_bind_group(0, &self.bind, &[]);
+        dispatch(&mut pass, self.n);
+    }
+}

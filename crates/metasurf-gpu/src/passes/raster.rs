@@ -1,0 +1,269 @@
+//! The chapter's two-pass raster neighbour search (§7.3.3, `shaders/raster_neighbours.wgsl`):
+//! point pass with depth test, additive quad pass, then a compute gather at each particle's pixel.
+
+use super::ComputeStage;
+use crate::error::GpuError;
+use crate::shader::{create_module, AtomsModule};
+use crate::timing::PassTimer;
+use crate::util::{dispatch, layout, Kind};
+
+#[derive(Debug)]
+pub struct RasterNeighbours {
+    points: wgpu::RenderPipeline,
+    splats: wgpu::RenderPipeline,
+    gather: ComputeStage,
+    bind_points: wgpu::BindGroup,
+    bind_splats: wgpu::BindGroup,
+    bind_gather: wgpu::BindGroup,
+    pos_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    acc_view: wgpu::TextureView,
+    pub size: u32,
+    pub acc_format: wgpu::TextureFormat,
+    n: u32,
+}
+
+fn texture(
+    device: &wgpu::Device,
+    label: &str,
+    size: u32,
+    format: wgpu::TextureFormat,
+) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d { width: size, height: size, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        })
+        .create_view(&Default::default())
+}
+
+fn render_pipeline(
+    device: &wgpu::Device,
+    label: &str,
+    bgl: &wgpu::BindGroupLayout,
+    module: &wgpu::ShaderModule,
+    entries: (&str, &str),
+    topology: wgpu::PrimitiveTopology,
+    target: wgpu::ColorTargetState,
+    depth: Option<wgpu::DepthStencilState>,
+) -> Result<wgpu::RenderPipeline, GpuError> {
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: &[Some(bgl)],
+        immediate_size: 0,
+    });
+    let p = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(label),
+        layout: Some(&pl),
+        vertex: wgpu::VertexState {
+            module,
+            entry_point: Some(entries.0),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: wgpu::PrimitiveState { topology, ..Default::default() },
+        depth_stencil: depth,
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module,
+            entry_point: Some(entries.1),
+            compilation_options: Default::default(),
+            targets: &[Some(target)],
+        }),
+        multiview_mask: None,
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(GpuError::Create { what: label.to_string(), message: e.to_string() });
+    }
+    Ok(p)
+}
+
+fn buf(k: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry { binding: k, resource: b.as_entire_binding() }
+}
+
+fn tex(k: u32, v: &wgpu::TextureView) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry { binding: k, resource: wgpu::BindingResource::TextureView(v) }
+}
+
+impl RasterNeighbours {
+    /// `size`² viewport; `float32_blend` picks Rgba32Float accumulation (else Rgba16Float).
+    pub fn new(
+        device: &wgpu::Device,
+        float32_blend: bool,
+        params: &wgpu::Buffer,
+        pinfo: &wgpu::Buffer,
+        pos: &wgpu::Buffer,
+        rep: &wgpu::Buffer,
+        stats: &wgpu::Buffer,
+        n: u32,
+        size: u32,
+    ) -> Result<Self, GpuError> {
+        let module = create_module(device, "raster_neighbours", AtomsModule::Grid)?;
+        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        use Kind::*;
+        let l_points = layout(device, "metasurf.raster.points", &[Uniform, Read, Read], vf);
+        let l_splats =
+            layout(device, "metasurf.raster.splats", &[Uniform, Read, Read, Texture], vf);
+        let gather = ComputeStage::with_module(
+            device,
+            "raster_neighbours",
+            &module,
+            "cs_gather",
+            &[Uniform, Read, Read, Texture, Texture, ReadWrite, ReadWrite],
+            None,
+        )?;
+        let acc_format = if float32_blend {
+            wgpu::TextureFormat::Rgba32Float
+        } else {
+            wgpu::TextureFormat::Rgba16Float
+        };
+        let points = render_pipeline(
+            device,
+            "metasurf.raster.points",
+            &l_points,
+            &module,
+            ("vs_points", "fs_points"),
+            wgpu::PrimitiveTopology::PointList,
+            wgpu::ColorTargetState {
+                format: wgpu::TextureFormat::Rgba32Float,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            },
+            Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+        )?;
+        let add = wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::One,
+            dst_factor: wgpu::BlendFactor::One,
+            operation: wgpu::BlendOperation::Add,
+        };
+        let splats = render_pipeline(
+            device,
+            "metasurf.raster.splats",
+            &l_splats,
+            &module,
+            ("vs_splat", "fs_splat"),
+            wgpu::PrimitiveTopology::TriangleList,
+            wgpu::ColorTargetState {
+                format: acc_format,
+                blend: Some(wgpu::BlendState { color: add, alpha: add }),
+                write_mask: wgpu::ColorWrites::ALL,
+            },
+            None,
+        )?;
+        let pos_view =
+            texture(device, "metasurf.raster.positions", size, wgpu::TextureFormat::Rgba32Float);
+        let depth_view =
+            texture(device, "metasurf.raster.depth", size, wgpu::TextureFormat::Depth32Float);
+        let acc_view = texture(device, "metasurf.raster.accumulation", size, acc_format);
+        let bind_points = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("metasurf.raster.points"),
+            layout: &l_points,
+            entries: &[buf(0, params), buf(1, pinfo), buf(2, pos)],
+        });
+        let bind_splats = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("metasurf.raster.splats"),
+            layout: &l_splats,
+            entries: &[buf(0, params), buf(1, pinfo), buf(2, pos), tex(3, &pos_view)],
+        });
+        let bind_gather = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("metasurf.raster.gather"),
+            layout: &gather.layout,
+            entries: &[
+                buf(0, params),
+                buf(1, pinfo),
+                buf(2, pos),
+                tex(3, &pos_view),
+                tex(4, &acc_view),
+                buf(5, rep),
+                buf(6, stats),
+            ],
+        });
+        Ok(Self {
+            points,
+            splats,
+            gather,
+            bind_points,
+            bind_splats,
+            bind_gather,
+            pos_view,
+            depth_view,
+            acc_view,
+            size,
+            acc_format,
+            n,
+        })
+    }
+
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        {
+            let writes = timer.render_writes("raster.points");
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("metasurf.raster.points"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &self.pos_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color { r: 0.0, g: 0.0, b: 0.0, a: -1.0 }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: writes,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.points);
+            pass.set_bind_group(0, &self.bind_points, &[]);
+            pass.draw(0..self.n, 0..1);
+        }
+        {
+            let writes = timer.render_writes("raster.splats");
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("metasurf.raster.splats"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &self.acc_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: writes,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.splats);
+            pass.set_bind_group(0, &self.bind_splats, &[]);
+            pass.draw(0..6, 0..self.n);
+        }
+        let mut pass = timer.compute_pass(enc, "raster.gather");
+        pass.set_pipeline(&self.gather.pipeline);
+        pass.set_bind_group(0, &self.bind_gather, &[]);
+        dispatch(&mut pass, self.n);
+    }
+}

@@ -1,0 +1,43 @@
+//! Repulsion density σ and force over the exact particle grid (`shaders/repulsion.wgsl`).
+
+use super::ComputeStage;
+use crate::error::GpuError;
+use crate::timing::PassTimer;
+use crate::util::{bind, dispatch, Kind};
+
+#[derive(Debug)]
+pub struct Repulsion {
+    stage: ComputeStage,
+    bind: wgpu::BindGroup,
+    n: u32,
+}
+
+impl Repulsion {
+    /// Reads the particle grid (`info`, `cell_start`, `sorted_pos`), writes `rep` (force, σ).
+    pub fn new(
+        device: &wgpu::Device,
+        params: &wgpu::Buffer,
+        info: &wgpu::Buffer,
+        cell_start: &wgpu::Buffer,
+        sorted_pos: &wgpu::Buffer,
+        rep: &wgpu::Buffer,
+        n: u32,
+    ) -> Result<Self, GpuError> {
+        let kinds = [Kind::Uniform, Kind::Read, Kind::Read, Kind::Read, Kind::ReadWrite];
+        let stage = ComputeStage::new(device, "repulsion", "cs_main", &kinds, None)?;
+        let bind = bind(
+            device,
+            "metasurf.repulsion.bind",
+            &stage.layout,
+            &[params, info, cell_start, sorted_pos, rep],
+        );
+        Ok(Self { stage, bind, n })
+    }
+
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        let mut pass = timer.compute_pass(enc, "repulsion");
+        pass.set_pipeline(&self.stage.pipeline);
+        pass.set_bind_group(0, &self.bind, &[]);
+        dispatch(&mut pass, self.n);
+    }
+}

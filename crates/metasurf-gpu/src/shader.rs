@@ -1,0 +1,107 @@
+//! WGSL sources and the `#import` splicer.
+//!
+//! How it works: each pass has one file in `shaders/`, and shared code lives in `shaders/common/`.
+//! A line `#import name` is replaced by the source of module `name`, each module at most once per
+//! composed shader (imports inside modules are followed first). The module `atoms` is a variant:
+//! the caller chooses which atom lookup (grid, inverted hash, traditional hash) it stands for, so
+//! the field code of `common/field.wgsl` is written once. A hand-written splicer of ~40 lines does
+//! this; naga_oil would too, but brings its own dialect and a large dependency for no gain here.
+
+use crate::error::GpuError;
+
+/// Which atom lookup the `atoms` module stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AtomsModule {
+    Grid,
+    Inverted,
+    Traditional,
+}
+
+/// Shared modules by name.
+fn module(name: &str, atoms: AtomsModule) -> Option<&'static str> {
+    Some(match name {
+        "params" => include_str!("shaders/common/params.wgsl"),
+        "grid" => include_str!("shaders/common/grid.wgsl"),
+        "rng" => include_str!("shaders/common/rng.wgsl"),
+        "field" => include_str!("shaders/common/field.wgsl"),
+        "atoms" => match atoms {
+            AtomsModule::Grid => include_str!("shaders/common/atoms_grid.wgsl"),
+            AtomsModule::Inverted => include_str!("shaders/common/atoms_inverted.wgsl"),
+            AtomsModule::Traditional => include_str!("shaders/common/atoms_traditional.wgsl"),
+        },
+        _ => return None,
+    })
+}
+
+/// The pass shaders, by file name.
+pub const PASSES: &[(&str, &str)] = &[
+    ("grid_build", include_str!("shaders/grid_build.wgsl")),
+    ("scan", include_str!("shaders/scan.wgsl")),
+    ("repulsion", include_str!("shaders/repulsion.wgsl")),
+    ("raster_neighbours", include_str!("shaders/raster_neighbours.wgsl")),
+    ("constrain", include_str!("shaders/constrain.wgsl")),
+    ("disperse", include_str!("shaders/disperse.wgsl")),
+    ("integrate", include_str!("shaders/integrate.wgsl")),
+    ("copy", include_str!("shaders/copy.wgsl")),
+];
+
+/// The full source of pass `name` with every `#import` spliced in.
+pub fn compose(name: &str, atoms: AtomsModule) -> Result<String, GpuError> {
+    let src = PASSES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, s)| *s)
+        .ok_or_else(|| GpuError::Invalid(format!("no shader named {name}")))?;
+    let mut out = String::new();
+    let mut done = Vec::new();
+    splice(name, src, atoms, &mut done, &mut out)?;
+    Ok(out)
+}
+
+fn splice(
+    origin: &str,
+    src: &str,
+    atoms: AtomsModule,
+    done: &mut Vec<String>,
+    out: &mut String,
+) -> Result<(), GpuError> {
+    for (k, line) in src.lines().enumerate() {
+        if let Some(name) = line.trim().strip_prefix("#import ") {
+            let name = name.trim();
+            if done.iter().any(|d| d == name) {
+                continue;
+            }
+            let m = module(name, atoms).ok_or_else(|| {
+                GpuError::Invalid(format!("{origin}.wgsl line {}: unknown module {name}", k + 1))
+            })?;
+            done.push(name.to_string());
+            splice(name, m, atoms, done, out)?;
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    Ok(())
+}
+
+/// Compiles pass `name` into a module inside a validation error scope, so that a shader error
+/// names the pass.
+pub fn create_module(
+    device: &wgpu::Device,
+    name: &str,
+    atoms: AtomsModule,
+) -> Result<wgpu::ShaderModule, GpuError> {
+    let src = compose(name, atoms)?;
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(&format!("metasurf.{name}.shader")),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(GpuError::Create {
+            what: format!("shader {name}.wgsl"),
+            message: e.to_string(),
+        });
+    }
+    Ok(module)
+}

@@ -1,0 +1,21 @@
+// Atom lookup through the GPU-built uniform grid (cells ≥ h_a): a query visits the cells that the
+// box [x − r, x + r] overlaps (at most 3 per axis, usually 2).
+@group(1) @binding(0) var<storage, read> atom_info: GridInfo;
+@group(1) @binding(1) var<storage, read> atom_index: array<u32>;   // cell starts, ncells + 1
+@group(1) @binding(2) var<storage, read> atom_pos: array<vec4f>;   // sorted by cell
+@group(1) @binding(3) var<storage, read> atom_vel: array<vec4f>;
+
+struct AtomQuery {
+    lo: vec3i,
+    hi: vec3i,
+}
+
+fn atom_query(x: vec3f, r: f32) -> AtomQuery {
+    return AtomQuery(clamp_cell(atom_info, cell_of(atom_info, x - vec3f(r))),
+                     clamp_cell(atom_info, cell_of(atom_info, x + vec3f(r))));
+}
+
+fn atom_block(q: AtomQuery, c: vec3i, x: vec3f, r: f32) -> vec2u {
+    let i = cell_index(atom_info, c);
+    return vec2u(atom_index[i], atom_index[i + 1u]);
+}

@@ -1,0 +1,56 @@
+// The per-step constants of the surface-particle system (gpu_data.rs: SimParams) and the layout of
+// a uniform grid or hash table (gpu_data.rs: GridInfo). Every field is a scalar, so the WGSL and the
+// Rust layouts agree without padding rules.
+struct SimParams {
+    n: u32,              // surface particles
+    m: u32,              // atoms
+    seed: u32,
+    step: u32,           // step index (RNG counter)
+    h_a: f32,
+    fa: f32,             // s_a · poly6 normalisation 315 / (64 π h_a⁹)
+    iso: f32,
+    eps: f32,            // ε of the regularised Eq. 2 denominator
+    h_p: f32,
+    fp: f32,             // s_p · spiky normalisation 15 / (π h_p⁶)
+    dt: f32,
+    damping: f32,
+    feedback: f32,
+    splat_radius: f32,
+    max_step: f32,       // world units
+    rescue_dist: f32,    // world units
+    dispersion: u32,
+    disp_interval: f32,
+    threshold: f32,
+    proj_tol: f32,       // world units
+    proj_max_step: f32,  // world units
+    raster_size: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Dense grid: cell c of point x is floor((x − origin) · inv_cell), dims cells per axis.
+// Hash (Eq. 4): origin = −c (the offset), dims.x = hs (buckets).
+struct GridInfo {
+    origin: vec3f,
+    cell: f32,
+    dims: vec3u,
+    ncells: u32,
+    hi: vec3f,
+    inv_cell: f32,
+}
+
+const WG: u32 = 256u;
+
+// Linear invocation index for 2-D dispatches (more than 65535 workgroups).
+fn linear_id(wid: vec3u, nwg: vec3u, lid: u32) -> u32 {
+    return (wid.x + wid.y * nwg.x) * WG + lid;
+}
+
+fn inf_f32() -> f32 {
+    return bitcast<f32>(0x7f800000u);
+}
+
+fn is_finite3(v: vec3f) -> bool {
+    let a = abs(v);
+    return all(a == a) && all(a < vec3f(3.0e38));
+}

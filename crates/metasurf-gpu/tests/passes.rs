@@ -1,0 +1,465 @@
+//! Every GPU pass against the CPU reference (metasurf_core::surface) on fresh random inputs.
+//!
+//! Outputs are poisoned before each run and every element is checked. Integers (cell counts,
+//! starts, sorted indices, dispersion decisions, counters) must match exactly. Floats are f32 on
+//! the GPU against f64 on the CPU (from the same f32-rounded inputs) and must agree to a relative
+//! error of 1e-3 of the element's magnitude plus 1e-3 of the array's RMS magnitude (a few hundred
+//! f32 ulps, which sums over ~30–100 neighbours and Eq. 2's cancellation need); positions moved
+//! by projection must agree to 1e-3 h_a.
+
+use glam::DVec3;
+use metasurf_core::atoms::{AtomIndex, AtomLookup, Atoms};
+use metasurf_core::field::{Field, FieldParams};
+use metasurf_core::rng::Rng;
+use metasurf_core::surface::{self, SurfaceParams, SurfaceParticles};
+use metasurf_gpu::gpu_data::GridInfo;
+use metasurf_gpu::passes::grid::GridBuild;
+use metasurf_gpu::util::{read_buffer, storage_init, vec4s};
+use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions, GpuSurface, NeighbourSearch, Pass};
+
+fn ctx() -> GpuContext {
+    let ctx =
+        GpuContext::new().expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
+    eprintln!("adapter: {}", ctx.describe());
+    ctx
+}
+
+fn seed() -> u32 {
+    // Fresh inputs every run; the seed is printed so a failure can be replayed.
+    let s = std::env::var("METASURF_TEST_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(
+        || {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap()
+                .subsec_nanos()
+        },
+    );
+    eprintln!("METASURF_TEST_SEED={s}");
+    s
+}
+
+/// f32-rounded copy, so that CPU and GPU see the same inputs.
+fn round(v: &[DVec3]) -> Vec<DVec3> {
+    v.iter().map(|p| p.as_vec3().as_dvec3()).collect()
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) =
+        v.fold((0.0, 0usize), |(s, n), x| if x.is_finite() { (s + x * x, n + 1) } else { (s, n) });
+    (s / n.max(1) as f64).sqrt()
+}
+
+fn check_scalars(what: &str, gpu: &[f64], cpu: &[f64]) {
+    assert_eq!(gpu.len(), cpu.len(), "{what}: length");
+    let scale = rms(cpu.iter().copied());
+    let mut worst = 0.0f64;
+    for (k, (g, c)) in gpu.iter().zip(cpu).enumerate() {
+        if c.is_infinite() {
+            assert!(g.is_infinite(), "{what}[{k}]: gpu {g}, cpu {c}");
+            continue;
+        }
+        let err = (g - c).abs() / (1e-3 * c.abs() + 1e-3 * scale + 1e-30);
+        assert!(err <= 1.0, "{what}[{k}]: gpu {g}, cpu {c}, scale {scale}");
+        worst = worst.max(err);
+    }
+    eprintln!("{what}: {} elements, worst error {:.3} of tolerance", gpu.len(), worst);
+}
+
+fn check_vectors(what: &str, gpu: &[DVec3], cpu: &[DVec3]) {
+    for a in 0..3 {
+        let g: Vec<f64> = gpu.iter().map(|v| v[a]).collect();
+        let c: Vec<f64> = cpu.iter().map(|v| v[a]).collect();
+        check_scalars(&format!("{what}.{}", ["x", "y", "z"][a]), &g, &c);
+    }
+}
+
+/// Atoms in a box and field parameters with a surface among them.
+fn scene(seed: u32, m: usize) -> (Atoms, FieldParams) {
+    let atoms = Atoms::random_in_box(m, DVec3::ZERO, DVec3::new(1.0, 0.8, 0.6), seed);
+    let atoms = Atoms { pos: round(&atoms.pos), vel: round(&atoms.vel) };
+    let h_a = 0.12;
+    // s_a so that one atom alone reaches iso at 0.6 h_a: the field has a surface where atoms thin.
+    let iso = 0.5;
+    let k = metasurf_core::kernels::Poly6::new(h_a);
+    let s_a = iso / k.value_r2((0.6 * h_a) * (0.6 * h_a));
+    (atoms, FieldParams { h_a, s_a, iso })
+}
+
+fn surface_params(n: usize, spacing: f64) -> SurfaceParams {
+    let mut p: SurfaceParams =
+        toml::from_str(&format!("count = {n}\nspacing = {spacing}")).expect("params");
+    p.count = n;
+    p
+}
+
+fn system(
+    ctx: &GpuContext,
+    p: &SurfaceParams,
+    f: &FieldParams,
+    pos: &[DVec3],
+    atoms: &Atoms,
+    atoms_kind: AtomStructure,
+    neighbours: NeighbourSearch,
+) -> GpuSurface {
+    let o = GpuOptions { atoms: atoms_kind, neighbours, timing: false };
+    GpuSurface::new(ctx, p, f, pos, atoms, 7, o).expect("GPU system")
+}
+
+/// Fills every particle buffer with NaN so that an unwritten element fails its check.
+fn poison(gpu: &GpuSurface) {
+    let n = gpu.n as usize;
+    let nan4 = vec![[f32::NAN; 4]; n];
+    for b in [&gpu.vel, &gpu.d_rep, &gpu.rep, &gpu.normal, &gpu.target] {
+        gpu.queue().write_buffer(b, 0, bytemuck::cast_slice(&nan4));
+    }
+    gpu.queue().write_buffer(&gpu.dist, 0, bytemuck::cast_slice(&vec![f32::NAN; n]));
+}
+
+#[test]
+fn grid_build_matches_a_cpu_counting_sort() {
+    let ctx = ctx();
+    let s = seed();
+    let mut rng = Rng::new(s);
+    // Clustered and spread points, a NaN-free set of n; two caps: roomy, and tight enough that the
+    // cell must grow; and one with over 2^20 cells so that the scan runs three levels.
+    for (n, cap, radius) in
+        [(20_000u32, 200_000u32, 0.05f32), (5_000, 300, 0.01), (3_000, 1_500_000, 0.004)]
+    {
+        let pts: Vec<DVec3> = (0..n)
+            .map(|k| {
+                let c = if k % 3 == 0 { DVec3::splat(0.5) } else { DVec3::ZERO };
+                c + rng.vec3() * if k % 3 == 0 { 0.1 } else { 1.3 }
+            })
+            .collect();
+        let p4 = vec4s(&pts);
+        let buf = storage_init(&ctx.device, "points", &p4);
+        let grid = GridBuild::new(&ctx.device, "test.grid", &buf, None, n, cap, radius).unwrap();
+        let poison = vec![0xdead_beefu32; 2 * n as usize];
+        ctx.queue.write_buffer(&grid.sorted, 0, bytemuck::cast_slice(&poison[..n as usize]));
+        ctx.queue.write_buffer(&grid.cell_rank, 0, bytemuck::cast_slice(&poison));
+        let mut timer = metasurf_gpu::timing::PassTimer::new(&ctx.device, &ctx.queue, false, 1);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        grid.encode(&mut enc, &mut timer, "grid");
+        ctx.queue.submit([enc.finish()]);
+        let info: GridInfo =
+            read_buffer(&ctx.device, &ctx.queue, &grid.info, 1, "info").unwrap()[0];
+        let p32: Vec<[f32; 3]> = p4.iter().map(|p| [p[0], p[1], p[2]]).collect();
+        for a in 0..3 {
+            let lo = p32.iter().map(|p| p[a]).fold(f32::INFINITY, f32::min);
+            let hi = p32.iter().map(|p| p[a]).fold(f32::NEG_INFINITY, f32::max);
+            assert_eq!(info.origin[a], lo, "bounds min");
+            assert_eq!(info.hi[a], hi, "bounds max");
+        }
+        assert!(info.cell >= radius && info.ncells <= cap, "{info:?}");
+        assert_eq!(info.ncells, info.dims[0] * info.dims[1] * info.dims[2]);
+        // The CPU oracle with the same f32 cell arithmetic.
+        let cell = |p: &[f32; 3]| -> usize {
+            let mut c = [0usize; 3];
+            for a in 0..3 {
+                let v = ((p[a] - info.origin[a]) * info.inv_cell).floor() as i64;
+                c[a] = v.clamp(0, info.dims[a] as i64 - 1) as usize;
+            }
+            c[0] + info.dims[0] as usize * (c[1] + info.dims[1] as usize * c[2])
+        };
+        let nc = info.ncells as usize;
+        let mut counts = vec![0u32; nc + 1];
+        let cells: Vec<usize> = p32.iter().map(cell).collect();
+        for &c in &cells {
+            counts[c] += 1;
+        }
+        let mut starts = vec![0u32; nc + 1];
+        let mut acc = 0;
+        for c in 0..=nc {
+            starts[c] = acc;
+            acc += counts[c];
+        }
+        let mut sorted: Vec<u32> = (0..n).collect();
+        sorted.sort_by_key(|&i| (cells[i as usize], i));
+        let g_starts: Vec<u32> =
+            read_buffer(&ctx.device, &ctx.queue, &grid.cells, nc + 1, "starts").unwrap();
+        assert_eq!(g_starts, starts, "cell starts (n {n}, cap {cap})");
+        let g_sorted: Vec<u32> =
+            read_buffer(&ctx.device, &ctx.queue, &grid.sorted, n as usize, "sorted").unwrap();
+        if let Some(k) = (0..n as usize).find(|&k| g_sorted[k] != sorted[k]) {
+            let bad = (0..n as usize).filter(|&k| g_sorted[k] != sorted[k]).count();
+            let c = cells[sorted[k] as usize];
+            let seg: Vec<u32> = g_sorted[starts[c] as usize..starts[c + 1] as usize].to_vec();
+            let mut ss = seg.clone();
+            ss.sort();
+            let dup = ss.windows(2).filter(|w| w[0] == w[1]).count();
+            let unsorted = seg.windows(2).filter(|w| w[0] > w[1]).count();
+            let cpu_seg = &sorted[starts[c] as usize..starts[c + 1] as usize];
+            panic!("sorted indices (n {n}, cap {cap}): {bad} differ, first at slot {k} in cell {c} of {nc}; segment len {}, dups {dup}, unsorted pairs {unsorted}, same set {}, tail {:?}", seg.len(), ss == cpu_seg, &seg[seg.len().saturating_sub(5)..]);
+        }
+        let g_pos: Vec<[f32; 4]> =
+            read_buffer(&ctx.device, &ctx.queue, &grid.sorted_pos, n as usize, "sorted_pos")
+                .unwrap();
+        for (k, p) in g_pos.iter().enumerate() {
+            let j = sorted[k] as usize;
+            assert_eq!([p[0], p[1], p[2]], p32[j]);
+            assert_eq!(p[3].to_bits(), j as u32);
+        }
+        eprintln!("grid n {n} cap {cap}: {} cells of {:.4}, exact", nc, info.cell);
+    }
+}
+
+/// Particles on spheres around random atoms, and a few exact duplicates.
+fn particles(rng: &mut Rng, atoms: &Atoms, n: usize) -> Vec<DVec3> {
+    let mut v = Vec::with_capacity(n);
+    while v.len() < n {
+        if v.len() % 50 == 7 {
+            let last = *v.last().unwrap_or(&DVec3::ZERO);
+            v.push(last);
+            continue;
+        }
+        let a = atoms.pos[rng.below(atoms.len())];
+        let d = metasurf_core::rng::unit_vector(rng.next_f64(), rng.next_f64());
+        v.push(a + d * (0.05 + 0.04 * rng.next_f64()));
+    }
+    round(&v)
+}
+
+#[test]
+fn repulsion_matches_the_cpu_reference() {
+    let ctx = ctx();
+    let s = seed();
+    let mut rng = Rng::new(s);
+    let (atoms, field) = scene(s, 400);
+    let pos = particles(&mut rng, &atoms, 6000);
+    let p = surface_params(pos.len(), 0.012);
+    let mut gpu =
+        system(&ctx, &p, &field, &pos, &atoms, AtomStructure::Grid, NeighbourSearch::Grid);
+    poison(&gpu);
+    gpu.run(&[Pass::ParticleGrid, Pass::Repulsion], 0.01).unwrap();
+    let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 7);
+    gpu.read_state(&mut st).unwrap();
+    let (sigma, force) = surface::repulsion(&pos, p.h_p(), p.s_p());
+    check_scalars("sigma", &st.sigma, &sigma);
+    check_vectors("force", &st.force, &force);
+}
+
+#[test]
+fn raster_search_matches_the_cpu_reference_where_it_does_not_lose_particles() {
+    let ctx = ctx();
+    let s = seed();
+    let mut rng = Rng::new(s);
+    let (atoms, field) = scene(s, 300);
+    let pos = particles(&mut rng, &atoms, 4000);
+    let p = surface_params(pos.len(), 0.012);
+    let (sigma, force) = surface::repulsion(&pos, p.h_p(), p.s_p());
+    for size in [256u32, 1024] {
+        let mut gpu = system(
+            &ctx,
+            &p,
+            &field,
+            &pos,
+            &atoms,
+            AtomStructure::Grid,
+            NeighbourSearch::Raster { size },
+        );
+        poison(&gpu);
+        gpu.run(&[Pass::ParticleGrid, Pass::Repulsion], 0.01).unwrap();
+        let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 7);
+        gpu.read_state(&mut st).unwrap();
+        let (c, _) = gpu.counters().unwrap();
+        // A lost particle gets exactly (0, 0, 0, own density) from the gather; so does a particle
+        // with no neighbour, for which the CPU agrees. Every other particle must be exact.
+        let own = p.s_p() * metasurf_core::kernels::Spiky::new(p.h_p()).value_r(0.0);
+        let same = |a: f64| (a - own).abs() <= 1e-6 * own;
+        let signature = |i: usize| st.force[i] == DVec3::ZERO && same(st.sigma[i]);
+        let lost: Vec<usize> = (0..pos.len()).filter(|&i| signature(i)).collect();
+        let truly_lost =
+            lost.iter().filter(|&&i| force[i] != DVec3::ZERO || !same(sigma[i])).count();
+        assert!(
+            c.lost as usize >= truly_lost && c.lost as usize <= lost.len(),
+            "counter {} vs {truly_lost}..{}",
+            c.lost,
+            lost.len()
+        );
+        let kept: Vec<usize> = (0..pos.len()).filter(|&i| !signature(i)).collect();
+        // Coincident pairs are pushed apart on the CPU only (the raster pass skips r = 0).
+        let tol = if ctx.float32_blend { 1.0 } else { 5.0 };
+        let pick = |v: &[f64], idx: &[usize]| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        let free: Vec<usize> = kept
+            .iter()
+            .copied()
+            .filter(|&i| pos.iter().enumerate().all(|(j, q)| j == i || *q != pos[i]))
+            .collect();
+        let g = pick(&st.sigma, &free);
+        let c_ = pick(&sigma, &free);
+        let scale = rms(c_.iter().copied());
+        for (k, (a, b)) in g.iter().zip(&c_).enumerate() {
+            assert!(
+                (a - b).abs() <= tol * (1e-3 * b.abs() + 1e-3 * scale),
+                "sigma[{}] {a} vs {b}",
+                free[k]
+            );
+        }
+        let fscale = rms(force.iter().map(|f| f.length()));
+        for &i in &free {
+            let e = (st.force[i] - force[i]).length();
+            assert!(
+                e <= tol * (1e-3 * force[i].length() + 1e-3 * fscale),
+                "force[{i}] {} vs {}",
+                st.force[i],
+                force[i]
+            );
+        }
+        eprintln!(
+            "raster {size}²: {} of {} particles lost ({:.2} %), {} checked exact, format {:?}",
+            c.lost,
+            pos.len(),
+            100.0 * c.lost as f64 / pos.len() as f64,
+            free.len(),
+            gpu.raster_format()
+        );
+    }
+}
+
+fn field_inputs(rng: &mut Rng, atoms: &Atoms, n: usize) -> Vec<DVec3> {
+    // Near atoms (most inside or near the surface) and some far from all atoms (F = 0).
+    let mut v: Vec<DVec3> = (0..n)
+        .map(|k| {
+            if k % 10 == 3 {
+                DVec3::new(3.0, 3.0, 3.0) + rng.vec3()
+            } else {
+                let a = atoms.pos[rng.below(atoms.len())];
+                a + (rng.vec3() - DVec3::splat(0.5)) * 0.25
+            }
+        })
+        .collect();
+    v = round(&v);
+    v
+}
+
+#[test]
+fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
+    let ctx = ctx();
+    let s = seed();
+    let mut rng = Rng::new(s ^ 0x55);
+    let (atoms, field) = scene(s, 1500);
+    let n = 3000;
+    let pos = field_inputs(&mut rng, &atoms, n);
+    let p = surface_params(n, 0.01);
+    let brute = AtomIndex::build(&atoms, field.h_a, AtomLookup::BruteForce);
+    let f = Field::new(field, &brute);
+    let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 7);
+    st.d_rep = round(&(0..n).map(|_| rng.vec3() - DVec3::splat(0.5)).collect::<Vec<_>>());
+    st.force = round(&(0..n).map(|_| (rng.vec3() - DVec3::splat(0.5)) * 30.0).collect::<Vec<_>>());
+    let dt = 1.0 / 60.0;
+    let cpu: Vec<surface::Constrained> =
+        (0..n).map(|i| surface::constrain(&f, &p, pos[i], st.d_rep[i], st.force[i], dt)).collect();
+    for kind in AtomStructure::ALL {
+        let mut gpu = system(&ctx, &p, &field, &pos, &atoms, kind, NeighbourSearch::Grid);
+        poison(&gpu);
+        gpu.write_state(&st).unwrap();
+        gpu.run(&[Pass::AtomGrid, Pass::Constrain], dt).unwrap();
+        let mut out = st.clone();
+        gpu.read_state(&mut out).unwrap();
+        eprintln!("atom structure {kind:?}");
+        check_vectors("vel", &out.vel, &cpu.iter().map(|c| c.vel).collect::<Vec<_>>());
+        check_vectors("d_rep", &out.d_rep, &cpu.iter().map(|c| c.d_rep).collect::<Vec<_>>());
+        check_vectors("normal", &out.normal, &cpu.iter().map(|c| c.normal).collect::<Vec<_>>());
+        check_scalars(
+            "curvature",
+            &out.curvature,
+            &cpu.iter().map(|c| c.curvature).collect::<Vec<_>>(),
+        );
+        check_scalars(
+            "distance",
+            &out.distance,
+            &cpu.iter().map(|c| c.distance).collect::<Vec<_>>(),
+        );
+    }
+}
+
+#[test]
+fn disperse_and_integrate_match_the_cpu_reference() {
+    let ctx = ctx();
+    let s = seed();
+    let mut rng = Rng::new(s ^ 0x99);
+    let (atoms, field) = scene(s, 1500);
+    let brute = AtomIndex::build(&atoms, field.h_a, AtomLookup::BruteForce);
+    let f = Field::new(field, &brute);
+    let h_a = field.h_a;
+    // Start from particles on the surface (projected on the CPU), then perturb the inputs.
+    let n = 4000;
+    let mut pos = Vec::new();
+    while pos.len() < n {
+        let k = pos.len();
+        if k % 20 == 11 {
+            pos.push(DVec3::new(4.0, 4.0, 4.0) + rng.vec3()); // no atom near: rescue via border
+            continue;
+        }
+        let a = atoms.pos[rng.below(atoms.len())];
+        let x = a + metasurf_core::rng::unit_vector(rng.next_f64(), rng.next_f64()) * 0.06;
+        let (y, ok) = f.project(x, 0.25 * h_a, 1e-9 * h_a, 30);
+        if ok {
+            pos.push(y + (rng.vec3() - DVec3::splat(0.5)) * 0.2 * h_a);
+        }
+    }
+    let pos = round(&pos);
+    let p = surface_params(n, 0.01);
+    let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 11);
+    let threshold = p.dispersion_threshold();
+    for i in 0..n {
+        let c = surface::constrain(&f, &p, pos[i], DVec3::ZERO, DVec3::ZERO, 0.01);
+        st.normal[i] = c.normal.as_vec3().as_dvec3();
+        // Every tenth on-surface particle is marked off the surface (rescue by local projection).
+        st.distance[i] = if i % 10 == 5 { 10.0 * h_a } else { (c.distance as f32) as f64 };
+        st.sigma[i] = ((rng.next_f64() * 3.0 * threshold) as f32) as f64;
+        st.timer[i] = (((rng.next_f64() - 0.3) * 0.1) as f32) as f64;
+        st.vel[i] = ((rng.vec3() - DVec3::splat(0.5)) * 2.0).as_vec3().as_dvec3();
+        st.d_rep[i] = (rng.vec3() - DVec3::splat(0.5)).as_vec3().as_dvec3();
+    }
+    st.step_index = rng.below(1000) as u32;
+    let dt = 1.0 / 60.0;
+    let mut gpu =
+        system(&ctx, &p, &field, &pos, &atoms, AtomStructure::Grid, NeighbourSearch::Grid);
+    poison(&gpu);
+    gpu.write_state(&st).unwrap();
+    gpu.run(&[Pass::AtomGrid, Pass::Disperse, Pass::Integrate], dt).unwrap();
+    let mut out = st.clone();
+    gpu.read_state(&mut out).unwrap();
+    let (c, _) = gpu.counters().unwrap();
+    let mut cpu = st.clone();
+    let stats = cpu.disperse(&f, dt);
+    let vel_after = cpu.vel.clone();
+    surface::integrate(&mut cpu.pos, &vel_after, &cpu.moved, dt, p.max_step * h_a);
+    let bad: Vec<String> = (0..n)
+        .filter(|&i| out.moved[i] != cpu.moved[i])
+        .take(8)
+        .map(|i| {
+            format!(
+                "{i}: gpu {} cpu {} dist {} timer {} sigma {}",
+                out.moved[i], cpu.moved[i], st.distance[i], st.timer[i], st.sigma[i]
+            )
+        })
+        .collect();
+    assert!(bad.is_empty(), "moved flags differ: {bad:#?}");
+    assert_eq!(
+        (c.dispersed as usize, c.rescued as usize, c.unprojected as usize),
+        (stats.dispersed, stats.rescued, stats.unprojected),
+        "counters"
+    );
+    assert!(
+        stats.dispersed > 50 && stats.rescued > 50,
+        "the inputs exercise both moves: {stats:?}"
+    );
+    check_scalars("timer", &out.timer, &cpu.timer);
+    for i in 0..n {
+        let e = (out.pos[i] - cpu.pos[i]).length();
+        assert!(
+            e <= 1e-3 * h_a,
+            "pos[{i}] moved {} gpu {} cpu {}",
+            cpu.moved[i],
+            out.pos[i],
+            cpu.pos[i]
+        );
+        if cpu.moved[i] {
+            assert_eq!(out.d_rep[i], DVec3::ZERO);
+            assert_eq!(out.vel[i], DVec3::ZERO);
+        }
+    }
+    eprintln!("disperse: {stats:?}, positions within 1e-3 h_a");
+}
