@@ -11,6 +11,8 @@ use metasurf_core::metrics::Metrics;
 use metasurf_core::ply::{rows_vec2, write_ply};
 use metasurf_core::scene::{Scene, BUILTIN, DEFAULT_SCENE};
 use metasurf_core::sim::Simulation;
+use metasurf_gpu::sim::GpuSimulation;
+use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions, NeighbourSearch};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -34,8 +36,17 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run a scene on the CPU reference and print surface-quality metrics over simulated time.
+    /// Run a scene (CPU reference, or --gpu) and print surface-quality metrics over simulated time.
     Simulate(SimulateArgs),
+    /// List the GPU adapters, their features, and the one metasurf chooses.
+    Info {
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Time every GPU pass (median, p95) for every atom structure and neighbour search, beside
+    /// the card's copy bandwidth.
+    Bench(BenchArgs),
     /// List the built-in scenes, or print one as TOML to copy and edit.
     Scenes {
         /// Print this scene's TOML.
@@ -91,6 +102,52 @@ struct SimulateArgs {
     /// Write surface_NNNN.ply, atoms_NNNN.ply per frame and params.json into this folder.
     #[arg(long, value_name = "DIR", help_heading = "Output")]
     export: Option<PathBuf>,
+    /// Step the surface particles on the GPU (wgpu; lavapipe where there is no GPU).
+    #[arg(long, help_heading = "GPU")]
+    gpu: bool,
+    /// GPU atom structure: grid (built on the GPU), inverted-hash (the chapter's, built on the
+    /// CPU and uploaded) or traditional-hash.
+    #[arg(long, value_parser = parse_structure, default_value = "grid", help_heading = "GPU")]
+    atoms: AtomStructure,
+    /// GPU neighbour search for σ and the repulsion force: grid (exact) or raster (the chapter's
+    /// two-pass method, which loses hidden particles).
+    #[arg(long, value_parser = ["grid", "raster"], default_value = "grid", help_heading = "GPU")]
+    neighbours: String,
+    /// Viewport of the raster neighbour search (pixels per side).
+    #[arg(long, default_value_t = 1024, help_heading = "GPU")]
+    raster_size: u32,
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Print JSON instead of Markdown tables.
+    #[arg(long)]
+    json: bool,
+    /// Small sizes only (16k particles, 10k atoms, few steps): a smoke run for lavapipe.
+    #[arg(long)]
+    quick: bool,
+    /// Surface-particle counts (default 16384,65536,262144,1048576,4194304).
+    #[arg(long, value_delimiter = ',')]
+    particles: Option<Vec<u32>>,
+    /// Atom counts (default 10000,100000).
+    #[arg(long, value_delimiter = ',')]
+    atoms: Option<Vec<u32>>,
+    /// Timed steps per configuration.
+    #[arg(long)]
+    steps: Option<u32>,
+    /// Write the report to this file instead of standard output.
+    #[arg(short, long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// Also write the report as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    save_json: Option<PathBuf>,
+}
+
+fn parse_structure(s: &str) -> Result<AtomStructure, String> {
+    AtomStructure::ALL
+        .into_iter()
+        .find(|a| a.name() == s)
+        .ok_or_else(|| format!("'{s}' is not one of grid, inverted-hash, traditional-hash"))
 }
 
 fn parse_lookup(s: &str) -> Result<AtomLookup, String> {
@@ -107,10 +164,114 @@ fn main() {
     let result = match cli.command {
         Command::Simulate(args) => run_simulate(args, cli.quiet, cli.verbose),
         Command::Scenes { show } => run_scenes(show),
+        Command::Info { json } => run_info(json),
+        Command::Bench(args) => run_bench(args, cli.quiet),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(1);
+    }
+}
+
+fn run_info(json: bool) -> Result<()> {
+    let (adapters, chosen) = metasurf_gpu::context::list_adapters();
+    if json {
+        let v = serde_json::json!({ "adapters": adapters, "chosen": chosen });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    if adapters.is_empty() {
+        bail!("no GPU adapter found (without a GPU, install Mesa's lavapipe: apt-get install -y mesa-vulkan-drivers)");
+    }
+    for (k, a) in adapters.iter().enumerate() {
+        let mark = if Some(k) == chosen { "  <- chosen" } else { "" };
+        println!("[{k}] {} ({}, {}){mark}", a.name, a.backend, a.device_type);
+        println!("    driver: {} {}", a.driver, a.driver_info);
+        println!(
+            "    timestamp queries: {}, Rgba32Float blending: {}, max storage binding {} MiB, max buffer {} MiB",
+            a.timestamp_query,
+            a.float32_blendable,
+            a.max_storage_buffer_binding_size >> 20,
+            a.max_buffer_size >> 20
+        );
+        println!("    features: {}", a.features.join(", "));
+    }
+    if chosen.is_none() {
+        println!("METASURF_ADAPTER matches no adapter");
+    }
+    Ok(())
+}
+
+fn run_bench(args: BenchArgs, quiet: bool) -> Result<()> {
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let mut cfg = if args.quick {
+        metasurf_gpu::bench::BenchConfig::quick()
+    } else {
+        metasurf_gpu::bench::BenchConfig::full()
+    };
+    if let Some(p) = args.particles {
+        cfg.particles = p;
+    }
+    if let Some(a) = args.atoms {
+        cfg.atoms = a;
+    }
+    if let Some(s) = args.steps {
+        cfg.steps = s.max(1);
+    }
+    if cfg.particles.iter().chain(&cfg.atoms).any(|&v| v == 0) {
+        bail!("--particles and --atoms must be positive");
+    }
+    if !quiet {
+        eprintln!("bench on {}", ctx.describe());
+    }
+    let report = metasurf_gpu::bench::run(&ctx, &cfg, |line| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    })
+    .context("running the benchmark")?;
+    if let Some(path) = &args.save_json {
+        let json = serde_json::to_string_pretty(&report)?;
+        std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let text = if args.json {
+        serde_json::to_string_pretty(&report)? + "\n"
+    } else {
+        metasurf_gpu::bench::markdown(&report)
+    };
+    match &args.output {
+        Some(path) => {
+            std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
+        }
+        None => print!("{text}"),
+    }
+    Ok(())
+}
+
+/// The CPU reference or the GPU solver, behind one `step`.
+enum Runner {
+    Cpu(Box<Simulation>),
+    Gpu(Box<GpuSimulation>),
+}
+
+impl Runner {
+    fn step(&mut self) -> Result<()> {
+        match self {
+            Self::Cpu(s) => s.step(),
+            Self::Gpu(g) => g.step().context("GPU step")?,
+        }
+        Ok(())
+    }
+
+    /// The simulation with its particles up to date (the GPU path reads them back).
+    fn sim(&mut self) -> Result<&Simulation> {
+        match self {
+            Self::Cpu(s) => Ok(s),
+            Self::Gpu(g) => {
+                g.sync().context("reading the particles back from the GPU")?;
+                Ok(&g.sim)
+            }
+        }
     }
 }
 
@@ -183,6 +344,8 @@ struct Frame {
 #[derive(Serialize)]
 struct Report<'a> {
     scene: &'a str,
+    /// "cpu", or the GPU adapter with the atom structure and neighbour search.
+    device: &'a str,
     params: Params<'a>,
     frames: &'a [Frame],
 }
@@ -239,7 +402,24 @@ fn run_simulate(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     if verbose {
         eprintln!("{}", serde_json::to_string_pretty(&Params::of(&scene))?);
     }
-    let mut sim = Simulation::new(scene).context("building the scene")?;
+    let (mut runner, device) = if args.gpu {
+        let ctx = GpuContext::new().context("opening the GPU")?;
+        let neighbours = match args.neighbours.as_str() {
+            "raster" => NeighbourSearch::Raster { size: args.raster_size.clamp(16, 8192) },
+            _ => NeighbourSearch::Grid,
+        };
+        let options = GpuOptions { atoms: args.atoms, neighbours, timing: false };
+        let device = format!("{} [{} / {}]", ctx.describe(), args.atoms.name(), neighbours.name());
+        let g =
+            GpuSimulation::new(scene, &ctx, options).context("building the scene on the GPU")?;
+        (Runner::Gpu(Box::new(g)), device)
+    } else {
+        let sim = Simulation::new(scene).context("building the scene")?;
+        (Runner::Cpu(Box::new(sim)), "cpu".to_string())
+    };
+    if verbose {
+        eprintln!("surface particles on: {device}");
+    }
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -268,11 +448,11 @@ fn run_simulate(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
         frames.push(frame);
         Ok(())
     };
-    record(&sim, &mut frames)?;
+    record(runner.sim()?, &mut frames)?;
     for s in 1..=steps {
-        sim.step();
+        runner.step()?;
         if s % every == 0 || s == steps {
-            record(&sim, &mut frames)?;
+            record(runner.sim()?, &mut frames)?;
         }
         bar.inc(1);
     }
@@ -283,13 +463,19 @@ fn run_simulate(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
         )),
         None => Box::new(std::io::stdout().lock()),
     };
+    let sim = runner.sim()?;
     if args.json {
-        let report =
-            Report { scene: &sim.scene.name, params: Params::of(&sim.scene), frames: &frames };
+        let report = Report {
+            scene: &sim.scene.name,
+            device: &device,
+            params: Params::of(&sim.scene),
+            frames: &frames,
+        };
         serde_json::to_writer(&mut out, &report)?;
         writeln!(out)?;
     } else {
-        print_table(&mut out, &sim, &frames)?;
+        writeln!(out, "surface particles on: {device}")?;
+        print_table(&mut out, sim, &frames)?;
     }
     out.flush().context("writing the output")?;
     Ok(())

@@ -120,6 +120,25 @@ pub const PROJECT_TOL: f64 = 1e-4;
 pub const FILL_MAX_FRACTION: f64 = 0.02;
 
 impl SurfaceParams {
+    /// `count` particles of spacing `spacing`, every other setting at its default.
+    pub fn new(count: usize, spacing: f64) -> Self {
+        Self {
+            count,
+            spacing,
+            h_p_factor: defaults::h_p_factor(),
+            repulsion: defaults::repulsion(),
+            damping: defaults::damping(),
+            feedback: defaults::feedback(),
+            dispersion: defaults::yes(),
+            dispersion_interval: defaults::dispersion_interval(),
+            threshold_scale: defaults::one(),
+            splat_factor: defaults::one(),
+            max_step: defaults::max_step(),
+            rescue_distance: defaults::rescue_distance(),
+            fill_interval: 0.0,
+        }
+    }
+
     pub fn h_p(&self) -> f64 {
         self.h_p_factor * self.spacing
     }

@@ -86,10 +86,7 @@ fn scene(seed: u32, m: usize) -> (Atoms, FieldParams) {
 }
 
 fn surface_params(n: usize, spacing: f64) -> SurfaceParams {
-    let mut p: SurfaceParams =
-        toml::from_str(&format!("count = {n}\nspacing = {spacing}")).expect("params");
-    p.count = n;
-    p
+    SurfaceParams::new(n, spacing)
 }
 
 fn system(
