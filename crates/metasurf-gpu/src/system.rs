@@ -167,7 +167,14 @@ impl GpuSurface {
         let atoms_layout = atoms_layout(&device);
         let gatoms =
             GpuAtoms::new(&device, &queue, &atoms_layout, options.atoms, field.h_a, atoms)?;
-        let cap = (8 * n).clamp(4096, 1 << 26);
+        // Grid cells per particle (the grid's cell grows past h_p when the bounding box needs more):
+        // 8 by default, METASURF_PARTICLE_CELLS overrides it (a tuning knob for `bench`).
+        let per = std::env::var("METASURF_PARTICLE_CELLS")
+            .ok()
+            .and_then(|v| v.parse::<u32>().ok())
+            .unwrap_or(8)
+            .clamp(1, 64);
+        let cap = (per as u64 * n as u64).clamp(4096, 1 << 27) as u32;
         let particle_grid =
             GridBuild::new(&device, "particles.grid", &pos, None, n, cap, params.h_p() as f32)?;
         let repulsion = Repulsion::new(
@@ -193,6 +200,14 @@ impl GpuSurface {
                 size,
             )?),
         };
+        // Constrain runs in the particle grid's cell order where the grid is built every step
+        // (exact search); the raster search builds only the bounds, so it keeps the identity.
+        let identity: Vec<u32> = (0..n).collect();
+        let identity = crate::util::storage_init(&device, "metasurf.particles.identity", &identity);
+        let order = match options.neighbours {
+            NeighbourSearch::Grid => &particle_grid.sorted,
+            NeighbourSearch::Raster { .. } => &identity,
+        };
         let b = FieldPassBuffers {
             params: &params_buf,
             pos: &pos,
@@ -204,6 +219,7 @@ impl GpuSurface {
             timer: &timer_buf,
             target: &target,
             stats: &stats,
+            order,
         };
         let module = options.atoms.module();
         let constrain = Constrain::new(&device, &atoms_layout, module, b, n)?;

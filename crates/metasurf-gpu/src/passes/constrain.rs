@@ -27,6 +27,8 @@ pub struct FieldPassBuffers<'a> {
     pub timer: &'a wgpu::Buffer,
     pub target: &'a wgpu::Buffer,
     pub stats: &'a wgpu::Buffer,
+    /// Thread-to-particle order (a permutation of 0..n).
+    pub order: &'a wgpu::Buffer,
 }
 
 impl Constrain {
@@ -38,14 +40,14 @@ impl Constrain {
         n: u32,
     ) -> Result<Self, GpuError> {
         use Kind::*;
-        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite];
+        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read];
         let stage =
             ComputeStage::new(device, "constrain", "cs_main", &kinds, Some((atoms_layout, atoms)))?;
         let bind = bind(
             device,
             "metasurf.constrain.bind",
             &stage.layout,
-            &[b.params, b.pos, b.rep, b.d_rep, b.vel, b.normal, b.dist],
+            &[b.params, b.pos, b.rep, b.d_rep, b.vel, b.normal, b.dist, b.order],
         );
         Ok(Self { stage, bind, n })
     }

@@ -132,7 +132,10 @@ impl GridBuild {
             storage_init(device, "metasurf.grid.bounds", &[u32::MAX, u32::MAX, u32::MAX, 0, 0, 0]);
         let cells = storage(device, &format!("metasurf.{label}.cells"), (cap as u64 + 1) * 4);
         let cell_rank = storage(device, &format!("metasurf.{label}.cell_rank"), n as u64 * 8);
-        let sorted = storage(device, &format!("metasurf.{label}.sorted"), n as u64 * 4);
+        // The identity until the first build, so `sorted` is always a permutation (constrain
+        // uses it as its thread order).
+        let identity: Vec<u32> = (0..n).collect();
+        let sorted = storage_init(device, &format!("metasurf.{label}.sorted"), &identity);
         let scratch = storage(device, &format!("metasurf.{label}.scratch"), n as u64 * 4);
         let sorted_pos = storage(device, &format!("metasurf.{label}.sorted_pos"), n as u64 * 16);
         let vel_n = if vel.is_some() { n as u64 } else { 1 };

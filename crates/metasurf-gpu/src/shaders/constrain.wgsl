@@ -15,14 +15,18 @@
 @group(0) @binding(4) var<storage, read_write> vel: array<vec4f>;
 @group(0) @binding(5) var<storage, read_write> normal: array<vec4f>;
 @group(0) @binding(6) var<storage, read_write> dist: array<f32>;
+// The order in which threads take particles: the particle grid's cell order (neighbouring threads
+// then read the same atoms, which the caches serve), or the identity.
+@group(0) @binding(7) var<storage, read> order: array<u32>;
 
 @compute @workgroup_size(256)
 fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
            @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
-    if (i >= P.n) {
+    let k = linear_id(wid, nwg, lid);
+    if (k >= P.n) {
         return;
     }
+    let i = order[k];
     let x = pos[i].xyz;
     let s = field_sample(x);
     let dr = (d_rep[i].xyz + rep[i].xyz * P.dt) * max(0.0, 1.0 - P.damping * P.dt);

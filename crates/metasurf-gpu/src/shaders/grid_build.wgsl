@@ -1,6 +1,7 @@
 // Uniform grid built on the GPU by a counting sort (used for atoms, cells ≥ h_a, and for surface
 // particles, cells ≥ h_p). Stages, in order:
-//   cs_bounds   bounding box by order-preserving integer atomics (workgroup, then global);
+//   cs_bounds   bounding box: a tree reduction per workgroup, then order-preserving integer
+//               atomics across workgroups;
 //   cs_setup    one thread: origin, cell size (≥ radius, grown until the grid fits `cap` cells),
 //               dims; resets the bounds for the next build;
 //   cs_count    per point: its cell, and its rank in the cell from atomicAdd;
@@ -32,7 +33,8 @@ struct BuildParams {
 @group(0) @binding(9) var<storage, read_write> sorted_vel: array<vec4f>;
 @group(0) @binding(10) var<storage, read_write> scratch: array<u32>;
 
-var<workgroup> wb: array<atomic<u32>, 6>;
+var<workgroup> wlo: array<vec3f, 256>;
+var<workgroup> whi: array<vec3f, 256>;
 
 fn order_key(f: f32) -> u32 {
     let b = bitcast<u32>(f);
@@ -46,26 +48,37 @@ fn order_value(k: u32) -> f32 {
 @compute @workgroup_size(256)
 fn cs_bounds(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
              @builtin(local_invocation_index) lid: u32) {
-    if (lid < 6u) {
-        atomicStore(&wb[lid], select(0u, 0xffffffffu, lid < 3u));
-    }
-    workgroupBarrier();
+    // Tree reduction in workgroup memory, then one global atomic per axis and workgroup.
     let i = linear_id(wid, nwg, lid);
+    var lo = vec3f(3.0e38);
+    var hi = vec3f(-3.0e38);
     if (i < B.n) {
         let p = points[i].xyz;
         if (is_finite3(p)) {
-            for (var a = 0u; a < 3u; a++) {
-                let k = order_key(p[a]);
-                atomicMin(&wb[a], k);
-                atomicMax(&wb[3u + a], k);
-            }
+            lo = p;
+            hi = p;
         }
     }
+    wlo[lid] = lo;
+    whi[lid] = hi;
     workgroupBarrier();
+    for (var off = 128u; off > 0u; off >>= 1u) {
+        if (lid < off) {
+            wlo[lid] = min(wlo[lid], wlo[lid + off]);
+            whi[lid] = max(whi[lid], whi[lid + off]);
+        }
+        workgroupBarrier();
+    }
     if (lid < 3u) {
-        atomicMin(&bounds[lid], atomicLoad(&wb[lid]));
+        let v = wlo[0][lid];
+        if (v < 3.0e38) {
+            atomicMin(&bounds[lid], order_key(v));
+        }
     } else if (lid < 6u) {
-        atomicMax(&bounds[lid], atomicLoad(&wb[lid]));
+        let v = whi[0][lid - 3u];
+        if (v > -3.0e38) {
+            atomicMax(&bounds[lid], order_key(v));
+        }
     }
 }
 

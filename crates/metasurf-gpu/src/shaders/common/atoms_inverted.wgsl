@@ -8,11 +8,12 @@
 struct AtomQuery {
     lo: vec3i,
     hi: vec3i,
+    hx: i32,    // unused here (the grid's row end)
 }
 
 fn atom_query(x: vec3f, r: f32) -> AtomQuery {
     let c = cell_of(atom_info, x);
-    return AtomQuery(c, c);
+    return AtomQuery(c, c, c.x);
 }
 
 fn atom_block(q: AtomQuery, c: vec3i, x: vec3f, r: f32) -> vec2u {

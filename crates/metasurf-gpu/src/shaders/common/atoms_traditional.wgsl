@@ -8,10 +8,12 @@
 struct AtomQuery {
     lo: vec3i,
     hi: vec3i,
+    hx: i32,    // unused here (the grid's row end)
 }
 
 fn atom_query(x: vec3f, r: f32) -> AtomQuery {
-    return AtomQuery(cell_of(atom_info, x - vec3f(r)), cell_of(atom_info, x + vec3f(r)));
+    let hi = cell_of(atom_info, x + vec3f(r));
+    return AtomQuery(cell_of(atom_info, x - vec3f(r)), hi, hi.x);
 }
 
 fn atom_block(q: AtomQuery, c: vec3i, x: vec3f, r: f32) -> vec2u {
