@@ -241,8 +241,13 @@ pub fn run(
                     gpu.wait()?;
                     let upload_ms = upload_start.elapsed().as_secs_f64() * 1e3;
                     let dt = 1.0 / 60.0;
-                    for _ in 0..cfg.warmup {
+                    // Warm up for `warmup` steps and at least 0.5 s, so that clocks have ramped up
+                    // again after the CPU-bound setup (hash builds take up to 2 s).
+                    let warm = Instant::now();
+                    let mut k = 0;
+                    while k < cfg.warmup || warm.elapsed().as_secs_f64() < 0.5 {
                         gpu.step(dt)?;
+                        k += 1;
                     }
                     let mut per_pass: Vec<(&'static str, Vec<f64>)> = Vec::new();
                     let mut totals = Vec::new();

@@ -168,11 +168,12 @@ impl GpuSurface {
         let gatoms =
             GpuAtoms::new(&device, &queue, &atoms_layout, options.atoms, field.h_a, atoms)?;
         // Grid cells per particle (the grid's cell grows past h_p when the bounding box needs more):
-        // 8 by default, METASURF_PARTICLE_CELLS overrides it (a tuning knob for `bench`).
+        // 4 by default (the fastest of 2, 4, 8 and 16 for 1M particles on an H200, 2026-12-13),
+        // METASURF_PARTICLE_CELLS overrides it (a tuning knob for `bench`).
         let per = std::env::var("METASURF_PARTICLE_CELLS")
             .ok()
             .and_then(|v| v.parse::<u32>().ok())
-            .unwrap_or(8)
+            .unwrap_or(4)
             .clamp(1, 64);
         let cap = (per as u64 * n as u64).clamp(4096, 1 << 27) as u32;
         let particle_grid =

@@ -67,7 +67,7 @@ fn every_scene_meets_the_quality_bars_on_the_gpu_with_the_raster_search() {
     eprintln!("adapter: {}", ctx.describe());
     for name in Scene::builtin_names() {
         let o =
-            GpuOptions { neighbours: NeighbourSearch::Raster { size: 1024 }, ..Default::default() };
+            GpuOptions { neighbours: NeighbourSearch::Raster { size: 512 }, ..Default::default() };
         run(&ctx, name, o);
     }
 }
