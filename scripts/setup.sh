@@ -1,12 +1,18 @@
 #!/usr/bin/env bash
-# Installs what metasurf needs to build and test on a fresh Debian machine: a C toolchain and,
-# if cargo is missing, Rust through rustup. Safe to run again; it skips what is there.
+# Installs what metasurf needs to build and test on a fresh Debian machine: a C toolchain, Mesa's
+# software Vulkan driver (lavapipe, with the Vulkan loader) for machines without a GPU, and, if
+# cargo is missing, Rust through rustup. Safe to run again; it skips what is there.
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 if ! command -v cc >/dev/null 2>&1 || ! command -v pkg-config >/dev/null 2>&1; then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq build-essential pkg-config curl ca-certificates >/dev/null
+fi
+# A Vulkan driver: the machine's own GPU driver, or lavapipe (mesa-vulkan-drivers) where none is.
+if ! ldconfig -p 2>/dev/null | grep -q 'libvulkan.so.1' || ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1; then
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
 fi
 if ! command -v cargo >/dev/null 2>&1; then
   if [ -x "$HOME/.cargo/bin/cargo" ]; then
@@ -17,7 +23,7 @@ if ! command -v cargo >/dev/null 2>&1; then
   # shellcheck disable=SC1091
   . "$HOME/.cargo/env"
 fi
-need="1.85"
+need="1.87"
 have=$(rustc --version | awk '{print $2}')
 if [ "$(printf '%s\n%s\n' "$need" "$have" | sort -V | head -n1)" != "$need" ]; then
   echo "rustc $have is older than $need: run 'rustup update stable'" >&2

@@ -313,19 +313,26 @@ fn raster_search_matches_the_cpu_reference_where_it_does_not_lose_particles() {
     }
 }
 
-fn field_inputs(rng: &mut Rng, atoms: &Atoms, n: usize) -> Vec<DVec3> {
-    // Near atoms (most inside or near the surface) and some far from all atoms (F = 0).
-    let mut v: Vec<DVec3> = (0..n)
-        .map(|k| {
-            if k % 10 == 3 {
-                DVec3::new(3.0, 3.0, 3.0) + rng.vec3()
-            } else {
-                let a = atoms.pos[rng.below(atoms.len())];
-                a + (rng.vec3() - DVec3::splat(0.5)) * 0.25
-            }
-        })
-        .collect();
-    v = round(&v);
+/// Points near atoms (inside, near and outside the surface) and some far from all atoms (F = 0).
+/// Points where |∇F| < 0.2 iso / h_a are left out: there ∇F is a sum of large terms that cancel,
+/// so f32 cannot match f64 to a relative tolerance (the vanishing-gradient path itself is
+/// covered by the CPU tests and by the far points, where ∇F = 0 exactly).
+fn field_inputs(rng: &mut Rng, atoms: &Atoms, field: &Field, n: usize) -> Vec<DVec3> {
+    let g_min = 0.2 * field.params.iso / field.params.h_a;
+    let mut v = Vec::with_capacity(n);
+    while v.len() < n {
+        let x = if v.len() % 10 == 3 {
+            DVec3::new(3.0, 3.0, 3.0) + rng.vec3()
+        } else {
+            let a = atoms.pos[rng.below(atoms.len())];
+            a + (rng.vec3() - DVec3::splat(0.5)) * 0.25
+        };
+        let x = x.as_vec3().as_dvec3();
+        let (f, g) = field.value_grad(x);
+        if f == 0.0 || g.length() >= g_min {
+            v.push(x);
+        }
+    }
     v
 }
 
@@ -336,10 +343,10 @@ fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
     let mut rng = Rng::new(s ^ 0x55);
     let (atoms, field) = scene(s, 1500);
     let n = 3000;
-    let pos = field_inputs(&mut rng, &atoms, n);
-    let p = surface_params(n, 0.01);
     let brute = AtomIndex::build(&atoms, field.h_a, AtomLookup::BruteForce);
     let f = Field::new(field, &brute);
+    let pos = field_inputs(&mut rng, &atoms, &f, n);
+    let p = surface_params(n, 0.01);
     let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 7);
     st.d_rep = round(&(0..n).map(|_| rng.vec3() - DVec3::splat(0.5)).collect::<Vec<_>>());
     st.force = round(&(0..n).map(|_| (rng.vec3() - DVec3::splat(0.5)) * 30.0).collect::<Vec<_>>());
