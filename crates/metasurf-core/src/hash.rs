@@ -119,7 +119,8 @@ impl HashParams {
 
 /// Smallest prime ≥ n.
 pub fn next_prime(n: u64) -> u64 {
-    let is_prime = |k: u64| k >= 2 && (2..).take_while(|d| d * d <= k).all(|d| k % d != 0);
+    let is_prime =
+        |k: u64| k >= 2 && (2..).take_while(|d| d * d <= k).all(|d| !k.is_multiple_of(d));
     (n.max(2)..).find(|&k| is_prime(k)).unwrap_or(2)
 }
 

@@ -67,7 +67,7 @@ fn summary(a: &wgpu::Adapter) -> AdapterSummary {
         driver_info: info.driver_info.clone(),
         timestamp_query: f.contains(wgpu::Features::TIMESTAMP_QUERY),
         float32_blendable: f.contains(wgpu::Features::FLOAT32_BLENDABLE),
-        max_storage_buffer_binding_size: l.max_storage_buffer_binding_size as u64,
+        max_storage_buffer_binding_size: l.max_storage_buffer_binding_size,
         max_buffer_size: l.max_buffer_size,
         max_storage_buffers_per_shader_stage: l.max_storage_buffers_per_shader_stage,
         features: f.iter_names().map(|(n, _)| n.to_string()).collect(),

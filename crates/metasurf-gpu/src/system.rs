@@ -5,8 +5,9 @@
 //! 1. `atoms.grid`: the atom grid build (Grid variant; the hash variants were uploaded already);
 //! 2. `particles.grid`: the particle grid build (cells ≥ h_p; its bounds also frame the raster view);
 //! 3. `repulsion` (exact grid) or `raster.points` + `raster.splats` + `raster.gather` (§7.3.3);
-//! 4. `constrain`; 5. `disperse`; 6. `integrate`,
-//! each a compute or render pass with its own timestamp pair, in one submission. The particle
+//! 4. `constrain`; 5. `disperse`; 6. `integrate`.
+//!
+//! Each is a compute or render pass with its own timestamp pair, in one submission. The particle
 //! state lives in struct-of-arrays buffers of vec4<f32> (see [`GpuSurface::read_state`] for the
 //! field of each). The CPU reference of every pass is metasurf_core::surface, and
 //! [`GpuSurface::write_state`] / [`GpuSurface::read_state`] move a whole

@@ -199,7 +199,7 @@ pub fn read_buffer<T: Pod>(
 /// Writes `data` at the start of `buffer`.
 pub fn write<T: Pod>(queue: &wgpu::Queue, buffer: &wgpu::Buffer, data: &[T]) {
     let bytes = bytemuck::cast_slice::<T, u8>(data);
-    if bytes.len() % 4 == 0 && !bytes.is_empty() {
+    if bytes.len().is_multiple_of(4) && !bytes.is_empty() {
         queue.write_buffer(buffer, 0, bytes);
     }
 }

@@ -7,6 +7,8 @@
 //! f32 ulps, which sums over ~30–100 neighbours and Eq. 2's cancellation need); positions moved
 //! by projection must agree to 1e-3 h_a.
 
+#![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
+
 use glam::DVec3;
 use metasurf_core::atoms::{AtomIndex, AtomLookup, Atoms};
 use metasurf_core::field::{Field, FieldParams};

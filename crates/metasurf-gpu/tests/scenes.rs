@@ -3,6 +3,8 @@
 //! the surface at the end) and particle conservation, with the exact grid search and with the
 //! chapter's raster search (whose per-step loss is printed and must stay under 10 %).
 
+#![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
+
 use metasurf_core::scene::Scene;
 use metasurf_gpu::sim::GpuSimulation;
 use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions, NeighbourSearch};

@@ -1,5 +1,7 @@
 //! Every composed shader parses and validates with naga (no GPU needed), for every atom lookup.
 
+#![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
+
 use metasurf_gpu::shader::{compose, AtomsModule, PASSES};
 
 #[test]

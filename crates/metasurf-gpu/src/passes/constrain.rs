@@ -5,7 +5,7 @@ use super::ComputeStage;
 use crate::error::GpuError;
 use crate::shader::AtomsModule;
 use crate::timing::PassTimer;
-use crate::util::{bind, dispatch, Kind};
+use crate::util::{bind, Kind};
 
 #[derive(Debug)]
 pub struct Constrain {
@@ -58,10 +58,6 @@ impl Constrain {
         timer: &mut PassTimer,
         atoms: &wgpu::BindGroup,
     ) {
-        let mut pass = timer.compute_pass(enc, "constrain");
-        pass.set_pipeline(&self.stage.pipeline);
-        pass.set_bind_group(0, &self.bind, &[]);
-        pass.set_bind_group(1, atoms, &[]);
-        dispatch(&mut pass, self.n);
+        super::encode_stage(enc, timer, "constrain", &self.stage, &self.bind, Some(atoms), self.n);
     }
 }

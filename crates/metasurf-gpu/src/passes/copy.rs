@@ -4,7 +4,7 @@ use super::ComputeStage;
 use crate::error::GpuError;
 use crate::gpu_data::LenParams;
 use crate::timing::PassTimer;
-use crate::util::{bind, dispatch, storage, uniform, Kind};
+use crate::util::{bind, storage, uniform, Kind};
 
 #[derive(Debug)]
 pub struct Copy {
@@ -36,9 +36,6 @@ impl Copy {
     }
 
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
-        let mut pass = timer.compute_pass(enc, "copy");
-        pass.set_pipeline(&self.stage.pipeline);
-        pass.set_bind_group(0, &self.bind, &[]);
-        dispatch(&mut pass, self.n);
+        super::encode_stage(enc, timer, "copy", &self.stage, &self.bind, None, self.n);
     }
 }

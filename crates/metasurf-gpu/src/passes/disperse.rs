@@ -5,7 +5,7 @@ use super::ComputeStage;
 use crate::error::GpuError;
 use crate::shader::AtomsModule;
 use crate::timing::PassTimer;
-use crate::util::{bind, dispatch, Kind};
+use crate::util::{bind, Kind};
 
 #[derive(Debug)]
 pub struct Disperse {
@@ -43,10 +43,6 @@ impl Disperse {
         timer: &mut PassTimer,
         atoms: &wgpu::BindGroup,
     ) {
-        let mut pass = timer.compute_pass(enc, "disperse");
-        pass.set_pipeline(&self.stage.pipeline);
-        pass.set_bind_group(0, &self.bind, &[]);
-        pass.set_bind_group(1, atoms, &[]);
-        dispatch(&mut pass, self.n);
+        super::encode_stage(enc, timer, "disperse", &self.stage, &self.bind, Some(atoms), self.n);
     }
 }

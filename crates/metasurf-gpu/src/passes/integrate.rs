@@ -3,7 +3,7 @@
 use super::ComputeStage;
 use crate::error::GpuError;
 use crate::timing::PassTimer;
-use crate::util::{bind, dispatch, Kind};
+use crate::util::{bind, Kind};
 
 #[derive(Debug)]
 pub struct Integrate {
@@ -29,9 +29,6 @@ impl Integrate {
     }
 
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
-        let mut pass = timer.compute_pass(enc, "integrate");
-        pass.set_pipeline(&self.stage.pipeline);
-        pass.set_bind_group(0, &self.bind, &[]);
-        dispatch(&mut pass, self.n);
+        super::encode_stage(enc, timer, "integrate", &self.stage, &self.bind, None, self.n);
     }
 }

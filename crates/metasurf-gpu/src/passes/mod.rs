@@ -52,6 +52,26 @@ impl ComputeStage {
     }
 }
 
+/// Records one timed compute pass `name`: `stage` over `n` threads with group 0 = `bind` and,
+/// for the field passes, group 1 = the atom lookup.
+pub fn encode_stage(
+    enc: &mut wgpu::CommandEncoder,
+    timer: &mut crate::timing::PassTimer,
+    name: &'static str,
+    stage: &ComputeStage,
+    bind: &wgpu::BindGroup,
+    atoms: Option<&wgpu::BindGroup>,
+    n: u32,
+) {
+    let mut pass = timer.compute_pass(enc, name);
+    pass.set_pipeline(&stage.pipeline);
+    pass.set_bind_group(0, bind, &[]);
+    if let Some(a) = atoms {
+        pass.set_bind_group(1, a, &[]);
+    }
+    crate::util::dispatch(&mut pass, n);
+}
+
 /// The layout of the atom lookup's bind group (group 1 of constrain and disperse): lookup info,
 /// index table, position pool, velocity pool.
 pub fn atoms_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {

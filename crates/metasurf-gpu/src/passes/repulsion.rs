@@ -3,7 +3,7 @@
 use super::ComputeStage;
 use crate::error::GpuError;
 use crate::timing::PassTimer;
-use crate::util::{bind, dispatch, Kind};
+use crate::util::{bind, Kind};
 
 #[derive(Debug)]
 pub struct Repulsion {
@@ -35,9 +35,6 @@ impl Repulsion {
     }
 
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
-        let mut pass = timer.compute_pass(enc, "repulsion");
-        pass.set_pipeline(&self.stage.pipeline);
-        pass.set_bind_group(0, &self.bind, &[]);
-        dispatch(&mut pass, self.n);
+        super::encode_stage(enc, timer, "repulsion", &self.stage, &self.bind, None, self.n);
     }
 }
