@@ -237,9 +237,20 @@ fn repulsion_matches_the_cpu_reference() {
     check_vectors("force", &st.force, &force);
 }
 
+/// Both accumulation formats: Rgba32Float (where the adapter blends it) and the chapter's 16-bit
+/// fallback, forced here by clearing the context's flag.
 #[test]
 fn raster_search_matches_the_cpu_reference_where_it_does_not_lose_particles() {
-    let ctx = ctx();
+    let mut ctx = ctx();
+    let blend32 = ctx.float32_blend;
+    for f32_blend in [blend32, false] {
+        ctx.float32_blend = f32_blend;
+        raster_case(&ctx);
+    }
+}
+
+fn raster_case(ctx: &GpuContext) {
+    let ctx = ctx;
     let s = seed();
     let mut rng = Rng::new(s);
     let (atoms, field) = scene(s, 300);

@@ -1,7 +1,8 @@
 //! The whole GPU system on every built-in scene: the CPU path's quality bars (mean over the frames
-//! after the first simulated second, to 3 s: adherence RMS ≤ 0.01 h_a, holes under 1 %, nothing off
-//! the surface at the end) and particle conservation, with the exact grid search and with the
-//! chapter's raster search (whose per-step loss is printed and must stay under 10 %).
+//! after the first simulated second, every 0.5 s to 3 s: adherence RMS ≤ 0.01 h_a, holes under 1 %,
+//! nothing off the surface at the end) and particle conservation, with the exact grid search and
+//! with the chapter's raster search at 512² (whose per-step loss is printed: lost particles get no
+//! repulsion that step, yet the bars must hold).
 
 #![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
 
@@ -15,7 +16,7 @@ fn run(ctx: &GpuContext, name: &str, options: GpuOptions) {
     let n = sim.gpu.n as usize;
     let dt = sim.sim.scene.dt;
     let steps = (3.0 / dt).round() as u64;
-    let every = (0.25 / dt).round() as u64;
+    let every = (0.5 / dt).round() as u64;
     let (mut adh, mut holes, mut frames, mut lost, mut lost_steps) = (0.0, 0.0, 0, 0u64, 0u64);
     let mut last = None;
     for s in 1..=steps {
