@@ -47,6 +47,8 @@ enum Command {
     /// Time every GPU pass (median, p95) for every atom structure and neighbour search, beside
     /// the card's copy bandwidth.
     Bench(BenchArgs),
+    /// Render a scene to PNG: the chapter's splats (points) or the ray-traced exact field.
+    Render(RenderArgs),
     /// List the built-in scenes, or print one as TOML to copy and edit.
     Scenes {
         /// Print this scene's TOML.
@@ -166,6 +168,7 @@ fn main() {
         Command::Scenes { show } => run_scenes(show),
         Command::Info { json } => run_info(json),
         Command::Bench(args) => run_bench(args, cli.quiet),
+        Command::Render(args) => run_render(args, cli.quiet),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -244,6 +247,166 @@ fn run_bench(args: BenchArgs, quiet: bool) -> Result<()> {
             std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
         }
         None => print!("{text}"),
+    }
+    Ok(())
+}
+
+/// A built-in or TOML scene, or one made from particle files.
+fn load_scene(
+    name: &str,
+    input: &[PathBuf],
+    fps: f64,
+    smoothing: f64,
+    particles: Option<usize>,
+) -> Result<Scene> {
+    if input.is_empty() {
+        return Scene::load(name).context("loading the scene");
+    }
+    if !(fps > 0.0) || !(smoothing > 0.0) {
+        bail!("--fps and --smoothing must be positive");
+    }
+    let mut paths = input.to_vec();
+    paths.sort_by_key(|p| natural_key(p));
+    Scene::from_files(paths, fps, particles.unwrap_or(8192), smoothing)
+        .context("reading the input files")
+}
+
+#[derive(Args, Debug)]
+struct RenderArgs {
+    /// A built-in scene name or a path to a scene TOML file.
+    #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
+    scene: String,
+    /// Particle files, one per frame (as for `simulate --input`).
+    #[arg(long, num_args = 1.., value_name = "FILE")]
+    input: Vec<PathBuf>,
+    #[arg(long, default_value_t = 25.0)]
+    fps: f64,
+    #[arg(long, default_value_t = 2.0)]
+    smoothing: f64,
+    /// points (the chapter's splats, by compute) or raytrace (the exact field, ground truth).
+    #[arg(long, value_parser = ["points", "raytrace"], default_value = "points")]
+    method: String,
+    /// Image size WxH.
+    #[arg(long, default_value = "512x512", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Simulated seconds before the first frame (the particles start on spheres around the atoms
+    /// and need about a second to spread over the surface).
+    #[arg(long, default_value_t = 1.5)]
+    warmup: f64,
+    /// Frames to render, one per 1/fps-of-output seconds of simulation (--frame-interval).
+    #[arg(long, default_value_t = 1)]
+    frames: u32,
+    /// Simulated seconds between frames.
+    #[arg(long, default_value_t = 1.0 / 30.0)]
+    frame_interval: f64,
+    /// Camera position (x,y,z); default: framing the atoms from above and in front.
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    eye: Option<Vec<f64>>,
+    /// Point the camera looks at (x,y,z); default: the atoms' centre.
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    target: Option<Vec<f64>>,
+    /// Override the number of surface particles.
+    #[arg(long)]
+    particles: Option<usize>,
+    /// Output PNG; for several frames a pattern with %04d (e.g. out_%04d.png).
+    #[arg(short, long, default_value = "metasurf.png")]
+    output: PathBuf,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WxH"))?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("'{s}': bad width"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("'{s}': bad height"))?;
+    if w == 0 || h == 0 || w > 8192 || h > 8192 {
+        return Err(format!("'{s}': sizes must be 1..8192"));
+    }
+    Ok((w, h))
+}
+
+fn frame_path(pattern: &Path, k: u32, frames: u32) -> Result<PathBuf> {
+    let s = pattern.to_string_lossy();
+    if s.contains("%04d") {
+        Ok(PathBuf::from(s.replace("%04d", &format!("{k:04}"))))
+    } else if frames > 1 {
+        bail!("{} renders {frames} frames: give a pattern with %04d", pattern.display())
+    } else {
+        Ok(pattern.to_path_buf())
+    }
+}
+
+fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
+    let out_ext = args.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_lowercase();
+    if out_ext != "png" {
+        bail!(
+            "{}: only PNG output is written so far (.png, or a %04d pattern)",
+            args.output.display()
+        );
+    }
+    if !(args.warmup >= 0.0) || !(args.frame_interval > 0.0) {
+        bail!("--warmup must be ≥ 0 and --frame-interval > 0");
+    }
+    let mut scene = load_scene(&args.scene, &args.input, args.fps, args.smoothing, args.particles)?;
+    if let Some(n) = args.particles {
+        scene.surface = scene.surface.with_count(n.max(1));
+    }
+    let method = match args.method.as_str() {
+        "raytrace" => metasurf_gpu::render::Method::Raytrace,
+        _ => metasurf_gpu::render::Method::Points,
+    };
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let dt = scene.dt;
+    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default())
+        .context("building the scene on the GPU")?;
+    let (w, h) = args.size;
+    let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.gpu, w, h)?;
+    let warm = (args.warmup / dt).round() as u64;
+    let every = ((args.frame_interval / dt).round() as u64).max(1);
+    let total = warm + every * args.frames.saturating_sub(1) as u64;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut written = 0u32;
+    for s in 0..=total {
+        if s > 0 {
+            sim.step().context("GPU step")?;
+            bar.inc(1);
+        }
+        if s >= warm && (s - warm) % every == 0 && written < args.frames {
+            sim.prepare_render()?;
+            let atoms = sim.sim.atoms();
+            let (lo, hi) = atoms.bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
+            let mut cam = metasurf_gpu::render::Camera::framing(lo, hi);
+            if let Some(e) = &args.eye {
+                cam.eye = glam::DVec3::new(e[0], e[1], e[2]);
+            }
+            if let Some(t) = &args.target {
+                cam.target = glam::DVec3::new(t[0], t[1], t[2]);
+            }
+            let img = renderer.render(&sim.gpu, &cam, method, 0)?;
+            let path = frame_path(&args.output, written, args.frames)?;
+            img.save_png(&path).with_context(|| format!("writing {}", path.display()))?;
+            written += 1;
+            bar.set_message(format!("{} frames", written));
+        }
+    }
+    bar.finish_and_clear();
+    if !quiet {
+        let times: Vec<String> =
+            renderer.last_times.iter().map(|(n, ms)| format!("{n} {ms:.3} ms")).collect();
+        eprintln!(
+            "{} frame(s) by {} at {w}x{h} on {} → {}{}",
+            written,
+            method.name(),
+            ctx.describe(),
+            args.output.display(),
+            if times.is_empty() { String::new() } else { format!(" (GPU: {})", times.join(", ")) }
+        );
     }
     Ok(())
 }
@@ -354,17 +517,7 @@ fn run_simulate(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     if args.particles == Some(0) {
         bail!("--particles must be at least 1");
     }
-    let mut scene = if args.input.is_empty() {
-        Scene::load(&args.scene).context("loading the scene")?
-    } else {
-        if !(args.fps > 0.0) || !(args.smoothing > 0.0) {
-            bail!("--fps and --smoothing must be positive");
-        }
-        let mut paths = args.input.clone();
-        paths.sort_by_key(|p| natural_key(p));
-        Scene::from_files(paths, args.fps, args.particles.unwrap_or(8192), args.smoothing)
-            .context("reading the input files")?
-    };
+    let mut scene = load_scene(&args.scene, &args.input, args.fps, args.smoothing, args.particles)?;
     if args.no_dispersion {
         scene.surface.dispersion = false;
     }

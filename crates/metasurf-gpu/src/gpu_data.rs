@@ -71,3 +71,24 @@ pub struct LenParams {
     pub _pad: [u32; 3],
 }
 const _: () = assert!(size_of::<LenParams>() == 16);
+
+/// `RenderParams` of shaders/common/render.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct RenderParams {
+    pub view_proj: [[f32; 4]; 4],
+    pub inv_view_proj: [[f32; 4]; 4],
+    pub eye: [f32; 4],
+    /// Unit vector towards the sun.
+    pub light: [f32; 4],
+    pub width: u32,
+    pub height: u32,
+    pub n: u32,
+    /// Bit 0: break the splat shading on purpose (tests prove the snapshot test catches it).
+    pub flags: u32,
+    pub splat_radius: f32,
+    pub vis_offset: f32,
+    pub step: f32,
+    pub focal_px: f32,
+}
+const _: () = assert!(size_of::<RenderParams>() == 192);

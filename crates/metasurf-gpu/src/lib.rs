@@ -16,6 +16,7 @@ pub mod context;
 pub mod error;
 pub mod gpu_data;
 pub mod passes;
+pub mod render;
 pub mod shader;
 pub mod sim;
 pub mod system;

@@ -24,6 +24,7 @@ fn module(name: &str, atoms: AtomsModule) -> Option<&'static str> {
         "grid" => include_str!("shaders/common/grid.wgsl"),
         "rng" => include_str!("shaders/common/rng.wgsl"),
         "field" => include_str!("shaders/common/field.wgsl"),
+        "render" => include_str!("shaders/common/render.wgsl"),
         "atoms" => match atoms {
             AtomsModule::Grid => include_str!("shaders/common/atoms_grid.wgsl"),
             AtomsModule::Inverted => include_str!("shaders/common/atoms_inverted.wgsl"),
@@ -43,6 +44,10 @@ pub const PASSES: &[(&str, &str)] = &[
     ("disperse", include_str!("shaders/disperse.wgsl")),
     ("integrate", include_str!("shaders/integrate.wgsl")),
     ("copy", include_str!("shaders/copy.wgsl")),
+    ("splat_depth", include_str!("shaders/splat_depth.wgsl")),
+    ("splat_accumulate", include_str!("shaders/splat_accumulate.wgsl")),
+    ("splat_shade", include_str!("shaders/splat_shade.wgsl")),
+    ("raytrace", include_str!("shaders/raytrace.wgsl")),
 ];
 
 /// The full source of pass `name` with every `#import` spliced in.

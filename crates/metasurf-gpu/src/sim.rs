@@ -74,6 +74,13 @@ impl GpuSimulation {
         Ok(())
     }
 
+    /// Uploads the current atoms and builds their GPU grid, so that a render sees the field at
+    /// the particles' time (a step leaves the grid one step behind the advanced atoms).
+    pub fn prepare_render(&mut self) -> Result<(), GpuError> {
+        self.gpu.upload_atoms(self.sim.atoms())?;
+        self.gpu.run(&[crate::system::Pass::AtomGrid], self.sim.scene.dt)
+    }
+
     pub fn metrics(&mut self) -> Result<Metrics, GpuError> {
         self.sync()?;
         Ok(self.sim.metrics())

@@ -412,6 +412,16 @@ impl GpuSurface {
         )?))
     }
 
+    /// The SimParams uniform of the last step (the ray tracer's field constants).
+    pub fn params_buffer(&self) -> &wgpu::Buffer {
+        &self.params_buf
+    }
+
+    /// The layout of the atom lookup's bind group.
+    pub fn atoms_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.atoms_layout
+    }
+
     pub fn device(&self) -> &wgpu::Device {
         &self.device
     }

@@ -10,7 +10,9 @@ pub mod disperse;
 pub mod grid;
 pub mod integrate;
 pub mod raster;
+pub mod raytrace;
 pub mod repulsion;
+pub mod splats;
 
 use crate::error::GpuError;
 use crate::shader::{create_module, AtomsModule};

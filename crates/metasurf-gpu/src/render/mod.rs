@@ -1,0 +1,250 @@
+//! Pictures of the surface: the chapter's splats (§7.6) by compute, and a ray-traced ground truth
+//! of the exact field, with the same camera, environment and shading, so their difference is the
+//! method's error. FLIP (nv-flip) and PSNR compare images.
+//!
+//! How it works: [`Renderer::render`] fills one RenderParams uniform (camera matrices, image size,
+//! splat radius, visibility offset), records the method's passes and reads back an RGBA8 image.
+//! Points: `passes/splats.rs` (depth, accumulate, shade). Ray tracing: `passes/raytrace.rs` over
+//! the GPU atom grid, which is why the renderer needs the Grid atom structure.
+
+use crate::atoms::AtomStructure;
+use crate::context::GpuContext;
+use crate::error::GpuError;
+use crate::gpu_data::RenderParams;
+use crate::passes::raytrace::RayTrace;
+use crate::passes::splats::ComputeSplats;
+use crate::system::GpuSurface;
+use crate::timing::PassTimer;
+use crate::util::{read_buffer, storage, uniform, write};
+use glam::{DMat4, DVec3, Mat4};
+use serde::Serialize;
+use std::path::Path;
+
+/// What draws the surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The chapter's splats, by compute.
+    Points,
+    /// The ray-traced exact field (ground truth).
+    Raytrace,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Points => "points",
+            Self::Raytrace => "raytrace",
+        }
+    }
+}
+
+/// A pinhole camera.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Camera {
+    pub eye: DVec3,
+    pub target: DVec3,
+    pub fov_y_deg: f64,
+}
+
+impl Camera {
+    /// Looks at the centre of a box from above and in front, far enough to see all of it.
+    pub fn framing(lo: DVec3, hi: DVec3) -> Self {
+        let centre = 0.5 * (lo + hi);
+        let radius = 0.5 * (hi - lo).length().max(1e-3);
+        let fov_y_deg: f64 = 35.0;
+        let dist = 1.15 * radius / (0.5 * fov_y_deg.to_radians()).sin();
+        let dir = DVec3::new(0.45, 0.55, 1.0).normalize();
+        Self { eye: centre + dir * dist, target: centre, fov_y_deg }
+    }
+
+    fn matrices(&self, aspect: f64) -> (Mat4, Mat4, f64) {
+        let near = 0.01 * (self.eye - self.target).length();
+        let far = 100.0 * (self.eye - self.target).length();
+        let view = DMat4::look_at_rh(self.eye, self.target, DVec3::Y);
+        let proj = DMat4::perspective_rh(self.fov_y_deg.to_radians(), aspect, near, far);
+        let vp = proj * view;
+        (vp.as_mat4(), vp.inverse().as_mat4(), (0.5 * self.fov_y_deg.to_radians()).tan())
+    }
+}
+
+/// An RGBA8 image, rows top to bottom.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+impl Image {
+    pub fn save_png(&self, path: &Path) -> Result<(), image::ImageError> {
+        image::save_buffer(path, &self.rgba, self.width, self.height, image::ColorType::Rgba8)
+    }
+
+    pub fn load_png(path: &Path) -> Result<Self, image::ImageError> {
+        let img = image::open(path)?.to_rgba8();
+        Ok(Self { width: img.width(), height: img.height(), rgba: img.into_raw() })
+    }
+
+    fn rgb(&self) -> Vec<u8> {
+        self.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
+    }
+}
+
+/// Mean FLIP error of `test` against `reference` (0 = identical, 1 = maximal), at the default
+/// viewing distance (67 pixels per degree). The sizes must agree.
+pub fn flip_mean(reference: &Image, test: &Image) -> Result<f32, GpuError> {
+    if (reference.width, reference.height) != (test.width, test.height) {
+        return Err(GpuError::Invalid(format!(
+            "FLIP needs images of one size, got {}x{} and {}x{}",
+            reference.width, reference.height, test.width, test.height
+        )));
+    }
+    let a = nv_flip::FlipImageRgb8::with_data(reference.width, reference.height, &reference.rgb());
+    let b = nv_flip::FlipImageRgb8::with_data(test.width, test.height, &test.rgb());
+    let err = nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
+    Ok(nv_flip::FlipPool::from_image(&err).mean())
+}
+
+/// The FLIP error map of `test` against `reference` as a colour image (magma).
+pub fn flip_map(reference: &Image, test: &Image) -> Image {
+    let a = nv_flip::FlipImageRgb8::with_data(reference.width, reference.height, &reference.rgb());
+    let b = nv_flip::FlipImageRgb8::with_data(test.width, test.height, &test.rgb());
+    let err = nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
+    let rgb = err.apply_color_lut(&nv_flip::magma_lut()).to_vec();
+    let rgba = rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect();
+    Image { width: reference.width, height: reference.height, rgba }
+}
+
+/// PSNR in dB over the RGB channels (infinite for identical images).
+pub fn psnr(reference: &Image, test: &Image) -> f64 {
+    let (a, b) = (reference.rgb(), test.rgb());
+    let mse = a.iter().zip(&b).map(|(x, y)| (*x as f64 - *y as f64).powi(2)).sum::<f64>()
+        / a.len().max(1) as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    }
+}
+
+/// The render passes for one image size over one [`GpuSurface`].
+#[derive(Debug)]
+pub struct Renderer {
+    pub width: u32,
+    pub height: u32,
+    params: wgpu::Buffer,
+    image: wgpu::Buffer,
+    splats: ComputeSplats,
+    ray: RayTrace,
+    timer: PassTimer,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    /// (pass, ms) of the last render, when the adapter has timestamps.
+    pub last_times: Vec<(&'static str, f64)>,
+}
+
+impl Renderer {
+    pub fn new(
+        ctx: &GpuContext,
+        surface: &GpuSurface,
+        width: u32,
+        height: u32,
+    ) -> Result<Self, GpuError> {
+        if surface.options.atoms != AtomStructure::Grid {
+            return Err(GpuError::Invalid(
+                "rendering needs the GPU atom grid (--atoms grid): the ray tracer marches it"
+                    .into(),
+            ));
+        }
+        if width == 0 || height == 0 || width > 8192 || height > 8192 {
+            return Err(GpuError::Invalid(format!("image size {width}x{height} is not 1..8192")));
+        }
+        let d = &ctx.device;
+        let params = uniform(d, "metasurf.render.params", &RenderParams::default());
+        let pixels = width * height;
+        let image = storage(d, "metasurf.render.image", pixels as u64 * 4);
+        let splats = ComputeSplats::new(
+            d,
+            &params,
+            &surface.pos,
+            &surface.normal,
+            &image,
+            surface.n,
+            pixels,
+        )?;
+        let ray = RayTrace::new(
+            d,
+            surface.atoms_layout(),
+            surface.params_buffer(),
+            &params,
+            &image,
+            pixels,
+        )?;
+        let timer = PassTimer::new(d, &ctx.queue, ctx.timestamps, 8);
+        Ok(Self {
+            width,
+            height,
+            params,
+            image,
+            splats,
+            ray,
+            timer,
+            device: d.clone(),
+            queue: ctx.queue.clone(),
+            last_times: Vec::new(),
+        })
+    }
+
+    /// Renders the surface's current particles (points) or its current atom grid (ray tracing).
+    pub fn render(
+        &mut self,
+        surface: &GpuSurface,
+        camera: &Camera,
+        method: Method,
+        flags: u32,
+    ) -> Result<Image, GpuError> {
+        let (vp, inv, tan_half) = camera.matrices(self.width as f64 / self.height as f64);
+        let h_a = surface.field.h_a;
+        let atom_radius = surface.field.single_atom_radius().unwrap_or(0.5 * h_a);
+        let light = DVec3::new(0.4, 0.8, 0.3).normalize();
+        let p = RenderParams {
+            view_proj: vp.to_cols_array_2d(),
+            inv_view_proj: inv.to_cols_array_2d(),
+            eye: [camera.eye.x as f32, camera.eye.y as f32, camera.eye.z as f32, 1.0],
+            light: [light.x as f32, light.y as f32, light.z as f32, 0.0],
+            width: self.width,
+            height: self.height,
+            n: surface.n,
+            flags,
+            splat_radius: surface.params.splat_radius() as f32,
+            vis_offset: atom_radius as f32,
+            step: (h_a / 8.0) as f32,
+            focal_px: (self.height as f64 / (2.0 * tan_half)) as f32,
+        };
+        write(&self.queue, &self.params, &[p]);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        self.timer.begin();
+        match method {
+            Method::Points => self.splats.encode(&mut enc, &mut self.timer),
+            Method::Raytrace => self.ray.encode(&mut enc, &mut self.timer, &surface.atoms.bind),
+        }
+        self.timer.resolve(&mut enc);
+        self.queue.submit([enc.finish()]);
+        if self.timer.enabled() {
+            self.last_times = self.timer.read(&self.device, &self.queue)?;
+        }
+        let px: Vec<u32> = read_buffer(
+            &self.device,
+            &self.queue,
+            &self.image,
+            (self.width * self.height) as usize,
+            "image",
+        )?;
+        Ok(Image {
+            width: self.width,
+            height: self.height,
+            rgba: bytemuck::cast_slice(&px).to_vec(),
+        })
+    }
+}

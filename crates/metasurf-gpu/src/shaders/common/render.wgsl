@@ -1,0 +1,67 @@
+// Camera rays, the procedural environment and the water shading shared by every render method
+// (splats, ray tracer), so that their images differ only by geometry.
+struct RenderParams {
+    view_proj: mat4x4f,
+    inv_view_proj: mat4x4f,
+    eye: vec4f,
+    light: vec4f,          // xyz: unit vector towards the sun
+    width: u32,
+    height: u32,
+    n: u32,                // surface particles
+    flags: u32,            // bit 0: break the splat shading on purpose (tests)
+    splat_radius: f32,
+    vis_offset: f32,       // visibility offset of the splat test (one atom radius)
+    step: f32,             // ray-march step inside occupied cells
+    focal_px: f32,         // focal length in pixels
+}
+
+fn pixel_ray(R: RenderParams, px: vec2u) -> vec3f {
+    let ndc = vec2f((f32(px.x) + 0.5) / f32(R.width) * 2.0 - 1.0,
+                    1.0 - (f32(px.y) + 0.5) / f32(R.height) * 2.0);
+    let a = R.inv_view_proj * vec4f(ndc, 0.0, 1.0);
+    let b = R.inv_view_proj * vec4f(ndc, 1.0, 1.0);
+    return normalize(b.xyz / b.w - a.xyz / a.w);
+}
+
+// Sky with a sun above the horizon, a distant checkered floor below it.
+fn environment(R: RenderParams, d: vec3f) -> vec3f {
+    if (d.y >= 0.0) {
+        let t = clamp(d.y, 0.0, 1.0);
+        var c = mix(vec3f(0.85, 0.82, 0.78), vec3f(0.22, 0.42, 0.80), sqrt(t));
+        c += vec3f(10.0, 8.5, 6.0) * pow(max(dot(d, R.light.xyz), 0.0), 600.0);
+        return c;
+    }
+    let uv = d.xz / max(-d.y, 1e-3);
+    let k = (i32(floor(uv.x * 2.0)) + i32(floor(uv.y * 2.0))) & 1;
+    let fade = exp(-0.02 * dot(uv, uv));
+    let tile = select(vec3f(0.55, 0.52, 0.48), vec3f(0.30, 0.28, 0.26), k == 1);
+    return mix(vec3f(0.6, 0.58, 0.55), tile, fade);
+}
+
+// Water: Fresnel-weighted (Schlick, n = 1.33) reflection and refraction of the environment,
+// tinted by absorption, plus Blinn-Phong highlights of the sun.
+fn shade_water(R: RenderParams, d: vec3f, n_in: vec3f) -> vec3f {
+    var n = n_in;
+    if (dot(n, d) > 0.0) {
+        n = -n;  // seen from inside: light the side facing the camera
+    }
+    let cos_i = clamp(-dot(d, n), 0.0, 1.0);
+    let f = 0.02 + 0.98 * pow(1.0 - cos_i, 5.0);
+    let refl = environment(R, reflect(d, n));
+    var rd = refract(d, n, 1.0 / 1.33);
+    if (dot(rd, rd) == 0.0) {
+        rd = reflect(d, n);
+    }
+    let refr = environment(R, rd) * vec3f(0.45, 0.75, 0.85);
+    let h = normalize(R.light.xyz - d);
+    let spec = 3.0 * pow(max(dot(n, h), 0.0), 250.0);
+    let diff = 0.08 * max(dot(n, R.light.xyz), 0.0) * vec3f(0.3, 0.5, 0.7);
+    return mix(refr, refl, f) + vec3f(spec) + diff;
+}
+
+fn pack_rgba8(c: vec3f) -> u32 {
+    let m = c / (vec3f(1.0) + c);                 // Reinhard tone mapping
+    let g = pow(clamp(m, vec3f(0.0), vec3f(1.0)), vec3f(1.0 / 2.2));
+    let b = vec3u(round(g * 255.0));
+    return b.x | (b.y << 8u) | (b.z << 16u) | (255u << 24u);
+}

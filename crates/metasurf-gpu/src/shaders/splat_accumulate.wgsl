@@ -1,0 +1,64 @@
+// Splat rendering, pass 2 of 3 (§7.6): the alpha pass. For every pixel a disk covers, the disk
+// passes the visibility test when its hit lies within one atom radius behind the pixel's front
+// depth (so overlapping splats of the same sheet blend and those of a sheet behind are dropped);
+// it then adds its weight w = 1 − (r / splat radius)², and w times its normal and curvature, to
+// the pixel in 16.16 fixed point (integer atomics: portable, and order-independent, so the image
+// is deterministic).
+#import params
+#import render
+
+@group(0) @binding(0) var<uniform> R: RenderParams;
+@group(0) @binding(1) var<storage, read> pos: array<vec4f>;
+@group(0) @binding(2) var<storage, read> normal: array<vec4f>;
+@group(0) @binding(3) var<storage, read_write> depth: array<atomic<u32>>;
+@group(0) @binding(4) var<storage, read_write> accum: array<atomic<i32>>;
+
+const FIXED: f32 = 65536.0;
+
+@compute @workgroup_size(256)
+fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
+           @builtin(local_invocation_index) lid: u32) {
+    let i = linear_id(wid, nwg, lid);
+    if (i >= R.n) {
+        return;
+    }
+    let p = pos[i].xyz;
+    let nc = normal[i];
+    let n = nc.xyz;
+    let clip = R.view_proj * vec4f(p, 1.0);
+    if (dot(n, n) == 0.0 || clip.w <= 0.0) {
+        return;
+    }
+    let c = vec2f((clip.x / clip.w + 1.0) * 0.5 * f32(R.width),
+                  (1.0 - clip.y / clip.w) * 0.5 * f32(R.height));
+    let rad = min(ceil(R.splat_radius * R.focal_px / clip.w) + 1.0, 32.0);
+    let r2 = R.splat_radius * R.splat_radius;
+    let lo = vec2i(max(floor(c - vec2f(rad)), vec2f(0.0)));
+    let hi = vec2i(min(floor(c + vec2f(rad)), vec2f(f32(R.width) - 1.0, f32(R.height) - 1.0)));
+    for (var y = lo.y; y <= hi.y; y++) {
+        for (var x = lo.x; x <= hi.x; x++) {
+            let q = u32(y) * R.width + u32(x);
+            let d = pixel_ray(R, vec2u(u32(x), u32(y)));
+            let den = dot(d, n);
+            if (abs(den) < 1e-4) {
+                continue;
+            }
+            let t = dot(p - R.eye.xyz, n) / den;
+            let hit = R.eye.xyz + t * d;
+            let e2 = dot(hit - p, hit - p);
+            if (t <= 0.0 || e2 > r2) {
+                continue;
+            }
+            let front = bitcast<f32>(atomicLoad(&depth[q]));
+            if (t > front + R.vis_offset) {
+                continue;
+            }
+            let w = 1.0 - e2 / r2;
+            atomicAdd(&accum[5u * q], i32(w * FIXED));
+            atomicAdd(&accum[5u * q + 1u], i32(w * n.x * FIXED));
+            atomicAdd(&accum[5u * q + 2u], i32(w * n.y * FIXED));
+            atomicAdd(&accum[5u * q + 3u], i32(w * n.z * FIXED));
+            atomicAdd(&accum[5u * q + 4u], i32(clamp(w * nc.w, -16.0, 16.0) * FIXED));
+        }
+    }
+}
