@@ -49,6 +49,9 @@ enum Command {
     Bench(BenchArgs),
     /// Render a scene to PNG: the chapter's splats (points) or the ray-traced exact field.
     Render(RenderArgs),
+    /// Render one scene by every method from the same view; report each one's FLIP and PSNR
+    /// against the ray-traced image and its GPU time; write them side by side.
+    Compare(CompareArgs),
     /// List the built-in scenes, or print one as TOML to copy and edit.
     Scenes {
         /// Print this scene's TOML.
@@ -169,6 +172,7 @@ fn main() {
         Command::Info { json } => run_info(json),
         Command::Bench(args) => run_bench(args, cli.quiet),
         Command::Render(args) => run_render(args, cli.quiet),
+        Command::Compare(args) => run_compare(args, cli.quiet),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -313,6 +317,101 @@ struct RenderArgs {
     output: PathBuf,
 }
 
+#[derive(Args, Debug)]
+struct CompareArgs {
+    /// A built-in scene name or a path to a scene TOML file.
+    #[arg(long, default_value = DEFAULT_SCENE)]
+    scene: String,
+    /// Image size WxH (each panel).
+    #[arg(long, default_value = "512x512", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Simulated seconds before the picture.
+    #[arg(long, default_value_t = 1.5)]
+    warmup: f64,
+    /// The side-by-side PNG: points | ray traced | FLIP error map of the points.
+    #[arg(short, long, default_value = "compare.png")]
+    output: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct CompareRow {
+    method: &'static str,
+    flip_mean: f32,
+    psnr_db: f64,
+    gpu_ms: Option<f64>,
+}
+
+fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
+    use metasurf_gpu::render::{flip_map, flip_mean, psnr, Camera, Image, Method, Renderer};
+    if !(args.warmup >= 0.0) {
+        bail!("--warmup must be ≥ 0");
+    }
+    let scene = Scene::load(&args.scene).context("loading the scene")?;
+    let dt = scene.dt;
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default())
+        .context("building the scene on the GPU")?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new((args.warmup / dt).round() as u64)
+    };
+    for _ in 0..(args.warmup / dt).round() as u64 {
+        sim.step().context("GPU step")?;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    sim.prepare_render()?;
+    let (lo, hi) = sim.sim.atoms().bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
+    let cam = Camera::framing(lo, hi);
+    let (w, h) = args.size;
+    let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
+    let gpu_ms = |r: &Renderer| {
+        (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
+    };
+    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0)?;
+    let truth_ms = gpu_ms(&r);
+    let points = r.render(&sim.gpu, &cam, Method::Points, 0)?;
+    let points_ms = gpu_ms(&r);
+    let rows = [
+        CompareRow {
+            method: "points",
+            flip_mean: flip_mean(&truth, &points)?,
+            psnr_db: psnr(&truth, &points),
+            gpu_ms: points_ms,
+        },
+        CompareRow { method: "raytrace", flip_mean: 0.0, psnr_db: f64::INFINITY, gpu_ms: truth_ms },
+    ];
+    let side = Image::side_by_side(&[&points, &truth, &flip_map(&truth, &points)])?;
+    side.save_png(&args.output).with_context(|| format!("writing {}", args.output.display()))?;
+    if args.json {
+        let v = serde_json::json!({
+            "scene": args.scene, "size": [w, h], "device": ctx.describe(), "rows": rows,
+            "image": args.output,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "scene {} at {w}x{h} on {}; reference: the ray-traced exact field",
+            args.scene,
+            ctx.describe()
+        );
+        println!("{:<10} {:>10} {:>10} {:>12}", "method", "FLIP mean", "PSNR dB", "GPU ms");
+        for row in &rows {
+            let ms = row.gpu_ms.map_or("-".to_string(), |v| format!("{v:.3}"));
+            println!("{:<10} {:>10.4} {:>10.1} {:>12}", row.method, row.flip_mean, row.psnr_db, ms);
+        }
+        println!(
+            "wrote {} (points | ray traced | FLIP error of the points)",
+            args.output.display()
+        );
+    }
+    Ok(())
+}
+
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WxH"))?;
     let w: u32 = w.trim().parse().map_err(|_| format!("'{s}': bad width"))?;
@@ -345,6 +444,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
     if !(args.warmup >= 0.0) || !(args.frame_interval > 0.0) {
         bail!("--warmup must be ≥ 0 and --frame-interval > 0");
     }
+    frame_path(&args.output, 0, args.frames)?;
     let mut scene = load_scene(&args.scene, &args.input, args.fps, args.smoothing, args.particles)?;
     if let Some(n) = args.particles {
         scene.surface = scene.surface.with_count(n.max(1));
@@ -377,7 +477,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
             sim.step().context("GPU step")?;
             bar.inc(1);
         }
-        if s >= warm && (s - warm) % every == 0 && written < args.frames {
+        if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
             sim.prepare_render()?;
             let atoms = sim.sim.atoms();
             let (lo, hi) = atoms.bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));

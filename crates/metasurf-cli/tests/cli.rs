@@ -93,3 +93,45 @@ fn a_bad_scene_file_is_named_with_its_line() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scene 'no-such-scene'"));
 }
+
+/// `render` writes a PNG of the asked size (on whatever adapter there is), and `simulate --gpu`
+/// gives the same JSON shape as the CPU path; bad render arguments fail with a clear message.
+#[test]
+fn render_writes_a_png_and_gpu_simulate_reports_its_device() {
+    let dir = std::env::temp_dir().join(format!("metasurf-render-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let png = dir.join("lava.png");
+    let out = metasurf(&[
+        "render",
+        "--scene",
+        "lava",
+        "--size",
+        "48x32",
+        "--warmup",
+        "0.1",
+        "--particles",
+        "512",
+        "-q",
+        "-o",
+        png.to_str().expect("utf-8 path"),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&png).expect("the PNG");
+    assert_eq!(&bytes[1..4], b"PNG");
+    // Width and height are big-endian u32 at bytes 16..24 of the IHDR chunk.
+    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().expect("4 bytes")), 48);
+    assert_eq!(u32::from_be_bytes(bytes[20..24].try_into().expect("4 bytes")), 32);
+    let v = lava_json("10", &["--gpu"]);
+    assert!(v["device"].as_str().expect("device").contains("grid / grid"), "{}", v["device"]);
+    assert_eq!(v["frames"][1]["count"], 512);
+    for (args, needle) in [
+        (vec!["render", "-o", "x.jpg"], "only PNG"),
+        (vec!["render", "--size", "0x10"], "1..8192"),
+        (vec!["render", "--frames", "3", "-o", "x.png"], "%04d"),
+    ] {
+        let out = metasurf(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(needle), "{args:?}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -250,7 +250,6 @@ fn raster_search_matches_the_cpu_reference_where_it_does_not_lose_particles() {
 }
 
 fn raster_case(ctx: &GpuContext) {
-    let ctx = ctx;
     let s = seed();
     let mut rng = Rng::new(s);
     let (atoms, field) = scene(s, 300);
@@ -259,7 +258,7 @@ fn raster_case(ctx: &GpuContext) {
     let (sigma, force) = surface::repulsion(&pos, p.h_p(), p.s_p());
     for size in [256u32, 1024] {
         let mut gpu = system(
-            &ctx,
+            ctx,
             &p,
             &field,
             &pos,

@@ -86,6 +86,23 @@ impl Image {
         Ok(Self { width: img.width(), height: img.height(), rgba: img.into_raw() })
     }
 
+    /// Images of one height placed left to right.
+    pub fn side_by_side(images: &[&Image]) -> Result<Image, GpuError> {
+        let height = images.first().map_or(0, |i| i.height);
+        if images.iter().any(|i| i.height != height) {
+            return Err(GpuError::Invalid("side_by_side needs images of one height".into()));
+        }
+        let width: u32 = images.iter().map(|i| i.width).sum();
+        let mut rgba = Vec::with_capacity((width * height * 4) as usize);
+        for y in 0..height as usize {
+            for img in images {
+                let row = img.width as usize * 4;
+                rgba.extend_from_slice(&img.rgba[y * row..(y + 1) * row]);
+            }
+        }
+        Ok(Image { width, height, rgba })
+    }
+
     fn rgb(&self) -> Vec<u8> {
         self.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
     }
