@@ -146,6 +146,10 @@ struct BenchArgs {
     /// Also write the report as JSON to this file.
     #[arg(long, value_name = "FILE")]
     save_json: Option<PathBuf>,
+    /// Time the renderers instead (points and ray tracer, 1920x1080, over the same ball of atoms;
+    /// --particles sets N, default 1048576; --atoms M, default 100000).
+    #[arg(long)]
+    render: bool,
 }
 
 fn parse_structure(s: &str) -> Result<AtomStructure, String> {
@@ -216,10 +220,10 @@ fn run_bench(args: BenchArgs, quiet: bool) -> Result<()> {
     } else {
         metasurf_gpu::bench::BenchConfig::full()
     };
-    if let Some(p) = args.particles {
+    if let Some(p) = args.particles.clone() {
         cfg.particles = p;
     }
-    if let Some(a) = args.atoms {
+    if let Some(a) = args.atoms.clone() {
         cfg.atoms = a;
     }
     if let Some(s) = args.steps {
@@ -230,6 +234,37 @@ fn run_bench(args: BenchArgs, quiet: bool) -> Result<()> {
     }
     if !quiet {
         eprintln!("bench on {}", ctx.describe());
+    }
+    if args.render {
+        let particles = args.particles.clone().unwrap_or_else(|| vec![1 << 20]);
+        let m = args.atoms.as_ref().and_then(|a| a.first().copied()).unwrap_or(100_000);
+        let size = if args.quick { (320, 180) } else { (1920, 1080) };
+        let rows = metasurf_gpu::bench::run_render(
+            &ctx,
+            &particles,
+            m,
+            size,
+            20,
+            args.steps.unwrap_or(10),
+            |l| {
+                if !quiet {
+                    eprintln!("{l}");
+                }
+            },
+        )
+        .context("running the render benchmark")?;
+        let text = if args.json {
+            serde_json::to_string_pretty(&rows)? + "\n"
+        } else {
+            metasurf_gpu::bench::render_markdown(&ctx.describe(), &rows)
+        };
+        match &args.output {
+            Some(path) => {
+                std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
+            }
+            None => print!("{text}"),
+        }
+        return Ok(());
     }
     let report = metasurf_gpu::bench::run(&ctx, &cfg, |line| {
         if !quiet {

@@ -401,3 +401,103 @@ pub fn markdown(r: &BenchReport) -> String {
     }
     s
 }
+
+/// One render timing: method, image size, particles, median and p95 GPU ms per pass and in all.
+#[derive(Debug, Clone, Serialize)]
+pub struct RenderRow {
+    pub method: String,
+    pub width: u32,
+    pub height: u32,
+    pub particles: u32,
+    pub atoms: u32,
+    pub passes: Vec<(String, f64, f64)>,
+    pub total_median_ms: f64,
+    pub total_p95_ms: f64,
+}
+
+/// Render timings over the [`ball`] scene: N particles settled for `warmup` steps, then `reps`
+/// renders of each method at `width`×`height`, the camera framing the ball.
+pub fn run_render(
+    ctx: &GpuContext,
+    particles: &[u32],
+    m: u32,
+    (width, height): (u32, u32),
+    warmup: u32,
+    reps: u32,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<RenderRow>, GpuError> {
+    use crate::render::{Camera, Method, Renderer};
+    let (atoms, field) = ball(m);
+    let mut rows = Vec::new();
+    for &n in particles {
+        let (pos, params) = sphere_particles(&atoms, &field, n);
+        let mut gpu =
+            GpuSurface::new(ctx, &params, &field, &pos, &atoms, 1, GpuOptions::default())?;
+        for _ in 0..warmup {
+            gpu.step(1.0 / 60.0)?;
+        }
+        let (lo, hi) = atoms.bounds().unwrap_or((DVec3::ZERO, DVec3::ONE));
+        let cam = Camera::framing(lo, hi);
+        let mut r = Renderer::new(ctx, &gpu, width, height)?;
+        for method in [Method::Points, Method::Raytrace] {
+            let mut per: Vec<(&'static str, Vec<f64>)> = Vec::new();
+            let mut totals = Vec::new();
+            for k in 0..reps + 2 {
+                r.render(&gpu, &cam, method, 0)?;
+                if k < 2 {
+                    continue;
+                }
+                totals.push(r.last_times.iter().map(|t| t.1).sum::<f64>());
+                for &(name, ms) in &r.last_times {
+                    match per.iter_mut().find(|(p, _)| *p == name) {
+                        Some(e) => e.1.push(ms),
+                        None => per.push((name, vec![ms])),
+                    }
+                }
+            }
+            let (total_median_ms, total_p95_ms) = median_p95(totals);
+            let row = RenderRow {
+                method: method.name().into(),
+                width,
+                height,
+                particles: n,
+                atoms: atoms.len() as u32,
+                passes: per
+                    .into_iter()
+                    .map(|(name, v)| {
+                        let (a, b) = median_p95(v);
+                        (name.to_string(), a, b)
+                    })
+                    .collect(),
+                total_median_ms,
+                total_p95_ms,
+            };
+            progress(&format!(
+                "render {} N {n} at {width}x{height}: {:.3} ms",
+                row.method, row.total_median_ms
+            ));
+            rows.push(row);
+        }
+    }
+    Ok(rows)
+}
+
+/// Render rows as a Markdown table.
+pub fn render_markdown(adapter: &str, rows: &[RenderRow]) -> String {
+    let mut s = format!("adapter: {adapter}\n\n| method | size | N | M | GPU ms median | p95 | passes (median ms) |\n|---|---|---|---|---|---|---|\n");
+    for r in rows {
+        let passes: Vec<String> = r.passes.iter().map(|(n, m, _)| format!("{n} {m:.3}")).collect();
+        s.push_str(&format!(
+            "| {} | {}x{} | {} | {} | {:.3} | {:.3} | {} |\n",
+            r.method,
+            r.width,
+            r.height,
+            r.particles,
+            r.atoms,
+            r.total_median_ms,
+            r.total_p95_ms,
+            passes.join(", ")
+        ));
+    }
+    s
+}
