@@ -149,6 +149,23 @@ impl GpuSurface {
         if n == 0 {
             return Err(GpuError::Invalid("a GPU surface needs at least one particle".into()));
         }
+        // The largest buffers (vec4 per particle, the particle grid's cells) must fit the adapter's
+        // binding limit: say so rather than let wgpu panic on an oversized binding.
+        let limit = ctx.device.limits().max_storage_buffer_binding_size;
+        let per = std::env::var("METASURF_PARTICLE_CELLS")
+            .ok()
+            .and_then(|v| v.parse::<u32>().ok())
+            .unwrap_or(4)
+            .clamp(1, 64);
+        let cap = (per as u64 * n as u64).clamp(4096, 1 << 27) as u32;
+        let need = (16 * n as u64).max(4 * (cap as u64 + 1)).max(16 * atoms.len() as u64);
+        if need > limit {
+            return Err(GpuError::Invalid(format!(
+                "{n} particles and {} atoms need storage bindings of {need} bytes; {} allows {limit}",
+                atoms.len(),
+                ctx.info.name
+            )));
+        }
         let sim = sim_params(params, field, n, atoms.len() as u32, seed, 0, 0.0, &options);
         let params_buf = uniform(&device, "metasurf.params", &sim);
         let v4 = |label: &str| storage(&device, label, n as u64 * 16);
@@ -168,15 +185,9 @@ impl GpuSurface {
         let atoms_layout = atoms_layout(&device);
         let gatoms =
             GpuAtoms::new(&device, &queue, &atoms_layout, options.atoms, field.h_a, atoms)?;
-        // Grid cells per particle (the grid's cell grows past h_p when the bounding box needs more):
-        // 4 by default (the fastest of 2, 4, 8 and 16 for 1M particles on an H200, 2026-12-13),
-        // METASURF_PARTICLE_CELLS overrides it (a tuning knob for `bench`).
-        let per = std::env::var("METASURF_PARTICLE_CELLS")
-            .ok()
-            .and_then(|v| v.parse::<u32>().ok())
-            .unwrap_or(4)
-            .clamp(1, 64);
-        let cap = (per as u64 * n as u64).clamp(4096, 1 << 27) as u32;
+        // `cap`: grid cells per particle (the grid's cell grows past h_p when the bounding box
+        // needs more), 4 by default (the fastest of 2, 4, 8 and 16 for 1M particles on an H200,
+        // 2026-12-13); METASURF_PARTICLE_CELLS overrides it (a tuning knob for `bench`).
         let particle_grid =
             GridBuild::new(&device, "particles.grid", &pos, None, n, cap, params.h_p() as f32)?;
         let repulsion = Repulsion::new(

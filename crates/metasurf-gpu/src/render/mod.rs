@@ -177,6 +177,14 @@ impl Renderer {
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
             return Err(GpuError::Invalid(format!("image size {width}x{height} is not 1..8192")));
         }
+        let limit = ctx.device.limits().max_storage_buffer_binding_size;
+        if 20 * width as u64 * height as u64 > limit {
+            return Err(GpuError::Invalid(format!(
+                "a {width}x{height} image needs {} bytes of accumulation; {} allows {limit}",
+                20 * width as u64 * height as u64,
+                ctx.info.name
+            )));
+        }
         let d = &ctx.device;
         let params = uniform(d, "metasurf.render.params", &RenderParams::default());
         let pixels = width * height;
