@@ -34,29 +34,13 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     }
     let p = pos[i].xyz;
     let n = normal[i].xyz;
-    let clip = R.view_proj * vec4f(p, 1.0);
-    if (dot(n, n) == 0.0 || clip.w <= 0.0) {
-        return;
-    }
-    let c = vec2f((clip.x / clip.w + 1.0) * 0.5 * f32(R.width),
-                  (1.0 - clip.y / clip.w) * 0.5 * f32(R.height));
-    let rad = min(ceil(R.splat_radius * R.focal_px / clip.w) + 1.0, 32.0);
-    let r2 = R.splat_radius * R.splat_radius;
-    let lo = vec2i(max(floor(c - vec2f(rad)), vec2f(0.0)));
-    let hi = vec2i(min(floor(c + vec2f(rad)), vec2f(f32(R.width) - 1.0, f32(R.height) - 1.0)));
-    for (var y = lo.y; y <= hi.y; y++) {
-        for (var x = lo.x; x <= hi.x; x++) {
-            let d = pixel_ray(R, vec2u(u32(x), u32(y)));
-            let den = dot(d, n);
-            if (abs(den) < 1e-4) {
-                continue;
+    let f = splat_footprint(R, p, n);
+    for (var y = f.lo.y; y <= f.hi.y; y++) {
+        for (var x = f.lo.x; x <= f.hi.x; x++) {
+            let h = splat_hit(R, p, n, vec2i(x, y));
+            if (h.x > 0.0) {
+                atomicMin(&depth[u32(y) * R.width + u32(x)], bitcast<u32>(h.x));
             }
-            let t = dot(p - R.eye.xyz, n) / den;
-            let hit = R.eye.xyz + t * d;
-            if (t <= 0.0 || dot(hit - p, hit - p) > r2) {
-                continue;
-            }
-            atomicMin(&depth[u32(y) * R.width + u32(x)], bitcast<u32>(t));
         }
     }
 }

@@ -59,6 +59,43 @@ fn shade_water(R: RenderParams, d: vec3f, n_in: vec3f) -> vec3f {
     return mix(refr, refl, f) + vec3f(spec) + diff;
 }
 
+// The screen-space square a splat (an oriented disk at p with normal n) can cover; empty
+// (lo > hi) when the splat faces nowhere or lies behind the camera.
+struct Footprint {
+    lo: vec2i,
+    hi: vec2i,
+}
+
+fn splat_footprint(R: RenderParams, p: vec3f, n: vec3f) -> Footprint {
+    let clip = R.view_proj * vec4f(p, 1.0);
+    if (dot(n, n) == 0.0 || clip.w <= 0.0) {
+        return Footprint(vec2i(1), vec2i(0));
+    }
+    let c = vec2f((clip.x / clip.w + 1.0) * 0.5 * f32(R.width),
+                  (1.0 - clip.y / clip.w) * 0.5 * f32(R.height));
+    let rad = min(ceil(R.splat_radius * R.focal_px / clip.w) + 1.0, 32.0);
+    let lo = vec2i(max(floor(c - vec2f(rad)), vec2f(0.0)));
+    let hi = vec2i(min(floor(c + vec2f(rad)), vec2f(f32(R.width) - 1.0, f32(R.height) - 1.0)));
+    return Footprint(lo, hi);
+}
+
+// Where pixel px's ray meets the splat's disk: (distance along the ray, squared distance from
+// the splat centre); distance ≤ 0 when it misses the disk.
+fn splat_hit(R: RenderParams, p: vec3f, n: vec3f, px: vec2i) -> vec2f {
+    let d = pixel_ray(R, vec2u(px));
+    let den = dot(d, n);
+    if (abs(den) < 1e-4) {
+        return vec2f(-1.0, 0.0);
+    }
+    let t = dot(p - R.eye.xyz, n) / den;
+    let hit = R.eye.xyz + t * d;
+    let e2 = dot(hit - p, hit - p);
+    if (t <= 0.0 || e2 > R.splat_radius * R.splat_radius) {
+        return vec2f(-1.0, 0.0);
+    }
+    return vec2f(t, e2);
+}
+
 fn pack_rgba8(c: vec3f) -> u32 {
     let m = c / (vec3f(1.0) + c);                 // Reinhard tone mapping
     let g = pow(clamp(m, vec3f(0.0), vec3f(1.0)), vec3f(1.0 / 2.2));
