@@ -380,7 +380,7 @@ struct CompareRow {
 }
 
 fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
-    use metasurf_gpu::render::{flip_map, flip_mean, psnr, Camera, Image, Method, Renderer};
+    use metasurf_gpu::render::{flip_map, flip_mean, psnr, Image, Method, Renderer};
     if !(args.warmup >= 0.0) {
         bail!("--warmup must be ≥ 0");
     }
@@ -401,7 +401,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     bar.finish_and_clear();
     sim.prepare_render()?;
     let (lo, hi) = sim.sim.atoms().bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
-    let cam = Camera::framing(lo, hi);
+    let cam = scene_camera(&sim.sim.scene, lo, hi);
     let (w, h) = args.size;
     let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
     let gpu_ms = |r: &Renderer| {
@@ -447,6 +447,18 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     Ok(())
 }
 
+/// The scene file's `[camera]`, else a view framing the atoms' bounds.
+fn scene_camera(scene: &Scene, lo: glam::DVec3, hi: glam::DVec3) -> metasurf_gpu::render::Camera {
+    match &scene.camera {
+        Some(c) => metasurf_gpu::render::Camera {
+            eye: glam::DVec3::from_array(c.eye),
+            target: glam::DVec3::from_array(c.target),
+            fov_y_deg: c.fov_y_degrees,
+        },
+        None => metasurf_gpu::render::Camera::framing(lo, hi),
+    }
+}
+
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WxH"))?;
     let w: u32 = w.trim().parse().map_err(|_| format!("'{s}': bad width"))?;
@@ -470,16 +482,35 @@ fn frame_path(pattern: &Path, k: u32, frames: u32) -> Result<PathBuf> {
 
 fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
     let out_ext = args.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_lowercase();
-    if out_ext != "png" {
+    let mp4 = out_ext == "mp4";
+    if !mp4 && out_ext != "png" {
+        bail!("{}: write .png (one frame, or a %04d pattern) or .mp4", args.output.display());
+    }
+    // MP4: frames go to a temporary folder as PNGs, then through ffmpeg.
+    let ffmpeg_ok = || {
+        std::process::Command::new("ffmpeg")
+            .arg("-version")
+            .output()
+            .map(|o| o.status.success())
+            .unwrap_or(false)
+    };
+    if mp4 && !ffmpeg_ok() {
         bail!(
-            "{}: only PNG output is written so far (.png, or a %04d pattern)",
+            "{}: writing MP4 needs ffmpeg on the PATH (apt-get install ffmpeg); or write PNG frames with -o out_%04d.png",
             args.output.display()
         );
     }
+    let tmp = std::env::temp_dir().join(format!("metasurf-frames-{}", std::process::id()));
+    let frames_pattern = if mp4 {
+        std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        tmp.join("frame_%04d.png")
+    } else {
+        args.output.clone()
+    };
     if !(args.warmup >= 0.0) || !(args.frame_interval > 0.0) {
         bail!("--warmup must be ≥ 0 and --frame-interval > 0");
     }
-    frame_path(&args.output, 0, args.frames)?;
+    frame_path(&frames_pattern, 0, args.frames)?;
     let mut scene = load_scene(&args.scene, &args.input, args.fps, args.smoothing, args.particles)?;
     if let Some(n) = args.particles {
         scene.surface = scene.surface.with_count(n.max(1));
@@ -516,7 +547,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
             sim.prepare_render()?;
             let atoms = sim.sim.atoms();
             let (lo, hi) = atoms.bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
-            let mut cam = metasurf_gpu::render::Camera::framing(lo, hi);
+            let mut cam = scene_camera(&sim.sim.scene, lo, hi);
             if let Some(e) = &args.eye {
                 cam.eye = glam::DVec3::new(e[0], e[1], e[2]);
             }
@@ -524,13 +555,27 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
                 cam.target = glam::DVec3::new(t[0], t[1], t[2]);
             }
             let img = renderer.render(&sim.gpu, &cam, method, 0)?;
-            let path = frame_path(&args.output, written, args.frames)?;
+            let path = frame_path(&frames_pattern, written, args.frames)?;
             img.save_png(&path).with_context(|| format!("writing {}", path.display()))?;
             written += 1;
             bar.set_message(format!("{} frames", written));
         }
     }
     bar.finish_and_clear();
+    if mp4 {
+        let fps = format!("{}", 1.0 / args.frame_interval);
+        let status = std::process::Command::new("ffmpeg")
+            .args(["-y", "-loglevel", "error", "-framerate", &fps, "-i"])
+            .arg(tmp.join("frame_%04d.png"))
+            .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p"])
+            .arg(&args.output)
+            .status()
+            .context("running ffmpeg")?;
+        std::fs::remove_dir_all(&tmp).ok();
+        if !status.success() {
+            bail!("ffmpeg failed ({status}) writing {}", args.output.display());
+        }
+    }
     if !quiet {
         let times: Vec<String> =
             renderer.last_times.iter().map(|(n, ms)| format!("{n} {ms:.3} ms")).collect();

@@ -125,13 +125,48 @@ fn render_writes_a_png_and_gpu_simulate_reports_its_device() {
     assert!(v["device"].as_str().expect("device").contains("grid / grid"), "{}", v["device"]);
     assert_eq!(v["frames"][1]["count"], 512);
     for (args, needle) in [
-        (vec!["render", "-o", "x.jpg"], "only PNG"),
+        (vec!["render", "-o", "x.jpg"], "write .png"),
         (vec!["render", "--size", "0x10"], "1..8192"),
         (vec!["render", "--frames", "3", "-o", "x.png"], "%04d"),
     ] {
         let out = metasurf(&args);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && err.contains(needle), "{args:?}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `render -o out.mp4` encodes through ffmpeg where it is installed, and otherwise stops at once
+/// with a message that names ffmpeg.
+#[test]
+fn render_mp4_uses_ffmpeg_or_says_it_is_missing() {
+    let dir = std::env::temp_dir().join(format!("metasurf-mp4-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let mp4 = dir.join("lava.mp4");
+    let out = metasurf(&[
+        "render",
+        "--scene",
+        "lava",
+        "--size",
+        "32x32",
+        "--warmup",
+        "0.05",
+        "--frames",
+        "3",
+        "--particles",
+        "256",
+        "-q",
+        "-o",
+        mp4.to_str().expect("utf-8 path"),
+    ]);
+    let have_ffmpeg =
+        Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
+    if have_ffmpeg {
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(std::fs::metadata(&mp4).expect("the MP4").len() > 0);
+    } else {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains("needs ffmpeg"), "{err}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }
