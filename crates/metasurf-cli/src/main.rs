@@ -420,7 +420,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
         },
         CompareRow { method: "raytrace", flip_mean: 0.0, psnr_db: f64::INFINITY, gpu_ms: truth_ms },
     ];
-    let side = Image::side_by_side(&[&points, &truth, &flip_map(&truth, &points)])?;
+    let side = Image::side_by_side(&[&points, &truth, &flip_map(&truth, &points)?])?;
     side.save_png(&args.output).with_context(|| format!("writing {}", args.output.display()))?;
     if args.json {
         let v = serde_json::json!({

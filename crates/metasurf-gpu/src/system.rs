@@ -213,14 +213,9 @@ impl GpuSurface {
                 size,
             )?),
         };
-        // Constrain runs in the particle grid's cell order where the grid is built every step
-        // (exact search); the raster search builds only the bounds, so it keeps the identity.
-        let identity: Vec<u32> = (0..n).collect();
-        let identity = crate::util::storage_init(&device, "metasurf.particles.identity", &identity);
-        let order = match options.neighbours {
-            NeighbourSearch::Grid => &particle_grid.sorted,
-            NeighbourSearch::Raster { .. } => &identity,
-        };
+        // Constrain runs in the particle grid's cell order. The grid starts as the identity and the
+        // raster search never sorts it (it builds only the bounds), so there it stays the identity.
+        let order = &particle_grid.sorted;
         let b = FieldPassBuffers {
             params: &params_buf,
             pos: &pos,

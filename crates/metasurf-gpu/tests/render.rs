@@ -37,7 +37,10 @@ fn check_snapshot(name: &str, img: &Image) {
     if f > SAME_METHOD {
         let out = std::env::temp_dir();
         img.save_png(&out.join(format!("{name}-actual.png"))).unwrap();
-        flip_map(&reference, img).save_png(&out.join(format!("{name}-difference.png"))).unwrap();
+        flip_map(&reference, img)
+            .unwrap()
+            .save_png(&out.join(format!("{name}-difference.png")))
+            .unwrap();
         panic!(
             "{name}: FLIP {f} against {} (> {SAME_METHOD}); actual and difference in {}",
             path.display(),

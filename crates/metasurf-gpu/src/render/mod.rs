@@ -108,9 +108,9 @@ impl Image {
     }
 }
 
-/// Mean FLIP error of `test` against `reference` (0 = identical, 1 = maximal), at the default
-/// viewing distance (67 pixels per degree). The sizes must agree.
-pub fn flip_mean(reference: &Image, test: &Image) -> Result<f32, GpuError> {
+/// The FLIP error map of `test` against `reference`, at the default viewing distance (67 pixels
+/// per degree). The sizes must agree.
+fn flip_error(reference: &Image, test: &Image) -> Result<nv_flip::FlipImageFloat, GpuError> {
     if (reference.width, reference.height) != (test.width, test.height) {
         return Err(GpuError::Invalid(format!(
             "FLIP needs images of one size, got {}x{} and {}x{}",
@@ -119,18 +119,19 @@ pub fn flip_mean(reference: &Image, test: &Image) -> Result<f32, GpuError> {
     }
     let a = nv_flip::FlipImageRgb8::with_data(reference.width, reference.height, &reference.rgb());
     let b = nv_flip::FlipImageRgb8::with_data(test.width, test.height, &test.rgb());
-    let err = nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
-    Ok(nv_flip::FlipPool::from_image(&err).mean())
+    Ok(nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE))
+}
+
+/// Mean FLIP error of `test` against `reference` (0 = identical, 1 = maximal).
+pub fn flip_mean(reference: &Image, test: &Image) -> Result<f32, GpuError> {
+    Ok(nv_flip::FlipPool::from_image(&flip_error(reference, test)?).mean())
 }
 
 /// The FLIP error map of `test` against `reference` as a colour image (magma).
-pub fn flip_map(reference: &Image, test: &Image) -> Image {
-    let a = nv_flip::FlipImageRgb8::with_data(reference.width, reference.height, &reference.rgb());
-    let b = nv_flip::FlipImageRgb8::with_data(test.width, test.height, &test.rgb());
-    let err = nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
-    let rgb = err.apply_color_lut(&nv_flip::magma_lut()).to_vec();
+pub fn flip_map(reference: &Image, test: &Image) -> Result<Image, GpuError> {
+    let rgb = flip_error(reference, test)?.apply_color_lut(&nv_flip::magma_lut()).to_vec();
     let rgba = rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect();
-    Image { width: reference.width, height: reference.height, rgba }
+    Ok(Image { width: reference.width, height: reference.height, rgba })
 }
 
 /// PSNR in dB over the RGB channels (infinite for identical images).
