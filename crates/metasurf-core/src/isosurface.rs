@@ -62,7 +62,7 @@ impl ScalarGrid {
         Self { origin, cell, dims, values }
     }
 
-    fn node(&self, i: usize, j: usize, k: usize) -> (DVec3, f64) {
+    pub fn node(&self, i: usize, j: usize, k: usize) -> (DVec3, f64) {
         let x = self.origin + DVec3::new(i as f64, j as f64, k as f64) * self.cell;
         (x, self.values[(k * self.dims[1] + j) * self.dims[0] + i])
     }

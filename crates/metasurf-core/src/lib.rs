@@ -30,6 +30,7 @@ pub mod grid;
 pub mod hash;
 pub mod isosurface;
 pub mod kernels;
+pub mod marching_cubes;
 pub mod metaballs;
 pub mod metrics;
 pub mod ply;
