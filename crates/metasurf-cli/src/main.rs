@@ -322,9 +322,16 @@ struct RenderArgs {
     fps: f64,
     #[arg(long, default_value_t = 2.0)]
     smoothing: f64,
-    /// points (the chapter's splats, by compute) or raytrace (the exact field, ground truth).
-    #[arg(long, value_parser = ["points", "raytrace"], default_value = "points")]
+    /// points (the chapter's splats), raytrace (the exact field, ground truth) or mc (marching
+    /// cubes of the field at --mc-res).
+    #[arg(long, value_parser = ["points", "raytrace", "mc"], default_value = "points")]
     method: String,
+    /// Marching-cubes cells along the longest axis of the atoms' bounds.
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(2..=1024))]
+    mc_res: u32,
+    /// Leave out the scene's glass container.
+    #[arg(long)]
+    no_glass: bool,
     /// Image size WxH.
     #[arg(long, default_value = "512x512", value_parser = parse_size)]
     size: (u32, u32),
@@ -363,7 +370,14 @@ struct CompareArgs {
     /// Simulated seconds before the picture.
     #[arg(long, default_value_t = 1.5)]
     warmup: f64,
-    /// The side-by-side PNG: points | ray traced | FLIP error map of the points.
+    /// Marching-cubes resolutions to compare (cells along the longest axis).
+    #[arg(long, value_delimiter = ',', default_value = "64,128,256")]
+    mc_res: Vec<u32>,
+    /// Leave out the scene's glass container.
+    #[arg(long)]
+    no_glass: bool,
+    /// The PNG: points | marching cubes (each resolution) | ray traced, and below each its FLIP
+    /// error map against the ray-traced image.
     #[arg(short, long, default_value = "compare.png")]
     output: PathBuf,
     /// Print JSON instead of a table.
@@ -373,7 +387,7 @@ struct CompareArgs {
 
 #[derive(Serialize)]
 struct CompareRow {
-    method: &'static str,
+    method: String,
     flip_mean: f32,
     psnr_db: f64,
     gpu_ms: Option<f64>,
@@ -404,23 +418,43 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     let cam = scene_camera(&sim.sim.scene, lo, hi);
     let (w, h) = args.size;
     let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
+    r.glass = scene_glass(&sim.sim.scene, args.no_glass);
     let gpu_ms = |r: &Renderer| {
         (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
     };
     let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0)?;
     let truth_ms = gpu_ms(&r);
-    let points = r.render(&sim.gpu, &cam, Method::Points, 0)?;
-    let points_ms = gpu_ms(&r);
-    let rows = [
-        CompareRow {
-            method: "points",
-            flip_mean: flip_mean(&truth, &points)?,
-            psnr_db: psnr(&truth, &points),
-            gpu_ms: points_ms,
-        },
-        CompareRow { method: "raytrace", flip_mean: 0.0, psnr_db: f64::INFINITY, gpu_ms: truth_ms },
-    ];
-    let side = Image::side_by_side(&[&points, &truth, &flip_map(&truth, &points)?])?;
+    let mut methods = vec![Method::Points];
+    methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
+    let mut rows = Vec::new();
+    let (mut images, mut maps) = (Vec::new(), Vec::new());
+    for m in methods {
+        if let Method::Mc(res) = m {
+            if !(2..=1024).contains(&res) {
+                bail!("--mc-res {res}: resolutions must be 2..1024");
+            }
+        }
+        let img = r.render(&sim.gpu, &cam, m, 0)?;
+        rows.push(CompareRow {
+            method: m.label(),
+            flip_mean: flip_mean(&truth, &img)?,
+            psnr_db: psnr(&truth, &img),
+            gpu_ms: gpu_ms(&r),
+        });
+        maps.push(flip_map(&truth, &img)?);
+        images.push(img);
+    }
+    rows.push(CompareRow {
+        method: "raytrace".into(),
+        flip_mean: 0.0,
+        psnr_db: f64::INFINITY,
+        gpu_ms: truth_ms,
+    });
+    maps.push(Image { width: w, height: h, rgba: [0, 0, 0, 255].repeat((w * h) as usize) });
+    images.push(truth);
+    let top = Image::side_by_side(&images.iter().collect::<Vec<_>>())?;
+    let bottom = Image::side_by_side(&maps.iter().collect::<Vec<_>>())?;
+    let side = Image::stacked(&[&top, &bottom])?;
     side.save_png(&args.output).with_context(|| format!("writing {}", args.output.display()))?;
     if args.json {
         let v = serde_json::json!({
@@ -439,12 +473,26 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
             let ms = row.gpu_ms.map_or("-".to_string(), |v| format!("{v:.3}"));
             println!("{:<10} {:>10.4} {:>10.1} {:>12}", row.method, row.flip_mean, row.psnr_db, ms);
         }
+        let order: Vec<&str> = rows.iter().map(|r| r.method.as_str()).collect();
         println!(
-            "wrote {} (points | ray traced | FLIP error of the points)",
-            args.output.display()
+            "wrote {} (top: {}; below each: its FLIP error against the ray-traced image)",
+            args.output.display(),
+            order.join(" | ")
         );
     }
     Ok(())
+}
+
+/// The scene's `[glass]`, unless left out.
+fn scene_glass(scene: &Scene, none: bool) -> Option<metasurf_gpu::render::Glass> {
+    let g = scene.glass.as_ref().filter(|_| !none)?;
+    Some(metasurf_gpu::render::Glass {
+        centre: g.centre,
+        bottom: g.bottom,
+        top: g.top,
+        radius: g.radius,
+        thickness: g.thickness,
+    })
 }
 
 /// The scene file's `[camera]`, else a view framing the atoms' bounds.
@@ -517,6 +565,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
     }
     let method = match args.method.as_str() {
         "raytrace" => metasurf_gpu::render::Method::Raytrace,
+        "mc" => metasurf_gpu::render::Method::Mc(args.mc_res),
         _ => metasurf_gpu::render::Method::Points,
     };
     let ctx = GpuContext::new().context("opening the GPU")?;
@@ -525,6 +574,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
         .context("building the scene on the GPU")?;
     let (w, h) = args.size;
     let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.gpu, w, h)?;
+    renderer.glass = scene_glass(&sim.sim.scene, args.no_glass);
     let warm = (args.warmup / dt).round() as u64;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;
@@ -582,7 +632,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
         eprintln!(
             "{} frame(s) by {} at {w}x{h} on {} → {}{}",
             written,
-            method.name(),
+            method.label(),
             ctx.describe(),
             args.output.display(),
             if times.is_empty() { String::new() } else { format!(" (GPU: {})", times.join(", ")) }

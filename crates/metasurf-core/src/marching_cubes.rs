@@ -138,6 +138,7 @@ pub fn triangle_normal(t: &[DVec3; 3]) -> DVec3 {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests: a failed call is a failed test
 mod tests {
     use super::*;
     use std::collections::HashMap;

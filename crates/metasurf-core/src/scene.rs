@@ -157,6 +157,20 @@ fn default_fov() -> f64 {
     40.0
 }
 
+/// A glass drawn around the fluid by the renderers (an open vertical cylinder with thin walls);
+/// it is scenery only and does not touch the simulation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GlassSpec {
+    /// Axis position (x, z).
+    pub centre: [f64; 2],
+    /// Outer radius.
+    pub radius: f64,
+    pub bottom: f64,
+    pub top: f64,
+    pub thickness: f64,
+}
+
 /// A scene file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -174,6 +188,7 @@ pub struct Scene {
     #[serde(default)]
     pub lookup: AtomLookup,
     pub camera: Option<CameraSpec>,
+    pub glass: Option<GlassSpec>,
     pub sph: Option<SphSpec>,
     pub metaballs: Option<MetaballParams>,
     pub files: Option<FilesSpec>,
@@ -275,6 +290,7 @@ impl Scene {
             surface,
             lookup: AtomLookup::Inverted,
             camera: None,
+            glass: None,
             sph: None,
             metaballs: None,
             files: Some(FilesSpec { paths, fps }),

@@ -90,5 +90,20 @@ pub struct RenderParams {
     pub vis_offset: f32,
     pub step: f32,
     pub focal_px: f32,
+    /// The glass container (an open cylinder): centre x, bottom y, centre z, radius.
+    pub glass: [f32; 4],
+    /// Top y of the glass, wall thickness, 1 when there is a glass, splat radius scale limit.
+    pub glass_top: [f32; 4],
 }
-const _: () = assert!(size_of::<RenderParams>() == 192);
+const _: () = assert!(size_of::<RenderParams>() == 224);
+
+/// `McParams` of mc.wgsl: marching cubes at `res` cells along the longest axis.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct McParams {
+    pub res: u32,
+    pub cap_cells: u32,
+    pub cap_tris: u32,
+    pub _pad: u32,
+}
+const _: () = assert!(size_of::<McParams>() == 16);

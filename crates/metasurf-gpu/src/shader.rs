@@ -48,6 +48,9 @@ pub const PASSES: &[(&str, &str)] = &[
     ("splat_accumulate", include_str!("shaders/splat_accumulate.wgsl")),
     ("splat_shade", include_str!("shaders/splat_shade.wgsl")),
     ("raytrace", include_str!("shaders/raytrace.wgsl")),
+    ("mc", include_str!("shaders/mc.wgsl")),
+    ("mc_draw", include_str!("shaders/mc_draw.wgsl")),
+    ("resolve", include_str!("shaders/resolve.wgsl")),
 ];
 
 /// The full source of pass `name` with every `#import` spliced in.

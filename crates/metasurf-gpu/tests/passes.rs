@@ -479,3 +479,128 @@ fn disperse_and_integrate_match_the_cpu_reference() {
     }
     eprintln!("disperse: {stats:?}, positions within 1e-3 h_a");
 }
+
+/// Marching cubes (passes/mc.rs) against metasurf_core::marching_cubes on random atoms: the grid
+/// over the atoms' bounds grown by h_a, F at every vertex (float tolerance), every cell's
+/// triangle count and offset (exact, recomputed from the GPU's own F values so that f32/f64
+/// disagreements at F ≈ iso cannot flip a case), and every vertex position and normal, in the
+/// same order as the CPU's cell-by-cell polygonise.
+#[test]
+fn marching_cubes_matches_the_cpu_reference() {
+    use metasurf_core::isosurface::ScalarGrid;
+    use metasurf_core::marching_cubes::{polygonise, triangle_count, CORNERS};
+    use metasurf_gpu::render::{Camera, Method, Renderer};
+    let ctx = ctx();
+    let s = seed();
+    let (atoms, field) = scene(s, 300);
+    let atoms = Atoms { pos: round(&atoms.pos), vel: atoms.vel.clone() };
+    let mut rng = Rng::new(s ^ 0x77);
+    let pos: Vec<DVec3> = round(&(0..64).map(|_| rng.vec3()).collect::<Vec<_>>());
+    let p = surface_params(pos.len(), 0.01);
+    let mut gpu =
+        system(&ctx, &p, &field, &pos, &atoms, AtomStructure::Grid, NeighbourSearch::Grid);
+    gpu.run(&[Pass::AtomGrid], 0.01).unwrap();
+    let res = 23;
+    let mut r = Renderer::new(&ctx, &gpu, 48, 32).unwrap();
+    r.prepare_mc(&gpu, res).unwrap();
+    {
+        let mc = r.mc().unwrap();
+        let q = gpu.queue();
+        let nan = vec![f32::NAN; (res as usize + 1).pow(3)];
+        q.write_buffer(&mc.values, 0, bytemuck::cast_slice(&nan));
+        q.write_buffer(
+            &mc.counts,
+            0,
+            bytemuck::cast_slice(&vec![0xdead_beefu32; res.pow(3) as usize + 1]),
+        );
+        let nan4 = vec![[f32::NAN; 4]; 6 * mc.cap_tris as usize];
+        q.write_buffer(&mc.verts, 0, bytemuck::cast_slice(&nan4));
+    }
+    let (lo, hi) = atoms.bounds().unwrap();
+    r.render(&gpu, &Camera::framing(lo, hi), Method::Mc(res), 0).unwrap();
+    let mc = r.mc().unwrap();
+    let (d, q) = (gpu.device(), gpu.queue());
+    let info: GridInfo = read_buffer(d, q, &mc.info, 1, "info").unwrap()[0];
+    let dims = info.dims.map(|v| v as usize);
+    let origin = DVec3::from(info.origin.map(f64::from));
+    let cell = info.cell as f64;
+    let ext = hi - lo + DVec3::splat(2.0 * field.h_a);
+    assert!((origin - (lo - DVec3::splat(field.h_a))).abs().max_element() < 1e-5);
+    assert!((cell - ext.max_element() / res as f64).abs() < 1e-6 * ext.max_element());
+    assert_eq!(*dims.iter().max().unwrap(), res as usize + 1);
+    for a in 0..3 {
+        assert!((dims[a] - 1) as f64 * cell >= ext[a] - 1e-5, "the grid covers axis {a}");
+    }
+    let nv = dims[0] * dims[1] * dims[2];
+    let values: Vec<f32> = read_buffer(d, q, &mc.values, nv, "values").unwrap();
+    let brute = AtomIndex::build(&atoms, field.h_a, AtomLookup::BruteForce);
+    let f = Field::new(field, &brute);
+    let vertex = |i: usize, j: usize, k: usize| {
+        (
+            info.origin[0] + i as f32 * info.cell,
+            info.origin[1] + j as f32 * info.cell,
+            info.origin[2] + k as f32 * info.cell,
+        )
+    };
+    let cpu_values: Vec<f64> = (0..nv)
+        .map(|n| {
+            let (x, y, z) = vertex(n % dims[0], (n / dims[0]) % dims[1], n / (dims[0] * dims[1]));
+            f.value_grad(DVec3::new(x as f64, y as f64, z as f64)).0
+        })
+        .collect();
+    check_scalars("mc field", &values.iter().map(|&v| v as f64).collect::<Vec<_>>(), &cpu_values);
+    // Counts and offsets, exact.
+    let grid =
+        ScalarGrid { origin, cell, dims, values: values.iter().map(|&v| v as f64).collect() };
+    let cells = (dims[0] - 1) * (dims[1] - 1) * (dims[2] - 1);
+    let mut offsets = Vec::with_capacity(res.pow(3) as usize + 1);
+    let mut total = 0u32;
+    for c in 0..res.pow(3) as usize {
+        offsets.push(total);
+        if c < cells {
+            let (i, j, k) = (
+                c % (dims[0] - 1),
+                (c / (dims[0] - 1)) % (dims[1] - 1),
+                c / ((dims[0] - 1) * (dims[1] - 1)),
+            );
+            let case = (0..8).fold(0u8, |m, v| {
+                let o = CORNERS[v];
+                m | (u8::from(grid.node(i + o[0], j + o[1], k + o[2]).1 > field.iso) << v)
+            });
+            total += triangle_count(case) as u32;
+        }
+    }
+    offsets.push(total);
+    let gpu_offsets: Vec<u32> = read_buffer(d, q, &mc.counts, offsets.len(), "counts").unwrap();
+    let bad = gpu_offsets.iter().zip(&offsets).filter(|(a, b)| a != b).count();
+    assert_eq!(bad, 0, "{bad} of {} cell offsets differ", offsets.len());
+    assert_eq!(r.last_triangles, total);
+    assert!(total > 100, "the random atoms give a surface ({total} triangles)");
+    // Vertices and normals, in order.
+    let mesh = polygonise(&grid, field.iso);
+    assert_eq!(mesh.triangles.len(), total as usize);
+    let verts: Vec<[f32; 4]> = read_buffer(d, q, &mc.verts, 6 * total as usize, "verts").unwrap();
+    let (mut worst_p, mut worst_n) = (0.0f64, 0.0f64);
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for (k, v) in tri.iter().enumerate() {
+            let g = verts[2 * (3 * t + k)];
+            let gn = verts[2 * (3 * t + k) + 1];
+            let gp = DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64);
+            let e = (gp - *v).length() / cell;
+            assert!(e < 1e-3, "triangle {t} vertex {k}: gpu {gp}, cpu {v}");
+            worst_p = worst_p.max(e);
+            let (_, grad) = f.value_grad(*v);
+            if grad.length() > 0.2 * field.iso / field.h_a {
+                let en = (DVec3::new(gn[0] as f64, gn[1] as f64, gn[2] as f64) + grad.normalize())
+                    .length();
+                assert!(
+                    en < 1e-3,
+                    "triangle {t} vertex {k}: normal {gn:?} vs {}",
+                    -grad.normalize()
+                );
+                worst_n = worst_n.max(en);
+            }
+        }
+    }
+    eprintln!("mc: {total} triangles, worst vertex error {worst_p:.2e} cells, worst normal error {worst_n:.2e}");
+}

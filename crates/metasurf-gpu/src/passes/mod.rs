@@ -9,6 +9,7 @@ pub mod copy;
 pub mod disperse;
 pub mod grid;
 pub mod integrate;
+pub mod mc;
 pub mod raster;
 pub mod raytrace;
 pub mod repulsion;

@@ -5,7 +5,7 @@ use super::ComputeStage;
 use crate::error::GpuError;
 use crate::shader::{create_module, AtomsModule};
 use crate::timing::PassTimer;
-use crate::util::{dispatch, layout, Kind};
+use crate::util::{buf, dispatch, layout, render_pipeline, tex, texture, Kind};
 
 #[derive(Debug)]
 pub struct RasterNeighbours {
@@ -21,77 +21,6 @@ pub struct RasterNeighbours {
     pub size: u32,
     pub acc_format: wgpu::TextureFormat,
     n: u32,
-}
-
-fn texture(
-    device: &wgpu::Device,
-    label: &str,
-    size: u32,
-    format: wgpu::TextureFormat,
-) -> wgpu::TextureView {
-    device
-        .create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d { width: size, height: size, depth_or_array_layers: 1 },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        })
-        .create_view(&Default::default())
-}
-
-fn render_pipeline(
-    device: &wgpu::Device,
-    label: &str,
-    bgl: &wgpu::BindGroupLayout,
-    module: &wgpu::ShaderModule,
-    entries: (&str, &str),
-    topology: wgpu::PrimitiveTopology,
-    target: wgpu::ColorTargetState,
-    depth: Option<wgpu::DepthStencilState>,
-) -> Result<wgpu::RenderPipeline, GpuError> {
-    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some(label),
-        bind_group_layouts: &[Some(bgl)],
-        immediate_size: 0,
-    });
-    let p = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(label),
-        layout: Some(&pl),
-        vertex: wgpu::VertexState {
-            module,
-            entry_point: Some(entries.0),
-            compilation_options: Default::default(),
-            buffers: &[],
-        },
-        primitive: wgpu::PrimitiveState { topology, ..Default::default() },
-        depth_stencil: depth,
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module,
-            entry_point: Some(entries.1),
-            compilation_options: Default::default(),
-            targets: &[Some(target)],
-        }),
-        multiview_mask: None,
-        cache: None,
-    });
-    if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(GpuError::Create { what: label.to_string(), message: e.to_string() });
-    }
-    Ok(p)
-}
-
-fn buf(k: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry { binding: k, resource: b.as_entire_binding() }
-}
-
-fn tex(k: u32, v: &wgpu::TextureView) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry { binding: k, resource: wgpu::BindingResource::TextureView(v) }
 }
 
 impl RasterNeighbours {
@@ -133,11 +62,11 @@ impl RasterNeighbours {
             &module,
             ("vs_points", "fs_points"),
             wgpu::PrimitiveTopology::PointList,
-            wgpu::ColorTargetState {
+            &[Some(wgpu::ColorTargetState {
                 format: wgpu::TextureFormat::Rgba32Float,
                 blend: None,
                 write_mask: wgpu::ColorWrites::ALL,
-            },
+            })],
             Some(wgpu::DepthStencilState {
                 format: wgpu::TextureFormat::Depth32Float,
                 depth_write_enabled: Some(true),
@@ -158,18 +87,26 @@ impl RasterNeighbours {
             &module,
             ("vs_splat", "fs_splat"),
             wgpu::PrimitiveTopology::TriangleList,
-            wgpu::ColorTargetState {
+            &[Some(wgpu::ColorTargetState {
                 format: acc_format,
                 blend: Some(wgpu::BlendState { color: add, alpha: add }),
                 write_mask: wgpu::ColorWrites::ALL,
-            },
+            })],
             None,
         )?;
-        let pos_view =
-            texture(device, "metasurf.raster.positions", size, wgpu::TextureFormat::Rgba32Float);
-        let depth_view =
-            texture(device, "metasurf.raster.depth", size, wgpu::TextureFormat::Depth32Float);
-        let acc_view = texture(device, "metasurf.raster.accumulation", size, acc_format);
+        let pos_view = texture(
+            device,
+            "metasurf.raster.positions",
+            (size, size),
+            wgpu::TextureFormat::Rgba32Float,
+        );
+        let depth_view = texture(
+            device,
+            "metasurf.raster.depth",
+            (size, size),
+            wgpu::TextureFormat::Depth32Float,
+        );
+        let acc_view = texture(device, "metasurf.raster.accumulation", (size, size), acc_format);
         let bind_points = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("metasurf.raster.points"),
             layout: &l_points,

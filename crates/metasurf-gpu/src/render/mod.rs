@@ -11,6 +11,7 @@ use crate::atoms::AtomStructure;
 use crate::context::GpuContext;
 use crate::error::GpuError;
 use crate::gpu_data::RenderParams;
+use crate::passes::mc::{initial_triangle_capacity, MarchingCubes};
 use crate::passes::raytrace::RayTrace;
 use crate::passes::splats::ComputeSplats;
 use crate::system::GpuSurface;
@@ -24,10 +25,12 @@ use std::path::Path;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
-    /// The chapter's splats, by compute.
+    /// The chapter's splats.
     Points,
     /// The ray-traced exact field (ground truth).
     Raytrace,
+    /// Marching cubes of F with this many cells along the longest axis, rasterised.
+    Mc(u32),
 }
 
 impl Method {
@@ -35,8 +38,29 @@ impl Method {
         match self {
             Self::Points => "points",
             Self::Raytrace => "raytrace",
+            Self::Mc(_) => "mc",
         }
     }
+
+    /// The name with the marching-cubes resolution, e.g. `mc 256³`.
+    pub fn label(self) -> String {
+        match self {
+            Self::Mc(r) => format!("mc {r}³"),
+            m => m.name().to_string(),
+        }
+    }
+}
+
+/// A glass container drawn around the fluid (an open cylinder with thin walls), in world units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Glass {
+    /// Axis position (x, z).
+    pub centre: [f64; 2],
+    pub bottom: f64,
+    pub top: f64,
+    /// Outer radius.
+    pub radius: f64,
+    pub thickness: f64,
 }
 
 /// A pinhole camera.
@@ -103,6 +127,17 @@ impl Image {
         Ok(Image { width, height, rgba })
     }
 
+    /// Images of one width placed top to bottom.
+    pub fn stacked(images: &[&Image]) -> Result<Image, GpuError> {
+        let width = images.first().map_or(0, |i| i.width);
+        if images.iter().any(|i| i.width != width) {
+            return Err(GpuError::Invalid("stacked needs images of one width".into()));
+        }
+        let height = images.iter().map(|i| i.height).sum();
+        let rgba = images.iter().flat_map(|i| i.rgba.iter().copied()).collect();
+        Ok(Image { width, height, rgba })
+    }
+
     fn rgb(&self) -> Vec<u8> {
         self.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
     }
@@ -160,6 +195,12 @@ pub struct Renderer {
     queue: wgpu::Queue,
     /// (pass, ms) of the last render, when the adapter has timestamps.
     pub last_times: Vec<(&'static str, f64)>,
+    /// The glass container to draw, if any.
+    pub glass: Option<Glass>,
+    /// Marching cubes at the last resolution asked for (built on first use).
+    mc: Option<MarchingCubes>,
+    /// Triangles of the last marching-cubes frame.
+    pub last_triangles: u32,
 }
 
 impl Renderer {
@@ -207,7 +248,7 @@ impl Renderer {
             &image,
             pixels,
         )?;
-        let timer = PassTimer::new(d, &ctx.queue, ctx.timestamps, 8);
+        let timer = PassTimer::new(d, &ctx.queue, ctx.timestamps, 16);
         Ok(Self {
             width,
             height,
@@ -219,6 +260,9 @@ impl Renderer {
             device: d.clone(),
             queue: ctx.queue.clone(),
             last_times: Vec::new(),
+            glass: None,
+            mc: None,
+            last_triangles: 0,
         })
     }
 
@@ -247,18 +291,27 @@ impl Renderer {
             vis_offset: atom_radius as f32,
             step: (h_a / 8.0) as f32,
             focal_px: (self.height as f64 / (2.0 * tan_half)) as f32,
+            glass: self.glass.map_or([0.0; 4], |g| {
+                [g.centre[0] as f32, g.bottom as f32, g.centre[1] as f32, g.radius as f32]
+            }),
+            glass_top: self
+                .glass
+                .map_or([0.0; 4], |g| [g.top as f32, g.thickness as f32, 1.0, 0.0]),
         };
         write(&self.queue, &self.params, &[p]);
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        self.timer.begin();
-        match method {
-            Method::Points => self.splats.encode(&mut enc, &mut self.timer),
-            Method::Raytrace => self.ray.encode(&mut enc, &mut self.timer, &surface.atoms.bind),
+        if let Method::Mc(res) = method {
+            self.prepare_mc(surface, res)?;
         }
-        self.timer.resolve(&mut enc);
-        self.queue.submit([enc.finish()]);
-        if self.timer.enabled() {
-            self.last_times = self.timer.read(&self.device, &self.queue)?;
+        self.encode_and_submit(surface, method)?;
+        if let (Method::Mc(res), Some(mc)) = (method, &self.mc) {
+            self.last_triangles = mc.triangles(&self.device, &self.queue)?;
+            if self.last_triangles > mc.cap_tris {
+                // The triangle buffer was too small: grow it with a margin and draw again.
+                let cap = self.last_triangles.saturating_add(self.last_triangles / 4);
+                self.mc = None;
+                self.mc = Some(self.new_mc(surface, res, cap)?);
+                self.encode_and_submit(surface, method)?;
+            }
         }
         let px: Vec<u32> = read_buffer(
             &self.device,
@@ -272,5 +325,52 @@ impl Renderer {
             height: self.height,
             rgba: bytemuck::cast_slice(&px).to_vec(),
         })
+    }
+
+    /// Builds marching cubes at `res` unless it is built already (render does this itself).
+    pub fn prepare_mc(&mut self, surface: &GpuSurface, res: u32) -> Result<(), GpuError> {
+        if self.mc.as_ref().is_none_or(|m| m.res != res) {
+            self.mc = None; // free the old resolution's buffers first
+            self.mc = Some(self.new_mc(surface, res, initial_triangle_capacity(res))?);
+        }
+        Ok(())
+    }
+
+    /// The marching-cubes passes and buffers, once built.
+    pub fn mc(&self) -> Option<&MarchingCubes> {
+        self.mc.as_ref()
+    }
+
+    fn new_mc(&self, surface: &GpuSurface, res: u32, cap: u32) -> Result<MarchingCubes, GpuError> {
+        MarchingCubes::new(
+            &self.device,
+            surface.atoms_layout(),
+            surface.params_buffer(),
+            &self.params,
+            &self.image,
+            (self.width, self.height),
+            res,
+            cap,
+        )
+    }
+
+    fn encode_and_submit(&mut self, surface: &GpuSurface, method: Method) -> Result<(), GpuError> {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        self.timer.begin();
+        let atoms = &surface.atoms.bind;
+        match (method, &self.mc) {
+            (Method::Points, _) => self.splats.encode(&mut enc, &mut self.timer),
+            (Method::Raytrace, _) => self.ray.encode(&mut enc, &mut self.timer, atoms),
+            (Method::Mc(_), Some(mc)) => mc.encode(&mut enc, &mut self.timer, atoms),
+            (Method::Mc(_), None) => {
+                return Err(GpuError::Invalid("marching cubes not built".into()))
+            }
+        }
+        self.timer.resolve(&mut enc);
+        self.queue.submit([enc.finish()]);
+        if self.timer.enabled() {
+            self.last_times = self.timer.read(&self.device, &self.queue)?;
+        }
+        Ok(())
     }
 }

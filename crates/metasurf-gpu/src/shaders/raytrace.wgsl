@@ -51,6 +51,7 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     let t0 = max(max(max(min(ta.x, tb.x), min(ta.y, tb.y)), min(ta.z, tb.z)), 0.0);
     let t1 = min(min(max(ta.x, tb.x), max(ta.y, tb.y)), max(ta.z, tb.z));
     var color = environment(R, d);
+    var found = false;
     if (t0 < t1 && P.m > 0u) {
         var t = t0;
         var prev_t = t0;
@@ -86,6 +87,7 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
                 let hit = o + b * d;
                 let grad = field_value_grad(hit).yzw;
                 color = shade_water(R, d, -grad / max(length(grad), 1e-20));
+                found = true;
                 break;
             }
             prev_t = t;
@@ -93,5 +95,5 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
             t += R.step;
         }
     }
-    image[q] = pack_rgba8(color);
+    image[q] = finish(R, d, color, found);
 }

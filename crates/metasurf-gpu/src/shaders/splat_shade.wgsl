@@ -21,7 +21,7 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     let d = pixel_ray(R, px);
     let w = f32(accum[5u * q]) / 65536.0;
     if (depth[q] == 0x7f800000u || w <= 1e-3) {
-        image[q] = pack_rgba8(environment(R, d));
+        image[q] = finish(R, d, environment(R, d), false);
         return;
     }
     var n = vec3f(f32(accum[5u * q + 1u]), f32(accum[5u * q + 2u]), f32(accum[5u * q + 3u]));
@@ -32,5 +32,5 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     } else {
         n = n / 65536.0;  // broken on purpose: the normal is not normalised by the alpha
     }
-    image[q] = pack_rgba8(shade_water(R, d, n));
+    image[q] = finish(R, d, shade_water(R, d, n), true);
 }

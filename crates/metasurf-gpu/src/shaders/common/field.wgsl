@@ -76,6 +76,27 @@ fn field_value_grad(x: vec3f) -> vec4f {
     return P.fa * acc;
 }
 
+// F only (the marching-cubes field pass).
+fn field_value(x: vec3f) -> f32 {
+    let r = P.h_a;
+    let h2 = r * r;
+    let q = atom_query(x, r);
+    var f = 0.0;
+    for (var cz = q.lo.z; cz <= q.hi.z; cz++) {
+        for (var cy = q.lo.y; cy <= q.hi.y; cy++) {
+            for (var cx = q.lo.x; cx <= q.hi.x; cx++) {
+                let blk = atom_block(q, vec3i(cx, cy, cz), x, r);
+                for (var k = blk.x; k < blk.y; k++) {
+                    let rr = x - atom_pos[k].xyz;
+                    let d = max(h2 - dot(rr, rr), 0.0);
+                    f += d * d * d;
+                }
+            }
+        }
+    }
+    return P.fa * f;
+}
+
 // Field::project: damped Newton steps onto C = 0; returns (x, converged ? 1 : 0).
 fn project(x0: vec3f, max_step: f32, tol: f32) -> vec4f {
     var x = x0;

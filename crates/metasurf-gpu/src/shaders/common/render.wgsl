@@ -13,6 +13,8 @@ struct RenderParams {
     vis_offset: f32,       // visibility offset of the splat test (one atom radius)
     step: f32,             // ray-march step inside occupied cells
     focal_px: f32,         // focal length in pixels
+    glass: vec4f,          // glass container: centre x, bottom y, centre z, outer radius
+    glass_top: vec4f,      // x: top y, y: wall thickness, z: 1 when drawn, w: max splat scale
 }
 
 fn pixel_ray(R: RenderParams, px: vec2u) -> vec3f {
@@ -94,6 +96,58 @@ fn splat_hit(R: RenderParams, p: vec3f, n: vec3f, px: vec2i) -> vec2f {
         return vec2f(-1.0, 0.0);
     }
     return vec2f(t, e2);
+}
+
+// Where ray o + t d meets the infinite vertical cylinder of radius r about (c.x, ·, c.y):
+// (t_in, t_out), or t_in > t_out when it misses.
+fn cylinder_hits(o: vec3f, d: vec3f, c: vec2f, r: f32) -> vec2f {
+    let p = o.xz - c;
+    let a = dot(d.xz, d.xz);
+    let b = dot(p, d.xz);
+    let disc = b * b - a * (dot(p, p) - r * r);
+    if (a < 1e-12 || disc < 0.0) {
+        return vec2f(1.0, 0.0);
+    }
+    let s = sqrt(disc);
+    return vec2f((-b - s) / a, (-b + s) / a);
+}
+
+// One pass through a thin glass wall at t along the ray (if within the glass's height): Fresnel
+// reflection of the environment (n = 1.5) over the transmitted colour, slightly tinted, darker at
+// grazing angles where the wall is seen through its thickness.
+fn glass_wall(R: RenderParams, d: vec3f, t: f32, behind: vec3f) -> vec3f {
+    let x = R.eye.xyz + t * d;
+    if (t <= 0.0 || x.y < R.glass.y || x.y > R.glass_top.x) {
+        return behind;
+    }
+    var n = normalize(vec3f(x.x - R.glass.x, 0.0, x.z - R.glass.z));
+    if (dot(n, d) > 0.0) {
+        n = -n;
+    }
+    let cos_i = clamp(-dot(d, n), 0.0, 1.0);
+    let f = 0.04 + 0.96 * pow(1.0 - cos_i, 5.0);
+    let path = min(R.glass_top.y / max(cos_i, 0.05), 20.0 * R.glass_top.y);
+    let tint = exp(-vec3f(20.0, 8.0, 10.0) * path);  // per scene unit (metres)
+    let h = normalize(R.light.xyz - d);
+    let spec = 2.0 * pow(max(dot(n, h), 0.0), 400.0);
+    return mix(behind * tint, environment(R, reflect(d, n)), f) + vec3f(spec);
+}
+
+// The final colour of a pixel: the glass (when the scene has one) over what the method drew, then
+// tone mapping. `hit`: the method found the surface (then only the glass's front wall, which is
+// in front of the water it holds, is drawn over it; else the back wall too).
+fn finish(R: RenderParams, d: vec3f, c: vec3f, hit: bool) -> u32 {
+    var col = c;
+    if (R.glass_top.z > 0.0) {
+        let t = cylinder_hits(R.eye.xyz, d, R.glass.xz, R.glass.w);
+        if (t.x < t.y) {
+            if (!hit) {
+                col = glass_wall(R, d, t.y, col);
+            }
+            col = glass_wall(R, d, t.x, col);
+        }
+    }
+    return pack_rgba8(col);
 }
 
 fn pack_rgba8(c: vec3f) -> u32 {
