@@ -329,6 +329,11 @@ struct RenderArgs {
     /// Marching-cubes cells along the longest axis of the atoms' bounds.
     #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(2..=1024))]
     mc_res: u32,
+    /// Splat back end of the points: tiled (compute, screen tiles in workgroup memory), atomic
+    /// (compute, one thread per splat with global atomics) or raster (hardware quads and blending,
+    /// the chapter's way).
+    #[arg(long, value_parser = parse_backend, default_value = "tiled")]
+    splats: metasurf_gpu::render::SplatBackend,
     /// Leave out the scene's glass container.
     #[arg(long)]
     no_glass: bool,
@@ -370,6 +375,9 @@ struct CompareArgs {
     /// Simulated seconds before the picture.
     #[arg(long, default_value_t = 1.5)]
     warmup: f64,
+    /// Splat back end of the points in the picture (the table lists all three).
+    #[arg(long, value_parser = parse_backend, default_value = "tiled")]
+    splats: metasurf_gpu::render::SplatBackend,
     /// Marching-cubes resolutions to compare (cells along the longest axis).
     #[arg(long, value_delimiter = ',', default_value = "64,128,256")]
     mc_res: Vec<u32>,
@@ -424,10 +432,22 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     };
     let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0)?;
     let truth_ms = gpu_ms(&r);
-    let mut methods = vec![Method::Points];
-    methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
     let mut rows = Vec::new();
     let (mut images, mut maps) = (Vec::new(), Vec::new());
+    // The other splat back ends first: table rows only.
+    for b in metasurf_gpu::render::SplatBackend::ALL.into_iter().filter(|b| *b != args.splats) {
+        r.backend = b;
+        let img = r.render(&sim.gpu, &cam, Method::Points, 0)?;
+        rows.push(CompareRow {
+            method: format!("points ({})", b.name()),
+            flip_mean: flip_mean(&truth, &img)?,
+            psnr_db: psnr(&truth, &img),
+            gpu_ms: gpu_ms(&r),
+        });
+    }
+    r.backend = args.splats;
+    let mut methods = vec![Method::Points];
+    methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
     for m in methods {
         if let Method::Mc(res) = m {
             if !(2..=1024).contains(&res) {
@@ -436,7 +456,11 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
         }
         let img = r.render(&sim.gpu, &cam, m, 0)?;
         rows.push(CompareRow {
-            method: m.label(),
+            method: if m == Method::Points {
+                format!("points ({})", args.splats.name())
+            } else {
+                m.label()
+            },
             flip_mean: flip_mean(&truth, &img)?,
             psnr_db: psnr(&truth, &img),
             gpu_ms: gpu_ms(&r),
@@ -468,12 +492,12 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
             args.scene,
             ctx.describe()
         );
-        println!("{:<10} {:>10} {:>10} {:>12}", "method", "FLIP mean", "PSNR dB", "GPU ms");
+        println!("{:<17} {:>10} {:>10} {:>12}", "method", "FLIP mean", "PSNR dB", "GPU ms");
         for row in &rows {
             let ms = row.gpu_ms.map_or("-".to_string(), |v| format!("{v:.3}"));
-            println!("{:<10} {:>10.4} {:>10.1} {:>12}", row.method, row.flip_mean, row.psnr_db, ms);
+            println!("{:<17} {:>10.4} {:>10.1} {:>12}", row.method, row.flip_mean, row.psnr_db, ms);
         }
-        let order: Vec<&str> = rows.iter().map(|r| r.method.as_str()).collect();
+        let order: Vec<&str> = rows.iter().skip(2).map(|r| r.method.as_str()).collect();
         println!(
             "wrote {} (top: {}; below each: its FLIP error against the ray-traced image)",
             args.output.display(),
@@ -505,6 +529,14 @@ fn scene_camera(scene: &Scene, lo: glam::DVec3, hi: glam::DVec3) -> metasurf_gpu
         },
         None => metasurf_gpu::render::Camera::framing(lo, hi),
     }
+}
+
+fn parse_backend(s: &str) -> Result<metasurf_gpu::render::SplatBackend, String> {
+    use metasurf_gpu::render::SplatBackend;
+    SplatBackend::ALL
+        .into_iter()
+        .find(|b| b.name() == s)
+        .ok_or_else(|| format!("'{s}': the splat back ends are tiled, atomic and raster"))
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -575,6 +607,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
     let (w, h) = args.size;
     let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.gpu, w, h)?;
     renderer.glass = scene_glass(&sim.sim.scene, args.no_glass);
+    renderer.backend = args.splats;
     let warm = (args.warmup / dt).round() as u64;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;

@@ -1,4 +1,6 @@
-//! The compute splat renderer (§7.6): `splat_depth.wgsl` (clear, front-most depth),
+//! The splat renderers (§7.6). [`TiledSplats`] (the default) bins splats to screen tiles and
+//! blends them in workgroup memory; [`ComputeSplats`] is the naive compute back end, one thread
+//! per splat with global atomics per pixel: `splat_depth.wgsl` (clear, front-most depth),
 //! `splat_accumulate.wgsl` (visibility test and alpha/normal accumulation) and `splat_shade.wgsl`
 //! (normalise, perturb by curvature, shade). One thread per splat in the first two, one per pixel
 //! in the last; pixel buffers are plain storage buffers, so no raster hardware is used.
@@ -7,7 +9,11 @@ use super::{encode_stage, ComputeStage};
 use crate::error::GpuError;
 use crate::shader::{create_module, AtomsModule};
 use crate::timing::PassTimer;
-use crate::util::{bind, storage, Kind};
+use crate::util::{
+    bind, buf, compute_pipeline, dispatch, layout, read_buffer, render_pipeline, storage, tex,
+    texture, Kind,
+};
+use super::grid::Scan;
 
 #[derive(Debug)]
 pub struct ComputeSplats {
@@ -67,5 +73,268 @@ impl ComputeSplats {
         encode_stage(enc, timer, "splats.depth", &self.depth, b, None, n);
         encode_stage(enc, timer, "splats.accumulate", &self.accumulate, &self.bind_acc, None, n);
         encode_stage(enc, timer, "splats.shade", &self.shade, &self.bind_shade, None, p);
+    }
+}
+
+/// The tile-binned compute back end (`splat_tiled.wgsl`): count per tile, scan, scatter splat
+/// indices into per-tile lists, then one workgroup per 16×16 tile blends its splats in
+/// workgroup memory and registers (no per-pixel atomics).
+#[derive(Debug)]
+pub struct TiledSplats {
+    count: wgpu::ComputePipeline,
+    scatter: wgpu::ComputePipeline,
+    render: wgpu::ComputePipeline,
+    bind: wgpu::BindGroup,
+    scan: Scan,
+    tile_start: wgpu::Buffer,
+    tile_fill: wgpu::Buffer,
+    tiles: u32,
+    /// Capacity of the tile lists (splat–tile pairs).
+    pub cap: u32,
+    n: u32,
+}
+
+/// Tile-list entries to allocate before the first frame says how many there are.
+pub fn initial_list_capacity(n: u32) -> u32 {
+    n.saturating_mul(4).max(1 << 16)
+}
+
+impl TiledSplats {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        device: &wgpu::Device,
+        params: &wgpu::Buffer,
+        pos: &wgpu::Buffer,
+        normal: &wgpu::Buffer,
+        image: &wgpu::Buffer,
+        n: u32,
+        (width, height): (u32, u32),
+        cap: u32,
+    ) -> Result<Self, GpuError> {
+        use Kind::*;
+        let limit = device.limits().max_storage_buffer_binding_size;
+        if cap as u64 * 4 > limit {
+            return Err(GpuError::Invalid(format!(
+                "{cap} splat tile entries need {} bytes; the adapter binds at most {limit}",
+                cap as u64 * 4
+            )));
+        }
+        let tiles = width.div_ceil(16) * height.div_ceil(16);
+        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite];
+        let l = layout(device, "metasurf.splats.tiled", &kinds, wgpu::ShaderStages::COMPUTE);
+        let m = create_module(device, "splat_tiled", AtomsModule::Grid)?;
+        let pipe = |entry: &str| {
+            compute_pipeline(device, &format!("metasurf.splat_tiled.{entry}"), &[&l], &m, entry)
+        };
+        let tile_start = storage(device, "metasurf.splats.tile_start", (tiles as u64 + 1) * 4);
+        let tile_fill = storage(device, "metasurf.splats.tile_fill", tiles as u64 * 4);
+        let list = storage(device, "metasurf.splats.list", cap as u64 * 4);
+        let bind = bind(
+            device,
+            "metasurf.splats.tiled",
+            &l,
+            &[params, pos, normal, &tile_start, &tile_fill, &list, image],
+        );
+        let scan = Scan::new(device, &tile_start, tiles + 1)?;
+        Ok(Self {
+            count: pipe("cs_count")?,
+            scatter: pipe("cs_scatter")?,
+            render: pipe("cs_render")?,
+            bind,
+            scan,
+            tile_start,
+            tile_fill,
+            tiles,
+            cap,
+            n,
+        })
+    }
+
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        enc.clear_buffer(&self.tile_start, 0, None);
+        enc.clear_buffer(&self.tile_fill, 0, None);
+        let stage = |enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer, name, pipeline, threads| {
+            let mut pass = timer.compute_pass(enc, name);
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &self.bind, &[]);
+            dispatch(&mut pass, threads);
+        };
+        stage(enc, timer, "splats.count", &self.count, self.n);
+        self.scan.encode(&mut timer.compute_pass(enc, "splats.scan"));
+        stage(enc, timer, "splats.scatter", &self.scatter, self.n);
+        stage(enc, timer, "splats.tiles", &self.render, self.tiles * 256);
+    }
+
+    /// Splat–tile pairs of the last frame (read back; above `cap`, some were dropped).
+    pub fn entries(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<u32, GpuError> {
+        let v: Vec<u32> =
+            read_buffer(device, queue, &self.tile_start, self.tiles as usize + 1, "tile lists")?;
+        Ok(v[self.tiles as usize])
+    }
+}
+
+/// The hardware-raster back end, the chapter's way (`splat_raster.wgsl`): a depth pass and an
+/// additively blended visibility/alpha pass of one quad per splat, then a compute shading pass
+/// (`splat_raster_shade.wgsl`). The accumulation targets are Rgba32Float + R32Float where the
+/// adapter blends 32-bit floats, else Rgba16Float + R16Float.
+#[derive(Debug)]
+pub struct RasterSplats {
+    depth_pipe: wgpu::RenderPipeline,
+    accum_pipe: wgpu::RenderPipeline,
+    shade: ComputeStage,
+    bind: wgpu::BindGroup,
+    bind_shade: wgpu::BindGroup,
+    depth: wgpu::TextureView,
+    acc_wn: wgpu::TextureView,
+    acc_wk: wgpu::TextureView,
+    pub formats: (wgpu::TextureFormat, wgpu::TextureFormat),
+    pixels: u32,
+    n: u32,
+}
+
+impl RasterSplats {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        device: &wgpu::Device,
+        params: &wgpu::Buffer,
+        pos: &wgpu::Buffer,
+        normal: &wgpu::Buffer,
+        image: &wgpu::Buffer,
+        n: u32,
+        size: (u32, u32),
+        float32_blend: bool,
+    ) -> Result<Self, GpuError> {
+        use wgpu::TextureFormat as F;
+        use Kind::*;
+        let formats = if float32_blend {
+            (F::Rgba32Float, F::R32Float)
+        } else {
+            (F::Rgba16Float, F::R16Float)
+        };
+        let m = create_module(device, "splat_raster", AtomsModule::Grid)?;
+        let l = layout(
+            device,
+            "metasurf.splats.raster",
+            &[Uniform, Read, Read],
+            wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+        );
+        let depth_state = |write: bool, compare| wgpu::DepthStencilState {
+            format: F::Depth32Float,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(compare),
+            stencil: Default::default(),
+            bias: Default::default(),
+        };
+        let depth_pipe = render_pipeline(
+            device,
+            "metasurf.splats.raster_depth",
+            &l,
+            &m,
+            ("vs_splat", "fs_depth"),
+            wgpu::PrimitiveTopology::TriangleList,
+            &[],
+            Some(depth_state(true, wgpu::CompareFunction::Less)),
+        )?;
+        let add = wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::One,
+            dst_factor: wgpu::BlendFactor::One,
+            operation: wgpu::BlendOperation::Add,
+        };
+        let target = |format| {
+            Some(wgpu::ColorTargetState {
+                format,
+                blend: Some(wgpu::BlendState { color: add, alpha: add }),
+                write_mask: wgpu::ColorWrites::ALL,
+            })
+        };
+        let accum_pipe = render_pipeline(
+            device,
+            "metasurf.splats.raster_accum",
+            &l,
+            &m,
+            ("vs_splat", "fs_accum"),
+            wgpu::PrimitiveTopology::TriangleList,
+            &[target(formats.0), target(formats.1)],
+            Some(depth_state(false, wgpu::CompareFunction::LessEqual)),
+        )?;
+        let shade = ComputeStage::new(
+            device,
+            "splat_raster_shade",
+            "cs_main",
+            &[Uniform, Texture, Texture, ReadWrite],
+            None,
+        )?;
+        let depth = texture(device, "metasurf.splats.raster_depth", size, F::Depth32Float);
+        let acc_wn = texture(device, "metasurf.splats.raster_wn", size, formats.0);
+        let acc_wk = texture(device, "metasurf.splats.raster_wk", size, formats.1);
+        let bind = bind(device, "metasurf.splats.raster", &l, &[params, pos, normal]);
+        let bind_shade = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("metasurf.splats.raster_shade"),
+            layout: &shade.layout,
+            entries: &[buf(0, params), tex(1, &acc_wn), tex(2, &acc_wk), buf(3, image)],
+        });
+        Ok(Self {
+            depth_pipe,
+            accum_pipe,
+            shade,
+            bind,
+            bind_shade,
+            depth,
+            acc_wn,
+            acc_wk,
+            formats,
+            pixels: size.0 * size.1,
+            n,
+        })
+    }
+
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        let depth_attachment = |load| {
+            Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth,
+                depth_ops: Some(wgpu::Operations { load, store: wgpu::StoreOp::Store }),
+                stencil_ops: None,
+            })
+        };
+        {
+            let writes = timer.render_writes("splats.raster_depth");
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("metasurf.splats.raster_depth"),
+                color_attachments: &[],
+                depth_stencil_attachment: depth_attachment(wgpu::LoadOp::Clear(1.0)),
+                timestamp_writes: writes,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.depth_pipe);
+            pass.set_bind_group(0, &self.bind, &[]);
+            pass.draw(0..6, 0..self.n);
+        }
+        {
+            let color = |view| {
+                Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })
+            };
+            let writes = timer.render_writes("splats.raster_accum");
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("metasurf.splats.raster_accum"),
+                color_attachments: &[color(&self.acc_wn), color(&self.acc_wk)],
+                depth_stencil_attachment: depth_attachment(wgpu::LoadOp::Load),
+                timestamp_writes: writes,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.accum_pipe);
+            pass.set_bind_group(0, &self.bind, &[]);
+            pass.draw(0..6, 0..self.n);
+        }
+        encode_stage(enc, timer, "splats.raster_shade", &self.shade, &self.bind_shade, None, self.pixels);
     }
 }

@@ -13,7 +13,7 @@ use crate::error::GpuError;
 use crate::gpu_data::RenderParams;
 use crate::passes::mc::{initial_triangle_capacity, MarchingCubes};
 use crate::passes::raytrace::RayTrace;
-use crate::passes::splats::ComputeSplats;
+use crate::passes::splats::{initial_list_capacity, ComputeSplats, RasterSplats, TiledSplats};
 use crate::system::GpuSurface;
 use crate::timing::PassTimer;
 use crate::util::{read_buffer, storage, uniform, write};
@@ -47,6 +47,31 @@ impl Method {
         match self {
             Self::Mc(r) => format!("mc {r}³"),
             m => m.name().to_string(),
+        }
+    }
+}
+
+/// How the points' splats are drawn; all three run the same §7.6 passes with the same shading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SplatBackend {
+    /// Compute: splats binned to 16×16 tiles, blended per pixel in workgroup memory (default).
+    #[default]
+    Tiled,
+    /// Compute: one thread per splat, global atomic min/add per covered pixel.
+    Atomic,
+    /// Hardware raster: quads with a depth pass and additive blending, the chapter's way.
+    Raster,
+}
+
+impl SplatBackend {
+    pub const ALL: [SplatBackend; 3] = [Self::Tiled, Self::Atomic, Self::Raster];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Tiled => "tiled",
+            Self::Atomic => "atomic",
+            Self::Raster => "raster",
         }
     }
 }
@@ -188,7 +213,12 @@ pub struct Renderer {
     pub height: u32,
     params: wgpu::Buffer,
     image: wgpu::Buffer,
-    splats: ComputeSplats,
+    /// The splat back end Method::Points uses.
+    pub backend: SplatBackend,
+    tiled: Option<TiledSplats>,
+    atomic: Option<ComputeSplats>,
+    raster: Option<RasterSplats>,
+    float32_blend: bool,
     ray: RayTrace,
     timer: PassTimer,
     device: wgpu::Device,
@@ -231,15 +261,6 @@ impl Renderer {
         let params = uniform(d, "metasurf.render.params", &RenderParams::default());
         let pixels = width * height;
         let image = storage(d, "metasurf.render.image", pixels as u64 * 4);
-        let splats = ComputeSplats::new(
-            d,
-            &params,
-            &surface.pos,
-            &surface.normal,
-            &image,
-            surface.n,
-            pixels,
-        )?;
         let ray = RayTrace::new(
             d,
             surface.atoms_layout(),
@@ -254,7 +275,11 @@ impl Renderer {
             height,
             params,
             image,
-            splats,
+            backend: SplatBackend::default(),
+            tiled: None,
+            atomic: None,
+            raster: None,
+            float32_blend: ctx.float32_blend,
             ray,
             timer,
             device: d.clone(),
@@ -302,7 +327,19 @@ impl Renderer {
         if let Method::Mc(res) = method {
             self.prepare_mc(surface, res)?;
         }
+        if method == Method::Points {
+            self.prepare_splats(surface, None)?;
+        }
         self.encode_and_submit(surface, method)?;
+        if let (Method::Points, SplatBackend::Tiled, Some(t)) = (method, self.backend, &self.tiled) {
+            let entries = t.entries(&self.device, &self.queue)?;
+            if entries > t.cap {
+                // The tile lists were too small: grow them with a margin and draw again.
+                self.tiled = None;
+                self.prepare_splats(surface, Some(entries.saturating_add(entries / 4)))?;
+                self.encode_and_submit(surface, method)?;
+            }
+        }
         if let (Method::Mc(res), Some(mc)) = (method, &self.mc) {
             self.last_triangles = mc.triangles(&self.device, &self.queue)?;
             if self.last_triangles > mc.cap_tris {
@@ -325,6 +362,29 @@ impl Renderer {
             height: self.height,
             rgba: bytemuck::cast_slice(&px).to_vec(),
         })
+    }
+
+    /// Builds the current splat back end unless it is built (render does this itself); `cap`:
+    /// the tiled back end's list capacity.
+    pub fn prepare_splats(&mut self, s: &GpuSurface, cap: Option<u32>) -> Result<(), GpuError> {
+        let (d, size, pixels) = (&self.device, (self.width, self.height), self.width * self.height);
+        let (p, img) = (&self.params, &self.image);
+        match self.backend {
+            SplatBackend::Tiled if self.tiled.is_none() => {
+                let cap = cap.unwrap_or_else(|| initial_list_capacity(s.n));
+                self.tiled = Some(TiledSplats::new(d, p, &s.pos, &s.normal, img, s.n, size, cap)?);
+            }
+            SplatBackend::Atomic if self.atomic.is_none() => {
+                self.atomic = Some(ComputeSplats::new(d, p, &s.pos, &s.normal, img, s.n, pixels)?);
+            }
+            SplatBackend::Raster if self.raster.is_none() => {
+                let f32b = self.float32_blend;
+                self.raster =
+                    Some(RasterSplats::new(d, p, &s.pos, &s.normal, img, s.n, size, f32b)?);
+            }
+            _ => {}
+        }
+        Ok(())
     }
 
     /// Builds marching cubes at `res` unless it is built already (render does this itself).
@@ -358,8 +418,16 @@ impl Renderer {
         let mut enc = self.device.create_command_encoder(&Default::default());
         self.timer.begin();
         let atoms = &surface.atoms.bind;
+        let t = &mut self.timer;
+        match (method, self.backend) {
+            (Method::Points, SplatBackend::Tiled) => self.tiled.as_ref().map(|s| s.encode(&mut enc, t)),
+            (Method::Points, SplatBackend::Atomic) => self.atomic.as_ref().map(|s| s.encode(&mut enc, t)),
+            (Method::Points, SplatBackend::Raster) => self.raster.as_ref().map(|s| s.encode(&mut enc, t)),
+            _ => Some(()),
+        }
+        .ok_or_else(|| GpuError::Invalid("splat back end not built".into()))?;
         match (method, &self.mc) {
-            (Method::Points, _) => self.splats.encode(&mut enc, &mut self.timer),
+            (Method::Points, _) => {}
             (Method::Raytrace, _) => self.ray.encode(&mut enc, &mut self.timer, atoms),
             (Method::Mc(_), Some(mc)) => mc.encode(&mut enc, &mut self.timer, atoms),
             (Method::Mc(_), None) => {

@@ -26,7 +26,6 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     let nc = normal[i];
     let n = nc.xyz;
     let f = splat_footprint(R, p, n);
-    let r2 = R.splat_radius * R.splat_radius;
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             let q = u32(y) * R.width + u32(x);
@@ -34,7 +33,7 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
             if (h.x <= 0.0 || h.x > bitcast<f32>(atomicLoad(&depth[q])) + R.vis_offset) {
                 continue;
             }
-            let w = 1.0 - h.y / r2;
+            let w = splat_weight(R, h.y);
             atomicAdd(&accum[5u * q], i32(w * FIXED));
             atomicAdd(&accum[5u * q + 1u], i32(w * n.x * FIXED));
             atomicAdd(&accum[5u * q + 2u], i32(w * n.y * FIXED));

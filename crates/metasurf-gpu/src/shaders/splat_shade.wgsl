@@ -1,7 +1,6 @@
-// Splat rendering, pass 3 of 3 (§7.6): per pixel, the accumulated normal normalised by the
-// accumulated alpha, perturbed by the curvature scalar (the chapter's detail term: the normal
-// bends away from the view where the surface curves, which darkens silhouettes of small droplets),
-// then the shared water shading; pixels no splat covers show the environment.
+// Splat rendering, pass 3 of 3 (§7.6): per pixel, the 16.16 fixed-point sums to floats and the
+// shared splat shading (common/render.wgsl: splat_pixel normalises the normal by the alpha and
+// perturbs it by the curvature scalar).
 #import params
 #import render
 
@@ -17,20 +16,9 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     if (q >= R.width * R.height) {
         return;
     }
-    let px = vec2u(q % R.width, q / R.width);
-    let d = pixel_ray(R, px);
-    let w = f32(accum[5u * q]) / 65536.0;
-    if (depth[q] == 0x7f800000u || w <= 1e-3) {
-        image[q] = finish(R, d, environment(R, d), false);
-        return;
-    }
-    var n = vec3f(f32(accum[5u * q + 1u]), f32(accum[5u * q + 2u]), f32(accum[5u * q + 3u]));
-    if ((R.flags & 1u) == 0u) {
-        n = normalize(n);
-        let k = f32(accum[5u * q + 4u]) / 65536.0 / w;
-        n = normalize(n - 0.15 * k * (d - n * dot(d, n)));
-    } else {
-        n = n / 65536.0;  // broken on purpose: the normal is not normalised by the alpha
-    }
-    image[q] = finish(R, d, shade_water(R, d, n), true);
+    let d = pixel_ray(R, vec2u(q % R.width, q / R.width));
+    let a = vec4f(f32(accum[5u * q]), f32(accum[5u * q + 1u]), f32(accum[5u * q + 2u]),
+                  f32(accum[5u * q + 3u])) / 65536.0;
+    let k = f32(accum[5u * q + 4u]) / 65536.0;
+    image[q] = splat_pixel(R, d, depth[q] != 0x7f800000u, a.x, a.yzw, k);
 }

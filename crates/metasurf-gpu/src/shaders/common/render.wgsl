@@ -81,10 +81,9 @@ fn splat_footprint(R: RenderParams, p: vec3f, n: vec3f) -> Footprint {
     return Footprint(lo, hi);
 }
 
-// Where pixel px's ray meets the splat's disk: (distance along the ray, squared distance from
-// the splat centre); distance ≤ 0 when it misses the disk.
-fn splat_hit(R: RenderParams, p: vec3f, n: vec3f, px: vec2i) -> vec2f {
-    let d = pixel_ray(R, vec2u(px));
+// Where the view ray d (from the eye) meets the splat's disk at p with normal n: (distance along
+// the ray, squared distance from the splat centre); distance ≤ 0 when it misses the disk.
+fn disk_hit(R: RenderParams, d: vec3f, p: vec3f, n: vec3f) -> vec2f {
     let den = dot(d, n);
     if (abs(den) < 1e-4) {
         return vec2f(-1.0, 0.0);
@@ -96,6 +95,34 @@ fn splat_hit(R: RenderParams, p: vec3f, n: vec3f, px: vec2i) -> vec2f {
         return vec2f(-1.0, 0.0);
     }
     return vec2f(t, e2);
+}
+
+// disk_hit for the ray of pixel px.
+fn splat_hit(R: RenderParams, p: vec3f, n: vec3f, px: vec2i) -> vec2f {
+    return disk_hit(R, pixel_ray(R, vec2u(px)), p, n);
+}
+
+// The splat's weight at squared distance e2 from its centre (the alpha pass): 1 − r²/R².
+fn splat_weight(R: RenderParams, e2: f32) -> f32 {
+    return 1.0 - e2 / (R.splat_radius * R.splat_radius);
+}
+
+// The shading pass of every splat back end: the accumulated weight w, weighted normal sum ns
+// and weighted curvature sum ks of a pixel, normalised by the weight, the normal perturbed by the
+// curvature (n' = normalize(n − 0.15 k (d − n (d·n)))), then the water shading; the environment
+// where no splat passed (covered = false or w ≈ 0). Flag bit 0 breaks it on purpose (tests): the
+// normal sum is used without normalising by the weight.
+fn splat_pixel(R: RenderParams, d: vec3f, covered: bool, w: f32, ns: vec3f, ks: f32) -> u32 {
+    if (!covered || w <= 1e-3) {
+        return finish(R, d, environment(R, d), false);
+    }
+    var n = ns;
+    if ((R.flags & 1u) == 0u) {
+        n = normalize(n);
+        let k = ks / w;
+        n = normalize(n - 0.15 * k * (d - n * dot(d, n)));
+    }
+    return finish(R, d, shade_water(R, d, n), true);
 }
 
 // Where ray o + t d meets the infinite vertical cylinder of radius r about (c.x, ·, c.y):

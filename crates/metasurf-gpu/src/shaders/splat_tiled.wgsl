@@ -1,0 +1,133 @@
+// Tile-binned compute splatting (the default splat back end), as fast point and Gaussian-splat
+// rasterisers do it. The image is cut into 16×16-pixel tiles:
+//   cs_count   per splat: +1 on every tile its screen footprint (splat_footprint) overlaps;
+//   (scan.wgsl: exclusive prefix sum of the tile counts = each tile's first list slot; the
+//    sentinel past the last tile becomes the list length)
+//   cs_scatter per splat: its index into each overlapped tile's list;
+//   cs_render  one workgroup per tile, one thread per pixel: the tile's splats are staged through
+//              workgroup memory 256 at a time, twice: first each pixel keeps its front-most disk
+//              hit (the depth pass), then it sums the weights, normals and curvatures of the disks
+//              within one atom radius behind that depth (the visibility test and alpha pass), in
+//              registers with no atomics; then the shared shading (splat_pixel) writes the pixel.
+// The passes are §7.6's, in the same order and with the same functions as the one-thread-per-
+// splat back end (splat_depth/accumulate/shade.wgsl); only the data flow differs.
+#import params
+#import render
+
+@group(0) @binding(0) var<uniform> R: RenderParams;
+@group(0) @binding(1) var<storage, read> pos: array<vec4f>;
+@group(0) @binding(2) var<storage, read> normal: array<vec4f>;
+@group(0) @binding(3) var<storage, read_write> tile_start: array<atomic<u32>>;  // tiles + 1
+@group(0) @binding(4) var<storage, read_write> tile_fill: array<atomic<u32>>;   // tiles
+@group(0) @binding(5) var<storage, read_write> list: array<u32>;
+@group(0) @binding(6) var<storage, read_write> image: array<u32>;
+
+const TILE: i32 = 16;
+
+fn tiles_x() -> u32 {
+    return (R.width + 15u) / 16u;
+}
+
+fn tiles() -> u32 {
+    return tiles_x() * ((R.height + 15u) / 16u);
+}
+
+@compute @workgroup_size(256)
+fn cs_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
+            @builtin(local_invocation_index) lid: u32) {
+    let i = linear_id(wid, nwg, lid);
+    if (i >= R.n) {
+        return;
+    }
+    let f = splat_footprint(R, pos[i].xyz, normal[i].xyz);
+    for (var ty = f.lo.y / TILE; ty <= f.hi.y / TILE && f.lo.y <= f.hi.y; ty++) {
+        for (var tx = f.lo.x / TILE; tx <= f.hi.x / TILE && f.lo.x <= f.hi.x; tx++) {
+            atomicAdd(&tile_start[u32(ty) * tiles_x() + u32(tx)], 1u);
+        }
+    }
+}
+
+@compute @workgroup_size(256)
+fn cs_scatter(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
+              @builtin(local_invocation_index) lid: u32) {
+    let i = linear_id(wid, nwg, lid);
+    if (i >= R.n) {
+        return;
+    }
+    let f = splat_footprint(R, pos[i].xyz, normal[i].xyz);
+    let cap = arrayLength(&list);
+    for (var ty = f.lo.y / TILE; ty <= f.hi.y / TILE && f.lo.y <= f.hi.y; ty++) {
+        for (var tx = f.lo.x / TILE; tx <= f.hi.x / TILE && f.lo.x <= f.hi.x; tx++) {
+            let t = u32(ty) * tiles_x() + u32(tx);
+            let slot = atomicLoad(&tile_start[t]) + atomicAdd(&tile_fill[t], 1u);
+            if (slot < cap) {
+                list[slot] = i;
+            }
+        }
+    }
+}
+
+var<workgroup> wg_pos: array<vec4f, 256>;
+var<workgroup> wg_normal: array<vec4f, 256>;
+var<workgroup> wg_range: vec2u;
+
+@compute @workgroup_size(16, 16)
+fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
+             @builtin(local_invocation_id) lid3: vec3u,
+             @builtin(local_invocation_index) lid: u32) {
+    let t = wid.x + wid.y * nwg.x;  // uniform over the workgroup
+    if (t >= tiles()) {
+        return;
+    }
+    if (lid == 0u) {
+        let cap = arrayLength(&list);
+        wg_range = vec2u(min(atomicLoad(&tile_start[t]), cap), min(atomicLoad(&tile_start[t + 1u]), cap));
+    }
+    let range = workgroupUniformLoad(&wg_range);
+    let px = vec2u((t % tiles_x()) * 16u + lid3.x, (t / tiles_x()) * 16u + lid3.y);
+    let inside = px.x < R.width && px.y < R.height;
+    let d = pixel_ray(R, px);
+    var front = inf_f32();
+    for (var base = range.x; base < range.y; base += 256u) {
+        let count = min(256u, range.y - base);
+        if (lid < count) {
+            let s = list[base + lid];
+            wg_pos[lid] = pos[s];
+            wg_normal[lid] = normal[s];
+        }
+        workgroupBarrier();
+        for (var k = 0u; k < count; k++) {
+            let h = disk_hit(R, d, wg_pos[k].xyz, wg_normal[k].xyz);
+            if (h.x > 0.0) {
+                front = min(front, h.x);
+            }
+        }
+        workgroupBarrier();
+    }
+    var w = 0.0;
+    var ns = vec3f(0.0);
+    var ks = 0.0;
+    for (var base = range.x; base < range.y; base += 256u) {
+        let count = min(256u, range.y - base);
+        if (lid < count) {
+            let s = list[base + lid];
+            wg_pos[lid] = pos[s];
+            wg_normal[lid] = normal[s];
+        }
+        workgroupBarrier();
+        for (var k = 0u; k < count; k++) {
+            let nc = wg_normal[k];
+            let h = disk_hit(R, d, wg_pos[k].xyz, nc.xyz);
+            if (h.x > 0.0 && h.x <= front + R.vis_offset) {
+                let wk = splat_weight(R, h.y);
+                w += wk;
+                ns += wk * nc.xyz;
+                ks += clamp(wk * nc.w, -16.0, 16.0);
+            }
+        }
+        workgroupBarrier();
+    }
+    if (inside) {
+        image[px.y * R.width + px.x] = splat_pixel(R, d, front < inf_f32(), w, ns, ks);
+    }
+}
