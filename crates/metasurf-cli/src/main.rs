@@ -146,10 +146,15 @@ struct BenchArgs {
     /// Also write the report as JSON to this file.
     #[arg(long, value_name = "FILE")]
     save_json: Option<PathBuf>,
-    /// Time the renderers instead (points and ray tracer, 1920x1080, over the same ball of atoms;
-    /// --particles sets N, default 1048576; --atoms M, default 100000).
+    /// Time the renderers instead, at 1920x1080 over the same ball of atoms: the points by each
+    /// splat back end, marching cubes at each --mc-res, the ray tracer; with each image's FLIP
+    /// against the ray-traced one (--particles sets N, default 1048576; --atoms M, default
+    /// 100000).
     #[arg(long)]
     render: bool,
+    /// Marching-cubes resolutions of --render (default 128,256,512; --quick 32,64).
+    #[arg(long, value_delimiter = ',')]
+    mc_res: Option<Vec<u32>>,
 }
 
 fn parse_structure(s: &str) -> Result<AtomStructure, String> {
@@ -239,11 +244,19 @@ fn run_bench(args: BenchArgs, quiet: bool) -> Result<()> {
         let particles = args.particles.clone().unwrap_or_else(|| vec![1 << 20]);
         let m = args.atoms.as_ref().and_then(|a| a.first().copied()).unwrap_or(100_000);
         let size = if args.quick { (320, 180) } else { (1920, 1080) };
+        let mc_res = args.mc_res.clone().unwrap_or_else(|| {
+            if args.quick {
+                vec![32, 64]
+            } else {
+                vec![128, 256, 512]
+            }
+        });
         let rows = metasurf_gpu::bench::run_render(
             &ctx,
             &particles,
             m,
             size,
+            &mc_res,
             20,
             args.steps.unwrap_or(10),
             |l| {
@@ -509,14 +522,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
 
 /// The scene's `[glass]`, unless left out.
 fn scene_glass(scene: &Scene, none: bool) -> Option<metasurf_gpu::render::Glass> {
-    let g = scene.glass.as_ref().filter(|_| !none)?;
-    Some(metasurf_gpu::render::Glass {
-        centre: g.centre,
-        bottom: g.bottom,
-        top: g.top,
-        radius: g.radius,
-        thickness: g.thickness,
-    })
+    scene.glass.as_ref().filter(|_| !none).map(Into::into)
 }
 
 /// The scene file's `[camera]`, else a view framing the atoms' bounds.

@@ -402,7 +402,8 @@ pub fn markdown(r: &BenchReport) -> String {
     s
 }
 
-/// One render timing: method, image size, particles, median and p95 GPU ms per pass and in all.
+/// One render timing: method, image size, particles, median and p95 GPU ms per pass and in all,
+/// and the image's FLIP against the ray tracer's.
 #[derive(Debug, Clone, Serialize)]
 pub struct RenderRow {
     pub method: String,
@@ -413,37 +414,69 @@ pub struct RenderRow {
     pub passes: Vec<(String, f64, f64)>,
     pub total_median_ms: f64,
     pub total_p95_ms: f64,
+    /// Mean FLIP of the image against the ray-traced one (0 for the ray tracer itself).
+    pub flip_mean: f32,
+    /// Marching cubes: triangles drawn.
+    pub triangles: Option<u32>,
+    /// Points: the median GPU time of one surface-particle step (all passes) at this N.
+    pub step_median_ms: Option<f64>,
 }
 
 /// Render timings over the [`ball`] scene: N particles settled for `warmup` steps, then `reps`
-/// renders of each method at `width`×`height`, the camera framing the ball.
+/// renders of each method at `width`×`height` (the points by each splat back end, marching
+/// cubes at each of `mc_res`, the ray tracer), the camera framing the ball; each image's FLIP
+/// against the ray-traced one; and the surface step's own GPU time, which the points pay every
+/// frame and the other methods do not.
+#[allow(clippy::too_many_arguments)]
 pub fn run_render(
     ctx: &GpuContext,
     particles: &[u32],
     m: u32,
     (width, height): (u32, u32),
+    mc_res: &[u32],
     warmup: u32,
     reps: u32,
     mut progress: impl FnMut(&str),
 ) -> Result<Vec<RenderRow>, GpuError> {
-    use crate::render::{Camera, Method, Renderer};
+    use crate::render::{flip_mean, Camera, Method, Renderer, SplatBackend};
     let (atoms, field) = ball(m);
     let mut rows = Vec::new();
     for &n in particles {
         let (pos, params) = sphere_particles(&atoms, &field, n);
-        let mut gpu =
-            GpuSurface::new(ctx, &params, &field, &pos, &atoms, 1, GpuOptions::default())?;
-        for _ in 0..warmup {
+        let opts = GpuOptions { timing: true, ..GpuOptions::default() };
+        let mut gpu = GpuSurface::new(ctx, &params, &field, &pos, &atoms, 1, opts)?;
+        let mut steps = Vec::new();
+        for k in 0..warmup {
             gpu.step(1.0 / 60.0)?;
+            if k >= 2 && !gpu.last_times.is_empty() {
+                steps.push(gpu.last_times.iter().map(|t| t.1).sum::<f64>());
+            }
         }
+        let step_ms = (!steps.is_empty()).then(|| median_p95(steps).0);
         let (lo, hi) = atoms.bounds().unwrap_or((DVec3::ZERO, DVec3::ONE));
         let cam = Camera::framing(lo, hi);
         let mut r = Renderer::new(ctx, &gpu, width, height)?;
-        for method in [Method::Points, Method::Raytrace] {
+        let truth = r.render(&gpu, &cam, Method::Raytrace, 0)?;
+        let mut runs: Vec<(String, Method, SplatBackend)> = SplatBackend::ALL
+            .iter()
+            .map(|&b| (format!("points ({})", b.name()), Method::Points, b))
+            .collect();
+        runs.extend(
+            mc_res
+                .iter()
+                .map(|&res| (Method::Mc(res).label(), Method::Mc(res), SplatBackend::Tiled)),
+        );
+        runs.push(("raytrace".into(), Method::Raytrace, SplatBackend::Tiled));
+        for (label, method, backend) in runs {
+            r.backend = backend;
             let mut per: Vec<(&'static str, Vec<f64>)> = Vec::new();
             let mut totals = Vec::new();
+            let mut flip = 0.0;
             for k in 0..reps + 2 {
-                r.render(&gpu, &cam, method, 0)?;
+                let img = r.render(&gpu, &cam, method, 0)?;
+                if k == 0 {
+                    flip = flip_mean(&truth, &img)?;
+                }
                 if k < 2 {
                     continue;
                 }
@@ -457,7 +490,7 @@ pub fn run_render(
             }
             let (total_median_ms, total_p95_ms) = median_p95(totals);
             let row = RenderRow {
-                method: method.name().into(),
+                method: label,
                 width,
                 height,
                 particles: n,
@@ -471,10 +504,13 @@ pub fn run_render(
                     .collect(),
                 total_median_ms,
                 total_p95_ms,
+                flip_mean: flip,
+                triangles: matches!(method, Method::Mc(_)).then_some(r.last_triangles),
+                step_median_ms: (method == Method::Points).then_some(step_ms).flatten(),
             };
             progress(&format!(
-                "render {} N {n} at {width}x{height}: {:.3} ms",
-                row.method, row.total_median_ms
+                "render {} N {n} at {width}x{height}: {:.3} ms, FLIP {:.4}",
+                row.method, row.total_median_ms, row.flip_mean
             ));
             rows.push(row);
         }
@@ -482,13 +518,15 @@ pub fn run_render(
     Ok(rows)
 }
 
-/// Render rows as a Markdown table.
+/// Render rows as a Markdown table, then per N the comparison the chapter claims: points (tiled
+/// splats plus the surface step) against the cheapest marching-cubes resolution whose FLIP is at
+/// least as good.
 pub fn render_markdown(adapter: &str, rows: &[RenderRow]) -> String {
-    let mut s = format!("adapter: {adapter}\n\n| method | size | N | M | GPU ms median | p95 | passes (median ms) |\n|---|---|---|---|---|---|---|\n");
+    let mut s = format!("adapter: {adapter}\n\n| method | size | N | M | GPU ms median | p95 | FLIP vs ray traced | triangles | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
         let passes: Vec<String> = r.passes.iter().map(|(n, m, _)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {}x{} | {} | {} | {:.3} | {:.3} | {} |\n",
+            "| {} | {}x{} | {} | {} | {:.3} | {:.3} | {:.4} | {} | {} |\n",
             r.method,
             r.width,
             r.height,
@@ -496,8 +534,34 @@ pub fn render_markdown(adapter: &str, rows: &[RenderRow]) -> String {
             r.atoms,
             r.total_median_ms,
             r.total_p95_ms,
+            r.flip_mean,
+            r.triangles.map_or("-".into(), |t| t.to_string()),
             passes.join(", ")
         ));
+    }
+    let mut ns: Vec<u32> = rows.iter().map(|r| r.particles).collect();
+    ns.dedup();
+    for n in ns {
+        let of_n: Vec<&RenderRow> = rows.iter().filter(|r| r.particles == n).collect();
+        let Some(p) = of_n.iter().find(|r| r.method == "points (tiled)") else { continue };
+        let step = p.step_median_ms.unwrap_or(0.0);
+        let points = p.total_median_ms + step;
+        s.push_str(&format!(
+            "\nN = {n}: points (tiled) {:.3} ms render + {:.3} ms surface step = {:.3} ms, FLIP {:.4}. ",
+            p.total_median_ms, step, points, p.flip_mean
+        ));
+        let mut mcs: Vec<&&RenderRow> = of_n.iter().filter(|r| r.triangles.is_some()).collect();
+        mcs.sort_by(|a, b| a.total_median_ms.total_cmp(&b.total_median_ms));
+        match mcs.iter().find(|r| r.flip_mean <= p.flip_mean) {
+            Some(mc) => s.push_str(&format!(
+                "The cheapest marching cubes at equal or lower FLIP: {} at {:.3} ms (FLIP {:.4}), {:.1}× the points' time.\n",
+                mc.method,
+                mc.total_median_ms,
+                mc.flip_mean,
+                mc.total_median_ms / points.max(1e-9)
+            )),
+            None => s.push_str("No marching-cubes resolution measured reaches the points' FLIP.\n"),
+        }
     }
     s
 }

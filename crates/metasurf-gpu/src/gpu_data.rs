@@ -84,7 +84,8 @@ pub struct RenderParams {
     pub width: u32,
     pub height: u32,
     pub n: u32,
-    /// Bit 0: break the splat shading on purpose (tests prove the snapshot test catches it).
+    /// Splat passes broken on purpose (tests prove the snapshot test catches it): bit 0 the
+    /// shading (normal not normalised by the alpha), bit 1 the visibility test (no depth test).
     pub flags: u32,
     pub splat_radius: f32,
     pub vis_offset: f32,

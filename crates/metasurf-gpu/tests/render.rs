@@ -1,12 +1,16 @@
 //! Snapshot tests of the renderers (128×128 on lavapipe): on every scene the chapter's splats must
 //! stay within a FLIP error of the ray-traced exact field, both must match their reference PNGs in
 //! `tests/snapshots/` (METASURF_UPDATE_SNAPSHOTS=1 rewrites them; a missing reference fails under
-//! CI), and a splat pass broken on purpose must fail the points-vs-ray-traced bound.
+//! CI), and a splat pass broken on purpose (the shading, or the visibility test) must fail the
+//! points-vs-ray-traced bound. Marching cubes at 64³ is held to its own bound and snapshot, and
+//! the atomic and hardware-raster splat back ends must agree with the default tiled one.
 
 #![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
 
 use metasurf_core::scene::Scene;
-use metasurf_gpu::render::{flip_map, flip_mean, psnr, Camera, Image, Method, Renderer};
+use metasurf_gpu::render::{
+    flip_map, flip_mean, psnr, Camera, Image, Method, Renderer, SplatBackend,
+};
 use metasurf_gpu::sim::GpuSimulation;
 use metasurf_gpu::{GpuContext, GpuOptions};
 use std::path::PathBuf;
@@ -18,6 +22,12 @@ const POINTS_VS_TRUTH: f32 = 0.04;
 const SAME_METHOD: f32 = 0.02;
 
 const SIZE: u32 = 128;
+/// Marching cubes at this resolution against the ray tracer, mean FLIP.
+const MC_VS_TRUTH: f32 = 0.04;
+const MC_RES: u32 = 64;
+/// The atomic and raster splat back ends against the tiled one: the same passes, summed in
+/// another order (and in 16.16 fixed point, or by the blender).
+const BACKENDS_AGREE: f32 = 0.01;
 
 fn snapshot_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots")
@@ -49,9 +59,21 @@ fn check_snapshot(name: &str, img: &Image) {
     }
 }
 
-fn render_scene(ctx: &GpuContext, name: &str) -> (Image, Image, Image) {
+/// Every picture the test takes of one scene.
+struct Shots {
+    points: Image,
+    truth: Image,
+    /// The other splat back ends (atomic, raster), which must agree with the default (tiled).
+    backends: Vec<(SplatBackend, Image)>,
+    mc: Image,
+    broken_shading: Image,
+    broken_visibility: Image,
+}
+
+fn render_scene(ctx: &GpuContext, name: &str) -> Shots {
     let scene = Scene::load(name).unwrap();
     let dt = scene.dt;
+    let glass = scene.glass.as_ref().map(Into::into);
     let mut sim = GpuSimulation::new(scene, ctx, GpuOptions::default()).unwrap();
     for _ in 0..(1.0 / dt).round() as u32 {
         sim.step().unwrap();
@@ -60,10 +82,19 @@ fn render_scene(ctx: &GpuContext, name: &str) -> (Image, Image, Image) {
     let (lo, hi) = sim.sim.atoms().bounds().unwrap();
     let cam = Camera::framing(lo, hi);
     let mut r = Renderer::new(ctx, &sim.gpu, SIZE, SIZE).unwrap();
+    r.glass = glass;
+    assert_eq!(r.backend, SplatBackend::Tiled, "the default splat back end");
     let points = r.render(&sim.gpu, &cam, Method::Points, 0).unwrap();
     let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0).unwrap();
-    let broken = r.render(&sim.gpu, &cam, Method::Points, 1).unwrap();
-    (points, truth, broken)
+    let mc = r.render(&sim.gpu, &cam, Method::Mc(MC_RES), 0).unwrap();
+    let broken_shading = r.render(&sim.gpu, &cam, Method::Points, 1).unwrap();
+    let broken_visibility = r.render(&sim.gpu, &cam, Method::Points, 2).unwrap();
+    let mut backends = Vec::new();
+    for b in [SplatBackend::Atomic, SplatBackend::Raster] {
+        r.backend = b;
+        backends.push((b, r.render(&sim.gpu, &cam, Method::Points, 0).unwrap()));
+    }
+    Shots { points, truth, backends, mc, broken_shading, broken_visibility }
 }
 
 #[test]
@@ -71,16 +102,39 @@ fn points_match_the_ray_traced_field_on_every_scene() {
     let ctx = GpuContext::new().expect("GPU adapter");
     eprintln!("adapter: {}", ctx.describe());
     for name in Scene::builtin_names() {
-        let (points, truth, broken) = render_scene(&ctx, name);
-        let f = flip_mean(&truth, &points).unwrap();
-        let fb = flip_mean(&truth, &broken).unwrap();
+        let s = render_scene(&ctx, name);
+        let f = flip_mean(&s.truth, &s.points).unwrap();
+        let fm = flip_mean(&s.truth, &s.mc).unwrap();
+        let fs = flip_mean(&s.truth, &s.broken_shading).unwrap();
+        let fv = flip_mean(&s.truth, &s.broken_visibility).unwrap();
         eprintln!(
-            "{name}: points vs ray traced FLIP {f:.4} (PSNR {:.1} dB); broken shading FLIP {fb:.4}",
-            psnr(&truth, &points)
+            "{name}: points vs ray traced FLIP {f:.4} (PSNR {:.1} dB), mc {MC_RES}³ {fm:.4}; broken shading {fs:.4}, broken visibility {fv:.4}",
+            psnr(&s.truth, &s.points)
         );
-        check_snapshot(&format!("{name}-points"), &points);
-        check_snapshot(&format!("{name}-raytrace"), &truth);
+        check_snapshot(&format!("{name}-points"), &s.points);
+        check_snapshot(&format!("{name}-raytrace"), &s.truth);
+        check_snapshot(&format!("{name}-mc"), &s.mc);
         assert!(f < POINTS_VS_TRUTH, "{name}: points vs ray traced FLIP {f}");
-        assert!(fb > POINTS_VS_TRUTH, "{name}: the broken shading pass went unnoticed (FLIP {fb})");
+        assert!(fm < MC_VS_TRUTH, "{name}: marching cubes vs ray traced FLIP {fm}");
+        // A broken pass must fail this test: the bound against the ray tracer, or the snapshot.
+        for (what, img, ft) in
+            [("shading", &s.broken_shading, fs), ("visibility", &s.broken_visibility, fv)]
+        {
+            let fr = flip_mean(&s.points, img).unwrap();
+            eprintln!("{name}: broken {what}: FLIP {ft:.4} vs ray traced, {fr:.4} vs the points");
+            assert!(
+                ft > POINTS_VS_TRUTH || fr > SAME_METHOD,
+                "{name}: the broken {what} pass went unnoticed (FLIP {ft} vs ray traced, {fr} vs the points)"
+            );
+        }
+        for (b, img) in &s.backends {
+            let fb = flip_mean(&s.points, img).unwrap();
+            eprintln!("{name}: {} back end vs tiled FLIP {fb:.4}", b.name());
+            assert!(
+                fb < BACKENDS_AGREE,
+                "{name}: the {} splat back end differs (FLIP {fb})",
+                b.name()
+            );
+        }
     }
 }

@@ -5,6 +5,7 @@
 //! (normalise, perturb by curvature, shade). One thread per splat in the first two, one per pixel
 //! in the last; pixel buffers are plain storage buffers, so no raster hardware is used.
 
+use super::grid::Scan;
 use super::{encode_stage, ComputeStage};
 use crate::error::GpuError;
 use crate::shader::{create_module, AtomsModule};
@@ -13,7 +14,6 @@ use crate::util::{
     bind, buf, compute_pipeline, dispatch, layout, read_buffer, render_pipeline, storage, tex,
     texture, Kind,
 };
-use super::grid::Scan;
 
 #[derive(Debug)]
 pub struct ComputeSplats {
@@ -153,12 +153,13 @@ impl TiledSplats {
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
         enc.clear_buffer(&self.tile_start, 0, None);
         enc.clear_buffer(&self.tile_fill, 0, None);
-        let stage = |enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer, name, pipeline, threads| {
-            let mut pass = timer.compute_pass(enc, name);
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &self.bind, &[]);
-            dispatch(&mut pass, threads);
-        };
+        let stage =
+            |enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer, name, pipeline, threads| {
+                let mut pass = timer.compute_pass(enc, name);
+                pass.set_pipeline(pipeline);
+                pass.set_bind_group(0, &self.bind, &[]);
+                dispatch(&mut pass, threads);
+            };
         stage(enc, timer, "splats.count", &self.count, self.n);
         self.scan.encode(&mut timer.compute_pass(enc, "splats.scan"));
         stage(enc, timer, "splats.scatter", &self.scatter, self.n);
@@ -335,6 +336,14 @@ impl RasterSplats {
             pass.set_bind_group(0, &self.bind, &[]);
             pass.draw(0..6, 0..self.n);
         }
-        encode_stage(enc, timer, "splats.raster_shade", &self.shade, &self.bind_shade, None, self.pixels);
+        encode_stage(
+            enc,
+            timer,
+            "splats.raster_shade",
+            &self.shade,
+            &self.bind_shade,
+            None,
+            self.pixels,
+        );
     }
 }

@@ -33,6 +33,18 @@ pub enum Method {
     Mc(u32),
 }
 
+impl From<&metasurf_core::scene::GlassSpec> for Glass {
+    fn from(g: &metasurf_core::scene::GlassSpec) -> Self {
+        Self {
+            centre: g.centre,
+            bottom: g.bottom,
+            top: g.top,
+            radius: g.radius,
+            thickness: g.thickness,
+        }
+    }
+}
+
 impl Method {
     pub fn name(self) -> &'static str {
         match self {
@@ -331,7 +343,8 @@ impl Renderer {
             self.prepare_splats(surface, None)?;
         }
         self.encode_and_submit(surface, method)?;
-        if let (Method::Points, SplatBackend::Tiled, Some(t)) = (method, self.backend, &self.tiled) {
+        if let (Method::Points, SplatBackend::Tiled, Some(t)) = (method, self.backend, &self.tiled)
+        {
             let entries = t.entries(&self.device, &self.queue)?;
             if entries > t.cap {
                 // The tile lists were too small: grow them with a margin and draw again.
@@ -420,9 +433,15 @@ impl Renderer {
         let atoms = &surface.atoms.bind;
         let t = &mut self.timer;
         match (method, self.backend) {
-            (Method::Points, SplatBackend::Tiled) => self.tiled.as_ref().map(|s| s.encode(&mut enc, t)),
-            (Method::Points, SplatBackend::Atomic) => self.atomic.as_ref().map(|s| s.encode(&mut enc, t)),
-            (Method::Points, SplatBackend::Raster) => self.raster.as_ref().map(|s| s.encode(&mut enc, t)),
+            (Method::Points, SplatBackend::Tiled) => {
+                self.tiled.as_ref().map(|s| s.encode(&mut enc, t))
+            }
+            (Method::Points, SplatBackend::Atomic) => {
+                self.atomic.as_ref().map(|s| s.encode(&mut enc, t))
+            }
+            (Method::Points, SplatBackend::Raster) => {
+                self.raster.as_ref().map(|s| s.encode(&mut enc, t))
+            }
             _ => Some(()),
         }
         .ok_or_else(|| GpuError::Invalid("splat back end not built".into()))?;

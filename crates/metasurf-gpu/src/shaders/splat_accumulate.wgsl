@@ -30,7 +30,8 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             let q = u32(y) * R.width + u32(x);
             let h = splat_hit(R, p, n, vec2i(x, y));
-            if (h.x <= 0.0 || h.x > bitcast<f32>(atomicLoad(&depth[q])) + R.vis_offset) {
+            let hidden = h.x > bitcast<f32>(atomicLoad(&depth[q])) + R.vis_offset && (R.flags & 2u) == 0u;
+            if (h.x <= 0.0 || hidden) {
                 continue;
             }
             let w = splat_weight(R, h.y);

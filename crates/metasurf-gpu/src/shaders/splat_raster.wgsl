@@ -66,6 +66,7 @@ fn fs_accum(in: VsOut) -> AccumOut {
         discard;
     }
     let w = splat_weight(R, h.y);
-    return AccumOut(depth_of(h.x - R.vis_offset), vec4f(w * nc.xyz, w),
+    let z = select(depth_of(h.x - R.vis_offset), 0.0, (R.flags & 2u) != 0u);
+    return AccumOut(z, vec4f(w * nc.xyz, w),
                     vec4f(clamp(w * nc.w, -16.0, 16.0), 0.0, 0.0, 0.0));
 }

@@ -69,7 +69,27 @@ fn cs_scatter(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: v
 
 var<workgroup> wg_pos: array<vec4f, 256>;
 var<workgroup> wg_normal: array<vec4f, 256>;
+var<workgroup> wg_rect: array<vec4i, 256>;  // the splat's footprint: lo.xy, hi.xy
 var<workgroup> wg_range: vec2u;
+
+// Thread lid copies splat list[base + lid] (if any) to workgroup memory, with its footprint.
+fn stage(base: u32, count: u32, lid: u32) {
+    if (lid < count) {
+        let s = list[base + lid];
+        let p = pos[s];
+        let n = normal[s];
+        wg_pos[lid] = p;
+        wg_normal[lid] = n;
+        let f = splat_footprint(R, p.xyz, n.xyz);
+        wg_rect[lid] = vec4i(f.lo, f.hi);
+    }
+}
+
+// The staged splat k's footprint holds pixel px (a cheap test before the ray–disk hit).
+fn covers(k: u32, px: vec2i) -> bool {
+    let r = wg_rect[k];
+    return all(px >= r.xy) && all(px <= r.zw);
+}
 
 @compute @workgroup_size(16, 16)
 fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
@@ -86,17 +106,17 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
     let range = workgroupUniformLoad(&wg_range);
     let px = vec2u((t % tiles_x()) * 16u + lid3.x, (t / tiles_x()) * 16u + lid3.y);
     let inside = px.x < R.width && px.y < R.height;
+    let pxi = vec2i(px);
     let d = pixel_ray(R, px);
     var front = inf_f32();
     for (var base = range.x; base < range.y; base += 256u) {
         let count = min(256u, range.y - base);
-        if (lid < count) {
-            let s = list[base + lid];
-            wg_pos[lid] = pos[s];
-            wg_normal[lid] = normal[s];
-        }
+        stage(base, count, lid);
         workgroupBarrier();
         for (var k = 0u; k < count; k++) {
+            if (!covers(k, pxi)) {
+                continue;
+            }
             let h = disk_hit(R, d, wg_pos[k].xyz, wg_normal[k].xyz);
             if (h.x > 0.0) {
                 front = min(front, h.x);
@@ -109,16 +129,15 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
     var ks = 0.0;
     for (var base = range.x; base < range.y; base += 256u) {
         let count = min(256u, range.y - base);
-        if (lid < count) {
-            let s = list[base + lid];
-            wg_pos[lid] = pos[s];
-            wg_normal[lid] = normal[s];
-        }
+        stage(base, count, lid);
         workgroupBarrier();
         for (var k = 0u; k < count; k++) {
+            if (!covers(k, pxi)) {
+                continue;
+            }
             let nc = wg_normal[k];
             let h = disk_hit(R, d, wg_pos[k].xyz, nc.xyz);
-            if (h.x > 0.0 && h.x <= front + R.vis_offset) {
+            if (h.x > 0.0 && (h.x <= front + R.vis_offset || (R.flags & 2u) != 0u)) {
                 let wk = splat_weight(R, h.y);
                 w += wk;
                 ns += wk * nc.xyz;

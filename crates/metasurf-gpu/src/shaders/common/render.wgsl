@@ -8,7 +8,7 @@ struct RenderParams {
     width: u32,
     height: u32,
     n: u32,                // surface particles
-    flags: u32,            // bit 0: break the splat shading on purpose (tests)
+    flags: u32,            // tests break splat passes on purpose: bit 0 shading, bit 1 visibility
     splat_radius: f32,
     vis_offset: f32,       // visibility offset of the splat test (one atom radius)
     step: f32,             // ray-march step inside occupied cells
