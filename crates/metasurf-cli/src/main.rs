@@ -350,6 +350,10 @@ struct RenderArgs {
     /// Leave out the scene's glass container.
     #[arg(long)]
     no_glass: bool,
+    /// Adaptive splat size: splats of particles with fewer neighbours than an even sampling grow
+    /// by √(σ_even/σ), up to this factor (1: every splat has the spacing's radius).
+    #[arg(long, default_value_t = 1.0)]
+    adaptive_size: f64,
     /// Image size WxH.
     #[arg(long, default_value = "512x512", value_parser = parse_size)]
     size: (u32, u32),
@@ -391,6 +395,9 @@ struct CompareArgs {
     /// Splat back end of the points in the picture (the table lists all three).
     #[arg(long, value_parser = parse_backend, default_value = "tiled")]
     splats: metasurf_gpu::render::SplatBackend,
+    /// Adaptive splat size, as for `render`.
+    #[arg(long, default_value_t = 1.0)]
+    adaptive_size: f64,
     /// Marching-cubes resolutions to compare (cells along the longest axis).
     #[arg(long, value_delimiter = ',', default_value = "64,128,256")]
     mc_res: Vec<u32>,
@@ -411,11 +418,15 @@ struct CompareRow {
     method: String,
     flip_mean: f32,
     psnr_db: f64,
+    /// Pixels where the ray tracer finds the surface and this method does not, in %.
+    holes_pct: f64,
     gpu_ms: Option<f64>,
 }
 
 fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
-    use metasurf_gpu::render::{flip_map, flip_mean, psnr, Image, Method, Renderer};
+    use metasurf_gpu::render::{
+        flip_map, flip_mean, hole_fraction, psnr, Image, Method, Renderer, MASK,
+    };
     if !(args.warmup >= 0.0) {
         bail!("--warmup must be ≥ 0");
     }
@@ -440,21 +451,31 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     let (w, h) = args.size;
     let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
     r.glass = scene_glass(&sim.sim.scene, args.no_glass);
+    if !(1.0..=4.0).contains(&args.adaptive_size) {
+        bail!("--adaptive-size {}: give a factor from 1 to 4", args.adaptive_size);
+    }
+    r.adaptive_size = args.adaptive_size;
     let gpu_ms = |r: &Renderer| {
         (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
     };
+    let truth_mask = r.render(&sim.gpu, &cam, Method::Raytrace, MASK)?;
     let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0)?;
     let truth_ms = gpu_ms(&r);
+    let holes = |r: &mut Renderer, m: Method| -> Result<f64> {
+        Ok(100.0 * hole_fraction(&truth_mask, &r.render(&sim.gpu, &cam, m, MASK)?)?)
+    };
     let mut rows = Vec::new();
     let (mut images, mut maps) = (Vec::new(), Vec::new());
     // The other splat back ends first: table rows only.
     for b in metasurf_gpu::render::SplatBackend::ALL.into_iter().filter(|b| *b != args.splats) {
         r.backend = b;
+        let holes_pct = holes(&mut r, Method::Points)?;
         let img = r.render(&sim.gpu, &cam, Method::Points, 0)?;
         rows.push(CompareRow {
             method: format!("points ({})", b.name()),
             flip_mean: flip_mean(&truth, &img)?,
             psnr_db: psnr(&truth, &img),
+            holes_pct,
             gpu_ms: gpu_ms(&r),
         });
     }
@@ -467,6 +488,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
                 bail!("--mc-res {res}: resolutions must be 2..1024");
             }
         }
+        let holes_pct = holes(&mut r, m)?;
         let img = r.render(&sim.gpu, &cam, m, 0)?;
         rows.push(CompareRow {
             method: if m == Method::Points {
@@ -476,6 +498,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
             },
             flip_mean: flip_mean(&truth, &img)?,
             psnr_db: psnr(&truth, &img),
+            holes_pct,
             gpu_ms: gpu_ms(&r),
         });
         maps.push(flip_map(&truth, &img)?);
@@ -485,6 +508,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
         method: "raytrace".into(),
         flip_mean: 0.0,
         psnr_db: f64::INFINITY,
+        holes_pct: 0.0,
         gpu_ms: truth_ms,
     });
     maps.push(Image { width: w, height: h, rgba: [0, 0, 0, 255].repeat((w * h) as usize) });
@@ -505,10 +529,16 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
             args.scene,
             ctx.describe()
         );
-        println!("{:<17} {:>10} {:>10} {:>12}", "method", "FLIP mean", "PSNR dB", "GPU ms");
+        println!(
+            "{:<17} {:>10} {:>10} {:>8} {:>12}",
+            "method", "FLIP mean", "PSNR dB", "holes %", "GPU ms"
+        );
         for row in &rows {
             let ms = row.gpu_ms.map_or("-".to_string(), |v| format!("{v:.3}"));
-            println!("{:<17} {:>10.4} {:>10.1} {:>12}", row.method, row.flip_mean, row.psnr_db, ms);
+            println!(
+                "{:<17} {:>10.4} {:>10.1} {:>8.3} {:>12}",
+                row.method, row.flip_mean, row.psnr_db, row.holes_pct, ms
+            );
         }
         let order: Vec<&str> = rows.iter().skip(2).map(|r| r.method.as_str()).collect();
         println!(
@@ -614,6 +644,10 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
     let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.gpu, w, h)?;
     renderer.glass = scene_glass(&sim.sim.scene, args.no_glass);
     renderer.backend = args.splats;
+    if !(1.0..=4.0).contains(&args.adaptive_size) {
+        bail!("--adaptive-size {}: give a factor from 1 to 4", args.adaptive_size);
+    }
+    renderer.adaptive_size = args.adaptive_size;
     let warm = (args.warmup / dt).round() as u64;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;

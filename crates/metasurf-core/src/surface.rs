@@ -152,6 +152,25 @@ impl SurfaceParams {
         self.splat_factor * self.spacing
     }
 
+    /// σ (Eq. 5) of a particle in an even sampling: a flat hexagonal lattice with one particle
+    /// per spacing² of area (nearest neighbours at spacing·(2/√3)^½), self included. The
+    /// renderer's adaptive splat size compares each particle's σ with this.
+    pub fn even_sigma(&self) -> f64 {
+        let a = self.spacing * (2.0 / 3f64.sqrt()).sqrt();
+        let h = self.h_p();
+        let kernel = Spiky::new(h);
+        let k = (h / a).ceil() as i64 + 2;
+        let mut sigma = 0.0;
+        for i in -k..=k {
+            for j in -k..=k {
+                let x = a * (i as f64 + 0.5 * j as f64);
+                let y = a * (0.5 * 3f64.sqrt() * j as f64);
+                sigma += kernel.value_r((x * x + y * y).sqrt());
+            }
+        }
+        self.s_p() * sigma
+    }
+
     /// T of Eq. 12: ½ s_p W_p(0, h_p), times `threshold_scale`.
     pub fn dispersion_threshold(&self) -> f64 {
         0.5 * self.s_p() * Spiky::new(self.h_p()).value_r(0.0) * self.threshold_scale

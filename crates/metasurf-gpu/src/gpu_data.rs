@@ -86,6 +86,7 @@ pub struct RenderParams {
     pub n: u32,
     /// Splat passes broken on purpose (tests prove the snapshot test catches it): bit 0 the
     /// shading (normal not normalised by the alpha), bit 1 the visibility test (no depth test).
+    /// Bit 2: draw the coverage mask instead (white where the method found the surface).
     pub flags: u32,
     pub splat_radius: f32,
     pub vis_offset: f32,
@@ -93,10 +94,12 @@ pub struct RenderParams {
     pub focal_px: f32,
     /// The glass container (an open cylinder): centre x, bottom y, centre z, radius.
     pub glass: [f32; 4],
-    /// Top y of the glass, wall thickness, 1 when there is a glass, splat radius scale limit.
+    /// Top y of the glass, wall thickness, 1 when there is a glass, unused.
     pub glass_top: [f32; 4],
+    /// Adaptive splat size: largest scale (≤ 1: fixed size), σ of an even sampling, unused ×2.
+    pub adaptive: [f32; 4],
 }
-const _: () = assert!(size_of::<RenderParams>() == 224);
+const _: () = assert!(size_of::<RenderParams>() == 240);
 
 /// `McParams` of mc.wgsl: marching cubes at `res` cells along the longest axis.
 #[repr(C)]

@@ -138,3 +138,31 @@ fn points_match_the_ray_traced_field_on_every_scene() {
         }
     }
 }
+
+/// The adaptive splat size (radius × √(σ_even/σ), up to 2×) fills the gaps of a sampling with a
+/// third of the particles its spacing needs: image-space holes (pixels where the ray tracer finds
+/// the surface and the points do not) must drop to less than half.
+#[test]
+fn adaptive_splat_size_fills_gaps() {
+    use metasurf_gpu::render::{hole_fraction, MASK};
+    let ctx = GpuContext::new().expect("GPU adapter");
+    let mut scene = Scene::load("blob").unwrap();
+    scene.surface.count /= 3; // same spacing: gaps
+    let dt = scene.dt;
+    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default()).unwrap();
+    for _ in 0..(0.5 / dt).round() as u32 {
+        sim.step().unwrap();
+    }
+    sim.prepare_render().unwrap();
+    let (lo, hi) = sim.sim.atoms().bounds().unwrap();
+    let cam = Camera::framing(lo, hi);
+    let mut r = Renderer::new(&ctx, &sim.gpu, SIZE, SIZE).unwrap();
+    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, MASK).unwrap();
+    let fixed = hole_fraction(&truth, &r.render(&sim.gpu, &cam, Method::Points, MASK).unwrap());
+    r.adaptive_size = 2.0;
+    let adaptive = hole_fraction(&truth, &r.render(&sim.gpu, &cam, Method::Points, MASK).unwrap());
+    let (fixed, adaptive) = (fixed.unwrap(), adaptive.unwrap());
+    eprintln!("holes: fixed size {:.2} %, adaptive {:.2} %", 100.0 * fixed, 100.0 * adaptive);
+    assert!(fixed > 0.01, "a third of the particles leaves holes ({fixed})");
+    assert!(adaptive < 0.5 * fixed, "adaptive {adaptive} vs fixed {fixed}");
+}

@@ -34,12 +34,13 @@ impl ComputeSplats {
         params: &wgpu::Buffer,
         pos: &wgpu::Buffer,
         normal: &wgpu::Buffer,
+        rep: &wgpu::Buffer,
         image: &wgpu::Buffer,
         n: u32,
         pixels: u32,
     ) -> Result<Self, GpuError> {
         use Kind::*;
-        let k_splat = [Uniform, Read, Read, ReadWrite, ReadWrite];
+        let k_splat = [Uniform, Read, Read, ReadWrite, ReadWrite, Read];
         let m = create_module(device, "splat_depth", AtomsModule::Grid)?;
         let clear =
             ComputeStage::with_module(device, "splat_depth", &m, "cs_clear", &k_splat, None)?;
@@ -55,7 +56,7 @@ impl ComputeSplats {
         )?;
         let depth_buf = storage(device, "metasurf.splats.depth", pixels as u64 * 4);
         let accum = storage(device, "metasurf.splats.accum", pixels as u64 * 20);
-        let bufs = [params, pos, normal, &depth_buf, &accum];
+        let bufs = [params, pos, normal, &depth_buf, &accum, rep];
         let bind_splat = bind(device, "metasurf.splats.bind", &depth.layout, &bufs);
         let bind_acc = bind(device, "metasurf.splats.bind_acc", &accumulate.layout, &bufs);
         let bind_shade = bind(
@@ -106,6 +107,7 @@ impl TiledSplats {
         params: &wgpu::Buffer,
         pos: &wgpu::Buffer,
         normal: &wgpu::Buffer,
+        rep: &wgpu::Buffer,
         image: &wgpu::Buffer,
         n: u32,
         (width, height): (u32, u32),
@@ -120,7 +122,7 @@ impl TiledSplats {
             )));
         }
         let tiles = width.div_ceil(16) * height.div_ceil(16);
-        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite];
+        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read];
         let l = layout(device, "metasurf.splats.tiled", &kinds, wgpu::ShaderStages::COMPUTE);
         let m = create_module(device, "splat_tiled", AtomsModule::Grid)?;
         let pipe = |entry: &str| {
@@ -133,7 +135,7 @@ impl TiledSplats {
             device,
             "metasurf.splats.tiled",
             &l,
-            &[params, pos, normal, &tile_start, &tile_fill, &list, image],
+            &[params, pos, normal, &tile_start, &tile_fill, &list, image, rep],
         );
         let scan = Scan::new(device, &tile_start, tiles + 1)?;
         Ok(Self {
@@ -200,6 +202,7 @@ impl RasterSplats {
         params: &wgpu::Buffer,
         pos: &wgpu::Buffer,
         normal: &wgpu::Buffer,
+        rep: &wgpu::Buffer,
         image: &wgpu::Buffer,
         n: u32,
         size: (u32, u32),
@@ -216,7 +219,7 @@ impl RasterSplats {
         let l = layout(
             device,
             "metasurf.splats.raster",
-            &[Uniform, Read, Read],
+            &[Uniform, Read, Read, Read],
             wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
         );
         let depth_state = |write: bool, compare| wgpu::DepthStencilState {
@@ -268,7 +271,7 @@ impl RasterSplats {
         let depth = texture(device, "metasurf.splats.raster_depth", size, F::Depth32Float);
         let acc_wn = texture(device, "metasurf.splats.raster_wn", size, formats.0);
         let acc_wk = texture(device, "metasurf.splats.raster_wk", size, formats.1);
-        let bind = bind(device, "metasurf.splats.raster", &l, &[params, pos, normal]);
+        let bind = bind(device, "metasurf.splats.raster", &l, &[params, pos, normal, rep]);
         let bind_shade = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("metasurf.splats.raster_shade"),
             layout: &shade.layout,

@@ -206,6 +206,23 @@ pub fn flip_map(reference: &Image, test: &Image) -> Result<Image, GpuError> {
     Ok(Image { width: reference.width, height: reference.height, rgba })
 }
 
+/// Flag of [`Renderer::render`]: the coverage mask (white where the method found the surface,
+/// black elsewhere) instead of the picture.
+pub const MASK: u32 = 4;
+
+/// Holes in image space: the fraction of the pixels where `truth_mask` (the ray tracer's
+/// coverage, [`MASK`]) shows the surface and `mask` does not.
+pub fn hole_fraction(truth_mask: &Image, mask: &Image) -> Result<f64, GpuError> {
+    if (truth_mask.width, truth_mask.height) != (mask.width, mask.height) {
+        return Err(GpuError::Invalid("hole_fraction needs masks of one size".into()));
+    }
+    let covered = |i: &Image, k: usize| i.rgba[4 * k] > 127;
+    let pixels = (mask.width * mask.height) as usize;
+    let surface = (0..pixels).filter(|&k| covered(truth_mask, k)).count();
+    let holes = (0..pixels).filter(|&k| covered(truth_mask, k) && !covered(mask, k)).count();
+    Ok(holes as f64 / surface.max(1) as f64)
+}
+
 /// PSNR in dB over the RGB channels (infinite for identical images).
 pub fn psnr(reference: &Image, test: &Image) -> f64 {
     let (a, b) = (reference.rgb(), test.rgb());
@@ -239,6 +256,9 @@ pub struct Renderer {
     pub last_times: Vec<(&'static str, f64)>,
     /// The glass container to draw, if any.
     pub glass: Option<Glass>,
+    /// Adaptive splat size: the largest factor a splat may grow by where its particle has fewer
+    /// neighbours than an even sampling (radius × √(σ_even / σ), clamped to [1, this]); 1 = off.
+    pub adaptive_size: f64,
     /// Marching cubes at the last resolution asked for (built on first use).
     mc: Option<MarchingCubes>,
     /// Triangles of the last marching-cubes frame.
@@ -298,6 +318,7 @@ impl Renderer {
             queue: ctx.queue.clone(),
             last_times: Vec::new(),
             glass: None,
+            adaptive_size: 1.0,
             mc: None,
             last_triangles: 0,
         })
@@ -334,6 +355,7 @@ impl Renderer {
             glass_top: self
                 .glass
                 .map_or([0.0; 4], |g| [g.top as f32, g.thickness as f32, 1.0, 0.0]),
+            adaptive: [self.adaptive_size as f32, surface.params.even_sigma() as f32, 0.0, 0.0],
         };
         write(&self.queue, &self.params, &[p]);
         if let Method::Mc(res) = method {
@@ -385,15 +407,17 @@ impl Renderer {
         match self.backend {
             SplatBackend::Tiled if self.tiled.is_none() => {
                 let cap = cap.unwrap_or_else(|| initial_list_capacity(s.n));
-                self.tiled = Some(TiledSplats::new(d, p, &s.pos, &s.normal, img, s.n, size, cap)?);
+                self.tiled =
+                    Some(TiledSplats::new(d, p, &s.pos, &s.normal, &s.rep, img, s.n, size, cap)?);
             }
             SplatBackend::Atomic if self.atomic.is_none() => {
-                self.atomic = Some(ComputeSplats::new(d, p, &s.pos, &s.normal, img, s.n, pixels)?);
+                self.atomic =
+                    Some(ComputeSplats::new(d, p, &s.pos, &s.normal, &s.rep, img, s.n, pixels)?);
             }
             SplatBackend::Raster if self.raster.is_none() => {
                 let f32b = self.float32_blend;
                 self.raster =
-                    Some(RasterSplats::new(d, p, &s.pos, &s.normal, img, s.n, size, f32b)?);
+                    Some(RasterSplats::new(d, p, &s.pos, &s.normal, &s.rep, img, s.n, size, f32b)?);
             }
             _ => {}
         }

@@ -12,6 +12,7 @@
 @group(0) @binding(2) var<storage, read> normal: array<vec4f>;
 @group(0) @binding(3) var<storage, read_write> depth: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> accum: array<atomic<i32>>;
+@group(0) @binding(5) var<storage, read> rep: array<vec4f>;  // w: σ (repulsion pass)
 
 const FIXED: f32 = 65536.0;
 
@@ -22,24 +23,22 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     if (i >= R.n) {
         return;
     }
-    let p = pos[i].xyz;
-    let nc = normal[i];
-    let n = nc.xyz;
-    let f = splat_footprint(R, p, n);
+    let s = make_splat(R, pos[i], normal[i], rep[i].w);
+    let f = splat_footprint(R, s);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             let q = u32(y) * R.width + u32(x);
-            let h = splat_hit(R, p, n, vec2i(x, y));
+            let h = splat_hit(R, s, vec2i(x, y));
             let hidden = h.x > bitcast<f32>(atomicLoad(&depth[q])) + R.vis_offset && (R.flags & 2u) == 0u;
             if (h.x <= 0.0 || hidden) {
                 continue;
             }
-            let w = splat_weight(R, h.y);
+            let w = splat_weight(s, h.y);
             atomicAdd(&accum[5u * q], i32(w * FIXED));
-            atomicAdd(&accum[5u * q + 1u], i32(w * n.x * FIXED));
-            atomicAdd(&accum[5u * q + 2u], i32(w * n.y * FIXED));
-            atomicAdd(&accum[5u * q + 3u], i32(w * n.z * FIXED));
-            atomicAdd(&accum[5u * q + 4u], i32(clamp(w * nc.w, -16.0, 16.0) * FIXED));
+            atomicAdd(&accum[5u * q + 1u], i32(w * s.n.x * FIXED));
+            atomicAdd(&accum[5u * q + 2u], i32(w * s.n.y * FIXED));
+            atomicAdd(&accum[5u * q + 3u], i32(w * s.n.z * FIXED));
+            atomicAdd(&accum[5u * q + 4u], i32(clamp(w * s.k, -16.0, 16.0) * FIXED));
         }
     }
 }

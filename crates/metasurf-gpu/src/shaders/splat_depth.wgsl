@@ -11,6 +11,7 @@
 @group(0) @binding(2) var<storage, read> normal: array<vec4f>;
 @group(0) @binding(3) var<storage, read_write> depth: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> accum: array<atomic<i32>>;
+@group(0) @binding(5) var<storage, read> rep: array<vec4f>;  // w: σ (repulsion pass)
 
 @compute @workgroup_size(256)
 fn cs_clear(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
@@ -32,12 +33,11 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     if (i >= R.n) {
         return;
     }
-    let p = pos[i].xyz;
-    let n = normal[i].xyz;
-    let f = splat_footprint(R, p, n);
+    let s = make_splat(R, pos[i], normal[i], rep[i].w);
+    let f = splat_footprint(R, s);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
-            let h = splat_hit(R, p, n, vec2i(x, y));
+            let h = splat_hit(R, s, vec2i(x, y));
             if (h.x > 0.0) {
                 atomicMin(&depth[u32(y) * R.width + u32(x)], bitcast<u32>(h.x));
             }

@@ -13,6 +13,11 @@
 @group(0) @binding(0) var<uniform> R: RenderParams;
 @group(0) @binding(1) var<storage, read> pos: array<vec4f>;
 @group(0) @binding(2) var<storage, read> normal: array<vec4f>;
+@group(0) @binding(3) var<storage, read> rep: array<vec4f>;  // w: σ (repulsion pass)
+
+fn splat(i: u32) -> Splat {
+    return make_splat(R, pos[i], normal[i], rep[i].w);
+}
 
 struct VsOut {
     @builtin(position) clip: vec4f,
@@ -25,7 +30,7 @@ const QUAD: array<vec2f, 6> = array<vec2f, 6>(
 
 @vertex
 fn vs_splat(@builtin(vertex_index) v: u32, @builtin(instance_index) i: u32) -> VsOut {
-    let f = splat_footprint(R, pos[i].xyz, normal[i].xyz);
+    let f = splat_footprint(R, splat(i));
     if (any(f.lo > f.hi)) {
         return VsOut(vec4f(2.0, 2.0, 2.0, 1.0), i);  // outside the clip volume: culled
     }
@@ -45,7 +50,7 @@ struct DepthOut {
 
 @fragment
 fn fs_depth(in: VsOut) -> DepthOut {
-    let h = splat_hit(R, pos[in.splat].xyz, normal[in.splat].xyz, vec2i(in.clip.xy));
+    let h = splat_hit(R, splat(in.splat), vec2i(in.clip.xy));
     if (h.x <= 0.0) {
         discard;
     }
@@ -60,13 +65,13 @@ struct AccumOut {
 
 @fragment
 fn fs_accum(in: VsOut) -> AccumOut {
-    let nc = normal[in.splat];
-    let h = splat_hit(R, pos[in.splat].xyz, nc.xyz, vec2i(in.clip.xy));
+    let s = splat(in.splat);
+    let h = splat_hit(R, s, vec2i(in.clip.xy));
     if (h.x <= 0.0) {
         discard;
     }
-    let w = splat_weight(R, h.y);
+    let w = splat_weight(s, h.y);
     let z = select(depth_of(h.x - R.vis_offset), 0.0, (R.flags & 2u) != 0u);
-    return AccumOut(z, vec4f(w * nc.xyz, w),
-                    vec4f(clamp(w * nc.w, -16.0, 16.0), 0.0, 0.0, 0.0));
+    return AccumOut(z, vec4f(w * s.n, w),
+                    vec4f(clamp(w * s.k, -16.0, 16.0), 0.0, 0.0, 0.0));
 }

@@ -21,6 +21,11 @@
 @group(0) @binding(4) var<storage, read_write> tile_fill: array<atomic<u32>>;   // tiles
 @group(0) @binding(5) var<storage, read_write> list: array<u32>;
 @group(0) @binding(6) var<storage, read_write> image: array<u32>;
+@group(0) @binding(7) var<storage, read> rep: array<vec4f>;  // w: σ (repulsion pass)
+
+fn splat(i: u32) -> Splat {
+    return make_splat(R, pos[i], normal[i], rep[i].w);
+}
 
 const TILE: i32 = 16;
 
@@ -39,7 +44,7 @@ fn cs_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec
     if (i >= R.n) {
         return;
     }
-    let f = splat_footprint(R, pos[i].xyz, normal[i].xyz);
+    let f = splat_footprint(R, splat(i));
     for (var ty = f.lo.y / TILE; ty <= f.hi.y / TILE && f.lo.y <= f.hi.y; ty++) {
         for (var tx = f.lo.x / TILE; tx <= f.hi.x / TILE && f.lo.x <= f.hi.x; tx++) {
             atomicAdd(&tile_start[u32(ty) * tiles_x() + u32(tx)], 1u);
@@ -54,7 +59,7 @@ fn cs_scatter(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: v
     if (i >= R.n) {
         return;
     }
-    let f = splat_footprint(R, pos[i].xyz, normal[i].xyz);
+    let f = splat_footprint(R, splat(i));
     let cap = arrayLength(&list);
     for (var ty = f.lo.y / TILE; ty <= f.hi.y / TILE && f.lo.y <= f.hi.y; ty++) {
         for (var tx = f.lo.x / TILE; tx <= f.hi.x / TILE && f.lo.x <= f.hi.x; tx++) {
@@ -67,22 +72,24 @@ fn cs_scatter(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: v
     }
 }
 
-var<workgroup> wg_pos: array<vec4f, 256>;
-var<workgroup> wg_normal: array<vec4f, 256>;
+var<workgroup> wg_pos: array<vec4f, 256>;     // p, r
+var<workgroup> wg_normal: array<vec4f, 256>;  // n, k
 var<workgroup> wg_rect: array<vec4i, 256>;  // the splat's footprint: lo.xy, hi.xy
 var<workgroup> wg_range: vec2u;
 
 // Thread lid copies splat list[base + lid] (if any) to workgroup memory, with its footprint.
 fn stage(base: u32, count: u32, lid: u32) {
     if (lid < count) {
-        let s = list[base + lid];
-        let p = pos[s];
-        let n = normal[s];
-        wg_pos[lid] = p;
-        wg_normal[lid] = n;
-        let f = splat_footprint(R, p.xyz, n.xyz);
+        let s = splat(list[base + lid]);
+        wg_pos[lid] = vec4f(s.p, s.r);
+        wg_normal[lid] = vec4f(s.n, s.k);
+        let f = splat_footprint(R, s);
         wg_rect[lid] = vec4i(f.lo, f.hi);
     }
+}
+
+fn staged(k: u32) -> Splat {
+    return Splat(wg_pos[k].xyz, wg_pos[k].w, wg_normal[k].xyz, wg_normal[k].w);
 }
 
 // The staged splat k's footprint holds pixel px (a cheap test before the ray–disk hit).
@@ -117,7 +124,7 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
             if (!covers(k, pxi)) {
                 continue;
             }
-            let h = disk_hit(R, d, wg_pos[k].xyz, wg_normal[k].xyz);
+            let h = disk_hit(R, d, staged(k));
             if (h.x > 0.0) {
                 front = min(front, h.x);
             }
@@ -135,13 +142,13 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
             if (!covers(k, pxi)) {
                 continue;
             }
-            let nc = wg_normal[k];
-            let h = disk_hit(R, d, wg_pos[k].xyz, nc.xyz);
+            let sk = staged(k);
+            let h = disk_hit(R, d, sk);
             if (h.x > 0.0 && (h.x <= front + R.vis_offset || (R.flags & 2u) != 0u)) {
-                let wk = splat_weight(R, h.y);
+                let wk = splat_weight(sk, h.y);
                 w += wk;
-                ns += wk * nc.xyz;
-                ks += clamp(wk * nc.w, -16.0, 16.0);
+                ns += wk * sk.n;
+                ks += clamp(wk * sk.k, -16.0, 16.0);
             }
         }
         workgroupBarrier();

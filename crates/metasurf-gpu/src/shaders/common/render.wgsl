@@ -8,13 +8,35 @@ struct RenderParams {
     width: u32,
     height: u32,
     n: u32,                // surface particles
-    flags: u32,            // tests break splat passes on purpose: bit 0 shading, bit 1 visibility
+    flags: u32,            // bit 2: coverage mask; tests break splat passes: bit 0 shading, 1 visibility
     splat_radius: f32,
     vis_offset: f32,       // visibility offset of the splat test (one atom radius)
     step: f32,             // ray-march step inside occupied cells
     focal_px: f32,         // focal length in pixels
     glass: vec4f,          // glass container: centre x, bottom y, centre z, outer radius
-    glass_top: vec4f,      // x: top y, y: wall thickness, z: 1 when drawn, w: max splat scale
+    glass_top: vec4f,      // x: top y, y: wall thickness, z: 1 when drawn
+    adaptive: vec4f,       // x: largest splat scale (≤ 1: fixed size), y: σ of an even sampling
+}
+
+// One splat: an oriented disk at p with radius r, normal n and the particle's curvature k.
+struct Splat {
+    p: vec3f,
+    r: f32,
+    n: vec3f,
+    k: f32,
+}
+
+// The splat of a surface particle (position; normal and curvature from the constrain pass;
+// σ from the repulsion pass). Its radius is the splat radius or, with adaptive sizing, that
+// times sqrt(σ_even / σ) clamped to [1, largest scale]: a particle with fewer neighbours than
+// an even sampling would give it (at the edge of a gap) covers more, so gaps fill at once
+// (§7.4's adaptive particle size).
+fn make_splat(R: RenderParams, pos: vec4f, nk: vec4f, sigma: f32) -> Splat {
+    var r = R.splat_radius;
+    if (R.adaptive.x > 1.0) {
+        r *= clamp(sqrt(R.adaptive.y / max(sigma, 1e-30)), 1.0, R.adaptive.x);
+    }
+    return Splat(pos.xyz, r, nk.xyz, nk.w);
 }
 
 fn pixel_ray(R: RenderParams, px: vec2u) -> vec3f {
@@ -61,21 +83,21 @@ fn shade_water(R: RenderParams, d: vec3f, n_in: vec3f) -> vec3f {
     return mix(refr, refl, f) + vec3f(spec) + diff;
 }
 
-// The screen-space square a splat (an oriented disk at p with normal n) can cover; empty
+// The screen-space square a splat can cover; empty
 // (lo > hi) when the splat faces nowhere or lies behind the camera.
 struct Footprint {
     lo: vec2i,
     hi: vec2i,
 }
 
-fn splat_footprint(R: RenderParams, p: vec3f, n: vec3f) -> Footprint {
-    let clip = R.view_proj * vec4f(p, 1.0);
-    if (dot(n, n) == 0.0 || clip.w <= 0.0) {
+fn splat_footprint(R: RenderParams, s: Splat) -> Footprint {
+    let clip = R.view_proj * vec4f(s.p, 1.0);
+    if (dot(s.n, s.n) == 0.0 || clip.w <= 0.0) {
         return Footprint(vec2i(1), vec2i(0));
     }
     let c = vec2f((clip.x / clip.w + 1.0) * 0.5 * f32(R.width),
                   (1.0 - clip.y / clip.w) * 0.5 * f32(R.height));
-    let rad = min(ceil(R.splat_radius * R.focal_px / clip.w) + 1.0, 32.0);
+    let rad = min(ceil(s.r * R.focal_px / clip.w) + 1.0, 32.0);
     let lo = vec2i(max(floor(c - vec2f(rad)), vec2f(0.0)));
     let hi = vec2i(min(floor(c + vec2f(rad)), vec2f(f32(R.width) - 1.0, f32(R.height) - 1.0)));
     return Footprint(lo, hi);
@@ -83,28 +105,28 @@ fn splat_footprint(R: RenderParams, p: vec3f, n: vec3f) -> Footprint {
 
 // Where the view ray d (from the eye) meets the splat's disk at p with normal n: (distance along
 // the ray, squared distance from the splat centre); distance ≤ 0 when it misses the disk.
-fn disk_hit(R: RenderParams, d: vec3f, p: vec3f, n: vec3f) -> vec2f {
-    let den = dot(d, n);
+fn disk_hit(R: RenderParams, d: vec3f, s: Splat) -> vec2f {
+    let den = dot(d, s.n);
     if (abs(den) < 1e-4) {
         return vec2f(-1.0, 0.0);
     }
-    let t = dot(p - R.eye.xyz, n) / den;
+    let t = dot(s.p - R.eye.xyz, s.n) / den;
     let hit = R.eye.xyz + t * d;
-    let e2 = dot(hit - p, hit - p);
-    if (t <= 0.0 || e2 > R.splat_radius * R.splat_radius) {
+    let e2 = dot(hit - s.p, hit - s.p);
+    if (t <= 0.0 || e2 > s.r * s.r) {
         return vec2f(-1.0, 0.0);
     }
     return vec2f(t, e2);
 }
 
 // disk_hit for the ray of pixel px.
-fn splat_hit(R: RenderParams, p: vec3f, n: vec3f, px: vec2i) -> vec2f {
-    return disk_hit(R, pixel_ray(R, vec2u(px)), p, n);
+fn splat_hit(R: RenderParams, s: Splat, px: vec2i) -> vec2f {
+    return disk_hit(R, pixel_ray(R, vec2u(px)), s);
 }
 
 // The splat's weight at squared distance e2 from its centre (the alpha pass): 1 − r²/R².
-fn splat_weight(R: RenderParams, e2: f32) -> f32 {
-    return 1.0 - e2 / (R.splat_radius * R.splat_radius);
+fn splat_weight(s: Splat, e2: f32) -> f32 {
+    return 1.0 - e2 / (s.r * s.r);
 }
 
 // The shading pass of every splat back end: the accumulated weight w, weighted normal sum ns
@@ -164,6 +186,9 @@ fn glass_wall(R: RenderParams, d: vec3f, t: f32, behind: vec3f) -> vec3f {
 // tone mapping. `hit`: the method found the surface (then only the glass's front wall, which is
 // in front of the water it holds, is drawn over it; else the back wall too).
 fn finish(R: RenderParams, d: vec3f, c: vec3f, hit: bool) -> u32 {
+    if ((R.flags & 4u) != 0u) {
+        return select(0xff000000u, 0xffffffffu, hit);  // coverage mask: white where hit
+    }
     var col = c;
     if (R.glass_top.z > 0.0) {
         let t = cylinder_hits(R.eye.xyz, d, R.glass.xz, R.glass.w);
