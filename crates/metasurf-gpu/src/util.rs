@@ -284,3 +284,55 @@ pub fn buf(k: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
 pub fn tex(k: u32, v: &wgpu::TextureView) -> wgpu::BindGroupEntry<'_> {
     wgpu::BindGroupEntry { binding: k, resource: wgpu::BindingResource::TextureView(v) }
 }
+
+/// A Depth32Float test: `write` the depth or only compare against it.
+pub fn depth_test(write: bool, compare: wgpu::CompareFunction) -> wgpu::DepthStencilState {
+    wgpu::DepthStencilState {
+        format: wgpu::TextureFormat::Depth32Float,
+        depth_write_enabled: Some(write),
+        depth_compare: Some(compare),
+        stencil: Default::default(),
+        bias: Default::default(),
+    }
+}
+
+/// A colour target, replaced or (`additive`) summed by the blender.
+pub fn color_target(format: wgpu::TextureFormat, additive: bool) -> Option<wgpu::ColorTargetState> {
+    let add = wgpu::BlendComponent {
+        src_factor: wgpu::BlendFactor::One,
+        dst_factor: wgpu::BlendFactor::One,
+        operation: wgpu::BlendOperation::Add,
+    };
+    Some(wgpu::ColorTargetState {
+        format,
+        blend: additive.then_some(wgpu::BlendState { color: add, alpha: add }),
+        write_mask: wgpu::ColorWrites::ALL,
+    })
+}
+
+/// A colour attachment cleared to `clear` and stored.
+pub fn cleared(
+    view: &wgpu::TextureView,
+    clear: wgpu::Color,
+) -> Option<wgpu::RenderPassColorAttachment<'_>> {
+    Some(wgpu::RenderPassColorAttachment {
+        view,
+        depth_slice: None,
+        resolve_target: None,
+        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(clear), store: wgpu::StoreOp::Store },
+    })
+}
+
+/// A depth attachment loaded by `load` and stored (or `keep` = false: discarded after the pass).
+pub fn depth_attachment(
+    view: &wgpu::TextureView,
+    load: wgpu::LoadOp<f32>,
+    keep: bool,
+) -> Option<wgpu::RenderPassDepthStencilAttachment<'_>> {
+    let store = if keep { wgpu::StoreOp::Store } else { wgpu::StoreOp::Discard };
+    Some(wgpu::RenderPassDepthStencilAttachment {
+        view,
+        depth_ops: Some(wgpu::Operations { load, store }),
+        stencil_ops: None,
+    })
+}

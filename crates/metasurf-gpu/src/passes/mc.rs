@@ -18,8 +18,8 @@ use crate::gpu_data::McParams;
 use crate::shader::{create_module, AtomsModule};
 use crate::timing::PassTimer;
 use crate::util::{
-    buf, compute_pipeline, dispatch, layout, read_buffer, render_pipeline, storage, storage_init,
-    tex, texture, uniform, Kind,
+    buf, cleared, color_target, compute_pipeline, depth_attachment, depth_test, dispatch, layout,
+    read_buffer, render_pipeline, storage, storage_init, tex, texture, uniform, Kind,
 };
 
 /// One marching-cubes resolution with its buffers, for one image size.
@@ -144,18 +144,8 @@ impl MarchingCubes {
             &dm,
             ("vs_mesh", "fs_mesh"),
             wgpu::PrimitiveTopology::TriangleList,
-            &[Some(wgpu::ColorTargetState {
-                format: wgpu::TextureFormat::Rgba32Float,
-                blend: None,
-                write_mask: wgpu::ColorWrites::ALL,
-            })],
-            Some(wgpu::DepthStencilState {
-                format: wgpu::TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
+            &[color_target(wgpu::TextureFormat::Rgba32Float, false)],
+            Some(depth_test(true, wgpu::CompareFunction::Less)),
         )?;
         let draw_bind =
             crate::util::bind(device, "metasurf.mc.draw", &dl, &[render_params, &verts]);
@@ -244,23 +234,12 @@ impl MarchingCubes {
             let writes = timer.render_writes("mc.draw");
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("metasurf.mc.draw"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.color,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
-                }),
+                color_attachments: &[cleared(&self.color, wgpu::Color::TRANSPARENT)],
+                depth_stencil_attachment: depth_attachment(
+                    &self.depth,
+                    wgpu::LoadOp::Clear(1.0),
+                    false,
+                ),
                 timestamp_writes: writes,
                 occlusion_query_set: None,
                 multiview_mask: None,

@@ -5,7 +5,10 @@ use super::ComputeStage;
 use crate::error::GpuError;
 use crate::shader::{create_module, AtomsModule};
 use crate::timing::PassTimer;
-use crate::util::{buf, dispatch, layout, render_pipeline, tex, texture, Kind};
+use crate::util::{
+    buf, cleared, color_target, depth_attachment, depth_test, dispatch, layout, render_pipeline,
+    tex, texture, Kind,
+};
 
 #[derive(Debug)]
 pub struct RasterNeighbours {
@@ -62,24 +65,9 @@ impl RasterNeighbours {
             &module,
             ("vs_points", "fs_points"),
             wgpu::PrimitiveTopology::PointList,
-            &[Some(wgpu::ColorTargetState {
-                format: wgpu::TextureFormat::Rgba32Float,
-                blend: None,
-                write_mask: wgpu::ColorWrites::ALL,
-            })],
-            Some(wgpu::DepthStencilState {
-                format: wgpu::TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
+            &[color_target(wgpu::TextureFormat::Rgba32Float, false)],
+            Some(depth_test(true, wgpu::CompareFunction::Less)),
         )?;
-        let add = wgpu::BlendComponent {
-            src_factor: wgpu::BlendFactor::One,
-            dst_factor: wgpu::BlendFactor::One,
-            operation: wgpu::BlendOperation::Add,
-        };
         let splats = render_pipeline(
             device,
             "metasurf.raster.splats",
@@ -87,11 +75,7 @@ impl RasterNeighbours {
             &module,
             ("vs_splat", "fs_splat"),
             wgpu::PrimitiveTopology::TriangleList,
-            &[Some(wgpu::ColorTargetState {
-                format: acc_format,
-                blend: Some(wgpu::BlendState { color: add, alpha: add }),
-                write_mask: wgpu::ColorWrites::ALL,
-            })],
+            &[color_target(acc_format, true)],
             None,
         )?;
         let pos_view = texture(
@@ -151,23 +135,15 @@ impl RasterNeighbours {
             let writes = timer.render_writes("raster.points");
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("metasurf.raster.points"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.pos_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color { r: 0.0, g: 0.0, b: 0.0, a: -1.0 }),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
-                }),
+                color_attachments: &[cleared(
+                    &self.pos_view,
+                    wgpu::Color { r: 0.0, g: 0.0, b: 0.0, a: -1.0 },
+                )],
+                depth_stencil_attachment: depth_attachment(
+                    &self.depth_view,
+                    wgpu::LoadOp::Clear(1.0),
+                    false,
+                ),
                 timestamp_writes: writes,
                 occlusion_query_set: None,
                 multiview_mask: None,
@@ -180,15 +156,7 @@ impl RasterNeighbours {
             let writes = timer.render_writes("raster.splats");
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("metasurf.raster.splats"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.acc_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
+                color_attachments: &[cleared(&self.acc_view, wgpu::Color::TRANSPARENT)],
                 depth_stencil_attachment: None,
                 timestamp_writes: writes,
                 occlusion_query_set: None,

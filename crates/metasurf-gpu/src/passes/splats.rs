@@ -11,8 +11,8 @@ use crate::error::GpuError;
 use crate::shader::{create_module, AtomsModule};
 use crate::timing::PassTimer;
 use crate::util::{
-    bind, buf, compute_pipeline, dispatch, layout, read_buffer, render_pipeline, storage, tex,
-    texture, Kind,
+    bind, buf, cleared, color_target, compute_pipeline, depth_attachment, depth_test, dispatch,
+    layout, read_buffer, render_pipeline, storage, tex, texture, Kind,
 };
 
 #[derive(Debug)]
@@ -29,16 +29,8 @@ pub struct ComputeSplats {
 }
 
 impl ComputeSplats {
-    pub fn new(
-        device: &wgpu::Device,
-        params: &wgpu::Buffer,
-        pos: &wgpu::Buffer,
-        normal: &wgpu::Buffer,
-        rep: &wgpu::Buffer,
-        image: &wgpu::Buffer,
-        n: u32,
-        pixels: u32,
-    ) -> Result<Self, GpuError> {
+    pub fn new(device: &wgpu::Device, input: SplatInputs, pixels: u32) -> Result<Self, GpuError> {
+        let SplatInputs { params, pos, normal, rep, image, n } = input;
         use Kind::*;
         let k_splat = [Uniform, Read, Read, ReadWrite, ReadWrite, Read];
         let m = create_module(device, "splat_depth", AtomsModule::Grid)?;
@@ -77,6 +69,18 @@ impl ComputeSplats {
     }
 }
 
+/// What every splat back end draws from and into: the render uniform, the particles' positions,
+/// normals (w: curvature) and repulsion output (w: σ), the RGBA8 image, the particle count.
+#[derive(Debug, Clone, Copy)]
+pub struct SplatInputs<'a> {
+    pub params: &'a wgpu::Buffer,
+    pub pos: &'a wgpu::Buffer,
+    pub normal: &'a wgpu::Buffer,
+    pub rep: &'a wgpu::Buffer,
+    pub image: &'a wgpu::Buffer,
+    pub n: u32,
+}
+
 /// The tile-binned compute back end (`splat_tiled.wgsl`): count per tile, scan, scatter splat
 /// indices into per-tile lists, then one workgroup per 16×16 tile blends its splats in
 /// workgroup memory and registers (no per-pixel atomics).
@@ -104,15 +108,11 @@ impl TiledSplats {
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         device: &wgpu::Device,
-        params: &wgpu::Buffer,
-        pos: &wgpu::Buffer,
-        normal: &wgpu::Buffer,
-        rep: &wgpu::Buffer,
-        image: &wgpu::Buffer,
-        n: u32,
+        input: SplatInputs,
         (width, height): (u32, u32),
         cap: u32,
     ) -> Result<Self, GpuError> {
+        let SplatInputs { params, pos, normal, rep, image, n } = input;
         use Kind::*;
         let limit = device.limits().max_storage_buffer_binding_size;
         if cap as u64 * 4 > limit {
@@ -199,15 +199,11 @@ impl RasterSplats {
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         device: &wgpu::Device,
-        params: &wgpu::Buffer,
-        pos: &wgpu::Buffer,
-        normal: &wgpu::Buffer,
-        rep: &wgpu::Buffer,
-        image: &wgpu::Buffer,
-        n: u32,
+        input: SplatInputs,
         size: (u32, u32),
         float32_blend: bool,
     ) -> Result<Self, GpuError> {
+        let SplatInputs { params, pos, normal, rep, image, n } = input;
         use wgpu::TextureFormat as F;
         use Kind::*;
         let formats = if float32_blend {
@@ -222,13 +218,6 @@ impl RasterSplats {
             &[Uniform, Read, Read, Read],
             wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
         );
-        let depth_state = |write: bool, compare| wgpu::DepthStencilState {
-            format: F::Depth32Float,
-            depth_write_enabled: Some(write),
-            depth_compare: Some(compare),
-            stencil: Default::default(),
-            bias: Default::default(),
-        };
         let depth_pipe = render_pipeline(
             device,
             "metasurf.splats.raster_depth",
@@ -237,20 +226,8 @@ impl RasterSplats {
             ("vs_splat", "fs_depth"),
             wgpu::PrimitiveTopology::TriangleList,
             &[],
-            Some(depth_state(true, wgpu::CompareFunction::Less)),
+            Some(depth_test(true, wgpu::CompareFunction::Less)),
         )?;
-        let add = wgpu::BlendComponent {
-            src_factor: wgpu::BlendFactor::One,
-            dst_factor: wgpu::BlendFactor::One,
-            operation: wgpu::BlendOperation::Add,
-        };
-        let target = |format| {
-            Some(wgpu::ColorTargetState {
-                format,
-                blend: Some(wgpu::BlendState { color: add, alpha: add }),
-                write_mask: wgpu::ColorWrites::ALL,
-            })
-        };
         let accum_pipe = render_pipeline(
             device,
             "metasurf.splats.raster_accum",
@@ -258,8 +235,8 @@ impl RasterSplats {
             &m,
             ("vs_splat", "fs_accum"),
             wgpu::PrimitiveTopology::TriangleList,
-            &[target(formats.0), target(formats.1)],
-            Some(depth_state(false, wgpu::CompareFunction::LessEqual)),
+            &[color_target(formats.0, true), color_target(formats.1, true)],
+            Some(depth_test(false, wgpu::CompareFunction::LessEqual)),
         )?;
         let shade = ComputeStage::new(
             device,
@@ -293,19 +270,16 @@ impl RasterSplats {
     }
 
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
-        let depth_attachment = |load| {
-            Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &self.depth,
-                depth_ops: Some(wgpu::Operations { load, store: wgpu::StoreOp::Store }),
-                stencil_ops: None,
-            })
-        };
         {
             let writes = timer.render_writes("splats.raster_depth");
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("metasurf.splats.raster_depth"),
                 color_attachments: &[],
-                depth_stencil_attachment: depth_attachment(wgpu::LoadOp::Clear(1.0)),
+                depth_stencil_attachment: depth_attachment(
+                    &self.depth,
+                    wgpu::LoadOp::Clear(1.0),
+                    true,
+                ),
                 timestamp_writes: writes,
                 occlusion_query_set: None,
                 multiview_mask: None,
@@ -315,22 +289,14 @@ impl RasterSplats {
             pass.draw(0..6, 0..self.n);
         }
         {
-            let color = |view| {
-                Some(wgpu::RenderPassColorAttachment {
-                    view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })
-            };
             let writes = timer.render_writes("splats.raster_accum");
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("metasurf.splats.raster_accum"),
-                color_attachments: &[color(&self.acc_wn), color(&self.acc_wk)],
-                depth_stencil_attachment: depth_attachment(wgpu::LoadOp::Load),
+                color_attachments: &[
+                    cleared(&self.acc_wn, wgpu::Color::TRANSPARENT),
+                    cleared(&self.acc_wk, wgpu::Color::TRANSPARENT),
+                ],
+                depth_stencil_attachment: depth_attachment(&self.depth, wgpu::LoadOp::Load, true),
                 timestamp_writes: writes,
                 occlusion_query_set: None,
                 multiview_mask: None,

@@ -13,7 +13,9 @@ use crate::error::GpuError;
 use crate::gpu_data::RenderParams;
 use crate::passes::mc::{initial_triangle_capacity, MarchingCubes};
 use crate::passes::raytrace::RayTrace;
-use crate::passes::splats::{initial_list_capacity, ComputeSplats, RasterSplats, TiledSplats};
+use crate::passes::splats::{
+    initial_list_capacity, ComputeSplats, RasterSplats, SplatInputs, TiledSplats,
+};
 use crate::system::GpuSurface;
 use crate::timing::PassTimer;
 use crate::util::{read_buffer, storage, uniform, write};
@@ -403,21 +405,25 @@ impl Renderer {
     /// the tiled back end's list capacity.
     pub fn prepare_splats(&mut self, s: &GpuSurface, cap: Option<u32>) -> Result<(), GpuError> {
         let (d, size, pixels) = (&self.device, (self.width, self.height), self.width * self.height);
-        let (p, img) = (&self.params, &self.image);
+        let input = SplatInputs {
+            params: &self.params,
+            pos: &s.pos,
+            normal: &s.normal,
+            rep: &s.rep,
+            image: &self.image,
+            n: s.n,
+        };
         match self.backend {
             SplatBackend::Tiled if self.tiled.is_none() => {
                 let cap = cap.unwrap_or_else(|| initial_list_capacity(s.n));
-                self.tiled =
-                    Some(TiledSplats::new(d, p, &s.pos, &s.normal, &s.rep, img, s.n, size, cap)?);
+                self.tiled = Some(TiledSplats::new(d, input, size, cap)?);
             }
             SplatBackend::Atomic if self.atomic.is_none() => {
-                self.atomic =
-                    Some(ComputeSplats::new(d, p, &s.pos, &s.normal, &s.rep, img, s.n, pixels)?);
+                self.atomic = Some(ComputeSplats::new(d, input, pixels)?);
             }
             SplatBackend::Raster if self.raster.is_none() => {
                 let f32b = self.float32_blend;
-                self.raster =
-                    Some(RasterSplats::new(d, p, &s.pos, &s.normal, &s.rep, img, s.n, size, f32b)?);
+                self.raster = Some(RasterSplats::new(d, input, size, f32b)?);
             }
             _ => {}
         }

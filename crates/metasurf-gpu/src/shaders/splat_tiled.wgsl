@@ -37,18 +37,32 @@ fn tiles() -> u32 {
     return tiles_x() * ((R.height + 15u) / 16u);
 }
 
+// Splat i's pass over the tiles its footprint overlaps: count it (cs_count) or write its index
+// into each tile's list (cs_scatter, after the scan).
+fn bin(i: u32, scatter: bool) {
+    let f = splat_footprint(R, splat(i));
+    let cap = arrayLength(&list);
+    for (var ty = f.lo.y / TILE; ty <= f.hi.y / TILE && f.lo.y <= f.hi.y; ty++) {
+        for (var tx = f.lo.x / TILE; tx <= f.hi.x / TILE && f.lo.x <= f.hi.x; tx++) {
+            let t = u32(ty) * tiles_x() + u32(tx);
+            if (!scatter) {
+                atomicAdd(&tile_start[t], 1u);
+                continue;
+            }
+            let slot = atomicLoad(&tile_start[t]) + atomicAdd(&tile_fill[t], 1u);
+            if (slot < cap) {
+                list[slot] = i;
+            }
+        }
+    }
+}
+
 @compute @workgroup_size(256)
 fn cs_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
             @builtin(local_invocation_index) lid: u32) {
     let i = linear_id(wid, nwg, lid);
-    if (i >= R.n) {
-        return;
-    }
-    let f = splat_footprint(R, splat(i));
-    for (var ty = f.lo.y / TILE; ty <= f.hi.y / TILE && f.lo.y <= f.hi.y; ty++) {
-        for (var tx = f.lo.x / TILE; tx <= f.hi.x / TILE && f.lo.x <= f.hi.x; tx++) {
-            atomicAdd(&tile_start[u32(ty) * tiles_x() + u32(tx)], 1u);
-        }
+    if (i < R.n) {
+        bin(i, false);
     }
 }
 
@@ -56,19 +70,8 @@ fn cs_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec
 fn cs_scatter(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
               @builtin(local_invocation_index) lid: u32) {
     let i = linear_id(wid, nwg, lid);
-    if (i >= R.n) {
-        return;
-    }
-    let f = splat_footprint(R, splat(i));
-    let cap = arrayLength(&list);
-    for (var ty = f.lo.y / TILE; ty <= f.hi.y / TILE && f.lo.y <= f.hi.y; ty++) {
-        for (var tx = f.lo.x / TILE; tx <= f.hi.x / TILE && f.lo.x <= f.hi.x; tx++) {
-            let t = u32(ty) * tiles_x() + u32(tx);
-            let slot = atomicLoad(&tile_start[t]) + atomicAdd(&tile_fill[t], 1u);
-            if (slot < cap) {
-                list[slot] = i;
-            }
-        }
+    if (i < R.n) {
+        bin(i, true);
     }
 }
 
