@@ -430,6 +430,12 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     if !(args.warmup >= 0.0) {
         bail!("--warmup must be ≥ 0");
     }
+    if let Some(res) = args.mc_res.iter().find(|r| !(2..=1024).contains(*r)) {
+        bail!("--mc-res {res}: resolutions must be 2..1024");
+    }
+    if !(1.0..=4.0).contains(&args.adaptive_size) {
+        bail!("--adaptive-size {}: give a factor from 1 to 4", args.adaptive_size);
+    }
     let scene = Scene::load(&args.scene).context("loading the scene")?;
     let dt = scene.dt;
     let ctx = GpuContext::new().context("opening the GPU")?;
@@ -451,9 +457,6 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     let (w, h) = args.size;
     let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
     r.glass = scene_glass(&sim.sim.scene, args.no_glass);
-    if !(1.0..=4.0).contains(&args.adaptive_size) {
-        bail!("--adaptive-size {}: give a factor from 1 to 4", args.adaptive_size);
-    }
     r.adaptive_size = args.adaptive_size;
     let gpu_ms = |r: &Renderer| {
         (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
@@ -483,11 +486,6 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     let mut methods = vec![Method::Points];
     methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
     for m in methods {
-        if let Method::Mc(res) = m {
-            if !(2..=1024).contains(&res) {
-                bail!("--mc-res {res}: resolutions must be 2..1024");
-            }
-        }
         let holes_pct = holes(&mut r, m)?;
         let img = r.render(&sim.gpu, &cam, m, 0)?;
         rows.push(CompareRow {

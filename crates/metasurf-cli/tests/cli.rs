@@ -136,6 +136,60 @@ fn render_writes_a_png_and_gpu_simulate_reports_its_device() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// `render --method mc` and `--splats raster` write PNGs; `compare --json` reports every method
+/// (three splat back ends, each marching-cubes resolution, the ray tracer) and writes the
+/// two-row picture (images above, FLIP maps below).
+#[test]
+fn render_methods_and_compare_report_every_method() {
+    let dir = std::env::temp_dir().join(format!("metasurf-compare-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = |name: &str| dir.join(name).to_str().expect("utf-8 path").to_string();
+    let common = ["--scene", "glass", "--size", "40x24", "--warmup", "0.05", "-q"];
+    for (extra, name) in [
+        (vec!["--method", "mc", "--mc-res", "16"], "mc.png"),
+        (vec!["--splats", "raster", "--adaptive-size", "2"], "raster.png"),
+    ] {
+        let out_path = path(name);
+        let mut args = vec!["render"];
+        args.extend(common);
+        args.extend(extra);
+        args.extend(["-o", &out_path]);
+        let out = metasurf(&args);
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        let bytes = std::fs::read(&out_path).expect("the PNG");
+        assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().expect("4 bytes")), 40);
+    }
+    let png = path("compare.png");
+    let mut args = vec!["compare", "--mc-res", "8,16", "--json", "-o", &png];
+    args.extend(common.iter().filter(|a| **a != "-q"));
+    let out = metasurf(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let methods: Vec<&str> = v["rows"]
+        .as_array()
+        .expect("rows")
+        .iter()
+        .map(|r| r["method"].as_str().expect("method"))
+        .collect();
+    assert_eq!(
+        methods,
+        ["points (atomic)", "points (raster)", "points (tiled)", "mc 8³", "mc 16³", "raytrace"]
+    );
+    for r in v["rows"].as_array().expect("rows") {
+        let f = r["flip_mean"].as_f64().expect("flip");
+        let h = r["holes_pct"].as_f64().expect("holes");
+        assert!((0.0..=1.0).contains(&f) && (0.0..=100.0).contains(&h), "{r}");
+    }
+    let bytes = std::fs::read(&png).expect("the PNG");
+    // Points, two marching cubes, ray traced: 4 panels of 40×24, over 2 rows.
+    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().expect("4 bytes")), 160);
+    assert_eq!(u32::from_be_bytes(bytes[20..24].try_into().expect("4 bytes")), 48);
+    let out = metasurf(&["compare", "--mc-res", "1", "--size", "8x8", "--warmup", "0"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("2..1024"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// `render -o out.mp4` encodes through ffmpeg where it is installed, and otherwise stops at once
 /// with a message that names ffmpeg.
 #[test]
