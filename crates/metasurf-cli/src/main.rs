@@ -152,7 +152,7 @@ struct BenchArgs {
     /// 100000).
     #[arg(long)]
     render: bool,
-    /// Marching-cubes resolutions of --render (default 128,256,512; --quick 32,64).
+    /// Marching-cubes resolutions of --render (default 64,96,128,256,512; --quick 32,64).
     #[arg(long, value_delimiter = ',')]
     mc_res: Option<Vec<u32>>,
 }
@@ -248,7 +248,7 @@ fn run_bench(args: BenchArgs, quiet: bool) -> Result<()> {
             if args.quick {
                 vec![32, 64]
             } else {
-                vec![128, 256, 512]
+                vec![64, 96, 128, 256, 512]
             }
         });
         let rows = metasurf_gpu::bench::run_render(

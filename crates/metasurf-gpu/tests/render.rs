@@ -25,8 +25,8 @@ const SIZE: u32 = 128;
 /// Marching cubes at this resolution against the ray tracer, mean FLIP.
 const MC_VS_TRUTH: f32 = 0.04;
 const MC_RES: u32 = 64;
-/// The atomic and raster splat back ends against the tiled one: the same passes, summed in
-/// another order (and in 16.16 fixed point, or by the blender).
+/// The atomic and raster splat back ends against the tiled one: the same passes (the atomic one
+/// with the same 16.16 fixed-point sums, the raster one summing floats in the blender).
 const BACKENDS_AGREE: f32 = 0.01;
 
 fn snapshot_dir() -> PathBuf {

@@ -1,5 +1,5 @@
 //! The splat renderers (§7.6). [`TiledSplats`] (the default) bins splats to screen tiles and
-//! blends them in workgroup memory; [`ComputeSplats`] is the naive compute back end, one thread
+//! blends each tile in workgroup memory; [`ComputeSplats`] is the naive compute back end, one thread
 //! per splat with global atomics per pixel: `splat_depth.wgsl` (clear, front-most depth),
 //! `splat_accumulate.wgsl` (visibility test and alpha/normal accumulation) and `splat_shade.wgsl`
 //! (normalise, perturb by curvature, shade). One thread per splat in the first two, one per pixel
@@ -82,8 +82,8 @@ pub struct SplatInputs<'a> {
 }
 
 /// The tile-binned compute back end (`splat_tiled.wgsl`): count per tile, scan, scatter splat
-/// indices into per-tile lists, then one workgroup per 16×16 tile blends its splats in
-/// workgroup memory and registers (no per-pixel atomics).
+/// indices into per-tile lists, then one workgroup per 16×16 tile blends its splats into the
+/// tile's depth and alpha buffers in workgroup memory (no global atomics per pixel).
 #[derive(Debug)]
 pub struct TiledSplats {
     count: wgpu::ComputePipeline,

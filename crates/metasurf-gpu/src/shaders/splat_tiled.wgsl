@@ -4,11 +4,13 @@
 //   (scan.wgsl: exclusive prefix sum of the tile counts = each tile's first list slot; the
 //    sentinel past the last tile becomes the list length)
 //   cs_scatter per splat: its index into each overlapped tile's list;
-//   cs_render  one workgroup per tile, one thread per pixel: the tile's splats are staged through
-//              workgroup memory 256 at a time, twice: first each pixel keeps its front-most disk
-//              hit (the depth pass), then it sums the weights, normals and curvatures of the disks
-//              within one atom radius behind that depth (the visibility test and alpha pass), in
-//              registers with no atomics; then the shared shading (splat_pixel) writes the pixel.
+//   cs_render  one workgroup per tile: the tile's depth and alpha buffers live in workgroup memory;
+//              the threads take the tile's splats 256 at a time and each blends its splat over the
+//              pixels of its footprint in the tile, twice: first the front-most disk hit per pixel
+//              (the depth pass), then the weights, normals and curvatures of the disks within one
+//              atom radius behind that depth (the visibility test and alpha pass), in 16.16 fixed
+//              point with workgroup atomics; then each thread shades one pixel (splat_pixel). No
+//              global atomics per pixel, and the sums (integers) match the atomic back end's.
 // The passes are §7.6's, in the same order and with the same functions as the one-thread-per-
 // splat back end (splat_depth/accumulate/shade.wgsl); only the data flow differs.
 #import params
@@ -75,30 +77,42 @@ fn cs_scatter(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: v
     }
 }
 
-var<workgroup> wg_pos: array<vec4f, 256>;     // p, r
-var<workgroup> wg_normal: array<vec4f, 256>;  // n, k
-var<workgroup> wg_rect: array<vec4i, 256>;  // the splat's footprint: lo.xy, hi.xy
+var<workgroup> wg_depth: array<atomic<u32>, 256>;  // front-most hit distance per pixel (bits)
+var<workgroup> wg_acc: array<atomic<i32>, 1280>;   // per pixel: w, w n, w k in 16.16 fixed point
 var<workgroup> wg_range: vec2u;
 
-// Thread lid copies splat list[base + lid] (if any) to workgroup memory, with its footprint.
-fn stage(base: u32, count: u32, lid: u32) {
-    if (lid < count) {
-        let s = splat(list[base + lid]);
-        wg_pos[lid] = vec4f(s.p, s.r);
-        wg_normal[lid] = vec4f(s.n, s.k);
-        let f = splat_footprint(R, s);
-        wg_rect[lid] = vec4i(f.lo, f.hi);
+const FIXED: f32 = 65536.0;
+
+// Splat s over the pixels of its footprint within the tile at `org`: the depth pass keeps the
+// nearest hit per pixel; the alpha pass adds the weights of the hits that pass the visibility
+// test. Workgroup-memory atomics, integer so the sums do not depend on the order.
+fn blend(s: Splat, org: vec2i, alpha: bool) {
+    let f = splat_footprint(R, s);
+    let lo = max(f.lo, org);
+    let hi = min(f.hi, org + vec2i(TILE - 1));
+    for (var y = lo.y; y <= hi.y; y++) {
+        for (var x = lo.x; x <= hi.x; x++) {
+            let h = splat_hit(R, s, vec2i(x, y));
+            if (h.x <= 0.0) {
+                continue;
+            }
+            let l = u32((y - org.y) * TILE + (x - org.x));
+            if (!alpha) {
+                atomicMin(&wg_depth[l], bitcast<u32>(h.x));
+                continue;
+            }
+            let front = bitcast<f32>(atomicLoad(&wg_depth[l]));
+            if (h.x > front + R.vis_offset && (R.flags & 2u) == 0u) {
+                continue;
+            }
+            let w = splat_weight(s, h.y);
+            atomicAdd(&wg_acc[5u * l], i32(w * FIXED));
+            atomicAdd(&wg_acc[5u * l + 1u], i32(w * s.n.x * FIXED));
+            atomicAdd(&wg_acc[5u * l + 2u], i32(w * s.n.y * FIXED));
+            atomicAdd(&wg_acc[5u * l + 3u], i32(w * s.n.z * FIXED));
+            atomicAdd(&wg_acc[5u * l + 4u], i32(clamp(w * s.k, -16.0, 16.0) * FIXED));
+        }
     }
-}
-
-fn staged(k: u32) -> Splat {
-    return Splat(wg_pos[k].xyz, wg_pos[k].w, wg_normal[k].xyz, wg_normal[k].w);
-}
-
-// The staged splat k's footprint holds pixel px (a cheap test before the ray–disk hit).
-fn covers(k: u32, px: vec2i) -> bool {
-    let r = wg_rect[k];
-    return all(px >= r.xy) && all(px <= r.zw);
 }
 
 @compute @workgroup_size(16, 16)
@@ -113,50 +127,27 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
         let cap = arrayLength(&list);
         wg_range = vec2u(min(atomicLoad(&tile_start[t]), cap), min(atomicLoad(&tile_start[t + 1u]), cap));
     }
-    let range = workgroupUniformLoad(&wg_range);
-    let px = vec2u((t % tiles_x()) * 16u + lid3.x, (t / tiles_x()) * 16u + lid3.y);
-    let inside = px.x < R.width && px.y < R.height;
-    let pxi = vec2i(px);
-    let d = pixel_ray(R, px);
-    var front = inf_f32();
-    for (var base = range.x; base < range.y; base += 256u) {
-        let count = min(256u, range.y - base);
-        stage(base, count, lid);
-        workgroupBarrier();
-        for (var k = 0u; k < count; k++) {
-            if (!covers(k, pxi)) {
-                continue;
-            }
-            let h = disk_hit(R, d, staged(k));
-            if (h.x > 0.0) {
-                front = min(front, h.x);
-            }
-        }
-        workgroupBarrier();
+    atomicStore(&wg_depth[lid], 0x7f800000u);
+    for (var k = 0u; k < 5u; k++) {
+        atomicStore(&wg_acc[5u * lid + k], 0);
     }
-    var w = 0.0;
-    var ns = vec3f(0.0);
-    var ks = 0.0;
-    for (var base = range.x; base < range.y; base += 256u) {
-        let count = min(256u, range.y - base);
-        stage(base, count, lid);
-        workgroupBarrier();
-        for (var k = 0u; k < count; k++) {
-            if (!covers(k, pxi)) {
-                continue;
-            }
-            let sk = staged(k);
-            let h = disk_hit(R, d, sk);
-            if (h.x > 0.0 && (h.x <= front + R.vis_offset || (R.flags & 2u) != 0u)) {
-                let wk = splat_weight(sk, h.y);
-                w += wk;
-                ns += wk * sk.n;
-                ks += clamp(wk * sk.k, -16.0, 16.0);
-            }
-        }
-        workgroupBarrier();
+    let range = workgroupUniformLoad(&wg_range);  // also the barrier after the clears
+    let org = vec2i(i32(t % tiles_x()) * TILE, i32(t / tiles_x()) * TILE);
+    for (var e = range.x + lid; e < range.y; e += 256u) {
+        blend(splat(list[e]), org, false);
     }
-    if (inside) {
-        image[px.y * R.width + px.x] = splat_pixel(R, d, front < inf_f32(), w, ns, ks);
+    workgroupBarrier();
+    for (var e = range.x + lid; e < range.y; e += 256u) {
+        blend(splat(list[e]), org, true);
+    }
+    workgroupBarrier();
+    let px = vec2u(org) + lid3.xy;
+    if (px.x < R.width && px.y < R.height) {
+        let a = vec4f(f32(atomicLoad(&wg_acc[5u * lid])), f32(atomicLoad(&wg_acc[5u * lid + 1u])),
+                      f32(atomicLoad(&wg_acc[5u * lid + 2u])),
+                      f32(atomicLoad(&wg_acc[5u * lid + 3u]))) / FIXED;
+        let k = f32(atomicLoad(&wg_acc[5u * lid + 4u])) / FIXED;
+        let covered = atomicLoad(&wg_depth[lid]) != 0x7f800000u;
+        image[px.y * R.width + px.x] = splat_pixel(R, pixel_ray(R, px), covered, a.x, a.yzw, k);
     }
 }
