@@ -384,8 +384,15 @@ struct RenderArgs {
 #[derive(Args, Debug)]
 struct CompareArgs {
     /// A built-in scene name or a path to a scene TOML file.
-    #[arg(long, default_value = DEFAULT_SCENE)]
+    #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
     scene: String,
+    /// Particle files, one per frame (as for `simulate --input`).
+    #[arg(long, num_args = 1.., value_name = "FILE")]
+    input: Vec<PathBuf>,
+    #[arg(long, default_value_t = 25.0)]
+    fps: f64,
+    #[arg(long, default_value_t = 2.0)]
+    smoothing: f64,
     /// Image size WxH (each panel).
     #[arg(long, default_value = "512x512", value_parser = parse_size)]
     size: (u32, u32),
@@ -436,7 +443,8 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     if !(1.0..=4.0).contains(&args.adaptive_size) {
         bail!("--adaptive-size {}: give a factor from 1 to 4", args.adaptive_size);
     }
-    let scene = Scene::load(&args.scene).context("loading the scene")?;
+    let scene = load_scene(&args.scene, &args.input, args.fps, args.smoothing, None)?;
+    let label = if args.input.is_empty() { args.scene.clone() } else { scene.name.clone() };
     let dt = scene.dt;
     let ctx = GpuContext::new().context("opening the GPU")?;
     let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default())
@@ -517,14 +525,14 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     side.save_png(&args.output).with_context(|| format!("writing {}", args.output.display()))?;
     if args.json {
         let v = serde_json::json!({
-            "scene": args.scene, "size": [w, h], "device": ctx.describe(), "rows": rows,
+            "scene": label, "size": [w, h], "device": ctx.describe(), "rows": rows,
             "image": args.output,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
             "scene {} at {w}x{h} on {}; reference: the ray-traced exact field",
-            args.scene,
+            label,
             ctx.describe()
         );
         println!(
