@@ -87,6 +87,7 @@ pub struct RenderParams {
     /// Splat passes broken on purpose (tests prove the snapshot test catches it): bit 0 the
     /// shading (normal not normalised by the alpha), bit 1 the visibility test (no depth test).
     /// Bit 2: draw the coverage mask instead (white where the method found the surface).
+    /// Bit 3: splat footprints 3× wider than the bound (tests: the image must not change).
     pub flags: u32,
     pub splat_radius: f32,
     pub vis_offset: f32,
@@ -98,8 +99,13 @@ pub struct RenderParams {
     pub glass_top: [f32; 4],
     /// Adaptive splat size: largest scale (≤ 1: fixed size), σ of an even sampling, unused ×2.
     pub adaptive: [f32; 4],
+    /// View ray (unnormalised) through the centre of pixel (0, 0), and its change per pixel in x
+    /// and in y.
+    pub ray00: [f32; 4],
+    pub ray_dx: [f32; 4],
+    pub ray_dy: [f32; 4],
 }
-const _: () = assert!(size_of::<RenderParams>() == 240);
+const _: () = assert!(size_of::<RenderParams>() == 288);
 
 /// `McParams` of mc.wgsl: marching cubes at `res` cells along the longest axis.
 #[repr(C)]

@@ -89,6 +89,9 @@ fn render_scene(ctx: &GpuContext, name: &str) -> Shots {
     let mc = r.render(&sim.gpu, &cam, Method::Mc(MC_RES), 0).unwrap();
     let broken_shading = r.render(&sim.gpu, &cam, Method::Points, 1).unwrap();
     let broken_visibility = r.render(&sim.gpu, &cam, Method::Points, 2).unwrap();
+    // The footprint bound must not cut any disk: 3× wider footprints give the same image.
+    let wide = r.render(&sim.gpu, &cam, Method::Points, 8).unwrap();
+    assert!(wide == points, "{name}: wider splat footprints change the image");
     let mut backends = Vec::new();
     for b in [SplatBackend::Atomic, SplatBackend::Raster] {
         r.backend = b;

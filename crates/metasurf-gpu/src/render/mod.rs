@@ -121,12 +121,29 @@ impl Camera {
         Self { eye: centre + dir * dist, target: centre, fov_y_deg }
     }
 
-    fn matrices(&self, aspect: f64) -> (Mat4, Mat4, f64) {
+    /// The unnormalised view ray through the centre of pixel (0, 0) of a `width`×`height` image,
+    /// and its change per pixel in x and y (the ray is affine in the pixel position).
+    pub fn rays(&self, width: u32, height: u32) -> [DVec3; 3] {
+        let inv = self.view_proj(width as f64 / height as f64).inverse();
+        let ray = |x: f64, y: f64| {
+            let ndc = (2.0 * (x + 0.5) / width as f64 - 1.0, 1.0 - 2.0 * (y + 0.5) / height as f64);
+            let a = inv * glam::DVec4::new(ndc.0, ndc.1, 0.0, 1.0);
+            let b = inv * glam::DVec4::new(ndc.0, ndc.1, 1.0, 1.0);
+            b.truncate() / b.w - a.truncate() / a.w
+        };
+        let r00 = ray(0.0, 0.0);
+        [r00, ray(1.0, 0.0) - r00, ray(0.0, 1.0) - r00]
+    }
+
+    fn view_proj(&self, aspect: f64) -> DMat4 {
         let near = 0.01 * (self.eye - self.target).length();
         let far = 100.0 * (self.eye - self.target).length();
         let view = DMat4::look_at_rh(self.eye, self.target, DVec3::Y);
-        let proj = DMat4::perspective_rh(self.fov_y_deg.to_radians(), aspect, near, far);
-        let vp = proj * view;
+        DMat4::perspective_rh(self.fov_y_deg.to_radians(), aspect, near, far) * view
+    }
+
+    fn matrices(&self, aspect: f64) -> (Mat4, Mat4, f64) {
+        let vp = self.view_proj(aspect);
         (vp.as_mat4(), vp.inverse().as_mat4(), (0.5 * self.fov_y_deg.to_radians()).tan())
     }
 }
@@ -335,6 +352,8 @@ impl Renderer {
         flags: u32,
     ) -> Result<Image, GpuError> {
         let (vp, inv, tan_half) = camera.matrices(self.width as f64 / self.height as f64);
+        let rays = camera.rays(self.width, self.height);
+        let v4 = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
         let h_a = surface.field.h_a;
         let atom_radius = surface.field.single_atom_radius().unwrap_or(0.5 * h_a);
         let light = DVec3::new(0.4, 0.8, 0.3).normalize();
@@ -358,6 +377,9 @@ impl Renderer {
                 .glass
                 .map_or([0.0; 4], |g| [g.top as f32, g.thickness as f32, 1.0, 0.0]),
             adaptive: [self.adaptive_size as f32, surface.params.even_sigma() as f32, 0.0, 0.0],
+            ray00: v4(rays[0]),
+            ray_dx: v4(rays[1]),
+            ray_dy: v4(rays[2]),
         };
         write(&self.queue, &self.params, &[p]);
         if let Method::Mc(res) = method {

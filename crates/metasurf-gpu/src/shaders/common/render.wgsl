@@ -8,7 +8,7 @@ struct RenderParams {
     width: u32,
     height: u32,
     n: u32,                // surface particles
-    flags: u32,            // bit 2: coverage mask; tests break splat passes: bit 0 shading, 1 visibility
+    flags: u32,            // bit 2: coverage mask; tests: bit 0/1 break shading/visibility, bit 3 wide footprints
     splat_radius: f32,
     vis_offset: f32,       // visibility offset of the splat test (one atom radius)
     step: f32,             // ray-march step inside occupied cells
@@ -16,6 +16,9 @@ struct RenderParams {
     glass: vec4f,          // glass container: centre x, bottom y, centre z, outer radius
     glass_top: vec4f,      // x: top y, y: wall thickness, z: 1 when drawn
     adaptive: vec4f,       // x: largest splat scale (≤ 1: fixed size), y: σ of an even sampling
+    ray00: vec4f,          // view ray (unnormalised) through the centre of pixel (0, 0)
+    ray_dx: vec4f,         // its change per pixel in x
+    ray_dy: vec4f,         // and in y
 }
 
 // One splat: an oriented disk at p with radius r, normal n and the particle's curvature k.
@@ -39,12 +42,11 @@ fn make_splat(R: RenderParams, pos: vec4f, nk: vec4f, sigma: f32) -> Splat {
     return Splat(pos.xyz, r, nk.xyz, nk.w);
 }
 
+// The unit view ray through the centre of pixel px. A pinhole camera's unnormalised ray is
+// affine in the pixel position, so it is ray00 + x ray_dx + y ray_dy (render/mod.rs computes the
+// three in f64 from the inverse view-projection).
 fn pixel_ray(R: RenderParams, px: vec2u) -> vec3f {
-    let ndc = vec2f((f32(px.x) + 0.5) / f32(R.width) * 2.0 - 1.0,
-                    1.0 - (f32(px.y) + 0.5) / f32(R.height) * 2.0);
-    let a = R.inv_view_proj * vec4f(ndc, 0.0, 1.0);
-    let b = R.inv_view_proj * vec4f(ndc, 1.0, 1.0);
-    return normalize(b.xyz / b.w - a.xyz / a.w);
+    return normalize(R.ray00.xyz + f32(px.x) * R.ray_dx.xyz + f32(px.y) * R.ray_dy.xyz);
 }
 
 // Sky with a sun above the horizon, a distant checkered floor below it.
@@ -97,9 +99,16 @@ fn splat_footprint(R: RenderParams, s: Splat) -> Footprint {
     }
     let c = vec2f((clip.x / clip.w + 1.0) * 0.5 * f32(R.width),
                   (1.0 - clip.y / clip.w) * 0.5 * f32(R.height));
-    let rad = min(ceil(s.r * R.focal_px / clip.w) + 1.0, 32.0);
-    let lo = vec2i(max(floor(c - vec2f(rad)), vec2f(0.0)));
-    let hi = vec2i(min(floor(c + vec2f(rad)), vec2f(f32(R.width) - 1.0, f32(R.height) - 1.0)));
+    // Every ray that meets the disk passes within s.r of p. The sphere of radius s.r at view
+    // depth w and distance |p − eye| projects within s.r f |p − eye| / w² pixels of c (the
+    // |p − eye| / w = 1 / cos θ factor covers off-axis splats), with 5 % to spare for rounding
+    // (flag bit 3, for tests: 3×, which must give the same image).
+    let dist = length(s.p - R.eye.xyz);
+    let margin = select(1.05, 3.0, (R.flags & 8u) != 0u);
+    let rad = min(margin * s.r * R.focal_px * dist / (clip.w * clip.w), 32.0);
+    // Pixels whose centres (x + ½) lie within rad of c.
+    let lo = vec2i(max(ceil(c - vec2f(rad + 0.5)), vec2f(0.0)));
+    let hi = vec2i(min(floor(c + vec2f(rad - 0.5)), vec2f(f32(R.width) - 1.0, f32(R.height) - 1.0)));
     return Footprint(lo, hi);
 }
 
