@@ -244,6 +244,9 @@ fn run_bench(args: BenchArgs, quiet: bool) -> Result<()> {
         let particles = args.particles.clone().unwrap_or_else(|| vec![1 << 20]);
         let m = args.atoms.as_ref().and_then(|a| a.first().copied()).unwrap_or(100_000);
         let size = if args.quick { (320, 180) } else { (1920, 1080) };
+        if let Some(res) = args.mc_res.iter().flatten().find(|r| !(2..=1024).contains(*r)) {
+            bail!("--mc-res {res}: resolutions must be 2..1024");
+        }
         let mc_res = args.mc_res.clone().unwrap_or_else(|| {
             if args.quick {
                 vec![32, 64]

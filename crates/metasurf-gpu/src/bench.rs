@@ -539,6 +539,10 @@ pub fn render_markdown(adapter: &str, rows: &[RenderRow]) -> String {
             passes.join(", ")
         ));
     }
+    if rows.iter().all(|r| r.total_median_ms == 0.0) {
+        s.push_str("\nThis adapter has no timestamp queries: no GPU times.\n");
+        return s;
+    }
     let mut ns: Vec<u32> = rows.iter().map(|r| r.particles).collect();
     ns.dedup();
     for n in ns {

@@ -131,6 +131,10 @@ fn points_match_the_ray_traced_field_on_every_scene() {
             );
         }
         for (b, img) in &s.backends {
+            if *b == SplatBackend::Atomic {
+                // The same 16.16 fixed-point sums with integer atomics: the same image.
+                assert!(*img == s.points, "{name}: the atomic back end differs from the tiled one");
+            }
             let fb = flip_mean(&s.points, img).unwrap();
             eprintln!("{name}: {} back end vs tiled FLIP {fb:.4}", b.name());
             assert!(
@@ -168,4 +172,31 @@ fn adaptive_splat_size_fills_gaps() {
     eprintln!("holes: fixed size {:.2} %, adaptive {:.2} %", 100.0 * fixed, 100.0 * adaptive);
     assert!(fixed > 0.01, "a third of the particles leaves holes ({fixed})");
     assert!(adaptive < 0.5 * fixed, "adaptive {adaptive} vs fixed {fixed}");
+}
+
+/// The tiled back end at an image size that is not a multiple of its 16-pixel tiles, and with
+/// tile lists far too small at first (the renderer must grow them and draw again): the image
+/// must equal the atomic back end's, pixel for pixel.
+#[test]
+fn tiled_splats_handle_partial_tiles_and_list_overflow() {
+    let ctx = GpuContext::new().expect("GPU adapter");
+    let scene = Scene::load("blob").unwrap();
+    let dt = scene.dt;
+    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default()).unwrap();
+    for _ in 0..(0.5 / dt).round() as u32 {
+        sim.step().unwrap();
+    }
+    sim.prepare_render().unwrap();
+    let (lo, hi) = sim.sim.atoms().bounds().unwrap();
+    let cam = Camera::framing(lo, hi);
+    let mut r = Renderer::new(&ctx, &sim.gpu, 100, 75).unwrap();
+    r.backend = SplatBackend::Atomic;
+    let atomic = r.render(&sim.gpu, &cam, Method::Points, 0).unwrap();
+    r.backend = SplatBackend::Tiled;
+    r.prepare_splats(&sim.gpu, Some(16)).unwrap();
+    assert_eq!(r.tile_list_capacity(), Some(16));
+    let tiled = r.render(&sim.gpu, &cam, Method::Points, 0).unwrap();
+    let grown = r.tile_list_capacity().unwrap();
+    assert!(grown > 16, "the tile lists were not grown ({grown})");
+    assert!(tiled == atomic, "tiled (after growing its lists) differs from atomic");
 }

@@ -56,7 +56,7 @@ pub struct MarchingCubes {
 
 /// Triangles to allocate for `res` before the first frame says how many there are.
 pub fn initial_triangle_capacity(res: u32) -> u32 {
-    (8 * res * res).max(4096)
+    res.saturating_mul(res).saturating_mul(8).max(4096)
 }
 
 impl MarchingCubes {

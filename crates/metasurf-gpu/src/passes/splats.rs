@@ -1,9 +1,15 @@
-//! The splat renderers (§7.6). [`TiledSplats`] (the default) bins splats to screen tiles and
-//! blends each tile in workgroup memory; [`ComputeSplats`] is the naive compute back end, one thread
-//! per splat with global atomics per pixel: `splat_depth.wgsl` (clear, front-most depth),
-//! `splat_accumulate.wgsl` (visibility test and alpha/normal accumulation) and `splat_shade.wgsl`
-//! (normalise, perturb by curvature, shade). One thread per splat in the first two, one per pixel
-//! in the last; pixel buffers are plain storage buffers, so no raster hardware is used.
+//! The splat renderers (§7.6), three back ends of the same passes:
+//! - [`TiledSplats`] (the default, compute): splats binned to 16×16 screen tiles, each tile
+//!   blended in workgroup memory (`splat_tiled.wgsl`);
+//! - [`ComputeSplats`] (compute, naive): one thread per splat with global atomics per pixel:
+//!   `splat_depth.wgsl` (clear, front-most depth), `splat_accumulate.wgsl` (visibility test and
+//!   alpha/normal accumulation), `splat_shade.wgsl` (one thread per pixel: normalise, perturb by
+//!   curvature, shade);
+//! - [`RasterSplats`] (hardware raster, the chapter's way): `splat_raster.wgsl` and
+//!   `splat_raster_shade.wgsl`.
+//!
+//! The two compute back ends sum in 16.16 fixed point with integer atomics, so their images are
+//! identical and do not depend on thread order.
 
 use super::grid::Scan;
 use super::{encode_stage, ComputeStage};

@@ -1,11 +1,16 @@
-//! Pictures of the surface: the chapter's splats (§7.6) by compute, and a ray-traced ground truth
-//! of the exact field, with the same camera, environment and shading, so their difference is the
-//! method's error. FLIP (nv-flip) and PSNR compare images.
+//! Pictures of the surface: the chapter's splats (§7.6) by one of three back ends, marching cubes
+//! of the field, and a ray-traced ground truth of the exact field, all with the same camera,
+//! environment and shading, so their difference is the method's error. FLIP (nv-flip), PSNR and
+//! coverage-mask holes compare images.
 //!
-//! How it works: [`Renderer::render`] fills one RenderParams uniform (camera matrices, image size,
-//! splat radius, visibility offset), records the method's passes and reads back an RGBA8 image.
-//! Points: `passes/splats.rs` (depth, accumulate, shade). Ray tracing: `passes/raytrace.rs` over
-//! the GPU atom grid, which is why the renderer needs the Grid atom structure.
+//! How it works: [`Renderer::render`] fills one RenderParams uniform (camera matrices and pixel
+//! rays, image size, splat radius, visibility offset, glass, adaptive size), builds the method's
+//! passes on first use, records them and reads back an RGBA8 image. Points: `passes/splats.rs`
+//! ([`SplatBackend`]). Marching cubes: `passes/mc.rs`. Ray tracing: `passes/raytrace.rs`. The
+//! last two walk the GPU atom grid, which is why the renderer needs the Grid atom structure.
+//! When a frame reports that the tile lists (tiled splats) or the triangle buffer (marching
+//! cubes) were too small, they are rebuilt 25 % larger than needed and the frame is drawn again;
+//! the count is read back every frame for this.
 
 use crate::atoms::AtomStructure;
 use crate::context::GpuContext;
@@ -343,7 +348,9 @@ impl Renderer {
         })
     }
 
-    /// Renders the surface's current particles (points) or its current atom grid (ray tracing).
+    /// Renders the surface's current particles (points, by `self.backend`) or its current atom
+    /// grid (marching cubes, ray tracing). `flags`: RenderParams.flags (0 for a picture, [`MASK`]
+    /// for the coverage mask; tests set the others).
     pub fn render(
         &mut self,
         surface: &GpuSurface,
@@ -459,6 +466,11 @@ impl Renderer {
             self.mc = Some(self.new_mc(surface, res, initial_triangle_capacity(res))?);
         }
         Ok(())
+    }
+
+    /// Entries the tiled back end's lists hold, once built.
+    pub fn tile_list_capacity(&self) -> Option<u32> {
+        self.tiled.as_ref().map(|t| t.cap)
     }
 
     /// The marching-cubes passes and buffers, once built.

@@ -51,8 +51,10 @@ fn bin(i: u32, scatter: bool) {
                 atomicAdd(&tile_start[t], 1u);
                 continue;
             }
+            // Guarded by the tile's own range, so a footprint computed differently from cs_count's
+            // can never write into the next tile's list.
             let slot = atomicLoad(&tile_start[t]) + atomicAdd(&tile_fill[t], 1u);
-            if (slot < cap) {
+            if (slot < min(atomicLoad(&tile_start[t + 1u]), cap)) {
                 list[slot] = i;
             }
         }

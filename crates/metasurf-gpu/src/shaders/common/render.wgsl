@@ -102,7 +102,8 @@ fn splat_footprint(R: RenderParams, s: Splat) -> Footprint {
     // Every ray that meets the disk passes within s.r of p. The sphere of radius s.r at view
     // depth w and distance |p − eye| projects within s.r f |p − eye| / w² pixels of c (the
     // |p − eye| / w = 1 / cos θ factor covers off-axis splats), with 5 % to spare for rounding
-    // (flag bit 3, for tests: 3×, which must give the same image).
+    // (flag bit 3, for tests: 3×, which must give the same image). Splats wider than 32 pixels
+    // are cut to that radius (a close camera or a large --adaptive-size).
     let dist = length(s.p - R.eye.xyz);
     let margin = select(1.05, 3.0, (R.flags & 8u) != 0u);
     let rad = min(margin * s.r * R.focal_px * dist / (clip.w * clip.w), 32.0);
@@ -122,7 +123,7 @@ fn disk_hit(R: RenderParams, d: vec3f, s: Splat) -> vec2f {
     let t = dot(s.p - R.eye.xyz, s.n) / den;
     let hit = R.eye.xyz + t * d;
     let e2 = dot(hit - s.p, hit - s.p);
-    if (t <= 0.0 || e2 > s.r * s.r) {
+    if (!(t > 0.0 && e2 <= s.r * s.r)) {  // written so that NaN misses too
         return vec2f(-1.0, 0.0);
     }
     return vec2f(t, e2);
