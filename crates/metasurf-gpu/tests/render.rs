@@ -72,15 +72,8 @@ struct Shots {
 
 fn render_scene(ctx: &GpuContext, name: &str) -> Shots {
     let scene = Scene::load(name).unwrap();
-    let dt = scene.dt;
     let glass = scene.glass.as_ref().map(Into::into);
-    let mut sim = GpuSimulation::new(scene, ctx, GpuOptions::default()).unwrap();
-    for _ in 0..(1.0 / dt).round() as u32 {
-        sim.step().unwrap();
-    }
-    sim.prepare_render().unwrap();
-    let (lo, hi) = sim.sim.atoms().bounds().unwrap();
-    let cam = Camera::framing(lo, hi);
+    let (sim, cam) = settled(ctx, scene, 1.0);
     let mut r = Renderer::new(ctx, &sim.gpu, SIZE, SIZE).unwrap();
     r.glass = glass;
     assert_eq!(r.backend, SplatBackend::Tiled, "the default splat back end");
@@ -146,6 +139,18 @@ fn points_match_the_ray_traced_field_on_every_scene() {
     }
 }
 
+/// `scene` stepped on the GPU for `seconds`, ready to render, and a camera framing its atoms.
+fn settled(ctx: &GpuContext, scene: Scene, seconds: f64) -> (GpuSimulation, Camera) {
+    let dt = scene.dt;
+    let mut sim = GpuSimulation::new(scene, ctx, GpuOptions::default()).unwrap();
+    for _ in 0..(seconds / dt).round() as u32 {
+        sim.step().unwrap();
+    }
+    sim.prepare_render().unwrap();
+    let (lo, hi) = sim.sim.atoms().bounds().unwrap();
+    (sim, Camera::framing(lo, hi))
+}
+
 /// The adaptive splat size (radius × √(σ_even/σ), up to 2×) fills the gaps of a sampling with a
 /// third of the particles its spacing needs: image-space holes (pixels where the ray tracer finds
 /// the surface and the points do not) must drop to less than half.
@@ -155,14 +160,7 @@ fn adaptive_splat_size_fills_gaps() {
     let ctx = GpuContext::new().expect("GPU adapter");
     let mut scene = Scene::load("blob").unwrap();
     scene.surface.count /= 3; // same spacing: gaps
-    let dt = scene.dt;
-    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default()).unwrap();
-    for _ in 0..(0.5 / dt).round() as u32 {
-        sim.step().unwrap();
-    }
-    sim.prepare_render().unwrap();
-    let (lo, hi) = sim.sim.atoms().bounds().unwrap();
-    let cam = Camera::framing(lo, hi);
+    let (sim, cam) = settled(&ctx, scene, 0.5);
     let mut r = Renderer::new(&ctx, &sim.gpu, SIZE, SIZE).unwrap();
     let truth = r.render(&sim.gpu, &cam, Method::Raytrace, MASK).unwrap();
     let fixed = hole_fraction(&truth, &r.render(&sim.gpu, &cam, Method::Points, MASK).unwrap());
@@ -180,15 +178,7 @@ fn adaptive_splat_size_fills_gaps() {
 #[test]
 fn tiled_splats_handle_partial_tiles_and_list_overflow() {
     let ctx = GpuContext::new().expect("GPU adapter");
-    let scene = Scene::load("blob").unwrap();
-    let dt = scene.dt;
-    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default()).unwrap();
-    for _ in 0..(0.5 / dt).round() as u32 {
-        sim.step().unwrap();
-    }
-    sim.prepare_render().unwrap();
-    let (lo, hi) = sim.sim.atoms().bounds().unwrap();
-    let cam = Camera::framing(lo, hi);
+    let (sim, cam) = settled(&ctx, Scene::load("blob").unwrap(), 0.5);
     let mut r = Renderer::new(&ctx, &sim.gpu, 100, 75).unwrap();
     r.backend = SplatBackend::Atomic;
     let atomic = r.render(&sim.gpu, &cam, Method::Points, 0).unwrap();
