@@ -161,6 +161,18 @@ pub fn read_buffer<T: Pod>(
     count: usize,
     what: &str,
 ) -> Result<Vec<T>, GpuError> {
+    read_buffer_at(device, queue, buffer, 0, count, what)
+}
+
+/// [`read_buffer`] from byte `offset` (a multiple of 4).
+pub fn read_buffer_at<T: Pod>(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    buffer: &wgpu::Buffer,
+    offset: u64,
+    count: usize,
+    what: &str,
+) -> Result<Vec<T>, GpuError> {
     let bytes = (count * size_of::<T>()) as u64;
     if bytes == 0 {
         return Ok(Vec::new());
@@ -173,7 +185,7 @@ pub fn read_buffer<T: Pod>(
         mapped_at_creation: false,
     });
     let mut enc = device.create_command_encoder(&Default::default());
-    enc.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+    enc.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
     queue.submit([enc.finish()]);
     let (tx, rx) = std::sync::mpsc::channel();
     staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {

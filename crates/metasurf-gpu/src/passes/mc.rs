@@ -12,13 +12,13 @@
 //! The case table comes from `metasurf_core::marching_cubes`, which is also the CPU reference.
 
 use super::grid::Scan;
-use super::ComputeStage;
+use super::{encode_pipeline, encode_stage, ComputeStage};
 use crate::error::GpuError;
 use crate::gpu_data::McParams;
 use crate::shader::{create_module, AtomsModule};
 use crate::timing::PassTimer;
 use crate::util::{
-    buf, cleared, color_target, compute_pipeline, depth_attachment, depth_test, dispatch, layout,
+    buf, cleared, color_target, compute_pipeline, depth_attachment, depth_test, layout,
     read_buffer, render_pipeline, storage, storage_init, tex, texture, uniform, Kind,
 };
 
@@ -193,33 +193,13 @@ impl MarchingCubes {
         timer: &mut PassTimer,
         atoms: &wgpu::BindGroup,
     ) {
-        self.stage(enc, timer, "mc.setup", &self.setup, None, atoms);
-        self.stage(enc, timer, "mc.field", &self.field, Some(self.cap_vertices), atoms);
-        self.stage(enc, timer, "mc.classify", &self.classify, Some(self.cap_cells + 1), atoms);
+        let (b, a) = (&self.bind, Some(atoms));
+        encode_pipeline(enc, timer, "mc.setup", &self.setup, b, a, 1);
+        encode_pipeline(enc, timer, "mc.field", &self.field, b, a, self.cap_vertices);
+        encode_pipeline(enc, timer, "mc.classify", &self.classify, b, a, self.cap_cells + 1);
         self.scan.encode(&mut timer.compute_pass(enc, "mc.scan"));
-        self.stage(enc, timer, "mc.generate", &self.generate, Some(self.cap_cells), atoms);
-        self.stage(enc, timer, "mc.args", &self.args_stage, None, atoms);
-    }
-
-    /// One timed pass of `pipeline` over `threads` (one thread when None).
-    #[allow(clippy::too_many_arguments)]
-    fn stage(
-        &self,
-        enc: &mut wgpu::CommandEncoder,
-        timer: &mut PassTimer,
-        name: &'static str,
-        pipeline: &wgpu::ComputePipeline,
-        threads: Option<u32>,
-        atoms: &wgpu::BindGroup,
-    ) {
-        let mut pass = timer.compute_pass(enc, name);
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &self.bind, &[]);
-        pass.set_bind_group(1, atoms, &[]);
-        match threads {
-            Some(n) => dispatch(&mut pass, n),
-            None => pass.dispatch_workgroups(1, 1, 1),
-        }
+        encode_pipeline(enc, timer, "mc.generate", &self.generate, b, a, self.cap_cells);
+        encode_pipeline(enc, timer, "mc.args", &self.args_stage, b, a, 1);
     }
 
     /// Records extraction, the indirect draw and the resolve into the image.
@@ -248,10 +228,15 @@ impl MarchingCubes {
             pass.set_bind_group(0, &self.draw_bind, &[]);
             pass.draw_indirect(&self.args, 0);
         }
-        let mut pass = timer.compute_pass(enc, "mc.resolve");
-        pass.set_pipeline(&self.resolve.pipeline);
-        pass.set_bind_group(0, &self.resolve_bind, &[]);
-        dispatch(&mut pass, self.pixels);
+        encode_stage(
+            enc,
+            timer,
+            "mc.resolve",
+            &self.resolve,
+            &self.resolve_bind,
+            None,
+            self.pixels,
+        );
     }
 
     /// The last frame's triangle count (read back; it may exceed `cap_tris`, when the frame

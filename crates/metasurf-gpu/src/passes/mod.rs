@@ -66,8 +66,22 @@ pub fn encode_stage(
     atoms: Option<&wgpu::BindGroup>,
     n: u32,
 ) {
+    encode_pipeline(enc, timer, name, &stage.pipeline, bind, atoms, n);
+}
+
+/// [`encode_stage`] for a pipeline that shares its layout with others (one bind group serves
+/// several entry points). A single-invocation shader (`@workgroup_size(1)`) takes `n` = 1.
+pub fn encode_pipeline(
+    enc: &mut wgpu::CommandEncoder,
+    timer: &mut crate::timing::PassTimer,
+    name: &'static str,
+    pipeline: &wgpu::ComputePipeline,
+    bind: &wgpu::BindGroup,
+    atoms: Option<&wgpu::BindGroup>,
+    n: u32,
+) {
     let mut pass = timer.compute_pass(enc, name);
-    pass.set_pipeline(&stage.pipeline);
+    pass.set_pipeline(pipeline);
     pass.set_bind_group(0, bind, &[]);
     if let Some(a) = atoms {
         pass.set_bind_group(1, a, &[]);

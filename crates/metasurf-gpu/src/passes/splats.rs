@@ -12,13 +12,13 @@
 //! identical and do not depend on thread order.
 
 use super::grid::Scan;
-use super::{encode_stage, ComputeStage};
+use super::{encode_pipeline, encode_stage, ComputeStage};
 use crate::error::GpuError;
 use crate::shader::{create_module, AtomsModule};
 use crate::timing::PassTimer;
 use crate::util::{
-    bind, buf, cleared, color_target, compute_pipeline, depth_attachment, depth_test, dispatch,
-    layout, read_buffer, render_pipeline, storage, tex, texture, Kind,
+    bind, buf, cleared, color_target, compute_pipeline, depth_attachment, depth_test, layout,
+    read_buffer_at, render_pipeline, storage, tex, texture, Kind,
 };
 
 #[derive(Debug)]
@@ -161,24 +161,17 @@ impl TiledSplats {
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
         enc.clear_buffer(&self.tile_start, 0, None);
         enc.clear_buffer(&self.tile_fill, 0, None);
-        let stage =
-            |enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer, name, pipeline, threads| {
-                let mut pass = timer.compute_pass(enc, name);
-                pass.set_pipeline(pipeline);
-                pass.set_bind_group(0, &self.bind, &[]);
-                dispatch(&mut pass, threads);
-            };
-        stage(enc, timer, "splats.count", &self.count, self.n);
+        let b = &self.bind;
+        encode_pipeline(enc, timer, "splats.count", &self.count, b, None, self.n);
         self.scan.encode(&mut timer.compute_pass(enc, "splats.scan"));
-        stage(enc, timer, "splats.scatter", &self.scatter, self.n);
-        stage(enc, timer, "splats.tiles", &self.render, self.tiles * 256);
+        encode_pipeline(enc, timer, "splats.scatter", &self.scatter, b, None, self.n);
+        encode_pipeline(enc, timer, "splats.tiles", &self.render, b, None, self.tiles * 256);
     }
 
     /// Splat–tile pairs of the last frame (read back; above `cap`, some were dropped).
     pub fn entries(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<u32, GpuError> {
-        let v: Vec<u32> =
-            read_buffer(device, queue, &self.tile_start, self.tiles as usize + 1, "tile lists")?;
-        Ok(v[self.tiles as usize])
+        let at = self.tiles as u64 * 4; // the scan's sentinel: the total
+        Ok(read_buffer_at::<u32>(device, queue, &self.tile_start, at, 1, "tile lists")?[0])
     }
 }
 
