@@ -60,8 +60,9 @@ enum Command {
     },
 }
 
+/// Where the atoms come from (simulate, render, compare): a scene, or particle files.
 #[derive(Args, Debug)]
-struct SimulateArgs {
+struct SourceArgs {
     /// A built-in scene name or a path to a scene TOML file.
     #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
     scene: String,
@@ -76,6 +77,50 @@ struct SimulateArgs {
     /// h_a as a multiple of the input's median particle spacing.
     #[arg(long, default_value_t = 2.0, help_heading = "Input files")]
     smoothing: f64,
+}
+
+impl SourceArgs {
+    fn load(&self, particles: Option<usize>) -> Result<Scene> {
+        load_scene(&self.scene, &self.input, self.fps, self.smoothing, particles)
+    }
+}
+
+/// How the points and the scenery are drawn (render, compare).
+#[derive(Args, Debug)]
+struct LookArgs {
+    /// Splat back end of the points: tiled (compute, screen tiles in workgroup memory), atomic
+    /// (compute, one thread per splat with global atomics) or raster (hardware quads and blending,
+    /// the chapter's way).
+    #[arg(long, value_parser = parse_backend, default_value = "tiled")]
+    splats: metasurf_gpu::render::SplatBackend,
+    /// Adaptive splat size: splats of particles with fewer neighbours than an even sampling grow
+    /// by √(σ_even/σ), up to this factor, 1 to 4 (1: every splat has the spacing's radius).
+    #[arg(long, default_value_t = 1.0, value_parser = parse_factor)]
+    adaptive_size: f64,
+    /// Leave out the scene's glass container.
+    #[arg(long)]
+    no_glass: bool,
+}
+
+impl LookArgs {
+    fn apply(&self, r: &mut metasurf_gpu::render::Renderer, scene: &Scene) {
+        r.glass = scene.glass.as_ref().filter(|_| !self.no_glass).map(Into::into);
+        r.backend = self.splats;
+        r.adaptive_size = self.adaptive_size;
+    }
+}
+
+fn parse_factor(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(f) if (1.0..=4.0).contains(&f) => Ok(f),
+        _ => Err(format!("'{s}': give a factor from 1 to 4")),
+    }
+}
+
+#[derive(Args, Debug)]
+struct SimulateArgs {
+    #[command(flatten)]
+    source: SourceArgs,
     /// Number of steps to run.
     #[arg(long, conflicts_with = "seconds", help_heading = "Duration")]
     steps: Option<u64>,
@@ -328,16 +373,10 @@ fn load_scene(
 
 #[derive(Args, Debug)]
 struct RenderArgs {
-    /// A built-in scene name or a path to a scene TOML file.
-    #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
-    scene: String,
-    /// Particle files, one per frame (as for `simulate --input`).
-    #[arg(long, num_args = 1.., value_name = "FILE")]
-    input: Vec<PathBuf>,
-    #[arg(long, default_value_t = 25.0)]
-    fps: f64,
-    #[arg(long, default_value_t = 2.0)]
-    smoothing: f64,
+    #[command(flatten)]
+    source: SourceArgs,
+    #[command(flatten)]
+    look: LookArgs,
     /// points (the chapter's splats), raytrace (the exact field, ground truth) or mc (marching
     /// cubes of the field at --mc-res).
     #[arg(long, value_parser = ["points", "raytrace", "mc"], default_value = "points")]
@@ -345,18 +384,6 @@ struct RenderArgs {
     /// Marching-cubes cells along the longest axis of the atoms' bounds.
     #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(2..=1024))]
     mc_res: u32,
-    /// Splat back end of the points: tiled (compute, screen tiles in workgroup memory), atomic
-    /// (compute, one thread per splat with global atomics) or raster (hardware quads and blending,
-    /// the chapter's way).
-    #[arg(long, value_parser = parse_backend, default_value = "tiled")]
-    splats: metasurf_gpu::render::SplatBackend,
-    /// Leave out the scene's glass container.
-    #[arg(long)]
-    no_glass: bool,
-    /// Adaptive splat size: splats of particles with fewer neighbours than an even sampling grow
-    /// by √(σ_even/σ), up to this factor (1: every splat has the spacing's radius).
-    #[arg(long, default_value_t = 1.0)]
-    adaptive_size: f64,
     /// Image size WxH.
     #[arg(long, default_value = "512x512", value_parser = parse_size)]
     size: (u32, u32),
@@ -386,34 +413,19 @@ struct RenderArgs {
 
 #[derive(Args, Debug)]
 struct CompareArgs {
-    /// A built-in scene name or a path to a scene TOML file.
-    #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
-    scene: String,
-    /// Particle files, one per frame (as for `simulate --input`).
-    #[arg(long, num_args = 1.., value_name = "FILE")]
-    input: Vec<PathBuf>,
-    #[arg(long, default_value_t = 25.0)]
-    fps: f64,
-    #[arg(long, default_value_t = 2.0)]
-    smoothing: f64,
+    #[command(flatten)]
+    source: SourceArgs,
+    #[command(flatten)]
+    look: LookArgs,
     /// Image size WxH (each panel).
     #[arg(long, default_value = "512x512", value_parser = parse_size)]
     size: (u32, u32),
     /// Simulated seconds before the picture.
     #[arg(long, default_value_t = 1.5)]
     warmup: f64,
-    /// Splat back end of the points in the picture (the table lists all three).
-    #[arg(long, value_parser = parse_backend, default_value = "tiled")]
-    splats: metasurf_gpu::render::SplatBackend,
-    /// Adaptive splat size, as for `render`.
-    #[arg(long, default_value_t = 1.0)]
-    adaptive_size: f64,
     /// Marching-cubes resolutions to compare (cells along the longest axis).
     #[arg(long, value_delimiter = ',', default_value = "64,128,256")]
     mc_res: Vec<u32>,
-    /// Leave out the scene's glass container.
-    #[arg(long)]
-    no_glass: bool,
     /// The PNG: points | marching cubes (each resolution) | ray traced, and below each its FLIP
     /// error map against the ray-traced image.
     #[arg(short, long, default_value = "compare.png")]
@@ -443,11 +455,9 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     if let Some(res) = args.mc_res.iter().find(|r| !(2..=1024).contains(*r)) {
         bail!("--mc-res {res}: resolutions must be 2..1024");
     }
-    if !(1.0..=4.0).contains(&args.adaptive_size) {
-        bail!("--adaptive-size {}: give a factor from 1 to 4", args.adaptive_size);
-    }
-    let scene = load_scene(&args.scene, &args.input, args.fps, args.smoothing, None)?;
-    let label = if args.input.is_empty() { args.scene.clone() } else { scene.name.clone() };
+    let scene = args.source.load(None)?;
+    let label =
+        if args.source.input.is_empty() { args.source.scene.clone() } else { scene.name.clone() };
     let dt = scene.dt;
     let ctx = GpuContext::new().context("opening the GPU")?;
     let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default())
@@ -467,8 +477,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     let cam = scene_camera(&sim.sim.scene, lo, hi);
     let (w, h) = args.size;
     let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
-    r.glass = scene_glass(&sim.sim.scene, args.no_glass);
-    r.adaptive_size = args.adaptive_size;
+    args.look.apply(&mut r, &sim.sim.scene);
     let gpu_ms = |r: &Renderer| {
         (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
     };
@@ -481,7 +490,8 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
     let mut rows = Vec::new();
     let (mut images, mut maps) = (Vec::new(), Vec::new());
     // The other splat back ends first: table rows only.
-    for b in metasurf_gpu::render::SplatBackend::ALL.into_iter().filter(|b| *b != args.splats) {
+    for b in metasurf_gpu::render::SplatBackend::ALL.into_iter().filter(|b| *b != args.look.splats)
+    {
         r.backend = b;
         let holes_pct = holes(&mut r, Method::Points)?;
         let img = r.render(&sim.gpu, &cam, Method::Points, 0)?;
@@ -493,7 +503,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
             gpu_ms: gpu_ms(&r),
         });
     }
-    r.backend = args.splats;
+    r.backend = args.look.splats;
     let mut methods = vec![Method::Points];
     methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
     for m in methods {
@@ -501,7 +511,7 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
         let img = r.render(&sim.gpu, &cam, m, 0)?;
         rows.push(CompareRow {
             method: if m == Method::Points {
-                format!("points ({})", args.splats.name())
+                format!("points ({})", args.look.splats.name())
             } else {
                 m.label()
             },
@@ -557,11 +567,6 @@ fn run_compare(args: CompareArgs, quiet: bool) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// The scene's `[glass]`, unless left out.
-fn scene_glass(scene: &Scene, none: bool) -> Option<metasurf_gpu::render::Glass> {
-    scene.glass.as_ref().filter(|_| !none).map(Into::into)
 }
 
 /// The scene file's `[camera]`, else a view framing the atoms' bounds.
@@ -636,7 +641,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
         bail!("--warmup must be ≥ 0 and --frame-interval > 0");
     }
     frame_path(&frames_pattern, 0, args.frames)?;
-    let mut scene = load_scene(&args.scene, &args.input, args.fps, args.smoothing, args.particles)?;
+    let mut scene = args.source.load(args.particles)?;
     if let Some(n) = args.particles {
         scene.surface = scene.surface.with_count(n.max(1));
     }
@@ -651,12 +656,7 @@ fn run_render(args: RenderArgs, quiet: bool) -> Result<()> {
         .context("building the scene on the GPU")?;
     let (w, h) = args.size;
     let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.gpu, w, h)?;
-    renderer.glass = scene_glass(&sim.sim.scene, args.no_glass);
-    renderer.backend = args.splats;
-    if !(1.0..=4.0).contains(&args.adaptive_size) {
-        bail!("--adaptive-size {}: give a factor from 1 to 4", args.adaptive_size);
-    }
-    renderer.adaptive_size = args.adaptive_size;
+    args.look.apply(&mut renderer, &sim.sim.scene);
     let warm = (args.warmup / dt).round() as u64;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;
@@ -829,7 +829,7 @@ fn run_simulate(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     if args.particles == Some(0) {
         bail!("--particles must be at least 1");
     }
-    let mut scene = load_scene(&args.scene, &args.input, args.fps, args.smoothing, args.particles)?;
+    let mut scene = args.source.load(args.particles)?;
     if args.no_dispersion {
         scene.surface.dispersion = false;
     }
