@@ -2,8 +2,8 @@
 //! - [`TiledSplats`] (the default, compute): splats binned to 16×16 screen tiles, each tile
 //!   blended in workgroup memory (`splat_tiled.wgsl`);
 //! - [`ComputeSplats`] (compute, naive): one thread per splat with global atomics per pixel:
-//!   `splat_depth.wgsl` (clear, front-most depth), `splat_accumulate.wgsl` (visibility test and
-//!   alpha/normal accumulation), `splat_shade.wgsl` (one thread per pixel: normalise, perturb by
+//!   `splat_atomic.wgsl` (clear, front-most depth, visibility test and alpha/normal
+//!   accumulation), `splat_shade.wgsl` (one thread per pixel: normalise, perturb by
 //!   curvature, shade);
 //! - [`RasterSplats`] (hardware raster, the chapter's way): `splat_raster.wgsl` and
 //!   `splat_raster_shade.wgsl`.
@@ -39,12 +39,11 @@ impl ComputeSplats {
         let SplatInputs { params, pos, normal, rep, image, n } = input;
         use Kind::*;
         let k_splat = [Uniform, Read, Read, ReadWrite, ReadWrite, Read];
-        let m = create_module(device, "splat_depth", AtomsModule::Grid)?;
-        let clear =
-            ComputeStage::with_module(device, "splat_depth", &m, "cs_clear", &k_splat, None)?;
-        let depth =
-            ComputeStage::with_module(device, "splat_depth", &m, "cs_main", &k_splat, None)?;
-        let accumulate = ComputeStage::new(device, "splat_accumulate", "cs_main", &k_splat, None)?;
+        let m = create_module(device, "splat_atomic", AtomsModule::Grid)?;
+        let stage =
+            |entry| ComputeStage::with_module(device, "splat_atomic", &m, entry, &k_splat, None);
+        let (clear, depth, accumulate) =
+            (stage("cs_clear")?, stage("cs_depth")?, stage("cs_accumulate")?);
         let shade = ComputeStage::new(
             device,
             "splat_shade",

@@ -18,7 +18,7 @@ fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
     }
     let d = pixel_ray(R, vec2u(q % R.width, q / R.width));
     let a = vec4f(f32(accum[5u * q]), f32(accum[5u * q + 1u]), f32(accum[5u * q + 2u]),
-                  f32(accum[5u * q + 3u])) / 65536.0;
-    let k = f32(accum[5u * q + 4u]) / 65536.0;
+                  f32(accum[5u * q + 3u])) / FIXED;
+    let k = f32(accum[5u * q + 4u]) / FIXED;
     image[q] = splat_pixel(R, d, depth[q] != 0x7f800000u, a.x, a.yzw, k);
 }

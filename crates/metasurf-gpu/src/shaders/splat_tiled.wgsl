@@ -83,8 +83,6 @@ var<workgroup> wg_depth: array<atomic<u32>, 256>;  // front-most hit distance pe
 var<workgroup> wg_acc: array<atomic<i32>, 1280>;   // per pixel: w, w n, w k in 16.16 fixed point
 var<workgroup> wg_range: vec2u;
 
-const FIXED: f32 = 65536.0;
-
 // Splat s over the pixels of its footprint within the tile at `org`: the depth pass keeps the
 // nearest hit per pixel; the alpha pass adds the weights of the hits that pass the visibility
 // test. Workgroup-memory atomics, integer so the sums do not depend on the order.
@@ -103,16 +101,12 @@ fn blend(s: Splat, org: vec2i, alpha: bool) {
                 atomicMin(&wg_depth[l], bitcast<u32>(h.x));
                 continue;
             }
-            let front = bitcast<f32>(atomicLoad(&wg_depth[l]));
-            if (h.x > front + R.vis_offset && (R.flags & 2u) == 0u) {
-                continue;
+            if (visible(R, h.x, bitcast<f32>(atomicLoad(&wg_depth[l])))) {
+                let terms = splat_terms(s, h.y);
+                for (var k = 0u; k < 5u; k++) {
+                    atomicAdd(&wg_acc[5u * l + k], terms[k]);
+                }
             }
-            let w = splat_weight(s, h.y);
-            atomicAdd(&wg_acc[5u * l], i32(w * FIXED));
-            atomicAdd(&wg_acc[5u * l + 1u], i32(w * s.n.x * FIXED));
-            atomicAdd(&wg_acc[5u * l + 2u], i32(w * s.n.y * FIXED));
-            atomicAdd(&wg_acc[5u * l + 3u], i32(w * s.n.z * FIXED));
-            atomicAdd(&wg_acc[5u * l + 4u], i32(clamp(w * s.k, -16.0, 16.0) * FIXED));
         }
     }
 }

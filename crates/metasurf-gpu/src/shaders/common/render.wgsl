@@ -139,6 +139,23 @@ fn splat_weight(s: Splat, e2: f32) -> f32 {
     return 1.0 - e2 / (s.r * s.r);
 }
 
+// The visibility test of the alpha pass: a hit at distance t blends into a pixel whose front-most
+// hit is `front` when it lies within one atom radius behind it (flag bit 1, tests: always).
+fn visible(R: RenderParams, t: f32, front: f32) -> bool {
+    return t <= front + R.vis_offset || (R.flags & 2u) != 0u;
+}
+
+// What a splat adds to a pixel in the alpha pass of the compute back ends, in 16.16 fixed point:
+// w, w n (3), w k (clamped to ±16 per splat), for e2 the hit's squared distance from the centre.
+const FIXED: f32 = 65536.0;
+
+fn splat_terms(s: Splat, e2: f32) -> array<i32, 5> {
+    let w = splat_weight(s, e2);
+    let f = FIXED;
+    return array<i32, 5>(i32(w * f), i32(w * s.n.x * f), i32(w * s.n.y * f), i32(w * s.n.z * f),
+                         i32(clamp(w * s.k, -16.0, 16.0) * f));
+}
+
 // The shading pass of every splat back end: the accumulated weight w, weighted normal sum ns
 // and weighted curvature sum ks of a pixel, normalised by the weight, the normal perturbed by the
 // curvature (n' = normalize(n − 0.15 k (d − n (d·n)))), then the water shading; the environment
