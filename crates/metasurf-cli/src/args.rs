@@ -1,0 +1,159 @@
+//! What several subcommands share: where the atoms come from ([`SourceArgs`], flattened into
+//! simulate, render and compare), how they are drawn ([`LookArgs`], render and compare), the value
+//! parsers of the command line, and the camera render and compare start from.
+//!
+//! How it works: each struct is a clap `Args` group that a subcommand's own argument struct
+//! includes with `#[command(flatten)]`; the value parsers check a flag's text when clap reads it,
+//! so a bad value stops with clap's usage message before anything runs.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use metasurf_core::atoms::AtomLookup;
+use metasurf_core::scene::{Scene, DEFAULT_SCENE};
+use metasurf_gpu::render::{Camera, Renderer, SplatBackend};
+use metasurf_gpu::AtomStructure;
+use std::path::{Path, PathBuf};
+
+/// Where the atoms come from (simulate, render, compare): a scene, or particle files.
+#[derive(Args, Debug)]
+pub struct SourceArgs {
+    /// A built-in scene name or a path to a scene TOML file.
+    #[arg(long, default_value = DEFAULT_SCENE, conflicts_with = "input")]
+    pub scene: String,
+    /// Particle files, one per frame: legacy VTK (.vtk), VTK XML (.vtu) or BGEO (.bgeo, .bgeo.gz), as
+    /// SPlisHSPlasH and partio write them, taken in the order of the number in their names. The
+    /// field settings are derived from the data.
+    #[arg(long, num_args = 1.., value_name = "FILE", help_heading = "Input files")]
+    pub input: Vec<PathBuf>,
+    /// Frames per second of the --input sequence.
+    #[arg(long, default_value_t = 25.0, help_heading = "Input files")]
+    pub fps: f64,
+    /// h_a as a multiple of the input's median particle spacing.
+    #[arg(long, default_value_t = 2.0, help_heading = "Input files")]
+    pub smoothing: f64,
+}
+
+impl SourceArgs {
+    pub fn load(&self, particles: Option<usize>) -> Result<Scene> {
+        load_scene(&self.scene, &self.input, self.fps, self.smoothing, particles)
+    }
+}
+
+/// A built-in or TOML scene, or one made from particle files.
+fn load_scene(
+    name: &str,
+    input: &[PathBuf],
+    fps: f64,
+    smoothing: f64,
+    particles: Option<usize>,
+) -> Result<Scene> {
+    if input.is_empty() {
+        return Scene::load(name).context("loading the scene");
+    }
+    if !(fps > 0.0) || !(smoothing > 0.0) {
+        bail!("--fps and --smoothing must be positive");
+    }
+    let mut paths = input.to_vec();
+    paths.sort_by_key(|p| natural_key(p));
+    Scene::from_files(paths, fps, particles.unwrap_or(8192), smoothing)
+        .context("reading the input files")
+}
+
+/// Sort key that orders `frame_2` before `frame_10`: the text with every digit run replaced by
+/// a fixed-width number.
+fn natural_key(p: &Path) -> Vec<(String, u64)> {
+    let name = p.to_string_lossy();
+    let mut out = Vec::new();
+    let mut text = String::new();
+    let mut digits = String::new();
+    for ch in name.chars() {
+        if ch.is_ascii_digit() {
+            digits.push(ch);
+        } else {
+            if !digits.is_empty() {
+                out.push((std::mem::take(&mut text), digits.parse().unwrap_or(u64::MAX)));
+                digits.clear();
+            }
+            text.push(ch);
+        }
+    }
+    out.push((text, digits.parse().unwrap_or(0)));
+    out
+}
+
+/// How the points and the scenery are drawn (render, compare).
+#[derive(Args, Debug)]
+pub struct LookArgs {
+    /// Splat back end of the points: tiled (compute, screen tiles in workgroup memory), atomic
+    /// (compute, one thread per splat with global atomics) or raster (hardware quads and blending,
+    /// the chapter's way).
+    #[arg(long, value_parser = parse_backend, default_value = "tiled")]
+    pub splats: SplatBackend,
+    /// Adaptive splat size: splats of particles with fewer neighbours than an even sampling grow
+    /// by √(σ_even/σ), up to this factor, 1 to 4 (1: every splat has the spacing's radius).
+    #[arg(long, default_value_t = 1.0, value_parser = parse_factor)]
+    pub adaptive_size: f64,
+    /// Leave out the scene's glass container.
+    #[arg(long)]
+    pub no_glass: bool,
+}
+
+impl LookArgs {
+    pub fn apply(&self, r: &mut Renderer, scene: &Scene) {
+        r.glass = scene.glass.as_ref().filter(|_| !self.no_glass).map(Into::into);
+        r.backend = self.splats;
+        r.adaptive_size = self.adaptive_size;
+    }
+}
+
+/// The scene file's `[camera]`, else a view framing the atoms' bounds.
+pub fn scene_camera(scene: &Scene, lo: glam::DVec3, hi: glam::DVec3) -> Camera {
+    match &scene.camera {
+        Some(c) => Camera {
+            eye: glam::DVec3::from_array(c.eye),
+            target: glam::DVec3::from_array(c.target),
+            fov_y_deg: c.fov_y_degrees,
+        },
+        None => Camera::framing(lo, hi),
+    }
+}
+
+pub fn parse_factor(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(f) if (1.0..=4.0).contains(&f) => Ok(f),
+        _ => Err(format!("'{s}': give a factor from 1 to 4")),
+    }
+}
+
+pub fn parse_backend(s: &str) -> Result<SplatBackend, String> {
+    SplatBackend::ALL
+        .into_iter()
+        .find(|b| b.name() == s)
+        .ok_or_else(|| format!("'{s}': the splat back ends are tiled, atomic and raster"))
+}
+
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WxH"))?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("'{s}': bad width"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("'{s}': bad height"))?;
+    if w == 0 || h == 0 || w > 8192 || h > 8192 {
+        return Err(format!("'{s}': sizes must be 1..8192"));
+    }
+    Ok((w, h))
+}
+
+pub fn parse_structure(s: &str) -> Result<AtomStructure, String> {
+    AtomStructure::ALL
+        .into_iter()
+        .find(|a| a.name() == s)
+        .ok_or_else(|| format!("'{s}' is not one of grid, inverted-hash, traditional-hash"))
+}
+
+pub fn parse_lookup(s: &str) -> Result<AtomLookup, String> {
+    match s {
+        "inverted" => Ok(AtomLookup::Inverted),
+        "traditional" => Ok(AtomLookup::Traditional),
+        "brute-force" => Ok(AtomLookup::BruteForce),
+        _ => Err(format!("'{s}' is not one of inverted, traditional, brute-force")),
+    }
+}

@@ -1,0 +1,134 @@
+//! `metasurf bench`: per-pass GPU timings (median, p95) of the surface-particle step for every
+//! atom structure and neighbour search, beside the card's copy bandwidth; or, with `--render`,
+//! of the renderers (each splat back end, marching cubes, the ray tracer) with each image's FLIP.
+//!
+//! How it works: the flags adjust a `metasurf_gpu::bench::BenchConfig` (full or `--quick`);
+//! `metasurf_gpu::bench` runs the configurations, reporting progress lines on standard error,
+//! and returns rows that this prints as Markdown tables or JSON.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use metasurf_gpu::GpuContext;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Print JSON instead of Markdown tables.
+    #[arg(long)]
+    json: bool,
+    /// Small sizes only (16k particles, 10k atoms, few steps): a smoke run for lavapipe.
+    #[arg(long)]
+    quick: bool,
+    /// Surface-particle counts (default 16384,65536,262144,1048576,4194304).
+    #[arg(long, value_delimiter = ',')]
+    particles: Option<Vec<u32>>,
+    /// Atom counts (default 10000,100000).
+    #[arg(long, value_delimiter = ',')]
+    atoms: Option<Vec<u32>>,
+    /// Timed steps per configuration.
+    #[arg(long)]
+    steps: Option<u32>,
+    /// Write the report to this file instead of standard output.
+    #[arg(short, long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// Also write the report as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    save_json: Option<PathBuf>,
+    /// Time the renderers instead, at 1920x1080 over the same ball of atoms: the points by each
+    /// splat back end, marching cubes at each --mc-res, the ray tracer; with each image's FLIP
+    /// against the ray-traced one (--particles sets N, default 1048576; --atoms M, default
+    /// 100000).
+    #[arg(long)]
+    render: bool,
+    /// Marching-cubes resolutions of --render (default 64,96,128,256,512; --quick 32,64).
+    #[arg(long, value_delimiter = ',')]
+    mc_res: Option<Vec<u32>>,
+}
+
+pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let mut cfg = if args.quick {
+        metasurf_gpu::bench::BenchConfig::quick()
+    } else {
+        metasurf_gpu::bench::BenchConfig::full()
+    };
+    if let Some(p) = args.particles.clone() {
+        cfg.particles = p;
+    }
+    if let Some(a) = args.atoms.clone() {
+        cfg.atoms = a;
+    }
+    if let Some(s) = args.steps {
+        cfg.steps = s.max(1);
+    }
+    if cfg.particles.iter().chain(&cfg.atoms).any(|&v| v == 0) {
+        bail!("--particles and --atoms must be positive");
+    }
+    if !quiet {
+        eprintln!("bench on {}", ctx.describe());
+    }
+    if args.render {
+        let particles = args.particles.clone().unwrap_or_else(|| vec![1 << 20]);
+        let m = args.atoms.as_ref().and_then(|a| a.first().copied()).unwrap_or(100_000);
+        let size = if args.quick { (320, 180) } else { (1920, 1080) };
+        if let Some(res) = args.mc_res.iter().flatten().find(|r| !(2..=1024).contains(*r)) {
+            bail!("--mc-res {res}: resolutions must be 2..1024");
+        }
+        let mc_res = args.mc_res.clone().unwrap_or_else(|| {
+            if args.quick {
+                vec![32, 64]
+            } else {
+                vec![64, 96, 128, 256, 512]
+            }
+        });
+        let rows = metasurf_gpu::bench::run_render(
+            &ctx,
+            &particles,
+            m,
+            size,
+            &mc_res,
+            20,
+            args.steps.unwrap_or(10),
+            |l| {
+                if !quiet {
+                    eprintln!("{l}");
+                }
+            },
+        )
+        .context("running the render benchmark")?;
+        let text = if args.json {
+            serde_json::to_string_pretty(&rows)? + "\n"
+        } else {
+            metasurf_gpu::bench::render_markdown(&ctx.describe(), &rows)
+        };
+        match &args.output {
+            Some(path) => {
+                std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
+            }
+            None => print!("{text}"),
+        }
+        return Ok(());
+    }
+    let report = metasurf_gpu::bench::run(&ctx, &cfg, |line| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    })
+    .context("running the benchmark")?;
+    if let Some(path) = &args.save_json {
+        let json = serde_json::to_string_pretty(&report)?;
+        std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let text = if args.json {
+        serde_json::to_string_pretty(&report)? + "\n"
+    } else {
+        metasurf_gpu::bench::markdown(&report)
+    };
+    match &args.output {
+        Some(path) => {
+            std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
+        }
+        None => print!("{text}"),
+    }
+    Ok(())
+}

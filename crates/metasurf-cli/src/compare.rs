@@ -1,0 +1,174 @@
+//! `metasurf compare`: one scene by every method from the same view, each scored against the
+//! ray-traced exact field (FLIP, PSNR, holes) with its GPU time, and one picture of them all.
+//!
+//! How it works: the scene is stepped on the GPU through `--warmup`, then rendered once per
+//! method: the points by every splat back end (the ones not chosen by `--splats` give table rows
+//! only), marching cubes at each `--mc-res`, and the ray tracer, whose image and coverage mask
+//! are the reference. The picture has the images in a row with each one's FLIP error map below.
+
+use crate::args::{parse_size, scene_camera, LookArgs, SourceArgs};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::ProgressBar;
+use metasurf_gpu::sim::GpuSimulation;
+use metasurf_gpu::{GpuContext, GpuOptions};
+use serde::Serialize;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    #[command(flatten)]
+    source: SourceArgs,
+    #[command(flatten)]
+    look: LookArgs,
+    /// Image size WxH (each panel).
+    #[arg(long, default_value = "512x512", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Simulated seconds before the picture.
+    #[arg(long, default_value_t = 1.5)]
+    warmup: f64,
+    /// Marching-cubes resolutions to compare (cells along the longest axis).
+    #[arg(long, value_delimiter = ',', default_value = "64,128,256")]
+    mc_res: Vec<u32>,
+    /// The PNG: points | marching cubes (each resolution) | ray traced, and below each its FLIP
+    /// error map against the ray-traced image.
+    #[arg(short, long, default_value = "compare.png")]
+    output: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct CompareRow {
+    method: String,
+    flip_mean: f32,
+    psnr_db: f64,
+    /// Pixels where the ray tracer finds the surface and this method does not, in %.
+    holes_pct: f64,
+    gpu_ms: Option<f64>,
+}
+
+pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
+    use metasurf_gpu::render::{
+        flip_map, flip_mean, hole_fraction, psnr, Image, Method, Renderer, MASK,
+    };
+    if !(args.warmup >= 0.0) {
+        bail!("--warmup must be ≥ 0");
+    }
+    if let Some(res) = args.mc_res.iter().find(|r| !(2..=1024).contains(*r)) {
+        bail!("--mc-res {res}: resolutions must be 2..1024");
+    }
+    let scene = args.source.load(None)?;
+    let label =
+        if args.source.input.is_empty() { args.source.scene.clone() } else { scene.name.clone() };
+    let dt = scene.dt;
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default())
+        .context("building the scene on the GPU")?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new((args.warmup / dt).round() as u64)
+    };
+    for _ in 0..(args.warmup / dt).round() as u64 {
+        sim.step().context("GPU step")?;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    sim.prepare_render()?;
+    let (lo, hi) = sim.sim.atoms().bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
+    let cam = scene_camera(&sim.sim.scene, lo, hi);
+    let (w, h) = args.size;
+    let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
+    args.look.apply(&mut r, &sim.sim.scene);
+    let gpu_ms = |r: &Renderer| {
+        (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
+    };
+    let truth_mask = r.render(&sim.gpu, &cam, Method::Raytrace, MASK)?;
+    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0)?;
+    let truth_ms = gpu_ms(&r);
+    let holes = |r: &mut Renderer, m: Method| -> Result<f64> {
+        Ok(100.0 * hole_fraction(&truth_mask, &r.render(&sim.gpu, &cam, m, MASK)?)?)
+    };
+    let mut rows = Vec::new();
+    let (mut images, mut maps) = (Vec::new(), Vec::new());
+    // The other splat back ends first: table rows only.
+    for b in metasurf_gpu::render::SplatBackend::ALL.into_iter().filter(|b| *b != args.look.splats)
+    {
+        r.backend = b;
+        let holes_pct = holes(&mut r, Method::Points)?;
+        let img = r.render(&sim.gpu, &cam, Method::Points, 0)?;
+        rows.push(CompareRow {
+            method: format!("points ({})", b.name()),
+            flip_mean: flip_mean(&truth, &img)?,
+            psnr_db: psnr(&truth, &img),
+            holes_pct,
+            gpu_ms: gpu_ms(&r),
+        });
+    }
+    r.backend = args.look.splats;
+    let mut methods = vec![Method::Points];
+    methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
+    for m in methods {
+        let holes_pct = holes(&mut r, m)?;
+        let img = r.render(&sim.gpu, &cam, m, 0)?;
+        rows.push(CompareRow {
+            method: if m == Method::Points {
+                format!("points ({})", args.look.splats.name())
+            } else {
+                m.label()
+            },
+            flip_mean: flip_mean(&truth, &img)?,
+            psnr_db: psnr(&truth, &img),
+            holes_pct,
+            gpu_ms: gpu_ms(&r),
+        });
+        maps.push(flip_map(&truth, &img)?);
+        images.push(img);
+    }
+    rows.push(CompareRow {
+        method: "raytrace".into(),
+        flip_mean: 0.0,
+        psnr_db: f64::INFINITY,
+        holes_pct: 0.0,
+        gpu_ms: truth_ms,
+    });
+    maps.push(Image { width: w, height: h, rgba: [0, 0, 0, 255].repeat((w * h) as usize) });
+    images.push(truth);
+    let top = Image::side_by_side(&images.iter().collect::<Vec<_>>())?;
+    let bottom = Image::side_by_side(&maps.iter().collect::<Vec<_>>())?;
+    let side = Image::stacked(&[&top, &bottom])?;
+    side.save_png(&args.output).with_context(|| format!("writing {}", args.output.display()))?;
+    if args.json {
+        let v = serde_json::json!({
+            "scene": label, "size": [w, h], "device": ctx.describe(), "rows": rows,
+            "image": args.output,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "scene {} at {w}x{h} on {}; reference: the ray-traced exact field",
+            label,
+            ctx.describe()
+        );
+        println!(
+            "{:<17} {:>10} {:>10} {:>8} {:>12}",
+            "method", "FLIP mean", "PSNR dB", "holes %", "GPU ms"
+        );
+        for row in &rows {
+            let ms = row.gpu_ms.map_or("-".to_string(), |v| format!("{v:.3}"));
+            println!(
+                "{:<17} {:>10.4} {:>10.1} {:>8.3} {:>12}",
+                row.method, row.flip_mean, row.psnr_db, row.holes_pct, ms
+            );
+        }
+        let order: Vec<&str> = rows.iter().skip(2).map(|r| r.method.as_str()).collect();
+        println!(
+            "wrote {} (top: {}; below each: its FLIP error against the ray-traced image)",
+            args.output.display(),
+            order.join(" | ")
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,179 @@
+//! `metasurf render`: one PNG, a numbered PNG sequence or an MP4 of a scene, drawn by the
+//! chapter's splats (points), marching cubes of the field, or the ray-traced exact field.
+//!
+//! How it works: the scene is stepped on the GPU; after `--warmup` simulated seconds, and then
+//! every `--frame-interval`, the renderer draws the current particles (or atom grid) from the
+//! scene's camera, or `--eye`/`--target`, and the image is saved as `-o`, whose `%04d` takes the
+//! frame number. For `.mp4` the frames go to a temporary folder and through ffmpeg.
+
+use crate::args::{parse_size, scene_camera, LookArgs, SourceArgs};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use metasurf_gpu::sim::GpuSimulation;
+use metasurf_gpu::{GpuContext, GpuOptions};
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    source: SourceArgs,
+    #[command(flatten)]
+    look: LookArgs,
+    /// points (the chapter's splats), raytrace (the exact field, ground truth) or mc (marching
+    /// cubes of the field at --mc-res).
+    #[arg(long, value_parser = ["points", "raytrace", "mc"], default_value = "points")]
+    method: String,
+    /// Marching-cubes cells along the longest axis of the atoms' bounds.
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(2..=1024))]
+    mc_res: u32,
+    /// Image size WxH.
+    #[arg(long, default_value = "512x512", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Simulated seconds before the first frame (the particles start on spheres around the atoms
+    /// and need about a second to spread over the surface).
+    #[arg(long, default_value_t = 1.5)]
+    warmup: f64,
+    /// Frames to render, one per 1/fps-of-output seconds of simulation (--frame-interval).
+    #[arg(long, default_value_t = 1)]
+    frames: u32,
+    /// Simulated seconds between frames.
+    #[arg(long, default_value_t = 1.0 / 30.0)]
+    frame_interval: f64,
+    /// Camera position (x,y,z); default: framing the atoms from above and in front.
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    eye: Option<Vec<f64>>,
+    /// Point the camera looks at (x,y,z); default: the atoms' centre.
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    target: Option<Vec<f64>>,
+    /// Override the number of surface particles.
+    #[arg(long)]
+    particles: Option<usize>,
+    /// Output PNG; for several frames a pattern with %04d (e.g. out_%04d.png).
+    #[arg(short, long, default_value = "metasurf.png")]
+    output: PathBuf,
+}
+
+pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
+    let out_ext = args.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_lowercase();
+    let mp4 = out_ext == "mp4";
+    if !mp4 && out_ext != "png" {
+        bail!("{}: write .png (one frame, or a %04d pattern) or .mp4", args.output.display());
+    }
+    // MP4: frames go to a temporary folder as PNGs, then through ffmpeg.
+    let ffmpeg_ok = || {
+        std::process::Command::new("ffmpeg")
+            .arg("-version")
+            .output()
+            .map(|o| o.status.success())
+            .unwrap_or(false)
+    };
+    if mp4 && !ffmpeg_ok() {
+        bail!(
+            "{}: writing MP4 needs ffmpeg on the PATH (apt-get install ffmpeg); or write PNG frames with -o out_%04d.png",
+            args.output.display()
+        );
+    }
+    let tmp = std::env::temp_dir().join(format!("metasurf-frames-{}", std::process::id()));
+    let frames_pattern = if mp4 {
+        std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        tmp.join("frame_%04d.png")
+    } else {
+        args.output.clone()
+    };
+    if !(args.warmup >= 0.0) || !(args.frame_interval > 0.0) {
+        bail!("--warmup must be ≥ 0 and --frame-interval > 0");
+    }
+    frame_path(&frames_pattern, 0, args.frames)?;
+    let mut scene = args.source.load(args.particles)?;
+    if let Some(n) = args.particles {
+        scene.surface = scene.surface.with_count(n.max(1));
+    }
+    let method = match args.method.as_str() {
+        "raytrace" => metasurf_gpu::render::Method::Raytrace,
+        "mc" => metasurf_gpu::render::Method::Mc(args.mc_res),
+        _ => metasurf_gpu::render::Method::Points,
+    };
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let dt = scene.dt;
+    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default())
+        .context("building the scene on the GPU")?;
+    let (w, h) = args.size;
+    let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.gpu, w, h)?;
+    args.look.apply(&mut renderer, &sim.sim.scene);
+    let warm = (args.warmup / dt).round() as u64;
+    let every = ((args.frame_interval / dt).round() as u64).max(1);
+    let total = warm + every * args.frames.saturating_sub(1) as u64;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut written = 0u32;
+    for s in 0..=total {
+        if s > 0 {
+            sim.step().context("GPU step")?;
+            bar.inc(1);
+        }
+        if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
+            sim.prepare_render()?;
+            let atoms = sim.sim.atoms();
+            let (lo, hi) = atoms.bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
+            let mut cam = scene_camera(&sim.sim.scene, lo, hi);
+            if let Some(e) = &args.eye {
+                cam.eye = glam::DVec3::new(e[0], e[1], e[2]);
+            }
+            if let Some(t) = &args.target {
+                cam.target = glam::DVec3::new(t[0], t[1], t[2]);
+            }
+            let img = renderer.render(&sim.gpu, &cam, method, 0)?;
+            let path = frame_path(&frames_pattern, written, args.frames)?;
+            img.save_png(&path).with_context(|| format!("writing {}", path.display()))?;
+            written += 1;
+            bar.set_message(format!("{} frames", written));
+        }
+    }
+    bar.finish_and_clear();
+    if mp4 {
+        let fps = format!("{}", 1.0 / args.frame_interval);
+        let status = std::process::Command::new("ffmpeg")
+            .args(["-y", "-loglevel", "error", "-framerate", &fps, "-i"])
+            .arg(tmp.join("frame_%04d.png"))
+            .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p"])
+            .arg(&args.output)
+            .status()
+            .context("running ffmpeg")?;
+        std::fs::remove_dir_all(&tmp).ok();
+        if !status.success() {
+            bail!("ffmpeg failed ({status}) writing {}", args.output.display());
+        }
+    }
+    if !quiet {
+        let times: Vec<String> =
+            renderer.last_times.iter().map(|(n, ms)| format!("{n} {ms:.3} ms")).collect();
+        eprintln!(
+            "{} frame(s) by {} at {w}x{h} on {} → {}{}",
+            written,
+            method.label(),
+            ctx.describe(),
+            args.output.display(),
+            if times.is_empty() { String::new() } else { format!(" (GPU: {})", times.join(", ")) }
+        );
+    }
+    Ok(())
+}
+
+fn frame_path(pattern: &Path, k: u32, frames: u32) -> Result<PathBuf> {
+    let s = pattern.to_string_lossy();
+    if s.contains("%04d") {
+        Ok(PathBuf::from(s.replace("%04d", &format!("{k:04}"))))
+    } else if frames > 1 {
+        bail!("{} renders {frames} frames: give a pattern with %04d", pattern.display())
+    } else {
+        Ok(pattern.to_path_buf())
+    }
+}

@@ -1,0 +1,356 @@
+//! `metasurf simulate`: a scene run on the CPU reference (or the GPU solver with `--gpu`), with
+//! the surface-quality metrics (adherence, holes, uniformity, ...) reported over simulated time.
+//!
+//! How it works: the scene is adjusted by the flags and stepped by a [`Runner`]; every
+//! `--frame-interval` (and at the last step) the particles are measured into a [`Frame`], and
+//! with `--export` written as PLY files beside `params.json`, which together suffice to recompute
+//! the metrics independently. At the end the frames go to `-o` or standard output as a table or
+//! one JSON [`Report`].
+
+use crate::args::{parse_lookup, parse_structure, SourceArgs};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use metasurf_core::atoms::AtomLookup;
+use metasurf_core::metrics::Metrics;
+use metasurf_core::ply::{rows_vec2, write_ply};
+use metasurf_core::scene::Scene;
+use metasurf_core::sim::Simulation;
+use metasurf_gpu::sim::GpuSimulation;
+use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions, NeighbourSearch};
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    source: SourceArgs,
+    /// Number of steps to run.
+    #[arg(long, conflicts_with = "seconds", help_heading = "Duration")]
+    steps: Option<u64>,
+    /// Simulated seconds to run (default 3, or the length of the --input sequence).
+    #[arg(long, help_heading = "Duration")]
+    seconds: Option<f64>,
+    /// Seconds of simulated time between reported frames.
+    #[arg(long, default_value_t = 0.1, help_heading = "Duration")]
+    frame_interval: f64,
+    /// Turn global dispersion (§7.4) off: repulsion alone spreads the particles.
+    #[arg(long, help_heading = "Method")]
+    no_dispersion: bool,
+    /// Fill holes every S seconds: uncovered points of the true surface get the densest particles
+    /// (an extension for surfaces that split off; 0 = off, the scene's setting by default).
+    #[arg(long, value_name = "S", help_heading = "Method")]
+    fill_interval: Option<f64>,
+    /// Override the number of surface particles (the spacing scales to cover the same area).
+    #[arg(long, help_heading = "Method")]
+    particles: Option<usize>,
+    /// Atom lookup: inverted (the chapter's), traditional or brute-force.
+    #[arg(long, value_parser = parse_lookup, help_heading = "Method")]
+    lookup: Option<AtomLookup>,
+    /// Print one JSON object instead of a table.
+    #[arg(long, help_heading = "Output")]
+    json: bool,
+    /// Write the table or JSON to this file instead of standard output.
+    #[arg(short, long, value_name = "FILE", help_heading = "Output")]
+    output: Option<PathBuf>,
+    /// Write surface_NNNN.ply, atoms_NNNN.ply per frame and params.json into this folder.
+    #[arg(long, value_name = "DIR", help_heading = "Output")]
+    export: Option<PathBuf>,
+    /// Step the surface particles on the GPU (wgpu; lavapipe where there is no GPU).
+    #[arg(long, help_heading = "GPU")]
+    gpu: bool,
+    /// GPU atom structure: grid (built on the GPU), inverted-hash (the chapter's, built on the
+    /// CPU and uploaded) or traditional-hash.
+    #[arg(long, value_parser = parse_structure, default_value = "grid", help_heading = "GPU")]
+    atoms: AtomStructure,
+    /// GPU neighbour search for σ and the repulsion force: grid (exact) or raster (the chapter's
+    /// two-pass method, which loses hidden particles).
+    #[arg(long, value_parser = ["grid", "raster"], default_value = "grid", help_heading = "GPU")]
+    neighbours: String,
+    /// Viewport of the raster neighbour search (pixels per side).
+    #[arg(long, default_value_t = 1024, help_heading = "GPU")]
+    raster_size: u32,
+}
+
+pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
+    if args.particles == Some(0) {
+        bail!("--particles must be at least 1");
+    }
+    let mut scene = args.source.load(args.particles)?;
+    if args.no_dispersion {
+        scene.surface.dispersion = false;
+    }
+    if let Some(n) = args.particles {
+        scene.surface = scene.surface.with_count(n);
+    }
+    if let Some(f) = args.fill_interval {
+        if !(f >= 0.0) {
+            bail!("--fill-interval must be zero or positive");
+        }
+        scene.surface.fill_interval = f;
+    }
+    if let Some(l) = args.lookup {
+        scene.lookup = l;
+    }
+    if !(args.frame_interval > 0.0) {
+        bail!("--frame-interval must be positive");
+    }
+    let steps = match (args.steps, args.seconds) {
+        (Some(n), _) => n,
+        (None, Some(s)) if s >= 0.0 && s.is_finite() => (s / scene.dt).round() as u64,
+        (None, Some(s)) => bail!("--seconds must be a non-negative number, got {s}"),
+        (None, None) => match &scene.files {
+            Some(f) => ((f.paths.len() - 1) as f64 / f.fps / scene.dt).round() as u64,
+            None => (3.0 / scene.dt).round() as u64,
+        },
+    };
+    let every = ((args.frame_interval / scene.dt).round() as u64).max(1);
+    if let Some(dir) = &args.export {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let path = dir.join("params.json");
+        let json = serde_json::to_string_pretty(&Params::of(&scene))?;
+        std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if verbose {
+        eprintln!("{}", serde_json::to_string_pretty(&Params::of(&scene))?);
+    }
+    let (mut runner, device) = if args.gpu {
+        let ctx = GpuContext::new().context("opening the GPU")?;
+        let neighbours = match args.neighbours.as_str() {
+            "raster" => NeighbourSearch::Raster { size: args.raster_size.clamp(16, 8192) },
+            _ => NeighbourSearch::Grid,
+        };
+        let options = GpuOptions { atoms: args.atoms, neighbours, timing: false };
+        let device = format!("{} [{} / {}]", ctx.describe(), args.atoms.name(), neighbours.name());
+        let g =
+            GpuSimulation::new(scene, &ctx, options).context("building the scene on the GPU")?;
+        (Runner::Gpu(Box::new(g)), device)
+    } else {
+        let sim = Simulation::new(scene).context("building the scene")?;
+        (Runner::Cpu(Box::new(sim)), "cpu".to_string())
+    };
+    if verbose {
+        eprintln!("surface particles on: {device}");
+    }
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(steps), ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut frames = Vec::new();
+    let record = |sim: &Simulation, frames: &mut Vec<Frame>| -> Result<()> {
+        let frame = Frame {
+            t: sim.time,
+            step: sim.steps,
+            metrics: sim.metrics(),
+            dispersed: sim.dispersed_total,
+            rescued: sim.rescued_total,
+            filled: sim.filled_total,
+            hash_build_ms: sim.last_hash.map(|h| h.build_time.as_secs_f64() * 1e3),
+            hash_pool_size: sim.last_hash.map(|h| h.pool_size),
+            hash_mean_bucket: sim.last_hash.map(|h| h.mean_bucket_len),
+        };
+        if let Some(dir) = &args.export {
+            export_frame(dir, frames.len(), sim)?;
+        }
+        frames.push(frame);
+        Ok(())
+    };
+    record(runner.sim()?, &mut frames)?;
+    for s in 1..=steps {
+        runner.step()?;
+        if s % every == 0 || s == steps {
+            record(runner.sim()?, &mut frames)?;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let mut out: Box<dyn Write> = match &args.output {
+        Some(path) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+        )),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let sim = runner.sim()?;
+    if args.json {
+        let report = Report {
+            scene: &sim.scene.name,
+            device: &device,
+            params: Params::of(&sim.scene),
+            frames: &frames,
+        };
+        serde_json::to_writer(&mut out, &report)?;
+        writeln!(out)?;
+    } else {
+        writeln!(out, "surface particles on: {device}")?;
+        print_table(&mut out, sim, &frames)?;
+    }
+    out.flush().context("writing the output")?;
+    Ok(())
+}
+
+/// The CPU reference or the GPU solver, behind one `step`.
+enum Runner {
+    Cpu(Box<Simulation>),
+    Gpu(Box<GpuSimulation>),
+}
+
+impl Runner {
+    fn step(&mut self) -> Result<()> {
+        match self {
+            Self::Cpu(s) => s.step(),
+            Self::Gpu(g) => g.step().context("GPU step")?,
+        }
+        Ok(())
+    }
+
+    /// The simulation with its particles up to date (the GPU path reads them back).
+    fn sim(&mut self) -> Result<&Simulation> {
+        match self {
+            Self::Cpu(s) => Ok(s),
+            Self::Gpu(g) => {
+                g.sync().context("reading the particles back from the GPU")?;
+                Ok(&g.sim)
+            }
+        }
+    }
+}
+
+/// The derived quantities needed to recompute the field and the metrics from exported files.
+#[derive(Serialize)]
+struct Params<'a> {
+    scene: &'a Scene,
+    h_a: f64,
+    s_a: f64,
+    iso: f64,
+    h_p: f64,
+    s_p: f64,
+    splat_radius: f64,
+    dispersion_threshold: f64,
+    dt: f64,
+    kernel_atoms: &'static str,
+    kernel_particles: &'static str,
+}
+
+impl<'a> Params<'a> {
+    fn of(scene: &'a Scene) -> Self {
+        let s = &scene.surface;
+        Self {
+            scene,
+            h_a: scene.field.h_a,
+            s_a: scene.field.s_a,
+            iso: scene.field.iso,
+            h_p: s.h_p(),
+            s_p: s.s_p(),
+            splat_radius: s.splat_radius(),
+            dispersion_threshold: s.dispersion_threshold(),
+            dt: scene.dt,
+            kernel_atoms: "poly6: F = s_a * sum 315/(64 pi h_a^9) (h_a^2 - r^2)^3",
+            kernel_particles: "spiky: sigma = s_p * sum 15/(pi h_p^6) (h_p - r)^3",
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Frame {
+    t: f64,
+    step: u64,
+    #[serde(flatten)]
+    metrics: Metrics,
+    dispersed: u64,
+    rescued: u64,
+    filled: u64,
+    /// Last atom-hash construction: time (ms), pool size, mean bucket length.
+    hash_build_ms: Option<f64>,
+    hash_pool_size: Option<usize>,
+    hash_mean_bucket: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    scene: &'a str,
+    /// "cpu", or the GPU adapter with the atom structure and neighbour search.
+    device: &'a str,
+    params: Params<'a>,
+    frames: &'a [Frame],
+}
+
+fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Result<()> {
+    let s = &sim.scene;
+    writeln!(
+        out,
+        "scene {}: {} atoms, {} surface particles, h_a {}, h_p {:.4}, splat radius {:.4}, dispersion {}",
+        s.name,
+        sim.atoms().len(),
+        s.surface.count,
+        s.field.h_a,
+        s.surface.h_p(),
+        s.surface.splat_radius(),
+        if s.surface.dispersion { "on" } else { "off" }
+    )?;
+    writeln!(
+        out,
+        "{:>7} {:>7} {:>13} {:>13} {:>9} {:>8} {:>7} {:>10} {:>9} {:>9}",
+        "t [s]",
+        "count",
+        "adh rms [ha]",
+        "adh max [ha]",
+        "holes %",
+        "nn cv",
+        "off",
+        "dispersed",
+        "rescued",
+        "area"
+    )?;
+    for f in frames {
+        let m = &f.metrics;
+        writeln!(
+            out,
+            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>8.4} {:>7} {:>10} {:>9} {:>9.4}",
+            f.t,
+            m.count,
+            m.adherence_rms,
+            m.adherence_max,
+            100.0 * m.hole_fraction,
+            m.uniformity_cv,
+            m.off_surface,
+            f.dispersed,
+            f.rescued,
+            m.area
+        )?;
+    }
+    if let Some(h) = sim.last_hash {
+        writeln!(
+            out,
+            "atom lookup {:?}: last build {:.2} ms, pool {} elements, {:.1} per occupied bucket",
+            s.lookup,
+            h.build_time.as_secs_f64() * 1e3,
+            h.pool_size,
+            h.mean_bucket_len
+        )?;
+    }
+    Ok(())
+}
+
+fn export_frame(dir: &Path, k: usize, sim: &Simulation) -> Result<()> {
+    let surf = &sim.surface;
+    let path = dir.join(format!("surface_{k:04}.ply"));
+    let rows = rows_vec2(&surf.pos, &surf.normal, Some(&surf.sigma));
+    let file =
+        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    write_ply(std::io::BufWriter::new(file), &["x", "y", "z", "nx", "ny", "nz", "density"], &rows)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let atoms = sim.atoms();
+    let path = dir.join(format!("atoms_{k:04}.ply"));
+    let rows = rows_vec2(&atoms.pos, &atoms.vel, None);
+    let file =
+        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    write_ply(std::io::BufWriter::new(file), &["x", "y", "z", "vx", "vy", "vz"], &rows)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
