@@ -1,6 +1,7 @@
 //! What several subcommands share: where the atoms come from ([`SourceArgs`], flattened into
 //! simulate, render and compare), how they are drawn ([`LookArgs`], render and compare), the value
-//! parsers of the command line, and the camera render and compare start from.
+//! parsers of the command line and the `--mc-res` check, and the setup that follows from them
+//! (the scene on the GPU, the camera).
 //!
 //! How it works: each struct is a clap `Args` group that a subcommand's own argument struct
 //! includes with `#[command(flatten)]`; the value parsers check a flag's text when clap reads it,
@@ -10,8 +11,10 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use metasurf_core::atoms::AtomLookup;
 use metasurf_core::scene::{Scene, DEFAULT_SCENE};
+use metasurf_core::sim::Simulation;
 use metasurf_gpu::render::{Camera, Renderer, SplatBackend};
-use metasurf_gpu::AtomStructure;
+use metasurf_gpu::sim::GpuSimulation;
+use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions};
 use std::path::{Path, PathBuf};
 
 /// Where the atoms come from (simulate, render, compare): a scene, or particle files.
@@ -34,29 +37,25 @@ pub struct SourceArgs {
 }
 
 impl SourceArgs {
+    /// A built-in or TOML scene, or one made from particle files. `particles` overrides the
+    /// number of surface particles (the spacing scales to cover the same area; 0 counts as 1).
     pub fn load(&self, particles: Option<usize>) -> Result<Scene> {
-        load_scene(&self.scene, &self.input, self.fps, self.smoothing, particles)
+        let mut scene = if self.input.is_empty() {
+            Scene::load(&self.scene).context("loading the scene")?
+        } else {
+            if !(self.fps > 0.0) || !(self.smoothing > 0.0) {
+                bail!("--fps and --smoothing must be positive");
+            }
+            let mut paths = self.input.clone();
+            paths.sort_by_key(|p| natural_key(p));
+            Scene::from_files(paths, self.fps, particles.unwrap_or(8192), self.smoothing)
+                .context("reading the input files")?
+        };
+        if let Some(n) = particles {
+            scene.surface = scene.surface.with_count(n.max(1));
+        }
+        Ok(scene)
     }
-}
-
-/// A built-in or TOML scene, or one made from particle files.
-fn load_scene(
-    name: &str,
-    input: &[PathBuf],
-    fps: f64,
-    smoothing: f64,
-    particles: Option<usize>,
-) -> Result<Scene> {
-    if input.is_empty() {
-        return Scene::load(name).context("loading the scene");
-    }
-    if !(fps > 0.0) || !(smoothing > 0.0) {
-        bail!("--fps and --smoothing must be positive");
-    }
-    let mut paths = input.to_vec();
-    paths.sort_by_key(|p| natural_key(p));
-    Scene::from_files(paths, fps, particles.unwrap_or(8192), smoothing)
-        .context("reading the input files")
 }
 
 /// Sort key that orders `frame_2` before `frame_10`: the text with every digit run replaced by
@@ -106,16 +105,34 @@ impl LookArgs {
     }
 }
 
-/// The scene file's `[camera]`, else a view framing the atoms' bounds.
-pub fn scene_camera(scene: &Scene, lo: glam::DVec3, hi: glam::DVec3) -> Camera {
-    match &scene.camera {
+/// The scene on the GPU (simulate --gpu, render, compare), with the context it runs on.
+pub fn gpu_simulation(scene: Scene, options: GpuOptions) -> Result<(GpuContext, GpuSimulation)> {
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let sim = GpuSimulation::new(scene, &ctx, options).context("building the scene on the GPU")?;
+    Ok((ctx, sim))
+}
+
+/// The scene file's `[camera]`, else a view framing the atoms' bounds (render, compare).
+pub fn scene_camera(sim: &Simulation) -> Camera {
+    match &sim.scene.camera {
         Some(c) => Camera {
             eye: glam::DVec3::from_array(c.eye),
             target: glam::DVec3::from_array(c.target),
             fov_y_deg: c.fov_y_degrees,
         },
-        None => Camera::framing(lo, hi),
+        None => {
+            let (lo, hi) = sim.atoms().bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
+            Camera::framing(lo, hi)
+        }
     }
+}
+
+/// The marching-cubes resolutions of bench --render and compare, checked at run time.
+pub fn check_mc_res(res: &[u32]) -> Result<()> {
+    if let Some(res) = res.iter().find(|r| !(2..=1024).contains(*r)) {
+        bail!("--mc-res {res}: resolutions must be 2..1024");
+    }
+    Ok(())
 }
 
 pub fn parse_factor(s: &str) -> Result<f64, String> {

@@ -6,9 +6,12 @@
 //! `metasurf_gpu::bench` runs the configurations, reporting progress lines on standard error,
 //! and returns rows that this prints as Markdown tables or JSON.
 
+use crate::args::check_mc_res;
+use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use metasurf_gpu::GpuContext;
+use serde::Serialize;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -64,6 +67,11 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
     if cfg.particles.iter().chain(&cfg.atoms).any(|&v| v == 0) {
         bail!("--particles and --atoms must be positive");
     }
+    let log = |line: &str| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    };
     if !quiet {
         eprintln!("bench on {}", ctx.describe());
     }
@@ -71,9 +79,7 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
         let particles = args.particles.clone().unwrap_or_else(|| vec![1 << 20]);
         let m = args.atoms.as_ref().and_then(|a| a.first().copied()).unwrap_or(100_000);
         let size = if args.quick { (320, 180) } else { (1920, 1080) };
-        if let Some(res) = args.mc_res.iter().flatten().find(|r| !(2..=1024).contains(*r)) {
-            bail!("--mc-res {res}: resolutions must be 2..1024");
-        }
+        check_mc_res(args.mc_res.as_deref().unwrap_or_default())?;
         let mc_res = args.mc_res.clone().unwrap_or_else(|| {
             if args.quick {
                 vec![32, 64]
@@ -89,46 +95,27 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
             &mc_res,
             20,
             args.steps.unwrap_or(10),
-            |l| {
-                if !quiet {
-                    eprintln!("{l}");
-                }
-            },
+            log,
         )
         .context("running the render benchmark")?;
-        let text = if args.json {
-            serde_json::to_string_pretty(&rows)? + "\n"
-        } else {
+        return write_report(&args, &rows, || {
             metasurf_gpu::bench::render_markdown(&ctx.describe(), &rows)
-        };
-        match &args.output {
-            Some(path) => {
-                std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
-            }
-            None => print!("{text}"),
-        }
-        return Ok(());
+        });
     }
-    let report = metasurf_gpu::bench::run(&ctx, &cfg, |line| {
-        if !quiet {
-            eprintln!("{line}");
-        }
-    })
-    .context("running the benchmark")?;
+    let report = metasurf_gpu::bench::run(&ctx, &cfg, log).context("running the benchmark")?;
     if let Some(path) = &args.save_json {
-        let json = serde_json::to_string_pretty(&report)?;
-        std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+        output::write_file(path, serde_json::to_string_pretty(&report)?)?;
     }
-    let text = if args.json {
-        serde_json::to_string_pretty(&report)? + "\n"
-    } else {
-        metasurf_gpu::bench::markdown(&report)
-    };
-    match &args.output {
-        Some(path) => {
-            std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
-        }
-        None => print!("{text}"),
-    }
-    Ok(())
+    write_report(&args, &report, || metasurf_gpu::bench::markdown(&report))
+}
+
+/// The report as JSON (`--json`) or as the Markdown that `markdown` makes, to `-o` or standard
+/// output.
+fn write_report<T: Serialize>(
+    args: &BenchArgs,
+    report: &T,
+    markdown: impl FnOnce() -> String,
+) -> Result<()> {
+    let text = if args.json { serde_json::to_string_pretty(report)? + "\n" } else { markdown() };
+    output::write_or_print(args.output.as_deref(), &text)
 }

@@ -6,12 +6,11 @@
 //! only), marching cubes at each `--mc-res`, and the ray tracer, whose image and coverage mask
 //! are the reference. The picture has the images in a row with each one's FLIP error map below.
 
-use crate::args::{parse_size, scene_camera, LookArgs, SourceArgs};
+use crate::args::{check_mc_res, gpu_simulation, parse_size, scene_camera, LookArgs, SourceArgs};
+use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use indicatif::ProgressBar;
-use metasurf_gpu::sim::GpuSimulation;
-use metasurf_gpu::{GpuContext, GpuOptions};
+use metasurf_gpu::GpuOptions;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -51,34 +50,25 @@ struct CompareRow {
 
 pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     use metasurf_gpu::render::{
-        flip_map, flip_mean, hole_fraction, psnr, Image, Method, Renderer, MASK,
+        flip_map, flip_mean, hole_fraction, psnr, Image, Method, Renderer, SplatBackend, MASK,
     };
     if !(args.warmup >= 0.0) {
         bail!("--warmup must be ≥ 0");
     }
-    if let Some(res) = args.mc_res.iter().find(|r| !(2..=1024).contains(*r)) {
-        bail!("--mc-res {res}: resolutions must be 2..1024");
-    }
+    check_mc_res(&args.mc_res)?;
     let scene = args.source.load(None)?;
     let label =
         if args.source.input.is_empty() { args.source.scene.clone() } else { scene.name.clone() };
-    let dt = scene.dt;
-    let ctx = GpuContext::new().context("opening the GPU")?;
-    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default())
-        .context("building the scene on the GPU")?;
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new((args.warmup / dt).round() as u64)
-    };
-    for _ in 0..(args.warmup / dt).round() as u64 {
+    let warm = (args.warmup / scene.dt).round() as u64;
+    let (ctx, mut sim) = gpu_simulation(scene, GpuOptions::default())?;
+    let bar = output::progress(warm, quiet);
+    for _ in 0..warm {
         sim.step().context("GPU step")?;
         bar.inc(1);
     }
     bar.finish_and_clear();
     sim.prepare_render()?;
-    let (lo, hi) = sim.sim.atoms().bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
-    let cam = scene_camera(&sim.sim.scene, lo, hi);
+    let cam = scene_camera(&sim.sim);
     let (w, h) = args.size;
     let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
     args.look.apply(&mut r, &sim.sim.scene);
@@ -88,42 +78,34 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     let truth_mask = r.render(&sim.gpu, &cam, Method::Raytrace, MASK)?;
     let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0)?;
     let truth_ms = gpu_ms(&r);
-    let holes = |r: &mut Renderer, m: Method| -> Result<f64> {
-        Ok(100.0 * hole_fraction(&truth_mask, &r.render(&sim.gpu, &cam, m, MASK)?)?)
+    // One method's row, scored against the ray-traced image, and its image.
+    let measure = |r: &mut Renderer, m: Method| -> Result<(CompareRow, Image)> {
+        let holes_pct = 100.0 * hole_fraction(&truth_mask, &r.render(&sim.gpu, &cam, m, MASK)?)?;
+        let img = r.render(&sim.gpu, &cam, m, 0)?;
+        let method =
+            if m == Method::Points { format!("points ({})", r.backend.name()) } else { m.label() };
+        let row = CompareRow {
+            method,
+            flip_mean: flip_mean(&truth, &img)?,
+            psnr_db: psnr(&truth, &img),
+            holes_pct,
+            gpu_ms: gpu_ms(r),
+        };
+        Ok((row, img))
     };
     let mut rows = Vec::new();
     let (mut images, mut maps) = (Vec::new(), Vec::new());
     // The other splat back ends first: table rows only.
-    for b in metasurf_gpu::render::SplatBackend::ALL.into_iter().filter(|b| *b != args.look.splats)
-    {
+    for b in SplatBackend::ALL.into_iter().filter(|b| *b != args.look.splats) {
         r.backend = b;
-        let holes_pct = holes(&mut r, Method::Points)?;
-        let img = r.render(&sim.gpu, &cam, Method::Points, 0)?;
-        rows.push(CompareRow {
-            method: format!("points ({})", b.name()),
-            flip_mean: flip_mean(&truth, &img)?,
-            psnr_db: psnr(&truth, &img),
-            holes_pct,
-            gpu_ms: gpu_ms(&r),
-        });
+        rows.push(measure(&mut r, Method::Points)?.0);
     }
     r.backend = args.look.splats;
     let mut methods = vec![Method::Points];
     methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
     for m in methods {
-        let holes_pct = holes(&mut r, m)?;
-        let img = r.render(&sim.gpu, &cam, m, 0)?;
-        rows.push(CompareRow {
-            method: if m == Method::Points {
-                format!("points ({})", args.look.splats.name())
-            } else {
-                m.label()
-            },
-            flip_mean: flip_mean(&truth, &img)?,
-            psnr_db: psnr(&truth, &img),
-            holes_pct,
-            gpu_ms: gpu_ms(&r),
-        });
+        let (row, img) = measure(&mut r, m)?;
+        rows.push(row);
         maps.push(flip_map(&truth, &img)?);
         images.push(img);
     }
@@ -139,7 +121,7 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     let top = Image::side_by_side(&images.iter().collect::<Vec<_>>())?;
     let bottom = Image::side_by_side(&maps.iter().collect::<Vec<_>>())?;
     let side = Image::stacked(&[&top, &bottom])?;
-    side.save_png(&args.output).with_context(|| format!("writing {}", args.output.display()))?;
+    output::save_png(&side, &args.output)?;
     if args.json {
         let v = serde_json::json!({
             "scene": label, "size": [w, h], "device": ctx.describe(), "rows": rows,

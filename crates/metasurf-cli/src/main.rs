@@ -10,6 +10,7 @@ mod args;
 mod bench;
 mod compare;
 mod info;
+mod output;
 mod render;
 mod scenes;
 mod simulate;

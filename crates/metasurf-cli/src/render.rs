@@ -6,12 +6,11 @@
 //! scene's camera, or `--eye`/`--target`, and the image is saved as `-o`, whose `%04d` takes the
 //! frame number. For `.mp4` the frames go to a temporary folder and through ffmpeg.
 
-use crate::args::{parse_size, scene_camera, LookArgs, SourceArgs};
+use crate::args::{gpu_simulation, parse_size, scene_camera, LookArgs, SourceArgs};
+use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use metasurf_gpu::sim::GpuSimulation;
-use metasurf_gpu::{GpuContext, GpuOptions};
+use metasurf_gpu::GpuOptions;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -85,34 +84,21 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         bail!("--warmup must be ≥ 0 and --frame-interval > 0");
     }
     frame_path(&frames_pattern, 0, args.frames)?;
-    let mut scene = args.source.load(args.particles)?;
-    if let Some(n) = args.particles {
-        scene.surface = scene.surface.with_count(n.max(1));
-    }
+    let scene = args.source.load(args.particles)?;
     let method = match args.method.as_str() {
         "raytrace" => metasurf_gpu::render::Method::Raytrace,
         "mc" => metasurf_gpu::render::Method::Mc(args.mc_res),
         _ => metasurf_gpu::render::Method::Points,
     };
-    let ctx = GpuContext::new().context("opening the GPU")?;
     let dt = scene.dt;
-    let mut sim = GpuSimulation::new(scene, &ctx, GpuOptions::default())
-        .context("building the scene on the GPU")?;
+    let (ctx, mut sim) = gpu_simulation(scene, GpuOptions::default())?;
     let (w, h) = args.size;
     let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.gpu, w, h)?;
     args.look.apply(&mut renderer, &sim.sim.scene);
     let warm = (args.warmup / dt).round() as u64;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = output::step_progress(total, quiet);
     let mut written = 0u32;
     for s in 0..=total {
         if s > 0 {
@@ -121,9 +107,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         }
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
             sim.prepare_render()?;
-            let atoms = sim.sim.atoms();
-            let (lo, hi) = atoms.bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
-            let mut cam = scene_camera(&sim.sim.scene, lo, hi);
+            let mut cam = scene_camera(&sim.sim);
             if let Some(e) = &args.eye {
                 cam.eye = glam::DVec3::new(e[0], e[1], e[2]);
             }
@@ -132,7 +116,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             }
             let img = renderer.render(&sim.gpu, &cam, method, 0)?;
             let path = frame_path(&frames_pattern, written, args.frames)?;
-            img.save_png(&path).with_context(|| format!("writing {}", path.display()))?;
+            output::save_png(&img, &path)?;
             written += 1;
             bar.set_message(format!("{} frames", written));
         }

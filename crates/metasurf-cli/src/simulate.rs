@@ -7,17 +7,17 @@
 //! the metrics independently. At the end the frames go to `-o` or standard output as a table or
 //! one JSON [`Report`].
 
-use crate::args::{parse_lookup, parse_structure, SourceArgs};
+use crate::args::{gpu_simulation, parse_lookup, parse_structure, SourceArgs};
+use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use metasurf_core::atoms::AtomLookup;
 use metasurf_core::metrics::Metrics;
 use metasurf_core::ply::{rows_vec2, write_ply};
 use metasurf_core::scene::Scene;
 use metasurf_core::sim::Simulation;
 use metasurf_gpu::sim::GpuSimulation;
-use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions, NeighbourSearch};
+use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -81,9 +81,6 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     if args.no_dispersion {
         scene.surface.dispersion = false;
     }
-    if let Some(n) = args.particles {
-        scene.surface = scene.surface.with_count(n);
-    }
     if let Some(f) = args.fill_interval {
         if !(f >= 0.0) {
             bail!("--fill-interval must be zero or positive");
@@ -108,23 +105,20 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     let every = ((args.frame_interval / scene.dt).round() as u64).max(1);
     if let Some(dir) = &args.export {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let path = dir.join("params.json");
         let json = serde_json::to_string_pretty(&Params::of(&scene))?;
-        std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
+        output::write_file(&dir.join("params.json"), json)?;
     }
     if verbose {
         eprintln!("{}", serde_json::to_string_pretty(&Params::of(&scene))?);
     }
     let (mut runner, device) = if args.gpu {
-        let ctx = GpuContext::new().context("opening the GPU")?;
         let neighbours = match args.neighbours.as_str() {
             "raster" => NeighbourSearch::Raster { size: args.raster_size.clamp(16, 8192) },
             _ => NeighbourSearch::Grid,
         };
         let options = GpuOptions { atoms: args.atoms, neighbours, timing: false };
+        let (ctx, g) = gpu_simulation(scene, options)?;
         let device = format!("{} [{} / {}]", ctx.describe(), args.atoms.name(), neighbours.name());
-        let g =
-            GpuSimulation::new(scene, &ctx, options).context("building the scene on the GPU")?;
         (Runner::Gpu(Box::new(g)), device)
     } else {
         let sim = Simulation::new(scene).context("building the scene")?;
@@ -133,15 +127,7 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     if verbose {
         eprintln!("surface particles on: {device}");
     }
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(Some(steps), ProgressDrawTarget::stderr())
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = output::step_progress(steps, quiet);
     let mut frames = Vec::new();
     let record = |sim: &Simulation, frames: &mut Vec<Frame>| -> Result<()> {
         let frame = Frame {
@@ -170,12 +156,7 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let mut out: Box<dyn Write> = match &args.output {
-        Some(path) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
-        )),
-        None => Box::new(std::io::stdout().lock()),
-    };
+    let mut out = output::writer(args.output.as_deref())?;
     let sim = runner.sim()?;
     if args.json {
         let report = Report {
@@ -339,18 +320,19 @@ fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Resu
 
 fn export_frame(dir: &Path, k: usize, sim: &Simulation) -> Result<()> {
     let surf = &sim.surface;
-    let path = dir.join(format!("surface_{k:04}.ply"));
     let rows = rows_vec2(&surf.pos, &surf.normal, Some(&surf.sigma));
-    let file =
-        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-    write_ply(std::io::BufWriter::new(file), &["x", "y", "z", "nx", "ny", "nz", "density"], &rows)
-        .with_context(|| format!("writing {}", path.display()))?;
+    let names = ["x", "y", "z", "nx", "ny", "nz", "density"];
+    write_ply_file(&dir.join(format!("surface_{k:04}.ply")), &names, &rows)?;
     let atoms = sim.atoms();
-    let path = dir.join(format!("atoms_{k:04}.ply"));
     let rows = rows_vec2(&atoms.pos, &atoms.vel, None);
+    let names = ["x", "y", "z", "vx", "vy", "vz"];
+    write_ply_file(&dir.join(format!("atoms_{k:04}.ply")), &names, &rows)
+}
+
+/// One binary PLY file of `rows` with the columns `names`.
+fn write_ply_file(path: &Path, names: &[&str], rows: &[Vec<f64>]) -> Result<()> {
     let file =
-        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-    write_ply(std::io::BufWriter::new(file), &["x", "y", "z", "vx", "vy", "vz"], &rows)
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    write_ply(std::io::BufWriter::new(file), names, rows)
+        .with_context(|| format!("writing {}", path.display()))
 }
