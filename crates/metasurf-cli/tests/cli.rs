@@ -6,10 +6,35 @@ use metasurf_core::field::{Field, FieldParams};
 use metasurf_core::metrics::{adherence, rms_max};
 use metasurf_core::ply::read_ply;
 use metasurf_core::DVec3;
+use std::path::Path;
 use std::process::Command;
 
 fn metasurf(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_metasurf")).args(args).output().expect("runs")
+}
+
+/// A fresh folder for one test's files (remove it at the end).
+fn scratch_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("metasurf-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+/// `render --scene lava` with `extra` flags, quiet, writing `-o out`.
+fn render_lava(extra: &[&str], out: &Path) -> std::process::Output {
+    let mut args = vec!["render", "--scene", "lava"];
+    args.extend(extra);
+    args.extend(["-q", "-o", out.to_str().expect("utf-8 path")]);
+    metasurf(&args)
+}
+
+/// Width and height of a PNG file, after checking its signature: big-endian u32 at bytes 16..24
+/// of the IHDR chunk.
+fn png_size(path: impl AsRef<Path>) -> (u32, u32) {
+    let bytes = std::fs::read(path).expect("the PNG");
+    assert_eq!(&bytes[1..4], b"PNG");
+    let be = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().expect("4 bytes"));
+    (be(16), be(20))
 }
 
 /// `simulate --json` on `lava` with 512 particles, frames every 0.1 s; asserts success.
@@ -98,29 +123,11 @@ fn a_bad_scene_file_is_named_with_its_line() {
 /// gives the same JSON shape as the CPU path; bad render arguments fail with a clear message.
 #[test]
 fn render_writes_a_png_and_gpu_simulate_reports_its_device() {
-    let dir = std::env::temp_dir().join(format!("metasurf-render-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+    let dir = scratch_dir("render");
     let png = dir.join("lava.png");
-    let out = metasurf(&[
-        "render",
-        "--scene",
-        "lava",
-        "--size",
-        "48x32",
-        "--warmup",
-        "0.1",
-        "--particles",
-        "512",
-        "-q",
-        "-o",
-        png.to_str().expect("utf-8 path"),
-    ]);
+    let out = render_lava(&["--size", "48x32", "--warmup", "0.1", "--particles", "512"], &png);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let bytes = std::fs::read(&png).expect("the PNG");
-    assert_eq!(&bytes[1..4], b"PNG");
-    // Width and height are big-endian u32 at bytes 16..24 of the IHDR chunk.
-    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().expect("4 bytes")), 48);
-    assert_eq!(u32::from_be_bytes(bytes[20..24].try_into().expect("4 bytes")), 32);
+    assert_eq!(png_size(&png), (48, 32));
     let v = lava_json("10", &["--gpu"]);
     assert!(v["device"].as_str().expect("device").contains("grid / grid"), "{}", v["device"]);
     assert_eq!(v["frames"][1]["count"], 512);
@@ -141,8 +148,7 @@ fn render_writes_a_png_and_gpu_simulate_reports_its_device() {
 /// two-row picture (images above, FLIP maps below).
 #[test]
 fn render_methods_and_compare_report_every_method() {
-    let dir = std::env::temp_dir().join(format!("metasurf-compare-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+    let dir = scratch_dir("compare");
     let path = |name: &str| dir.join(name).to_str().expect("utf-8 path").to_string();
     let common = ["--scene", "glass", "--size", "40x24", "--warmup", "0.05", "-q"];
     for (extra, name) in [
@@ -156,8 +162,7 @@ fn render_methods_and_compare_report_every_method() {
         args.extend(["-o", &out_path]);
         let out = metasurf(&args);
         assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-        let bytes = std::fs::read(&out_path).expect("the PNG");
-        assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().expect("4 bytes")), 40);
+        assert_eq!(png_size(&out_path).0, 40);
     }
     let png = path("compare.png");
     let mut args = vec!["compare", "--mc-res", "8,16", "--json", "-o", &png];
@@ -180,10 +185,8 @@ fn render_methods_and_compare_report_every_method() {
         let h = r["holes_pct"].as_f64().expect("holes");
         assert!((0.0..=1.0).contains(&f) && (0.0..=100.0).contains(&h), "{r}");
     }
-    let bytes = std::fs::read(&png).expect("the PNG");
     // Points, two marching cubes, ray traced: 4 panels of 40×24, over 2 rows.
-    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().expect("4 bytes")), 160);
-    assert_eq!(u32::from_be_bytes(bytes[20..24].try_into().expect("4 bytes")), 48);
+    assert_eq!(png_size(&png), (160, 48));
     let out = metasurf(&["compare", "--mc-res", "1", "--size", "8x8", "--warmup", "0"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("2..1024"), "{err}");
@@ -194,25 +197,10 @@ fn render_methods_and_compare_report_every_method() {
 /// with a message that names ffmpeg.
 #[test]
 fn render_mp4_uses_ffmpeg_or_says_it_is_missing() {
-    let dir = std::env::temp_dir().join(format!("metasurf-mp4-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+    let dir = scratch_dir("mp4");
     let mp4 = dir.join("lava.mp4");
-    let out = metasurf(&[
-        "render",
-        "--scene",
-        "lava",
-        "--size",
-        "32x32",
-        "--warmup",
-        "0.05",
-        "--frames",
-        "3",
-        "--particles",
-        "256",
-        "-q",
-        "-o",
-        mp4.to_str().expect("utf-8 path"),
-    ]);
+    let extra = ["--size", "32x32", "--warmup", "0.05", "--frames", "3", "--particles", "256"];
+    let out = render_lava(&extra, &mp4);
     let have_ffmpeg =
         Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
     if have_ffmpeg {
