@@ -9,12 +9,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use metasurf_core::atoms::AtomLookup;
 use metasurf_core::scene::{Scene, DEFAULT_SCENE};
 use metasurf_core::sim::Simulation;
 use metasurf_gpu::render::{Camera, Renderer, SplatBackend};
 use metasurf_gpu::sim::GpuSimulation;
-use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions};
+use metasurf_gpu::{GpuContext, GpuOptions};
 use std::path::{Path, PathBuf};
 
 /// Where the atoms come from (simulate, render, compare): a scene, or particle files.
@@ -86,7 +85,7 @@ pub struct LookArgs {
     /// Splat back end of the points: tiled (compute, screen tiles in workgroup memory), atomic
     /// (compute, one thread per splat with global atomics) or raster (hardware quads and blending,
     /// the chapter's way).
-    #[arg(long, value_parser = parse_backend, default_value = "tiled")]
+    #[arg(long, value_enum, default_value_t = SplatBackend::Tiled)]
     pub splats: SplatBackend,
     /// Adaptive splat size: splats of particles with fewer neighbours than an even sampling grow
     /// by √(σ_even/σ), up to this factor, 1 to 4 (1: every splat has the spacing's radius).
@@ -142,13 +141,6 @@ pub fn parse_factor(s: &str) -> Result<f64, String> {
     }
 }
 
-pub fn parse_backend(s: &str) -> Result<SplatBackend, String> {
-    SplatBackend::ALL
-        .into_iter()
-        .find(|b| b.name() == s)
-        .ok_or_else(|| format!("'{s}': the splat back ends are tiled, atomic and raster"))
-}
-
 pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WxH"))?;
     let w: u32 = w.trim().parse().map_err(|_| format!("'{s}': bad width"))?;
@@ -157,20 +149,4 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
         return Err(format!("'{s}': sizes must be 1..8192"));
     }
     Ok((w, h))
-}
-
-pub fn parse_structure(s: &str) -> Result<AtomStructure, String> {
-    AtomStructure::ALL
-        .into_iter()
-        .find(|a| a.name() == s)
-        .ok_or_else(|| format!("'{s}' is not one of grid, inverted-hash, traditional-hash"))
-}
-
-pub fn parse_lookup(s: &str) -> Result<AtomLookup, String> {
-    match s {
-        "inverted" => Ok(AtomLookup::Inverted),
-        "traditional" => Ok(AtomLookup::Traditional),
-        "brute-force" => Ok(AtomLookup::BruteForce),
-        _ => Err(format!("'{s}' is not one of inverted, traditional, brute-force")),
-    }
 }

@@ -49,9 +49,10 @@ struct CompareRow {
 }
 
 pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
-    use metasurf_gpu::render::{
-        flip_map, flip_mean, hole_fraction, psnr, Image, Method, Renderer, SplatBackend, MASK,
-    };
+    use metasurf_gpu::compare::{flip_map, flip_mean, hole_fraction, psnr, Image};
+    use metasurf_gpu::render::{Method, RenderFlags, Renderer, SplatBackend};
+    const MASK: RenderFlags = RenderFlags::MASK;
+    const PICTURE: RenderFlags = RenderFlags::empty();
     if !(args.warmup >= 0.0) {
         bail!("--warmup must be ≥ 0");
     }
@@ -76,12 +77,12 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
         (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
     };
     let truth_mask = r.render(&sim.gpu, &cam, Method::Raytrace, MASK)?;
-    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0)?;
+    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, PICTURE)?;
     let truth_ms = gpu_ms(&r);
     // One method's row, scored against the ray-traced image, and its image.
     let measure = |r: &mut Renderer, m: Method| -> Result<(CompareRow, Image)> {
         let holes_pct = 100.0 * hole_fraction(&truth_mask, &r.render(&sim.gpu, &cam, m, MASK)?)?;
-        let img = r.render(&sim.gpu, &cam, m, 0)?;
+        let img = r.render(&sim.gpu, &cam, m, PICTURE)?;
         let method =
             if m == Method::Points { format!("points ({})", r.backend.name()) } else { m.label() };
         let row = CompareRow {

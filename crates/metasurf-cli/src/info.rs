@@ -17,7 +17,7 @@ pub struct InfoArgs {
 }
 
 pub fn run(args: InfoArgs) -> Result<()> {
-    let (adapters, chosen) = metasurf_gpu::context::list_adapters();
+    let (adapters, chosen) = metasurf_gpu::device::context::list_adapters();
     if args.json {
         let v = serde_json::json!({ "adapters": adapters, "chosen": chosen });
         println!("{}", serde_json::to_string_pretty(&v)?);

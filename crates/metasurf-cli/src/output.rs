@@ -56,6 +56,6 @@ pub fn step_progress(len: u64, quiet: bool) -> ProgressBar {
 }
 
 /// Saves a rendered image as PNG.
-pub fn save_png(img: &metasurf_gpu::render::Image, path: &Path) -> Result<()> {
+pub fn save_png(img: &metasurf_gpu::compare::Image, path: &Path) -> Result<()> {
     img.save_png(path).with_context(|| format!("writing {}", path.display()))
 }

@@ -114,7 +114,12 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             if let Some(t) = &args.target {
                 cam.target = glam::DVec3::new(t[0], t[1], t[2]);
             }
-            let img = renderer.render(&sim.gpu, &cam, method, 0)?;
+            let img = renderer.render(
+                &sim.gpu,
+                &cam,
+                method,
+                metasurf_gpu::render::RenderFlags::empty(),
+            )?;
             let path = frame_path(&frames_pattern, written, args.frames)?;
             output::save_png(&img, &path)?;
             written += 1;

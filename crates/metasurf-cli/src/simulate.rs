@@ -7,17 +7,17 @@
 //! the metrics independently. At the end the frames go to `-o` or standard output as a table or
 //! one JSON [`Report`].
 
-use crate::args::{gpu_simulation, parse_lookup, parse_structure, SourceArgs};
+use crate::args::{gpu_simulation, SourceArgs};
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use metasurf_core::atoms::AtomLookup;
-use metasurf_core::metrics::Metrics;
-use metasurf_core::ply::{rows_vec2, write_ply};
+use metasurf_core::atoms::AtomStructure;
+use metasurf_core::formats::ply::{rows_vec2, write_ply};
+use metasurf_core::quality::metrics::Metrics;
 use metasurf_core::scene::Scene;
 use metasurf_core::sim::Simulation;
 use metasurf_gpu::sim::GpuSimulation;
-use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
+use metasurf_gpu::{GpuOptions, NeighbourSearch};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -45,9 +45,10 @@ pub struct SimulateArgs {
     /// Override the number of surface particles (the spacing scales to cover the same area).
     #[arg(long, help_heading = "Method")]
     particles: Option<usize>,
-    /// Atom lookup: inverted (the chapter's), traditional or brute-force.
-    #[arg(long, value_parser = parse_lookup, help_heading = "Method")]
-    lookup: Option<AtomLookup>,
+    /// Atom lookup of the CPU reference: inverted-hash (the chapter's; also "inverted"),
+    /// traditional-hash (also "traditional"), grid or brute-force.
+    #[arg(long, value_enum, help_heading = "Method")]
+    lookup: Option<AtomStructure>,
     /// Print one JSON object instead of a table.
     #[arg(long, help_heading = "Output")]
     json: bool,
@@ -61,8 +62,8 @@ pub struct SimulateArgs {
     #[arg(long, help_heading = "GPU")]
     gpu: bool,
     /// GPU atom structure: grid (built on the GPU), inverted-hash (the chapter's, built on the
-    /// CPU and uploaded) or traditional-hash.
-    #[arg(long, value_parser = parse_structure, default_value = "grid", help_heading = "GPU")]
+    /// CPU and uploaded) or traditional-hash (brute-force is CPU only).
+    #[arg(long, value_enum, default_value_t = AtomStructure::Grid, help_heading = "GPU")]
     atoms: AtomStructure,
     /// GPU neighbour search for σ and the repulsion force: grid (exact) or raster (the chapter's
     /// two-pass method, which loses hidden particles).

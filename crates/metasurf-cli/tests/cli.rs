@@ -1,10 +1,10 @@
 //! The `metasurf` binary end to end: JSON output, export files that suffice to recompute the
 //! metrics independently, and clear errors for bad input.
 
-use metasurf_core::atoms::{AtomIndex, AtomLookup, Atoms};
+use metasurf_core::atoms::{AtomIndex, AtomStructure, Atoms};
 use metasurf_core::field::{Field, FieldParams};
-use metasurf_core::metrics::{adherence, rms_max};
-use metasurf_core::ply::read_ply;
+use metasurf_core::formats::ply::read_ply;
+use metasurf_core::quality::metrics::{adherence, rms_max};
 use metasurf_core::DVec3;
 use std::path::Path;
 use std::process::Command;
@@ -94,7 +94,7 @@ fn exported_files_suffice_to_recompute_adherence() {
         pos: atoms.iter().map(|r| DVec3::new(r[0], r[1], r[2])).collect(),
         vel: atoms.iter().map(|r| DVec3::new(r[3], r[4], r[5])).collect(),
     };
-    let index = AtomIndex::build(&atoms, fp.h_a, AtomLookup::BruteForce);
+    let index = AtomIndex::build(&atoms, fp.h_a, AtomStructure::BruteForce);
     let pos: Vec<DVec3> = surf.iter().map(|r| DVec3::new(r[0], r[1], r[2])).collect();
     let (rms, max) = rms_max(&adherence(&Field::new(fp, &index), &pos));
     let frame = &report["frames"][1];

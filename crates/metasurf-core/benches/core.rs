@@ -3,12 +3,12 @@
 //! particles. Run with `cargo bench -p metasurf-core`; figures go to docs/BENCHMARKS.md.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use metasurf_core::atoms::hash::{HashKind, HashParams, SpatialHash};
 use metasurf_core::atoms::{AtomIndex, Atoms};
 use metasurf_core::field::Field;
-use metasurf_core::hash::{HashKind, HashParams, SpatialHash};
 use metasurf_core::scene::{Fill, Scene};
 use metasurf_core::sim::Simulation;
-use metasurf_core::sph::{Container, SphFluid, SphParams};
+use metasurf_core::source::sph::{Container, SphFluid, SphParams};
 use std::time::Duration;
 
 const DX: f64 = 0.025;

@@ -94,6 +94,11 @@ impl Spiky {
         Self { h, norm: 15.0 / (PI * h.powi(6)) }
     }
 
+    /// The normalisation constant `15 / (π h^6)`.
+    pub fn norm(&self) -> f64 {
+        self.norm
+    }
+
     #[inline]
     pub fn value_r(&self, r: f64) -> f64 {
         if r >= self.h {

@@ -1,12 +1,14 @@
 //! metasurf-core: the CPU model of "Point-Based Visualization of Metaballs on a GPU"
 //! (van Kooten, van den Bergen, Telea; GPU Gems 3, ch. 7).
 //!
-//! How it works: fluid atoms ([`atoms`], from [`sph`] or [`metaballs`]) define the density field
-//! F of [`field`] (Eq. 1), looked up through the chapter's spatial [`hash`]. Surface particles
-//! ([`surface`]) are held on F = iso by the velocity constraint of Eq. 2, spread by SPH repulsion
-//! (Eq. 5–8) and global dispersion (Eq. 9–12). [`metrics`] measures how well they sample the
-//! surface against reference points from [`isosurface`]. [`scene`] loads the TOML scenes and
-//! [`sim`] steps one. Everything is f64 and written for clarity: it is the oracle for the GPU.
+//! How it works: fluid atoms ([`atoms`], made by a [`source`]: SPH, animated metaballs or particle
+//! files read by [`formats`]) define the density field F of [`field`] (Eq. 1), looked up through
+//! one of the [`atoms`] structures (the chapter's spatial hash among them). Surface particles
+//! ([`surface`], one module per step) are held on F = iso by the velocity constraint of Eq. 2,
+//! spread by SPH repulsion (Eq. 5–8) and global dispersion (Eq. 9–12). [`quality`] measures how
+//! well they sample the surface. [`scene`] loads the TOML scenes and [`sim`] steps one.
+//! Everything is f64 and written for clarity: it is the oracle for the GPU, whose modules carry
+//! the same names.
 //!
 //! ```
 //! use metasurf_core::scene::Scene;
@@ -27,17 +29,12 @@ pub mod atoms;
 pub mod field;
 pub mod formats;
 pub mod grid;
-pub mod hash;
-pub mod isosurface;
 pub mod kernels;
-pub mod marching_cubes;
-pub mod metaballs;
-pub mod metrics;
-pub mod ply;
+pub mod quality;
 pub mod rng;
 pub mod scene;
 pub mod sim;
-pub mod sph;
+pub mod source;
 pub mod surface;
 
 pub use glam::DVec3;

@@ -7,10 +7,10 @@
 //! `[files]` (frames of particle files, e.g. SPlisHSPlasH output; [`Scene::from_files`] derives
 //! the field settings from the data).
 
-use crate::atoms::{AtomLookup, Atoms};
+use crate::atoms::{AtomStructure, Atoms};
 use crate::field::FieldParams;
-use crate::metaballs::MetaballParams;
-use crate::sph::{Container, SphParams};
+use crate::source::metaballs::MetaballParams;
+use crate::source::sph::{Container, SphParams};
 use crate::surface::SurfaceParams;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -186,7 +186,7 @@ pub struct Scene {
     pub field: FieldParams,
     pub surface: SurfaceParams,
     #[serde(default)]
-    pub lookup: AtomLookup,
+    pub lookup: AtomStructure,
     pub camera: Option<CameraSpec>,
     pub glass: Option<GlassSpec>,
     pub sph: Option<SphSpec>,
@@ -270,7 +270,7 @@ impl Scene {
                 None => crate::formats::read(path)?.positions,
             };
             let atoms = Atoms { vel: vec![DVec3::ZERO; pos.len()], pos };
-            area = area.max(crate::isosurface::area(&atoms, field, 0.25 * field.h_a));
+            area = area.max(crate::quality::isosurface::area(&atoms, field, 0.25 * field.h_a));
         }
         if !(area > 0.0) {
             return Err(invalid("the frames have no isosurface at iso 0.5".into()));
@@ -288,7 +288,7 @@ impl Scene {
             seed: 0,
             field,
             surface,
-            lookup: AtomLookup::Inverted,
+            lookup: AtomStructure::InvertedHash,
             camera: None,
             glass: None,
             sph: None,

@@ -1,8 +1,8 @@
 //! The chapter's equations against analytic values and finite differences, on fresh random inputs.
 
-use metasurf_core::atoms::{AtomIndex, AtomLookup, Atoms};
+use metasurf_core::atoms::hash::{HashKind, HashParams};
+use metasurf_core::atoms::{AtomIndex, AtomStructure, Atoms};
 use metasurf_core::field::{curvature_scalar, tangent_frame, Field, FieldParams};
-use metasurf_core::hash::{HashKind, HashParams};
 use metasurf_core::rng::Rng;
 use metasurf_core::surface::{
     constrained_velocity, initial_placement, repulsion, SurfaceParams, SurfaceParticles,
@@ -49,7 +49,7 @@ fn point_in_support(field: &Field, rng: &mut Rng) -> DVec3 {
 fn gradient_and_hessian_of_f_match_central_differences() {
     let s = seed();
     let atoms = random_atoms(s, 60);
-    let index = AtomIndex::build(&atoms, params().h_a, AtomLookup::BruteForce);
+    let index = AtomIndex::build(&atoms, params().h_a, AtomStructure::BruteForce);
     let field = Field::new(params(), &index);
     let mut rng = Rng::new(s ^ 1);
     let e = 1e-5;
@@ -86,7 +86,7 @@ fn gradient_and_hessian_of_f_match_central_differences() {
 fn fq_qdot_is_the_time_derivative_of_f_under_atom_motion() {
     let s = seed();
     let atoms = random_atoms(s, 40);
-    let index = AtomIndex::build(&atoms, params().h_a, AtomLookup::BruteForce);
+    let index = AtomIndex::build(&atoms, params().h_a, AtomStructure::BruteForce);
     let field = Field::new(params(), &index);
     let mut rng = Rng::new(s ^ 2);
     let e = 1e-6;
@@ -95,7 +95,7 @@ fn fq_qdot_is_the_time_derivative_of_f_under_atom_motion() {
         AtomIndex::build(
             &Atoms { pos, vel: atoms.vel.clone() },
             params().h_a,
-            AtomLookup::BruteForce,
+            AtomStructure::BruteForce,
         )
     };
     let (plus, minus) = (moved(1.0), moved(-1.0));
@@ -110,14 +110,15 @@ fn fq_qdot_is_the_time_derivative_of_f_under_atom_motion() {
 }
 
 #[test]
-fn inverted_traditional_and_brute_force_agree_even_with_collisions() {
+fn grid_inverted_traditional_and_brute_force_agree_even_with_collisions() {
     let s = seed();
     let atoms = random_atoms(s, 400);
     let p = params();
-    let brute = AtomIndex::build(&atoms, p.h_a, AtomLookup::BruteForce);
+    let brute = AtomIndex::build(&atoms, p.h_a, AtomStructure::BruteForce);
     let mut indices = vec![
-        AtomIndex::build(&atoms, p.h_a, AtomLookup::Inverted),
-        AtomIndex::build(&atoms, p.h_a, AtomLookup::Traditional),
+        AtomIndex::build(&atoms, p.h_a, AtomStructure::Grid),
+        AtomIndex::build(&atoms, p.h_a, AtomStructure::InvertedHash),
+        AtomIndex::build(&atoms, p.h_a, AtomStructure::TraditionalHash),
     ];
     // Tiny tables (many collisions) and several cell sizes, both constructions.
     for cell in [p.h_a / 4.0, p.h_a / 2.5, p.h_a, 1.7 * p.h_a] {
@@ -148,7 +149,7 @@ fn equation_2_is_tangent_on_a_static_surface_and_feedback_pulls_c_to_zero() {
     let s = seed();
     let mut atoms = random_atoms(s, 60);
     atoms.vel.iter_mut().for_each(|v| *v = DVec3::ZERO);
-    let index = AtomIndex::build(&atoms, params().h_a, AtomLookup::BruteForce);
+    let index = AtomIndex::build(&atoms, params().h_a, AtomStructure::BruteForce);
     let field = Field::new(params(), &index);
     let mut rng = Rng::new(s ^ 4);
     let phi = 10.0;
@@ -191,7 +192,7 @@ fn uniformly_moving_fluid_carries_its_particles_along() {
     let u = rng.vec3() * 2.0 - DVec3::ONE;
     let mut atoms = random_atoms(s, 60);
     atoms.vel.iter_mut().for_each(|v| *v = u);
-    let index = AtomIndex::build(&atoms, params().h_a, AtomLookup::Inverted);
+    let index = AtomIndex::build(&atoms, params().h_a, AtomStructure::InvertedHash);
     let field = Field::new(params(), &index);
     for _ in 0..100 {
         let x = point_in_support(&field, &mut rng);
@@ -220,7 +221,7 @@ fn one_atom_gives_a_sphere_of_the_radius_computed_by_hand() {
                                                                          // Start off the surface: placement on a sphere of radius 0.7 instead of 0.5.
     let pos = initial_placement(&atoms, 400, 0.7);
     let mut surf = SurfaceParticles::from_positions(sp, pos, seed());
-    let index = AtomIndex::build(&atoms, 1.0, AtomLookup::Inverted);
+    let index = AtomIndex::build(&atoms, 1.0, AtomStructure::InvertedHash);
     let field = Field::new(fp, &index);
     for _ in 0..200 {
         surf.step(&field, 0.01);
@@ -280,7 +281,7 @@ fn vanishing_gradient_neither_blows_up_nor_loses_the_particle() {
     }
     let atoms = Atoms { vel: vec![DVec3::ZERO; 8], pos };
     let fp = FieldParams { h_a: 0.3, s_a: 0.05, iso: 1.0 };
-    let index = AtomIndex::build(&atoms, fp.h_a, AtomLookup::Inverted);
+    let index = AtomIndex::build(&atoms, fp.h_a, AtomStructure::InvertedHash);
     let field = Field::new(fp, &index);
     let centre = DVec3::splat(0.125);
     let (f_c, g_c) = field.value_grad(centre);
@@ -311,7 +312,7 @@ fn hole_filling_gives_particles_to_a_component_that_has_none() {
     let iso = 315.0 / (64.0 * std::f64::consts::PI) * 0.75f64.powi(3); // radius 0.5 at h = 1
     let fp = FieldParams { h_a: 1.0, s_a: 1.0, iso };
     let atoms = Atoms { pos: vec![DVec3::ZERO, DVec3::X * 3.0], vel: vec![DVec3::ZERO; 2] };
-    let index = AtomIndex::build(&atoms, 1.0, AtomLookup::Inverted);
+    let index = AtomIndex::build(&atoms, 1.0, AtomStructure::InvertedHash);
     let field = Field::new(fp, &index);
     let only_first = Atoms { pos: vec![DVec3::ZERO], vel: vec![DVec3::ZERO] };
     let n = 1000;
@@ -325,7 +326,8 @@ fn hole_filling_gives_particles_to_a_component_that_has_none() {
         surf.step(&field, 0.01);
     }
     let r = surf.params.splat_radius();
-    let refs = metasurf_core::isosurface::reference_samples(&field, &atoms, 0.1, 4000, seed());
+    let refs =
+        metasurf_core::quality::isosurface::reference_samples(&field, &atoms, 0.1, 4000, seed());
     let uncovered: Vec<DVec3> = refs
         .points
         .iter()
@@ -343,7 +345,8 @@ fn hole_filling_gives_particles_to_a_component_that_has_none() {
     );
     let densest = surf.sigma.iter().copied().fold(0.0, f64::max);
     let before = surf.pos.clone();
-    let moved = surf.fill_holes(&uncovered, 1.0);
+    let moved =
+        surf.fill_holes(&uncovered, &metasurf_core::surface::StepConstants::new(&surf.params, &fp));
     assert_eq!(moved, (n as f64 * metasurf_core::surface::FILL_MAX_FRACTION) as usize);
     let changed: Vec<usize> = (0..n).filter(|&i| surf.pos[i] != before[i]).collect();
     assert_eq!(changed.len(), moved);

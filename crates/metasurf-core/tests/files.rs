@@ -1,17 +1,17 @@
-//! Real SPH frames from ../shared/data (SPlisHSPlasH and splashsurf samples): reading them and
-//! running the surface particles on them.
+//! Real SPH frames from the repository's `data/` (SPlisHSPlasH and splashsurf samples): reading
+//! them and running the surface particles on them.
 
 use metasurf_core::formats::read as read_particles;
 use metasurf_core::scene::Scene;
 use metasurf_core::sim::Simulation;
 use std::path::PathBuf;
 
-/// `../shared/data` beside the checkout (or `METASURF_DATA`). Missing data fails the test: it is
-/// part of the project's test inputs, not optional.
+/// The repository's `data/` (or `METASURF_DATA`). Missing data fails the test: it is part of the
+/// project's test inputs, not optional.
 fn data() -> PathBuf {
     let dir = std::env::var_os("METASURF_DATA")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
     assert!(dir.is_dir(), "test data not found at {} (set METASURF_DATA)", dir.display());
     dir
 }

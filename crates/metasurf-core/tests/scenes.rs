@@ -8,7 +8,7 @@ fn frames(
     seconds: f64,
     every: f64,
     dispersion: bool,
-) -> Vec<(f64, metasurf_core::metrics::Metrics)> {
+) -> Vec<(f64, metasurf_core::quality::metrics::Metrics)> {
     let mut scene = Scene::load(name).expect("built-in scene");
     scene.surface.dispersion = dispersion;
     let mut sim = Simulation::new(scene).expect("scene builds");

@@ -2,7 +2,7 @@
 //! - `Grid` (default): positions and velocities are uploaded as they are and a uniform grid with
 //!   cells ≥ h_a is built on the GPU each step by a counting sort, so nothing but the raw atoms
 //!   crosses the bus;
-//! - `InvertedHash`: the chapter's inverted hash, built on the CPU (metasurf_core::hash) and
+//! - `InvertedHash`: the chapter's inverted hash, built on the CPU (metasurf_core::atoms::hash) and
 //!   uploaded each frame as index table plus attribute pools; a query reads one bucket;
 //! - `TraditionalHash`: the same upload with one insertion per atom; a query reads every bucket its
 //!   sphere overlaps.
@@ -10,44 +10,14 @@
 //! All three fill the same group-1 bind group (info, index, position pool, velocity pool), so the
 //! field code in `shaders/common/field.wgsl` is shared and only the lookup is spliced in.
 
-use crate::error::GpuError;
+use crate::device::timing::PassTimer;
+use crate::device::{bind, layout, storage, vec4s, write, Kind};
+use crate::error::{GpuError, SurfaceError};
 use crate::gpu_data::GridInfo;
-use crate::passes::grid::GridBuild;
-use crate::shader::AtomsModule;
-use crate::timing::PassTimer;
-use crate::util::{bind, storage, vec4s, write};
+use crate::grid::GridBuild;
+use metasurf_core::atoms::hash::{BuildStats, HashKind, HashParams, SpatialHash};
+use metasurf_core::atoms::AtomStructure;
 use metasurf_core::atoms::Atoms;
-use metasurf_core::hash::{BuildStats, HashKind, HashParams, SpatialHash};
-use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AtomStructure {
-    #[default]
-    Grid,
-    InvertedHash,
-    TraditionalHash,
-}
-
-impl AtomStructure {
-    pub const ALL: [AtomStructure; 3] = [Self::Grid, Self::InvertedHash, Self::TraditionalHash];
-
-    pub fn module(self) -> AtomsModule {
-        match self {
-            Self::Grid => AtomsModule::Grid,
-            Self::InvertedHash => AtomsModule::Inverted,
-            Self::TraditionalHash => AtomsModule::Traditional,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Grid => "grid",
-            Self::InvertedHash => "inverted-hash",
-            Self::TraditionalHash => "traditional-hash",
-        }
-    }
-}
 
 /// The atoms of the current frame on the GPU.
 #[derive(Debug)]
@@ -147,12 +117,11 @@ impl GpuAtoms {
                 write(queue, &self.raw_vel, &vel);
                 self.last_upload_bytes = 32 * atoms.len() as u64;
             }
+            AtomStructure::BruteForce => {
+                return Err(SurfaceError::CpuOnlyStructure(self.kind.name()).into())
+            }
             AtomStructure::InvertedHash | AtomStructure::TraditionalHash => {
-                let hk = if self.kind == AtomStructure::InvertedHash {
-                    HashKind::Inverted
-                } else {
-                    HashKind::Traditional
-                };
+                let hk = self.kind.hash_kind().unwrap_or(HashKind::Inverted);
                 let params = HashParams::for_atoms(atoms, self.h_a, hk);
                 let h = SpatialHash::build(atoms, self.h_a, hk, params);
                 self.last_build = Some(h.stats);
@@ -207,4 +176,15 @@ impl GpuAtoms {
     pub fn grid(&self) -> Option<&GridBuild> {
         self.grid.as_ref()
     }
+}
+
+/// The layout of the atom lookup's bind group (group 1 of constrain and disperse): lookup info,
+/// index table, position pool, velocity pool.
+pub fn atoms_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    layout(
+        device,
+        "metasurf.atoms.layout",
+        &[Kind::Read, Kind::Read, Kind::Read, Kind::Read],
+        wgpu::ShaderStages::COMPUTE,
+    )
 }

@@ -1,4 +1,4 @@
-//! The structs shared with WGSL (`shaders/common/params.wgsl` and the passes' own uniforms).
+//! The structs shared with WGSL (`shaders/common/params.wgsl`, `shaders/common/render.wgsl` and the passes' own uniforms).
 //!
 //! How it works: every struct is `#[repr(C)]` + `bytemuck::Pod` and holds only 4-byte scalars or
 //! arrays of them laid out as WGSL lays them out; a compile-time assertion pins each size, and a
@@ -34,7 +34,8 @@ pub struct SimParams {
     pub proj_tol: f32,
     pub proj_max_step: f32,
     pub raster_size: u32,
-    pub _pad: [u32; 2],
+    pub proj_iterations: u32,
+    pub _pad: u32,
 }
 const _: () = assert!(size_of::<SimParams>() == 96);
 
@@ -52,7 +53,7 @@ pub struct GridInfo {
 }
 const _: () = assert!(size_of::<GridInfo>() == 48);
 
-/// `BuildParams` of grid_build.wgsl.
+/// `BuildParams` of grid/build.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct BuildParams {
@@ -63,7 +64,7 @@ pub struct BuildParams {
 }
 const _: () = assert!(size_of::<BuildParams>() == 16);
 
-/// `ScanParams` of scan.wgsl and `CopyParams` of copy.wgsl: one length.
+/// `ScanParams` of grid/scan.wgsl and `CopyParams` of bench/copy.wgsl: one length.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct LenParams {
@@ -84,10 +85,7 @@ pub struct RenderParams {
     pub width: u32,
     pub height: u32,
     pub n: u32,
-    /// Splat passes broken on purpose (tests prove the snapshot test catches it): bit 0 the
-    /// shading (normal not normalised by the alpha), bit 1 the visibility test (no depth test).
-    /// Bit 2: draw the coverage mask instead (white where the method found the surface).
-    /// Bit 3: splat footprints 3× wider than the bound (tests: the image must not change).
+    /// `crate::render::RenderFlags` bits.
     pub flags: u32,
     pub splat_radius: f32,
     pub vis_offset: f32,
@@ -97,8 +95,11 @@ pub struct RenderParams {
     pub glass: [f32; 4],
     /// Top y of the glass, wall thickness, 1 when there is a glass, unused.
     pub glass_top: [f32; 4],
-    /// Adaptive splat size: largest scale (≤ 1: fixed size), σ of an even sampling, unused ×2.
-    pub adaptive: [f32; 4],
+    /// Adaptive splat size: largest scale (≤ 1: fixed size), σ of an even sampling.
+    pub adaptive: [f32; 2],
+    /// `crate::render::TestSwitches` bits: tests only, 0 in every production render.
+    pub test_switches: u32,
+    pub _pad: u32,
     /// View ray (unnormalised) through the centre of pixel (0, 0), and its change per pixel in x
     /// and in y.
     pub ray00: [f32; 4],
@@ -107,7 +108,7 @@ pub struct RenderParams {
 }
 const _: () = assert!(size_of::<RenderParams>() == 288);
 
-/// `McParams` of mc.wgsl: marching cubes at `res` cells along the longest axis.
+/// `McParams` of render/mc.wgsl: marching cubes at `res` cells along the longest axis.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct McParams {

@@ -1,5 +1,5 @@
 //! A whole scene on the GPU: metasurf_core's [`Simulation`] supplies the atoms (SPH, metaballs or
-//! files) and the metrics; [`GpuSurface`] steps the surface particles.
+//! files) and the metrics; [`GpuSurfaceParticles`] steps the surface particles.
 //!
 //! How it works: each [`GpuSimulation::step`] uploads the atoms at t, runs one GPU step over them,
 //! and advances the atoms to t + dt (the same order as the CPU path). The CPU copy of the particles
@@ -7,10 +7,10 @@
 //! hole filling, which run on the CPU (hole filling reads the state back, moves particles there
 //! and uploads it again).
 
-use crate::context::GpuContext;
+use crate::device::context::GpuContext;
 use crate::error::GpuError;
-use crate::system::{GpuOptions, GpuSurface};
-use metasurf_core::metrics::Metrics;
+use crate::surface::{GpuOptions, GpuSurfaceParticles};
+use metasurf_core::quality::metrics::Metrics;
 use metasurf_core::scene::{Scene, SceneError};
 use metasurf_core::sim::Simulation;
 
@@ -26,14 +26,14 @@ pub enum GpuSimError {
 #[derive(Debug)]
 pub struct GpuSimulation {
     pub sim: Simulation,
-    pub gpu: GpuSurface,
+    pub gpu: GpuSurfaceParticles,
     synced: bool,
 }
 
 impl GpuSimulation {
     pub fn new(scene: Scene, ctx: &GpuContext, options: GpuOptions) -> Result<Self, GpuSimError> {
         let sim = Simulation::new(scene)?;
-        let gpu = GpuSurface::new(
+        let gpu = GpuSurfaceParticles::new(
             ctx,
             &sim.scene.surface,
             &sim.scene.field,
@@ -78,7 +78,7 @@ impl GpuSimulation {
     /// the particles' time (a step leaves the grid one step behind the advanced atoms).
     pub fn prepare_render(&mut self) -> Result<(), GpuError> {
         self.gpu.upload_atoms(self.sim.atoms())?;
-        self.gpu.run(&[crate::system::Pass::AtomGrid], self.sim.scene.dt)
+        self.gpu.run(&[crate::surface::Pass::AtomGrid], self.sim.scene.dt)
     }
 
     pub fn metrics(&mut self) -> Result<Metrics, GpuError> {

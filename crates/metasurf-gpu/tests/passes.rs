@@ -10,14 +10,14 @@
 #![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
 
 use glam::DVec3;
-use metasurf_core::atoms::{AtomIndex, AtomLookup, Atoms};
+use metasurf_core::atoms::{AtomIndex, AtomStructure, Atoms};
 use metasurf_core::field::{Field, FieldParams};
 use metasurf_core::rng::Rng;
-use metasurf_core::surface::{self, SurfaceParams, SurfaceParticles};
+use metasurf_core::surface::{self, StepConstants, SurfaceParams, SurfaceParticles};
+use metasurf_gpu::device::{read_buffer, storage_init, vec4s};
 use metasurf_gpu::gpu_data::GridInfo;
-use metasurf_gpu::passes::grid::GridBuild;
-use metasurf_gpu::util::{read_buffer, storage_init, vec4s};
-use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions, GpuSurface, NeighbourSearch, Pass};
+use metasurf_gpu::grid::GridBuild;
+use metasurf_gpu::{GpuContext, GpuOptions, GpuSurfaceParticles, NeighbourSearch, Pass};
 
 fn ctx() -> GpuContext {
     let ctx =
@@ -99,19 +99,19 @@ fn system(
     atoms: &Atoms,
     atoms_kind: AtomStructure,
     neighbours: NeighbourSearch,
-) -> GpuSurface {
+) -> GpuSurfaceParticles {
     let o = GpuOptions { atoms: atoms_kind, neighbours, timing: false };
-    GpuSurface::new(ctx, p, f, pos, atoms, 7, o).expect("GPU system")
+    GpuSurfaceParticles::new(ctx, p, f, pos, atoms, 7, o).expect("GPU system")
 }
 
 /// Fills every particle buffer with NaN so that an unwritten element fails its check.
-fn poison(gpu: &GpuSurface) {
+fn poison(gpu: &GpuSurfaceParticles) {
     let n = gpu.n as usize;
     let nan4 = vec![[f32::NAN; 4]; n];
-    for b in [&gpu.vel, &gpu.d_rep, &gpu.rep, &gpu.normal, &gpu.target] {
+    for b in [&gpu.vel, &gpu.d_rep, &gpu.force_sigma, &gpu.normal, &gpu.target] {
         gpu.queue().write_buffer(b, 0, bytemuck::cast_slice(&nan4));
     }
-    gpu.queue().write_buffer(&gpu.dist, 0, bytemuck::cast_slice(&vec![f32::NAN; n]));
+    gpu.queue().write_buffer(&gpu.distance, 0, bytemuck::cast_slice(&vec![f32::NAN; n]));
 }
 
 #[test]
@@ -136,7 +136,7 @@ fn grid_build_matches_a_cpu_counting_sort() {
         let poison = vec![0xdead_beefu32; 2 * n as usize];
         ctx.queue.write_buffer(&grid.sorted, 0, bytemuck::cast_slice(&poison[..n as usize]));
         ctx.queue.write_buffer(&grid.cell_rank, 0, bytemuck::cast_slice(&poison));
-        let mut timer = metasurf_gpu::timing::PassTimer::new(&ctx.device, &ctx.queue, false, 1);
+        let mut timer = metasurf_gpu::device::PassTimer::new(&ctx.device, &ctx.queue, false, 1);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         grid.encode(&mut enc, &mut timer, "grid");
         ctx.queue.submit([enc.finish()]);
@@ -355,7 +355,7 @@ fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
     let mut rng = Rng::new(s ^ 0x55);
     let (atoms, field) = scene(s, 1500);
     let n = 3000;
-    let brute = AtomIndex::build(&atoms, field.h_a, AtomLookup::BruteForce);
+    let brute = AtomIndex::build(&atoms, field.h_a, AtomStructure::BruteForce);
     let f = Field::new(field, &brute);
     let pos = field_inputs(&mut rng, &atoms, &f, n);
     let p = surface_params(n, 0.01);
@@ -363,9 +363,11 @@ fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
     st.d_rep = round(&(0..n).map(|_| rng.vec3() - DVec3::splat(0.5)).collect::<Vec<_>>());
     st.force = round(&(0..n).map(|_| (rng.vec3() - DVec3::splat(0.5)) * 30.0).collect::<Vec<_>>());
     let dt = 1.0 / 60.0;
-    let cpu: Vec<surface::Constrained> =
-        (0..n).map(|i| surface::constrain(&f, &p, pos[i], st.d_rep[i], st.force[i], dt)).collect();
-    for kind in AtomStructure::ALL {
+    let k = StepConstants::new(&p, &field);
+    let cpu: Vec<surface::Constrained> = (0..n)
+        .map(|i| surface::constrain(&f, &p, &k, pos[i], st.d_rep[i], st.force[i], dt))
+        .collect();
+    for kind in AtomStructure::GPU {
         let mut gpu = system(&ctx, &p, &field, &pos, &atoms, kind, NeighbourSearch::Grid);
         poison(&gpu);
         gpu.write_state(&st).unwrap();
@@ -395,7 +397,7 @@ fn disperse_and_integrate_match_the_cpu_reference() {
     let s = seed();
     let mut rng = Rng::new(s ^ 0x99);
     let (atoms, field) = scene(s, 1500);
-    let brute = AtomIndex::build(&atoms, field.h_a, AtomLookup::BruteForce);
+    let brute = AtomIndex::build(&atoms, field.h_a, AtomStructure::BruteForce);
     let f = Field::new(field, &brute);
     let h_a = field.h_a;
     // Start from particles on the surface (projected on the CPU), then perturb the inputs.
@@ -418,8 +420,9 @@ fn disperse_and_integrate_match_the_cpu_reference() {
     let p = surface_params(n, 0.01);
     let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 11);
     let threshold = p.dispersion_threshold();
+    let k = StepConstants::new(&p, &field);
     for i in 0..n {
-        let c = surface::constrain(&f, &p, pos[i], DVec3::ZERO, DVec3::ZERO, 0.01);
+        let c = surface::constrain(&f, &p, &k, pos[i], DVec3::ZERO, DVec3::ZERO, 0.01);
         st.normal[i] = c.normal.as_vec3().as_dvec3();
         // Every tenth on-surface particle is marked off the surface (rescue by local projection).
         st.distance[i] = if i % 10 == 5 { 10.0 * h_a } else { (c.distance as f32) as f64 };
@@ -439,15 +442,15 @@ fn disperse_and_integrate_match_the_cpu_reference() {
     gpu.read_state(&mut out).unwrap();
     let (c, _) = gpu.counters().unwrap();
     let mut cpu = st.clone();
-    let stats = cpu.disperse(&f, dt);
+    let stats = cpu.disperse(&f, &k, dt);
     let vel_after = cpu.vel.clone();
-    surface::integrate(&mut cpu.pos, &vel_after, &cpu.moved, dt, p.max_step * h_a);
+    surface::integrate(&mut cpu.pos, &vel_after, &cpu.moved, dt, k.max_step);
     let bad: Vec<String> = (0..n)
         .filter(|&i| out.moved[i] != cpu.moved[i])
         .take(8)
         .map(|i| {
             format!(
-                "{i}: gpu {} cpu {} dist {} timer {} sigma {}",
+                "{i}: gpu {} cpu {} distance {} timer {} sigma {}",
                 out.moved[i], cpu.moved[i], st.distance[i], st.timer[i], st.sigma[i]
             )
         })
@@ -480,16 +483,16 @@ fn disperse_and_integrate_match_the_cpu_reference() {
     eprintln!("disperse: {stats:?}, positions within 1e-3 h_a");
 }
 
-/// Marching cubes (passes/mc.rs) against metasurf_core::marching_cubes on random atoms: the grid
+/// Marching cubes (passes/mc.rs) against metasurf_core::quality::marching_cubes on random atoms: the grid
 /// over the atoms' bounds grown by h_a, F at every vertex (float tolerance), every cell's
 /// triangle count and offset (exact, recomputed from the GPU's own F values so that f32/f64
 /// disagreements at F ≈ iso cannot flip a case), and every vertex position and normal, in the
 /// same order as the CPU's cell-by-cell polygonise.
 #[test]
 fn marching_cubes_matches_the_cpu_reference() {
-    use metasurf_core::isosurface::ScalarGrid;
-    use metasurf_core::marching_cubes::{polygonise, triangle_count, CORNERS};
-    use metasurf_gpu::render::{Camera, Method, Renderer};
+    use metasurf_core::quality::isosurface::ScalarGrid;
+    use metasurf_core::quality::marching_cubes::{polygonise, triangle_count, CORNERS};
+    use metasurf_gpu::render::{Camera, Method, RenderFlags, Renderer};
     let ctx = ctx();
     let s = seed();
     let (atoms, field) = scene(s, 300);
@@ -517,7 +520,7 @@ fn marching_cubes_matches_the_cpu_reference() {
         q.write_buffer(&mc.verts, 0, bytemuck::cast_slice(&nan4));
     }
     let (lo, hi) = atoms.bounds().unwrap();
-    r.render(&gpu, &Camera::framing(lo, hi), Method::Mc(res), 0).unwrap();
+    r.render(&gpu, &Camera::framing(lo, hi), Method::Mc(res), RenderFlags::empty()).unwrap();
     let mc = r.mc().unwrap();
     let (d, q) = (gpu.device(), gpu.queue());
     let info: GridInfo = read_buffer(d, q, &mc.info, 1, "info").unwrap()[0];
@@ -533,7 +536,7 @@ fn marching_cubes_matches_the_cpu_reference() {
     }
     let nv = dims[0] * dims[1] * dims[2];
     let values: Vec<f32> = read_buffer(d, q, &mc.values, nv, "values").unwrap();
-    let brute = AtomIndex::build(&atoms, field.h_a, AtomLookup::BruteForce);
+    let brute = AtomIndex::build(&atoms, field.h_a, AtomStructure::BruteForce);
     let f = Field::new(field, &brute);
     let vertex = |i: usize, j: usize, k: usize| {
         (

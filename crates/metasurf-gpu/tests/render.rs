@@ -8,9 +8,8 @@
 #![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
 
 use metasurf_core::scene::Scene;
-use metasurf_gpu::render::{
-    flip_map, flip_mean, psnr, Camera, Image, Method, Renderer, SplatBackend,
-};
+use metasurf_gpu::compare::{flip_map, flip_mean, psnr, Image};
+use metasurf_gpu::render::{Camera, Method, RenderFlags, Renderer, SplatBackend, TestSwitches};
 use metasurf_gpu::sim::GpuSimulation;
 use metasurf_gpu::{GpuContext, GpuOptions};
 use std::path::PathBuf;
@@ -77,18 +76,22 @@ fn render_scene(ctx: &GpuContext, name: &str) -> Shots {
     let mut r = Renderer::new(ctx, &sim.gpu, SIZE, SIZE).unwrap();
     r.glass = glass;
     assert_eq!(r.backend, SplatBackend::Tiled, "the default splat back end");
-    let points = r.render(&sim.gpu, &cam, Method::Points, 0).unwrap();
-    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, 0).unwrap();
-    let mc = r.render(&sim.gpu, &cam, Method::Mc(MC_RES), 0).unwrap();
-    let broken_shading = r.render(&sim.gpu, &cam, Method::Points, 1).unwrap();
-    let broken_visibility = r.render(&sim.gpu, &cam, Method::Points, 2).unwrap();
+    let picture = RenderFlags::empty();
+    let mut switched = |switches| {
+        r.render_with_test_switches(&sim.gpu, &cam, Method::Points, picture, switches).unwrap()
+    };
+    let broken_shading = switched(TestSwitches::BREAK_SHADING);
+    let broken_visibility = switched(TestSwitches::BREAK_VISIBILITY);
     // The footprint bound must not cut any disk: 3× wider footprints give the same image.
-    let wide = r.render(&sim.gpu, &cam, Method::Points, 8).unwrap();
+    let wide = switched(TestSwitches::WIDE_FOOTPRINTS);
+    let points = r.render(&sim.gpu, &cam, Method::Points, picture).unwrap();
+    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, picture).unwrap();
+    let mc = r.render(&sim.gpu, &cam, Method::Mc(MC_RES), picture).unwrap();
     assert!(wide == points, "{name}: wider splat footprints change the image");
     let mut backends = Vec::new();
     for b in [SplatBackend::Atomic, SplatBackend::Raster] {
         r.backend = b;
-        backends.push((b, r.render(&sim.gpu, &cam, Method::Points, 0).unwrap()));
+        backends.push((b, r.render(&sim.gpu, &cam, Method::Points, picture).unwrap()));
     }
     Shots { points, truth, backends, mc, broken_shading, broken_visibility }
 }
@@ -112,15 +115,18 @@ fn points_match_the_ray_traced_field_on_every_scene() {
         check_snapshot(&format!("{name}-mc"), &s.mc);
         assert!(f < POINTS_VS_TRUTH, "{name}: points vs ray traced FLIP {f}");
         assert!(fm < MC_VS_TRUTH, "{name}: marching cubes vs ray traced FLIP {fm}");
-        // A broken pass must fail this test: the bound against the ray tracer, or the snapshot.
+        // A broken pass must fail this test: the bound against the ray tracer, or the points'
+        // stored snapshot (the reference check_snapshot compares with).
+        let reference = Image::load_png(&snapshot_dir().join(format!("{name}-points.png")))
+            .unwrap_or_else(|_| s.points.clone());
         for (what, img, ft) in
             [("shading", &s.broken_shading, fs), ("visibility", &s.broken_visibility, fv)]
         {
-            let fr = flip_mean(&s.points, img).unwrap();
-            eprintln!("{name}: broken {what}: FLIP {ft:.4} vs ray traced, {fr:.4} vs the points");
+            let fr = flip_mean(&reference, img).unwrap();
+            eprintln!("{name}: broken {what}: FLIP {ft:.4} vs ray traced, {fr:.4} vs the snapshot");
             assert!(
                 ft > POINTS_VS_TRUTH || fr > SAME_METHOD,
-                "{name}: the broken {what} pass went unnoticed (FLIP {ft} vs ray traced, {fr} vs the points)"
+                "{name}: the broken {what} pass went unnoticed (FLIP {ft} vs ray traced, {fr} vs the snapshot)"
             );
         }
         for (b, img) in &s.backends {
@@ -156,7 +162,8 @@ fn settled(ctx: &GpuContext, scene: Scene, seconds: f64) -> (GpuSimulation, Came
 /// the surface and the points do not) must drop to less than half.
 #[test]
 fn adaptive_splat_size_fills_gaps() {
-    use metasurf_gpu::render::{hole_fraction, MASK};
+    use metasurf_gpu::compare::hole_fraction;
+    const MASK: RenderFlags = RenderFlags::MASK;
     let ctx = GpuContext::new().expect("GPU adapter");
     let mut scene = Scene::load("blob").unwrap();
     scene.surface.count /= 3; // same spacing: gaps
@@ -181,11 +188,11 @@ fn tiled_splats_handle_partial_tiles_and_list_overflow() {
     let (sim, cam) = settled(&ctx, Scene::load("blob").unwrap(), 0.5);
     let mut r = Renderer::new(&ctx, &sim.gpu, 100, 75).unwrap();
     r.backend = SplatBackend::Atomic;
-    let atomic = r.render(&sim.gpu, &cam, Method::Points, 0).unwrap();
+    let atomic = r.render(&sim.gpu, &cam, Method::Points, RenderFlags::empty()).unwrap();
     r.backend = SplatBackend::Tiled;
     r.prepare_splats(&sim.gpu, Some(16)).unwrap();
     assert_eq!(r.tile_list_capacity(), Some(16));
-    let tiled = r.render(&sim.gpu, &cam, Method::Points, 0).unwrap();
+    let tiled = r.render(&sim.gpu, &cam, Method::Points, RenderFlags::empty()).unwrap();
     let grown = r.tile_list_capacity().unwrap();
     assert!(grown > 16, "the tile lists were not grown ({grown})");
     assert!(tiled == atomic, "tiled (after growing its lists) differs from atomic");

@@ -6,6 +6,7 @@
 //! `.bgeo.gz` (Houdini BGEO as partio and SPlisHSPlasH write it).
 
 pub mod bgeo;
+pub mod ply;
 pub mod vtk;
 pub mod vtu;
 

@@ -24,8 +24,8 @@ struct SimParams {
     proj_tol: f32,       // world units
     proj_max_step: f32,  // world units
     raster_size: u32,
-    _pad0: u32,
-    _pad1: u32,
+    proj_iterations: u32, // Newton iterations of the projections
+    _pad: u32,
 }
 
 // Dense grid: cell c of point x is floor((x − origin) · inv_cell), dims cells per axis.

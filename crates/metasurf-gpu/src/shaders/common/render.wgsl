@@ -8,18 +8,29 @@ struct RenderParams {
     width: u32,
     height: u32,
     n: u32,                // surface particles
-    flags: u32,            // bit 2: coverage mask; tests: bit 0/1 break shading/visibility, bit 3 wide footprints
+    flags: u32,            // RENDER_* below (render/mod.rs: RenderFlags)
     splat_radius: f32,
     vis_offset: f32,       // visibility offset of the splat test (one atom radius)
     step: f32,             // ray-march step inside occupied cells
     focal_px: f32,         // focal length in pixels
     glass: vec4f,          // glass container: centre x, bottom y, centre z, outer radius
     glass_top: vec4f,      // x: top y, y: wall thickness, z: 1 when drawn
-    adaptive: vec4f,       // x: largest splat scale (≤ 1: fixed size), y: σ of an even sampling
+    adaptive: vec2f,       // x: largest splat scale (≤ 1: fixed size), y: σ of an even sampling
+    test_switches: u32,    // TEST_* below, tests only (render/mod.rs: TestSwitches); 0 otherwise
+    _pad: u32,
     ray00: vec4f,          // view ray (unnormalised) through the centre of pixel (0, 0)
     ray_dx: vec4f,         // its change per pixel in x
     ray_dy: vec4f,         // and in y
 }
+
+// RenderParams.flags, mirrored by render/mod.rs: RenderFlags (a test checks the values agree).
+const RENDER_MASK: u32 = 1u;            // draw the coverage mask (white where the method hit)
+
+// RenderParams.test_switches: parts broken or changed on purpose, so that tests can prove the
+// image tests catch them (render/mod.rs: TestSwitches). Production renders leave them 0.
+const TEST_BREAK_SHADING: u32 = 1u;     // the normal sum used without normalising by the weight
+const TEST_BREAK_VISIBILITY: u32 = 2u;  // every hit passes the visibility test
+const TEST_WIDE_FOOTPRINTS: u32 = 4u;   // splat footprints 3× the bound (the image must not change)
 
 // One splat: an oriented disk at p with radius r, normal n and the particle's curvature k.
 struct Splat {
@@ -102,10 +113,10 @@ fn splat_footprint(R: RenderParams, s: Splat) -> Footprint {
     // Every ray that meets the disk passes within s.r of p. The sphere of radius s.r at view
     // depth w and distance |p − eye| projects within s.r f |p − eye| / w² pixels of c (the
     // |p − eye| / w = 1 / cos θ factor covers off-axis splats), with 5 % to spare for rounding
-    // (flag bit 3, for tests: 3×, which must give the same image). Splats wider than 32 pixels
+    // (TEST_WIDE_FOOTPRINTS: 3×, which must give the same image). Splats wider than 32 pixels
     // are cut to that radius (a close camera or a large --adaptive-size).
     let dist = length(s.p - R.eye.xyz);
-    let margin = select(1.05, 3.0, (R.flags & 8u) != 0u);
+    let margin = select(1.05, 3.0, (R.test_switches & TEST_WIDE_FOOTPRINTS) != 0u);
     let rad = min(margin * s.r * R.focal_px * dist / (clip.w * clip.w), 32.0);
     // Pixels whose centres (x + ½) lie within rad of c.
     let lo = vec2i(max(ceil(c - vec2f(rad + 0.5)), vec2f(0.0)));
@@ -140,9 +151,9 @@ fn splat_weight(s: Splat, e2: f32) -> f32 {
 }
 
 // The visibility test of the alpha pass: a hit at distance t blends into a pixel whose front-most
-// hit is `front` when it lies within one atom radius behind it (flag bit 1, tests: always).
+// hit is `front` when it lies within one atom radius behind it (TEST_BREAK_VISIBILITY: always).
 fn visible(R: RenderParams, t: f32, front: f32) -> bool {
-    return t <= front + R.vis_offset || (R.flags & 2u) != 0u;
+    return t <= front + R.vis_offset || (R.test_switches & TEST_BREAK_VISIBILITY) != 0u;
 }
 
 // What a splat adds to a pixel in the alpha pass of the compute back ends, in 16.16 fixed point:
@@ -159,14 +170,14 @@ fn splat_terms(s: Splat, e2: f32) -> array<i32, 5> {
 // The shading pass of every splat back end: the accumulated weight w, weighted normal sum ns
 // and weighted curvature sum ks of a pixel, normalised by the weight, the normal perturbed by the
 // curvature (n' = normalize(n − 0.15 k (d − n (d·n)))), then the water shading; the environment
-// where no splat passed (covered = false or w ≈ 0). Flag bit 0 breaks it on purpose (tests): the
+// where no splat passed (covered = false or w ≈ 0). TEST_BREAK_SHADING breaks it on purpose: the
 // normal sum is used without normalising by the weight.
 fn splat_pixel(R: RenderParams, d: vec3f, covered: bool, w: f32, ns: vec3f, ks: f32) -> u32 {
     if (!covered || w <= 1e-3) {
         return finish(R, d, environment(R, d), false);
     }
     var n = ns;
-    if ((R.flags & 1u) == 0u) {
+    if ((R.test_switches & TEST_BREAK_SHADING) == 0u) {
         n = normalize(n);
         let k = ks / w;
         n = normalize(n - 0.15 * k * (d - n * dot(d, n)));
@@ -213,7 +224,7 @@ fn glass_wall(R: RenderParams, d: vec3f, t: f32, behind: vec3f) -> vec3f {
 // tone mapping. `hit`: the method found the surface (then only the glass's front wall, which is
 // in front of the water it holds, is drawn over it; else the back wall too).
 fn finish(R: RenderParams, d: vec3f, c: vec3f, hit: bool) -> u32 {
-    if ((R.flags & 4u) != 0u) {
+    if ((R.flags & RENDER_MASK) != 0u) {
         return select(0xff000000u, 0xffffffffu, hit);  // coverage mask: white where hit
     }
     var col = c;

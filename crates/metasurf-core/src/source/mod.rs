@@ -1,0 +1,68 @@
+//! Where the fluid atoms come from: an SPH fluid ([`sph`]), animated metaballs ([`metaballs`]) or
+//! frames of particle files ([`frames`]).
+//!
+//! How it works: [`AtomSource`] wraps one of them behind `atoms()` and `step(dt)`, so a
+//! simulation advances its atoms the same way whatever made them.
+
+pub mod frames;
+pub mod metaballs;
+pub mod sph;
+
+use crate::atoms::Atoms;
+use crate::scene::{Scene, SceneError};
+pub use frames::FrameSequence;
+use metaballs::Metaballs;
+use sph::SphFluid;
+
+/// Where the atoms come from.
+#[derive(Debug, Clone)]
+pub enum AtomSource {
+    Sph(SphFluid),
+    Metaballs(Metaballs),
+    Frames(FrameSequence),
+}
+
+impl AtomSource {
+    pub fn from_scene(scene: &Scene) -> Result<Self, SceneError> {
+        if let Some(spec) = &scene.sph {
+            let mut atoms = Atoms::default();
+            for f in &spec.fill {
+                let a = f.atoms(spec.fluid.spacing);
+                atoms.pos.extend(a.pos);
+                atoms.vel.extend(a.vel);
+            }
+            if atoms.is_empty() {
+                return Err(SceneError::Invalid {
+                    origin: scene.name.clone(),
+                    message: "the [[sph.fill]] regions hold no lattice point".into(),
+                });
+            }
+            Ok(Self::Sph(SphFluid::new(spec.fluid.clone(), spec.container.clone(), atoms)))
+        } else if let Some(m) = &scene.metaballs {
+            Ok(Self::Metaballs(Metaballs::new(m.clone(), scene.seed)))
+        } else if let Some(f) = &scene.files {
+            Ok(Self::Frames(FrameSequence::read(&f.paths, f.fps)?))
+        } else {
+            Err(SceneError::Invalid {
+                origin: scene.name.clone(),
+                message: "no atom source".into(),
+            })
+        }
+    }
+
+    pub fn atoms(&self) -> &Atoms {
+        match self {
+            Self::Sph(s) => &s.atoms,
+            Self::Metaballs(m) => &m.atoms,
+            Self::Frames(f) => &f.atoms,
+        }
+    }
+
+    pub fn step(&mut self, dt: f64) {
+        match self {
+            Self::Sph(s) => s.step(dt),
+            Self::Metaballs(m) => m.step(dt),
+            Self::Frames(f) => f.set_time(f.time + dt),
+        }
+    }
+}

@@ -1,0 +1,216 @@
+//! The parameters of the surface-particle system (read from a scene's `[surface]`) and the
+//! constants derived from them.
+//!
+//! How it works: [`SurfaceParams`] is what a user sets (count, spacing, strengths, intervals);
+//! [`StepConstants`] derives from it and the field everything a step needs in world units, once,
+//! for the CPU passes and the GPU uniform alike.
+
+use crate::field::FieldParams;
+use crate::kernels::{Poly6, Spiky};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the surface-particle system.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceParams {
+    /// Number of surface particles n.
+    pub count: usize,
+    /// Target particle spacing d (world units): `h_p` and the splat radius derive from it.
+    pub spacing: f64,
+    /// h_p = `h_p_factor` · d.
+    #[serde(default = "defaults::h_p_factor")]
+    pub h_p_factor: f64,
+    /// Repulsion strength k_rep in 1/s²; s_p = k_rep · h_p⁵, so that forces scale with h_p.
+    #[serde(default = "defaults::repulsion")]
+    pub repulsion: f64,
+    /// Damping of D_rep in 1/s (0 = Eq. 7 exactly).
+    #[serde(default = "defaults::damping")]
+    pub damping: f64,
+    /// Feedback φ of Eq. 2 in 1/s: C decays as exp(−φ t).
+    #[serde(default = "defaults::feedback")]
+    pub feedback: f64,
+    /// Global dispersion (§7.4) on or off.
+    #[serde(default = "defaults::yes")]
+    pub dispersion: bool,
+    /// Each particle compares itself with a random particle every `dispersion_interval` seconds.
+    #[serde(default = "defaults::dispersion_interval")]
+    pub dispersion_interval: f64,
+    /// Multiplies the threshold T of Eq. 12 (the chapter suggests > 1 when many move at once).
+    #[serde(default = "defaults::one")]
+    pub threshold_scale: f64,
+    /// Splat radius = `splat_factor` · d.
+    #[serde(default = "defaults::one")]
+    pub splat_factor: f64,
+    /// Largest displacement per step, in units of h_a.
+    #[serde(default = "defaults::max_step")]
+    pub max_step: f64,
+    /// Distance from the surface (units of h_a) beyond which a particle is rescued.
+    #[serde(default = "defaults::rescue_distance")]
+    pub rescue_distance: f64,
+    /// Hole filling (not in the chapter; 0 = off): every `fill_interval` seconds, points of the
+    /// true isosurface with no particle within the splat radius each receive the particle of
+    /// highest σ. This gives particles to surface parts that have none, such as newly split-off
+    /// droplets, which dispersion cannot reach (the chapter's §7.7 names this weakness).
+    #[serde(default)]
+    pub fill_interval: f64,
+}
+
+mod defaults {
+    pub fn h_p_factor() -> f64 {
+        2.0
+    }
+    pub fn repulsion() -> f64 {
+        40.0
+    }
+    pub fn damping() -> f64 {
+        20.0
+    }
+    pub fn feedback() -> f64 {
+        40.0
+    }
+    pub fn yes() -> bool {
+        true
+    }
+    pub fn dispersion_interval() -> f64 {
+        0.1
+    }
+    pub fn one() -> f64 {
+        1.0
+    }
+    pub fn max_step() -> f64 {
+        0.25
+    }
+    pub fn rescue_distance() -> f64 {
+        0.5
+    }
+}
+
+/// Convergence tolerance of the projections of rescue and dispersion, in units of h_a (loose
+/// enough for f32 on the GPU, where positions carry about 1e-7 relative error).
+pub const PROJECT_TOL: f64 = 1e-4;
+
+/// Longest Newton step of those projections, in units of h_a.
+pub const PROJECT_MAX_STEP: f64 = 0.25;
+
+/// Newton iterations of those projections.
+pub const PROJECT_ITERATIONS: u32 = 12;
+
+/// At most this fraction of the particles moves in one hole-filling pass.
+pub const FILL_MAX_FRACTION: f64 = 0.02;
+
+impl SurfaceParams {
+    /// `count` particles of spacing `spacing`, every other setting at its default.
+    pub fn new(count: usize, spacing: f64) -> Self {
+        Self {
+            count,
+            spacing,
+            h_p_factor: defaults::h_p_factor(),
+            repulsion: defaults::repulsion(),
+            damping: defaults::damping(),
+            feedback: defaults::feedback(),
+            dispersion: defaults::yes(),
+            dispersion_interval: defaults::dispersion_interval(),
+            threshold_scale: defaults::one(),
+            splat_factor: defaults::one(),
+            max_step: defaults::max_step(),
+            rescue_distance: defaults::rescue_distance(),
+            fill_interval: 0.0,
+        }
+    }
+
+    pub fn h_p(&self) -> f64 {
+        self.h_p_factor * self.spacing
+    }
+
+    /// s_p of Eq. 5.
+    pub fn s_p(&self) -> f64 {
+        self.repulsion * self.h_p().powi(5)
+    }
+
+    pub fn splat_radius(&self) -> f64 {
+        self.splat_factor * self.spacing
+    }
+
+    /// σ (Eq. 5) of a particle in an even sampling: a flat hexagonal lattice with one particle
+    /// per spacing² of area (nearest neighbours at spacing·(2/√3)^½), self included. The
+    /// renderer's adaptive splat size compares each particle's σ with this.
+    pub fn even_sigma(&self) -> f64 {
+        let a = self.spacing * (2.0 / 3f64.sqrt()).sqrt();
+        let h = self.h_p();
+        let kernel = Spiky::new(h);
+        let k = (h / a).ceil() as i64 + 2;
+        let mut sigma = 0.0;
+        for i in -k..=k {
+            for j in -k..=k {
+                let x = a * (i as f64 + 0.5 * j as f64);
+                let y = a * (0.5 * 3f64.sqrt() * j as f64);
+                sigma += kernel.value_r((x * x + y * y).sqrt());
+            }
+        }
+        self.s_p() * sigma
+    }
+
+    /// T of Eq. 12: ½ s_p W_p(0, h_p), times `threshold_scale`.
+    pub fn dispersion_threshold(&self) -> f64 {
+        0.5 * self.s_p() * Spiky::new(self.h_p()).value_r(0.0) * self.threshold_scale
+    }
+
+    /// The same system with another particle count: the spacing scales by √(n_old / n_new) so the
+    /// particles still cover the same area.
+    pub fn with_count(&self, count: usize) -> Self {
+        let mut p = self.clone();
+        p.spacing = self.spacing * (self.count as f64 / count.max(1) as f64).sqrt();
+        p.count = count;
+        p
+    }
+}
+
+/// The constants of a surface step derived from the scene's [`SurfaceParams`] and
+/// [`FieldParams`], in world units. They are computed here and only here: the CPU passes read
+/// them, and the GPU's uniform (`metasurf_gpu::gpu_data::SimParams`) is filled from them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepConstants {
+    pub h_a: f64,
+    pub iso: f64,
+    /// s_a · the poly6 normalisation 315 / (64 π h_a⁹): F(x) = this · Σ (h_a² − r²)³.
+    pub field_scale: f64,
+    /// ε of Eq. 2's regularised denominator `max(|∇F|², ε²)`: 1e-3 · iso / h_a.
+    pub eps: f64,
+    pub h_p: f64,
+    pub s_p: f64,
+    /// s_p · the spiky normalisation 15 / (π h_p⁶): σ = this · Σ (h_p − r)³.
+    pub repulsion_scale: f64,
+    pub splat_radius: f64,
+    /// Longest displacement of one integration step.
+    pub max_step: f64,
+    /// Distance from the surface beyond which a particle is rescued.
+    pub rescue_distance: f64,
+    /// T of Eq. 12.
+    pub threshold: f64,
+    /// The projections of rescue and dispersion: tolerance, longest step, iterations.
+    pub project_tol: f64,
+    pub project_max_step: f64,
+    pub project_iterations: u32,
+}
+
+impl StepConstants {
+    pub fn new(p: &SurfaceParams, f: &FieldParams) -> Self {
+        let h_p = p.h_p();
+        Self {
+            h_a: f.h_a,
+            iso: f.iso,
+            field_scale: f.s_a * Poly6::new(f.h_a).norm(),
+            eps: 1e-3 * f.iso / f.h_a,
+            h_p,
+            s_p: p.s_p(),
+            repulsion_scale: p.s_p() * Spiky::new(h_p).norm(),
+            splat_radius: p.splat_radius(),
+            max_step: p.max_step * f.h_a,
+            rescue_distance: p.rescue_distance * f.h_a,
+            threshold: p.dispersion_threshold(),
+            project_tol: PROJECT_TOL * f.h_a,
+            project_max_step: PROJECT_MAX_STEP * f.h_a,
+            project_iterations: PROJECT_ITERATIONS,
+        }
+    }
+}

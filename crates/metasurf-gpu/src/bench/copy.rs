@@ -1,0 +1,67 @@
+//! A streaming copy kernel (`shaders/copy.wgsl`) that measures the card's copy bandwidth.
+
+use super::stats::median_p95;
+use crate::device::context::GpuContext;
+use crate::device::timing::PassTimer;
+use crate::device::ComputeStage;
+use crate::device::{bind, storage, uniform, Kind};
+use crate::error::GpuError;
+use crate::gpu_data::LenParams;
+use std::time::Instant;
+
+#[derive(Debug)]
+pub struct Copy {
+    stage: ComputeStage,
+    bind: wgpu::BindGroup,
+    n: u32,
+    /// Bytes read plus bytes written per run.
+    pub bytes: u64,
+}
+
+impl Copy {
+    /// Copies `n` vec4<f32> between two fresh buffers.
+    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, n: u32) -> Result<Self, GpuError> {
+        let kinds = [Kind::Uniform, Kind::Read, Kind::ReadWrite];
+        let stage = ComputeStage::new(device, "copy", "cs_main", &kinds, None)?;
+        let params = uniform(device, "metasurf.copy.params", &LenParams { n, _pad: [0; 3] });
+        let src = storage(device, "metasurf.copy.src", n as u64 * 16);
+        let dst = storage(device, "metasurf.copy.dst", n as u64 * 16);
+        // Non-zero source data (zeros can be faster than real data on some parts).
+        let chunk: Vec<f32> = (0..(1u32 << 20)).map(|k| k as f32 * 0.37 + 1.0).collect();
+        let mut off = 0u64;
+        while off < n as u64 * 16 {
+            let len = (chunk.len() as u64 * 4).min(n as u64 * 16 - off);
+            queue.write_buffer(&src, off, &bytemuck::cast_slice(&chunk)[..len as usize]);
+            off += len;
+        }
+        let bind = bind(device, "metasurf.copy.bind", &stage.layout, &[&params, &src, &dst]);
+        Ok(Self { stage, bind, n, bytes: 2 * n as u64 * 16 })
+    }
+
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        crate::device::encode_stage(enc, timer, "copy", &self.stage, &self.bind, None, self.n);
+    }
+}
+
+/// The card's copy bandwidth (bytes read + written per second), median of 20 runs.
+pub fn copy_bandwidth(ctx: &GpuContext, mib: u32) -> Result<f64, GpuError> {
+    let n = (mib as u64 * 1024 * 1024 / 16) as u32;
+    let copy = Copy::new(&ctx.device, &ctx.queue, n)?;
+    let mut timer = PassTimer::new(&ctx.device, &ctx.queue, ctx.timestamps, 1);
+    let mut times = Vec::new();
+    for k in 0..23 {
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        timer.begin();
+        let start = Instant::now();
+        copy.encode(&mut enc, &mut timer);
+        timer.resolve(&mut enc);
+        ctx.queue.submit([enc.finish()]);
+        let t = timer.read(&ctx.device, &ctx.queue)?;
+        let ms = t.first().map(|x| x.1).unwrap_or_else(|| start.elapsed().as_secs_f64() * 1e3);
+        if k >= 3 {
+            times.push(ms);
+        }
+    }
+    let (med, _) = median_p95(times);
+    Ok(copy.bytes as f64 / (med * 1e-3))
+}

@@ -1,0 +1,130 @@
+//! Comparing pictures: RGBA8 images (PNG in and out, montages), NVIDIA FLIP (nv-flip) error maps
+//! and means, PSNR, and image-space holes from coverage masks.
+//!
+//! How it works: every method renders the same camera and shading, so the difference of its image
+//! from the ray-traced one is the method's error. A coverage mask (render flag
+//! [`crate::render::RenderFlags::MASK`]) is white where the method found the surface; holes are
+//! the pixels where the ray tracer's mask is white and the method's is not.
+
+use crate::error::{GpuError, ImageError};
+use std::path::Path;
+
+/// An RGBA8 image, rows top to bottom.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+impl Image {
+    pub fn save_png(&self, path: &Path) -> Result<(), image::ImageError> {
+        image::save_buffer(path, &self.rgba, self.width, self.height, image::ColorType::Rgba8)
+    }
+
+    pub fn load_png(path: &Path) -> Result<Self, image::ImageError> {
+        let img = image::open(path)?.to_rgba8();
+        Ok(Self { width: img.width(), height: img.height(), rgba: img.into_raw() })
+    }
+
+    /// Images of one height placed left to right.
+    pub fn side_by_side(images: &[&Image]) -> Result<Image, GpuError> {
+        let height = images.first().map_or(0, |i| i.height);
+        if images.iter().any(|i| i.height != height) {
+            let other = images.iter().find(|i| i.height != height).map_or((0, 0), |i| i.size());
+            return Err(ImageError::SizeMismatch {
+                what: "side_by_side (one height)",
+                a: images[0].size(),
+                b: other,
+            }
+            .into());
+        }
+        let width: u32 = images.iter().map(|i| i.width).sum();
+        let mut rgba = Vec::with_capacity((width * height * 4) as usize);
+        for y in 0..height as usize {
+            for img in images {
+                let row = img.width as usize * 4;
+                rgba.extend_from_slice(&img.rgba[y * row..(y + 1) * row]);
+            }
+        }
+        Ok(Image { width, height, rgba })
+    }
+
+    /// Images of one width placed top to bottom.
+    pub fn stacked(images: &[&Image]) -> Result<Image, GpuError> {
+        let width = images.first().map_or(0, |i| i.width);
+        if images.iter().any(|i| i.width != width) {
+            let other = images.iter().find(|i| i.width != width).map_or((0, 0), |i| i.size());
+            return Err(ImageError::SizeMismatch {
+                what: "stacked (one width)",
+                a: images[0].size(),
+                b: other,
+            }
+            .into());
+        }
+        let height = images.iter().map(|i| i.height).sum();
+        let rgba = images.iter().flat_map(|i| i.rgba.iter().copied()).collect();
+        Ok(Image { width, height, rgba })
+    }
+
+    /// (width, height).
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    fn rgb(&self) -> Vec<u8> {
+        self.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
+    }
+}
+
+/// Fails unless `a` and `b` have one size (`what` names the comparison).
+fn same_size(what: &'static str, a: &Image, b: &Image) -> Result<(), GpuError> {
+    if a.size() != b.size() {
+        return Err(ImageError::SizeMismatch { what, a: a.size(), b: b.size() }.into());
+    }
+    Ok(())
+}
+
+/// The FLIP error map of `test` against `reference`, at the default viewing distance (67 pixels
+/// per degree). The sizes must agree.
+fn flip_error(reference: &Image, test: &Image) -> Result<nv_flip::FlipImageFloat, GpuError> {
+    same_size("FLIP", reference, test)?;
+    let a = nv_flip::FlipImageRgb8::with_data(reference.width, reference.height, &reference.rgb());
+    let b = nv_flip::FlipImageRgb8::with_data(test.width, test.height, &test.rgb());
+    Ok(nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE))
+}
+
+/// Mean FLIP error of `test` against `reference` (0 = identical, 1 = maximal).
+pub fn flip_mean(reference: &Image, test: &Image) -> Result<f32, GpuError> {
+    Ok(nv_flip::FlipPool::from_image(&flip_error(reference, test)?).mean())
+}
+
+/// The FLIP error map of `test` against `reference` as a colour image (magma).
+pub fn flip_map(reference: &Image, test: &Image) -> Result<Image, GpuError> {
+    let rgb = flip_error(reference, test)?.apply_color_lut(&nv_flip::magma_lut()).to_vec();
+    let rgba = rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect();
+    Ok(Image { width: reference.width, height: reference.height, rgba })
+}
+
+/// Holes in image space: the fraction of the pixels where `truth_mask` (the ray tracer's
+/// coverage, [`crate::render::RenderFlags::MASK`]) shows the surface and `mask` does not.
+pub fn hole_fraction(truth_mask: &Image, mask: &Image) -> Result<f64, GpuError> {
+    same_size("hole_fraction", truth_mask, mask)?;
+    let covered = |i: &Image, k: usize| i.rgba[4 * k] > 127;
+    let pixels = (mask.width * mask.height) as usize;
+    let surface = (0..pixels).filter(|&k| covered(truth_mask, k)).count();
+    let holes = (0..pixels).filter(|&k| covered(truth_mask, k) && !covered(mask, k)).count();
+    Ok(holes as f64 / surface.max(1) as f64)
+}
+
+/// PSNR in dB over the RGB channels (infinite for identical images).
+pub fn psnr(reference: &Image, test: &Image) -> f64 {
+    let (a, b) = (reference.rgb(), test.rgb());
+    let mse = a.iter().zip(&b).map(|(x, y)| (*x as f64 - *y as f64).powi(2)).sum::<f64>()
+        / a.len().max(1) as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    }
+}

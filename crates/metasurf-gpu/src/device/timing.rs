@@ -1,0 +1,130 @@
+//! GPU time per pass from timestamp queries.
+//!
+//! How it works: each timed pass takes two queries (beginning and end of pass) from one query set;
+//! after the step the set is resolved into a buffer, read back, and the differences are scaled by
+//! the queue's timestamp period. Without the TIMESTAMP_QUERY feature every call is a no-op and
+//! [`PassTimer::read`] returns nothing.
+
+use crate::error::GpuError;
+
+#[derive(Debug)]
+pub struct PassTimer {
+    set: Option<wgpu::QuerySet>,
+    resolve: Option<wgpu::Buffer>,
+    names: Vec<&'static str>,
+    cap: u32,
+    period_ns: f64,
+}
+
+impl PassTimer {
+    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, enabled: bool, cap: u32) -> Self {
+        let set = enabled.then(|| {
+            device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("metasurf.timer.queries"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2 * cap,
+            })
+        });
+        let resolve = enabled.then(|| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("metasurf.timer.resolve"),
+                size: 16 * cap as u64,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+        });
+        Self {
+            set,
+            resolve,
+            names: Vec::new(),
+            cap,
+            period_ns: queue.get_timestamp_period() as f64,
+        }
+    }
+
+    pub fn enabled(&self) -> bool {
+        self.set.is_some()
+    }
+
+    /// Forgets the passes of the last step.
+    pub fn begin(&mut self) {
+        self.names.clear();
+    }
+
+    fn next(&mut self, name: &'static str) -> Option<u32> {
+        self.set.as_ref()?;
+        if self.names.len() as u32 >= self.cap {
+            return None;
+        }
+        self.names.push(name);
+        Some(self.names.len() as u32 - 1)
+    }
+
+    /// Begins a compute pass labelled `metasurf.<name>`, timed when timestamps are on.
+    pub fn compute_pass<'e>(
+        &mut self,
+        enc: &'e mut wgpu::CommandEncoder,
+        name: &'static str,
+    ) -> wgpu::ComputePass<'e> {
+        let k = self.next(name);
+        let writes = match (k, &self.set) {
+            (Some(k), Some(set)) => Some(wgpu::ComputePassTimestampWrites {
+                query_set: set,
+                beginning_of_pass_write_index: Some(2 * k),
+                end_of_pass_write_index: Some(2 * k + 1),
+            }),
+            _ => None,
+        };
+        enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(name),
+            timestamp_writes: writes,
+        })
+    }
+
+    /// Timestamp writes for a render pass named `name`.
+    pub fn render_writes(
+        &mut self,
+        name: &'static str,
+    ) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+        let k = self.next(name)?;
+        Some(wgpu::RenderPassTimestampWrites {
+            query_set: self.set.as_ref()?,
+            beginning_of_pass_write_index: Some(2 * k),
+            end_of_pass_write_index: Some(2 * k + 1),
+        })
+    }
+
+    /// Resolves this step's queries (call once, at the end of the encoder).
+    pub fn resolve(&self, enc: &mut wgpu::CommandEncoder) {
+        if let (Some(set), Some(buf)) = (&self.set, &self.resolve) {
+            let n = 2 * self.names.len() as u32;
+            if n > 0 {
+                enc.resolve_query_set(set, 0..n, buf, 0);
+            }
+        }
+    }
+
+    /// (pass, milliseconds) of the last resolved step, in pass order; passes of the same name
+    /// are summed.
+    pub fn read(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<Vec<(&'static str, f64)>, GpuError> {
+        let Some(buf) = &self.resolve else { return Ok(Vec::new()) };
+        if self.names.is_empty() {
+            return Ok(Vec::new());
+        }
+        let raw: Vec<u64> =
+            crate::device::read_buffer(device, queue, buf, 2 * self.names.len(), "timestamps")?;
+        let mut out: Vec<(&'static str, f64)> = Vec::new();
+        for (k, name) in self.names.iter().enumerate() {
+            let ms = raw[2 * k + 1].saturating_sub(raw[2 * k]) as f64 * self.period_ns * 1e-6;
+            match out.iter_mut().find(|(n, _)| n == name) {
+                Some(e) => e.1 += ms,
+                None => out.push((name, ms)),
+            }
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,169 @@
+//! The GPU-built uniform grid (counting sort by cell with a prefix sum), for atoms and for
+//! surface particles. See `shaders/grid_build.wgsl` for the stages and `shaders/scan.wgsl` for
+//! the prefix sum.
+
+use crate::device::shader::create_module;
+use crate::device::timing::PassTimer;
+use crate::device::ComputeStage;
+use crate::device::{bind, dispatch, storage, storage_init, uniform, Kind};
+use crate::error::GpuError;
+use crate::gpu_data::BuildParams;
+use crate::scan::Scan;
+use metasurf_core::atoms::AtomStructure;
+
+/// A grid over `n` points (vec4, xyz used) with cells of at least `radius`, at most `cap` cells.
+#[derive(Debug)]
+pub struct GridBuild {
+    stages: Vec<wgpu::ComputePipeline>,
+    bind: wgpu::BindGroup,
+    scan: Scan,
+    pub n: u32,
+    pub cap: u32,
+    with_vel: bool,
+    /// GridInfo, written by the setup stage.
+    pub info: wgpu::Buffer,
+    /// Cell counts, then (after the scan) cell starts; cap + 1 entries.
+    pub cells: wgpu::Buffer,
+    /// (cell, rank in cell) per point.
+    pub cell_rank: wgpu::Buffer,
+    /// Point indices in cell order (ascending within a cell).
+    pub sorted: wgpu::Buffer,
+    /// Positions in cell order, w = the point's index as bits.
+    pub sorted_pos: wgpu::Buffer,
+    /// Velocities in cell order (atoms only).
+    pub sorted_vel: wgpu::Buffer,
+}
+
+const ENTRIES: [&str; 7] =
+    ["cs_bounds", "cs_setup", "cs_count", "cs_scatter", "cs_rank", "cs_gather", "cs_gather_vel"];
+
+impl GridBuild {
+    pub fn new(
+        device: &wgpu::Device,
+        label: &str,
+        points: &wgpu::Buffer,
+        vel: Option<&wgpu::Buffer>,
+        n: u32,
+        cap: u32,
+        radius: f32,
+    ) -> Result<Self, GpuError> {
+        let module = create_module(device, "grid_build", AtomStructure::Grid)?;
+        let kinds = [
+            Kind::Uniform,
+            Kind::Read,
+            Kind::ReadWrite,
+            Kind::ReadWrite,
+            Kind::ReadWrite,
+            Kind::ReadWrite,
+            Kind::ReadWrite,
+            Kind::ReadWrite,
+            Kind::Read,
+            Kind::ReadWrite,
+            Kind::ReadWrite,
+        ];
+        let first =
+            ComputeStage::with_module(device, "grid_build", &module, ENTRIES[0], &kinds, None)?;
+        let mut stages = vec![first.pipeline];
+        for e in &ENTRIES[1..] {
+            stages.push(crate::device::compute_pipeline(
+                device,
+                &format!("metasurf.{label}.{e}"),
+                &[&first.layout],
+                &module,
+                e,
+            )?);
+        }
+        let params = uniform(device, label, &BuildParams { n, cap, radius, _pad: 0 });
+        let info = storage(device, &format!("metasurf.{label}.info"), 48);
+        let bounds =
+            storage_init(device, "metasurf.grid.bounds", &[u32::MAX, u32::MAX, u32::MAX, 0, 0, 0]);
+        let cells = storage(device, &format!("metasurf.{label}.cells"), (cap as u64 + 1) * 4);
+        let cell_rank = storage(device, &format!("metasurf.{label}.cell_rank"), n as u64 * 8);
+        // The identity until the first build, so `sorted` is always a permutation (constrain
+        // uses it as its thread order).
+        let identity: Vec<u32> = (0..n).collect();
+        let sorted = storage_init(device, &format!("metasurf.{label}.sorted"), &identity);
+        let scratch = storage(device, &format!("metasurf.{label}.scratch"), n as u64 * 4);
+        let sorted_pos = storage(device, &format!("metasurf.{label}.sorted_pos"), n as u64 * 16);
+        let vel_n = if vel.is_some() { n as u64 } else { 1 };
+        let sorted_vel = storage(device, &format!("metasurf.{label}.sorted_vel"), vel_n * 16);
+        let bind = bind(
+            device,
+            label,
+            &first.layout,
+            &[
+                &params,
+                points,
+                &info,
+                &bounds,
+                &cells,
+                &cell_rank,
+                &sorted,
+                &sorted_pos,
+                vel.unwrap_or(points),
+                &sorted_vel,
+                &scratch,
+            ],
+        );
+        let scan = Scan::new(device, &cells, cap + 1)?;
+        Ok(Self {
+            stages,
+            bind,
+            scan,
+            n,
+            cap,
+            with_vel: vel.is_some(),
+            info,
+            cells,
+            cell_rank,
+            sorted,
+            sorted_pos,
+            sorted_vel,
+        })
+    }
+
+    /// Records the whole build as one timed compute pass named `name`.
+    pub fn encode(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        timer: &mut PassTimer,
+        name: &'static str,
+    ) {
+        enc.clear_buffer(&self.cells, 0, None);
+        let mut pass = timer.compute_pass(enc, name);
+        let s = &self.stages;
+        let stage = |pass: &mut wgpu::ComputePass, k: usize, threads: Option<u32>| {
+            pass.set_pipeline(&s[k]);
+            pass.set_bind_group(0, &self.bind, &[]);
+            match threads {
+                Some(t) => dispatch(pass, t),
+                None => pass.dispatch_workgroups(1, 1, 1),
+            }
+        };
+        stage(&mut pass, 0, Some(self.n));
+        stage(&mut pass, 1, None);
+        stage(&mut pass, 2, Some(self.n));
+        self.scan.encode(&mut pass);
+        stage(&mut pass, 3, Some(self.n));
+        stage(&mut pass, 4, Some(self.n));
+        stage(&mut pass, 5, Some(self.n));
+        if self.with_vel {
+            stage(&mut pass, 6, Some(self.n));
+        }
+    }
+
+    /// Only the bounds and setup stages (the raster neighbour search needs the bounds alone).
+    pub fn encode_bounds(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        timer: &mut PassTimer,
+        name: &'static str,
+    ) {
+        let mut pass = timer.compute_pass(enc, name);
+        pass.set_bind_group(0, &self.bind, &[]);
+        pass.set_pipeline(&self.stages[0]);
+        dispatch(&mut pass, self.n);
+        pass.set_pipeline(&self.stages[1]);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+}

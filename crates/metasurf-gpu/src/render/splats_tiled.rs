@@ -1,0 +1,94 @@
+//! The tile-binned compute splat back end (the default; `shaders/render/splat_tiled.wgsl`).
+
+use super::splats::SplatInputs;
+use crate::device::pipeline::{bind, check_binding, compute_pipeline, layout, Kind};
+use crate::device::readback::read_buffer_at;
+use crate::device::resources::storage;
+use crate::device::shader::create_module;
+use crate::device::stage::encode_pipeline;
+use crate::device::timing::PassTimer;
+use crate::error::GpuError;
+use crate::scan::Scan;
+use metasurf_core::atoms::AtomStructure;
+
+/// The tile-binned compute back end (`splat_tiled.wgsl`): count per tile, scan, scatter splat
+/// indices into per-tile lists, then one workgroup per 16×16 tile blends its splats into the
+/// tile's depth and alpha buffers in workgroup memory (no global atomics per pixel).
+#[derive(Debug)]
+pub struct TiledSplats {
+    count: wgpu::ComputePipeline,
+    scatter: wgpu::ComputePipeline,
+    render: wgpu::ComputePipeline,
+    bind: wgpu::BindGroup,
+    scan: Scan,
+    tile_start: wgpu::Buffer,
+    tile_fill: wgpu::Buffer,
+    tiles: u32,
+    /// Capacity of the tile lists (splat–tile pairs).
+    pub cap: u32,
+    n: u32,
+}
+
+/// Tile-list entries to allocate before the first frame says how many there are.
+pub fn initial_list_capacity(n: u32) -> u32 {
+    n.saturating_mul(4).max(1 << 16)
+}
+
+impl TiledSplats {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        device: &wgpu::Device,
+        input: SplatInputs,
+        (width, height): (u32, u32),
+        cap: u32,
+    ) -> Result<Self, GpuError> {
+        let SplatInputs { params, pos, normal, force_sigma, image, n } = input;
+        use Kind::*;
+        check_binding(device, || format!("{cap} splat tile entries"), cap as u64 * 4)?;
+        let tiles = width.div_ceil(16) * height.div_ceil(16);
+        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read];
+        let l = layout(device, "metasurf.splats.tiled", &kinds, wgpu::ShaderStages::COMPUTE);
+        let m = create_module(device, "splat_tiled", AtomStructure::Grid)?;
+        let pipe = |entry: &str| {
+            compute_pipeline(device, &format!("metasurf.splat_tiled.{entry}"), &[&l], &m, entry)
+        };
+        let tile_start = storage(device, "metasurf.splats.tile_start", (tiles as u64 + 1) * 4);
+        let tile_fill = storage(device, "metasurf.splats.tile_fill", tiles as u64 * 4);
+        let list = storage(device, "metasurf.splats.list", cap as u64 * 4);
+        let bind = bind(
+            device,
+            "metasurf.splats.tiled",
+            &l,
+            &[params, pos, normal, &tile_start, &tile_fill, &list, image, force_sigma],
+        );
+        let scan = Scan::new(device, &tile_start, tiles + 1)?;
+        Ok(Self {
+            count: pipe("cs_count")?,
+            scatter: pipe("cs_scatter")?,
+            render: pipe("cs_render")?,
+            bind,
+            scan,
+            tile_start,
+            tile_fill,
+            tiles,
+            cap,
+            n,
+        })
+    }
+
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        enc.clear_buffer(&self.tile_start, 0, None);
+        enc.clear_buffer(&self.tile_fill, 0, None);
+        let b = &self.bind;
+        encode_pipeline(enc, timer, "splats.count", &self.count, b, None, self.n);
+        self.scan.encode(&mut timer.compute_pass(enc, "splats.scan"));
+        encode_pipeline(enc, timer, "splats.scatter", &self.scatter, b, None, self.n);
+        encode_pipeline(enc, timer, "splats.tiles", &self.render, b, None, self.tiles * 256);
+    }
+
+    /// Splat–tile pairs of the last frame (read back; above `cap`, some were dropped).
+    pub fn entries(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<u32, GpuError> {
+        let at = self.tiles as u64 * 4; // the scan's sentinel: the total
+        Ok(read_buffer_at::<u32>(device, queue, &self.tile_start, at, 1, "tile lists")?[0])
+    }
+}

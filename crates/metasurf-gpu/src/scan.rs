@@ -1,0 +1,66 @@
+//! Exclusive prefix sum on the GPU (`shaders/grid/scan.wgsl`), for the grid builds, the tiled
+//! splats' tile lists and marching cubes' triangle offsets.
+//!
+//! How it works: each level scans blocks of 1024 elements and writes the block sums to the next
+//! level's buffer, until one block remains; then the block offsets are added back down the levels.
+
+use crate::device::shader::create_module;
+use crate::device::{bind, compute_pipeline, dispatch, storage, uniform, ComputeStage, Kind};
+use crate::error::GpuError;
+use crate::gpu_data::LenParams;
+use metasurf_core::atoms::AtomStructure;
+
+/// Exclusive prefix sum of a u32 buffer in place, over as many levels of 1024-element blocks as
+/// it takes.
+#[derive(Debug)]
+pub struct Scan {
+    blocks: ComputeStage,
+    add: wgpu::ComputePipeline,
+    levels: Vec<(u32, wgpu::BindGroup)>,
+}
+
+impl Scan {
+    pub fn new(device: &wgpu::Device, data: &wgpu::Buffer, n: u32) -> Result<Self, GpuError> {
+        let module = create_module(device, "scan", AtomStructure::Grid)?;
+        let kinds = [Kind::Uniform, Kind::ReadWrite, Kind::ReadWrite];
+        let blocks =
+            ComputeStage::with_module(device, "scan", &module, "cs_scan_blocks", &kinds, None)?;
+        let add = compute_pipeline(
+            device,
+            "metasurf.scan.cs_scan_add",
+            &[&blocks.layout],
+            &module,
+            "cs_scan_add",
+        )?;
+        let mut levels = Vec::new();
+        let mut buf = data.clone();
+        let mut len = n;
+        loop {
+            let nb = len.div_ceil(1024).max(1);
+            let sums = storage(device, "metasurf.scan.sums", nb as u64 * 4);
+            let params =
+                uniform(device, "metasurf.scan.params", &LenParams { n: len, _pad: [0; 3] });
+            let bg = bind(device, "metasurf.scan.bind", &blocks.layout, &[&params, &buf, &sums]);
+            levels.push((nb, bg));
+            if nb <= 1 {
+                break;
+            }
+            buf = sums;
+            len = nb;
+        }
+        Ok(Self { blocks, add, levels })
+    }
+
+    pub fn encode(&self, pass: &mut wgpu::ComputePass) {
+        pass.set_pipeline(&self.blocks.pipeline);
+        for (nb, bg) in &self.levels {
+            pass.set_bind_group(0, bg, &[]);
+            dispatch(pass, nb * 256);
+        }
+        pass.set_pipeline(&self.add);
+        for (nb, bg) in self.levels.iter().rev().skip(1) {
+            pass.set_bind_group(0, bg, &[]);
+            dispatch(pass, nb * 256);
+        }
+    }
+}

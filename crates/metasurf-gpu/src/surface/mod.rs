@@ -1,0 +1,485 @@
+//! The GPU surface-particle system: create it from atoms and parameters, upload new atoms each
+//! frame, `step(dt)`, read the particles back.
+//!
+//! How it works: one step records, top to bottom as Fig. 7-2 of the chapter,
+//! 1. `atoms.grid`: the atom grid build (Grid variant; the hash variants were uploaded already);
+//! 2. `particles.grid`: the particle grid build (cells ≥ h_p; its bounds also frame the raster view);
+//! 3. `repulsion` (exact grid) or `raster.points` + `raster.splats` + `raster.gather` (§7.3.3);
+//! 4. `constrain`; 5. `disperse`; 6. `integrate`.
+//!
+//! Each is a compute or render pass with its own timestamp pair, in one submission. The particle
+//! state lives in struct-of-arrays buffers of vec4<f32> (see [`GpuSurfaceParticles::read_state`] for the
+//! field of each). The CPU reference of every pass is metasurf_core::surface, and
+//! [`GpuSurfaceParticles::write_state`] / [`GpuSurfaceParticles::read_state`] move a whole
+//! [`SurfaceParticles`] in and out, so tests can run one pass on both and compare.
+
+pub mod constrain;
+pub mod disperse;
+pub mod integrate;
+pub mod raster_neighbours;
+pub mod repulsion;
+
+use crate::atoms::atoms_layout;
+use crate::atoms::GpuAtoms;
+use crate::device::context::GpuContext;
+use crate::device::timing::PassTimer;
+use crate::device::{check_binding, dvec3s, read_buffer, storage, uniform, vec4s, write};
+use crate::error::{GpuError, SurfaceError};
+use crate::gpu_data::SimParams;
+use crate::grid::GridBuild;
+use crate::surface::constrain::{Constrain, FieldPassBuffers};
+use crate::surface::disperse::Disperse;
+use crate::surface::integrate::Integrate;
+use crate::surface::raster_neighbours::RasterNeighbours;
+use crate::surface::repulsion::Repulsion;
+use glam::DVec3;
+use metasurf_core::atoms::AtomStructure;
+use metasurf_core::atoms::Atoms;
+use metasurf_core::field::FieldParams;
+use metasurf_core::surface::{initial_timers, StepConstants, SurfaceParams, SurfaceParticles};
+use serde::Serialize;
+
+/// How σ and the repulsion force find their neighbours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NeighbourSearch {
+    /// Exact: a uniform grid of cells ≥ h_p, counting sort, 27-cell query (the default).
+    Grid,
+    /// The chapter's two-pass raster method on a `size`² viewport; loses hidden particles.
+    Raster { size: u32 },
+}
+
+impl NeighbourSearch {
+    pub fn name(&self) -> String {
+        match self {
+            Self::Grid => "grid".into(),
+            Self::Raster { size } => format!("raster-{size}"),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct GpuOptions {
+    pub atoms: AtomStructure,
+    pub neighbours: NeighbourSearch,
+    /// Read per-pass GPU times after each step (needs TIMESTAMP_QUERY; costs a sync per step).
+    pub timing: bool,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        Self { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false }
+    }
+}
+
+/// One pass of a step, for running passes alone (tests) or all in order ([`GpuSurfaceParticles::step`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pass {
+    AtomGrid,
+    ParticleGrid,
+    Repulsion,
+    Constrain,
+    Disperse,
+    Integrate,
+}
+
+impl Pass {
+    pub const STEP: [Pass; 6] = [
+        Pass::AtomGrid,
+        Pass::ParticleGrid,
+        Pass::Repulsion,
+        Pass::Constrain,
+        Pass::Disperse,
+        Pass::Integrate,
+    ];
+}
+
+/// Counters of the disperse pass (and the raster search's losses).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct GpuCounters {
+    pub dispersed: u32,
+    pub rescued: u32,
+    pub unprojected: u32,
+    /// Particles the raster search lost (hidden in another particle's pixel).
+    pub lost: u32,
+}
+
+#[derive(Debug)]
+pub struct GpuSurfaceParticles {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pub options: GpuOptions,
+    pub params: SurfaceParams,
+    pub field: FieldParams,
+    pub seed: u32,
+    pub n: u32,
+    pub step_index: u32,
+    sim: SimParams,
+    params_buf: wgpu::Buffer,
+    pub pos: wgpu::Buffer,
+    pub vel: wgpu::Buffer,
+    pub d_rep: wgpu::Buffer,
+    pub force_sigma: wgpu::Buffer,
+    pub normal: wgpu::Buffer,
+    pub distance: wgpu::Buffer,
+    pub timer: wgpu::Buffer,
+    pub target: wgpu::Buffer,
+    pub stats: wgpu::Buffer,
+    atoms_layout: wgpu::BindGroupLayout,
+    pub atoms: GpuAtoms,
+    pub particle_grid: GridBuild,
+    repulsion: Repulsion,
+    raster: Option<RasterNeighbours>,
+    constrain: Constrain,
+    disperse: Disperse,
+    integrate: Integrate,
+    pass_timer: PassTimer,
+    /// (pass, ms) of the last step, when timing is on.
+    pub last_times: Vec<(&'static str, f64)>,
+}
+
+impl GpuSurfaceParticles {
+    /// Places `positions` (e.g. metasurf_core::surface::initial_placement) over `atoms`.
+    pub fn new(
+        ctx: &GpuContext,
+        params: &SurfaceParams,
+        field: &FieldParams,
+        positions: &[DVec3],
+        atoms: &Atoms,
+        seed: u32,
+        options: GpuOptions,
+    ) -> Result<Self, GpuError> {
+        let device = ctx.device.clone();
+        let queue = ctx.queue.clone();
+        let n = positions.len() as u32;
+        if n == 0 {
+            return Err(SurfaceError::NoParticles.into());
+        }
+        // The largest buffers (vec4 per particle, the particle grid's cells) must fit the adapter's
+        // binding limit: say so rather than let wgpu panic on an oversized binding.
+        let per = std::env::var("METASURF_PARTICLE_CELLS")
+            .ok()
+            .and_then(|v| v.parse::<u32>().ok())
+            .unwrap_or(4)
+            .clamp(1, 64);
+        let cap = (per as u64 * n as u64).clamp(4096, 1 << 27) as u32;
+        let need = (16 * n as u64).max(4 * (cap as u64 + 1)).max(16 * atoms.len() as u64);
+        check_binding(&device, || format!("{n} particles and {} atoms", atoms.len()), need)?;
+        let sim = sim_params(params, field, n, atoms.len() as u32, seed, 0, 0.0, &options);
+        let params_buf = uniform(&device, "metasurf.params", &sim);
+        let v4 = |label: &str| storage(&device, label, n as u64 * 16);
+        let pos = crate::device::storage_init(&device, "metasurf.particles.pos", &vec4s(positions));
+        let vel = v4("metasurf.particles.vel");
+        let d_rep = v4("metasurf.particles.d_rep");
+        let force_sigma = v4("metasurf.particles.force_sigma");
+        let normal = v4("metasurf.particles.normal");
+        let target = v4("metasurf.particles.target");
+        let distance = storage(&device, "metasurf.particles.distance", n as u64 * 4);
+        let timers: Vec<f32> =
+            initial_timers(params, seed, n as usize).iter().map(|&t| t as f32).collect();
+        let timer = crate::device::storage_init(&device, "metasurf.particles.timer", &timers);
+        let stats = storage(&device, "metasurf.stats", 32);
+        write(&queue, &distance, &vec![f32::INFINITY; n as usize]);
+        let atoms_layout = atoms_layout(&device);
+        let gatoms =
+            GpuAtoms::new(&device, &queue, &atoms_layout, options.atoms, field.h_a, atoms)?;
+        // `cap`: grid cells per particle (the grid's cell grows past h_p when the bounding box
+        // needs more), 4 by default (the fastest of 2, 4, 8 and 16 for 1M particles on an H200,
+        // 2026-12-13); METASURF_PARTICLE_CELLS overrides it (a tuning knob for `bench`).
+        let particle_grid =
+            GridBuild::new(&device, "particles.grid", &pos, None, n, cap, params.h_p() as f32)?;
+        let repulsion = Repulsion::new(
+            &device,
+            &params_buf,
+            &particle_grid.info,
+            &particle_grid.cells,
+            &particle_grid.sorted_pos,
+            &force_sigma,
+            n,
+        )?;
+        let raster = match options.neighbours {
+            NeighbourSearch::Grid => None,
+            NeighbourSearch::Raster { size } => Some(RasterNeighbours::new(
+                &device,
+                ctx.float32_blend,
+                &params_buf,
+                &particle_grid.info,
+                &pos,
+                &force_sigma,
+                &stats,
+                n,
+                size,
+            )?),
+        };
+        // Constrain runs in the particle grid's cell order. The grid starts as the identity and the
+        // raster search never sorts it (it builds only the bounds), so there it stays the identity.
+        let order = &particle_grid.sorted;
+        let b = FieldPassBuffers {
+            params: &params_buf,
+            pos: &pos,
+            force_sigma: &force_sigma,
+            d_rep: &d_rep,
+            vel: &vel,
+            normal: &normal,
+            distance: &distance,
+            timer: &timer,
+            target: &target,
+            stats: &stats,
+            order,
+        };
+        let module = options.atoms;
+        let constrain = Constrain::new(&device, &atoms_layout, module, b, n)?;
+        let disperse = Disperse::new(&device, &atoms_layout, module, b, n)?;
+        let integrate = Integrate::new(&device, &params_buf, &pos, &vel, &target, n)?;
+        let pass_timer = PassTimer::new(&device, &queue, ctx.timestamps && options.timing, 16);
+        Ok(Self {
+            device,
+            queue,
+            options,
+            params: params.clone(),
+            field: *field,
+            seed,
+            n,
+            step_index: 0,
+            sim,
+            params_buf,
+            pos,
+            vel,
+            d_rep,
+            force_sigma,
+            normal,
+            distance,
+            timer,
+            target,
+            stats,
+            atoms_layout,
+            atoms: gatoms,
+            particle_grid,
+            repulsion,
+            raster,
+            constrain,
+            disperse,
+            integrate,
+            pass_timer,
+            last_times: Vec::new(),
+        })
+    }
+
+    /// Uploads this frame's atoms (for the hash variants, builds the hash on the CPU first).
+    pub fn upload_atoms(&mut self, atoms: &Atoms) -> Result<(), GpuError> {
+        self.sim.m = atoms.len() as u32;
+        self.atoms.upload(&self.device, &self.queue, &self.atoms_layout, atoms)
+    }
+
+    /// One whole step (Fig. 7-2) of `dt` seconds.
+    pub fn step(&mut self, dt: f64) -> Result<(), GpuError> {
+        self.run(&Pass::STEP, dt)?;
+        self.step_index = self.step_index.wrapping_add(1);
+        Ok(())
+    }
+
+    /// Records and submits `passes` in the order given, with this step's constants.
+    pub fn run(&mut self, passes: &[Pass], dt: f64) -> Result<(), GpuError> {
+        self.sim.dt = dt as f32;
+        self.sim.step = self.step_index;
+        write(&self.queue, &self.params_buf, &[self.sim]);
+        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("metasurf.step"),
+        });
+        enc.clear_buffer(&self.stats, 0, Some(16));
+        self.pass_timer.begin();
+        for p in passes {
+            match p {
+                Pass::AtomGrid => self.atoms.encode(&mut enc, &mut self.pass_timer),
+                Pass::ParticleGrid if self.raster.is_some() => self.particle_grid.encode_bounds(
+                    &mut enc,
+                    &mut self.pass_timer,
+                    "particles.bounds",
+                ),
+                Pass::ParticleGrid => {
+                    self.particle_grid.encode(&mut enc, &mut self.pass_timer, "particles.grid")
+                }
+                Pass::Repulsion => match &self.raster {
+                    Some(r) => r.encode(&mut enc, &mut self.pass_timer),
+                    None => self.repulsion.encode(&mut enc, &mut self.pass_timer),
+                },
+                Pass::Constrain => {
+                    self.constrain.encode(&mut enc, &mut self.pass_timer, &self.atoms.bind)
+                }
+                Pass::Disperse => {
+                    self.disperse.encode(&mut enc, &mut self.pass_timer, &self.atoms.bind)
+                }
+                Pass::Integrate => self.integrate.encode(&mut enc, &mut self.pass_timer),
+            }
+        }
+        self.pass_timer.resolve(&mut enc);
+        self.queue.submit([enc.finish()]);
+        if self.pass_timer.enabled() {
+            self.last_times = self.pass_timer.read(&self.device, &self.queue)?;
+        }
+        Ok(())
+    }
+
+    /// Waits for all submitted work.
+    pub fn wait(&self) -> Result<(), GpuError> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| GpuError::readback("the queue", e))
+    }
+
+    /// This step's and the running totals of the disperse/raster counters.
+    pub fn counters(&self) -> Result<(GpuCounters, GpuCounters), GpuError> {
+        let c: Vec<u32> = read_buffer(&self.device, &self.queue, &self.stats, 8, "counters")?;
+        let f = |o: usize| GpuCounters {
+            dispersed: c[o],
+            rescued: c[o + 1],
+            unprojected: c[o + 2],
+            lost: c[o + 3],
+        };
+        Ok((f(0), f(4)))
+    }
+
+    /// Uploads a whole CPU state (positions, velocities, D_rep, σ and force, normal and curvature,
+    /// distance, timers, step index, seed).
+    pub fn write_state(&mut self, s: &SurfaceParticles) -> Result<(), GpuError> {
+        if s.len() != self.n as usize {
+            return Err(SurfaceError::CountMismatch { state: s.len(), gpu: self.n }.into());
+        }
+        let q = &self.queue;
+        write(q, &self.pos, &vec4s(&s.pos));
+        write(q, &self.vel, &vec4s(&s.vel));
+        write(q, &self.d_rep, &vec4s(&s.d_rep));
+        let force_sigma: Vec<[f32; 4]> = s
+            .force
+            .iter()
+            .zip(&s.sigma)
+            .map(|(f, &sg)| [f.x as f32, f.y as f32, f.z as f32, sg as f32])
+            .collect();
+        write(q, &self.force_sigma, &force_sigma);
+        let nrm: Vec<[f32; 4]> = s
+            .normal
+            .iter()
+            .zip(&s.curvature)
+            .map(|(n, &c)| [n.x as f32, n.y as f32, n.z as f32, c as f32])
+            .collect();
+        write(q, &self.normal, &nrm);
+        let d: Vec<f32> = s.distance.iter().map(|&d| d as f32).collect();
+        write(q, &self.distance, &d);
+        let t: Vec<f32> = s.timer.iter().map(|&t| t as f32).collect();
+        write(q, &self.timer, &t);
+        let tg: Vec<[f32; 4]> = s
+            .moved
+            .iter()
+            .zip(&s.pos)
+            .map(|(&m, p)| if m { [p.x as f32, p.y as f32, p.z as f32, 1.0] } else { [0.0; 4] })
+            .collect();
+        write(q, &self.target, &tg);
+        self.step_index = s.step_index;
+        self.seed = s.seed;
+        self.sim.seed = s.seed;
+        Ok(())
+    }
+
+    /// Reads the whole state back into `s` (which must have the same count).
+    pub fn read_state(&self, s: &mut SurfaceParticles) -> Result<(), GpuError> {
+        let n = self.n as usize;
+        let rd = |b: &wgpu::Buffer, what: &str| -> Result<Vec<[f32; 4]>, GpuError> {
+            read_buffer(&self.device, &self.queue, b, n, what)
+        };
+        s.pos = dvec3s(&rd(&self.pos, "positions")?);
+        s.vel = dvec3s(&rd(&self.vel, "velocities")?);
+        s.d_rep = dvec3s(&rd(&self.d_rep, "D_rep")?);
+        let force_sigma = rd(&self.force_sigma, "repulsion")?;
+        s.force = dvec3s(&force_sigma);
+        s.sigma = force_sigma.iter().map(|r| r[3] as f64).collect();
+        let nrm = rd(&self.normal, "normals")?;
+        s.normal = dvec3s(&nrm);
+        s.curvature = nrm.iter().map(|r| r[3] as f64).collect();
+        let d: Vec<f32> = read_buffer(&self.device, &self.queue, &self.distance, n, "distances")?;
+        s.distance = d.iter().map(|&x| x as f64).collect();
+        let t: Vec<f32> = read_buffer(&self.device, &self.queue, &self.timer, n, "timers")?;
+        s.timer = t.iter().map(|&x| x as f64).collect();
+        s.moved = rd(&self.target, "targets")?.iter().map(|t| t[3] != 0.0).collect();
+        s.step_index = self.step_index;
+        Ok(())
+    }
+
+    /// Positions only.
+    pub fn read_positions(&self) -> Result<Vec<DVec3>, GpuError> {
+        Ok(dvec3s(&read_buffer(
+            &self.device,
+            &self.queue,
+            &self.pos,
+            self.n as usize,
+            "positions",
+        )?))
+    }
+
+    /// The SimParams uniform of the last step (the ray tracer's field constants).
+    pub fn params_buffer(&self) -> &wgpu::Buffer {
+        &self.params_buf
+    }
+
+    /// The layout of the atom lookup's bind group.
+    pub fn atoms_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.atoms_layout
+    }
+
+    pub fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
+    /// Raster accumulation format, where the raster search is on.
+    pub fn raster_format(&self) -> Option<wgpu::TextureFormat> {
+        self.raster.as_ref().map(|r| r.acc_format)
+    }
+}
+
+/// The constants of one step in GPU form: every derived value comes from core's
+/// [`StepConstants`], the one place they are computed.
+pub fn sim_params(
+    p: &SurfaceParams,
+    f: &FieldParams,
+    n: u32,
+    m: u32,
+    seed: u32,
+    step: u32,
+    dt: f64,
+    o: &GpuOptions,
+) -> SimParams {
+    let k = StepConstants::new(p, f);
+    SimParams {
+        n,
+        m,
+        seed,
+        step,
+        h_a: k.h_a as f32,
+        fa: k.field_scale as f32,
+        iso: k.iso as f32,
+        eps: k.eps as f32,
+        h_p: k.h_p as f32,
+        fp: k.repulsion_scale as f32,
+        dt: dt as f32,
+        damping: p.damping as f32,
+        feedback: p.feedback as f32,
+        splat_radius: k.splat_radius as f32,
+        max_step: k.max_step as f32,
+        rescue_dist: k.rescue_distance as f32,
+        dispersion: p.dispersion as u32,
+        disp_interval: p.dispersion_interval as f32,
+        threshold: k.threshold as f32,
+        proj_tol: k.project_tol as f32,
+        proj_max_step: k.project_max_step as f32,
+        raster_size: match o.neighbours {
+            NeighbourSearch::Raster { size } => size,
+            NeighbourSearch::Grid => 0,
+        },
+        proj_iterations: k.project_iterations,
+        _pad: 0,
+    }
+}
