@@ -107,12 +107,13 @@ impl LookArgs {
 /// The scene on the GPU (simulate --gpu, render, compare), with the context it runs on.
 pub fn gpu_simulation(scene: Scene, options: GpuOptions) -> Result<(GpuContext, GpuSimulation)> {
     let ctx = GpuContext::new().context("opening the GPU")?;
-    let sim = GpuSimulation::new(scene, &ctx, options).context("building the scene on the GPU")?;
+    let sim = metasurf_gpu::sim::gpu_simulation(scene, &ctx, options)
+        .context("building the scene on the GPU")?;
     Ok((ctx, sim))
 }
 
 /// The scene file's `[camera]`, else a view framing the atoms' bounds (render, compare).
-pub fn scene_camera(sim: &Simulation) -> Camera {
+pub fn scene_camera<S>(sim: &Simulation<S>) -> Camera {
     match &sim.scene.camera {
         Some(c) => Camera {
             eye: glam::DVec3::from_array(c.eye),

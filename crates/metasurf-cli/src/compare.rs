@@ -10,6 +10,7 @@ use crate::args::{check_mc_res, gpu_simulation, parse_size, scene_camera, LookAr
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use metasurf_gpu::sim::GpuSimulationExt;
 use metasurf_gpu::GpuOptions;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -64,25 +65,26 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     let (ctx, mut sim) = gpu_simulation(scene, GpuOptions::default())?;
     let bar = output::progress(warm, quiet);
     for _ in 0..warm {
-        sim.step().context("GPU step")?;
+        sim.try_step().context("GPU step")?;
         bar.inc(1);
     }
     bar.finish_and_clear();
     sim.prepare_render()?;
-    let cam = scene_camera(&sim.sim);
+    let cam = scene_camera(&sim);
     let (w, h) = args.size;
-    let mut r = Renderer::new(&ctx, &sim.gpu, w, h)?;
-    args.look.apply(&mut r, &sim.sim.scene);
+    let mut r = Renderer::new(&ctx, &sim.stepper.gpu, w, h)?;
+    args.look.apply(&mut r, &sim.scene);
     let gpu_ms = |r: &Renderer| {
         (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
     };
-    let truth_mask = r.render(&sim.gpu, &cam, Method::Raytrace, MASK)?;
-    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, PICTURE)?;
+    let truth_mask = r.render(&sim.stepper.gpu, &cam, Method::Raytrace, MASK)?;
+    let truth = r.render(&sim.stepper.gpu, &cam, Method::Raytrace, PICTURE)?;
     let truth_ms = gpu_ms(&r);
     // One method's row, scored against the ray-traced image, and its image.
     let measure = |r: &mut Renderer, m: Method| -> Result<(CompareRow, Image)> {
-        let holes_pct = 100.0 * hole_fraction(&truth_mask, &r.render(&sim.gpu, &cam, m, MASK)?)?;
-        let img = r.render(&sim.gpu, &cam, m, PICTURE)?;
+        let holes_pct =
+            100.0 * hole_fraction(&truth_mask, &r.render(&sim.stepper.gpu, &cam, m, MASK)?)?;
+        let img = r.render(&sim.stepper.gpu, &cam, m, PICTURE)?;
         let method =
             if m == Method::Points { format!("points ({})", r.backend.name()) } else { m.label() };
         let row = CompareRow {

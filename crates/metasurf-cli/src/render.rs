@@ -10,6 +10,7 @@ use crate::args::{gpu_simulation, parse_size, scene_camera, LookArgs, SourceArgs
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use metasurf_gpu::sim::GpuSimulationExt;
 use metasurf_gpu::GpuOptions;
 use std::path::{Path, PathBuf};
 
@@ -93,8 +94,8 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     let dt = scene.dt;
     let (ctx, mut sim) = gpu_simulation(scene, GpuOptions::default())?;
     let (w, h) = args.size;
-    let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.gpu, w, h)?;
-    args.look.apply(&mut renderer, &sim.sim.scene);
+    let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.stepper.gpu, w, h)?;
+    args.look.apply(&mut renderer, &sim.scene);
     let warm = (args.warmup / dt).round() as u64;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;
@@ -102,12 +103,12 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     let mut written = 0u32;
     for s in 0..=total {
         if s > 0 {
-            sim.step().context("GPU step")?;
+            sim.try_step().context("GPU step")?;
             bar.inc(1);
         }
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
             sim.prepare_render()?;
-            let mut cam = scene_camera(&sim.sim);
+            let mut cam = scene_camera(&sim);
             if let Some(e) = &args.eye {
                 cam.eye = glam::DVec3::new(e[0], e[1], e[2]);
             }
@@ -115,7 +116,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
                 cam.target = glam::DVec3::new(t[0], t[1], t[2]);
             }
             let img = renderer.render(
-                &sim.gpu,
+                &sim.stepper.gpu,
                 &cam,
                 method,
                 metasurf_gpu::render::RenderFlags::empty(),

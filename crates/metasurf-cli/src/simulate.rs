@@ -1,7 +1,8 @@
 //! `metasurf simulate`: a scene run on the CPU reference (or the GPU solver with `--gpu`), with
 //! the surface-quality metrics (adherence, holes, uniformity, ...) reported over simulated time.
 //!
-//! How it works: the scene is adjusted by the flags and stepped by a [`Runner`]; every
+//! How it works: the scene is adjusted by the flags and stepped by the CPU reference or the GPU
+//! stepper (one generic [`Run::drive`] for both); every
 //! `--frame-interval` (and at the last step) the particles are measured into a [`Frame`], and
 //! with `--export` written as PLY files beside `params.json`, which together suffice to recompute
 //! the metrics independently. At the end the frames go to `-o` or standard output as a table or
@@ -11,12 +12,14 @@ use crate::args::{gpu_simulation, SourceArgs};
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use metasurf_core::atoms::hash::BuildStats;
 use metasurf_core::atoms::AtomStructure;
+use metasurf_core::atoms::Atoms;
 use metasurf_core::formats::ply::{rows_vec2, write_ply};
 use metasurf_core::quality::metrics::Metrics;
 use metasurf_core::scene::Scene;
-use metasurf_core::sim::Simulation;
-use metasurf_gpu::sim::GpuSimulation;
+use metasurf_core::sim::{Simulation, SurfaceStepper};
+use metasurf_core::surface::SurfaceParticles;
 use metasurf_gpu::{GpuOptions, NeighbourSearch};
 use serde::Serialize;
 use std::io::Write;
@@ -112,94 +115,91 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     if verbose {
         eprintln!("{}", serde_json::to_string_pretty(&Params::of(&scene))?);
     }
-    let (mut runner, device) = if args.gpu {
+    let run = Run { args: &args, steps, every, quiet, verbose };
+    if args.gpu {
         let neighbours = match args.neighbours.as_str() {
             "raster" => NeighbourSearch::Raster { size: args.raster_size.clamp(16, 8192) },
             _ => NeighbourSearch::Grid,
         };
         let options = GpuOptions { atoms: args.atoms, neighbours, timing: false };
-        let (ctx, g) = gpu_simulation(scene, options)?;
+        let (ctx, sim) = gpu_simulation(scene, options)?;
         let device = format!("{} [{} / {}]", ctx.describe(), args.atoms.name(), neighbours.name());
-        (Runner::Gpu(Box::new(g)), device)
+        run.drive(sim, &device)
     } else {
-        let sim = Simulation::new(scene).context("building the scene")?;
-        (Runner::Cpu(Box::new(sim)), "cpu".to_string())
-    };
-    if verbose {
-        eprintln!("surface particles on: {device}");
+        run.drive(Simulation::new(scene).context("building the scene")?, "cpu")
     }
-    let bar = output::step_progress(steps, quiet);
-    let mut frames = Vec::new();
-    let record = |sim: &Simulation, frames: &mut Vec<Frame>| -> Result<()> {
+}
+
+/// What one run of `simulate` does, whichever stepper moves the particles.
+struct Run<'a> {
+    args: &'a SimulateArgs,
+    steps: u64,
+    every: u64,
+    quiet: bool,
+    verbose: bool,
+}
+
+impl Run<'_> {
+    /// Steps `sim`, records a frame every `every` steps and at the end, and writes the report.
+    fn drive<S: SurfaceStepper>(&self, mut sim: Simulation<S>, device: &str) -> Result<()> {
+        if self.verbose {
+            eprintln!("surface particles on: {device}");
+        }
+        let bar = output::step_progress(self.steps, self.quiet);
+        let mut frames = Vec::new();
+        self.record(&mut sim, &mut frames)?;
+        for s in 1..=self.steps {
+            sim.try_step().context("surface step")?;
+            if s % self.every == 0 || s == self.steps {
+                self.record(&mut sim, &mut frames)?;
+            }
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        let mut out = output::writer(self.args.output.as_deref())?;
+        if self.args.json {
+            let report = Report {
+                scene: &sim.scene.name,
+                device,
+                params: Params::of(&sim.scene),
+                frames: &frames,
+            };
+            serde_json::to_writer(&mut out, &report)?;
+            writeln!(out)?;
+        } else {
+            writeln!(out, "surface particles on: {device}")?;
+            print_table(&mut out, &sim.scene, sim.atoms().len(), sim.stepper.last_hash(), &frames)?;
+        }
+        out.flush().context("writing the output")?;
+        Ok(())
+    }
+
+    /// Measures the current particles into a frame (and exports them with `--export`).
+    fn record<S: SurfaceStepper>(
+        &self,
+        sim: &mut Simulation<S>,
+        frames: &mut Vec<Frame>,
+    ) -> Result<()> {
+        let metrics = sim.try_metrics().context("reading the particles")?;
+        let totals = sim.stepper.totals().context("reading the counters")?;
+        let hash = sim.stepper.last_hash();
         let frame = Frame {
             t: sim.time,
             step: sim.steps,
-            metrics: sim.metrics(),
-            dispersed: sim.dispersed_total,
-            rescued: sim.rescued_total,
+            metrics,
+            dispersed: totals.dispersed,
+            rescued: totals.rescued,
             filled: sim.filled_total,
-            hash_build_ms: sim.last_hash.map(|h| h.build_time.as_secs_f64() * 1e3),
-            hash_pool_size: sim.last_hash.map(|h| h.pool_size),
-            hash_mean_bucket: sim.last_hash.map(|h| h.mean_bucket_len),
+            hash_build_ms: hash.map(|h| h.build_time.as_secs_f64() * 1e3),
+            hash_pool_size: hash.map(|h| h.pool_size),
+            hash_mean_bucket: hash.map(|h| h.mean_bucket_len),
         };
-        if let Some(dir) = &args.export {
-            export_frame(dir, frames.len(), sim)?;
+        if let Some(dir) = &self.args.export {
+            let particles = sim.stepper.particles().context("reading the particles")?;
+            export_frame(dir, frames.len(), particles, sim.source.atoms())?;
         }
         frames.push(frame);
         Ok(())
-    };
-    record(runner.sim()?, &mut frames)?;
-    for s in 1..=steps {
-        runner.step()?;
-        if s % every == 0 || s == steps {
-            record(runner.sim()?, &mut frames)?;
-        }
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let mut out = output::writer(args.output.as_deref())?;
-    let sim = runner.sim()?;
-    if args.json {
-        let report = Report {
-            scene: &sim.scene.name,
-            device: &device,
-            params: Params::of(&sim.scene),
-            frames: &frames,
-        };
-        serde_json::to_writer(&mut out, &report)?;
-        writeln!(out)?;
-    } else {
-        writeln!(out, "surface particles on: {device}")?;
-        print_table(&mut out, sim, &frames)?;
-    }
-    out.flush().context("writing the output")?;
-    Ok(())
-}
-
-/// The CPU reference or the GPU solver, behind one `step`.
-enum Runner {
-    Cpu(Box<Simulation>),
-    Gpu(Box<GpuSimulation>),
-}
-
-impl Runner {
-    fn step(&mut self) -> Result<()> {
-        match self {
-            Self::Cpu(s) => s.step(),
-            Self::Gpu(g) => g.step().context("GPU step")?,
-        }
-        Ok(())
-    }
-
-    /// The simulation with its particles up to date (the GPU path reads them back).
-    fn sim(&mut self) -> Result<&Simulation> {
-        match self {
-            Self::Cpu(s) => Ok(s),
-            Self::Gpu(g) => {
-                g.sync().context("reading the particles back from the GPU")?;
-                Ok(&g.sim)
-            }
-        }
     }
 }
 
@@ -262,13 +262,18 @@ struct Report<'a> {
     frames: &'a [Frame],
 }
 
-fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Result<()> {
-    let s = &sim.scene;
+fn print_table(
+    out: &mut impl Write,
+    s: &Scene,
+    atoms: usize,
+    last_hash: Option<BuildStats>,
+    frames: &[Frame],
+) -> Result<()> {
     writeln!(
         out,
         "scene {}: {} atoms, {} surface particles, h_a {}, h_p {:.4}, splat radius {:.4}, dispersion {}",
         s.name,
-        sim.atoms().len(),
+        atoms,
         s.surface.count,
         s.field.h_a,
         s.surface.h_p(),
@@ -306,7 +311,7 @@ fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Resu
             m.area
         )?;
     }
-    if let Some(h) = sim.last_hash {
+    if let Some(h) = last_hash {
         writeln!(
             out,
             "atom lookup {:?}: last build {:.2} ms, pool {} elements, {:.1} per occupied bucket",
@@ -319,12 +324,10 @@ fn print_table(out: &mut impl Write, sim: &Simulation, frames: &[Frame]) -> Resu
     Ok(())
 }
 
-fn export_frame(dir: &Path, k: usize, sim: &Simulation) -> Result<()> {
-    let surf = &sim.surface;
+fn export_frame(dir: &Path, k: usize, surf: &SurfaceParticles, atoms: &Atoms) -> Result<()> {
     let rows = rows_vec2(&surf.pos, &surf.normal, Some(&surf.sigma));
     let names = ["x", "y", "z", "nx", "ny", "nz", "density"];
     write_ply_file(&dir.join(format!("surface_{k:04}.ply")), &names, &rows)?;
-    let atoms = sim.atoms();
     let rows = rows_vec2(&atoms.pos, &atoms.vel, None);
     let names = ["x", "y", "z", "vx", "vy", "vz"];
     write_ply_file(&dir.join(format!("atoms_{k:04}.ply")), &names, &rows)

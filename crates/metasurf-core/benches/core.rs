@@ -80,7 +80,7 @@ fn surface(c: &mut Criterion) {
             }
         };
         let field = Field::new(sim.scene.field, &index);
-        let mut surf = sim.surface.clone();
+        let mut surf = sim.surface().clone();
         g.bench_function(format!("16384 particles, glass, {lookup} hash"), |b| {
             b.iter(|| surf.step(&field, 0.01))
         });

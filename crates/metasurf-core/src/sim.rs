@@ -1,116 +1,159 @@
-//! One running scene: the atom source and the surface particles stepped together.
+//! One running scene: the atom source and a surface stepper advanced together.
 //!
-//! How it works: each [`Simulation::step`] advances the atoms by `dt` (SPH substeps or the
-//! metaball animation), rebuilds the atom lookup structure over the new atoms (the chapter
-//! rebuilds its hash on the CPU every frame) and runs one surface-particle step on that field.
+//! How it works: a [`Simulation`] owns the scene, its [`AtomSource`] and a [`SurfaceStepper`]:
+//! the CPU reference ([`CpuStepper`], the default) or the GPU solver
+//! (`metasurf_gpu::sim::GpuStepper`). Each step hands the stepper the atoms at t, lets it move
+//! its particles (the stepper owns their state), runs hole filling when due, then advances the
+//! atoms to t + dt. The CPU stepper rebuilds the atom lookup each step, as the chapter rebuilds its
+//! hash on the CPU every frame.
 
-use crate::atoms::{AtomIndex, Atoms};
-use crate::field::Field;
-use crate::quality::metrics::{measure, MetricSettings, Metrics};
+use crate::atoms::hash::BuildStats;
+use crate::atoms::{AtomIndex, AtomStructure, Atoms};
+use crate::field::{Field, FieldParams};
+use crate::quality::metrics::{measure, uncovered, MetricSettings, Metrics};
 use crate::scene::{Scene, SceneError};
 use crate::source::AtomSource;
 use crate::surface::{StepConstants, SurfaceParticles};
+use serde::Serialize;
+use std::convert::Infallible;
 
-/// A scene being simulated.
+/// Dispersion and rescue moves summed over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct StepTotals {
+    pub dispersed: u64,
+    pub rescued: u64,
+}
+
+/// What moves the surface particles over one step's field. It owns the particle state; the
+/// [`Simulation`] that drives it owns the atoms.
+pub trait SurfaceStepper {
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// One surface step of `dt` over the field of `atoms`, the atoms at the simulation's time.
+    fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Self::Error>;
+
+    /// The atoms moved on since the last call to [`Self::step`] (the next step's atoms are new).
+    fn atoms_changed(&mut self) {}
+
+    /// The current particle state (the GPU stepper reads it back first).
+    fn particles(&mut self) -> Result<&SurfaceParticles, Self::Error>;
+
+    /// Applies `edit` to the particle state (the GPU stepper: to a read-back copy, then uploads
+    /// it again) and returns what `edit` returns.
+    fn edit_particles<R>(
+        &mut self,
+        edit: impl FnOnce(&mut SurfaceParticles) -> R,
+    ) -> Result<R, Self::Error>;
+
+    /// Dispersion and rescue moves over all steps so far.
+    fn totals(&mut self) -> Result<StepTotals, Self::Error>;
+
+    /// Construction cost of the last atom hash built on the CPU (None for the other structures).
+    fn last_hash(&self) -> Option<BuildStats>;
+}
+
+/// The CPU reference stepper: builds the scene's atom lookup over each step's atoms and runs
+/// [`SurfaceParticles::step`] on that field.
 #[derive(Debug, Clone)]
-pub struct Simulation {
+pub struct CpuStepper {
+    pub particles: SurfaceParticles,
+    pub field: FieldParams,
+    pub lookup: AtomStructure,
+    pub totals: StepTotals,
+    pub last_hash: Option<BuildStats>,
+}
+
+impl CpuStepper {
+    pub fn new(particles: SurfaceParticles, field: FieldParams, lookup: AtomStructure) -> Self {
+        Self { particles, field, lookup, totals: StepTotals::default(), last_hash: None }
+    }
+}
+
+impl SurfaceStepper for CpuStepper {
+    type Error = Infallible;
+
+    fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Infallible> {
+        let index = AtomIndex::build(atoms, self.field.h_a, self.lookup);
+        if let AtomIndex::Hash(h) = &index {
+            self.last_hash = Some(h.stats);
+        }
+        self.particles.step(&Field::new(self.field, &index), dt);
+        self.totals.dispersed += self.particles.last.dispersed as u64;
+        self.totals.rescued += self.particles.last.rescued as u64;
+        Ok(())
+    }
+
+    fn particles(&mut self) -> Result<&SurfaceParticles, Infallible> {
+        Ok(&self.particles)
+    }
+
+    fn edit_particles<R>(
+        &mut self,
+        edit: impl FnOnce(&mut SurfaceParticles) -> R,
+    ) -> Result<R, Infallible> {
+        Ok(edit(&mut self.particles))
+    }
+
+    fn totals(&mut self) -> Result<StepTotals, Infallible> {
+        Ok(self.totals)
+    }
+
+    fn last_hash(&self) -> Option<BuildStats> {
+        self.last_hash
+    }
+}
+
+/// A scene being simulated by the surface stepper `S`.
+#[derive(Debug, Clone)]
+pub struct Simulation<S = CpuStepper> {
     pub scene: Scene,
     pub source: AtomSource,
-    pub surface: SurfaceParticles,
+    pub stepper: S,
     pub time: f64,
     pub steps: u64,
-    /// Dispersion and rescue moves summed over all steps.
-    pub dispersed_total: u64,
-    pub rescued_total: u64,
-    /// Construction cost of the last atom hash (None for brute force).
-    pub last_hash: Option<crate::atoms::hash::BuildStats>,
     /// Particles moved by hole filling, summed over all steps.
     pub filled_total: u64,
 }
 
-impl Simulation {
+impl Simulation<CpuStepper> {
+    /// The scene on the CPU reference stepper.
     pub fn new(scene: Scene) -> Result<Self, SceneError> {
-        let source = AtomSource::from_scene(&scene)?;
-        let surface =
-            SurfaceParticles::new(scene.surface.clone(), scene.field, source.atoms(), scene.seed);
-        Ok(Self {
-            scene,
-            source,
-            surface,
-            time: 0.0,
-            steps: 0,
-            dispersed_total: 0,
-            rescued_total: 0,
-            last_hash: None,
-            filled_total: 0,
+        Self::with_stepper(scene, |scene, atoms| {
+            let p = SurfaceParticles::new(scene.surface.clone(), scene.field, atoms, scene.seed);
+            Ok::<_, SceneError>(CpuStepper::new(p, scene.field, scene.lookup))
         })
     }
 
+    /// One step from t to t + dt (see [`Self::try_step`]).
+    pub fn step(&mut self) {
+        self.try_step().unwrap_or_else(|never| match never {})
+    }
+
+    /// The surface particles.
+    pub fn surface(&self) -> &SurfaceParticles {
+        &self.stepper.particles
+    }
+
+    /// The quality metrics of the current particles (see [`Self::try_metrics`]).
+    pub fn metrics(&self) -> Metrics {
+        self.measure(&self.stepper.particles)
+    }
+}
+
+impl<S> Simulation<S> {
     pub fn atoms(&self) -> &Atoms {
         self.source.atoms()
     }
 
-    /// The lookup structure over the current atoms.
+    /// The scene's lookup structure over the current atoms.
     pub fn index(&self) -> AtomIndex {
         AtomIndex::build(self.atoms(), self.scene.field.h_a, self.scene.lookup)
-    }
-
-    /// One step from t to t + dt. The surface particles are stepped first, on the field and atom
-    /// velocities at t (Eq. 2's F^q·q̇ and D_env predict how the surface moves over dt); then the
-    /// atoms advance to t + dt. Stepping the atoms first would leave the particles one step of
-    /// surface motion ahead of the field they are measured against.
-    pub fn step(&mut self) {
-        let dt = self.scene.dt;
-        let index = self.index();
-        if let AtomIndex::Hash(h) = &index {
-            self.last_hash = Some(h.stats);
-        }
-        let field = Field::new(self.scene.field, &index);
-        self.surface.step(&field, dt);
-        if self.fill_due() {
-            self.filled_total += self.fill_holes(&field) as u64;
-        }
-        self.dispersed_total += self.surface.last.dispersed as u64;
-        self.rescued_total += self.surface.last.rescued as u64;
-        self.advance();
     }
 
     /// Whether a hole-filling pass runs at the end of the current step.
     pub fn fill_due(&self) -> bool {
         let (dt, every) = (self.scene.dt, self.scene.surface.fill_interval);
         every > 0.0 && ((self.time + dt) / every).floor() > (self.time / every).floor()
-    }
-
-    /// One hole-filling pass on the current atoms (for surface steppers outside this struct, such
-    /// as the GPU solver, which sync `surface` first). Returns how many particles moved.
-    pub fn fill_holes_now(&mut self) -> usize {
-        let index = self.index();
-        let field = Field::new(self.scene.field, &index);
-        let moved = self.fill_holes(&field);
-        self.filled_total += moved as u64;
-        moved
-    }
-
-    /// The atom half of a step: the atoms advance by dt and the clock moves on. [`Self::step`]
-    /// calls it after the surface step; a GPU surface stepper calls it after its own.
-    pub fn advance(&mut self) {
-        self.source.step(self.scene.dt);
-        self.time += self.scene.dt;
-        self.steps += 1;
-    }
-
-    /// One hole-filling pass (see [`crate::surface::SurfaceParams::fill_interval`]): reference
-    /// points, half as many as particles, and those no particle covers.
-    fn fill_holes(&mut self, field: &Field) -> usize {
-        let h_a = self.scene.field.h_a;
-        let seed = self.scene.seed ^ 0x6f11 ^ self.steps as u32;
-        let n = (self.surface.len() / 2).max(64);
-        let refs =
-            crate::quality::isosurface::reference_samples(field, self.atoms(), 0.25 * h_a, n, seed);
-        let k = StepConstants::new(&self.scene.surface, &self.scene.field);
-        let uncovered =
-            crate::quality::metrics::uncovered(&refs.points, &self.surface.pos, k.splat_radius);
-        self.surface.fill_holes(&uncovered, &k)
     }
 
     pub fn metric_settings(&self) -> MetricSettings {
@@ -122,10 +165,72 @@ impl Simulation {
             seed: self.scene.seed ^ (self.steps as u32).wrapping_mul(2_654_435_761),
         }
     }
+}
 
-    pub fn metrics(&self) -> Metrics {
+impl<S: SurfaceStepper> Simulation<S> {
+    /// The scene's atoms at t = 0 and the stepper `make` builds over them.
+    pub fn with_stepper<E>(
+        scene: Scene,
+        make: impl FnOnce(&Scene, &Atoms) -> Result<S, E>,
+    ) -> Result<Self, E>
+    where
+        E: From<SceneError>,
+    {
+        let source = AtomSource::from_scene(&scene)?;
+        let stepper = make(&scene, source.atoms())?;
+        Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0 })
+    }
+
+    /// One step from t to t + dt. The surface particles are stepped first, on the field and atom
+    /// velocities at t (Eq. 2's F^q·q̇ and D_env predict how the surface moves over dt); then the
+    /// atoms advance to t + dt. Stepping the atoms first would leave the particles one step of
+    /// surface motion ahead of the field they are measured against.
+    pub fn try_step(&mut self) -> Result<(), S::Error> {
+        let dt = self.scene.dt;
+        self.stepper.step(self.source.atoms(), dt)?;
+        if self.fill_due() {
+            self.filled_total += self.fill_holes()? as u64;
+        }
+        self.source.step(dt);
+        self.stepper.atoms_changed();
+        self.time += dt;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// One hole-filling pass on the current atoms (see
+    /// [`crate::surface::SurfaceParams::fill_interval`]): reference points, half as many as
+    /// particles, and those no particle covers receive the densest particles. Returns how many
+    /// particles moved.
+    pub fn fill_holes(&mut self) -> Result<usize, S::Error> {
+        let h_a = self.scene.field.h_a;
+        let seed = self.scene.seed ^ 0x6f11 ^ self.steps as u32;
+        let n = (self.scene.surface.count / 2).max(64);
+        let refs = {
+            let index = self.index();
+            let field = Field::new(self.scene.field, &index);
+            crate::quality::isosurface::reference_samples(&field, self.atoms(), 0.25 * h_a, n, seed)
+        };
+        let k = StepConstants::new(&self.scene.surface, &self.scene.field);
+        self.stepper.edit_particles(|p| {
+            let bare = uncovered(&refs.points, &p.pos, k.splat_radius);
+            p.fill_holes(&bare, &k)
+        })
+    }
+
+    /// The quality metrics of the stepper's current particles.
+    pub fn try_metrics(&mut self) -> Result<Metrics, S::Error> {
+        let settings = self.metric_settings();
+        let atoms = self.source.atoms();
+        let index = AtomIndex::build(atoms, self.scene.field.h_a, self.scene.lookup);
+        let field = Field::new(self.scene.field, &index);
+        let particles = self.stepper.particles()?;
+        Ok(measure(&field, atoms, &particles.pos, &settings))
+    }
+
+    fn measure(&self, particles: &SurfaceParticles) -> Metrics {
         let index = self.index();
         let field = Field::new(self.scene.field, &index);
-        measure(&field, self.atoms(), &self.surface.pos, &self.metric_settings())
+        measure(&field, self.atoms(), &particles.pos, &self.metric_settings())
     }
 }

@@ -83,7 +83,7 @@ fn surface_particles_follow_the_splishsplash_dam_break() {
     let m = sim.metrics();
     eprintln!("{m:?}");
     assert_eq!(m.count, 4096);
-    assert!(sim.surface.pos.iter().all(|p| p.is_finite()));
+    assert!(sim.surface().pos.iter().all(|p| p.is_finite()));
     assert!(m.adherence_rms < 0.01, "adherence {}", m.adherence_rms);
     assert_eq!(m.off_surface, 0);
 }

@@ -41,6 +41,7 @@ fn every_scene_meets_the_quality_bars() {
         );
         assert!(adh <= 0.01, "{name}: adherence RMS {adh} h_a");
         assert!(holes < 0.01, "{name}: hole fraction {holes}");
+        assert_eq!(worst_off, 0, "{name}: particles off the surface");
         assert!(
             f.iter().all(|(_, m)| m.reference_points > 10_000),
             "{name}: too few reference points"
@@ -54,6 +55,7 @@ fn every_scene_meets_the_quality_bars() {
 fn dispersion_converges_faster_than_repulsion_alone_on_the_cylinder() {
     let with = frames("cylinder", 1.0, 0.5, true);
     let without = frames("cylinder", 1.0, 0.5, false);
+    assert_eq!((with.len(), without.len()), (2, 2), "frames at 0.5 s and 1 s");
     for ((t, a), (_, b)) in with.iter().zip(&without) {
         eprintln!("t {t}: cv with {:.4}, without {:.4}", a.uniformity_cv, b.uniformity_cv);
         assert!(
@@ -79,9 +81,9 @@ fn ten_thousand_steps_on_every_scene_lose_nothing() {
         for step in 1..=10_000u32 {
             sim.step();
             if step % 1000 == 0 {
-                assert_eq!(sim.surface.len(), n);
+                assert_eq!(sim.surface().len(), n);
                 assert!(
-                    sim.surface.pos.iter().all(|p| p.is_finite()),
+                    sim.surface().pos.iter().all(|p| p.is_finite()),
                     "{name}: NaN at step {step}"
                 );
                 assert!(
@@ -91,7 +93,7 @@ fn ten_thousand_steps_on_every_scene_lose_nothing() {
             }
         }
         let m = sim.metrics();
-        eprintln!("{name}: after 10k steps {m:?}, rescued {}", sim.rescued_total);
+        eprintln!("{name}: after 10k steps {m:?}, rescued {}", sim.stepper.totals.rescued);
         assert_eq!(m.count, n);
         assert_eq!(m.off_surface, 0, "{name}: particles off the surface after 10k steps");
     }

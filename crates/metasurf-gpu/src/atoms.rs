@@ -11,7 +11,7 @@
 //! field code in `shaders/common/field.wgsl` is shared and only the lookup is spliced in.
 
 use crate::device::timing::PassTimer;
-use crate::device::{bind, layout, storage, vec4s, write, Kind};
+use crate::device::{bind_entries, layout_for, storage, vec4s, write, Entry};
 use crate::error::{GpuError, SurfaceError};
 use crate::gpu_data::GridInfo;
 use crate::grid::GridBuild;
@@ -65,12 +65,7 @@ impl GpuAtoms {
             index: s("metasurf.atoms.index"),
             pool_pos: s("metasurf.atoms.pool_pos"),
             pool_vel: s("metasurf.atoms.pool_vel"),
-            bind: bind(
-                device,
-                "metasurf.atoms.bind",
-                layout,
-                &[&s("a"), &s("b"), &s("c"), &s("d")],
-            ),
+            bind: atoms_bind(device, layout, [&s("a"), &s("b"), &s("c"), &s("d")]),
             last_build: None,
             last_upload_bytes: 0,
         };
@@ -104,12 +99,8 @@ impl GpuAtoms {
                         cap,
                         self.h_a as f32,
                     )?;
-                    self.bind = bind(
-                        device,
-                        "metasurf.atoms.bind",
-                        layout,
-                        &[&grid.info, &grid.cells, &grid.sorted_pos, &grid.sorted_vel],
-                    );
+                    let group = [&grid.info, &grid.cells, &grid.sorted_pos, &grid.sorted_vel];
+                    self.bind = atoms_bind(device, layout, group);
                     self.grid = Some(grid);
                     self.m = m;
                 }
@@ -147,12 +138,8 @@ impl GpuAtoms {
                 ensure(&mut self.pool_pos, pp.len() as u64 * 16, "metasurf.atoms.pool_pos");
                 ensure(&mut self.pool_vel, pv.len() as u64 * 16, "metasurf.atoms.pool_vel");
                 if rebind || self.m == usize::MAX {
-                    self.bind = bind(
-                        device,
-                        "metasurf.atoms.bind",
-                        layout,
-                        &[&self.info, &self.index, &self.pool_pos, &self.pool_vel],
-                    );
+                    let group = [&self.info, &self.index, &self.pool_pos, &self.pool_vel];
+                    self.bind = atoms_bind(device, layout, group);
                 }
                 self.m = atoms.len();
                 write(queue, &self.info, &[info]);
@@ -178,13 +165,28 @@ impl GpuAtoms {
     }
 }
 
-/// The layout of the atom lookup's bind group (group 1 of constrain and disperse): lookup info,
-/// index table, position pool, velocity pool.
+/// The atom lookup's bind group entries (group 1 of the field passes, named as in
+/// `shaders/common/atoms_*.wgsl`): lookup info, index table, position pool, velocity pool.
+fn atoms_entries([info, index, pos, vel]: [&wgpu::Buffer; 4]) -> [Entry<'_>; 4] {
+    [
+        Entry::read("atom_info", info),
+        Entry::read("atom_index", index),
+        Entry::read("atom_pos", pos),
+        Entry::read("atom_vel", vel),
+    ]
+}
+
+fn atoms_bind(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    buffers: [&wgpu::Buffer; 4],
+) -> wgpu::BindGroup {
+    bind_entries(device, "metasurf.atoms.bind", layout, &atoms_entries(buffers))
+}
+
+/// The layout of the atom lookup's bind group.
 pub fn atoms_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
-    layout(
-        device,
-        "metasurf.atoms.layout",
-        &[Kind::Read, Kind::Read, Kind::Read, Kind::Read],
-        wgpu::ShaderStages::COMPUTE,
-    )
+    let none = storage(device, "metasurf.atoms.none", 16);
+    let entries = atoms_entries([&none, &none, &none, &none]);
+    layout_for(device, "metasurf.atoms.layout", &entries, wgpu::ShaderStages::COMPUTE)
 }

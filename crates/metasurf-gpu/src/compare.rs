@@ -29,16 +29,7 @@ impl Image {
 
     /// Images of one height placed left to right.
     pub fn side_by_side(images: &[&Image]) -> Result<Image, GpuError> {
-        let height = images.first().map_or(0, |i| i.height);
-        if images.iter().any(|i| i.height != height) {
-            let other = images.iter().find(|i| i.height != height).map_or((0, 0), |i| i.size());
-            return Err(ImageError::SizeMismatch {
-                what: "side_by_side (one height)",
-                a: images[0].size(),
-                b: other,
-            }
-            .into());
-        }
+        let height = one_size("side_by_side (one height)", images, |i| i.height)?;
         let width: u32 = images.iter().map(|i| i.width).sum();
         let mut rgba = Vec::with_capacity((width * height * 4) as usize);
         for y in 0..height as usize {
@@ -52,16 +43,7 @@ impl Image {
 
     /// Images of one width placed top to bottom.
     pub fn stacked(images: &[&Image]) -> Result<Image, GpuError> {
-        let width = images.first().map_or(0, |i| i.width);
-        if images.iter().any(|i| i.width != width) {
-            let other = images.iter().find(|i| i.width != width).map_or((0, 0), |i| i.size());
-            return Err(ImageError::SizeMismatch {
-                what: "stacked (one width)",
-                a: images[0].size(),
-                b: other,
-            }
-            .into());
-        }
+        let width = one_size("stacked (one width)", images, |i| i.width)?;
         let height = images.iter().map(|i| i.height).sum();
         let rgba = images.iter().flat_map(|i| i.rgba.iter().copied()).collect();
         Ok(Image { width, height, rgba })
@@ -74,6 +56,21 @@ impl Image {
 
     fn rgb(&self) -> Vec<u8> {
         self.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
+    }
+}
+
+/// The `side` (width or height) all `images` share, else an error naming the first that differs.
+fn one_size(
+    what: &'static str,
+    images: &[&Image],
+    side: fn(&Image) -> u32,
+) -> Result<u32, GpuError> {
+    let first = images.first().map_or(0, |i| side(i));
+    match images.iter().find(|i| side(i) != first) {
+        Some(other) => {
+            Err(ImageError::SizeMismatch { what, a: images[0].size(), b: other.size() }.into())
+        }
+        None => Ok(first),
     }
 }
 

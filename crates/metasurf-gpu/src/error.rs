@@ -30,6 +30,10 @@ pub enum ShaderError {
     UnknownPass(String),
     #[error("{file}.wgsl line {line}: unknown module {module}")]
     UnknownModule { file: String, line: usize, module: String },
+    #[error(
+        "{pass}.wgsl declares {wgsl} at group 0, binding {binding}, where the pass binds {rust}"
+    )]
+    BindingName { pass: String, binding: u32, wgsl: String, rust: &'static str },
     #[error("shader {pass}: the atom structure {structure} has no GPU lookup")]
     NoGpuLookup { pass: String, structure: &'static str },
 }
@@ -71,6 +75,9 @@ pub enum ImageError {
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum GpuError {
+    /// The scene (its file, or the atoms it asks for) before anything reaches the GPU.
+    #[error(transparent)]
+    Scene(#[from] metasurf_core::scene::SceneError),
     #[error(transparent)]
     Device(#[from] DeviceError),
     #[error(transparent)]

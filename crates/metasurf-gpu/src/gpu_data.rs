@@ -64,7 +64,7 @@ pub struct BuildParams {
 }
 const _: () = assert!(size_of::<BuildParams>() == 16);
 
-/// `ScanParams` of grid/scan.wgsl and `CopyParams` of bench/copy.wgsl: one length.
+/// `LenParams` of common/params.wgsl (the scan's and the copy kernel's uniform): one length.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct LenParams {

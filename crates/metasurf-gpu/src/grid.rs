@@ -5,7 +5,8 @@
 use crate::device::shader::create_module;
 use crate::device::timing::PassTimer;
 use crate::device::ComputeStage;
-use crate::device::{bind, dispatch, storage, storage_init, uniform, Kind};
+use crate::device::Entry;
+use crate::device::{dispatch, storage, storage_init, uniform};
 use crate::error::GpuError;
 use crate::gpu_data::BuildParams;
 use crate::scan::Scan;
@@ -48,31 +49,6 @@ impl GridBuild {
         radius: f32,
     ) -> Result<Self, GpuError> {
         let module = create_module(device, "grid_build", AtomStructure::Grid)?;
-        let kinds = [
-            Kind::Uniform,
-            Kind::Read,
-            Kind::ReadWrite,
-            Kind::ReadWrite,
-            Kind::ReadWrite,
-            Kind::ReadWrite,
-            Kind::ReadWrite,
-            Kind::ReadWrite,
-            Kind::Read,
-            Kind::ReadWrite,
-            Kind::ReadWrite,
-        ];
-        let first =
-            ComputeStage::with_module(device, "grid_build", &module, ENTRIES[0], &kinds, None)?;
-        let mut stages = vec![first.pipeline];
-        for e in &ENTRIES[1..] {
-            stages.push(crate::device::compute_pipeline(
-                device,
-                &format!("metasurf.{label}.{e}"),
-                &[&first.layout],
-                &module,
-                e,
-            )?);
-        }
         let params = uniform(device, label, &BuildParams { n, cap, radius, _pad: 0 });
         let info = storage(device, &format!("metasurf.{label}.info"), 48);
         let bounds =
@@ -87,24 +63,32 @@ impl GridBuild {
         let sorted_pos = storage(device, &format!("metasurf.{label}.sorted_pos"), n as u64 * 16);
         let vel_n = if vel.is_some() { n as u64 } else { 1 };
         let sorted_vel = storage(device, &format!("metasurf.{label}.sorted_vel"), vel_n * 16);
-        let bind = bind(
-            device,
-            label,
-            &first.layout,
-            &[
-                &params,
-                points,
-                &info,
-                &bounds,
-                &cells,
-                &cell_rank,
-                &sorted,
-                &sorted_pos,
-                vel.unwrap_or(points),
-                &sorted_vel,
-                &scratch,
-            ],
-        );
+        let entries = [
+            Entry::uniform("B", &params),
+            Entry::read("points", points),
+            Entry::read_write("info", &info),
+            Entry::read_write("bounds", &bounds),
+            Entry::read_write("cells", &cells),
+            Entry::read_write("cell_rank", &cell_rank),
+            Entry::read_write("sorted", &sorted),
+            Entry::read_write("sorted_pos", &sorted_pos),
+            Entry::read("vel_in", vel.unwrap_or(points)),
+            Entry::read_write("sorted_vel", &sorted_vel),
+            Entry::read_write("scratch", &scratch),
+        ];
+        let first =
+            ComputeStage::with_module(device, "grid_build", &module, ENTRIES[0], &entries, None)?;
+        let mut stages = vec![first.pipeline.clone()];
+        for e in &ENTRIES[1..] {
+            stages.push(crate::device::compute_pipeline(
+                device,
+                &format!("metasurf.{label}.{e}"),
+                &[&first.layout],
+                &module,
+                e,
+            )?);
+        }
+        let bind = first.bind(device, &entries);
         let scan = Scan::new(device, &cells, cap + 1)?;
         Ok(Self {
             stages,

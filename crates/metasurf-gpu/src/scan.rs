@@ -5,7 +5,7 @@
 //! level's buffer, until one block remains; then the block offsets are added back down the levels.
 
 use crate::device::shader::create_module;
-use crate::device::{bind, compute_pipeline, dispatch, storage, uniform, ComputeStage, Kind};
+use crate::device::{compute_pipeline, dispatch, storage, uniform, ComputeStage, Entry};
 use crate::error::GpuError;
 use crate::gpu_data::LenParams;
 use metasurf_core::atoms::AtomStructure;
@@ -22,9 +22,38 @@ pub struct Scan {
 impl Scan {
     pub fn new(device: &wgpu::Device, data: &wgpu::Buffer, n: u32) -> Result<Self, GpuError> {
         let module = create_module(device, "scan", AtomStructure::Grid)?;
-        let kinds = [Kind::Uniform, Kind::ReadWrite, Kind::ReadWrite];
-        let blocks =
-            ComputeStage::with_module(device, "scan", &module, "cs_scan_blocks", &kinds, None)?;
+        // Each level: its length, its data (the input, then the previous level's sums) and sums.
+        let mut bufs = Vec::new();
+        let mut data = data.clone();
+        let mut len = n;
+        loop {
+            let nb = len.div_ceil(1024).max(1);
+            let sums = storage(device, "metasurf.scan.sums", nb as u64 * 4);
+            let params =
+                uniform(device, "metasurf.scan.params", &LenParams { n: len, _pad: [0; 3] });
+            bufs.push((nb, params, data, sums.clone()));
+            if nb <= 1 {
+                break;
+            }
+            data = sums;
+            len = nb;
+        }
+        fn entries(level: &(u32, wgpu::Buffer, wgpu::Buffer, wgpu::Buffer)) -> [Entry<'_>; 3] {
+            let (_, params, data, sums) = level;
+            [
+                Entry::uniform("S", params),
+                Entry::read_write("data", data),
+                Entry::read_write("sums", sums),
+            ]
+        }
+        let blocks = ComputeStage::with_module(
+            device,
+            "scan",
+            &module,
+            "cs_scan_blocks",
+            &entries(&bufs[0]),
+            None,
+        )?;
         let add = compute_pipeline(
             device,
             "metasurf.scan.cs_scan_add",
@@ -32,22 +61,7 @@ impl Scan {
             &module,
             "cs_scan_add",
         )?;
-        let mut levels = Vec::new();
-        let mut buf = data.clone();
-        let mut len = n;
-        loop {
-            let nb = len.div_ceil(1024).max(1);
-            let sums = storage(device, "metasurf.scan.sums", nb as u64 * 4);
-            let params =
-                uniform(device, "metasurf.scan.params", &LenParams { n: len, _pad: [0; 3] });
-            let bg = bind(device, "metasurf.scan.bind", &blocks.layout, &[&params, &buf, &sums]);
-            levels.push((nb, bg));
-            if nb <= 1 {
-                break;
-            }
-            buf = sums;
-            len = nb;
-        }
+        let levels = bufs.iter().map(|b| (b.0, blocks.bind(device, &entries(b)))).collect();
         Ok(Self { blocks, add, levels })
     }
 

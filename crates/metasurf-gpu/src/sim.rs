@@ -1,88 +1,140 @@
-//! A whole scene on the GPU: metasurf_core's [`Simulation`] supplies the atoms (SPH, metaballs or
-//! files) and the metrics; [`GpuSurfaceParticles`] steps the surface particles.
+//! A whole scene on the GPU: metasurf_core's [`Simulation`] with the GPU solver as its surface
+//! stepper ([`GpuStepper`]); the atoms (SPH, metaballs or files) still come from the CPU.
 //!
-//! How it works: each [`GpuSimulation::step`] uploads the atoms at t, runs one GPU step over them,
-//! and advances the atoms to t + dt (the same order as the CPU path). The CPU copy of the particles
-//! in `sim.surface` is refreshed only when asked ([`GpuSimulation::sync`]), for metrics, export and
-//! hole filling, which run on the CPU (hole filling reads the state back, moves particles there
-//! and uploads it again).
+//! How it works: the stepper owns a [`GpuSurfaceParticles`] and a CPU mirror of its particles.
+//! A step uploads the atoms only when they changed since the last upload (the simulation says so
+//! after it advances them), so a frame that is rendered ([`GpuSimulationExt::prepare_render`]
+//! uploads and grid-builds the new atoms) and then stepped uploads them once. The mirror is read
+//! back, in one round trip, only when the particles are asked for (metrics, export, hole
+//! filling); hole filling edits the mirror and uploads it again.
 
 use crate::device::context::GpuContext;
 use crate::error::GpuError;
-use crate::surface::{GpuOptions, GpuSurfaceParticles};
-use metasurf_core::quality::metrics::Metrics;
-use metasurf_core::scene::{Scene, SceneError};
-use metasurf_core::sim::Simulation;
+use crate::surface::{GpuOptions, GpuSurfaceParticles, Pass};
+use metasurf_core::atoms::hash::BuildStats;
+use metasurf_core::atoms::Atoms;
+use metasurf_core::scene::Scene;
+use metasurf_core::sim::{Simulation, StepTotals, SurfaceStepper};
+use metasurf_core::surface::SurfaceParticles;
 
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum GpuSimError {
-    #[error(transparent)]
-    Scene(#[from] SceneError),
-    #[error(transparent)]
-    Gpu(#[from] GpuError),
-}
+/// A scene whose surface particles step on the GPU.
+pub type GpuSimulation = Simulation<GpuStepper>;
 
+/// The GPU surface stepper.
 #[derive(Debug)]
-pub struct GpuSimulation {
-    pub sim: Simulation,
+pub struct GpuStepper {
     pub gpu: GpuSurfaceParticles,
+    /// The particles as last read back (or written).
+    mirror: SurfaceParticles,
+    /// The mirror holds the GPU's current state.
     synced: bool,
+    /// The GPU holds the simulation's current atoms (uploaded, and grid-built for the Grid
+    /// structure).
+    atoms_current: bool,
 }
 
-impl GpuSimulation {
-    pub fn new(scene: Scene, ctx: &GpuContext, options: GpuOptions) -> Result<Self, GpuSimError> {
-        let sim = Simulation::new(scene)?;
+impl GpuStepper {
+    /// The chapter's initial placement over `atoms`, on the GPU.
+    pub fn new(
+        ctx: &GpuContext,
+        scene: &Scene,
+        atoms: &Atoms,
+        options: GpuOptions,
+    ) -> Result<Self, GpuError> {
+        let mirror = SurfaceParticles::new(scene.surface.clone(), scene.field, atoms, scene.seed);
         let gpu = GpuSurfaceParticles::new(
             ctx,
-            &sim.scene.surface,
-            &sim.scene.field,
-            &sim.surface.pos,
-            sim.atoms(),
-            sim.scene.seed,
+            &scene.surface,
+            &scene.field,
+            &mirror.pos,
+            atoms,
+            scene.seed,
             options,
         )?;
-        Ok(Self { sim, gpu, synced: true })
+        // The constructor uploaded the atoms but built no grid over them yet.
+        Ok(Self { gpu, mirror, synced: true, atoms_current: false })
     }
 
-    pub fn step(&mut self) -> Result<(), GpuError> {
-        self.gpu.upload_atoms(self.sim.atoms())?;
-        if let Some(b) = self.gpu.atoms.last_build {
-            self.sim.last_hash = Some(b);
+    /// Makes the GPU hold `atoms` (the simulation's current ones), grid built, uploading them only
+    /// if they changed since the last upload. Returns whether it uploaded.
+    fn ensure_atoms(&mut self, atoms: &Atoms, dt: f64) -> Result<bool, GpuError> {
+        if self.atoms_current {
+            return Ok(false);
         }
-        self.gpu.step(self.sim.scene.dt)?;
+        self.gpu.upload_atoms(atoms)?;
+        self.gpu.run(&[Pass::AtomGrid], dt)?;
+        self.atoms_current = true;
+        Ok(true)
+    }
+}
+
+impl SurfaceStepper for GpuStepper {
+    type Error = GpuError;
+
+    fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
+        self.ensure_atoms(atoms, dt)?;
+        self.gpu.step_without_atoms(dt)?;
         self.synced = false;
-        if self.sim.fill_due() {
-            self.sync()?;
-            self.sim.fill_holes_now();
-            self.gpu.write_state(&self.sim.surface)?;
-        }
-        self.sim.advance();
         Ok(())
     }
 
-    /// Reads the particles and counters back into `sim`.
-    pub fn sync(&mut self) -> Result<(), GpuError> {
-        if self.synced {
-            return Ok(());
+    fn atoms_changed(&mut self) {
+        self.atoms_current = false;
+    }
+
+    fn particles(&mut self) -> Result<&SurfaceParticles, GpuError> {
+        if !self.synced {
+            self.gpu.read_state(&mut self.mirror)?;
+            self.synced = true;
         }
-        self.gpu.read_state(&mut self.sim.surface)?;
+        Ok(&self.mirror)
+    }
+
+    fn edit_particles<R>(
+        &mut self,
+        edit: impl FnOnce(&mut SurfaceParticles) -> R,
+    ) -> Result<R, GpuError> {
+        self.particles()?;
+        let r = edit(&mut self.mirror);
+        self.gpu.write_state(&self.mirror)?;
+        Ok(r)
+    }
+
+    fn totals(&mut self) -> Result<StepTotals, GpuError> {
         let (_, total) = self.gpu.counters()?;
-        self.sim.dispersed_total = total.dispersed as u64;
-        self.sim.rescued_total = total.rescued as u64;
-        self.synced = true;
-        Ok(())
+        Ok(StepTotals { dispersed: total.dispersed as u64, rescued: total.rescued as u64 })
     }
 
-    /// Uploads the current atoms and builds their GPU grid, so that a render sees the field at
-    /// the particles' time (a step leaves the grid one step behind the advanced atoms).
-    pub fn prepare_render(&mut self) -> Result<(), GpuError> {
-        self.gpu.upload_atoms(self.sim.atoms())?;
-        self.gpu.run(&[crate::surface::Pass::AtomGrid], self.sim.scene.dt)
+    fn last_hash(&self) -> Option<BuildStats> {
+        self.gpu.atoms.last_build
+    }
+}
+
+/// The scene on the GPU solver.
+pub fn gpu_simulation(
+    scene: Scene,
+    ctx: &GpuContext,
+    options: GpuOptions,
+) -> Result<GpuSimulation, GpuError> {
+    Simulation::with_stepper(scene, |scene, atoms| GpuStepper::new(ctx, scene, atoms, options))
+}
+
+/// What only a GPU simulation does.
+pub trait GpuSimulationExt {
+    /// Makes the GPU hold the current atoms and their grid, so that a render sees the field at
+    /// the particles' time; the next step reuses them.
+    fn prepare_render(&mut self) -> Result<(), GpuError>;
+
+    /// The GPU particle system, for the renderers.
+    fn gpu(&self) -> &GpuSurfaceParticles;
+}
+
+impl GpuSimulationExt for GpuSimulation {
+    fn prepare_render(&mut self) -> Result<(), GpuError> {
+        self.stepper.ensure_atoms(self.source.atoms(), self.scene.dt).map(|_| ())
     }
 
-    pub fn metrics(&mut self) -> Result<Metrics, GpuError> {
-        self.sync()?;
-        Ok(self.sim.metrics())
+    fn gpu(&self) -> &GpuSurfaceParticles {
+        &self.stepper.gpu
     }
 }

@@ -151,6 +151,14 @@ fn grid_build_matches_a_cpu_counting_sort() {
         }
         assert!(info.cell >= radius && info.ncells <= cap, "{info:?}");
         assert_eq!(info.ncells, info.dims[0] * info.dims[1] * info.dims[2]);
+        // What each case is there for: the tight cap grows the cell past the radius, the last
+        // has over 2^20 cells (three scan levels).
+        if cap == 300 {
+            assert!(info.cell > radius, "the cell did not grow: {info:?}");
+        }
+        if cap == 1_500_000 {
+            assert!(info.ncells > 1 << 20, "fewer than 2^20 cells: {info:?}");
+        }
         // The CPU oracle with the same f32 cell arithmetic.
         let cell = |p: &[f32; 3]| -> usize {
             let mut c = [0usize; 3];
@@ -294,6 +302,9 @@ fn raster_case(ctx: &GpuContext) {
             .copied()
             .filter(|&i| pos.iter().enumerate().all(|(j, q)| j == i || *q != pos[i]))
             .collect();
+        // The comparison below must cover a real share of the particles, not the few left over
+        // by a pass that lost nearly all of them.
+        assert!(4 * free.len() > pos.len(), "only {} of {} checked", free.len(), pos.len());
         let g = pick(&st.sigma, &free);
         let c_ = pick(&sigma, &free);
         let scale = rms(c_.iter().copied());

@@ -10,7 +10,7 @@
 use metasurf_core::scene::Scene;
 use metasurf_gpu::compare::{flip_map, flip_mean, psnr, Image};
 use metasurf_gpu::render::{Camera, Method, RenderFlags, Renderer, SplatBackend, TestSwitches};
-use metasurf_gpu::sim::GpuSimulation;
+use metasurf_gpu::sim::{gpu_simulation, GpuSimulation, GpuSimulationExt};
 use metasurf_gpu::{GpuContext, GpuOptions};
 use std::path::PathBuf;
 
@@ -73,25 +73,26 @@ fn render_scene(ctx: &GpuContext, name: &str) -> Shots {
     let scene = Scene::load(name).unwrap();
     let glass = scene.glass.as_ref().map(Into::into);
     let (sim, cam) = settled(ctx, scene, 1.0);
-    let mut r = Renderer::new(ctx, &sim.gpu, SIZE, SIZE).unwrap();
+    let mut r = Renderer::new(ctx, &sim.stepper.gpu, SIZE, SIZE).unwrap();
     r.glass = glass;
     assert_eq!(r.backend, SplatBackend::Tiled, "the default splat back end");
     let picture = RenderFlags::empty();
     let mut switched = |switches| {
-        r.render_with_test_switches(&sim.gpu, &cam, Method::Points, picture, switches).unwrap()
+        r.render_with_test_switches(&sim.stepper.gpu, &cam, Method::Points, picture, switches)
+            .unwrap()
     };
     let broken_shading = switched(TestSwitches::BREAK_SHADING);
     let broken_visibility = switched(TestSwitches::BREAK_VISIBILITY);
     // The footprint bound must not cut any disk: 3× wider footprints give the same image.
     let wide = switched(TestSwitches::WIDE_FOOTPRINTS);
-    let points = r.render(&sim.gpu, &cam, Method::Points, picture).unwrap();
-    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, picture).unwrap();
-    let mc = r.render(&sim.gpu, &cam, Method::Mc(MC_RES), picture).unwrap();
+    let points = r.render(&sim.stepper.gpu, &cam, Method::Points, picture).unwrap();
+    let truth = r.render(&sim.stepper.gpu, &cam, Method::Raytrace, picture).unwrap();
+    let mc = r.render(&sim.stepper.gpu, &cam, Method::Mc(MC_RES), picture).unwrap();
     assert!(wide == points, "{name}: wider splat footprints change the image");
     let mut backends = Vec::new();
     for b in [SplatBackend::Atomic, SplatBackend::Raster] {
         r.backend = b;
-        backends.push((b, r.render(&sim.gpu, &cam, Method::Points, picture).unwrap()));
+        backends.push((b, r.render(&sim.stepper.gpu, &cam, Method::Points, picture).unwrap()));
     }
     Shots { points, truth, backends, mc, broken_shading, broken_visibility }
 }
@@ -148,12 +149,12 @@ fn points_match_the_ray_traced_field_on_every_scene() {
 /// `scene` stepped on the GPU for `seconds`, ready to render, and a camera framing its atoms.
 fn settled(ctx: &GpuContext, scene: Scene, seconds: f64) -> (GpuSimulation, Camera) {
     let dt = scene.dt;
-    let mut sim = GpuSimulation::new(scene, ctx, GpuOptions::default()).unwrap();
+    let mut sim = gpu_simulation(scene, ctx, GpuOptions::default()).unwrap();
     for _ in 0..(seconds / dt).round() as u32 {
-        sim.step().unwrap();
+        sim.try_step().unwrap();
     }
     sim.prepare_render().unwrap();
-    let (lo, hi) = sim.sim.atoms().bounds().unwrap();
+    let (lo, hi) = sim.atoms().bounds().unwrap();
     (sim, Camera::framing(lo, hi))
 }
 
@@ -168,11 +169,13 @@ fn adaptive_splat_size_fills_gaps() {
     let mut scene = Scene::load("blob").unwrap();
     scene.surface.count /= 3; // same spacing: gaps
     let (sim, cam) = settled(&ctx, scene, 0.5);
-    let mut r = Renderer::new(&ctx, &sim.gpu, SIZE, SIZE).unwrap();
-    let truth = r.render(&sim.gpu, &cam, Method::Raytrace, MASK).unwrap();
-    let fixed = hole_fraction(&truth, &r.render(&sim.gpu, &cam, Method::Points, MASK).unwrap());
+    let mut r = Renderer::new(&ctx, &sim.stepper.gpu, SIZE, SIZE).unwrap();
+    let truth = r.render(&sim.stepper.gpu, &cam, Method::Raytrace, MASK).unwrap();
+    let fixed =
+        hole_fraction(&truth, &r.render(&sim.stepper.gpu, &cam, Method::Points, MASK).unwrap());
     r.adaptive_size = 2.0;
-    let adaptive = hole_fraction(&truth, &r.render(&sim.gpu, &cam, Method::Points, MASK).unwrap());
+    let adaptive =
+        hole_fraction(&truth, &r.render(&sim.stepper.gpu, &cam, Method::Points, MASK).unwrap());
     let (fixed, adaptive) = (fixed.unwrap(), adaptive.unwrap());
     eprintln!("holes: fixed size {:.2} %, adaptive {:.2} %", 100.0 * fixed, 100.0 * adaptive);
     assert!(fixed > 0.01, "a third of the particles leaves holes ({fixed})");
@@ -186,13 +189,13 @@ fn adaptive_splat_size_fills_gaps() {
 fn tiled_splats_handle_partial_tiles_and_list_overflow() {
     let ctx = GpuContext::new().expect("GPU adapter");
     let (sim, cam) = settled(&ctx, Scene::load("blob").unwrap(), 0.5);
-    let mut r = Renderer::new(&ctx, &sim.gpu, 100, 75).unwrap();
+    let mut r = Renderer::new(&ctx, &sim.stepper.gpu, 100, 75).unwrap();
     r.backend = SplatBackend::Atomic;
-    let atomic = r.render(&sim.gpu, &cam, Method::Points, RenderFlags::empty()).unwrap();
+    let atomic = r.render(&sim.stepper.gpu, &cam, Method::Points, RenderFlags::empty()).unwrap();
     r.backend = SplatBackend::Tiled;
-    r.prepare_splats(&sim.gpu, Some(16)).unwrap();
+    r.prepare_splats(&sim.stepper.gpu, Some(16)).unwrap();
     assert_eq!(r.tile_list_capacity(), Some(16));
-    let tiled = r.render(&sim.gpu, &cam, Method::Points, RenderFlags::empty()).unwrap();
+    let tiled = r.render(&sim.stepper.gpu, &cam, Method::Points, RenderFlags::empty()).unwrap();
     let grown = r.tile_list_capacity().unwrap();
     assert!(grown > 16, "the tile lists were not grown ({grown})");
     assert!(tiled == atomic, "tiled (after growing its lists) differs from atomic");

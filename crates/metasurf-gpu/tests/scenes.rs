@@ -7,26 +7,26 @@
 #![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
 
 use metasurf_core::scene::Scene;
-use metasurf_gpu::sim::GpuSimulation;
+use metasurf_gpu::sim::gpu_simulation;
 use metasurf_gpu::{AtomStructure, GpuContext, GpuOptions, NeighbourSearch};
 
 fn run(ctx: &GpuContext, name: &str, options: GpuOptions) {
     let scene = Scene::load(name).expect("built-in scene");
-    let mut sim = GpuSimulation::new(scene, ctx, options).expect("GPU scene");
-    let n = sim.gpu.n as usize;
-    let dt = sim.sim.scene.dt;
+    let mut sim = gpu_simulation(scene, ctx, options).expect("GPU scene");
+    let n = sim.stepper.gpu.n as usize;
+    let dt = sim.scene.dt;
     let steps = (3.0 / dt).round() as u64;
     let every = (0.5 / dt).round() as u64;
     let (mut adh, mut holes, mut frames, mut lost, mut lost_steps) = (0.0, 0.0, 0, 0u64, 0u64);
     let mut last = None;
     for s in 1..=steps {
-        sim.step().expect("GPU step");
+        sim.try_step().expect("GPU step");
         if options.neighbours != NeighbourSearch::Grid && s % 10 == 0 {
-            lost += sim.gpu.counters().expect("counters").0.lost as u64;
+            lost += sim.stepper.gpu.counters().expect("counters").0.lost as u64;
             lost_steps += 1;
         }
-        if s % every == 0 && sim.sim.time > 1.0 + 1e-9 {
-            let m = sim.metrics().expect("metrics");
+        if s % every == 0 && sim.time > 1.0 + 1e-9 {
+            let m = sim.try_metrics().expect("metrics");
             assert_eq!(m.count, n, "{name}: particle count");
             adh += m.adherence_rms;
             holes += m.hole_fraction;

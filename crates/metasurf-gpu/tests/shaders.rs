@@ -94,8 +94,8 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         size_of::<BuildParams>(),
         offsets!(BuildParams: n, cap, radius),
     );
-    check_layout(&parse("scan"), "ScanParams", size_of::<LenParams>(), offsets!(LenParams: n));
-    check_layout(&parse("copy"), "CopyParams", size_of::<LenParams>(), offsets!(LenParams: n));
+    check_layout(&parse("scan"), "LenParams", size_of::<LenParams>(), offsets!(LenParams: n));
+
     check_layout(
         &parse("mc"),
         "McParams",

@@ -1,19 +1,16 @@
-//! A streaming copy kernel (`shaders/copy.wgsl`) that measures the card's copy bandwidth.
+//! A streaming copy kernel (`shaders/bench/copy.wgsl`) that measures the card's copy bandwidth.
 
 use super::stats::median_p95;
 use crate::device::context::GpuContext;
 use crate::device::timing::PassTimer;
-use crate::device::ComputeStage;
-use crate::device::{bind, storage, uniform, Kind};
+use crate::device::{storage, uniform, ComputePass, Entry};
 use crate::error::GpuError;
 use crate::gpu_data::LenParams;
 use std::time::Instant;
 
 #[derive(Debug)]
 pub struct Copy {
-    stage: ComputeStage,
-    bind: wgpu::BindGroup,
-    n: u32,
+    pass: ComputePass,
     /// Bytes read plus bytes written per run.
     pub bytes: u64,
 }
@@ -21,8 +18,6 @@ pub struct Copy {
 impl Copy {
     /// Copies `n` vec4<f32> between two fresh buffers.
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, n: u32) -> Result<Self, GpuError> {
-        let kinds = [Kind::Uniform, Kind::Read, Kind::ReadWrite];
-        let stage = ComputeStage::new(device, "copy", "cs_main", &kinds, None)?;
         let params = uniform(device, "metasurf.copy.params", &LenParams { n, _pad: [0; 3] });
         let src = storage(device, "metasurf.copy.src", n as u64 * 16);
         let dst = storage(device, "metasurf.copy.dst", n as u64 * 16);
@@ -34,12 +29,17 @@ impl Copy {
             queue.write_buffer(&src, off, &bytemuck::cast_slice(&chunk)[..len as usize]);
             off += len;
         }
-        let bind = bind(device, "metasurf.copy.bind", &stage.layout, &[&params, &src, &dst]);
-        Ok(Self { stage, bind, n, bytes: 2 * n as u64 * 16 })
+        let entries = [
+            Entry::uniform("C", &params),
+            Entry::read("src", &src),
+            Entry::read_write("dst", &dst),
+        ];
+        let pass = ComputePass::new(device, "copy", &entries, None, n)?;
+        Ok(Self { pass, bytes: 2 * n as u64 * 16 })
     }
 
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
-        crate::device::encode_stage(enc, timer, "copy", &self.stage, &self.bind, None, self.n);
+        self.pass.encode(enc, timer, None);
     }
 }
 

@@ -11,10 +11,10 @@ pub mod stage;
 pub mod timing;
 
 pub use pipeline::{
-    bind, buf, check_binding, cleared, color_target, compute_pipeline, depth_attachment,
-    depth_test, dispatch, groups, layout, render_pipeline, tex, Kind, WG,
+    bind_entries, check_binding, cleared, color_target, compute_pipeline, depth_attachment,
+    depth_test, dispatch, groups, layout, layout_for, render_pipeline, Entry, Kind, WG,
 };
-pub use readback::{read_buffer, read_buffer_at};
-pub use resources::{dvec3s, storage, storage_init, texture, uniform, vec4s, write};
-pub use stage::{encode_pipeline, encode_stage, ComputeStage};
+pub use readback::{cast_vec, read_buffer, read_buffer_at, read_ranges};
+pub use resources::{dvec3s, storage, storage_init, texture, uniform, vec4s, vec4s_with, write};
+pub use stage::{checked_layout, encode_pipeline, encode_stage, ComputePass, ComputeStage};
 pub use timing::PassTimer;

@@ -55,17 +55,58 @@ pub fn layout(
     })
 }
 
-/// A bind group whose binding k is `buffers[k]` (whole buffer).
-pub fn bind(
+/// One binding of a pass: the name of its WGSL variable, how the pass uses it, and the resource.
+/// A pass lists its bindings in WGSL order (binding k is the k-th entry); the stage that takes
+/// them checks the names against the shader (`shader::check_bindings`), so a buffer bound to the
+/// wrong slot is an error naming both, not a silent mix-up.
+#[derive(Debug, Clone)]
+pub struct Entry<'a> {
+    pub name: &'static str,
+    pub kind: Kind,
+    pub resource: wgpu::BindingResource<'a>,
+}
+
+impl<'a> Entry<'a> {
+    pub fn uniform(name: &'static str, b: &'a wgpu::Buffer) -> Self {
+        Self { name, kind: Kind::Uniform, resource: b.as_entire_binding() }
+    }
+
+    pub fn read(name: &'static str, b: &'a wgpu::Buffer) -> Self {
+        Self { name, kind: Kind::Read, resource: b.as_entire_binding() }
+    }
+
+    pub fn read_write(name: &'static str, b: &'a wgpu::Buffer) -> Self {
+        Self { name, kind: Kind::ReadWrite, resource: b.as_entire_binding() }
+    }
+
+    /// An unfilterable float texture read with textureLoad.
+    pub fn texture(name: &'static str, v: &'a wgpu::TextureView) -> Self {
+        Self { name, kind: Kind::Texture, resource: wgpu::BindingResource::TextureView(v) }
+    }
+}
+
+/// The layout of `entries` (binding k = entry k).
+pub fn layout_for(
+    device: &wgpu::Device,
+    label: &str,
+    entries: &[Entry],
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayout {
+    let kinds: Vec<Kind> = entries.iter().map(|e| e.kind).collect();
+    layout(device, label, &kinds, visibility)
+}
+
+/// A bind group of `entries` (binding k = entry k) for `layout`.
+pub fn bind_entries(
     device: &wgpu::Device,
     label: &str,
     layout: &wgpu::BindGroupLayout,
-    buffers: &[&wgpu::Buffer],
+    entries: &[Entry],
 ) -> wgpu::BindGroup {
-    let entries: Vec<_> = buffers
+    let entries: Vec<_> = entries
         .iter()
         .enumerate()
-        .map(|(k, b)| wgpu::BindGroupEntry { binding: k as u32, resource: b.as_entire_binding() })
+        .map(|(k, e)| wgpu::BindGroupEntry { binding: k as u32, resource: e.resource.clone() })
         .collect();
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some(label),
@@ -160,14 +201,6 @@ pub fn render_pipeline(
         return Err(GpuError::create(label, e));
     }
     Ok(p)
-}
-
-pub fn buf(k: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry { binding: k, resource: b.as_entire_binding() }
-}
-
-pub fn tex(k: u32, v: &wgpu::TextureView) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry { binding: k, resource: wgpu::BindingResource::TextureView(v) }
 }
 
 /// A Depth32Float test: `write` the depth or only compare against it.

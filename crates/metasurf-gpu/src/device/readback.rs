@@ -1,4 +1,8 @@
 //! Reading GPU buffers back to the CPU (blocking: copy to a mappable staging buffer, submit, wait).
+//!
+//! How it works: [`read_ranges`] copies any number of buffer ranges into one staging buffer in one
+//! submission and maps it once, so reading a whole particle state costs one round trip;
+//! [`read_buffer`] and [`read_buffer_at`] read one range.
 
 use crate::error::GpuError;
 use bytemuck::Pod;
@@ -24,34 +28,62 @@ pub fn read_buffer_at<T: Pod>(
     what: &str,
 ) -> Result<Vec<T>, GpuError> {
     let bytes = (count * size_of::<T>()) as u64;
-    if bytes == 0 {
-        return Ok(Vec::new());
+    let raw = read_ranges(device, queue, &[(buffer, offset, bytes)], what)?;
+    Ok(cast_vec(&raw[0]))
+}
+
+/// The bytes of each (buffer, byte offset, byte length) range (offsets and lengths multiples
+/// of 4), read in one submission and one map.
+pub fn read_ranges(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    ranges: &[(&wgpu::Buffer, u64, u64)],
+    what: &str,
+) -> Result<Vec<Vec<u8>>, GpuError> {
+    // Each range starts at a multiple of 256 bytes of the staging buffer (copy alignment).
+    let mut starts = Vec::with_capacity(ranges.len());
+    let mut total = 0u64;
+    for &(_, _, bytes) in ranges {
+        starts.push(total);
+        total += bytes.next_multiple_of(256);
     }
-    let size = bytes.next_multiple_of(4);
+    if total == 0 {
+        return Ok(ranges.iter().map(|_| Vec::new()).collect());
+    }
     let staging = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("metasurf.readback"),
-        size,
+        size: total,
         usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
     let mut enc = device.create_command_encoder(&Default::default());
-    enc.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
+    for (&(buffer, offset, bytes), &start) in ranges.iter().zip(&starts) {
+        if bytes > 0 {
+            enc.copy_buffer_to_buffer(buffer, offset, &staging, start, bytes.next_multiple_of(4));
+        }
+    }
     queue.submit([enc.finish()]);
     let (tx, rx) = std::sync::mpsc::channel();
     staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
         let _ = tx.send(r);
     });
-    let what = what.to_string();
-    device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| GpuError::readback(what.clone(), e))?;
-    rx.recv()
-        .map_err(|e| GpuError::readback(what.clone(), e))?
-        .map_err(|e| GpuError::readback(what.clone(), e))?;
-    let view = staging.get_mapped_range(..).map_err(|e| GpuError::readback(what.clone(), e))?;
-    let mut out = vec![T::zeroed(); count];
-    bytemuck::cast_slice_mut::<T, u8>(&mut out).copy_from_slice(&view[..bytes as usize]);
+    device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::readback(what, e))?;
+    rx.recv().map_err(|e| GpuError::readback(what, e))?.map_err(|e| GpuError::readback(what, e))?;
+    let view = staging.get_mapped_range(..).map_err(|e| GpuError::readback(what, e))?;
+    let out = ranges
+        .iter()
+        .zip(&starts)
+        .map(|(&(_, _, bytes), &start)| view[start as usize..(start + bytes) as usize].to_vec())
+        .collect();
     drop(view);
     staging.unmap();
     Ok(out)
+}
+
+/// Bytes as a vector of `T` (the length a multiple of `T`'s size).
+pub fn cast_vec<T: Pod>(bytes: &[u8]) -> Vec<T> {
+    let n = bytes.len() / size_of::<T>();
+    let mut out = vec![T::zeroed(); n];
+    bytemuck::cast_slice_mut::<T, u8>(&mut out).copy_from_slice(&bytes[..n * size_of::<T>()]);
+    out
 }

@@ -51,6 +51,12 @@ pub fn vec4s(v: &[glam::DVec3]) -> Vec<[f32; 4]> {
     v.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect()
 }
 
+/// f64 vectors as vec4<f32> with `w[k]` in w (the packed buffers: force and σ, normal and
+/// curvature, target and moved).
+pub fn vec4s_with(v: &[glam::DVec3], w: &[f64]) -> Vec<[f32; 4]> {
+    v.iter().zip(w).map(|(p, &w)| [p.x as f32, p.y as f32, p.z as f32, w as f32]).collect()
+}
+
 /// vec4<f32> back to f64 vectors (w dropped).
 pub fn dvec3s(v: &[[f32; 4]]) -> Vec<glam::DVec3> {
     v.iter().map(|p| glam::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect()

@@ -20,6 +20,7 @@ fn module(name: &str, atoms: AtomStructure) -> Option<&'static str> {
         "rng" => include_str!("../shaders/common/rng.wgsl"),
         "field" => include_str!("../shaders/common/field.wgsl"),
         "render" => include_str!("../shaders/common/render.wgsl"),
+        "atom_bindings" => include_str!("../shaders/common/atom_bindings.wgsl"),
         "atoms" => match atoms {
             AtomStructure::Grid => include_str!("../shaders/common/atoms_grid.wgsl"),
             AtomStructure::InvertedHash => include_str!("../shaders/common/atoms_inverted.wgsl"),
@@ -129,4 +130,42 @@ pub fn create_module(
         return Err(GpuError::create(format!("shader {name}.wgsl"), e));
     }
     Ok(module)
+}
+
+/// The group-0 bindings that `src` declares: (binding, variable name), in source order. A
+/// declaration is a line `@group(0) @binding(k) var<…> name: …` (the form every shader here
+/// uses).
+pub fn group0_bindings(src: &str) -> Vec<(u32, String)> {
+    src.lines()
+        .filter_map(|line| {
+            let rest = line.trim().strip_prefix("@group(0) @binding(")?;
+            let (k, rest) = rest.split_once(')')?;
+            let rest = rest.trim().strip_prefix("var")?;
+            let rest = match rest.trim_start().strip_prefix('<') {
+                Some(r) => r.split_once('>')?.1,
+                None => rest,
+            };
+            let name = rest.trim().split(|c: char| c == ':' || c.is_whitespace()).next()?;
+            Some((k.trim().parse().ok()?, name.to_string()))
+        })
+        .collect()
+}
+
+/// Fails unless entry k of `entries` is the variable the shader of pass `pass` declares at
+/// group 0, binding k, for every entry.
+pub fn check_bindings(pass: &str, entries: &[crate::device::Entry]) -> Result<(), GpuError> {
+    let declared = group0_bindings(&compose(pass, AtomStructure::Grid)?);
+    for (k, e) in entries.iter().enumerate() {
+        let wgsl = declared.iter().find(|(b, _)| *b == k as u32).map(|(_, n)| n.as_str());
+        if wgsl != Some(e.name) {
+            return Err(ShaderError::BindingName {
+                pass: pass.to_string(),
+                binding: k as u32,
+                wgsl: wgsl.unwrap_or("nothing").to_string(),
+                rust: e.name,
+            }
+            .into());
+        }
+    }
+    Ok(())
 }

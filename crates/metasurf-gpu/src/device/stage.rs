@@ -5,8 +5,8 @@
 //! Passes that evaluate the atom field (constrain, disperse, ray tracing, marching cubes) take the
 //! atom lookup's bind group as group 1, built by [`crate::atoms`].
 
-use crate::device::shader::create_module;
-use crate::device::{compute_pipeline, layout, Kind};
+use crate::device::shader::{check_bindings, create_module};
+use crate::device::{bind_entries, compute_pipeline, layout_for, Entry};
 use crate::error::GpuError;
 use metasurf_core::atoms::AtomStructure;
 
@@ -15,34 +15,92 @@ use metasurf_core::atoms::AtomStructure;
 pub struct ComputeStage {
     pub pipeline: wgpu::ComputePipeline,
     pub layout: wgpu::BindGroupLayout,
+    label: String,
 }
 
 impl ComputeStage {
+    /// Entry point `entry` of pass `shader`, with the group-0 bindings `entries` (named, in WGSL
+    /// order: a name that is not the shader's at that binding is an error) and, for the field
+    /// passes, the atoms' group 1 spliced for `atoms.1`.
     pub fn new(
         device: &wgpu::Device,
         shader: &str,
         entry: &str,
-        kinds: &[Kind],
+        entries: &[Entry],
         atoms: Option<(&wgpu::BindGroupLayout, AtomStructure)>,
     ) -> Result<Self, GpuError> {
         let module = create_module(device, shader, atoms.map_or(AtomStructure::Grid, |a| a.1))?;
-        Self::with_module(device, shader, &module, entry, kinds, atoms.map(|a| a.0))
+        Self::with_module(device, shader, &module, entry, entries, atoms.map(|a| a.0))
     }
 
+    /// [`Self::new`] for a module shared by several entry points.
     pub fn with_module(
         device: &wgpu::Device,
         shader: &str,
         module: &wgpu::ShaderModule,
         entry: &str,
-        kinds: &[Kind],
+        entries: &[Entry],
         atoms: Option<&wgpu::BindGroupLayout>,
     ) -> Result<Self, GpuError> {
+        check_bindings(shader, entries)?;
         let label = format!("metasurf.{shader}.{entry}");
-        let layout = layout(device, &label, kinds, wgpu::ShaderStages::COMPUTE);
+        let layout = layout_for(device, &label, entries, wgpu::ShaderStages::COMPUTE);
         let mut layouts = vec![&layout];
         layouts.extend(atoms);
         let pipeline = compute_pipeline(device, &label, &layouts, module, entry)?;
-        Ok(Self { pipeline, layout })
+        Ok(Self { pipeline, layout, label })
+    }
+
+    /// A bind group of this stage's layout (`entries` as given to [`Self::new`], or others of
+    /// the same kinds).
+    pub fn bind(&self, device: &wgpu::Device, entries: &[Entry]) -> wgpu::BindGroup {
+        bind_entries(device, &self.label, &self.layout, entries)
+    }
+}
+
+/// The group-0 layout of `entries` for the shader of pass `shader`, after checking their names
+/// against it (for render pipelines and multi-entry compute shaders).
+pub fn checked_layout(
+    device: &wgpu::Device,
+    shader: &str,
+    entries: &[Entry],
+    visibility: wgpu::ShaderStages,
+) -> Result<wgpu::BindGroupLayout, GpuError> {
+    check_bindings(shader, entries)?;
+    Ok(layout_for(device, &format!("metasurf.{shader}"), entries, visibility))
+}
+
+/// The common pass: one `cs_main` over `n` threads (one per particle or pixel) with its bind
+/// group, timed under the shader's name.
+#[derive(Debug)]
+pub struct ComputePass {
+    name: &'static str,
+    stage: ComputeStage,
+    bind: wgpu::BindGroup,
+    n: u32,
+}
+
+impl ComputePass {
+    pub fn new(
+        device: &wgpu::Device,
+        shader: &'static str,
+        entries: &[Entry],
+        atoms: Option<(&wgpu::BindGroupLayout, AtomStructure)>,
+        n: u32,
+    ) -> Result<Self, GpuError> {
+        let stage = ComputeStage::new(device, shader, "cs_main", entries, atoms)?;
+        let bind = stage.bind(device, entries);
+        Ok(Self { name: shader, stage, bind, n })
+    }
+
+    /// Records the pass; `atoms`: the atom lookup's bind group for the field passes.
+    pub fn encode(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        timer: &mut crate::device::timing::PassTimer,
+        atoms: Option<&wgpu::BindGroup>,
+    ) {
+        encode_stage(enc, timer, self.name, &self.stage, &self.bind, atoms, self.n);
     }
 }
 

@@ -81,6 +81,25 @@ impl PassTimer {
         })
     }
 
+    /// Begins a render pass labelled `name` with these attachments, timed when timestamps are on.
+    pub fn render_pass<'e>(
+        &mut self,
+        enc: &'e mut wgpu::CommandEncoder,
+        name: &'static str,
+        color_attachments: &[Option<wgpu::RenderPassColorAttachment<'_>>],
+        depth_stencil_attachment: Option<wgpu::RenderPassDepthStencilAttachment<'_>>,
+    ) -> wgpu::RenderPass<'e> {
+        let timestamp_writes = self.render_writes(name);
+        enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some(name),
+            color_attachments,
+            depth_stencil_attachment,
+            timestamp_writes,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        })
+    }
+
     /// Timestamp writes for a render pass named `name`.
     pub fn render_writes(
         &mut self,

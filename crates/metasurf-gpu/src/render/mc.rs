@@ -13,11 +13,12 @@
 
 use crate::device::shader::create_module;
 use crate::device::timing::PassTimer;
-use crate::device::{
-    buf, cleared, color_target, compute_pipeline, depth_attachment, depth_test, layout,
-    read_buffer, render_pipeline, storage, storage_init, tex, texture, uniform, Kind,
-};
+use crate::device::{bind_entries, checked_layout, Entry};
 use crate::device::{check_binding, encode_pipeline, encode_stage, ComputeStage};
+use crate::device::{
+    cleared, color_target, compute_pipeline, depth_attachment, depth_test, read_buffer,
+    render_pipeline, storage, storage_init, texture, uniform,
+};
 use crate::error::{GpuError, RenderError};
 use crate::gpu_data::McParams;
 use crate::scan::Scan;
@@ -85,19 +86,6 @@ impl MarchingCubes {
         ] {
             check_binding(device, || format!("marching cubes at {res}³: the {what}"), bytes)?;
         }
-        use Kind::*;
-        let kinds = [Uniform, Uniform, ReadWrite, ReadWrite, ReadWrite, Read, ReadWrite, ReadWrite];
-        let l = layout(device, "metasurf.mc", &kinds, wgpu::ShaderStages::COMPUTE);
-        let m = create_module(device, "mc", AtomStructure::Grid)?;
-        let pipe = |entry: &str| {
-            compute_pipeline(
-                device,
-                &format!("metasurf.mc.{entry}"),
-                &[&l, atoms_layout],
-                &m,
-                entry,
-            )
-        };
         let table: Vec<i32> = metasurf_core::quality::marching_cubes::table()
             .iter()
             .flat_map(|c| c.iter().map(|&e| e as i32))
@@ -117,20 +105,33 @@ impl MarchingCubes {
                 | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        let bind = crate::device::bind(
-            device,
-            "metasurf.mc.bind",
-            &l,
-            &[sim_params, &params, &info, &values, &counts, &cases, &verts, &args],
-        );
+        let entries = [
+            Entry::uniform("P", sim_params),
+            Entry::uniform("M", &params),
+            Entry::read_write("info", &info),
+            Entry::read_write("values", &values),
+            Entry::read_write("counts", &counts),
+            Entry::read("cases", &cases),
+            Entry::read_write("verts", &verts),
+            Entry::read_write("args", &args),
+        ];
+        let l = checked_layout(device, "mc", &entries, wgpu::ShaderStages::COMPUTE)?;
+        let m = create_module(device, "mc", AtomStructure::Grid)?;
+        let pipe = |entry: &str| {
+            compute_pipeline(
+                device,
+                &format!("metasurf.mc.{entry}"),
+                &[&l, atoms_layout],
+                &m,
+                entry,
+            )
+        };
+        let bind = bind_entries(device, "metasurf.mc.bind", &l, &entries);
         let scan = Scan::new(device, &counts, cap_cells + 1)?;
         let dm = create_module(device, "mc_draw", AtomStructure::Grid)?;
-        let dl = layout(
-            device,
-            "metasurf.mc.draw",
-            &[Uniform, Read],
-            wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-        );
+        let draw_entries = [Entry::uniform("R", render_params), Entry::read("verts", &verts)];
+        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        let dl = checked_layout(device, "mc_draw", &draw_entries, vf)?;
         let draw = render_pipeline(
             device,
             "metasurf.mc.draw",
@@ -141,18 +142,17 @@ impl MarchingCubes {
             &[color_target(wgpu::TextureFormat::Rgba32Float, false)],
             Some(depth_test(true, wgpu::CompareFunction::Less)),
         )?;
-        let draw_bind =
-            crate::device::bind(device, "metasurf.mc.draw", &dl, &[render_params, &verts]);
+        let draw_bind = bind_entries(device, "metasurf.mc.draw", &dl, &draw_entries);
         let size = (width, height);
         let color = texture(device, "metasurf.mc.color", size, wgpu::TextureFormat::Rgba32Float);
         let depth = texture(device, "metasurf.mc.depth", size, wgpu::TextureFormat::Depth32Float);
-        let resolve =
-            ComputeStage::new(device, "resolve", "cs_main", &[Uniform, Texture, ReadWrite], None)?;
-        let resolve_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("metasurf.mc.resolve"),
-            layout: &resolve.layout,
-            entries: &[buf(0, render_params), tex(1, &color), buf(2, image)],
-        });
+        let resolving = [
+            Entry::uniform("R", render_params),
+            Entry::texture("color", &color),
+            Entry::read_write("image", image),
+        ];
+        let resolve = ComputeStage::new(device, "resolve", "cs_main", &resolving, None)?;
+        let resolve_bind = resolve.bind(device, &resolving);
         Ok(Self {
             res,
             cap_tris,
@@ -205,19 +205,9 @@ impl MarchingCubes {
     ) {
         self.encode_mesh(enc, timer, atoms);
         {
-            let writes = timer.render_writes("mc.draw");
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("metasurf.mc.draw"),
-                color_attachments: &[cleared(&self.color, wgpu::Color::TRANSPARENT)],
-                depth_stencil_attachment: depth_attachment(
-                    &self.depth,
-                    wgpu::LoadOp::Clear(1.0),
-                    false,
-                ),
-                timestamp_writes: writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let color = &[cleared(&self.color, wgpu::Color::TRANSPARENT)];
+            let depth = depth_attachment(&self.depth, wgpu::LoadOp::Clear(1.0), false);
+            let mut pass = timer.render_pass(enc, "mc.draw", color, depth);
             pass.set_pipeline(&self.draw);
             pass.set_bind_group(0, &self.draw_bind, &[]);
             pass.draw_indirect(&self.args, 0);

@@ -23,11 +23,11 @@ pub mod splats_tiled;
 use crate::compare::Image;
 use crate::device::context::GpuContext;
 use crate::device::timing::PassTimer;
+use crate::device::ComputePass;
 use crate::device::{check_binding, read_buffer, storage, uniform, write};
 use crate::error::{GpuError, RenderError};
 use crate::gpu_data::RenderParams;
 use crate::render::mc::{initial_triangle_capacity, MarchingCubes};
-use crate::render::raytrace::RayTrace;
 use crate::surface::GpuSurfaceParticles;
 pub use camera::Camera;
 use glam::DVec3;
@@ -157,7 +157,7 @@ pub struct Renderer {
     atomic: Option<AtomicSplats>,
     raster: Option<RasterSplats>,
     float32_blend: bool,
-    ray: RayTrace,
+    ray: ComputePass,
     timer: PassTimer,
     device: wgpu::Device,
     queue: wgpu::Queue,
@@ -197,7 +197,7 @@ impl Renderer {
         let params = uniform(d, "metasurf.render.params", &RenderParams::default());
         let pixels = width * height;
         let image = storage(d, "metasurf.render.image", pixels as u64 * 4);
-        let ray = RayTrace::new(
+        let ray = raytrace::raytrace(
             d,
             surface.atoms_layout(),
             surface.params_buffer(),
@@ -420,7 +420,7 @@ impl Renderer {
         .ok_or(RenderError::NotBuilt("the splat back end"))?;
         match (method, &self.mc) {
             (Method::Points, _) => {}
-            (Method::Raytrace, _) => self.ray.encode(&mut enc, &mut self.timer, atoms),
+            (Method::Raytrace, _) => self.ray.encode(&mut enc, &mut self.timer, Some(atoms)),
             (Method::Mc(_), Some(mc)) => mc.encode(&mut enc, &mut self.timer, atoms),
             (Method::Mc(_), None) => return Err(RenderError::NotBuilt("marching cubes").into()),
         }

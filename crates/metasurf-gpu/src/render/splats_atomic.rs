@@ -4,11 +4,11 @@
 //! (`shaders/render/splat_shade.wgsl`).
 
 use super::splats::SplatInputs;
-use crate::device::pipeline::{bind, Kind};
 use crate::device::resources::storage;
 use crate::device::shader::create_module;
 use crate::device::stage::{encode_stage, ComputeStage};
 use crate::device::timing::PassTimer;
+use crate::device::Entry;
 use crate::error::GpuError;
 use metasurf_core::atoms::AtomStructure;
 
@@ -28,31 +28,31 @@ pub struct AtomicSplats {
 impl AtomicSplats {
     pub fn new(device: &wgpu::Device, input: SplatInputs, pixels: u32) -> Result<Self, GpuError> {
         let SplatInputs { params, pos, normal, force_sigma, image, n } = input;
-        use Kind::*;
-        let k_splat = [Uniform, Read, Read, ReadWrite, ReadWrite, Read];
-        let m = create_module(device, "splat_atomic", AtomStructure::Grid)?;
-        let stage =
-            |entry| ComputeStage::with_module(device, "splat_atomic", &m, entry, &k_splat, None);
-        let (clear, depth, accumulate) =
-            (stage("cs_clear")?, stage("cs_depth")?, stage("cs_accumulate")?);
-        let shade = ComputeStage::new(
-            device,
-            "splat_shade",
-            "cs_main",
-            &[Uniform, Read, Read, ReadWrite],
-            None,
-        )?;
         let depth_buf = storage(device, "metasurf.splats.depth", pixels as u64 * 4);
         let accum = storage(device, "metasurf.splats.accum", pixels as u64 * 20);
-        let bufs = [params, pos, normal, &depth_buf, &accum, force_sigma];
-        let bind_splat = bind(device, "metasurf.splats.bind", &depth.layout, &bufs);
-        let bind_acc = bind(device, "metasurf.splats.bind_acc", &accumulate.layout, &bufs);
-        let bind_shade = bind(
-            device,
-            "metasurf.splats.bind_shade",
-            &shade.layout,
-            &[params, &depth_buf, &accum, image],
-        );
+        let splat = [
+            Entry::uniform("R", params),
+            Entry::read("pos", pos),
+            Entry::read("normal", normal),
+            Entry::read_write("depth", &depth_buf),
+            Entry::read_write("accum", &accum),
+            Entry::read("force_sigma", force_sigma),
+        ];
+        let m = create_module(device, "splat_atomic", AtomStructure::Grid)?;
+        let stage =
+            |entry| ComputeStage::with_module(device, "splat_atomic", &m, entry, &splat, None);
+        let (clear, depth, accumulate) =
+            (stage("cs_clear")?, stage("cs_depth")?, stage("cs_accumulate")?);
+        let shading = [
+            Entry::uniform("R", params),
+            Entry::read("depth", &depth_buf),
+            Entry::read("accum", &accum),
+            Entry::read_write("image", image),
+        ];
+        let shade = ComputeStage::new(device, "splat_shade", "cs_main", &shading, None)?;
+        let bind_splat = depth.bind(device, &splat);
+        let bind_acc = accumulate.bind(device, &splat);
+        let bind_shade = shade.bind(device, &shading);
         Ok(Self { clear, depth, accumulate, shade, bind_splat, bind_acc, bind_shade, pixels, n })
     }
 

@@ -3,13 +3,13 @@
 
 use super::splats::SplatInputs;
 use crate::device::pipeline::{
-    bind, buf, cleared, color_target, depth_attachment, depth_test, layout, render_pipeline, tex,
-    Kind,
+    cleared, color_target, depth_attachment, depth_test, render_pipeline,
 };
 use crate::device::resources::texture;
 use crate::device::shader::create_module;
 use crate::device::stage::{encode_stage, ComputeStage};
 use crate::device::timing::PassTimer;
+use crate::device::{bind_entries, checked_layout, Entry};
 use crate::error::GpuError;
 use metasurf_core::atoms::AtomStructure;
 
@@ -42,19 +42,20 @@ impl RasterSplats {
     ) -> Result<Self, GpuError> {
         let SplatInputs { params, pos, normal, force_sigma, image, n } = input;
         use wgpu::TextureFormat as F;
-        use Kind::*;
         let formats = if float32_blend {
             (F::Rgba32Float, F::R32Float)
         } else {
             (F::Rgba16Float, F::R16Float)
         };
         let m = create_module(device, "splat_raster", AtomStructure::Grid)?;
-        let l = layout(
-            device,
-            "metasurf.splats.raster",
-            &[Uniform, Read, Read, Read],
-            wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-        );
+        let entries = [
+            Entry::uniform("R", params),
+            Entry::read("pos", pos),
+            Entry::read("normal", normal),
+            Entry::read("force_sigma", force_sigma),
+        ];
+        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        let l = checked_layout(device, "splat_raster", &entries, vf)?;
         let depth_pipe = render_pipeline(
             device,
             "metasurf.splats.raster_depth",
@@ -75,22 +76,18 @@ impl RasterSplats {
             &[color_target(formats.0, true), color_target(formats.1, true)],
             Some(depth_test(false, wgpu::CompareFunction::LessEqual)),
         )?;
-        let shade = ComputeStage::new(
-            device,
-            "splat_raster_shade",
-            "cs_main",
-            &[Uniform, Texture, Texture, ReadWrite],
-            None,
-        )?;
         let depth = texture(device, "metasurf.splats.raster_depth", size, F::Depth32Float);
         let acc_wn = texture(device, "metasurf.splats.raster_wn", size, formats.0);
         let acc_wk = texture(device, "metasurf.splats.raster_wk", size, formats.1);
-        let bind = bind(device, "metasurf.splats.raster", &l, &[params, pos, normal, force_sigma]);
-        let bind_shade = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("metasurf.splats.raster_shade"),
-            layout: &shade.layout,
-            entries: &[buf(0, params), tex(1, &acc_wn), tex(2, &acc_wk), buf(3, image)],
-        });
+        let shading = [
+            Entry::uniform("R", params),
+            Entry::texture("acc_wn", &acc_wn),
+            Entry::texture("acc_wk", &acc_wk),
+            Entry::read_write("image", image),
+        ];
+        let shade = ComputeStage::new(device, "splat_raster_shade", "cs_main", &shading, None)?;
+        let bind = bind_entries(device, "metasurf.splats.raster", &l, &entries);
+        let bind_shade = shade.bind(device, &shading);
         Ok(Self {
             depth_pipe,
             accum_pipe,
@@ -108,36 +105,20 @@ impl RasterSplats {
 
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
         {
-            let writes = timer.render_writes("splats.raster_depth");
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("metasurf.splats.raster_depth"),
-                color_attachments: &[],
-                depth_stencil_attachment: depth_attachment(
-                    &self.depth,
-                    wgpu::LoadOp::Clear(1.0),
-                    true,
-                ),
-                timestamp_writes: writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let color = &[];
+            let depth = depth_attachment(&self.depth, wgpu::LoadOp::Clear(1.0), true);
+            let mut pass = timer.render_pass(enc, "splats.raster_depth", color, depth);
             pass.set_pipeline(&self.depth_pipe);
             pass.set_bind_group(0, &self.bind, &[]);
             pass.draw(0..6, 0..self.n);
         }
         {
-            let writes = timer.render_writes("splats.raster_accum");
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("metasurf.splats.raster_accum"),
-                color_attachments: &[
-                    cleared(&self.acc_wn, wgpu::Color::TRANSPARENT),
-                    cleared(&self.acc_wk, wgpu::Color::TRANSPARENT),
-                ],
-                depth_stencil_attachment: depth_attachment(&self.depth, wgpu::LoadOp::Load, true),
-                timestamp_writes: writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let color = &[
+                cleared(&self.acc_wn, wgpu::Color::TRANSPARENT),
+                cleared(&self.acc_wk, wgpu::Color::TRANSPARENT),
+            ];
+            let depth = depth_attachment(&self.depth, wgpu::LoadOp::Load, true);
+            let mut pass = timer.render_pass(enc, "splats.raster_accum", color, depth);
             pass.set_pipeline(&self.accum_pipe);
             pass.set_bind_group(0, &self.bind, &[]);
             pass.draw(0..6, 0..self.n);

@@ -1,12 +1,13 @@
 //! The tile-binned compute splat back end (the default; `shaders/render/splat_tiled.wgsl`).
 
 use super::splats::SplatInputs;
-use crate::device::pipeline::{bind, check_binding, compute_pipeline, layout, Kind};
+use crate::device::pipeline::{check_binding, compute_pipeline};
 use crate::device::readback::read_buffer_at;
 use crate::device::resources::storage;
 use crate::device::shader::create_module;
 use crate::device::stage::encode_pipeline;
 use crate::device::timing::PassTimer;
+use crate::device::{bind_entries, checked_layout, Entry};
 use crate::error::GpuError;
 use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
@@ -43,24 +44,27 @@ impl TiledSplats {
         cap: u32,
     ) -> Result<Self, GpuError> {
         let SplatInputs { params, pos, normal, force_sigma, image, n } = input;
-        use Kind::*;
         check_binding(device, || format!("{cap} splat tile entries"), cap as u64 * 4)?;
         let tiles = width.div_ceil(16) * height.div_ceil(16);
-        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read];
-        let l = layout(device, "metasurf.splats.tiled", &kinds, wgpu::ShaderStages::COMPUTE);
+        let tile_start = storage(device, "metasurf.splats.tile_start", (tiles as u64 + 1) * 4);
+        let tile_fill = storage(device, "metasurf.splats.tile_fill", tiles as u64 * 4);
+        let list = storage(device, "metasurf.splats.list", cap as u64 * 4);
+        let entries = [
+            Entry::uniform("R", params),
+            Entry::read("pos", pos),
+            Entry::read("normal", normal),
+            Entry::read_write("tile_start", &tile_start),
+            Entry::read_write("tile_fill", &tile_fill),
+            Entry::read_write("list", &list),
+            Entry::read_write("image", image),
+            Entry::read("force_sigma", force_sigma),
+        ];
+        let l = checked_layout(device, "splat_tiled", &entries, wgpu::ShaderStages::COMPUTE)?;
         let m = create_module(device, "splat_tiled", AtomStructure::Grid)?;
         let pipe = |entry: &str| {
             compute_pipeline(device, &format!("metasurf.splat_tiled.{entry}"), &[&l], &m, entry)
         };
-        let tile_start = storage(device, "metasurf.splats.tile_start", (tiles as u64 + 1) * 4);
-        let tile_fill = storage(device, "metasurf.splats.tile_fill", tiles as u64 * 4);
-        let list = storage(device, "metasurf.splats.list", cap as u64 * 4);
-        let bind = bind(
-            device,
-            "metasurf.splats.tiled",
-            &l,
-            &[params, pos, normal, &tile_start, &tile_fill, &list, image, force_sigma],
-        );
+        let bind = bind_entries(device, "metasurf.splats.tiled", &l, &entries);
         let scan = Scan::new(device, &tile_start, tiles + 1)?;
         Ok(Self {
             count: pipe("cs_count")?,

@@ -1,71 +1,25 @@
-//! The constrain pass (`shaders/constrain.wgsl`): Eq. 2 with D_env and damped D_rep, the normal,
-//! the curvature scalar and the distance to the surface.
+//! The constrain pass (`shaders/surface/constrain.wgsl`): Eq. 2 with D_env and damped D_rep, the
+//! normal, the curvature scalar and the distance to the surface, over the atom lookup (group 1),
+//! threads in the particle grid's cell order. CPU twin: `metasurf_core::surface::constrain`.
 
-use crate::device::timing::PassTimer;
-use crate::device::ComputeStage;
-use crate::device::{bind, Kind};
+use super::{AtomsGroup, SurfaceBuffers};
+use crate::device::{ComputePass, Entry};
 use crate::error::GpuError;
-use metasurf_core::atoms::AtomStructure;
 
-#[derive(Debug)]
-pub struct Constrain {
-    stage: ComputeStage,
-    bind: wgpu::BindGroup,
-    n: u32,
-}
-
-/// The particle buffers the field passes use.
-#[derive(Debug, Clone, Copy)]
-pub struct FieldPassBuffers<'a> {
-    pub params: &'a wgpu::Buffer,
-    pub pos: &'a wgpu::Buffer,
-    pub force_sigma: &'a wgpu::Buffer,
-    pub d_rep: &'a wgpu::Buffer,
-    pub vel: &'a wgpu::Buffer,
-    pub normal: &'a wgpu::Buffer,
-    pub distance: &'a wgpu::Buffer,
-    pub timer: &'a wgpu::Buffer,
-    pub target: &'a wgpu::Buffer,
-    pub stats: &'a wgpu::Buffer,
-    /// Thread-to-particle order (a permutation of 0..n).
-    pub order: &'a wgpu::Buffer,
-}
-
-impl Constrain {
-    pub fn new(
-        device: &wgpu::Device,
-        atoms_layout: &wgpu::BindGroupLayout,
-        atoms: AtomStructure,
-        b: FieldPassBuffers,
-        n: u32,
-    ) -> Result<Self, GpuError> {
-        use Kind::*;
-        let kinds = [Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read];
-        let stage =
-            ComputeStage::new(device, "constrain", "cs_main", &kinds, Some((atoms_layout, atoms)))?;
-        let bind = bind(
-            device,
-            "metasurf.constrain.bind",
-            &stage.layout,
-            &[b.params, b.pos, b.force_sigma, b.d_rep, b.vel, b.normal, b.distance, b.order],
-        );
-        Ok(Self { stage, bind, n })
-    }
-
-    pub fn encode(
-        &self,
-        enc: &mut wgpu::CommandEncoder,
-        timer: &mut PassTimer,
-        atoms: &wgpu::BindGroup,
-    ) {
-        crate::device::encode_stage(
-            enc,
-            timer,
-            "constrain",
-            &self.stage,
-            &self.bind,
-            Some(atoms),
-            self.n,
-        );
-    }
+pub fn constrain(
+    device: &wgpu::Device,
+    b: &SurfaceBuffers,
+    atoms: AtomsGroup,
+) -> Result<ComputePass, GpuError> {
+    let entries = [
+        Entry::uniform("P", b.params),
+        Entry::read("pos", b.pos),
+        Entry::read("force_sigma", b.force_sigma),
+        Entry::read_write("d_rep", b.d_rep),
+        Entry::read_write("vel", b.vel),
+        Entry::read_write("normal", b.normal),
+        Entry::read_write("distance", b.distance),
+        Entry::read("order", &b.grid.sorted),
+    ];
+    ComputePass::new(device, "constrain", &entries, Some(atoms), b.n)
 }

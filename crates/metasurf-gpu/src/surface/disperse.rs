@@ -1,67 +1,26 @@
-//! The dispersion and rescue pass (`shaders/disperse.wgsl`).
+//! The dispersion and rescue pass (`shaders/surface/disperse.wgsl`), over the atom lookup
+//! (group 1). CPU twin: `metasurf_core::surface::SurfaceParticles::disperse`.
 
-use super::constrain::FieldPassBuffers;
-use crate::device::timing::PassTimer;
-use crate::device::ComputeStage;
-use crate::device::{bind, Kind};
+use super::{AtomsGroup, SurfaceBuffers};
+use crate::device::{ComputePass, Entry};
 use crate::error::GpuError;
-use metasurf_core::atoms::AtomStructure;
 
-#[derive(Debug)]
-pub struct Disperse {
-    stage: ComputeStage,
-    bind: wgpu::BindGroup,
-    n: u32,
-}
-
-impl Disperse {
-    pub fn new(
-        device: &wgpu::Device,
-        atoms_layout: &wgpu::BindGroupLayout,
-        atoms: AtomStructure,
-        b: FieldPassBuffers,
-        n: u32,
-    ) -> Result<Self, GpuError> {
-        use Kind::*;
-        let kinds = [
-            Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-        ];
-        let stage =
-            ComputeStage::new(device, "disperse", "cs_main", &kinds, Some((atoms_layout, atoms)))?;
-        let bind = bind(
-            device,
-            "metasurf.disperse.bind",
-            &stage.layout,
-            &[
-                b.params,
-                b.pos,
-                b.normal,
-                b.distance,
-                b.force_sigma,
-                b.timer,
-                b.target,
-                b.d_rep,
-                b.vel,
-                b.stats,
-            ],
-        );
-        Ok(Self { stage, bind, n })
-    }
-
-    pub fn encode(
-        &self,
-        enc: &mut wgpu::CommandEncoder,
-        timer: &mut PassTimer,
-        atoms: &wgpu::BindGroup,
-    ) {
-        crate::device::encode_stage(
-            enc,
-            timer,
-            "disperse",
-            &self.stage,
-            &self.bind,
-            Some(atoms),
-            self.n,
-        );
-    }
+pub fn disperse(
+    device: &wgpu::Device,
+    b: &SurfaceBuffers,
+    atoms: AtomsGroup,
+) -> Result<ComputePass, GpuError> {
+    let entries = [
+        Entry::uniform("P", b.params),
+        Entry::read("pos", b.pos),
+        Entry::read("normal", b.normal),
+        Entry::read("distance", b.distance),
+        Entry::read("force_sigma", b.force_sigma),
+        Entry::read_write("timer", b.timer),
+        Entry::read_write("target_pos", b.target),
+        Entry::read_write("d_rep", b.d_rep),
+        Entry::read_write("vel", b.vel),
+        Entry::read_write("stats", b.stats),
+    ];
+    ComputePass::new(device, "disperse", &entries, Some(atoms), b.n)
 }

@@ -1,34 +1,16 @@
-//! The position update (`shaders/integrate.wgsl`).
+//! The integration pass (`shaders/surface/integrate.wgsl`): a dispersed particle jumps to its
+//! target, every other moves by ṗ Δt (clamped). CPU twin: `metasurf_core::surface::integrate`.
 
-use crate::device::timing::PassTimer;
-use crate::device::ComputeStage;
-use crate::device::{bind, Kind};
+use super::SurfaceBuffers;
+use crate::device::{ComputePass, Entry};
 use crate::error::GpuError;
 
-#[derive(Debug)]
-pub struct Integrate {
-    stage: ComputeStage,
-    bind: wgpu::BindGroup,
-    n: u32,
-}
-
-impl Integrate {
-    pub fn new(
-        device: &wgpu::Device,
-        params: &wgpu::Buffer,
-        pos: &wgpu::Buffer,
-        vel: &wgpu::Buffer,
-        target: &wgpu::Buffer,
-        n: u32,
-    ) -> Result<Self, GpuError> {
-        let kinds = [Kind::Uniform, Kind::ReadWrite, Kind::Read, Kind::Read];
-        let stage = ComputeStage::new(device, "integrate", "cs_main", &kinds, None)?;
-        let bind =
-            bind(device, "metasurf.integrate.bind", &stage.layout, &[params, pos, vel, target]);
-        Ok(Self { stage, bind, n })
-    }
-
-    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
-        crate::device::encode_stage(enc, timer, "integrate", &self.stage, &self.bind, None, self.n);
-    }
+pub fn integrate(device: &wgpu::Device, b: &SurfaceBuffers) -> Result<ComputePass, GpuError> {
+    let entries = [
+        Entry::uniform("P", b.params),
+        Entry::read_write("pos", b.pos),
+        Entry::read("vel", b.vel),
+        Entry::read("target_pos", b.target),
+    ];
+    ComputePass::new(device, "integrate", &entries, None, b.n)
 }

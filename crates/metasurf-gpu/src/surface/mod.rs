@@ -23,21 +23,47 @@ use crate::atoms::atoms_layout;
 use crate::atoms::GpuAtoms;
 use crate::device::context::GpuContext;
 use crate::device::timing::PassTimer;
-use crate::device::{check_binding, dvec3s, read_buffer, storage, uniform, vec4s, write};
+use crate::device::ComputePass;
+use crate::device::{
+    cast_vec, check_binding, dvec3s, read_buffer, read_ranges, storage, uniform, vec4s, vec4s_with,
+    write,
+};
 use crate::error::{GpuError, SurfaceError};
 use crate::gpu_data::SimParams;
 use crate::grid::GridBuild;
-use crate::surface::constrain::{Constrain, FieldPassBuffers};
-use crate::surface::disperse::Disperse;
-use crate::surface::integrate::Integrate;
 use crate::surface::raster_neighbours::RasterNeighbours;
-use crate::surface::repulsion::Repulsion;
 use glam::DVec3;
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::atoms::Atoms;
 use metasurf_core::field::FieldParams;
 use metasurf_core::surface::{initial_timers, StepConstants, SurfaceParams, SurfaceParticles};
 use serde::Serialize;
+
+/// The buffers the surface passes bind, borrowed from a [`GpuSurfaceParticles`] while it builds
+/// its passes: the step's uniform, the particle state (named as in
+/// `metasurf_core::surface::SurfaceParticles`; `force_sigma` packs force xyz and σ, `normal`
+/// the normal and the curvature, `target` a dispersed particle's new position with w = moved),
+/// the counters and the particle grid.
+#[derive(Debug, Clone, Copy)]
+pub struct SurfaceBuffers<'a> {
+    pub params: &'a wgpu::Buffer,
+    pub pos: &'a wgpu::Buffer,
+    pub force_sigma: &'a wgpu::Buffer,
+    pub d_rep: &'a wgpu::Buffer,
+    pub vel: &'a wgpu::Buffer,
+    pub normal: &'a wgpu::Buffer,
+    pub distance: &'a wgpu::Buffer,
+    pub timer: &'a wgpu::Buffer,
+    pub target: &'a wgpu::Buffer,
+    pub stats: &'a wgpu::Buffer,
+    /// The particle grid (cells ≥ h_p): repulsion's neighbours, and in `sorted` the thread order
+    /// of constrain (a permutation of 0..n).
+    pub grid: &'a GridBuild,
+    pub n: u32,
+}
+
+/// The atom lookup a field pass binds as group 1: its layout and the structure to splice.
+pub type AtomsGroup<'a> = (&'a wgpu::BindGroupLayout, AtomStructure);
 
 /// How σ and the repulsion force find their neighbours.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -128,11 +154,11 @@ pub struct GpuSurfaceParticles {
     atoms_layout: wgpu::BindGroupLayout,
     pub atoms: GpuAtoms,
     pub particle_grid: GridBuild,
-    repulsion: Repulsion,
+    repulsion: ComputePass,
     raster: Option<RasterNeighbours>,
-    constrain: Constrain,
-    disperse: Disperse,
-    integrate: Integrate,
+    constrain: ComputePass,
+    disperse: ComputePass,
+    integrate: ComputePass,
     pass_timer: PassTimer,
     /// (pass, ms) of the last step, when timing is on.
     pub last_times: Vec<(&'static str, f64)>,
@@ -188,33 +214,9 @@ impl GpuSurfaceParticles {
         // 2026-12-13); METASURF_PARTICLE_CELLS overrides it (a tuning knob for `bench`).
         let particle_grid =
             GridBuild::new(&device, "particles.grid", &pos, None, n, cap, params.h_p() as f32)?;
-        let repulsion = Repulsion::new(
-            &device,
-            &params_buf,
-            &particle_grid.info,
-            &particle_grid.cells,
-            &particle_grid.sorted_pos,
-            &force_sigma,
-            n,
-        )?;
-        let raster = match options.neighbours {
-            NeighbourSearch::Grid => None,
-            NeighbourSearch::Raster { size } => Some(RasterNeighbours::new(
-                &device,
-                ctx.float32_blend,
-                &params_buf,
-                &particle_grid.info,
-                &pos,
-                &force_sigma,
-                &stats,
-                n,
-                size,
-            )?),
-        };
         // Constrain runs in the particle grid's cell order. The grid starts as the identity and the
         // raster search never sorts it (it builds only the bounds), so there it stays the identity.
-        let order = &particle_grid.sorted;
-        let b = FieldPassBuffers {
+        let b = SurfaceBuffers {
             params: &params_buf,
             pos: &pos,
             force_sigma: &force_sigma,
@@ -225,12 +227,20 @@ impl GpuSurfaceParticles {
             timer: &timer,
             target: &target,
             stats: &stats,
-            order,
+            grid: &particle_grid,
+            n,
         };
-        let module = options.atoms;
-        let constrain = Constrain::new(&device, &atoms_layout, module, b, n)?;
-        let disperse = Disperse::new(&device, &atoms_layout, module, b, n)?;
-        let integrate = Integrate::new(&device, &params_buf, &pos, &vel, &target, n)?;
+        let repulsion = repulsion::repulsion(&device, &b)?;
+        let raster = match options.neighbours {
+            NeighbourSearch::Grid => None,
+            NeighbourSearch::Raster { size } => {
+                Some(RasterNeighbours::new(&device, ctx.float32_blend, &b, size)?)
+            }
+        };
+        let atoms = (&atoms_layout, options.atoms);
+        let constrain = constrain::constrain(&device, &b, atoms)?;
+        let disperse = disperse::disperse(&device, &b, atoms)?;
+        let integrate = integrate::integrate(&device, &b)?;
         let pass_timer = PassTimer::new(&device, &queue, ctx.timestamps && options.timing, 16);
         Ok(Self {
             device,
@@ -271,9 +281,16 @@ impl GpuSurfaceParticles {
         self.atoms.upload(&self.device, &self.queue, &self.atoms_layout, atoms)
     }
 
-    /// One whole step (Fig. 7-2) of `dt` seconds.
+    /// One whole step (Fig. 7-2) of `dt` seconds, the atom grid build included.
     pub fn step(&mut self, dt: f64) -> Result<(), GpuError> {
         self.run(&Pass::STEP, dt)?;
+        self.step_index = self.step_index.wrapping_add(1);
+        Ok(())
+    }
+
+    /// One step over the atoms (and atom grid) already on the GPU: every pass but the atom grid.
+    pub fn step_without_atoms(&mut self, dt: f64) -> Result<(), GpuError> {
+        self.run(&Pass::STEP[1..], dt)?;
         self.step_index = self.step_index.wrapping_add(1);
         Ok(())
     }
@@ -301,15 +318,15 @@ impl GpuSurfaceParticles {
                 }
                 Pass::Repulsion => match &self.raster {
                     Some(r) => r.encode(&mut enc, &mut self.pass_timer),
-                    None => self.repulsion.encode(&mut enc, &mut self.pass_timer),
+                    None => self.repulsion.encode(&mut enc, &mut self.pass_timer, None),
                 },
                 Pass::Constrain => {
-                    self.constrain.encode(&mut enc, &mut self.pass_timer, &self.atoms.bind)
+                    self.constrain.encode(&mut enc, &mut self.pass_timer, Some(&self.atoms.bind))
                 }
                 Pass::Disperse => {
-                    self.disperse.encode(&mut enc, &mut self.pass_timer, &self.atoms.bind)
+                    self.disperse.encode(&mut enc, &mut self.pass_timer, Some(&self.atoms.bind))
                 }
-                Pass::Integrate => self.integrate.encode(&mut enc, &mut self.pass_timer),
+                Pass::Integrate => self.integrate.encode(&mut enc, &mut self.pass_timer, None),
             }
         }
         self.pass_timer.resolve(&mut enc);
@@ -347,34 +364,18 @@ impl GpuSurfaceParticles {
             return Err(SurfaceError::CountMismatch { state: s.len(), gpu: self.n }.into());
         }
         let q = &self.queue;
+        let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        let moved: Vec<f64> = s.moved.iter().map(|&m| f64::from(u8::from(m))).collect();
+        // Unmoved particles have target 0 (w = 0: integrate ignores the xyz).
+        let target: Vec<_> = s.pos.iter().zip(&moved).map(|(p, &m)| *p * m).collect::<Vec<_>>();
         write(q, &self.pos, &vec4s(&s.pos));
         write(q, &self.vel, &vec4s(&s.vel));
         write(q, &self.d_rep, &vec4s(&s.d_rep));
-        let force_sigma: Vec<[f32; 4]> = s
-            .force
-            .iter()
-            .zip(&s.sigma)
-            .map(|(f, &sg)| [f.x as f32, f.y as f32, f.z as f32, sg as f32])
-            .collect();
-        write(q, &self.force_sigma, &force_sigma);
-        let nrm: Vec<[f32; 4]> = s
-            .normal
-            .iter()
-            .zip(&s.curvature)
-            .map(|(n, &c)| [n.x as f32, n.y as f32, n.z as f32, c as f32])
-            .collect();
-        write(q, &self.normal, &nrm);
-        let d: Vec<f32> = s.distance.iter().map(|&d| d as f32).collect();
-        write(q, &self.distance, &d);
-        let t: Vec<f32> = s.timer.iter().map(|&t| t as f32).collect();
-        write(q, &self.timer, &t);
-        let tg: Vec<[f32; 4]> = s
-            .moved
-            .iter()
-            .zip(&s.pos)
-            .map(|(&m, p)| if m { [p.x as f32, p.y as f32, p.z as f32, 1.0] } else { [0.0; 4] })
-            .collect();
-        write(q, &self.target, &tg);
+        write(q, &self.force_sigma, &vec4s_with(&s.force, &s.sigma));
+        write(q, &self.normal, &vec4s_with(&s.normal, &s.curvature));
+        write(q, &self.distance, &to_f32(&s.distance));
+        write(q, &self.timer, &to_f32(&s.timer));
+        write(q, &self.target, &vec4s_with(&target, &moved));
         self.step_index = s.step_index;
         self.seed = s.seed;
         self.sim.seed = s.seed;
@@ -383,24 +384,36 @@ impl GpuSurfaceParticles {
 
     /// Reads the whole state back into `s` (which must have the same count).
     pub fn read_state(&self, s: &mut SurfaceParticles) -> Result<(), GpuError> {
-        let n = self.n as usize;
-        let rd = |b: &wgpu::Buffer, what: &str| -> Result<Vec<[f32; 4]>, GpuError> {
-            read_buffer(&self.device, &self.queue, b, n, what)
-        };
-        s.pos = dvec3s(&rd(&self.pos, "positions")?);
-        s.vel = dvec3s(&rd(&self.vel, "velocities")?);
-        s.d_rep = dvec3s(&rd(&self.d_rep, "D_rep")?);
-        let force_sigma = rd(&self.force_sigma, "repulsion")?;
+        let (v4, f1) = (16 * self.n as u64, 4 * self.n as u64);
+        let raw = read_ranges(
+            &self.device,
+            &self.queue,
+            &[
+                (&self.pos, 0, v4),
+                (&self.vel, 0, v4),
+                (&self.d_rep, 0, v4),
+                (&self.force_sigma, 0, v4),
+                (&self.normal, 0, v4),
+                (&self.distance, 0, f1),
+                (&self.timer, 0, f1),
+                (&self.target, 0, v4),
+            ],
+            "the particle state",
+        )?;
+        let vec4 = |k: usize| cast_vec::<[f32; 4]>(&raw[k]);
+        let scalar = |k: usize| cast_vec::<f32>(&raw[k]).iter().map(|&x| x as f64).collect();
+        s.pos = dvec3s(&vec4(0));
+        s.vel = dvec3s(&vec4(1));
+        s.d_rep = dvec3s(&vec4(2));
+        let force_sigma = vec4(3);
         s.force = dvec3s(&force_sigma);
         s.sigma = force_sigma.iter().map(|r| r[3] as f64).collect();
-        let nrm = rd(&self.normal, "normals")?;
+        let nrm = vec4(4);
         s.normal = dvec3s(&nrm);
         s.curvature = nrm.iter().map(|r| r[3] as f64).collect();
-        let d: Vec<f32> = read_buffer(&self.device, &self.queue, &self.distance, n, "distances")?;
-        s.distance = d.iter().map(|&x| x as f64).collect();
-        let t: Vec<f32> = read_buffer(&self.device, &self.queue, &self.timer, n, "timers")?;
-        s.timer = t.iter().map(|&x| x as f64).collect();
-        s.moved = rd(&self.target, "targets")?.iter().map(|t| t[3] != 0.0).collect();
+        s.distance = scalar(5);
+        s.timer = scalar(6);
+        s.moved = vec4(7).iter().map(|t| t[3] != 0.0).collect();
         s.step_index = self.step_index;
         Ok(())
     }

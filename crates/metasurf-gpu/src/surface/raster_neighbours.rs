@@ -1,12 +1,13 @@
 //! The chapter's two-pass raster neighbour search (§7.3.3, `shaders/raster_neighbours.wgsl`):
 //! point pass with depth test, additive quad pass, then a compute gather at each particle's pixel.
 
+use super::SurfaceBuffers;
 use crate::device::shader::create_module;
 use crate::device::timing::PassTimer;
 use crate::device::ComputeStage;
+use crate::device::{bind_entries, checked_layout, Entry};
 use crate::device::{
-    buf, cleared, color_target, depth_attachment, depth_test, dispatch, layout, render_pipeline,
-    tex, texture, Kind,
+    cleared, color_target, depth_attachment, depth_test, dispatch, render_pipeline, texture,
 };
 use crate::error::GpuError;
 use metasurf_core::atoms::AtomStructure;
@@ -32,33 +33,51 @@ impl RasterNeighbours {
     pub fn new(
         device: &wgpu::Device,
         float32_blend: bool,
-        params: &wgpu::Buffer,
-        pinfo: &wgpu::Buffer,
-        pos: &wgpu::Buffer,
-        force_sigma: &wgpu::Buffer,
-        stats: &wgpu::Buffer,
-        n: u32,
+        b: &SurfaceBuffers,
         size: u32,
     ) -> Result<Self, GpuError> {
+        let (params, pinfo, pos, n) = (b.params, &b.grid.info, b.pos, b.n);
         let module = create_module(device, "raster_neighbours", AtomStructure::Grid)?;
-        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
-        use Kind::*;
-        let l_points = layout(device, "metasurf.raster.points", &[Uniform, Read, Read], vf);
-        let l_splats =
-            layout(device, "metasurf.raster.splats", &[Uniform, Read, Read, Texture], vf);
-        let gather = ComputeStage::with_module(
-            device,
-            "raster_neighbours",
-            &module,
-            "cs_gather",
-            &[Uniform, Read, Read, Texture, Texture, ReadWrite, ReadWrite],
-            None,
-        )?;
         let acc_format = if float32_blend {
             wgpu::TextureFormat::Rgba32Float
         } else {
             wgpu::TextureFormat::Rgba16Float
         };
+        let pos_view = texture(
+            device,
+            "metasurf.raster.positions",
+            (size, size),
+            wgpu::TextureFormat::Rgba32Float,
+        );
+        let depth_view = texture(
+            device,
+            "metasurf.raster.depth",
+            (size, size),
+            wgpu::TextureFormat::Depth32Float,
+        );
+        let acc_view = texture(device, "metasurf.raster.accumulation", (size, size), acc_format);
+        // The points pass binds the first three, the splat pass one more, the gather pass all.
+        let gather_entries = [
+            Entry::uniform("P", params),
+            Entry::read("pinfo", pinfo),
+            Entry::read("pos", pos),
+            Entry::texture("pos_tex", &pos_view),
+            Entry::texture("acc_tex", &acc_view),
+            Entry::read_write("force_sigma", b.force_sigma),
+            Entry::read_write("stats", b.stats),
+        ];
+        let (common, splat_entries) = (&gather_entries[..3], &gather_entries[..4]);
+        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        let l_points = checked_layout(device, "raster_neighbours", common, vf)?;
+        let l_splats = checked_layout(device, "raster_neighbours", splat_entries, vf)?;
+        let gather = ComputeStage::with_module(
+            device,
+            "raster_neighbours",
+            &module,
+            "cs_gather",
+            &gather_entries,
+            None,
+        )?;
         let points = render_pipeline(
             device,
             "metasurf.raster.points",
@@ -79,42 +98,9 @@ impl RasterNeighbours {
             &[color_target(acc_format, true)],
             None,
         )?;
-        let pos_view = texture(
-            device,
-            "metasurf.raster.positions",
-            (size, size),
-            wgpu::TextureFormat::Rgba32Float,
-        );
-        let depth_view = texture(
-            device,
-            "metasurf.raster.depth",
-            (size, size),
-            wgpu::TextureFormat::Depth32Float,
-        );
-        let acc_view = texture(device, "metasurf.raster.accumulation", (size, size), acc_format);
-        let bind_points = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("metasurf.raster.points"),
-            layout: &l_points,
-            entries: &[buf(0, params), buf(1, pinfo), buf(2, pos)],
-        });
-        let bind_splats = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("metasurf.raster.splats"),
-            layout: &l_splats,
-            entries: &[buf(0, params), buf(1, pinfo), buf(2, pos), tex(3, &pos_view)],
-        });
-        let bind_gather = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("metasurf.raster.gather"),
-            layout: &gather.layout,
-            entries: &[
-                buf(0, params),
-                buf(1, pinfo),
-                buf(2, pos),
-                tex(3, &pos_view),
-                tex(4, &acc_view),
-                buf(5, force_sigma),
-                buf(6, stats),
-            ],
-        });
+        let bind_points = bind_entries(device, "metasurf.raster.points", &l_points, common);
+        let bind_splats = bind_entries(device, "metasurf.raster.splats", &l_splats, splat_entries);
+        let bind_gather = gather.bind(device, &gather_entries);
         Ok(Self {
             points,
             splats,
@@ -133,36 +119,17 @@ impl RasterNeighbours {
 
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
         {
-            let writes = timer.render_writes("raster.points");
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("metasurf.raster.points"),
-                color_attachments: &[cleared(
-                    &self.pos_view,
-                    wgpu::Color { r: 0.0, g: 0.0, b: 0.0, a: -1.0 },
-                )],
-                depth_stencil_attachment: depth_attachment(
-                    &self.depth_view,
-                    wgpu::LoadOp::Clear(1.0),
-                    false,
-                ),
-                timestamp_writes: writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let color = &[cleared(&self.pos_view, wgpu::Color { r: 0.0, g: 0.0, b: 0.0, a: -1.0 })];
+            let depth = depth_attachment(&self.depth_view, wgpu::LoadOp::Clear(1.0), false);
+            let mut pass = timer.render_pass(enc, "raster.points", color, depth);
             pass.set_pipeline(&self.points);
             pass.set_bind_group(0, &self.bind_points, &[]);
             pass.draw(0..self.n, 0..1);
         }
         {
-            let writes = timer.render_writes("raster.splats");
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("metasurf.raster.splats"),
-                color_attachments: &[cleared(&self.acc_view, wgpu::Color::TRANSPARENT)],
-                depth_stencil_attachment: None,
-                timestamp_writes: writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let color = &[cleared(&self.acc_view, wgpu::Color::TRANSPARENT)];
+            let depth = None;
+            let mut pass = timer.render_pass(enc, "raster.splats", color, depth);
             pass.set_pipeline(&self.splats);
             pass.set_bind_group(0, &self.bind_splats, &[]);
             pass.draw(0..6, 0..self.n);

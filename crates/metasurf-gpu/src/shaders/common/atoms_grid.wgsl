@@ -2,10 +2,7 @@
 // box [x − r, x + r] overlaps (at most 3 per axis, usually 2). Cells of one row (same y, z) are
 // contiguous in the sorted pools, so the query collapses x: one block per row, from the first
 // cell's start to the last cell's end.
-@group(1) @binding(0) var<storage, read> atom_info: GridInfo;
-@group(1) @binding(1) var<storage, read> atom_index: array<u32>;   // cell starts, ncells + 1
-@group(1) @binding(2) var<storage, read> atom_pos: array<vec4f>;   // sorted by cell
-@group(1) @binding(3) var<storage, read> atom_vel: array<vec4f>;
+#import atom_bindings
 
 struct AtomQuery {
     lo: vec3i,

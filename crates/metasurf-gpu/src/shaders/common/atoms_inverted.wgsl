@@ -1,9 +1,6 @@
 // Atom lookup through the chapter's inverted hash, built on the CPU (Listing 7-2): every atom sits
 // in the bucket of every cell its sphere overlaps, so a query reads one bucket, its own cell's.
-@group(1) @binding(0) var<storage, read> atom_info: GridInfo;      // origin = −c, dims.x = hs
-@group(1) @binding(1) var<storage, read> atom_index: array<u32>;   // per bucket: first, count
-@group(1) @binding(2) var<storage, read> atom_pos: array<vec4f>;   // attribute pools
-@group(1) @binding(3) var<storage, read> atom_vel: array<vec4f>;
+#import atom_bindings
 
 struct AtomQuery {
     lo: vec3i,

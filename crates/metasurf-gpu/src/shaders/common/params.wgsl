@@ -39,11 +39,32 @@ struct GridInfo {
     inv_cell: f32,
 }
 
+// One length (gpu_data.rs: LenParams): the uniform of the scan and of the copy kernel.
+struct LenParams {
+    n: u32,
+    _p0: u32,
+    _p1: u32,
+    _p2: u32,
+}
+
 const WG: u32 = 256u;
+
+// The builtins of a 1-D dispatch of WG-thread workgroups (split over x and y past 65535
+// workgroups, device/pipeline.rs: groups), taken by every such entry point as one parameter.
+struct Thread {
+    @builtin(workgroup_id) wid: vec3u,
+    @builtin(num_workgroups) nwg: vec3u,
+    @builtin(local_invocation_index) lid: u32,
+}
 
 // Linear invocation index for 2-D dispatches (more than 65535 workgroups).
 fn linear_id(wid: vec3u, nwg: vec3u, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
+}
+
+// The thread's linear index over the whole dispatch.
+fn thread_id(t: Thread) -> u32 {
+    return linear_id(t.wid, t.nwg, t.lid);
 }
 
 fn inf_f32() -> f32 {

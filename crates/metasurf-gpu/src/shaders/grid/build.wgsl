@@ -46,10 +46,9 @@ fn order_value(k: u32) -> f32 {
 }
 
 @compute @workgroup_size(256)
-fn cs_bounds(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-             @builtin(local_invocation_index) lid: u32) {
+fn cs_bounds(th: Thread) {
     // Tree reduction in workgroup memory, then one global atomic per axis and workgroup.
-    let i = linear_id(wid, nwg, lid);
+    let i = thread_id(th);
     var lo = vec3f(3.0e38);
     var hi = vec3f(-3.0e38);
     if (i < B.n) {
@@ -59,25 +58,25 @@ fn cs_bounds(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
             hi = p;
         }
     }
-    wlo[lid] = lo;
-    whi[lid] = hi;
+    wlo[th.lid] = lo;
+    whi[th.lid] = hi;
     workgroupBarrier();
     for (var off = 128u; off > 0u; off >>= 1u) {
-        if (lid < off) {
-            wlo[lid] = min(wlo[lid], wlo[lid + off]);
-            whi[lid] = max(whi[lid], whi[lid + off]);
+        if (th.lid < off) {
+            wlo[th.lid] = min(wlo[th.lid], wlo[th.lid + off]);
+            whi[th.lid] = max(whi[th.lid], whi[th.lid + off]);
         }
         workgroupBarrier();
     }
-    if (lid < 3u) {
-        let v = wlo[0][lid];
+    if (th.lid < 3u) {
+        let v = wlo[0][th.lid];
         if (v < 3.0e38) {
-            atomicMin(&bounds[lid], order_key(v));
+            atomicMin(&bounds[th.lid], order_key(v));
         }
-    } else if (lid < 6u) {
-        let v = whi[0][lid - 3u];
+    } else if (th.lid < 6u) {
+        let v = whi[0][th.lid - 3u];
         if (v > -3.0e38) {
-            atomicMax(&bounds[lid], order_key(v));
+            atomicMax(&bounds[th.lid], order_key(v));
         }
     }
 }
@@ -123,34 +122,25 @@ fn point_cell(p: vec3f) -> u32 {
 }
 
 @compute @workgroup_size(256)
-fn cs_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-            @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
-    if (i >= B.n) {
-        return;
-    }
+fn cs_count(th: Thread) {
+    let i = thread_id(th);
+    if (i >= B.n) { return; }
     let c = point_cell(points[i].xyz);
     cell_rank[i] = vec2u(c, atomicAdd(&cells[c], 1u));
 }
 
 @compute @workgroup_size(256)
-fn cs_scatter(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-              @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
-    if (i >= B.n) {
-        return;
-    }
+fn cs_scatter(th: Thread) {
+    let i = thread_id(th);
+    if (i >= B.n) { return; }
     let cr = cell_rank[i];
     scratch[atomicLoad(&cells[cr.x]) + cr.y] = i;
 }
 
 @compute @workgroup_size(256)
-fn cs_rank(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-           @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
-    if (i >= B.n) {
-        return;
-    }
+fn cs_rank(th: Thread) {
+    let i = thread_id(th);
+    if (i >= B.n) { return; }
     let c = cell_rank[i].x;
     let s = atomicLoad(&cells[c]);
     let e = atomicLoad(&cells[c + 1u]);
@@ -162,22 +152,16 @@ fn cs_rank(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3
 }
 
 @compute @workgroup_size(256)
-fn cs_gather(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-             @builtin(local_invocation_index) lid: u32) {
-    let k = linear_id(wid, nwg, lid);
-    if (k >= B.n) {
-        return;
-    }
+fn cs_gather(th: Thread) {
+    let k = thread_id(th);
+    if (k >= B.n) { return; }
     let j = sorted[k];
     sorted_pos[k] = vec4f(points[j].xyz, bitcast<f32>(j));
 }
 
 @compute @workgroup_size(256)
-fn cs_gather_vel(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-                 @builtin(local_invocation_index) lid: u32) {
-    let k = linear_id(wid, nwg, lid);
-    if (k >= B.n) {
-        return;
-    }
+fn cs_gather_vel(th: Thread) {
+    let k = thread_id(th);
+    if (k >= B.n) { return; }
     sorted_vel[k] = vel_in[sorted[k]];
 }

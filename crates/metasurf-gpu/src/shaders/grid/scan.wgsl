@@ -3,24 +3,16 @@
 // up, and cs_scan_add adds each block's offset back.
 #import params
 
-struct ScanParams {
-    n: u32,
-    _p0: u32,
-    _p1: u32,
-    _p2: u32,
-}
-
-@group(0) @binding(0) var<uniform> S: ScanParams;
+@group(0) @binding(0) var<uniform> S: LenParams;
 @group(0) @binding(1) var<storage, read_write> data: array<u32>;
 @group(0) @binding(2) var<storage, read_write> sums: array<u32>;
 
 var<workgroup> tmp: array<u32, 256>;
 
 @compute @workgroup_size(256)
-fn cs_scan_blocks(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-                  @builtin(local_invocation_index) lid: u32) {
-    let block = wid.x + wid.y * nwg.x;
-    let base = block * 1024u + lid * 4u;
+fn cs_scan_blocks(th: Thread) {
+    let block = th.wid.x + th.wid.y * th.nwg.x;
+    let base = block * 1024u + th.lid * 4u;
     var v: array<u32, 4>;
     var total = 0u;
     for (var j = 0u; j < 4u; j++) {
@@ -31,35 +23,34 @@ fn cs_scan_blocks(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nw
         v[j] = total;
         total += x;
     }
-    tmp[lid] = total;
+    tmp[th.lid] = total;
     workgroupBarrier();
     // Hillis-Steele inclusive scan of the 256 thread totals.
     for (var off = 1u; off < 256u; off <<= 1u) {
         var add = 0u;
-        if (lid >= off) {
-            add = tmp[lid - off];
+        if (th.lid >= off) {
+            add = tmp[th.lid - off];
         }
         workgroupBarrier();
-        tmp[lid] += add;
+        tmp[th.lid] += add;
         workgroupBarrier();
     }
-    let before = tmp[lid] - total;
+    let before = tmp[th.lid] - total;
     for (var j = 0u; j < 4u; j++) {
         if (base + j < S.n) {
             data[base + j] = before + v[j];
         }
     }
-    if (lid == 255u && block * 1024u < max(S.n, 1u)) {
+    if (th.lid == 255u && block * 1024u < max(S.n, 1u)) {
         sums[block] = tmp[255];
     }
 }
 
 @compute @workgroup_size(256)
-fn cs_scan_add(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-               @builtin(local_invocation_index) lid: u32) {
-    let block = wid.x + wid.y * nwg.x;
+fn cs_scan_add(th: Thread) {
+    let block = th.wid.x + th.wid.y * th.nwg.x;
     let add = sums[block];
-    let base = block * 1024u + lid * 4u;
+    let base = block * 1024u + th.lid * 4u;
     for (var j = 0u; j < 4u; j++) {
         if (base + j < S.n) {
             data[base + j] += add;

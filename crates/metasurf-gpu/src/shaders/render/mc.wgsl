@@ -60,13 +60,10 @@ fn vertex_pos(v: vec3u) -> vec3f {
 }
 
 @compute @workgroup_size(256)
-fn cs_field(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-            @builtin(local_invocation_index) lid: u32) {
-    let q = linear_id(wid, nwg, lid);
+fn cs_field(th: Thread) {
+    let q = thread_id(th);
     let d = info.dims;
-    if (q >= d.x * d.y * d.z) {
-        return;
-    }
+    if (q >= d.x * d.y * d.z) { return; }
     let v = vec3u(q % d.x, (q / d.x) % d.y, q / (d.x * d.y));
     values[q] = field_value(vertex_pos(v));
 }
@@ -95,12 +92,9 @@ fn case_triangles(cube: u32) -> u32 {
 }
 
 @compute @workgroup_size(256)
-fn cs_classify(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-               @builtin(local_invocation_index) lid: u32) {
-    let c = linear_id(wid, nwg, lid);
-    if (c > M.cap_cells) {
-        return;
-    }
+fn cs_classify(th: Thread) {
+    let c = thread_id(th);
+    if (c > M.cap_cells) { return; }
     if (c >= info.ncells) {
         counts[c] = 0u;  // includes the sentinel counts[cap_cells]: the scan makes it the total
         return;
@@ -109,24 +103,17 @@ fn cs_classify(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: 
 }
 
 @compute @workgroup_size(256)
-fn cs_generate(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-               @builtin(local_invocation_index) lid: u32) {
-    let c = linear_id(wid, nwg, lid);
-    if (c >= info.ncells) {
-        return;
-    }
+fn cs_generate(th: Thread) {
+    let c = thread_id(th);
+    if (c >= info.ncells) { return; }
     let first = counts[c];
     let n = counts[c + 1u] - first;
-    if (n == 0u) {
-        return;
-    }
+    if (n == 0u) { return; }
     let base = cell_coords(c);
     let cube = cell_case(base);
     for (var t = 0u; t < n; t++) {
         let slot = first + t;
-        if (slot >= M.cap_tris) {
-            return;
-        }
+        if (slot >= M.cap_tris) { return; }
         for (var k = 0u; k < 3u; k++) {
             let e = EDGE[u32(cases[cube * 16u + 3u * t + k])];
             let ia = base + CORNER[e.x];

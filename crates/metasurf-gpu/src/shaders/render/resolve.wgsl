@@ -8,12 +8,9 @@
 @group(0) @binding(2) var<storage, read_write> image: array<u32>;
 
 @compute @workgroup_size(256)
-fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-           @builtin(local_invocation_index) lid: u32) {
-    let q = linear_id(wid, nwg, lid);
-    if (q >= R.width * R.height) {
-        return;
-    }
+fn cs_main(th: Thread) {
+    let q = thread_id(th);
+    if (q >= R.width * R.height) { return; }
     let px = vec2u(q % R.width, q / R.width);
     let c = textureLoad(color, px, 0);
     let d = pixel_ray(R, px);

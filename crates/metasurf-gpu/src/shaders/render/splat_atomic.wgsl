@@ -20,12 +20,9 @@
 @group(0) @binding(5) var<storage, read> force_sigma: array<vec4f>;  // w: σ (repulsion pass)
 
 @compute @workgroup_size(256)
-fn cs_clear(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-            @builtin(local_invocation_index) lid: u32) {
-    let q = linear_id(wid, nwg, lid);
-    if (q >= R.width * R.height) {
-        return;
-    }
+fn cs_clear(th: Thread) {
+    let q = thread_id(th);
+    if (q >= R.width * R.height) { return; }
     atomicStore(&depth[q], 0x7f800000u);
     for (var k = 0u; k < 5u; k++) {
         atomicStore(&accum[5u * q + k], 0);
@@ -56,18 +53,16 @@ fn blend(i: u32, alpha: bool) {
 }
 
 @compute @workgroup_size(256)
-fn cs_depth(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-            @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
+fn cs_depth(th: Thread) {
+    let i = thread_id(th);
     if (i < R.n) {
         blend(i, false);
     }
 }
 
 @compute @workgroup_size(256)
-fn cs_accumulate(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-                 @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
+fn cs_accumulate(th: Thread) {
+    let i = thread_id(th);
     if (i < R.n) {
         blend(i, true);
     }

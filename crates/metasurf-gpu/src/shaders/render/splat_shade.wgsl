@@ -10,12 +10,9 @@
 @group(0) @binding(3) var<storage, read_write> image: array<u32>;
 
 @compute @workgroup_size(256)
-fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-           @builtin(local_invocation_index) lid: u32) {
-    let q = linear_id(wid, nwg, lid);
-    if (q >= R.width * R.height) {
-        return;
-    }
+fn cs_main(th: Thread) {
+    let q = thread_id(th);
+    if (q >= R.width * R.height) { return; }
     let d = pixel_ray(R, vec2u(q % R.width, q / R.width));
     let a = vec4f(f32(accum[5u * q]), f32(accum[5u * q + 1u]), f32(accum[5u * q + 2u]),
                   f32(accum[5u * q + 3u])) / FIXED;

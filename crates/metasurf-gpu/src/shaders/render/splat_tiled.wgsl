@@ -62,18 +62,16 @@ fn bin(i: u32, scatter: bool) {
 }
 
 @compute @workgroup_size(256)
-fn cs_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-            @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
+fn cs_count(th: Thread) {
+    let i = thread_id(th);
     if (i < R.n) {
         bin(i, false);
     }
 }
 
 @compute @workgroup_size(256)
-fn cs_scatter(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-              @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
+fn cs_scatter(th: Thread) {
+    let i = thread_id(th);
     if (i < R.n) {
         bin(i, true);
     }
@@ -116,9 +114,7 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
              @builtin(local_invocation_id) lid3: vec3u,
              @builtin(local_invocation_index) lid: u32) {
     let t = wid.x + wid.y * nwg.x;  // uniform over the workgroup
-    if (t >= tiles()) {
-        return;
-    }
+    if (t >= tiles()) { return; }
     if (lid == 0u) {
         let cap = arrayLength(&list);
         wg_range = vec2u(min(atomicLoad(&tile_start[t]), cap), min(atomicLoad(&tile_start[t + 1u]), cap));

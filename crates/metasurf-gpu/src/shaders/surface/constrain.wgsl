@@ -20,12 +20,9 @@
 @group(0) @binding(7) var<storage, read> order: array<u32>;
 
 @compute @workgroup_size(256)
-fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-           @builtin(local_invocation_index) lid: u32) {
-    let k = linear_id(wid, nwg, lid);
-    if (k >= P.n) {
-        return;
-    }
+fn cs_main(th: Thread) {
+    let k = thread_id(th);
+    if (k >= P.n) { return; }
     let i = order[k];
     let x = pos[i].xyz;
     let s = field_sample(x);

@@ -78,12 +78,9 @@ fn decide(i: u32, fire: bool) -> Move {
 }
 
 @compute @workgroup_size(256)
-fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-           @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
-    if (i >= P.n) {
-        return;
-    }
+fn cs_main(th: Thread) {
+    let i = thread_id(th);
+    if (i >= P.n) { return; }
     var t = timer[i] - P.dt;
     let fire = t <= 0.0;
     if (fire) {

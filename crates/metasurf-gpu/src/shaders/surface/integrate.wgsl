@@ -8,21 +8,16 @@
 @group(0) @binding(3) var<storage, read> target_pos: array<vec4f>;
 
 @compute @workgroup_size(256)
-fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-           @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
-    if (i >= P.n) {
-        return;
-    }
+fn cs_main(th: Thread) {
+    let i = thread_id(th);
+    if (i >= P.n) { return; }
     let t = target_pos[i];
     if (t.w != 0.0) {
         pos[i] = vec4f(t.xyz, 0.0);
         return;
     }
     var d = vel[i].xyz * P.dt;
-    if (!is_finite3(d)) {
-        return;
-    }
+    if (!is_finite3(d)) { return; }
     let len = length(d);
     if (len > P.max_step) {
         d *= P.max_step / len;

@@ -117,12 +117,9 @@ fn fs_splat(in: SplatOut) -> @location(0) vec4f {
 }
 
 @compute @workgroup_size(256)
-fn cs_gather(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-             @builtin(local_invocation_index) lid: u32) {
-    let i = linear_id(wid, nwg, lid);
-    if (i >= P.n) {
-        return;
-    }
+fn cs_gather(th: Thread) {
+    let i = thread_id(th);
+    if (i >= P.n) { return; }
     let h = P.h_p;
     let s = f32(P.raster_size);
     let p = to_ndc(view(), pos[i].xyz);

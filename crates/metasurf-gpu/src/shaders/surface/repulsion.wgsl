@@ -13,12 +13,9 @@
 @group(0) @binding(4) var<storage, read_write> force_sigma: array<vec4f>;
 
 @compute @workgroup_size(256)
-fn cs_main(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u,
-           @builtin(local_invocation_index) lid: u32) {
-    let k = linear_id(wid, nwg, lid);
-    if (k >= P.n) {
-        return;
-    }
+fn cs_main(th: Thread) {
+    let k = thread_id(th);
+    if (k >= P.n) { return; }
     let g = pinfo;
     let me = sorted_pos[k];
     let x = me.xyz;
