@@ -314,8 +314,8 @@ fn print_table(
     if let Some(h) = last_hash {
         writeln!(
             out,
-            "atom lookup {:?}: last build {:.2} ms, pool {} elements, {:.1} per occupied bucket",
-            s.lookup,
+            "atom lookup {}: last build {:.2} ms, pool {} elements, {:.1} per occupied bucket",
+            s.lookup.name(),
             h.build_time.as_secs_f64() * 1e3,
             h.pool_size,
             h.mean_bucket_len

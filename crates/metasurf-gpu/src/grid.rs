@@ -1,5 +1,5 @@
 //! The GPU-built uniform grid (counting sort by cell with a prefix sum), for atoms and for
-//! surface particles. See `shaders/grid_build.wgsl` for the stages and `shaders/scan.wgsl` for
+//! surface particles. See `shaders/grid/build.wgsl` for the stages and `shaders/grid/scan.wgsl` for
 //! the prefix sum.
 
 use crate::device::shader::create_module;

@@ -31,6 +31,8 @@ pub struct GpuStepper {
     /// The GPU holds the simulation's current atoms (uploaded, and grid-built for the Grid
     /// structure).
     atoms_current: bool,
+    /// The CPU hash build of the last step's atoms (hash structures only).
+    last_hash: Option<BuildStats>,
 }
 
 impl GpuStepper {
@@ -52,7 +54,7 @@ impl GpuStepper {
             options,
         )?;
         // The constructor uploaded the atoms but built no grid over them yet.
-        Ok(Self { gpu, mirror, synced: true, atoms_current: false })
+        Ok(Self { gpu, mirror, synced: true, atoms_current: false, last_hash: None })
     }
 
     /// Makes the GPU hold `atoms` (the simulation's current ones), grid built, uploading them only
@@ -73,6 +75,7 @@ impl SurfaceStepper for GpuStepper {
 
     fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
         self.ensure_atoms(atoms, dt)?;
+        self.last_hash = self.gpu.atoms.last_build;
         self.gpu.step_without_atoms(dt)?;
         self.synced = false;
         Ok(())
@@ -106,7 +109,7 @@ impl SurfaceStepper for GpuStepper {
     }
 
     fn last_hash(&self) -> Option<BuildStats> {
-        self.gpu.atoms.last_build
+        self.last_hash
     }
 }
 

@@ -494,7 +494,7 @@ fn disperse_and_integrate_match_the_cpu_reference() {
     eprintln!("disperse: {stats:?}, positions within 1e-3 h_a");
 }
 
-/// Marching cubes (passes/mc.rs) against metasurf_core::quality::marching_cubes on random atoms: the grid
+/// Marching cubes (render/mc.rs) against metasurf_core::quality::marching_cubes on random atoms: the grid
 /// over the atoms' bounds grown by h_a, F at every vertex (float tolerance), every cell's
 /// triangle count and offset (exact, recomputed from the GPU's own F values so that f32/f64
 /// disagreements at F ≈ iso cannot flip a case), and every vertex position and normal, in the

@@ -1,5 +1,5 @@
 //! Marching cubes (Lorensen & Cline), the meshing baseline the chapter compares its points with
-//! (§7.1, Fig. 7-1). The GPU version (`metasurf-gpu`, `passes/mc.rs`) uses the same case table,
+//! (§7.1, Fig. 7-1). The GPU version (`metasurf-gpu`, `render/mc.rs`) uses the same case table,
 //! which this module computes, and [`polygonise`] is its CPU reference.
 //!
 //! How the table is made (instead of copying the classic 256 × 16 listing): for each of the 256

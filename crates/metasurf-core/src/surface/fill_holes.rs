@@ -14,8 +14,8 @@ impl SurfaceParticles {
         let mut placed: Vec<DVec3> = Vec::new();
         // Spread the choice over the list (reference points come in mesh order, i.e. clustered).
         let stride = (uncovered.len() / max).max(1);
-        for k in 0..stride {
-            for x in uncovered.iter().skip(k).step_by(stride) {
+        for start in 0..stride {
+            for x in uncovered.iter().skip(start).step_by(stride) {
                 if placed.len() >= max {
                     break;
                 }

@@ -50,6 +50,13 @@ pub fn read_ranges(
     if total == 0 {
         return Ok(ranges.iter().map(|_| Vec::new()).collect());
     }
+    if ranges.len() > 1 && total > device.limits().max_buffer_size {
+        // Too large for one staging buffer: one round trip per range (each fits a binding).
+        return ranges
+            .iter()
+            .map(|&r| Ok(read_ranges(device, queue, &[r], what)?.remove(0)))
+            .collect();
+    }
     let staging = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("metasurf.readback"),
         size: total,

@@ -1,6 +1,7 @@
 //! GPU marching cubes of F, the baseline the chapter's points are measured against
-//! (`shaders/mc.wgsl`: setup, field, classify, scan, generate, args; then `shaders/mc_draw.wgsl`
-//! rasterises the triangles with a depth test and `shaders/resolve.wgsl` packs the image).
+//! (`shaders/render/mc.wgsl`: setup, field, classify, scan, generate, args; then
+//! `shaders/render/mc_draw.wgsl` rasterises the triangles with a depth test and
+//! `shaders/render/resolve.wgsl` packs the image).
 //!
 //! How it works: everything stays on the GPU. The grid spans the atom grid's bounds (built on the
 //! GPU each step) grown by h_a, with `res` cells along the longest axis; buffers are sized for a

@@ -5,8 +5,8 @@
 //!
 //! How it works: [`Renderer::render`] fills one RenderParams uniform (camera matrices and pixel
 //! rays, image size, splat radius, visibility offset, glass, adaptive size), builds the method's
-//! passes on first use, records them and reads back an RGBA8 image. Points: `passes/splats.rs`
-//! ([`SplatBackend`]). Marching cubes: `passes/mc.rs`. Ray tracing: `passes/raytrace.rs`. The
+//! passes on first use, records them and reads back an RGBA8 image. Points: `splats_*.rs`
+//! ([`SplatBackend`]). Marching cubes: `mc.rs`. Ray tracing: `raytrace.rs`. The
 //! last two walk the GPU atom grid, which is why the renderer needs the Grid atom structure.
 //! When a frame reports that the tile lists (tiled splats) or the triangle buffer (marching
 //! cubes) were too small, they are rebuilt 25 % larger than needed and the frame is drawn again;

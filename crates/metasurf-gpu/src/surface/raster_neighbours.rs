@@ -1,4 +1,4 @@
-//! The chapter's two-pass raster neighbour search (§7.3.3, `shaders/raster_neighbours.wgsl`):
+//! The chapter's two-pass raster neighbour search (§7.3.3, `shaders/surface/raster_neighbours.wgsl`):
 //! point pass with depth test, additive quad pass, then a compute gather at each particle's pixel.
 
 use super::SurfaceBuffers;

@@ -1,4 +1,4 @@
-// GPU marching cubes of F (the baseline of §7.1), in the stages of passes/mc.rs:
+// GPU marching cubes of F (the baseline of §7.1), in the stages of render/mc.rs:
 //   cs_setup     one thread: the vertex grid over the atoms' bounds grown by h_a (F = 0 beyond),
 //                M.res cells along the longest axis, from the atom grid's GridInfo (GPU-built);
 //   cs_field     per grid vertex: F (common/field.wgsl over the atom grid);
