@@ -282,14 +282,15 @@ fn print_table(
     )?;
     writeln!(
         out,
-        "{:>7} {:>7} {:>13} {:>13} {:>9} {:>8} {:>7} {:>10} {:>9} {:>9}",
+        "{:>7} {:>7} {:>13} {:>13} {:>9} {:>9} {:>8} {:>11} {:>10} {:>9} {:>9}",
         "t [s]",
         "count",
         "adh rms [ha]",
         "adh max [ha]",
         "holes %",
+        "holes@nn %",
         "nn cv",
-        "off",
+        "off (in/out)",
         "dispersed",
         "rescued",
         "area"
@@ -298,14 +299,15 @@ fn print_table(
         let m = &f.metrics;
         writeln!(
             out,
-            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>8.4} {:>7} {:>10} {:>9} {:>9.4}",
+            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>9.3} {:>8.4} {:>11} {:>10} {:>9} {:>9.4}",
             f.t,
             m.count,
             m.adherence_rms,
             m.adherence_max,
             100.0 * m.hole_fraction,
+            100.0 * m.hole_fraction_nn,
             m.uniformity_cv,
-            m.off_surface,
+            format!("{} ({}/{})", m.off_surface, m.off_inside, m.off_outside),
             f.dispersed,
             f.rescued,
             m.area

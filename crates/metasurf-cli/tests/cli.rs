@@ -4,7 +4,7 @@
 use metasurf_core::atoms::{AtomIndex, AtomStructure, Atoms};
 use metasurf_core::field::{Field, FieldParams};
 use metasurf_core::formats::ply::read_ply;
-use metasurf_core::quality::metrics::{adherence, rms_max};
+use metasurf_core::quality::metrics::{adherence, on_surface_rms_max};
 use metasurf_core::DVec3;
 use std::path::Path;
 use std::process::Command;
@@ -96,7 +96,9 @@ fn exported_files_suffice_to_recompute_adherence() {
     };
     let index = AtomIndex::build(&atoms, fp.h_a, AtomStructure::BruteForce);
     let pos: Vec<DVec3> = surf.iter().map(|r| DVec3::new(r[0], r[1], r[2])).collect();
-    let (rms, max) = rms_max(&adherence(&Field::new(fp, &index), &pos));
+    // Adherence over the particles on the surface: within the scene's rescue distance.
+    let off = params["scene"]["surface"]["rescue_distance"].as_f64().expect("rescue_distance");
+    let (rms, max) = on_surface_rms_max(&adherence(&Field::new(fp, &index), &pos), off);
     let frame = &report["frames"][1];
     assert!((rms - frame["adherence_rms"].as_f64().expect("rms")).abs() <= 1e-12 * (1.0 + rms));
     assert!((max - frame["adherence_max"].as_f64().expect("max")).abs() <= 1e-12 * (1.0 + max));

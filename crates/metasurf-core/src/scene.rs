@@ -383,6 +383,9 @@ mod tests {
         let src = BUILTIN[0].1.replace("iso =", "isolevel =");
         let e = Scene::parse(&src, "test.toml").expect_err("must fail").to_string();
         assert!(e.contains("test.toml") && e.contains("line") && e.contains("isolevel"), "{e}");
+        // The line named is the one that holds the unknown key.
+        let line = src.lines().position(|l| l.contains("isolevel")).expect("the edited line") + 1;
+        assert!(e.contains(&format!("line {line}")), "{e} (expected line {line})");
     }
 
     #[test]

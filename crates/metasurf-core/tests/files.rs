@@ -59,10 +59,22 @@ fn a_truncated_file_is_an_error_naming_the_byte() {
     let src = data().join("splashsurf/cube_2366_particles.vtk");
     let bytes = std::fs::read(&src).expect("read");
     let path = std::env::temp_dir().join(format!("metasurf-truncated-{}.vtk", std::process::id()));
-    std::fs::write(&path, &bytes[..bytes.len() / 3]).expect("write");
-    let e = read_particles(&path).expect_err("truncated").to_string();
+    let cut = bytes.len() / 3;
+    std::fs::write(&path, &bytes[..cut]).expect("write");
+    let err = read_particles(&path).expect_err("truncated");
     std::fs::remove_file(&path).ok();
+    let e = err.to_string();
     assert!(e.contains("metasurf-truncated") && e.contains("byte") && e.contains("only"), "{e}");
+    // The byte named is where the cut-off array starts, and what is left from there is what the
+    // truncated file still holds.
+    let at: usize = err.place.strip_prefix("byte ").and_then(|b| b.parse().ok()).expect(&e);
+    let left: usize = err
+        .message
+        .rsplit("only ")
+        .next()
+        .and_then(|r| r.split(' ').next()?.parse().ok())
+        .expect(&e);
+    assert!(at < cut && at + left == cut, "{e}");
 }
 
 #[test]

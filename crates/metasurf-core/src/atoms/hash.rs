@@ -243,9 +243,13 @@ mod tests {
         let p = HashParams { cell_size: 0.5, offset: 100.0, buckets: 1021 };
         let x = DVec3::new(-150.3, 2.2, 0.7);
         let c = p.cell_of(x);
-        assert_eq!(c, [((-150.3f64 + 100.0) / 0.5).floor() as i64, 204, 201]);
-        let expect = (11113 * c[0] + 12979 * c[1] + 13513 * c[2]).rem_euclid(1021);
-        assert_eq!(p.hash_point(x) as i64, expect);
+        // By hand: floor((−150.3 + 100) / 0.5) = −101, floor(102.2 / 0.5) = 204, floor(100.7 / 0.5)
+        // = 201; 11113·(−101) + 12979·204 + 13513·201 = 4,241,416 ≡ 182 (mod 1021).
+        assert_eq!(c, [-101, 204, 201]);
+        assert_eq!(p.hash_point(x), 182);
+        // A negative weighted sum: 35605·(−101) = −3,798,105 ≡ 15 (mod 1021), where a truncating
+        // `%` (Listing 7-2 works around it with abs) would give −1006.
+        assert_eq!(p.hash_point(DVec3::splat(-150.3)), 15);
     }
 
     #[test]

@@ -1,13 +1,17 @@
 //! Quality metrics of a set of surface particles against the true isosurface.
 //!
 //! How it works, per metric:
-//! - *adherence*: `|F − iso| / |∇F|` at every particle (a first-order distance to the surface),
-//!   RMS and max, in units of h_a. A particle where ∇F = 0 has infinite adherence.
+//! - *adherence*: `|F − iso| / |∇F|` (a first-order distance to the surface) in units of h_a,
+//!   RMS and max over the particles on the surface, i.e. within the off-surface distance. The
+//!   others are counted apart, so the metric is finite even where a particle sits at ∇F = 0.
 //! - *holes*: the fraction of reference points, drawn uniformly by area on the true isosurface
-//!   ([`reference_samples`]), that have no particle within the splat radius.
+//!   ([`reference_samples`]), that have no particle within the splat radius; and the same within
+//!   the mean nearest-neighbour distance, which a splat radius larger than the real spacing
+//!   cannot flatter.
 //! - *uniformity*: the coefficient of variation (std / mean) of nearest-neighbour distances.
-//! - *off-surface*: particles that are non-finite or farther than the rescue distance from the
-//!   surface, i.e. lost to the visualisation.
+//! - *off-surface*: particles that are non-finite, at ∇F = 0, or farther than the rescue distance
+//!   from the surface, i.e. lost to the visualisation; split into those trapped inside the fluid
+//!   (F > iso) and those left outside (F ≤ iso, or not finite).
 
 use crate::atoms::Atoms;
 use crate::field::Field;
@@ -33,11 +37,20 @@ pub struct MetricSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Metrics {
     pub count: usize,
+    /// Over the particles on the surface (see the module docs), in units of h_a.
     pub adherence_rms: f64,
     pub adherence_max: f64,
+    /// Holes at the splat radius.
     pub hole_fraction: f64,
+    /// Holes at the mean nearest-neighbour distance.
+    pub hole_fraction_nn: f64,
     pub uniformity_cv: f64,
+    /// Mean nearest-neighbour distance, world units.
+    pub nn_mean: f64,
     pub off_surface: usize,
+    /// Off-surface particles inside the fluid (F > iso) and outside it.
+    pub off_inside: usize,
+    pub off_outside: usize,
     /// Area of the reference mesh.
     pub area: f64,
     pub reference_points: usize,
@@ -60,6 +73,13 @@ pub fn adherence(field: &Field, pos: &[DVec3]) -> Vec<f64> {
             }
         })
         .collect()
+}
+
+/// RMS and max of the adherences (units of h_a) that are within `off_surface_distance`: the
+/// particles on the surface.
+pub fn on_surface_rms_max(adherence: &[f64], off_surface_distance: f64) -> (f64, f64) {
+    let on: Vec<f64> = adherence.iter().copied().filter(|&a| a <= off_surface_distance).collect();
+    rms_max(&on)
 }
 
 /// RMS and max of a list.
@@ -94,8 +114,14 @@ pub fn hole_fraction(refs: &[DVec3], pos: &[DVec3], radius: f64) -> f64 {
 
 /// Coefficient of variation of nearest-neighbour distances.
 pub fn uniformity_cv(pos: &[DVec3], cell: f64) -> f64 {
+    nearest_neighbour_stats(pos, cell).1
+}
+
+/// Mean nearest-neighbour distance and its coefficient of variation (0, 0 for fewer than two
+/// points).
+pub fn nearest_neighbour_stats(pos: &[DVec3], cell: f64) -> (f64, f64) {
     if pos.len() < 2 {
-        return 0.0;
+        return (0.0, 0.0);
     }
     let grid = PointGrid::build(pos, cell);
     let d: Vec<f64> = (0..pos.len())
@@ -105,9 +131,9 @@ pub fn uniformity_cv(pos: &[DVec3], cell: f64) -> f64 {
     let mean = d.iter().sum::<f64>() / d.len() as f64;
     let var = d.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / d.len() as f64;
     if mean > 0.0 {
-        var.sqrt() / mean
+        (mean, var.sqrt() / mean)
     } else {
-        0.0
+        (0.0, 0.0)
     }
 }
 
@@ -115,17 +141,77 @@ pub fn uniformity_cv(pos: &[DVec3], cell: f64) -> f64 {
 pub fn measure(field: &Field, atoms: &Atoms, pos: &[DVec3], s: &MetricSettings) -> Metrics {
     let h_a = field.params.h_a;
     let adh = adherence(field, pos);
-    let (adherence_rms, adherence_max) = rms_max(&adh);
+    let (adherence_rms, adherence_max) = on_surface_rms_max(&adh, s.off_surface_distance);
     let refs = reference_samples(field, atoms, s.mesh_cell * h_a, s.reference_points, s.seed);
     let finite: Vec<DVec3> = pos.iter().copied().filter(|p| p.is_finite()).collect();
+    let (nn_mean, uniformity_cv) = nearest_neighbour_stats(&finite, s.splat_radius);
+    let off: Vec<usize> = (0..pos.len()).filter(|&i| !(adh[i] <= s.off_surface_distance)).collect();
+    let inside = |i: usize| pos[i].is_finite() && field.value_grad(pos[i]).0 > field.params.iso;
+    let off_inside = off.iter().filter(|&&i| inside(i)).count();
     Metrics {
         count: pos.len(),
         adherence_rms,
         adherence_max,
         hole_fraction: hole_fraction(&refs.points, &finite, s.splat_radius),
-        uniformity_cv: uniformity_cv(&finite, s.splat_radius),
-        off_surface: adh.iter().filter(|&&a| !(a <= s.off_surface_distance)).count(),
+        hole_fraction_nn: if nn_mean > 0.0 {
+            hole_fraction(&refs.points, &finite, nn_mean)
+        } else {
+            f64::from(u8::from(!refs.points.is_empty())) // fewer than two particles
+        },
+        uniformity_cv,
+        nn_mean,
+        off_surface: off.len(),
+        off_inside,
+        off_outside: off.len() - off_inside,
         area: refs.area,
         reference_points: refs.points.len(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::atoms::{AtomIndex, AtomStructure};
+    use crate::field::FieldParams;
+
+    /// One atom: a particle at its centre (∇F = 0, F > iso: trapped inside), one far away
+    /// (∇F = 0, F = 0: left outside) and a ring on the sphere F = iso. Adherence is that of the
+    /// ring alone, finite; the two others are off the surface, one on each side.
+    #[test]
+    fn particles_where_the_gradient_vanishes_count_as_off_surface_not_as_infinite_adherence() {
+        let fp = FieldParams { h_a: 1.0, s_a: 1.0, iso: 0.5 };
+        let atoms = Atoms { pos: vec![DVec3::ZERO], vel: vec![DVec3::ZERO] };
+        let index = AtomIndex::build(&atoms, fp.h_a, AtomStructure::BruteForce);
+        let field = Field::new(fp, &index);
+        let r = fp.single_atom_radius().expect("one atom reaches iso");
+        let mut pos: Vec<DVec3> = (0..64)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 64.0;
+                DVec3::new(a.cos(), a.sin(), 0.0) * r
+            })
+            .collect();
+        pos.push(DVec3::ZERO);
+        pos.push(DVec3::splat(10.0));
+        let s = MetricSettings {
+            splat_radius: 0.2,
+            mesh_cell: 0.25,
+            reference_points: 500,
+            off_surface_distance: 0.5,
+            seed: 3,
+        };
+        let m = measure(&field, &atoms, &pos, &s);
+        assert!(m.adherence_rms.is_finite() && m.adherence_max < 1e-9, "{m:?}");
+        assert_eq!((m.off_surface, m.off_inside, m.off_outside), (2, 1, 1), "{m:?}");
+        // The ring's neighbours are a chord 2r sin(π/64) apart, the centre's r away, the far
+        // particle's about 17: the mean nearest-neighbour distance (0.32 here) exceeds the splat
+        // radius, so its holes are fewer, but not none (the ring covers a band around the equator
+        // only).
+        // The far particle's nearest is the ring point at 45° (k = 8).
+        let far = (2.0 * (10.0 - r * std::f64::consts::FRAC_1_SQRT_2).powi(2) + 100.0).sqrt();
+        let nn = (64.0 * 2.0 * r * (std::f64::consts::PI / 64.0).sin() + r + far) / 66.0;
+        assert!((m.nn_mean - nn).abs() < 1e-9 * nn, "nn mean {} vs {nn}", m.nn_mean);
+        assert!(m.hole_fraction > 0.5, "{m:?}");
+        assert!(m.hole_fraction_nn > 0.1 && m.hole_fraction_nn < m.hole_fraction, "{m:?}");
+        assert!(m.uniformity_cv.is_finite() && m.area > 0.0);
     }
 }

@@ -343,7 +343,12 @@ mod tests {
         let vrms = (f.atoms.vel.iter().map(|v| v.length_squared()).sum::<f64>()
             / f.atoms.len() as f64)
             .sqrt();
-        assert!(f.atoms.pos.iter().all(|p| p.is_finite() && p.cmpge(DVec3::ZERO).all()));
+        let hi = DVec3::new(0.4, 1.0, 0.4);
+        assert!(f
+            .atoms
+            .pos
+            .iter()
+            .all(|p| p.is_finite() && p.cmpge(DVec3::ZERO).all() && p.cmple(hi).all()));
         // It sinks under gravity and comes to rest near the rest density. (Atoms at walls miss the
         // neighbours beyond the wall and pack tighter, so in this small block, where most atoms
         // touch a wall, the centre of mass sinks far more than compressibility alone explains.)
