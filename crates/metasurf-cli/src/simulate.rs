@@ -190,6 +190,7 @@ impl Run<'_> {
             dispersed: totals.dispersed,
             rescued: totals.rescued,
             filled: sim.filled_total,
+            substeps: sim.last_substeps,
             hash_build_ms: hash.map(|h| h.build_time.as_secs_f64() * 1e3),
             hash_pool_size: hash.map(|h| h.pool_size),
             hash_mean_bucket: hash.map(|h| h.mean_bucket_len),
@@ -247,6 +248,8 @@ struct Frame {
     dispersed: u64,
     rescued: u64,
     filled: u64,
+    /// Surface substeps of the last step (more where the atoms are fast).
+    substeps: u32,
     /// Last atom-hash construction: time (ms), pool size, mean bucket length.
     hash_build_ms: Option<f64>,
     hash_pool_size: Option<usize>,

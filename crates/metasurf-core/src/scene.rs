@@ -326,6 +326,7 @@ impl Scene {
         positive(self.surface.spacing, "surface.spacing")?;
         positive(self.surface.h_p_factor, "surface.h_p_factor")?;
         positive(self.surface.dispersion_interval, "surface.dispersion_interval")?;
+        positive(self.surface.atom_travel, "surface.atom_travel")?;
         if self.surface.count == 0 {
             return Err("surface.count must be at least 1".into());
         }

@@ -113,6 +113,8 @@ pub struct Simulation<S = CpuStepper> {
     pub steps: u64,
     /// Particles moved by hole filling, summed over all steps.
     pub filled_total: u64,
+    /// Surface substeps of the last step (see [`crate::surface::SurfaceParams::atom_travel`]).
+    pub last_substeps: u32,
 }
 
 impl Simulation<CpuStepper> {
@@ -178,24 +180,38 @@ impl<S: SurfaceStepper> Simulation<S> {
     {
         let source = AtomSource::from_scene(&scene)?;
         let stepper = make(&scene, source.atoms())?;
-        Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0 })
+        Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0, last_substeps: 1 })
     }
 
-    /// One step from t to t + dt. The surface particles are stepped first, on the field and atom
-    /// velocities at t (Eq. 2's F^q·q̇ and D_env predict how the surface moves over dt); then the
-    /// atoms advance to t + dt. Stepping the atoms first would leave the particles one step of
-    /// surface motion ahead of the field they are measured against.
+    /// One step from t to t + dt, in as many surface substeps as the atoms' speed asks for
+    /// ([`Self::substeps`]). In each, the surface particles are stepped first, on the field and
+    /// atom velocities at its start (Eq. 2's F^q·q̇ and D_env predict how the surface moves over
+    /// it); then the atoms advance. Stepping the atoms first would leave the particles one step of
+    /// surface motion ahead of the field they are measured against. Hole filling, when due, runs
+    /// after the last surface substep.
     pub fn try_step(&mut self) -> Result<(), S::Error> {
         let dt = self.scene.dt;
-        self.stepper.step(self.source.atoms(), dt)?;
-        if self.fill_due() {
-            self.filled_total += self.fill_holes()? as u64;
+        let k = self.substeps();
+        let sub = dt / k as f64;
+        for j in 0..k {
+            self.stepper.step(self.source.atoms(), sub)?;
+            if j + 1 == k && self.fill_due() {
+                self.filled_total += self.fill_holes()? as u64;
+            }
+            self.source.step(sub);
+            self.stepper.atoms_changed();
         }
-        self.source.step(dt);
-        self.stepper.atoms_changed();
         self.time += dt;
         self.steps += 1;
+        self.last_substeps = k;
         Ok(())
+    }
+
+    /// Surface substeps the next step takes: enough that the fastest of the current atoms moves
+    /// at most `surface.atom_travel · h_a` in one (1 for slow atoms).
+    pub fn substeps(&self) -> u32 {
+        let v_max = self.atoms().vel.iter().map(|v| v.length()).fold(0.0, f64::max);
+        self.scene.surface.substeps(v_max, self.scene.dt, self.scene.field.h_a)
     }
 
     /// One hole-filling pass on the current atoms (see

@@ -43,8 +43,8 @@ pub use constrain::{constrain, constrained_velocity, integrate_repulsion_velocit
 pub use disperse::{border_point, stream};
 pub use integrate::integrate;
 pub use params::{
-    StepConstants, SurfaceParams, FILL_MAX_FRACTION, PROJECT_ITERATIONS, PROJECT_MAX_STEP,
-    PROJECT_TOL,
+    StepConstants, SurfaceParams, FILL_MAX_FRACTION, MAX_SUBSTEPS, PROJECT_ITERATIONS,
+    PROJECT_MAX_STEP, PROJECT_TOL,
 };
 pub use placement::initial_placement;
 pub use repulsion::repulsion;

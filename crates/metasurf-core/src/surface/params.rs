@@ -47,6 +47,11 @@ pub struct SurfaceParams {
     /// Distance from the surface (units of h_a) beyond which a particle is rescued.
     #[serde(default = "defaults::rescue_distance")]
     pub rescue_distance: f64,
+    /// Farthest the fastest atom may move in one surface substep, in units of h_a: a scene step
+    /// of `dt` runs as many surface substeps as that takes (at most [`MAX_SUBSTEPS`]), so the
+    /// particles, whose steps are bounded by `max_step`, keep up with fast fluid.
+    #[serde(default = "defaults::max_step")]
+    pub atom_travel: f64,
     /// Hole filling (not in the chapter; 0 = off): every `fill_interval` seconds, points of the
     /// true isosurface with no particle within the splat radius each receive the particle of
     /// highest σ. This gives particles to surface parts that have none, such as newly split-off
@@ -95,6 +100,9 @@ pub const PROJECT_MAX_STEP: f64 = 0.25;
 /// Newton iterations of those projections.
 pub const PROJECT_ITERATIONS: u32 = 12;
 
+/// Most surface substeps one scene step runs (see [`SurfaceParams::atom_travel`]).
+pub const MAX_SUBSTEPS: u32 = 64;
+
 /// At most this fraction of the particles moves in one hole-filling pass.
 pub const FILL_MAX_FRACTION: f64 = 0.02;
 
@@ -114,6 +122,7 @@ impl SurfaceParams {
             splat_factor: defaults::one(),
             max_step: defaults::max_step(),
             rescue_distance: defaults::rescue_distance(),
+            atom_travel: defaults::max_step(),
             fill_interval: 0.0,
         }
     }
@@ -153,6 +162,18 @@ impl SurfaceParams {
     /// T of Eq. 12: ½ s_p W_p(0, h_p), times `threshold_scale`.
     pub fn dispersion_threshold(&self) -> f64 {
         0.5 * self.s_p() * Spiky::new(self.h_p()).value_r(0.0) * self.threshold_scale
+    }
+
+    /// Surface substeps for a scene step of `dt` over atoms whose fastest moves at `v_max`
+    /// (world units per second): enough that it moves at most `atom_travel · h_a` per substep,
+    /// 1 for slow atoms, at most [`MAX_SUBSTEPS`] (and 1 for a speed that is not finite).
+    pub fn substeps(&self, v_max: f64, dt: f64, h_a: f64) -> u32 {
+        let k = (v_max * dt / (self.atom_travel * h_a)).ceil();
+        if k.is_finite() && k > 1.0 {
+            (k as u32).min(MAX_SUBSTEPS)
+        } else {
+            1
+        }
     }
 
     /// The same system with another particle count: the spacing scales by √(n_old / n_new) so the
@@ -212,5 +233,27 @@ impl StepConstants {
             project_max_step: PROJECT_MAX_STEP * f.h_a,
             project_iterations: PROJECT_ITERATIONS,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One substep while the fastest atom moves at most `atom_travel · h_a` per step; else
+    /// enough that it does in each; capped, and one for a speed that is not a number.
+    #[test]
+    fn substeps_follow_the_fastest_atom() {
+        let p = SurfaceParams::new(100, 0.01); // atom_travel 0.25
+        let (dt, h_a) = (0.01, 0.05);
+        assert_eq!(p.substeps(0.0, dt, h_a), 1);
+        assert_eq!(p.substeps(1.25, dt, h_a), 1); // 0.0125 = exactly 0.25 h_a per step
+        assert_eq!(p.substeps(1.26, dt, h_a), 2);
+        assert_eq!(p.substeps(3.0, dt, h_a), 3); // 0.6 h_a per step: 3 substeps of 0.2 h_a
+        assert_eq!(p.substeps(1e9, dt, h_a), MAX_SUBSTEPS);
+        assert_eq!(p.substeps(f64::INFINITY, dt, h_a), 1);
+        assert_eq!(p.substeps(f64::NAN, dt, h_a), 1);
+        let k = p.substeps(3.0, dt, h_a) as f64;
+        assert!(3.0 * dt / k <= p.atom_travel * h_a + 1e-15);
     }
 }
