@@ -183,27 +183,48 @@ impl<S: SurfaceStepper> Simulation<S> {
         Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0, last_substeps: 1 })
     }
 
-    /// One step from t to t + dt, in as many surface substeps as the atoms' speed asks for
-    /// ([`Self::substeps`]). In each, the surface particles are stepped first, on the field and
-    /// atom velocities at its start (Eq. 2's F^q·q̇ and D_env predict how the surface moves over
-    /// it); then the atoms advance. Stepping the atoms first would leave the particles one step of
-    /// surface motion ahead of the field they are measured against. Hole filling, when due, runs
-    /// after the last surface substep.
+    /// One step from t to t + dt. The surface particles are stepped first, on the field and atom
+    /// velocities at t (Eq. 2's F^q·q̇ and D_env predict how the surface moves over dt); then the
+    /// atoms advance to t + dt. Stepping the atoms first would leave the particles one step of
+    /// surface motion ahead of the field they are measured against.
+    ///
+    /// Where the atoms are fast ([`Self::substeps`] > 1), the atoms advance first, by the whole
+    /// step as always (so the source's own physics does not depend on the substeps), and the
+    /// surface takes its k substeps over atoms interpolated linearly from t to t + dt, with the
+    /// velocity of that motion. Hole filling, when due, runs after the surface step.
     pub fn try_step(&mut self) -> Result<(), S::Error> {
         let dt = self.scene.dt;
         let k = self.substeps();
-        let sub = dt / k as f64;
-        for j in 0..k {
-            self.stepper.step(self.source.atoms(), sub)?;
-            if j + 1 == k && self.fill_due() {
-                self.filled_total += self.fill_holes()? as u64;
-            }
-            self.source.step(sub);
+        if k == 1 {
+            self.stepper.step(self.source.atoms(), dt)?;
+            self.fill_if_due()?;
+            self.source.step(dt);
             self.stepper.atoms_changed();
+        } else {
+            let start = self.source.atoms().clone();
+            self.source.step(dt);
+            let sub = dt / k as f64;
+            let end = self.source.atoms();
+            let vel: Vec<_> = start.pos.iter().zip(&end.pos).map(|(a, b)| (*b - *a) / dt).collect();
+            for j in 0..k {
+                let s = j as f64 / k as f64;
+                let pos = start.pos.iter().zip(&end.pos).map(|(a, b)| *a + (*b - *a) * s).collect();
+                let atoms = Atoms { pos, vel: vel.clone() };
+                self.stepper.step(&atoms, sub)?;
+                self.stepper.atoms_changed();
+            }
+            self.fill_if_due()?;
         }
         self.time += dt;
         self.steps += 1;
         self.last_substeps = k;
+        Ok(())
+    }
+
+    fn fill_if_due(&mut self) -> Result<(), S::Error> {
+        if self.fill_due() {
+            self.filled_total += self.fill_holes()? as u64;
+        }
         Ok(())
     }
 
