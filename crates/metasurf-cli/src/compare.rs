@@ -27,6 +27,9 @@ pub struct CompareArgs {
     /// Simulated seconds before the picture.
     #[arg(long, default_value_t = 1.5)]
     warmup: f64,
+    /// Override the number of surface particles (the spacing scales to cover the same area).
+    #[arg(long)]
+    particles: Option<usize>,
     /// Marching-cubes resolutions to compare (cells along the longest axis).
     #[arg(long, value_delimiter = ',', default_value = "64,128,256")]
     mc_res: Vec<u32>,
@@ -58,7 +61,7 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
         bail!("--warmup must be ≥ 0");
     }
     check_mc_res(&args.mc_res)?;
-    let scene = args.source.load(None)?;
+    let scene = args.source.load(args.particles)?;
     let label =
         if args.source.input.is_empty() { args.source.scene.clone() } else { scene.name.clone() };
     let warm = (args.warmup / scene.dt).round() as u64;
