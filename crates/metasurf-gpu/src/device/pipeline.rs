@@ -17,7 +17,7 @@ pub enum Kind {
 }
 
 /// A bind-group layout whose binding k has kind `kinds[k]`.
-pub fn layout(
+fn layout(
     device: &wgpu::Device,
     label: &str,
     kinds: &[Kind],
