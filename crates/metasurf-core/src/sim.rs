@@ -205,11 +205,13 @@ impl<S: SurfaceStepper> Simulation<S> {
             self.source.step(dt);
             let sub = dt / k as f64;
             let end = self.source.atoms();
-            let vel: Vec<_> = start.pos.iter().zip(&end.pos).map(|(a, b)| (*b - *a) / dt).collect();
+            let vel = start.pos.iter().zip(&end.pos).map(|(a, b)| (*b - *a) / dt).collect();
+            let mut atoms = Atoms { pos: start.pos.clone(), vel };
             for j in 0..k {
                 let s = j as f64 / k as f64;
-                let pos = start.pos.iter().zip(&end.pos).map(|(a, b)| *a + (*b - *a) * s).collect();
-                let atoms = Atoms { pos, vel: vel.clone() };
+                for ((p, a), b) in atoms.pos.iter_mut().zip(&start.pos).zip(&end.pos) {
+                    *p = *a + (*b - *a) * s;
+                }
                 self.stepper.step(&atoms, sub)?;
                 self.stepper.atoms_changed();
             }
