@@ -11,6 +11,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use metasurf_core::scene::{Scene, DEFAULT_SCENE};
 use metasurf_core::sim::Simulation;
+use metasurf_core::surface::CountMode;
 use metasurf_gpu::render::{Camera, Renderer, SplatBackend};
 use metasurf_gpu::sim::GpuSimulation;
 use metasurf_gpu::{GpuContext, GpuOptions};
@@ -33,6 +34,14 @@ pub struct SourceArgs {
     /// h_a as a multiple of the input's median particle spacing.
     #[arg(long, default_value_t = 2.0, help_heading = "Input files")]
     pub smoothing: f64,
+    /// How many surface particles there are: fixed (the chapter's, the count given for good) or
+    /// area (they split, die and are seeded so that the count follows the surface's area at the
+    /// starting spacing). Default: area for --input, the scene's own setting for a scene.
+    #[arg(long, value_enum)]
+    pub count_mode: Option<CountMode>,
+    /// The most surface particles the area mode may grow to (default 4 × the starting count).
+    #[arg(long)]
+    pub budget: Option<usize>,
 }
 
 impl SourceArgs {
@@ -52,6 +61,12 @@ impl SourceArgs {
         };
         if let Some(n) = particles {
             scene.surface = scene.surface.with_count(n.max(1));
+        }
+        if let Some(mode) = self.count_mode {
+            scene.surface.count_mode = mode;
+        }
+        if let Some(budget) = self.budget {
+            scene.surface.budget = budget;
         }
         Ok(scene)
     }

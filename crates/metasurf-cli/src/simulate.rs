@@ -19,7 +19,7 @@ use metasurf_core::formats::ply::{rows_vec2, write_ply};
 use metasurf_core::quality::metrics::Metrics;
 use metasurf_core::scene::Scene;
 use metasurf_core::sim::{Simulation, SurfaceStepper};
-use metasurf_core::surface::SurfaceParticles;
+use metasurf_core::surface::{FateStats, SurfaceParticles};
 use metasurf_gpu::{GpuOptions, NeighbourSearch};
 use serde::Serialize;
 use std::io::Write;
@@ -183,6 +183,11 @@ impl Run<'_> {
         let metrics = sim.try_metrics().context("reading the particles")?;
         let totals = sim.stepper.totals().context("reading the counters")?;
         let hash = sim.stepper.last_hash();
+        let sigma_even = sim.scene.surface.even_sigma();
+        let fate = sim.stepper.fate_totals().context("reading the fate counters")?;
+        let particles = sim.stepper.particles().context("reading the particles")?;
+        let sigma_ratio =
+            particles.sigma.iter().sum::<f64>() / (particles.len().max(1) as f64 * sigma_even);
         let frame = Frame {
             t: sim.time,
             step: sim.steps,
@@ -191,6 +196,8 @@ impl Run<'_> {
             rescued: totals.rescued,
             filled: sim.filled_total,
             substeps: sim.last_substeps,
+            sigma_ratio,
+            fate,
             hash_build_ms: hash.map(|h| h.build_time.as_secs_f64() * 1e3),
             hash_pool_size: hash.map(|h| h.pool_size),
             hash_mean_bucket: hash.map(|h| h.mean_bucket_len),
@@ -250,6 +257,10 @@ struct Frame {
     filled: u64,
     /// Surface substeps of the last step (more where the atoms are fast).
     substeps: u32,
+    /// Mean σ over σ of the even sampling at the spacing (1 for an even sampling).
+    sigma_ratio: f64,
+    /// Births and deaths of the area count mode, summed over the run.
+    fate: FateStats,
     /// Last atom-hash construction: time (ms), pool size, mean bucket length.
     hash_build_ms: Option<f64>,
     hash_pool_size: Option<usize>,

@@ -235,8 +235,9 @@ impl Scene {
     /// the median nearest-neighbour distance of the first frame; h_a = `smoothing` · d_a,
     /// s_a = d_a³ (so F ≈ 1 inside the fluid) and iso = 0.5. The `count` surface particles get
     /// the spacing that covers the largest isosurface area among up to 8 evenly chosen frames, so
-    /// the splats still cover the surface when it grows (a dam break more than doubles it), and
-    /// hole filling every 0.1 s.
+    /// the splats still cover the surface when it grows (a dam break more than doubles it); the
+    /// count then follows the area (the `area` count mode), and in the `fixed` mode hole filling
+    /// runs every 0.1 s.
     pub fn from_files(
         paths: Vec<PathBuf>,
         fps: f64,
@@ -275,9 +276,10 @@ impl Scene {
         if !(area > 0.0) {
             return Err(invalid("the frames have no isosurface at iso 0.5".into()));
         }
-        // Hole filling on: real data splits off droplets that dispersion cannot reach.
+        // The count follows the area: real data splits off droplets that dispersion cannot
+        // reach, and its area grows and shrinks. Hole filling serves the fixed count instead.
         let surface: SurfaceParams = toml::from_str(&format!(
-            "count = {count}\nspacing = {}\nfill_interval = 0.1",
+            "count = {count}\nspacing = {}\nfill_interval = 0.1\ncount_mode = \"area\"",
             (area / count as f64).sqrt()
         ))
         .map_err(|e| invalid(e.to_string()))?;

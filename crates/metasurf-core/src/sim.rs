@@ -13,7 +13,7 @@ use crate::field::{Field, FieldParams};
 use crate::quality::metrics::{measure, uncovered, MetricSettings, Metrics};
 use crate::scene::{Scene, SceneError};
 use crate::source::AtomSource;
-use crate::surface::{StepConstants, SurfaceParticles};
+use crate::surface::{CountMode, FateStats, StepConstants, SurfaceParticles};
 use serde::Serialize;
 use std::convert::Infallible;
 
@@ -45,6 +45,13 @@ pub trait SurfaceStepper {
         edit: impl FnOnce(&mut SurfaceParticles) -> R,
     ) -> Result<R, Self::Error>;
 
+    /// The fate pass ([`crate::surface::fate`]) over the field of `atoms`, for a scene step of
+    /// `dt`, keeping at most the surface parameters' capacity.
+    fn fate(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Self::Error>;
+
+    /// The fate pass's births and deaths over all steps, and the current count.
+    fn fate_totals(&mut self) -> Result<FateStats, Self::Error>;
+
     /// Dispersion and rescue moves over all steps so far.
     fn totals(&mut self) -> Result<StepTotals, Self::Error>;
 
@@ -60,12 +67,14 @@ pub struct CpuStepper {
     pub field: FieldParams,
     pub lookup: AtomStructure,
     pub totals: StepTotals,
+    pub fate_totals: FateStats,
     pub last_hash: Option<BuildStats>,
 }
 
 impl CpuStepper {
     pub fn new(particles: SurfaceParticles, field: FieldParams, lookup: AtomStructure) -> Self {
-        Self { particles, field, lookup, totals: StepTotals::default(), last_hash: None }
+        let (totals, fate_totals) = Default::default();
+        Self { particles, field, lookup, totals, fate_totals, last_hash: None }
     }
 }
 
@@ -81,6 +90,25 @@ impl SurfaceStepper for CpuStepper {
         self.totals.dispersed += self.particles.last.dispersed as u64;
         self.totals.rescued += self.particles.last.rescued as u64;
         Ok(())
+    }
+
+    fn fate(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Infallible> {
+        let index = AtomIndex::build(atoms, self.field.h_a, self.lookup);
+        let p = &mut self.particles;
+        let k = StepConstants::new(&p.params, &self.field);
+        let capacity = p.params.capacity();
+        let f = p.fate(&Field::new(self.field, &index), atoms, &k, dt, capacity);
+        let t = &mut self.fate_totals;
+        t.split += f.split;
+        t.seeded += f.seeded;
+        t.died_dense += f.died_dense;
+        t.died_trapped += f.died_trapped;
+        t.dropped += f.dropped;
+        Ok(())
+    }
+
+    fn fate_totals(&mut self) -> Result<FateStats, Infallible> {
+        Ok(FateStats { count: self.particles.len(), ..self.fate_totals })
     }
 
     fn particles(&mut self) -> Result<&SurfaceParticles, Infallible> {
@@ -152,10 +180,14 @@ impl<S> Simulation<S> {
         AtomIndex::build(self.atoms(), self.scene.field.h_a, self.scene.lookup)
     }
 
-    /// Whether a hole-filling pass runs at the end of the current step.
+    /// Whether a hole-filling pass runs at the end of the current step (never in the `area`
+    /// count mode).
     pub fn fill_due(&self) -> bool {
         let (dt, every) = (self.scene.dt, self.scene.surface.fill_interval);
-        every > 0.0 && ((self.time + dt) / every).floor() > (self.time / every).floor()
+        // The area mode's seeds do its work there.
+        self.scene.surface.count_mode == CountMode::Fixed
+            && every > 0.0
+            && ((self.time + dt) / every).floor() > (self.time / every).floor()
     }
 
     pub fn metric_settings(&self) -> MetricSettings {
@@ -180,7 +212,15 @@ impl<S: SurfaceStepper> Simulation<S> {
     {
         let source = AtomSource::from_scene(&scene)?;
         let stepper = make(&scene, source.atoms())?;
-        Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0, last_substeps: 1 })
+        Ok(Self {
+            scene,
+            source,
+            stepper,
+            time: 0.0,
+            steps: 0,
+            filled_total: 0,
+            last_substeps: 1,
+        })
     }
 
     /// One step from t to t + dt. The surface particles are stepped first, on the field and atom
@@ -192,8 +232,14 @@ impl<S: SurfaceStepper> Simulation<S> {
     /// step as always (so the source's own physics does not depend on the substeps), and the
     /// surface takes its k substeps over atoms interpolated linearly from t to t + dt, with the
     /// velocity of that motion. Hole filling, when due, runs after the surface step.
+    ///
+    /// In the `area` count mode each step after the first begins with the fate pass over the
+    /// atoms at t (the first has no σ yet to judge by).
     pub fn try_step(&mut self) -> Result<(), S::Error> {
         let dt = self.scene.dt;
+        if self.scene.surface.count_mode == CountMode::Area && self.steps > 0 {
+            self.stepper.fate(self.source.atoms(), dt)?;
+        }
         let k = self.substeps();
         if k == 1 {
             self.stepper.step(self.source.atoms(), dt)?;

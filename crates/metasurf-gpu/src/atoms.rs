@@ -142,11 +142,17 @@ impl GpuAtoms {
                     self.bind = atoms_bind(device, layout, group);
                 }
                 self.m = atoms.len();
+                // The raw positions too, in the files' order: the fate pass probes from them.
+                if cap_bytes(&self.raw_pos) < pos.len() as u64 * 16 {
+                    self.raw_pos = storage(device, "metasurf.atoms.pos", pos.len() as u64 * 24);
+                }
+                write(queue, &self.raw_pos, &pos);
                 write(queue, &self.info, &[info]);
                 write(queue, &self.index, &index);
                 write(queue, &self.pool_pos, &pp);
                 write(queue, &self.pool_vel, &pv);
-                self.last_upload_bytes = 48 + index.len() as u64 * 4 + 32 * pp.len() as u64;
+                self.last_upload_bytes =
+                    48 + index.len() as u64 * 4 + 32 * pp.len() as u64 + 16 * pos.len() as u64;
             }
         }
         Ok(())
@@ -157,6 +163,11 @@ impl GpuAtoms {
         if let Some(g) = &self.grid {
             g.encode(enc, timer, "atoms.grid");
         }
+    }
+
+    /// The atoms of the frame in their own order (vec4, xyz), and how many there are.
+    pub fn positions(&self) -> (&wgpu::Buffer, u32) {
+        (&self.raw_pos, self.m as u32)
     }
 
     /// The GPU-built grid (Grid variant only), for tests.

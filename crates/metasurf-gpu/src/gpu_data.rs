@@ -35,7 +35,7 @@ pub struct SimParams {
     pub proj_max_step: f32,
     pub raster_size: u32,
     pub proj_iterations: u32,
-    pub _pad: u32,
+    pub count_mode: u32,
 }
 const _: () = assert!(size_of::<SimParams>() == 96);
 
@@ -63,6 +63,21 @@ pub struct BuildParams {
     pub _pad: u32,
 }
 const _: () = assert!(size_of::<BuildParams>() == 16);
+
+/// `FateParams` of surface/fate.wgsl: the fate pass's own constants.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct FateParams {
+    pub cap: u32,
+    pub m: u32,
+    pub table_len: u32,
+    pub slots: u32,
+    pub sigma_even: f32,
+    pub rate_dt: f32,
+    pub band: f32,
+    pub spacing: f32,
+}
+const _: () = assert!(size_of::<FateParams>() == 32);
 
 /// `LenParams` of common/params.wgsl (the scan's and the copy kernel's uniform): one length.
 #[repr(C)]

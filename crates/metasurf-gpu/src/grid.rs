@@ -18,9 +18,12 @@ pub struct GridBuild {
     stages: Vec<wgpu::ComputePipeline>,
     bind: wgpu::BindGroup,
     scan: Scan,
+    /// Threads of the per-point stages: the points' capacity (the live count is `B.n`).
     pub n: u32,
     pub cap: u32,
     with_vel: bool,
+    /// BuildParams; its `n` (the first word) is the live point count.
+    pub params: wgpu::Buffer,
     /// GridInfo, written by the setup stage.
     pub info: wgpu::Buffer,
     /// Cell counts, then (after the scan) cell starts; cap + 1 entries.
@@ -48,8 +51,23 @@ impl GridBuild {
         cap: u32,
         radius: f32,
     ) -> Result<Self, GpuError> {
+        Self::with_capacity(device, label, points, vel, (n, n), cap, radius)
+    }
+
+    /// A grid over the first `count.0` of up to `count.1` points (the live count can then change
+    /// on the GPU, through the first word of [`Self::params`]).
+    pub fn with_capacity(
+        device: &wgpu::Device,
+        label: &str,
+        points: &wgpu::Buffer,
+        vel: Option<&wgpu::Buffer>,
+        count: (u32, u32),
+        cap: u32,
+        radius: f32,
+    ) -> Result<Self, GpuError> {
+        let (live, n) = (count.0, count.1.max(count.0));
         let module = create_module(device, "grid_build", AtomStructure::Grid)?;
-        let params = uniform(device, label, &BuildParams { n, cap, radius, _pad: 0 });
+        let params = uniform(device, label, &BuildParams { n: live, cap, radius, _pad: 0 });
         let info = storage(device, &format!("metasurf.{label}.info"), 48);
         let bounds =
             storage_init(device, "metasurf.grid.bounds", &[u32::MAX, u32::MAX, u32::MAX, 0, 0, 0]);
@@ -97,6 +115,7 @@ impl GridBuild {
             n,
             cap,
             with_vel: vel.is_some(),
+            params,
             info,
             cells,
             cell_rank,

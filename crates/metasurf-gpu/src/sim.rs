@@ -15,7 +15,7 @@ use metasurf_core::atoms::hash::BuildStats;
 use metasurf_core::atoms::Atoms;
 use metasurf_core::scene::Scene;
 use metasurf_core::sim::{Simulation, StepTotals, SurfaceStepper};
-use metasurf_core::surface::SurfaceParticles;
+use metasurf_core::surface::{FateStats, SurfaceParticles};
 
 /// A scene whose surface particles step on the GPU.
 pub type GpuSimulation = Simulation<GpuStepper>;
@@ -79,6 +79,19 @@ impl SurfaceStepper for GpuStepper {
         self.gpu.step_without_atoms(dt)?;
         self.synced = false;
         Ok(())
+    }
+
+    fn fate(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
+        self.ensure_atoms(atoms, dt)?;
+        self.gpu.fate(dt)?;
+        self.synced = false;
+        Ok(())
+    }
+
+    fn fate_totals(&mut self) -> Result<FateStats, GpuError> {
+        let mut t = self.gpu.fate_totals()?;
+        t.count = self.gpu.count()? as usize;
+        Ok(t)
     }
 
     fn atoms_changed(&mut self) {

@@ -618,3 +618,121 @@ fn marching_cubes_matches_the_cpu_reference() {
     }
     eprintln!("mc: {total} triangles, worst vertex error {worst_p:.2e} cells, worst normal error {worst_n:.2e}");
 }
+
+/// The fate pass (surface/fate.rs) against metasurf_core::surface::fate on random inputs: σ
+/// from sparse to dense, particles off the surface (trapped) and not finite, and particles on
+/// only part of the surface so that probes seed the rest. Survivors and children must match
+/// exactly in order and decision (positions of children within 1e-3 h_a). Seeds come from
+/// projections of probes in f32 against f64, and a probe within a few ulps of a probe-table cell
+/// face or of the coverage radius may be decided the other way: each GPU seed must lie within
+/// 1e-3 h_a of a CPU seed, and the counts may differ by at most 1 % (and 2). A second run with
+/// sparser particles and no room for more checks that what does not fit is dropped in order.
+#[test]
+fn fate_matches_the_cpu_reference() {
+    let ctx = ctx();
+    let s = seed();
+    let mut rng = Rng::new(s ^ 0xfa7e);
+    let (atoms, field) = scene(s, 1500);
+    let brute = AtomIndex::build(&atoms, field.h_a, AtomStructure::BruteForce);
+    let f = Field::new(field, &brute);
+    let h_a = field.h_a;
+    let n = 3000;
+    let mut pos = Vec::new();
+    while pos.len() < n {
+        let k = pos.len();
+        if k % 50 == 7 {
+            pos.push(DVec3::new(4.0, 4.0, 4.0) + rng.vec3()); // far from every atom: trapped
+            continue;
+        }
+        // Only atoms with x < 0.5 get particles: the rest of the surface is bare.
+        let a = atoms.pos[rng.below(atoms.len())];
+        if a.x > 0.5 {
+            continue;
+        }
+        let x = a + metasurf_core::rng::unit_vector(rng.next_f64(), rng.next_f64()) * 0.06;
+        let (y, ok) = f.project(x, 0.25 * h_a, 1e-9 * h_a, 30);
+        if ok {
+            pos.push(y);
+        }
+    }
+    pos[13] = DVec3::splat(f64::NAN);
+    let pos = round(&pos);
+    let mut p = surface_params(n, 0.01);
+    p.count_mode = surface::CountMode::Area;
+    let sigma_even = p.even_sigma();
+    let k = StepConstants::new(&p, &field);
+    let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 11);
+    for i in 0..n {
+        let c = surface::constrain(&f, &p, &k, pos[i], DVec3::ZERO, DVec3::ZERO, 0.01);
+        st.normal[i] = c.normal.as_vec3().as_dvec3();
+        st.curvature[i] = (c.curvature as f32) as f64;
+        st.distance[i] = (c.distance as f32) as f64;
+        st.sigma[i] = ((rng.next_f64() * 2.5 * sigma_even) as f32) as f64;
+        st.timer[i] = ((rng.next_f64() * 0.1) as f32) as f64;
+        st.vel[i] = rng.vec3().as_vec3().as_dvec3();
+        st.d_rep[i] = rng.vec3().as_vec3().as_dvec3();
+        st.moved[i] = i % 97 == 3;
+    }
+    st.step_index = rng.below(1000) as u32;
+    let dt = 0.01;
+    let mut capacity = 3 * n;
+    for _ in 0..2 {
+        let mut q = p.clone();
+        q.budget = capacity;
+        st.params = q.clone();
+        let mut gpu =
+            system(&ctx, &q, &field, &pos, &atoms, AtomStructure::Grid, NeighbourSearch::Grid);
+        assert_eq!(gpu.capacity as usize, capacity);
+        poison(&gpu);
+        gpu.write_state(&st).unwrap();
+        gpu.run(&[Pass::AtomGrid], dt).unwrap();
+        gpu.fate(dt).unwrap();
+        let mut out = st.clone();
+        gpu.read_state(&mut out).unwrap();
+        let got = gpu.fate_totals().unwrap();
+        let mut cpu = st.clone();
+        let want = cpu.fate(&f, &atoms, &k, dt, capacity);
+        eprintln!("capacity {capacity}: cpu {want:?}, gpu {got:?}");
+        assert_eq!(
+            (got.split, got.died_dense, got.died_trapped),
+            (want.split, want.died_dense, want.died_trapped),
+            "fission and death"
+        );
+        assert!(want.split > 50 && want.died_trapped >= n / 50);
+        assert!(want.died_dense > 50 || capacity == n);
+        // Survivors and children: the same particles in the same order.
+        let born = n - want.died_dense - want.died_trapped + want.split;
+        let born = born.min(capacity);
+        for i in 0..born {
+            let e = (out.pos[i] - cpu.pos[i]).length();
+            assert!(e <= 1e-3 * h_a, "particle {i}: gpu {} cpu {}", out.pos[i], cpu.pos[i]);
+            // A survivor's timer is copied; a child's is drawn in f32 against f64.
+            let survivors = n - want.died_dense - want.died_trapped;
+            let tol = if i < survivors { 0.0 } else { 1e-6 * p.dispersion_interval };
+            assert!((out.timer[i] - cpu.timer[i]).abs() <= tol, "timer {i}");
+            assert_eq!(out.sigma[i] as f32, cpu.sigma[i] as f32, "sigma {i}");
+            assert_eq!(out.d_rep[i].as_vec3(), cpu.d_rep[i].as_vec3(), "d_rep {i}");
+        }
+        // Seeds: near-equal sets.
+        let slack = (want.seeded / 100).max(2);
+        assert!(got.seeded.abs_diff(want.seeded) <= slack, "seeds {got:?} {want:?}");
+        if capacity > 2 * n {
+            assert!(want.seeded > 20 && want.dropped == 0, "{want:?}");
+            for x in &out.pos[born..] {
+                let near = cpu.pos[born..].iter().any(|y| (*x - *y).length() <= 1e-3 * h_a);
+                assert!(near, "GPU seed {x} has no CPU seed near");
+            }
+        } else {
+            assert_eq!((got.seeded, got.dropped), (want.seeded, want.dropped), "at capacity");
+            assert!(want.dropped > 0);
+        }
+        assert_eq!(out.len(), cpu.len(), "count");
+        assert_eq!(gpu.count().unwrap() as usize, want.count);
+        // Next: no particle dense, room for no more than there are, so most children and
+        // every seed are dropped.
+        capacity = n;
+        for x in &mut st.sigma {
+            *x *= 0.4;
+        }
+    }
+}

@@ -6,7 +6,7 @@
 
 use metasurf_core::atoms::AtomStructure;
 use metasurf_gpu::device::shader::{compose, compose_source, PASSES};
-use metasurf_gpu::gpu_data::{BuildParams, GridInfo, LenParams, McParams, RenderParams, SimParams};
+use metasurf_gpu::gpu_data::{BuildParams, FateParams, GridInfo, LenParams, McParams, RenderParams, SimParams};
 use metasurf_gpu::render::{RenderFlags, TestSwitches};
 use std::mem::offset_of;
 
@@ -80,7 +80,7 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         size_of::<SimParams>(),
         offsets!(SimParams: n, m, seed, step, h_a, fa, iso, eps, h_p, fp, dt, damping, feedback,
             splat_radius, max_step, rescue_dist, dispersion, disp_interval, threshold, proj_tol,
-            proj_max_step, raster_size, proj_iterations),
+            proj_max_step, raster_size, proj_iterations, count_mode),
     );
     check_layout(
         &constrain,
@@ -95,6 +95,12 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         offsets!(BuildParams: n, cap, radius),
     );
     check_layout(&parse("scan"), "LenParams", size_of::<LenParams>(), offsets!(LenParams: n));
+    check_layout(
+        &parse("fate"),
+        "FateParams",
+        size_of::<FateParams>(),
+        offsets!(FateParams: cap, m, table_len, slots, sigma_even, rate_dt, band, spacing),
+    );
 
     check_layout(
         &parse("mc"),

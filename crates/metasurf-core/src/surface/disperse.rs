@@ -2,7 +2,7 @@
 //! of particles that have left the surface. Mirrored on the GPU by
 //! `metasurf_gpu::surface::disperse` (`shaders/surface/disperse.wgsl`).
 
-use super::{StepConstants, StepStats, SurfaceParticles};
+use super::{CountMode, StepConstants, StepStats, SurfaceParticles};
 use crate::field::{tangent_frame, Field};
 use crate::rng::{index, pcg_hash, uniform};
 use glam::DVec3;
@@ -82,6 +82,10 @@ impl SurfaceParticles {
                     let (x, ok) = project(field, k, this.pos[i]);
                     if ok {
                         return (Move::Rescue(x, true), timer);
+                    }
+                    // In the area mode the fate pass removes it instead.
+                    if p.count_mode == CountMode::Area {
+                        return (Move::Stay, timer);
                     }
                     // Else up to 8 tries to find a particle that is on the surface.
                     for attempt in 0..8 {

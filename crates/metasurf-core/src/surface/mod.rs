@@ -13,7 +13,8 @@
 //! 4. [`integrate`]: the Euler position update of the particles that did not move in step 3.
 //!
 //! [`params`] holds the user's settings and the constants derived from them, [`placement`] the
-//! initial placement, [`fill_holes`] the hole filling (not in the chapter).
+//! initial placement, [`fill_holes`] the hole filling and [`fate`] the births and deaths that
+//! let the count follow the area (neither is in the chapter).
 //!
 //! Where the chapter is silent or its listings disagree with its equations:
 //! - Eq. 7 alone never dissipates the repulsion energy, so particles would oscillate forever; we
@@ -29,10 +30,13 @@
 //!   the fluid after the initial placement, or stranded by an atom that flew off) is *rescued*:
 //!   projected back by Newton steps from where it is, or, where those fail (∇F ≈ 0 deep inside),
 //!   moved like a dispersed particle to the border of a random particle that is on the surface.
-//!   This runs with or without dispersion, so no particle is ever lost.
+//!   This runs with or without dispersion, so no particle is ever lost. In the `area` count mode
+//!   the second resort is not taken: the [`fate`] pass removes such a particle instead, and seeds
+//!   or splits particles where the surface lacks them.
 
 pub mod constrain;
 pub mod disperse;
+pub mod fate;
 pub mod fill_holes;
 pub mod integrate;
 pub mod params;
@@ -41,9 +45,10 @@ pub mod repulsion;
 
 pub use constrain::{constrain, constrained_velocity, integrate_repulsion_velocity, Constrained};
 pub use disperse::{border_point, stream};
+pub use fate::FateStats;
 pub use integrate::integrate;
 pub use params::{
-    StepConstants, SurfaceParams, FILL_MAX_FRACTION, MAX_SUBSTEPS, PROJECT_ITERATIONS,
+    CountMode, StepConstants, SurfaceParams, FATE_BAND, FATE_RATE, FILL_MAX_FRACTION, MAX_SUBSTEPS, PROJECT_ITERATIONS,
     PROJECT_MAX_STEP, PROJECT_TOL,
 };
 pub use placement::initial_placement;

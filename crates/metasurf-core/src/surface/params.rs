@@ -58,6 +58,28 @@ pub struct SurfaceParams {
     /// droplets, which dispersion cannot reach (the chapter's §7.7 names this weakness).
     #[serde(default)]
     pub fill_interval: f64,
+    /// How many particles there are: `fixed` (the chapter: `count` for good, the default) or
+    /// `area` (the count follows the surface's area at the spacing `spacing`, see
+    /// [`crate::surface::fate`]).
+    #[serde(default)]
+    pub count_mode: CountMode,
+    /// The most particles the `area` mode may grow to (0: 4 × `count`).
+    #[serde(default)]
+    pub budget: usize,
+}
+
+/// How the number of surface particles is set (see [`SurfaceParams::count_mode`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum CountMode {
+    /// `count` particles for the whole run, as in the chapter.
+    #[default]
+    Fixed,
+    /// Particles split where the sampling is thin, die where it is dense or where they are
+    /// trapped off the surface, and are seeded on surface that has none near: the count follows
+    /// the area, within the budget.
+    Area,
 }
 
 mod defaults {
@@ -106,6 +128,15 @@ pub const MAX_SUBSTEPS: u32 = 64;
 /// At most this fraction of the particles moves in one hole-filling pass.
 pub const FILL_MAX_FRACTION: f64 = 0.02;
 
+/// The fate pass's dead band: particles split where σ < (1 − band) σ_even and die where
+/// σ > (1 + band) σ_even, so the noise of a settled sampling causes no churn.
+pub const FATE_BAND: f64 = 0.1;
+
+/// The fate pass's rate in 1/s: a particle outside the band splits or dies with probability
+/// `FATE_RATE · dt · (how far outside)` per step, so a sampling that is 50 % too thin grows by
+/// about a quarter in 0.05 s without overshooting.
+pub const FATE_RATE: f64 = 50.0;
+
 impl SurfaceParams {
     /// `count` particles of spacing `spacing`, every other setting at its default.
     pub fn new(count: usize, spacing: f64) -> Self {
@@ -124,6 +155,18 @@ impl SurfaceParams {
             rescue_distance: defaults::rescue_distance(),
             atom_travel: defaults::max_step(),
             fill_interval: 0.0,
+            count_mode: CountMode::Fixed,
+            budget: 0,
+        }
+    }
+
+    /// The most particles there may be: `count` in the fixed mode, the budget (0: 4 × `count`)
+    /// in the area mode, and never fewer than `count`.
+    pub fn capacity(&self) -> usize {
+        match self.count_mode {
+            CountMode::Fixed => self.count,
+            CountMode::Area if self.budget == 0 => self.count.saturating_mul(4),
+            CountMode::Area => self.budget.max(self.count),
         }
     }
 

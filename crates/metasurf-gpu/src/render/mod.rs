@@ -340,7 +340,7 @@ impl Renderer {
             normal: &s.normal,
             force_sigma: &s.force_sigma,
             image: &self.image,
-            n: s.n,
+            n: s.capacity,
         };
         match self.backend {
             SplatBackend::Tiled if self.tiled.is_none() => {
@@ -402,6 +402,9 @@ impl Renderer {
         method: Method,
     ) -> Result<(), GpuError> {
         let mut enc = self.device.create_command_encoder(&Default::default());
+        // The live particle count is the GPU's (the fate pass may have changed it).
+        let n_at = std::mem::offset_of!(RenderParams, n) as u64;
+        enc.copy_buffer_to_buffer(&surface.count, 0, &self.params, n_at, 4);
         self.timer.begin();
         let atoms = &surface.atoms.bind;
         let t = &mut self.timer;

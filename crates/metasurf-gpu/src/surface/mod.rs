@@ -15,6 +15,7 @@
 
 pub mod constrain;
 pub mod disperse;
+pub mod fate;
 pub mod integrate;
 pub mod raster_neighbours;
 pub mod repulsion;
@@ -36,7 +37,9 @@ use glam::DVec3;
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::atoms::Atoms;
 use metasurf_core::field::FieldParams;
-use metasurf_core::surface::{initial_timers, StepConstants, SurfaceParams, SurfaceParticles};
+use metasurf_core::surface::{
+    initial_timers, CountMode, FateStats, StepConstants, SurfaceParams, SurfaceParticles,
+};
 use serde::Serialize;
 
 /// The buffers the surface passes bind, borrowed from a [`GpuSurfaceParticles`] while it builds
@@ -59,6 +62,7 @@ pub struct SurfaceBuffers<'a> {
     /// The particle grid (cells ≥ h_p): repulsion's neighbours, and in `sorted` the thread order
     /// of constrain (a permutation of 0..n).
     pub grid: &'a GridBuild,
+    /// The particle capacity: the threads of the per-particle passes (the live count is `P.n`).
     pub n: u32,
 }
 
@@ -107,6 +111,9 @@ pub enum Pass {
     Constrain,
     Disperse,
     Integrate,
+    /// The fate pass (area count mode only; it needs the particle grid over the current
+    /// positions, so [`GpuSurfaceParticles::fate`] builds it first).
+    Fate,
 }
 
 impl Pass {
@@ -138,7 +145,14 @@ pub struct GpuSurfaceParticles {
     pub params: SurfaceParams,
     pub field: FieldParams,
     pub seed: u32,
+    /// The particle count as the CPU last knew it (see [`Self::count`]); the GPU's own is in
+    /// `count`, which the fate pass writes and every step copies into the uniforms.
     pub n: u32,
+    count_known: bool,
+    /// Room for this many particles in every per-particle buffer.
+    pub capacity: u32,
+    /// [0]: the live particle count.
+    pub count: wgpu::Buffer,
     pub step_index: u32,
     sim: SimParams,
     params_buf: wgpu::Buffer,
@@ -159,6 +173,10 @@ pub struct GpuSurfaceParticles {
     constrain: ComputePass,
     disperse: ComputePass,
     integrate: ComputePass,
+    /// The fate pass, built on first use (area count mode) and again when a frame has more atoms.
+    fate: Option<fate::FatePass>,
+    /// Births and deaths of the fate pass over all steps.
+    fate_stats: wgpu::Buffer,
     pass_timer: PassTimer,
     /// (pass, ms) of the last step, when timing is on.
     pub last_times: Vec<(&'static str, f64)>,
@@ -181,6 +199,7 @@ impl GpuSurfaceParticles {
         if n == 0 {
             return Err(SurfaceError::NoParticles.into());
         }
+        let capacity = (params.capacity().min(u32::MAX as usize) as u32).max(n);
         // The largest buffers (vec4 per particle, the particle grid's cells) must fit the adapter's
         // binding limit: say so rather than let wgpu panic on an oversized binding.
         let per = std::env::var("METASURF_PARTICLE_CELLS")
@@ -188,22 +207,27 @@ impl GpuSurfaceParticles {
             .and_then(|v| v.parse::<u32>().ok())
             .unwrap_or(4)
             .clamp(1, 64);
-        let cap = (per as u64 * n as u64).clamp(4096, 1 << 27) as u32;
-        let need = (16 * n as u64).max(4 * (cap as u64 + 1)).max(16 * atoms.len() as u64);
-        check_binding(&device, || format!("{n} particles and {} atoms", atoms.len()), need)?;
+        let cap = (per as u64 * capacity as u64).clamp(4096, 1 << 27) as u32;
+        let need = (16 * capacity as u64).max(4 * (cap as u64 + 1)).max(16 * atoms.len() as u64);
+        let what = || format!("{n} particles (room for {capacity}) and {} atoms", atoms.len());
+        check_binding(&device, what, need)?;
         let sim = sim_params(params, field, n, atoms.len() as u32, seed, 0, 0.0, &options);
         let params_buf = uniform(&device, "metasurf.params", &sim);
-        let v4 = |label: &str| storage(&device, label, n as u64 * 16);
-        let pos = crate::device::storage_init(&device, "metasurf.particles.pos", &vec4s(positions));
+        let v4 = |label: &str| storage(&device, label, capacity as u64 * 16);
+        let pos = v4("metasurf.particles.pos");
+        write(&queue, &pos, &vec4s(positions));
+        let count = crate::device::storage_init(&device, "metasurf.particles.count", &[n]);
+        let fate_stats = storage(&device, "metasurf.fate.stats", 32);
         let vel = v4("metasurf.particles.vel");
         let d_rep = v4("metasurf.particles.d_rep");
         let force_sigma = v4("metasurf.particles.force_sigma");
         let normal = v4("metasurf.particles.normal");
         let target = v4("metasurf.particles.target");
-        let distance = storage(&device, "metasurf.particles.distance", n as u64 * 4);
+        let distance = storage(&device, "metasurf.particles.distance", capacity as u64 * 4);
         let timers: Vec<f32> =
             initial_timers(params, seed, n as usize).iter().map(|&t| t as f32).collect();
-        let timer = crate::device::storage_init(&device, "metasurf.particles.timer", &timers);
+        let timer = storage(&device, "metasurf.particles.timer", capacity as u64 * 4);
+        write(&queue, &timer, &timers);
         let stats = storage(&device, "metasurf.stats", 32);
         write(&queue, &distance, &vec![f32::INFINITY; n as usize]);
         let atoms_layout = atoms_layout(&device);
@@ -212,8 +236,15 @@ impl GpuSurfaceParticles {
         // `cap`: grid cells per particle (the grid's cell grows past h_p when the bounding box
         // needs more), 4 by default (the fastest of 2, 4, 8 and 16 for 1M particles on an H200,
         // 2026-12-13); METASURF_PARTICLE_CELLS overrides it (a tuning knob for `bench`).
-        let particle_grid =
-            GridBuild::new(&device, "particles.grid", &pos, None, n, cap, params.h_p() as f32)?;
+        let particle_grid = GridBuild::with_capacity(
+            &device,
+            "particles.grid",
+            &pos,
+            None,
+            (n, capacity),
+            cap,
+            params.h_p() as f32,
+        )?;
         // Constrain runs in the particle grid's cell order. The grid starts as the identity and the
         // raster search never sorts it (it builds only the bounds), so there it stays the identity.
         let b = SurfaceBuffers {
@@ -228,7 +259,7 @@ impl GpuSurfaceParticles {
             target: &target,
             stats: &stats,
             grid: &particle_grid,
-            n,
+            n: capacity,
         };
         let repulsion = repulsion::repulsion(&device, &b)?;
         let raster = match options.neighbours {
@@ -250,6 +281,9 @@ impl GpuSurfaceParticles {
             field: *field,
             seed,
             n,
+            count_known: true,
+            capacity,
+            count,
             step_index: 0,
             sim,
             params_buf,
@@ -270,6 +304,8 @@ impl GpuSurfaceParticles {
             constrain,
             disperse,
             integrate,
+            fate: None,
+            fate_stats,
             pass_timer,
             last_times: Vec::new(),
         })
@@ -304,6 +340,8 @@ impl GpuSurfaceParticles {
             label: Some("metasurf.step"),
         });
         enc.clear_buffer(&self.stats, 0, Some(16));
+        // The live count is the GPU's: over the CPU's copy in the uniform just written.
+        enc.copy_buffer_to_buffer(&self.count, 0, &self.params_buf, 0, 4);
         self.pass_timer.begin();
         for p in passes {
             match p {
@@ -327,6 +365,7 @@ impl GpuSurfaceParticles {
                     self.disperse.encode(&mut enc, &mut self.pass_timer, Some(&self.atoms.bind))
                 }
                 Pass::Integrate => self.integrate.encode(&mut enc, &mut self.pass_timer, None),
+                Pass::Fate => self.encode_fate(&mut enc),
             }
         }
         self.pass_timer.resolve(&mut enc);
@@ -335,6 +374,92 @@ impl GpuSurfaceParticles {
             self.last_times = self.pass_timer.read(&self.device, &self.queue)?;
         }
         Ok(())
+    }
+
+    /// The fate pass (area count mode) for a scene step of `dt`: the particle grid over the
+    /// current positions, then births and deaths (see [`fate`]). The count stays on the GPU.
+    pub fn fate(&mut self, dt: f64) -> Result<(), GpuError> {
+        let (atoms_in, m) = self.atoms.positions();
+        let fits = self.fate.as_ref().is_some_and(|f| f.atom_slots >= m && f.atoms_in == *atoms_in);
+        if !fits {
+            let atoms_in = atoms_in.clone();
+            let slots = m.saturating_add(m / 4).max(1);
+            let layout = (&self.atoms_layout, self.options.atoms);
+            let stats = self.fate_stats.clone();
+            let pass =
+                fate::FatePass::new(&self.device, &self.buffers(), layout, &atoms_in, slots, &self.count, stats)?;
+            self.fate = Some(pass);
+        }
+        if let Some(f) = &self.fate {
+            f.set(&self.queue, m, self.params.even_sigma(), dt, self.params.spacing);
+        }
+        self.run(&[Pass::Fate], dt)
+    }
+
+    fn encode_fate(&mut self, enc: &mut wgpu::CommandEncoder) {
+        let Some(f) = &self.fate else { return };
+        self.particle_grid.encode(enc, &mut self.pass_timer, "fate.grid");
+        f.encode(enc, &mut self.pass_timer, &self.atoms.bind);
+        let state = [
+            &self.pos,
+            &self.normal,
+            &self.force_sigma,
+            &self.d_rep,
+            &self.vel,
+            &self.target,
+            &self.distance,
+            &self.timer,
+        ];
+        for (src, dst) in f.out.iter().zip(state) {
+            enc.copy_buffer_to_buffer(src, 0, dst, 0, src.size().min(dst.size()));
+        }
+        enc.copy_buffer_to_buffer(&self.count, 0, &self.params_buf, 0, 4);
+        enc.copy_buffer_to_buffer(&self.count, 0, &self.particle_grid.params, 0, 4);
+        self.count_known = false;
+    }
+
+    /// The buffers the passes bind.
+    fn buffers(&self) -> SurfaceBuffers<'_> {
+        SurfaceBuffers {
+            params: &self.params_buf,
+            pos: &self.pos,
+            force_sigma: &self.force_sigma,
+            d_rep: &self.d_rep,
+            vel: &self.vel,
+            normal: &self.normal,
+            distance: &self.distance,
+            timer: &self.timer,
+            target: &self.target,
+            stats: &self.stats,
+            grid: &self.particle_grid,
+            n: self.capacity,
+        }
+    }
+
+    /// The live particle count, read back from the GPU if a fate pass changed it since the CPU
+    /// last knew it.
+    pub fn count(&mut self) -> Result<u32, GpuError> {
+        if !self.count_known {
+            let c: Vec<u32> = read_buffer(&self.device, &self.queue, &self.count, 1, "the count")?;
+            self.n = c[0];
+            self.sim.n = self.n;
+            self.count_known = true;
+        }
+        Ok(self.n)
+    }
+
+    /// The fate pass's births and deaths over all steps.
+    pub fn fate_totals(&self) -> Result<FateStats, GpuError> {
+        let c: Vec<u32> = read_buffer(&self.device, &self.queue, &self.fate_stats, 5, "fate")?;
+        let u = |k: usize| c[k] as usize;
+        Ok(FateStats {
+            split: u(0),
+            seeded: u(1),
+            died_dense: u(2),
+            died_trapped: u(3),
+            dropped: u(4),
+            count: self.n as usize,
+        })
     }
 
     /// Waits for all submitted work.
@@ -360,10 +485,14 @@ impl GpuSurfaceParticles {
     /// Uploads a whole CPU state (positions, velocities, D_rep, σ and force, normal and curvature,
     /// distance, timers, step index, seed).
     pub fn write_state(&mut self, s: &SurfaceParticles) -> Result<(), GpuError> {
-        if s.len() != self.n as usize {
-            return Err(SurfaceError::CountMismatch { state: s.len(), gpu: self.n }.into());
+        if s.is_empty() || s.len() > self.capacity as usize {
+            return Err(SurfaceError::CountMismatch { state: s.len(), gpu: self.capacity }.into());
         }
         let q = &self.queue;
+        let n = s.len() as u32;
+        write(q, &self.count, &[n]);
+        write(q, &self.particle_grid.params, &[n]);
+        (self.n, self.sim.n, self.count_known) = (n, n, true);
         let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
         let moved: Vec<f64> = s.moved.iter().map(|&m| f64::from(u8::from(m))).collect();
         // Unmoved particles have target 0 (w = 0: integrate ignores the xyz).
@@ -382,9 +511,10 @@ impl GpuSurfaceParticles {
         Ok(())
     }
 
-    /// Reads the whole state back into `s` (which must have the same count).
-    pub fn read_state(&self, s: &mut SurfaceParticles) -> Result<(), GpuError> {
-        let (v4, f1) = (16 * self.n as u64, 4 * self.n as u64);
+    /// Reads the whole state back into `s` (all its arrays take the GPU's count).
+    pub fn read_state(&mut self, s: &mut SurfaceParticles) -> Result<(), GpuError> {
+        let n = self.count()?;
+        let (v4, f1) = (16 * n as u64, 4 * n as u64);
         let raw = read_ranges(
             &self.device,
             &self.queue,
@@ -419,14 +549,9 @@ impl GpuSurfaceParticles {
     }
 
     /// Positions only.
-    pub fn read_positions(&self) -> Result<Vec<DVec3>, GpuError> {
-        Ok(dvec3s(&read_buffer(
-            &self.device,
-            &self.queue,
-            &self.pos,
-            self.n as usize,
-            "positions",
-        )?))
+    pub fn read_positions(&mut self) -> Result<Vec<DVec3>, GpuError> {
+        let n = self.count()? as usize;
+        Ok(dvec3s(&read_buffer(&self.device, &self.queue, &self.pos, n, "positions")?))
     }
 
     /// The SimParams uniform of the last step (the ray tracer's field constants).
@@ -493,6 +618,6 @@ pub fn sim_params(
             NeighbourSearch::Grid => 0,
         },
         proj_iterations: k.project_iterations,
-        _pad: 0,
+        count_mode: u32::from(p.count_mode == CountMode::Area),
     }
 }

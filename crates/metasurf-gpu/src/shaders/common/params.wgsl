@@ -25,7 +25,7 @@ struct SimParams {
     proj_max_step: f32,  // world units
     raster_size: u32,
     proj_iterations: u32, // Newton iterations of the projections
-    _pad: u32,
+    count_mode: u32,     // 0 fixed, 1 area (the fate pass replaces rescue's second resort)
 }
 
 // Dense grid: cell c of point x is floor((x − origin) · inv_cell), dims cells per axis.

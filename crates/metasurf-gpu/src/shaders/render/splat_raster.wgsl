@@ -30,6 +30,10 @@ const QUAD: array<vec2f, 6> = array<vec2f, 6>(
 
 @vertex
 fn vs_splat(@builtin(vertex_index) v: u32, @builtin(instance_index) i: u32) -> VsOut {
+    // Instances run to the particles' capacity; those past the live count are culled.
+    if (i >= R.n) {
+        return VsOut(vec4f(2.0, 2.0, 2.0, 1.0), i);
+    }
     let f = splat_footprint(R, splat(i));
     if (any(f.lo > f.hi)) {
         return VsOut(vec4f(2.0, 2.0, 2.0, 1.0), i);  // outside the clip volume: culled

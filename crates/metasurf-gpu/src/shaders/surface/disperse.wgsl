@@ -60,6 +60,10 @@ fn decide(i: u32, fire: bool) -> Move {
         if (here.w > 0.0) {
             return Move(2u, here);
         }
+        // In the area count mode the fate pass removes it instead.
+        if (P.count_mode != 0u) {
+            return Move(0u, vec4f(0.0));
+        }
         for (var attempt = 0u; attempt < 8u; attempt++) {
             let q = pick(i, STREAM_RESCUE, attempt);
             if (q != i && on_surface(q)) {

@@ -69,6 +69,10 @@ struct PointOut {
 
 @vertex
 fn vs_points(@builtin(vertex_index) i: u32) -> PointOut {
+    // Vertices run to the particles' capacity; those past the live count are culled.
+    if (i >= P.n) {
+        return PointOut(vec4f(2.0, 2.0, 2.0, 1.0), vec4f(0.0));
+    }
     let x = pos[i].xyz;
     let p = to_ndc(view(), x);
     return PointOut(vec4f(p, 1.0), vec4f(x, f32(i)));
@@ -88,6 +92,9 @@ struct SplatOut {
 fn vs_splat(@builtin(vertex_index) vi: u32, @builtin(instance_index) i: u32) -> SplatOut {
     var corners = array<vec2f, 6>(vec2f(-1.0, -1.0), vec2f(1.0, -1.0), vec2f(1.0, 1.0),
                                   vec2f(-1.0, -1.0), vec2f(1.0, 1.0), vec2f(-1.0, 1.0));
+    if (i >= P.n) {
+        return SplatOut(vec4f(2.0, 2.0, 2.0, 1.0), vec4f(0.0));
+    }
     let v = view();
     let x = pos[i].xyz;
     let p = to_ndc(v, x);
