@@ -296,12 +296,13 @@ fn print_table(
     )?;
     writeln!(
         out,
-        "{:>7} {:>7} {:>13} {:>13} {:>9} {:>9} {:>8} {:>11} {:>10} {:>9} {:>9}",
+        "{:>7} {:>7} {:>13} {:>13} {:>9} {:>18} {:>9} {:>8} {:>11} {:>10} {:>9} {:>9}",
         "t [s]",
         "count",
         "adh rms [ha]",
         "adh max [ha]",
         "holes %",
+        "bare/lag/thin %",
         "holes@nn %",
         "nn cv",
         "off (in/out)",
@@ -313,12 +314,18 @@ fn print_table(
         let m = &f.metrics;
         writeln!(
             out,
-            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>9.3} {:>8.4} {:>11} {:>10} {:>9} {:>9.4}",
+            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>18} {:>9.3} {:>8.4} {:>11} {:>10} {:>9} {:>9.4}",
             f.t,
             m.count,
             m.adherence_rms,
             m.adherence_max,
             100.0 * m.hole_fraction,
+            format!(
+                "{:.2}/{:.2}/{:.2}",
+                100.0 * m.holes_bare,
+                100.0 * m.holes_lagging,
+                100.0 * m.holes_thin
+            ),
             100.0 * m.hole_fraction_nn,
             m.uniformity_cv,
             format!("{} ({}/{})", m.off_surface, m.off_inside, m.off_outside),

@@ -279,7 +279,7 @@ impl Scene {
         // The count follows the area: real data splits off droplets that dispersion cannot
         // reach, and its area grows and shrinks. Hole filling serves the fixed count instead.
         let surface: SurfaceParams = toml::from_str(&format!(
-            "count = {count}\nspacing = {}\nfill_interval = 0.1\ncount_mode = \"area\"",
+            "count = {count}\nspacing = {}\nfill_interval = 0.1\ncount_mode = \"area\"\nrescue_distance = 0.1",
             (area / count as f64).sqrt()
         ))
         .map_err(|e| invalid(e.to_string()))?;

@@ -195,7 +195,7 @@ impl<S> Simulation<S> {
             splat_radius: self.scene.surface.splat_radius(),
             mesh_cell: 0.25,
             reference_points: 20_000,
-            off_surface_distance: self.scene.surface.rescue_distance,
+            off_surface_distance: crate::quality::metrics::OFF_SURFACE_DISTANCE,
             seed: self.scene.seed ^ (self.steps as u32).wrapping_mul(2_654_435_761),
         }
     }

@@ -82,7 +82,10 @@ fn surface_particles_follow_the_splishsplash_dam_break() {
     let d = data().join("splishsplash-dambreak-r0.02/vtk");
     let paths = [1, 5].map(|k| d.join(format!("ParticleData_Fluid_{k}.vtk"))).to_vec();
     // Frames 1 and 5 of a 25 fps export are 0.16 s apart.
-    let scene = Scene::from_files(paths, 25.0 / 4.0, 4096, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    let mut scene =
+        Scene::from_files(paths, 25.0 / 4.0, 4096, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    // The chapter's fixed count (files default to the area mode).
+    scene.surface.count_mode = metasurf_core::surface::CountMode::Fixed;
     assert!(
         (scene.field.h_a - 0.08).abs() < 1e-3,
         "median spacing is 2 × radius 0.02: h_a {}",

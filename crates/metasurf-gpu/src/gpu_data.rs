@@ -74,10 +74,13 @@ pub struct FateParams {
     pub slots: u32,
     pub sigma_even: f32,
     pub rate_dt: f32,
-    pub band: f32,
+    pub split_below: f32,
     pub spacing: f32,
+    pub min_gradient: f32,
+    pub die_above: f32,
+    pub _pad: [u32; 2],
 }
-const _: () = assert!(size_of::<FateParams>() == 32);
+const _: () = assert!(size_of::<FateParams>() == 48);
 
 /// `LenParams` of common/params.wgsl (the scan's and the copy kernel's uniform): one length.
 #[repr(C)]

@@ -99,7 +99,8 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         &parse("fate"),
         "FateParams",
         size_of::<FateParams>(),
-        offsets!(FateParams: cap, m, table_len, slots, sigma_even, rate_dt, band, spacing),
+        offsets!(FateParams: cap, m, table_len, slots, sigma_even, rate_dt, split_below, spacing,
+            min_gradient, die_above),
     );
 
     check_layout(

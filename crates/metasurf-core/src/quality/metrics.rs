@@ -5,9 +5,9 @@
 //!   RMS and max over the particles on the surface, i.e. within the off-surface distance. The
 //!   others are counted apart, so the metric is finite even where a particle sits at ∇F = 0.
 //! - *holes*: the fraction of reference points, drawn uniformly by area on the true isosurface
-//!   ([`reference_samples`]), that have no particle within the splat radius; and the same within
-//!   the mean nearest-neighbour distance, which a splat radius larger than the real spacing
-//!   cannot flatter.
+//!   ([`reference_samples`]), that have no particle within the splat radius, split by cause
+//!   ([`hole_causes`]: bare, lagging, thin); and the same within the mean nearest-neighbour
+//!   distance, which a splat radius larger than the real spacing cannot flatter.
 //! - *uniformity*: the coefficient of variation (std / mean) of nearest-neighbour distances.
 //! - *off-surface*: particles that are non-finite, at ∇F = 0, or farther than the rescue distance
 //!   from the surface, i.e. lost to the visualisation; split into those trapped inside the fluid
@@ -20,6 +20,11 @@ use crate::quality::isosurface::reference_samples;
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::Serialize;
+
+/// Distance from the surface, in units of h_a, beyond which the metrics count a particle as off
+/// the surface (the default rescue distance; fixed here so that tuning the rescue does not change
+/// what the metrics measure).
+pub const OFF_SURFACE_DISTANCE: f64 = 0.5;
 
 /// How the metrics are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -42,6 +47,11 @@ pub struct Metrics {
     pub adherence_max: f64,
     /// Holes at the splat radius.
     pub hole_fraction: f64,
+    /// The holes at the splat radius by cause (see [`hole_causes`]): no particle near, particles
+    /// near but off the surface, particles near on the surface but too sparse.
+    pub holes_bare: f64,
+    pub holes_lagging: f64,
+    pub holes_thin: f64,
     /// Holes at the mean nearest-neighbour distance.
     pub hole_fraction_nn: f64,
     pub uniformity_cv: f64,
@@ -104,6 +114,40 @@ pub fn uncovered(refs: &[DVec3], pos: &[DVec3], radius: f64) -> Vec<DVec3> {
         .collect()
 }
 
+/// A particle nearer than this (units of h_a, first-order distance) to the surface is on it for
+/// the split of the holes by cause.
+pub const LAG_DISTANCE: f64 = 0.05;
+
+/// The holes at the splat radius `r` split by cause, as fractions of all reference points (they
+/// sum to the hole fraction): *bare*, no particle within 3 r (new surface that none has reached,
+/// e.g. a split-off drop); *lagging*, the nearest particle is within 3 r but farther than
+/// [`LAG_DISTANCE`] from the surface (the particles there have not kept up); *thin*, the nearest
+/// is on the surface (the sampling is too sparse there). `adh[i]`: particle i's adherence.
+pub fn hole_causes(refs: &[DVec3], pos: &[DVec3], adh: &[f64], r: f64) -> [f64; 3] {
+    if refs.is_empty() {
+        return [0.0; 3];
+    }
+    let grid = PointGrid::build(pos, r);
+    let counts = refs
+        .par_iter()
+        .map(|&x| {
+            let mut best: Option<(usize, f64)> = None;
+            grid.for_each_within(x, 3.0 * r, |j, _, d2| {
+                if best.is_none_or(|(_, b)| d2 < b) {
+                    best = Some((j, d2));
+                }
+            });
+            match best {
+                Some((_, d2)) if d2 < r * r => [0, 0, 0],
+                None => [1, 0, 0],
+                Some((j, _)) if !(adh[j] <= LAG_DISTANCE) => [0, 1, 0],
+                Some(_) => [0, 0, 1],
+            }
+        })
+        .reduce(|| [0usize; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]]);
+    counts.map(|c| c as f64 / refs.len() as f64)
+}
+
 /// Fraction of `refs` with no particle within `radius`.
 pub fn hole_fraction(refs: &[DVec3], pos: &[DVec3], radius: f64) -> f64 {
     if refs.is_empty() {
@@ -144,6 +188,10 @@ pub fn measure(field: &Field, atoms: &Atoms, pos: &[DVec3], s: &MetricSettings) 
     let (adherence_rms, adherence_max) = on_surface_rms_max(&adh, s.off_surface_distance);
     let refs = reference_samples(field, atoms, s.mesh_cell * h_a, s.reference_points, s.seed);
     let finite: Vec<DVec3> = pos.iter().copied().filter(|p| p.is_finite()).collect();
+    let finite_adh: Vec<f64> =
+        pos.iter().zip(&adh).filter(|(p, _)| p.is_finite()).map(|(_, a)| *a).collect();
+    let [holes_bare, holes_lagging, holes_thin] =
+        hole_causes(&refs.points, &finite, &finite_adh, s.splat_radius);
     let (nn_mean, uniformity_cv) = nearest_neighbour_stats(&finite, s.splat_radius);
     let off: Vec<usize> = (0..pos.len()).filter(|&i| !(adh[i] <= s.off_surface_distance)).collect();
     let inside = |i: usize| pos[i].is_finite() && field.value_grad(pos[i]).0 > field.params.iso;
@@ -152,7 +200,10 @@ pub fn measure(field: &Field, atoms: &Atoms, pos: &[DVec3], s: &MetricSettings) 
         count: pos.len(),
         adherence_rms,
         adherence_max,
-        hole_fraction: hole_fraction(&refs.points, &finite, s.splat_radius),
+        hole_fraction: holes_bare + holes_lagging + holes_thin,
+        holes_bare,
+        holes_lagging,
+        holes_thin,
         hole_fraction_nn: if nn_mean > 0.0 {
             hole_fraction(&refs.points, &finite, nn_mean)
         } else {

@@ -2,22 +2,30 @@
 //! output read by [`crate::formats`]).
 //!
 //! How it works: [`FrameSequence::read`] reads every frame and sorts each by particle id where the
-//! files carry one; [`FrameSequence::set_time`] interpolates between the two frames around t, or
-//! holds the earlier one where the frames do not hold the same particles.
+//! files carry one; [`FrameSequence::set_time`] interpolates between the two frames around t by a
+//! cubic Hermite curve, so that the position and the velocity the surface particles see (Eq. 2's
+//! F^q·q̇ and D_env) agree, or holds the earlier frame where the frames do not hold the same
+//! particles.
 
 use crate::atoms::Atoms;
 use crate::scene::SceneError;
 
 /// Atoms played back from files. Where every frame has the same particles (same count, and the
-/// same ids if the files carry an `id` array), positions are interpolated linearly between frames
-/// and the velocity is the frame-to-frame difference, so F^q·q̇ and D_env see the motion the
-/// surface actually makes; otherwise each frame is held for 1/fps with the file's `velocity`
+/// same ids if the files carry an `id` array), each atom follows the cubic Hermite curve through
+/// its frame positions with the frame velocities as tangents, and its velocity is that curve's
+/// derivative: position and velocity agree, and both are continuous across frames. The
+/// tangents are the files' `velocity` arrays where every frame has one and they match the motion
+/// between the frames at the playback rate (see [`velocities_match_motion`]), else differences of
+/// the positions (central inside, second-order one-sided at the ends), which is exact for atoms
+/// that move on parabolas. Otherwise each frame is held for 1/fps with the file's `velocity`
 /// array (or zero). After the last frame the atoms stay, at rest.
 #[derive(Debug, Clone)]
 pub struct FrameSequence {
     pub frames: Vec<Atoms>,
     pub frame_dt: f64,
     pub interpolate: bool,
+    /// The Hermite tangent of every atom at every frame (interpolated sequences).
+    pub tangents: Vec<Vec<glam::DVec3>>,
     pub time: f64,
     pub atoms: Atoms,
 }
@@ -26,8 +34,10 @@ impl FrameSequence {
     pub fn read(paths: &[std::path::PathBuf], fps: f64) -> Result<Self, SceneError> {
         let mut frames = Vec::new();
         let mut ids = Vec::new();
+        let mut file_velocities = true;
         for p in paths {
             let f = crate::formats::read(p)?;
+            file_velocities &= f.velocities().is_some();
             let vel = f.velocities().unwrap_or_else(|| vec![glam::DVec3::ZERO; f.positions.len()]);
             let mut atoms = Atoms { pos: f.positions.clone(), vel };
             // Sort by id so that particle k is the same particle in every frame.
@@ -46,10 +56,29 @@ impl FrameSequence {
         }
         let n = frames[0].len();
         let interpolate = frames.iter().all(|f| f.len() == n) && ids.iter().all(|i| *i == ids[0]);
+        let file_velocities =
+            file_velocities && interpolate && velocities_match_motion(&frames, 1.0 / fps);
+        Ok(Self::from_frames(frames, fps, interpolate, file_velocities))
+    }
+
+    /// A sequence of `frames` at `fps`; `interpolate`: every frame holds the same atoms in the
+    /// same order; `file_velocities`: their `vel` are the tangents (else differences are).
+    pub fn from_frames(
+        frames: Vec<Atoms>,
+        fps: f64,
+        interpolate: bool,
+        file_velocities: bool,
+    ) -> Self {
+        let frame_dt = 1.0 / fps;
+        let tangents = match (interpolate, file_velocities) {
+            (false, _) => Vec::new(),
+            (true, true) => frames.iter().map(|f| f.vel.clone()).collect(),
+            (true, false) => difference_tangents(&frames, frame_dt),
+        };
         let mut s =
-            Self { frames, frame_dt: 1.0 / fps, interpolate, time: 0.0, atoms: Atoms::default() };
+            Self { frames, frame_dt, interpolate, tangents, time: 0.0, atoms: Atoms::default() };
         s.set_time(0.0);
-        Ok(s)
+        s
     }
 
     /// Simulated length of the sequence.
@@ -66,12 +95,131 @@ impl FrameSequence {
             self.atoms = self.frames[last].clone();
             self.atoms.vel.iter_mut().for_each(|v| *v = glam::DVec3::ZERO);
         } else if self.interpolate {
-            let a = x - k as f64;
-            let (p, q) = (&self.frames[k].pos, &self.frames[k + 1].pos);
-            self.atoms.pos = p.iter().zip(q).map(|(p, q)| *p + (*q - *p) * a).collect();
-            self.atoms.vel = p.iter().zip(q).map(|(p, q)| (*q - *p) / self.frame_dt).collect();
+            let s = x - k as f64;
+            let d = self.frame_dt;
+            let (p0, p1) = (&self.frames[k].pos, &self.frames[k + 1].pos);
+            let (v0, v1) = (&self.tangents[k], &self.tangents[k + 1]);
+            // The cubic Hermite basis at s ∈ [0, 1] and its derivative (per frame interval).
+            let (s2, s3) = (s * s, s * s * s);
+            let h = [2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2];
+            let dh = [
+                6.0 * s2 - 6.0 * s,
+                3.0 * s2 - 4.0 * s + 1.0,
+                -6.0 * s2 + 6.0 * s,
+                3.0 * s2 - 2.0 * s,
+            ];
+            let n = p0.len();
+            self.atoms.pos = (0..n)
+                .map(|i| p0[i] * h[0] + v0[i] * (d * h[1]) + p1[i] * h[2] + v1[i] * (d * h[3]))
+                .collect();
+            self.atoms.vel = (0..n)
+                .map(|i| (p0[i] * dh[0] + p1[i] * dh[2]) / d + v0[i] * dh[1] + v1[i] * dh[3])
+                .collect();
         } else {
             self.atoms = self.frames[k].clone();
         }
+    }
+}
+
+/// Whether the files' velocities describe the motion between the frames at this playback rate:
+/// the median over atoms and frame pairs of |v_file · Δt| / |Δx| (the mean of the two frames'
+/// velocities against the difference) lies within [0.67, 1.5]. A sequence played at a rate it was
+/// not written at (every fifth frame, a wrong --fps) fails this, and its tangents then come from
+/// the positions, which always agree with the playback.
+fn velocities_match_motion(frames: &[Atoms], dt: f64) -> bool {
+    let mut ratios: Vec<f64> = Vec::new();
+    for w in frames.windows(2) {
+        for i in (0..w[0].len()).step_by((w[0].len() / 2000).max(1)) {
+            let dx = w[1].pos[i] - w[0].pos[i];
+            let v = (w[0].vel[i] + w[1].vel[i]) * (0.5 * dt);
+            if dx.length() > 0.0 && v.is_finite() {
+                ratios.push(v.length() / dx.length());
+            }
+        }
+    }
+    if ratios.is_empty() {
+        return false;
+    }
+    let k = ratios.len() / 2;
+    let (_, median, _) = ratios.select_nth_unstable_by(k, f64::total_cmp);
+    (0.67..=1.5).contains(median)
+}
+
+/// Tangents from the positions alone: central differences inside, second-order one-sided ones
+/// at the ends (three frames or more; with two, the difference of the two), so that atoms moving
+/// on parabolas are interpolated exactly.
+fn difference_tangents(frames: &[Atoms], dt: f64) -> Vec<Vec<glam::DVec3>> {
+    let m = frames.len();
+    let p = |k: usize| &frames[k].pos;
+    (0..m)
+        .map(|k| {
+            (0..p(k).len())
+                .map(|i| match (k, m) {
+                    (_, 1) => glam::DVec3::ZERO,
+                    (_, 2) => (p(1)[i] - p(0)[i]) / dt,
+                    (0, _) => (-3.0 * p(0)[i] + 4.0 * p(1)[i] - p(2)[i]) / (2.0 * dt),
+                    (k, m) if k == m - 1 => {
+                        (3.0 * p(k)[i] - 4.0 * p(k - 1)[i] + p(k - 2)[i]) / (2.0 * dt)
+                    }
+                    (k, _) => (p(k + 1)[i] - p(k - 1)[i]) / (2.0 * dt),
+                })
+                .collect()
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    /// Atoms on p(t) = a + b t + c t² + e t³, sampled at 25 fps.
+    fn path(i: usize, t: f64, cubic: bool) -> (DVec3, DVec3) {
+        let a = DVec3::new(i as f64, 0.5, -0.2);
+        let (b, c) = (DVec3::new(1.5, -0.3, 0.7 * i as f64), DVec3::new(0.0, -4.905, 1.0));
+        let e = if cubic { DVec3::new(2.0, 0.5, -1.0) } else { DVec3::ZERO };
+        (a + b * t + c * t * t + e * t * t * t, b + c * (2.0 * t) + e * (3.0 * t * t))
+    }
+
+    fn frames(cubic: bool, with_velocity: bool) -> Vec<Atoms> {
+        (0..5)
+            .map(|k| {
+                let t = k as f64 / 25.0;
+                let (pos, vel): (Vec<_>, Vec<_>) = (0..3).map(|i| path(i, t, cubic)).unzip();
+                Atoms { pos, vel: if with_velocity { vel } else { vec![DVec3::ZERO; 3] } }
+            })
+            .collect()
+    }
+
+    fn check(seq: &mut FrameSequence, cubic: bool) {
+        for t in [0.0, 0.013, 0.04, 0.0555, 0.1, 0.1399] {
+            seq.set_time(t);
+            for i in 0..3 {
+                let (p, v) = path(i, t, cubic);
+                assert!(
+                    (seq.atoms.pos[i] - p).length() < 1e-12,
+                    "t {t}: {} vs {p}",
+                    seq.atoms.pos[i]
+                );
+                assert!(
+                    (seq.atoms.vel[i] - v).length() < 1e-10,
+                    "t {t}: {} vs {v}",
+                    seq.atoms.vel[i]
+                );
+            }
+        }
+    }
+
+    /// With the files' velocities as tangents, cubic Hermite reproduces cubic paths exactly:
+    /// positions and velocities agree at every time, not only at the frames.
+    #[test]
+    fn hermite_frames_with_velocities_follow_a_cubic_path_exactly() {
+        check(&mut FrameSequence::from_frames(frames(true, true), 25.0, true, true), true);
+    }
+
+    /// Without velocities, the difference tangents are exact for parabolas (a falling atom).
+    #[test]
+    fn hermite_frames_without_velocities_follow_a_parabola_exactly() {
+        check(&mut FrameSequence::from_frames(frames(false, false), 25.0, true, false), false);
     }
 }

@@ -9,11 +9,13 @@
 //!    (particle, step):
 //!    - it dies if it is *trapped*: off the surface after the last step's rescue (not finite, or
 //!      farther than the rescue distance and not moved back), e.g. inside the fluid or on a piece
-//!      that vanished;
-//!    - it dies if it is *redundant*: r > 1 + [`FATE_BAND`] and u < [`FATE_RATE`] Δt (r − 1 − band);
-//!    - it *splits* where the sampling is thin: on the surface, r < 1 − band and
-//!      u < rate Δt (1 − band − r); the child lands one spacing away in its tangent plane, projected
-//!      onto F = iso (no child where the projection fails).
+//!      that vanished, or where F is a plateau at the iso level (|∇F| <
+//!      [`FATE_MIN_GRADIENT`] iso / h_a: a piece about to vanish);
+//!    - it dies if it is *redundant*: r > [`FATE_DIE_ABOVE`] and u < [`FATE_RATE`] Δt (r − that);
+//!    - it *splits* where the sampling is thin: on the surface, r < [`FATE_SPLIT_BELOW`] and
+//!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
+//!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
+//!      F = iso (no child where the projection fails).
 //! 2. *seeds*, per atom a: a probe half an h_a from the atom in a random direction (fresh each
 //!    step), projected onto F = iso, is kept if it converged within h_a of the atom and no
 //!    particle is within h_p of it. Of the kept probes in one cell of side h_p (hashed into a
@@ -29,7 +31,7 @@
 //! same ones.
 
 use super::disperse::project;
-use super::{StepConstants, SurfaceParticles, FATE_BAND, FATE_RATE};
+use super::{StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_MIN_GRADIENT, FATE_RATE, FATE_SPLIT_BELOW};
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
 use crate::grid::PointGrid;
@@ -86,22 +88,38 @@ pub fn particle_fate(
     if !x.is_finite() || (!(p.distance[i] <= k.rescue_distance) && !p.moved[i]) {
         return Fate::DieTrapped;
     }
+    let (_, g) = field.value_grad(x);
+    if !(g.length() * k.h_a >= FATE_MIN_GRADIENT * k.iso) {
+        return Fate::DieTrapped;
+    }
     let r = p.sigma[i] / sigma_even;
     let u = uniform(p.seed ^ stream::FATE, i as u32, p.step_index);
     let rate = FATE_RATE * dt;
-    if r > 1.0 + FATE_BAND && u < rate * (r - 1.0 - FATE_BAND) {
+    if r > FATE_DIE_ABOVE && u < rate * (r - FATE_DIE_ABOVE) {
         return Fate::DieDense;
     }
-    if p.on_surface(i, k) && r < 1.0 - FATE_BAND && u < rate * (1.0 - FATE_BAND - r) {
-        let n = p.normal[i];
-        let (t1, t2) = if n.length_squared() > 0.0 { tangent_frame(n) } else { (DVec3::X, DVec3::Y) };
-        let a = std::f64::consts::TAU * uniform(p.seed ^ stream::SPLIT_ANGLE, i as u32, p.step_index);
-        let (c, ok) = project(field, k, x + (t1 * a.cos() + t2 * a.sin()) * p.params.spacing);
+    if p.on_surface(i, k) && r < FATE_SPLIT_BELOW && u < rate * (FATE_SPLIT_BELOW - r) {
+        let (c, ok) = project(field, k, x + split_direction(p, i) * p.params.spacing);
         if ok && c.is_finite() {
             return Fate::Split(c);
         }
     }
     Fate::Stay
+}
+
+/// Where particle i's child goes: along the tangential part of its repulsion force, which points
+/// away from its neighbours into the sparsest side; where that vanishes (f32-small against the
+/// force's scale), a random tangent direction.
+pub fn split_direction(p: &SurfaceParticles, i: usize) -> DVec3 {
+    let n = p.normal[i];
+    let f = p.force[i];
+    let t = f - n * f.dot(n);
+    if t.length() > 1e-3 * f.length() && t.length() > 0.0 {
+        return t / t.length();
+    }
+    let (t1, t2) = if n.length_squared() > 0.0 { tangent_frame(n) } else { (DVec3::X, DVec3::Y) };
+    let a = std::f64::consts::TAU * uniform(p.seed ^ stream::SPLIT_ANGLE, i as u32, p.step_index);
+    t1 * a.cos() + t2 * a.sin()
 }
 
 /// The probe of atom `a` (stage 2): the projected point if it converged within h_a of the atom.

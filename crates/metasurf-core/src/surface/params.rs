@@ -128,14 +128,25 @@ pub const MAX_SUBSTEPS: u32 = 64;
 /// At most this fraction of the particles moves in one hole-filling pass.
 pub const FILL_MAX_FRACTION: f64 = 0.02;
 
-/// The fate pass's dead band: particles split where σ < (1 − band) σ_even and die where
-/// σ > (1 + band) σ_even, so the noise of a settled sampling causes no churn.
-pub const FATE_BAND: f64 = 0.1;
+/// The fate pass's thresholds on r = σ / σ_even: a particle may split below the first and die
+/// above the second, so the noise of a settled sampling causes little churn. Split starts at 1
+/// (not below): a settled but disordered sampling has σ ≈ 1.1 σ_even at one particle per
+/// spacing², since σ is convex in the neighbour distances (measured on the dam break: at
+/// σ / σ_even 0.93 the count was 0.85 of the area over spacing²).
+pub const FATE_SPLIT_BELOW: f64 = 1.0;
+pub const FATE_DIE_ABOVE: f64 = 1.25;
 
-/// The fate pass's rate in 1/s: a particle outside the band splits or dies with probability
-/// `FATE_RATE · dt · (how far outside)` per step, so a sampling that is 50 % too thin grows by
-/// about a quarter in 0.05 s without overshooting.
-pub const FATE_RATE: f64 = 50.0;
+/// The fate pass removes a particle where |∇F| < this · iso / h_a: F is a plateau at the iso
+/// level there (a piece about to vanish, too few atoms to hold a surface), where no surface point
+/// is near and the first-order distance |C| / |∇F| is ill-conditioned. On a settled surface
+/// |∇F| h_a / iso is 1.5–2.5.
+pub const FATE_MIN_GRADIENT: f64 = 0.25;
+
+/// The fate pass's rate in 1/s: a particle past a threshold splits or dies with probability
+/// `FATE_RATE · dt · (how far past)` per step, so a sampling at half the density grows by half
+/// per step of 0.01 s at first, and slows as it fills (the dam break's surface grows by 25 % in
+/// 0.1 s; 10/s and 50/s lagged it).
+pub const FATE_RATE: f64 = 100.0;
 
 impl SurfaceParams {
     /// `count` particles of spacing `spacing`, every other setting at its default.

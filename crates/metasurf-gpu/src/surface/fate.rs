@@ -18,7 +18,7 @@ use crate::gpu_data::FateParams;
 use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::fate::probe_table_len;
-use metasurf_core::surface::{FATE_BAND, FATE_RATE};
+use metasurf_core::surface::{FATE_DIE_ABOVE, FATE_MIN_GRADIENT, FATE_RATE, FATE_SPLIT_BELOW};
 
 const ENTRIES: [&str; 6] =
     ["cs_flags", "cs_probe", "cs_seed", "cs_scatter", "cs_scatter_seeds", "cs_finish"];
@@ -144,8 +144,11 @@ impl FatePass {
             slots: 2 * self.cap + self.atom_slots,
             sigma_even: sigma_even as f32,
             rate_dt: (FATE_RATE * dt) as f32,
-            band: FATE_BAND as f32,
+            split_below: FATE_SPLIT_BELOW as f32,
             spacing: spacing as f32,
+            min_gradient: FATE_MIN_GRADIENT as f32,
+            die_above: FATE_DIE_ABOVE as f32,
+            _pad: [0; 2],
         };
         write(queue, &self.params, &[p]);
     }

@@ -20,8 +20,12 @@ struct FateParams {
     slots: u32,       // 2 cap + atom slots: the index of the total in `offsets`
     sigma_even: f32,  // σ of the even sampling at the spacing
     rate_dt: f32,     // FATE_RATE · Δt
-    band: f32,        // FATE_BAND
+    split_below: f32, // FATE_SPLIT_BELOW
     spacing: f32,     // a child's distance from its parent
+    min_gradient: f32, // FATE_MIN_GRADIENT
+    die_above: f32,   // FATE_DIE_ABOVE
+    _p1: u32,
+    _p2: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: SimParams;
@@ -64,6 +68,25 @@ const STREAM_PROBE_U: u32 = 7u;
 const STREAM_PROBE_V: u32 = 8u;
 const STREAM_BIRTH_TIMER: u32 = 9u;
 
+// The tangential part of the repulsion force (away from the neighbours), else a random tangent.
+fn split_direction(i: u32) -> vec3f {
+    let n = normal[i].xyz;
+    let f = force_sigma[i].xyz;
+    let t = f - n * dot(f, n);
+    let lt = length(t);
+    if (lt > 1e-3 * length(f) && lt > 0.0) {
+        return t / lt;
+    }
+    var t1 = vec3f(1.0, 0.0, 0.0);
+    var t2 = vec3f(0.0, 1.0, 0.0);
+    if (dot(n, n) > 0.0) {
+        t1 = tangent_frame_t1(n);
+        t2 = tangent_frame_t2(n);
+    }
+    let a = 6.283185307179586 * rng_uniform(P.seed ^ STREAM_SPLIT_ANGLE, i, P.step);
+    return t1 * cos(a) + t2 * sin(a);
+}
+
 @compute @workgroup_size(256)
 fn cs_flags(th: Thread) {
     let i = thread_id(th);
@@ -74,24 +97,18 @@ fn cs_flags(th: Thread) {
     if (i < P.n) {
         let x = pos[i].xyz;
         let moved = target_pos[i].w != 0.0;
-        if (!is_finite3(x) || (!(distance[i] <= P.rescue_dist) && !moved)) {
+        let g = field_value_grad(x).yzw;
+        if (!is_finite3(x) || (!(distance[i] <= P.rescue_dist) && !moved)
+            || !(length(g) * P.h_a >= F.min_gradient * P.iso)) {
             c = 2u;
         } else {
             let r = force_sigma[i].w / F.sigma_even;
             let u = rng_uniform(P.seed ^ STREAM_FATE, i, P.step);
-            if (r > 1.0 + F.band && u < F.rate_dt * (r - 1.0 - F.band)) {
+            if (r > F.die_above && u < F.rate_dt * (r - F.die_above)) {
                 c = 1u;
-            } else if (distance[i] <= P.rescue_dist && r < 1.0 - F.band
-                && u < F.rate_dt * (1.0 - F.band - r)) {
-                let n = normal[i].xyz;
-                var t1 = vec3f(1.0, 0.0, 0.0);
-                var t2 = vec3f(0.0, 1.0, 0.0);
-                if (dot(n, n) > 0.0) {
-                    t1 = tangent_frame_t1(n);
-                    t2 = tangent_frame_t2(n);
-                }
-                let a = 6.283185307179586 * rng_uniform(P.seed ^ STREAM_SPLIT_ANGLE, i, P.step);
-                let y = project(x + (t1 * cos(a) + t2 * sin(a)) * F.spacing, P.proj_max_step, P.proj_tol);
+            } else if (distance[i] <= P.rescue_dist && r < F.split_below
+                && u < F.rate_dt * (F.split_below - r)) {
+                let y = project(x + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol);
                 if (y.w > 0.0 && is_finite3(y.xyz)) {
                     c = 3u;
                     child[i] = vec4f(y.xyz, 1.0);
