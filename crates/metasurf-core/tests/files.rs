@@ -146,3 +146,64 @@ fn the_splashsurf_vtu_sample_reads_with_zlib_appended_data() {
     let (_, rho) = &f.attributes["density"];
     assert!(rho.iter().all(|r| r.is_finite() && *r > 0.0));
 }
+
+/// Atoms on a cubic lattice of spacing `dx` inside balls of radius `r` at `centres`, as an ASCII
+/// legacy VTK file.
+fn write_balls(path: &std::path::Path, centres: &[[f64; 3]], r: f64, dx: f64) {
+    let mut pts = Vec::new();
+    let k = (r / dx).ceil() as i64;
+    for c in centres {
+        for i in -k..=k {
+            for j in -k..=k {
+                for l in -k..=k {
+                    let p = [i as f64 * dx, j as f64 * dx, l as f64 * dx];
+                    if p.iter().map(|x| x * x).sum::<f64>() <= r * r {
+                        pts.push([c[0] + p[0], c[1] + p[1], c[2] + p[2]]);
+                    }
+                }
+            }
+        }
+    }
+    let mut s = format!(
+        "# vtk DataFile Version 3.0\nballs\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} float\n",
+        pts.len()
+    );
+    for p in &pts {
+        s.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
+    }
+    std::fs::write(path, s).expect("writes the frame");
+}
+
+/// A ball of atoms (measured at t = 0.49 s), then from t = 0.5 s the same ball and a second one beside it: the area
+/// doubles at once and the new ball has no particles. In the area count mode the new ball is
+/// covered within 0.1 s (holes at the splat radius ≤ 0.5 % at t = 0.6 s), and by t = 1 s the
+/// count is twice that of t = 0.5 s within ±10 %.
+#[test]
+fn the_count_follows_the_area_and_a_new_piece_is_covered_within_a_tenth_of_a_second() {
+    let dir = std::env::temp_dir().join(format!("metasurf-balls-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let (one, two) = (dir.join("balls_1.vtk"), dir.join("balls_2.vtk"));
+    write_balls(&one, &[[0.0, 0.0, 0.0]], 0.3, 0.05);
+    write_balls(&two, &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], 0.3, 0.05);
+    let scene = Scene::from_files(vec![one, two], 2.0, 1500, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(scene.surface.count_mode, metasurf_core::surface::CountMode::Area);
+    let mut sim = Simulation::new(scene).expect("builds");
+    let _ = std::fs::remove_dir_all(&dir);
+    let at = |sim: &mut Simulation, t: f64| {
+        while sim.time < t - 1e-9 {
+            sim.step();
+        }
+        let m = sim.metrics();
+        eprintln!("t {:.2}: {m:?}", sim.time);
+        m
+    };
+    let before = at(&mut sim, 0.49);
+    assert!(before.hole_fraction <= 0.005, "one ball settled: {before:?}");
+    let after = at(&mut sim, 0.6);
+    assert!(after.hole_fraction <= 0.005, "the new ball is covered within 0.1 s: {after:?}");
+    let later = at(&mut sim, 1.0);
+    let ratio = later.count as f64 / before.count as f64;
+    assert!((1.8..=2.2).contains(&ratio), "count {} → {}", before.count, later.count);
+    assert!((later.area / before.area - 2.0).abs() < 0.05, "the area doubled");
+    assert!(later.adherence_rms < 0.01 && later.off_surface == 0, "{later:?}");
+}

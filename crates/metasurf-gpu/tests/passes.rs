@@ -455,7 +455,7 @@ fn disperse_and_integrate_match_the_cpu_reference() {
     let mut cpu = st.clone();
     let stats = cpu.disperse(&f, &k, dt);
     let vel_after = cpu.vel.clone();
-    surface::integrate(&mut cpu.pos, &vel_after, &cpu.moved, dt, k.max_step);
+    surface::integrate(&mut cpu.pos, &vel_after, dt, k.max_step);
     let bad: Vec<String> = (0..n)
         .filter(|&i| out.moved[i] != cpu.moved[i])
         .take(8)
@@ -488,9 +488,12 @@ fn disperse_and_integrate_match_the_cpu_reference() {
         );
         if cpu.moved[i] {
             assert_eq!(out.d_rep[i], DVec3::ZERO);
-            assert_eq!(out.vel[i], DVec3::ZERO);
         }
     }
+    // A moved particle's velocity is Eq. 2's at its new point (f32 field sums against f64).
+    let moved: Vec<usize> = (0..n).filter(|&i| cpu.moved[i]).collect();
+    let pick = |v: &[DVec3]| moved.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    check_vectors("vel of moved particles", &pick(&out.vel), &pick(&cpu.vel));
     eprintln!("disperse: {stats:?}, positions within 1e-3 h_a");
 }
 

@@ -2,7 +2,7 @@
 //! of particles that have left the surface. Mirrored on the GPU by
 //! `metasurf_gpu::surface::disperse` (`shaders/surface/disperse.wgsl`).
 
-use super::{CountMode, StepConstants, StepStats, SurfaceParticles};
+use super::{constrained_velocity, CountMode, StepConstants, StepStats, SurfaceParticles};
 use crate::field::{tangent_frame, Field};
 use crate::rng::{index, pcg_hash, uniform};
 use glam::DVec3;
@@ -48,7 +48,7 @@ impl SurfaceParticles {
 
     /// The dispersion pass (Listing 7-4, Eq. 9–12) plus rescue. Decisions use σ from this step's
     /// repulsion pass for all particles, as the GPU pass will; moved particles get D_rep = 0 and
-    /// skip this step's integration.
+    /// the velocity of Eq. 2 at their new point with D = D_env.
     pub fn disperse(&mut self, field: &Field, k: &StepConstants, dt: f64) -> StepStats {
         let p = &self.params;
         let n = self.len();
@@ -128,9 +128,14 @@ impl SurfaceParticles {
                 continue;
             }
             stats.unprojected += usize::from(!ok);
+            // The surface's own velocity at the new point (Eq. 2 with D = D_env), so the
+            // integration keeps it on the moving surface.
+            let s = field.sample(x);
+            let c = s.f - k.iso;
+            let v = constrained_velocity(s.grad, s.fq_qdot, c, s.d_env, p.feedback, k.eps);
             self.pos[i] = x;
             self.d_rep[i] = DVec3::ZERO;
-            self.vel[i] = DVec3::ZERO;
+            self.vel[i] = if v.is_finite() { v } else { DVec3::ZERO };
             self.moved[i] = true;
         }
         stats

@@ -10,7 +10,7 @@
 //!    D = D_env + D_rep (Eq. 3, 8) and the constrained velocity of Eq. 2 with the feedback φ C;
 //! 3. [`disperse`]: global dispersion (Eq. 9–12) with staggered per-particle timers, and the rescue
 //!    of particles that have left the surface;
-//! 4. [`integrate`]: the Euler position update of the particles that did not move in step 3.
+//! 4. [`integrate`]: the Euler position update (particles moved in step 3 start where they landed).
 //!
 //! [`params`] holds the user's settings and the constants derived from them, [`placement`] the
 //! initial placement, [`fill_holes`] the hole filling and [`fate`] the births and deaths that
@@ -30,7 +30,10 @@
 //!   the fluid after the initial placement, or stranded by an atom that flew off) is *rescued*:
 //!   projected back by Newton steps from where it is, or, where those fail (∇F ≈ 0 deep inside),
 //!   moved like a dispersed particle to the border of a random particle that is on the surface.
-//!   This runs with or without dispersion, so no particle is ever lost. In the `area` count mode
+//!   This runs with or without dispersion, so no particle is ever lost.
+//! - A particle moved by dispersion or rescue lands on the surface of the field at the start of
+//!   the step; left there it would lag the moving surface by one step. It takes the velocity of
+//!   Eq. 2 at its new point with D = D_env (no repulsion yet) and is integrated like the others. In the `area` count mode
 //!   the second resort is not taken: the [`fate`] pass removes such a particle instead, and seeds
 //!   or splits particles where the surface lacks them.
 
@@ -165,7 +168,7 @@ impl SurfaceParticles {
         // 3. Dispersion and rescue.
         self.last = self.disperse(field, &k, dt);
         // 4. Integration.
-        integrate(&mut self.pos, &self.vel, &self.moved, dt, k.max_step);
+        integrate(&mut self.pos, &self.vel, dt, k.max_step);
         self.step_index = self.step_index.wrapping_add(1);
     }
 }

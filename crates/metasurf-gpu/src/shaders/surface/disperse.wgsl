@@ -109,5 +109,11 @@ fn cs_main(th: Thread) {
     }
     target_pos[i] = vec4f(m.x.xyz, 1.0);
     d_rep[i] = vec4f(0.0);
-    vel[i] = vec4f(0.0);
+    // The surface's own velocity at the new point (Eq. 2 with D = D_env), so the integration
+    // keeps it on the moving surface.
+    let s = field_sample(m.x.xyz);
+    let c = s.f - P.iso;
+    let g2 = max(dot(s.grad, s.grad), P.eps * P.eps);
+    let v = s.d_env - s.grad * ((dot(s.grad, s.d_env) + s.fq_qdot + P.feedback * c) / g2);
+    vel[i] = vec4f(select(vec3f(0.0), v, is_finite3(v)), 0.0);
 }

@@ -1,5 +1,5 @@
-// The Euler position update p ← p + ṗ Δt (at most max_step long), or the dispersion/rescue target
-// for particles the disperse pass moved, as metasurf_core::surface::integrate.
+// The Euler position update p ← p + ṗ Δt (at most max_step long), from the dispersion/rescue
+// target for particles the disperse pass moved, as metasurf_core::surface::integrate.
 #import params
 
 @group(0) @binding(0) var<uniform> P: SimParams;
@@ -12,15 +12,17 @@ fn cs_main(th: Thread) {
     let i = thread_id(th);
     if (i >= P.n) { return; }
     let t = target_pos[i];
+    var x = pos[i].xyz;
     if (t.w != 0.0) {
-        pos[i] = vec4f(t.xyz, 0.0);
-        return;
+        x = t.xyz;
     }
     var d = vel[i].xyz * P.dt;
-    if (!is_finite3(d)) { return; }
-    let len = length(d);
-    if (len > P.max_step) {
-        d *= P.max_step / len;
+    if (is_finite3(d)) {
+        let len = length(d);
+        if (len > P.max_step) {
+            d *= P.max_step / len;
+        }
+        x += d;
     }
-    pos[i] = vec4f(pos[i].xyz + d, 0.0);
+    pos[i] = vec4f(x, 0.0);
 }
