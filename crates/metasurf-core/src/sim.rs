@@ -212,15 +212,7 @@ impl<S: SurfaceStepper> Simulation<S> {
     {
         let source = AtomSource::from_scene(&scene)?;
         let stepper = make(&scene, source.atoms())?;
-        Ok(Self {
-            scene,
-            source,
-            stepper,
-            time: 0.0,
-            steps: 0,
-            filled_total: 0,
-            last_substeps: 1,
-        })
+        Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0, last_substeps: 1 })
     }
 
     /// One step from t to t + dt. The surface particles are stepped first, on the field and atom

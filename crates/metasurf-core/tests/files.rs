@@ -2,7 +2,8 @@
 //! them and running the surface particles on them.
 
 use metasurf_core::formats::read as read_particles;
-use metasurf_core::scene::Scene;
+use metasurf_core::formats::vtk::write_vtk_ascii;
+use metasurf_core::scene::{Fill, Scene};
 use metasurf_core::sim::Simulation;
 use std::path::PathBuf;
 
@@ -147,31 +148,13 @@ fn the_splashsurf_vtu_sample_reads_with_zlib_appended_data() {
     assert!(rho.iter().all(|r| r.is_finite() && *r > 0.0));
 }
 
-/// Atoms on a cubic lattice of spacing `dx` inside balls of radius `r` at `centres`, as an ASCII
+/// Atoms on a cubic lattice of spacing 0.05 inside balls of radius 0.3 at `centres`, as an ASCII
 /// legacy VTK file.
-fn write_balls(path: &std::path::Path, centres: &[[f64; 3]], r: f64, dx: f64) {
-    let mut pts = Vec::new();
-    let k = (r / dx).ceil() as i64;
-    for c in centres {
-        for i in -k..=k {
-            for j in -k..=k {
-                for l in -k..=k {
-                    let p = [i as f64 * dx, j as f64 * dx, l as f64 * dx];
-                    if p.iter().map(|x| x * x).sum::<f64>() <= r * r {
-                        pts.push([c[0] + p[0], c[1] + p[1], c[2] + p[2]]);
-                    }
-                }
-            }
-        }
-    }
-    let mut s = format!(
-        "# vtk DataFile Version 3.0\nballs\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} float\n",
-        pts.len()
-    );
-    for p in &pts {
-        s.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
-    }
-    std::fs::write(path, s).expect("writes the frame");
+fn write_balls(path: &std::path::Path, centres: &[[f64; 3]]) {
+    let ball =
+        |c: &[f64; 3]| Fill::Sphere { centre: *c, radius: 0.3, velocity: [0.0; 3], spin: [0.0; 3] };
+    let pts: Vec<_> = centres.iter().flat_map(|c| ball(c).atoms(0.05).pos).collect();
+    write_vtk_ascii(path, &pts, None).expect("writes the frame");
 }
 
 /// A ball of atoms (measured at t = 0.49 s), then from t = 0.5 s the same ball and a second one beside it: the area
@@ -183,8 +166,8 @@ fn the_count_follows_the_area_and_a_new_piece_is_covered_within_a_tenth_of_a_sec
     let dir = std::env::temp_dir().join(format!("metasurf-balls-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let (one, two) = (dir.join("balls_1.vtk"), dir.join("balls_2.vtk"));
-    write_balls(&one, &[[0.0, 0.0, 0.0]], 0.3, 0.05);
-    write_balls(&two, &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], 0.3, 0.05);
+    write_balls(&one, &[[0.0, 0.0, 0.0]]);
+    write_balls(&two, &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]);
     let scene = Scene::from_files(vec![one, two], 2.0, 1500, 2.0).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(scene.surface.count_mode, metasurf_core::surface::CountMode::Area);
     let mut sim = Simulation::new(scene).expect("builds");

@@ -6,7 +6,9 @@
 
 use metasurf_core::atoms::AtomStructure;
 use metasurf_gpu::device::shader::{compose, compose_source, PASSES};
-use metasurf_gpu::gpu_data::{BuildParams, FateParams, GridInfo, LenParams, McParams, RenderParams, SimParams};
+use metasurf_gpu::gpu_data::{
+    BuildParams, FateParams, GridInfo, LenParams, McParams, RenderParams, SimParams,
+};
 use metasurf_gpu::render::{RenderFlags, TestSwitches};
 use std::mem::offset_of;
 

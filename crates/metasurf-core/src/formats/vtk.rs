@@ -13,6 +13,30 @@ use super::{FormatError as VtkError, ParticleFrame};
 use glam::DVec3;
 use std::path::Path;
 
+/// Writes `points` (and their velocities, if given, as a `velocity` array) as an ASCII legacy VTK
+/// file that [`read_vtk`] and ParaView read: synthetic frames for tests and tools.
+pub fn write_vtk_ascii(
+    path: &Path,
+    points: &[DVec3],
+    velocities: Option<&[DVec3]>,
+) -> std::io::Result<()> {
+    use std::fmt::Write as _;
+    let mut s = format!(
+        "# vtk DataFile Version 3.0\nmetasurf points\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} float\n",
+        points.len()
+    );
+    for p in points {
+        let _ = writeln!(s, "{} {} {}", p.x, p.y, p.z);
+    }
+    if let Some(v) = velocities {
+        let _ = writeln!(s, "POINT_DATA {}\nVECTORS velocity float", v.len());
+        for p in v {
+            let _ = writeln!(s, "{} {} {}", p.x, p.y, p.z);
+        }
+    }
+    std::fs::write(path, s)
+}
+
 /// Reads a legacy VTK file.
 pub fn read_vtk(path: &Path) -> Result<ParticleFrame, VtkError> {
     let bytes = std::fs::read(path).map_err(|e| VtkError {

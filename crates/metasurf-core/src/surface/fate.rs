@@ -31,7 +31,9 @@
 //! same ones.
 
 use super::disperse::project;
-use super::{StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_MIN_GRADIENT, FATE_RATE, FATE_SPLIT_BELOW};
+use super::{
+    StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_MIN_GRADIENT, FATE_RATE, FATE_SPLIT_BELOW,
+};
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
 use crate::grid::PointGrid;
@@ -166,8 +168,10 @@ impl SurfaceParticles {
         let sigma_even = self.params.even_sigma();
         let n = self.len();
         let this = &*self;
-        let fates: Vec<Fate> =
-            (0..n).into_par_iter().map(|i| particle_fate(this, field, k, sigma_even, i, dt)).collect();
+        let fates: Vec<Fate> = (0..n)
+            .into_par_iter()
+            .map(|i| particle_fate(this, field, k, sigma_even, i, dt))
+            .collect();
         // Seeds: kept probes, one per hashed cell, with no particle within h_p.
         let grid = PointGrid::build(&self.pos, k.h_p);
         let (seed, step) = (self.seed, self.step_index);

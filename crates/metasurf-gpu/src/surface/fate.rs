@@ -107,8 +107,14 @@ impl FatePass {
             Entry::read_write("count", count),
         ];
         let module = crate::device::shader::create_module(device, "fate", atoms.1)?;
-        let first =
-            ComputeStage::with_module(device, "fate", &module, ENTRIES[0], &entries, Some(atoms.0))?;
+        let first = ComputeStage::with_module(
+            device,
+            "fate",
+            &module,
+            ENTRIES[0],
+            &entries,
+            Some(atoms.0),
+        )?;
         let mut stages = vec![first.pipeline.clone()];
         for e in &ENTRIES[1..] {
             stages.push(compute_pipeline(

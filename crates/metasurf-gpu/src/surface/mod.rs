@@ -386,8 +386,15 @@ impl GpuSurfaceParticles {
             let slots = m.saturating_add(m / 4).max(1);
             let layout = (&self.atoms_layout, self.options.atoms);
             let stats = self.fate_stats.clone();
-            let pass =
-                fate::FatePass::new(&self.device, &self.buffers(), layout, &atoms_in, slots, &self.count, stats)?;
+            let pass = fate::FatePass::new(
+                &self.device,
+                &self.buffers(),
+                layout,
+                &atoms_in,
+                slots,
+                &self.count,
+                stats,
+            )?;
             self.fate = Some(pass);
         }
         if let Some(f) = &self.fate {
