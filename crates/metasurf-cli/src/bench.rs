@@ -28,6 +28,10 @@ pub struct BenchArgs {
     /// Atom counts (default 10000,100000).
     #[arg(long, value_delimiter = ',')]
     atoms: Option<Vec<u32>>,
+    /// Count modes to time (default fixed): area adds the fate pass (births and deaths) to
+    /// every step, with a budget of 1.5 × N.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    count_mode: Option<Vec<metasurf_core::surface::CountMode>>,
     /// Timed steps per configuration.
     #[arg(long)]
     steps: Option<u32>,
@@ -60,6 +64,9 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
     }
     if let Some(a) = args.atoms.clone() {
         cfg.atoms = a;
+    }
+    if let Some(m) = args.count_mode.clone() {
+        cfg.count_modes = m;
     }
     if let Some(s) = args.steps {
         cfg.steps = s.max(1);

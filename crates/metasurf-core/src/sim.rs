@@ -225,13 +225,10 @@ impl<S: SurfaceStepper> Simulation<S> {
     /// surface takes its k substeps over atoms interpolated linearly from t to t + dt, with the
     /// velocity of that motion. Hole filling, when due, runs after the surface step.
     ///
-    /// In the `area` count mode each step after the first begins with the fate pass over the
-    /// atoms at t (the first has no σ yet to judge by).
+    /// In the `area` count mode each step ends with the fate pass over the atoms at t + dt, so
+    /// what a frame shows has been judged against the field it is measured in.
     pub fn try_step(&mut self) -> Result<(), S::Error> {
         let dt = self.scene.dt;
-        if self.scene.surface.count_mode == CountMode::Area && self.steps > 0 {
-            self.stepper.fate(self.source.atoms(), dt)?;
-        }
         let k = self.substeps();
         if k == 1 {
             self.stepper.step(self.source.atoms(), dt)?;
@@ -254,6 +251,9 @@ impl<S: SurfaceStepper> Simulation<S> {
                 self.stepper.atoms_changed();
             }
             self.fill_if_due()?;
+        }
+        if self.scene.surface.count_mode == CountMode::Area {
+            self.stepper.fate(self.source.atoms(), dt)?;
         }
         self.time += dt;
         self.steps += 1;

@@ -36,8 +36,11 @@ pub struct SimParams {
     pub raster_size: u32,
     pub proj_iterations: u32,
     pub count_mode: u32,
+    /// Area count mode: FATE_MIN_GRADIENT · iso / h_a (0 in the fixed mode).
+    pub min_gradient: f32,
+    pub _pad: [u32; 3],
 }
-const _: () = assert!(size_of::<SimParams>() == 96);
+const _: () = assert!(size_of::<SimParams>() == 112);
 
 /// `GridInfo` of params.wgsl: a dense grid (origin, cell, dims) or a hash (origin = −c,
 /// dims\[0\] = buckets).
@@ -76,9 +79,10 @@ pub struct FateParams {
     pub rate_dt: f32,
     pub split_below: f32,
     pub spacing: f32,
-    pub min_gradient: f32,
+    pub _pad0: u32,
     pub die_above: f32,
-    pub _pad: [u32; 2],
+    pub off_surface: f32,
+    pub _pad: u32,
 }
 const _: () = assert!(size_of::<FateParams>() == 48);
 

@@ -82,7 +82,7 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         size_of::<SimParams>(),
         offsets!(SimParams: n, m, seed, step, h_a, fa, iso, eps, h_p, fp, dt, damping, feedback,
             splat_radius, max_step, rescue_dist, dispersion, disp_interval, threshold, proj_tol,
-            proj_max_step, raster_size, proj_iterations, count_mode),
+            proj_max_step, raster_size, proj_iterations, count_mode, min_gradient),
     );
     check_layout(
         &constrain,
@@ -102,7 +102,7 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         "FateParams",
         size_of::<FateParams>(),
         offsets!(FateParams: cap, m, table_len, slots, sigma_even, rate_dt, split_below, spacing,
-            min_gradient, die_above),
+            die_above, off_surface),
     );
 
     check_layout(

@@ -53,10 +53,13 @@ pub fn constrain(
     let c = s.f - k.iso;
     let vel = constrained_velocity(s.grad, s.fq_qdot, c, s.d_env + d_rep, params.feedback, k.eps);
     let g = s.grad.length();
-    let (normal, distance, curvature) = if g > 0.0 {
+    // The area mode counts a plateau of F at the iso level as off the surface.
+    let (normal, distance, curvature) = if g > 0.0 && g >= k.min_gradient {
         let n = -s.grad / g;
         let t = tangent_frame(n).0 * k.splat_radius;
         (n, c.abs() / g, curvature_scalar(s.grad, s.hess, t))
+    } else if g > 0.0 {
+        (-s.grad / g, f64::INFINITY, 0.0)
     } else {
         (DVec3::ZERO, f64::INFINITY, 0.0)
     };

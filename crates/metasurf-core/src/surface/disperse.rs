@@ -78,6 +78,11 @@ impl SurfaceParticles {
                 };
                 let angle = uniform(seed ^ stream::ANGLE, i as u32, step);
                 if !this.on_surface(i, k) {
+                    // In the area mode a particle at ∇F ≈ 0 (a plateau of F, an infinite
+                    // distance) is not rescued: the fate pass removes it.
+                    if p.count_mode == CountMode::Area && this.distance[i].is_infinite() {
+                        return (Move::Stay, timer);
+                    }
                     // Rescue, first locally: Newton steps from where the particle is.
                     let (x, ok) = project(field, k, this.pos[i]);
                     if ok {

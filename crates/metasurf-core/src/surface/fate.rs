@@ -4,21 +4,24 @@
 //! particle near. Mirrored on the GPU by `metasurf_gpu::surface::fate`
 //! (`shaders/surface/fate.wgsl`), in the same three stages:
 //!
+//! The pass runs at the end of each scene step, over the atoms at the particles' new time.
+//!
 //! 1. *flags*, per particle i, from σ of the last repulsion pass against the even sampling's
 //!    σ_e ([`super::SurfaceParams::even_sigma`]), with r = σ_i / σ_e and one uniform u per
 //!    (particle, step):
-//!    - it dies if it is *trapped*: off the surface after the last step's rescue (not finite, or
-//!      farther than the rescue distance and not moved back), e.g. inside the fluid or on a piece
-//!      that vanished, or where F is a plateau at the iso level (|∇F| <
-//!      [`FATE_MIN_GRADIENT`] iso / h_a: a piece about to vanish);
+//!    - it dies if it is *trapped*: off the surface at the end of the step (not finite, farther
+//!      than [`FATE_OFF_SURFACE`] h_a by |C| / |∇F|, or where F is a plateau at the iso level,
+//!      |∇F| < [`super::FATE_MIN_GRADIENT`] iso / h_a), e.g. inside the fluid, on a piece that
+//!      vanished or is about to;
 //!    - it dies if it is *redundant*: r > [`FATE_DIE_ABOVE`] and u < [`FATE_RATE`] Δt (r − that);
 //!    - it *splits* where the sampling is thin: on the surface, r < [`FATE_SPLIT_BELOW`] and
 //!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
 //!      F = iso (no child where the projection fails).
-//! 2. *seeds*, per atom a: a probe half an h_a from the atom in a random direction (fresh each
-//!    step), projected onto F = iso, is kept if it converged within h_a of the atom and no
-//!    particle is within h_p of it. Of the kept probes in one cell of side h_p (hashed into a
+//! 2. *seeds*, per atom a: a probe half an h_a from the atom in a random direction (fresh each step), projected onto
+//!    F = iso, is kept if the surface is in reach (|C| / |∇F| ≤ h_a at the start, so atoms deep
+//!    inside cost one field evaluation), it converged within h_a of the atom and no particle is
+//!    within h_p of it. Of the kept probes in one cell of side h_p (hashed into a
 //!    table of a power of two ≥ the atom count), the one of the highest atom index seeds a
 //!    particle. So a piece that split off without particles gets some in the next step, and
 //!    fission fills it in.
@@ -32,7 +35,7 @@
 
 use super::disperse::project;
 use super::{
-    StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_MIN_GRADIENT, FATE_RATE, FATE_SPLIT_BELOW,
+    StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_RATE, FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -87,11 +90,14 @@ pub fn particle_fate(
     dt: f64,
 ) -> Fate {
     let x = p.pos[i];
-    if !x.is_finite() || (!(p.distance[i] <= k.rescue_distance) && !p.moved[i]) {
+    if !x.is_finite() {
         return Fate::DieTrapped;
     }
-    let (_, g) = field.value_grad(x);
-    if !(g.length() * k.h_a >= FATE_MIN_GRADIENT * k.iso) {
+    let (f, g) = field.value_grad(x);
+    let g = g.length();
+    if !(g >= k.min_gradient.max(f64::MIN_POSITIVE)
+        && (f - k.iso).abs() <= FATE_OFF_SURFACE * k.h_a * g)
+    {
         return Fate::DieTrapped;
     }
     let r = p.sigma[i] / sigma_even;
@@ -137,7 +143,12 @@ pub fn probe(
         uniform(seed ^ stream::PROBE_U, a as u32, step),
         uniform(seed ^ stream::PROBE_V, a as u32, step),
     );
-    let (x, ok) = project(field, k, atom + dir * (0.5 * k.h_a));
+    let x0 = atom + dir * (0.5 * k.h_a);
+    let (f, g) = field.value_grad(x0);
+    if !((f - k.iso).abs() <= k.h_a * g.length()) {
+        return None;
+    }
+    let (x, ok) = project(field, k, x0);
     (ok && x.is_finite() && (x - atom).length() <= k.h_a).then_some(x)
 }
 

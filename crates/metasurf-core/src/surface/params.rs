@@ -136,11 +136,18 @@ pub const FILL_MAX_FRACTION: f64 = 0.02;
 pub const FATE_SPLIT_BELOW: f64 = 1.0;
 pub const FATE_DIE_ABOVE: f64 = 1.25;
 
-/// The fate pass removes a particle where |∇F| < this · iso / h_a: F is a plateau at the iso
-/// level there (a piece about to vanish, too few atoms to hold a surface), where no surface point
-/// is near and the first-order distance |C| / |∇F| is ill-conditioned. On a settled surface
-/// |∇F| h_a / iso is 1.5–2.5.
-pub const FATE_MIN_GRADIENT: f64 = 0.25;
+/// In the area count mode a particle where |∇F| < this · iso / h_a counts as off the surface
+/// (the constrain pass gives it an infinite distance, rescue leaves it, and the fate pass
+/// removes it): F is a plateau at the iso level there (a piece about to
+/// vanish, too few atoms to hold a surface), where no surface point is near and the first-order
+/// distance |C| / |∇F| is ill-conditioned. On a settled surface |∇F| h_a / iso is 1.5–2.5.
+pub const FATE_MIN_GRADIENT: f64 = 0.5;
+
+/// The fate pass removes a particle farther than this from the surface (units of h_a, by
+/// |C| / |∇F| at the end of the step): it has lost its surface (a piece that vanished or merged),
+/// and children and seeds replace it where there is surface. Nearer ones are rescued by the next
+/// step's projection.
+pub const FATE_OFF_SURFACE: f64 = 0.25;
 
 /// The fate pass's rate in 1/s: a particle past a threshold splits or dies with probability
 /// `FATE_RATE · dt · (how far past)` per step, so a sampling at half the density grows by half
@@ -266,6 +273,9 @@ pub struct StepConstants {
     pub project_tol: f64,
     pub project_max_step: f64,
     pub project_iterations: u32,
+    /// The area count mode: |∇F| below this is a plateau at the iso level, where a particle
+    /// counts as off the surface ([`FATE_MIN_GRADIENT`] iso / h_a; 0 in the fixed mode).
+    pub min_gradient: f64,
 }
 
 impl StepConstants {
@@ -286,6 +296,10 @@ impl StepConstants {
             project_tol: PROJECT_TOL * f.h_a,
             project_max_step: PROJECT_MAX_STEP * f.h_a,
             project_iterations: PROJECT_ITERATIONS,
+            min_gradient: match p.count_mode {
+                CountMode::Fixed => 0.0,
+                CountMode::Area => FATE_MIN_GRADIENT * f.iso / f.h_a,
+            },
         }
     }
 }

@@ -22,6 +22,7 @@ use crate::error::GpuError;
 use crate::surface::{GpuOptions, GpuSurfaceParticles, NeighbourSearch};
 pub use copy::copy_bandwidth;
 use metasurf_core::atoms::AtomStructure;
+use metasurf_core::surface::CountMode;
 pub use render::{run_render, RenderRow};
 pub use report::{markdown, render_markdown};
 pub use scenes::{ball, sphere_particles};
@@ -35,6 +36,8 @@ pub struct BenchConfig {
     pub atoms: Vec<u32>,
     pub structures: Vec<AtomStructure>,
     pub searches: Vec<NeighbourSearch>,
+    /// Count modes: `area` adds the fate pass (births and deaths) before every step.
+    pub count_modes: Vec<CountMode>,
     /// Viewport sizes at which the raster search's loss is measured (once per N and M).
     pub loss_sizes: Vec<u32>,
     pub warmup: u32,
@@ -51,6 +54,7 @@ impl BenchConfig {
             atoms: vec![10_000, 100_000],
             structures: AtomStructure::GPU.to_vec(),
             searches: vec![NeighbourSearch::Grid, NeighbourSearch::Raster { size: 2048 }],
+            count_modes: vec![CountMode::Fixed],
             loss_sizes: vec![512, 1024, 2048, 4096],
             warmup: 10,
             steps: 30,
@@ -65,6 +69,7 @@ impl BenchConfig {
             atoms: vec![10_000],
             structures: AtomStructure::GPU.to_vec(),
             searches: vec![NeighbourSearch::Grid, NeighbourSearch::Raster { size: 1024 }],
+            count_modes: vec![CountMode::Fixed],
             loss_sizes: vec![512, 1024],
             warmup: 3,
             steps: 5,
@@ -90,6 +95,12 @@ pub struct BenchRow {
     pub atoms: u32,
     pub structure: String,
     pub search: String,
+    /// `fixed`, or `area` (the fate pass's stages, `fate.*`, are among the passes).
+    pub count_mode: String,
+    /// The fate pass's share of the step (sum of its stages' medians over the step's).
+    pub fate_fraction: f64,
+    /// Particles at the end of the timed steps.
+    pub final_count: u32,
     pub passes: Vec<PassStat>,
     /// Sum of the passes' medians: one whole step.
     pub step_median_ms: f64,
@@ -134,9 +145,14 @@ pub fn run(
     for &m in &cfg.atoms {
         let (atoms, field) = ball(m);
         for &n in &cfg.particles {
-            let (pos, params) = sphere_particles(&atoms, &field, n);
+            let (pos, fixed) = sphere_particles(&atoms, &field, n);
             for &structure in &cfg.structures {
-                for &search in &cfg.searches {
+                for (&search, &mode) in
+                    cfg.searches.iter().flat_map(|s| cfg.count_modes.iter().map(move |m| (s, m)))
+                {
+                    let mut params = fixed.clone();
+                    params.count_mode = mode;
+                    params.budget = n.saturating_add(n / 2) as usize;
                     let o = GpuOptions { atoms: structure, neighbours: search, timing: true };
                     let mut gpu =
                         GpuSurfaceParticles::new(ctx, &params, &field, &pos, &atoms, 1, o)?;
@@ -149,7 +165,11 @@ pub fn run(
                     // again after the CPU-bound setup (hash builds take up to 2 s).
                     let warm = Instant::now();
                     let mut k = 0;
+                    let area = mode == CountMode::Area;
                     while k < cfg.warmup || warm.elapsed().as_secs_f64() < 0.5 {
+                        if area {
+                            gpu.fate(dt)?;
+                        }
                         gpu.step(dt)?;
                         k += 1;
                     }
@@ -157,15 +177,22 @@ pub fn run(
                     let mut totals = Vec::new();
                     let mut lost = 0u64;
                     for _ in 0..cfg.steps {
-                        gpu.step(dt)?;
                         let mut sum = 0.0;
-                        for &(name, ms) in &gpu.last_times {
-                            sum += ms;
-                            match per_pass.iter_mut().find(|(p, _)| *p == name) {
-                                Some(e) => e.1.push(ms),
-                                None => per_pass.push((name, vec![ms])),
+                        let mut collect = |times: &[(&'static str, f64)]| {
+                            for &(name, ms) in times {
+                                sum += ms;
+                                match per_pass.iter_mut().find(|(p, _)| *p == name) {
+                                    Some(e) => e.1.push(ms),
+                                    None => per_pass.push((name, vec![ms])),
+                                }
                             }
+                        };
+                        if area {
+                            gpu.fate(dt)?;
+                            collect(&gpu.last_times);
                         }
+                        gpu.step(dt)?;
+                        collect(&gpu.last_times);
                         totals.push(sum);
                         lost += gpu.counters()?.0.lost as u64;
                     }
@@ -192,12 +219,21 @@ pub fn run(
                         .collect();
                     let (step_median_ms, step_p95_ms) = median_p95(totals);
                     let hashed = structure != AtomStructure::Grid;
+                    let step_sum: f64 = passes.iter().map(|p| p.median_ms).sum();
+                    let fate_sum: f64 = passes
+                        .iter()
+                        .filter(|p| p.pass.starts_with("fate."))
+                        .map(|p| p.median_ms)
+                        .sum();
                     let row = BenchRow {
                         particles: n,
                         atoms: atoms.len() as u32,
                         structure: structure.name().into(),
                         search: search.name(),
-                        step_median_ms: passes.iter().map(|p| p.median_ms).sum(),
+                        count_mode: format!("{mode:?}").to_lowercase(),
+                        fate_fraction: if step_sum > 0.0 { fate_sum / step_sum } else { 0.0 },
+                        final_count: gpu.count()?,
+                        step_median_ms: step_sum,
                         step_p95_ms: step_p95_ms.max(step_median_ms),
                         passes,
                         cpu_build_ms: if hashed {
@@ -210,8 +246,13 @@ pub fn run(
                             .then(|| lost as f64 / (cfg.steps.max(1) as f64 * n as f64)),
                     };
                     progress(&format!(
-                        "N {n:>8} M {:>7} {:<17} {:<12} step {:8.3} ms (upload {upload_ms:.1} ms)",
-                        row.atoms, row.structure, row.search, row.step_median_ms
+                        "N {n:>8} M {:>7} {:<17} {:<12} {:<6} step {:8.3} ms, fate {:.1} % (upload {upload_ms:.1} ms)",
+                        row.atoms,
+                        row.structure,
+                        row.search,
+                        row.count_mode,
+                        row.step_median_ms,
+                        100.0 * row.fate_fraction
                     ));
                     rows.push(row);
                 }
@@ -221,7 +262,7 @@ pub fn run(
                     neighbours: NeighbourSearch::Raster { size },
                     ..Default::default()
                 };
-                let mut gpu = GpuSurfaceParticles::new(ctx, &params, &field, &pos, &atoms, 1, o)?;
+                let mut gpu = GpuSurfaceParticles::new(ctx, &fixed, &field, &pos, &atoms, 1, o)?;
                 let mut lost = 0u64;
                 let k = 3;
                 for s in 0..cfg.warmup + k {

@@ -13,15 +13,17 @@ pub fn markdown(r: &BenchReport) -> String {
         r.copy_gb_per_s,
         if r.timestamps { "" } else { "; NO TIMESTAMP QUERIES: pass times unavailable" }
     );
-    s.push_str("| N | M | atoms | search | step median ms | step p95 ms | CPU hash build ms | upload MB | lost % |\n|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| N | M | atoms | search | count | step median ms | fate share | step p95 ms | CPU hash build ms | upload MB | lost % |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for row in &r.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.3} | {:.3} | {} | {:.1} | {} |\n",
+            "| {} | {} | {} | {} | {} | {:.3} | {:.1} % | {:.3} | {} | {:.1} | {} |\n",
             row.particles,
             row.atoms,
             row.structure,
             row.search,
+            row.count_mode,
             row.step_median_ms,
+            100.0 * row.fate_fraction,
             row.step_p95_ms,
             row.cpu_build_ms.map_or("–".into(), |v| format!("{v:.1}")),
             row.upload_bytes as f64 * 1e-6,

@@ -626,5 +626,7 @@ pub fn sim_params(
         },
         proj_iterations: k.project_iterations,
         count_mode: u32::from(p.count_mode == CountMode::Area),
+        min_gradient: k.min_gradient as f32,
+        _pad: [0; 3],
     }
 }

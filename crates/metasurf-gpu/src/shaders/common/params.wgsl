@@ -26,6 +26,10 @@ struct SimParams {
     raster_size: u32,
     proj_iterations: u32, // Newton iterations of the projections
     count_mode: u32,     // 0 fixed, 1 area (the fate pass replaces rescue's second resort)
+    min_gradient: f32,   // area mode: |∇F| below this is a plateau, off the surface (else 0)
+    _p0: u32,
+    _p1: u32,
+    _p2: u32,
 }
 
 // Dense grid: cell c of point x is floor((x − origin) · inv_cell), dims cells per axis.

@@ -22,9 +22,9 @@ struct FateParams {
     rate_dt: f32,     // FATE_RATE · Δt
     split_below: f32, // FATE_SPLIT_BELOW
     spacing: f32,     // a child's distance from its parent
-    min_gradient: f32, // FATE_MIN_GRADIENT
+    _p0: u32,
     die_above: f32,   // FATE_DIE_ABOVE
-    _p1: u32,
+    off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
     _p2: u32,
 }
 
@@ -96,10 +96,10 @@ fn cs_flags(th: Thread) {
     var split = 0u;
     if (i < P.n) {
         let x = pos[i].xyz;
-        let moved = target_pos[i].w != 0.0;
-        let g = field_value_grad(x).yzw;
-        if (!is_finite3(x) || (!(distance[i] <= P.rescue_dist) && !moved)
-            || !(length(g) * P.h_a >= F.min_gradient * P.iso)) {
+        let fg = field_value_grad(x);
+        let g = length(fg.yzw);
+        if (!is_finite3(x) || !(g >= max(P.min_gradient, 1e-30)
+            && abs(fg.x - P.iso) <= F.off_surface * P.h_a * g)) {
             c = 2u;
         } else {
             let r = force_sigma[i].w / F.sigma_even;
@@ -153,16 +153,18 @@ fn covered(x: vec3f) -> bool {
 fn cs_probe(th: Thread) {
     let a = thread_id(th);
     if (a >= F.m) { return; }
+    probe[a] = vec4f(0.0);
     let atom = atoms_in[a].xyz;
     let dir = unit_vector(rng_uniform(P.seed ^ STREAM_PROBE_U, a, P.step),
                           rng_uniform(P.seed ^ STREAM_PROBE_V, a, P.step));
-    let y = project(atom + dir * (0.5 * P.h_a), P.proj_max_step, P.proj_tol);
+    let x0 = atom + dir * (0.5 * P.h_a);
+    let fg = field_value_grad(x0);
+    if (!(abs(fg.x - P.iso) <= P.h_a * length(fg.yzw))) { return; }
+    let y = project(x0, P.proj_max_step, P.proj_tol);
     let d = y.xyz - atom;
     if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !covered(y.xyz)) {
         probe[a] = vec4f(y.xyz, 1.0);
         atomicMax(&table[slot_of(y.xyz)], a + 1u);
-    } else {
-        probe[a] = vec4f(0.0);
     }
 }
 
