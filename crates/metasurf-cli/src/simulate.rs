@@ -75,6 +75,10 @@ pub struct SimulateArgs {
     /// Viewport of the raster neighbour search (pixels per side).
     #[arg(long, default_value_t = 1024, help_heading = "GPU")]
     raster_size: u32,
+    /// Measure each GPU pass with timestamp queries and report the GPU time per step and per
+    /// pass (costs a wait per step; needs an adapter with timestamps).
+    #[arg(long, requires = "gpu", help_heading = "GPU")]
+    timing: bool,
 }
 
 pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
@@ -121,7 +125,7 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
             "raster" => NeighbourSearch::Raster { size: args.raster_size.clamp(16, 8192) },
             _ => NeighbourSearch::Grid,
         };
-        let options = GpuOptions { atoms: args.atoms, neighbours, timing: false };
+        let options = GpuOptions { atoms: args.atoms, neighbours, timing: args.timing };
         let (ctx, sim) = gpu_simulation(scene, options)?;
         let device = format!("{} [{} / {}]", ctx.describe(), args.atoms.name(), neighbours.name());
         run.drive(sim, &device)
@@ -163,12 +167,19 @@ impl Run<'_> {
                 device,
                 params: Params::of(&sim.scene),
                 frames: &frames,
+                gpu_ms: GpuTimes::of(&sim.stepper.pass_times(), self.steps),
             };
             serde_json::to_writer(&mut out, &report)?;
             writeln!(out)?;
         } else {
             writeln!(out, "surface particles on: {device}")?;
             print_table(&mut out, &sim.scene, sim.atoms().len(), sim.stepper.last_hash(), &frames)?;
+            if let Some(t) = GpuTimes::of(&sim.stepper.pass_times(), self.steps) {
+                writeln!(out, "GPU time per step {:.3} ms over {} steps:", t.per_step, t.steps)?;
+                for (name, ms) in &t.per_pass {
+                    writeln!(out, "  {name:<20} {ms:.4} ms")?;
+                }
+            }
         }
         out.flush().context("writing the output")?;
         Ok(())
@@ -267,6 +278,25 @@ struct Frame {
     hash_mean_bucket: Option<f64>,
 }
 
+/// GPU time per scene step (substeps, atom uploads' grid builds and the fate pass included), in
+/// total and per pass, from `--timing`.
+#[derive(Serialize)]
+struct GpuTimes {
+    steps: u64,
+    per_step: f64,
+    per_pass: Vec<(&'static str, f64)>,
+}
+
+impl GpuTimes {
+    fn of(totals: &[(&'static str, f64)], steps: u64) -> Option<Self> {
+        if totals.is_empty() || steps == 0 {
+            return None;
+        }
+        let per_pass: Vec<_> = totals.iter().map(|&(n, ms)| (n, ms / steps as f64)).collect();
+        Some(Self { steps, per_step: per_pass.iter().map(|p| p.1).sum(), per_pass })
+    }
+}
+
 #[derive(Serialize)]
 struct Report<'a> {
     scene: &'a str,
@@ -274,6 +304,8 @@ struct Report<'a> {
     device: &'a str,
     params: Params<'a>,
     frames: &'a [Frame],
+    /// With --timing: GPU ms per scene step.
+    gpu_ms: Option<GpuTimes>,
 }
 
 fn print_table(

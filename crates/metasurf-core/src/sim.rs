@@ -57,6 +57,12 @@ pub trait SurfaceStepper {
 
     /// Construction cost of the last atom hash built on the CPU (None for the other structures).
     fn last_hash(&self) -> Option<BuildStats>;
+
+    /// Per-pass device time in ms summed over all steps, where the stepper measures it (the GPU
+    /// stepper with timing on); empty otherwise.
+    fn pass_times(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
 }
 
 /// The CPU reference stepper: builds the scene's atom lookup over each step's atoms and runs

@@ -33,6 +33,8 @@ pub struct GpuStepper {
     atoms_current: bool,
     /// The CPU hash build of the last step's atoms (hash structures only).
     last_hash: Option<BuildStats>,
+    /// Per-pass GPU ms summed over all runs (timing on).
+    times: Vec<(&'static str, f64)>,
 }
 
 impl GpuStepper {
@@ -54,7 +56,14 @@ impl GpuStepper {
             options,
         )?;
         // The constructor uploaded the atoms but built no grid over them yet.
-        Ok(Self { gpu, mirror, synced: true, atoms_current: false, last_hash: None })
+        Ok(Self {
+            gpu,
+            mirror,
+            synced: true,
+            atoms_current: false,
+            last_hash: None,
+            times: Vec::new(),
+        })
     }
 
     /// Makes the GPU hold `atoms` (the simulation's current ones), grid built, uploading them only
@@ -65,8 +74,19 @@ impl GpuStepper {
         }
         self.gpu.upload_atoms(atoms)?;
         self.gpu.run(&[Pass::AtomGrid], dt)?;
+        self.add_times();
         self.atoms_current = true;
         Ok(true)
+    }
+
+    /// Adds the last run's pass times (timing on) to the totals.
+    fn add_times(&mut self) {
+        for &(name, ms) in &self.gpu.last_times {
+            match self.times.iter_mut().find(|(n, _)| *n == name) {
+                Some(e) => e.1 += ms,
+                None => self.times.push((name, ms)),
+            }
+        }
     }
 }
 
@@ -77,6 +97,7 @@ impl SurfaceStepper for GpuStepper {
         self.ensure_atoms(atoms, dt)?;
         self.last_hash = self.gpu.atoms.last_build;
         self.gpu.step_without_atoms(dt)?;
+        self.add_times();
         self.synced = false;
         Ok(())
     }
@@ -84,6 +105,7 @@ impl SurfaceStepper for GpuStepper {
     fn fate(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
         self.ensure_atoms(atoms, dt)?;
         self.gpu.fate(dt)?;
+        self.add_times();
         self.synced = false;
         Ok(())
     }
@@ -123,6 +145,10 @@ impl SurfaceStepper for GpuStepper {
 
     fn last_hash(&self) -> Option<BuildStats> {
         self.last_hash
+    }
+
+    fn pass_times(&self) -> Vec<(&'static str, f64)> {
+        self.times.clone()
     }
 }
 

@@ -19,9 +19,10 @@
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
 //!      F = iso (no child where the projection fails).
 //! 2. *seeds*, per atom a: a probe half an h_a from the atom in a random direction (fresh each step), projected onto
-//!    F = iso, is kept if the surface is in reach (|C| / |∇F| ≤ h_a at the start, so atoms deep
-//!    inside cost one field evaluation), it converged within h_a of the atom and no particle is
-//!    within h_p of it. Of the kept probes in one cell of side h_p (hashed into a
+//!    F = iso, is kept if it converged within h_a of the atom and no particle is within h_p of
+//!    it. Two tests at the start point, with δ = |C| / |∇F| there, skip the projection: δ > h_a
+//!    (the surface is out of reach: atoms deep inside cost one field evaluation), or a particle
+//!    within h_p − 2δ (the surface point about δ away is surely covered). Of the kept probes in one cell of side h_p (hashed into a
 //!    table of a power of two ≥ the atom count), the one of the highest atom index seeds a
 //!    particle. So a piece that split off without particles gets some in the next step, and
 //!    fission fills it in.
@@ -130,10 +131,12 @@ pub fn split_direction(p: &SurfaceParticles, i: usize) -> DVec3 {
     t1 * a.cos() + t2 * a.sin()
 }
 
-/// The probe of atom `a` (stage 2): the projected point if it converged within h_a of the atom.
+/// The probe of atom `a` (stage 2): the projected point if it converged within h_a of the atom
+/// and no particle of `grid` is within h_p of it.
 pub fn probe(
     field: &Field,
     k: &StepConstants,
+    grid: &PointGrid,
     atom: DVec3,
     seed: u32,
     a: usize,
@@ -145,11 +148,21 @@ pub fn probe(
     );
     let x0 = atom + dir * (0.5 * k.h_a);
     let (f, g) = field.value_grad(x0);
-    if !((f - k.iso).abs() <= k.h_a * g.length()) {
+    let delta = (f - k.iso).abs() / g.length();
+    // Out of reach, or surely covered: a particle within h_p − 2δ of the start is within h_p
+    // of the surface point about δ away.
+    if !(delta <= k.h_a) || (2.0 * delta < k.h_p && covered(grid, x0, k.h_p - 2.0 * delta)) {
         return None;
     }
     let (x, ok) = project(field, k, x0);
-    (ok && x.is_finite() && (x - atom).length() <= k.h_a).then_some(x)
+    (ok && x.is_finite() && (x - atom).length() <= k.h_a && !covered(grid, x, k.h_p)).then_some(x)
+}
+
+/// Whether a particle of `grid` is within `r` of `x`.
+fn covered(grid: &PointGrid, x: DVec3, r: f64) -> bool {
+    let mut any = false;
+    grid.for_each_within(x, r, |_, _, _| any = true);
+    any
 }
 
 /// The slot of the probe table (of `len`, a power of two) for the cell of side `cell` holding
@@ -188,12 +201,7 @@ impl SurfaceParticles {
         let (seed, step) = (self.seed, self.step_index);
         let probes: Vec<Option<DVec3>> = (0..atoms.len())
             .into_par_iter()
-            .map(|a| {
-                let x = probe(field, k, atoms.pos[a], seed, a, step)?;
-                let mut covered = false;
-                grid.for_each_within(x, k.h_p, |_, _, _| covered = true);
-                (!covered).then_some(x)
-            })
+            .map(|a| probe(field, k, &grid, atoms.pos[a], seed, a, step))
             .collect();
         let len = probe_table_len(atoms.len());
         let mut table = vec![0u32; len];

@@ -128,9 +128,8 @@ fn slot_of(x: vec3f) -> u32 {
     return pcg_hash(c.x ^ pcg_hash(c.y ^ pcg_hash(c.z))) & (F.table_len - 1u);
 }
 
-fn covered(x: vec3f) -> bool {
+fn covered(x: vec3f, h: f32) -> bool {
     let g = pinfo;
-    let h = P.h_p;
     let lo = clamp_cell(g, cell_of(g, x - vec3f(h)));
     let hi = clamp_cell(g, cell_of(g, x + vec3f(h)));
     for (var cz = lo.z; cz <= hi.z; cz++) {
@@ -159,10 +158,15 @@ fn cs_probe(th: Thread) {
                           rng_uniform(P.seed ^ STREAM_PROBE_V, a, P.step));
     let x0 = atom + dir * (0.5 * P.h_a);
     let fg = field_value_grad(x0);
-    if (!(abs(fg.x - P.iso) <= P.h_a * length(fg.yzw))) { return; }
+    let delta = abs(fg.x - P.iso) / length(fg.yzw);
+    // Out of reach, or surely covered (a particle within h_p − 2δ of the start is within h_p of
+    // the surface point about δ away).
+    if (!(delta <= P.h_a) || (2.0 * delta < P.h_p && covered(x0, P.h_p - 2.0 * delta))) {
+        return;
+    }
     let y = project(x0, P.proj_max_step, P.proj_tol);
     let d = y.xyz - atom;
-    if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !covered(y.xyz)) {
+    if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !covered(y.xyz, P.h_p)) {
         probe[a] = vec4f(y.xyz, 1.0);
         atomicMax(&table[slot_of(y.xyz)], a + 1u);
     }
