@@ -11,6 +11,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use metasurf_core::scene::{Scene, DEFAULT_SCENE};
 use metasurf_core::sim::Simulation;
+use metasurf_core::source::AtomSource;
 use metasurf_core::surface::CountMode;
 use metasurf_gpu::render::{Camera, Renderer, SplatBackend};
 use metasurf_gpu::sim::GpuSimulation;
@@ -127,8 +128,15 @@ pub fn gpu_simulation(scene: Scene, options: GpuOptions) -> Result<(GpuContext, 
     Ok((ctx, sim))
 }
 
-/// The scene file's `[camera]`, else a view framing the atoms' bounds (render, compare).
-pub fn scene_camera<S>(sim: &Simulation<S>) -> Camera {
+/// The scene file's `[camera]`; for particle files a view that fits the fluid of the whole
+/// sequence (the central 98 % of the atoms along each axis over every frame) to a `size` image,
+/// the same for every frame; else a view framing the current atoms' bounds (render, compare).
+pub fn scene_camera<S>(sim: &Simulation<S>, size: (u32, u32)) -> Camera {
+    if let (None, AtomSource::Frames(f)) = (&sim.scene.camera, &sim.source) {
+        if let Some((lo, hi)) = f.bounds(0.01) {
+            return Camera::fitting(lo, hi, size.0, size.1);
+        }
+    }
     match &sim.scene.camera {
         Some(c) => Camera {
             eye: glam::DVec3::from_array(c.eye),

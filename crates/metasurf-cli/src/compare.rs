@@ -73,8 +73,8 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     }
     bar.finish_and_clear();
     sim.prepare_render()?;
-    let cam = scene_camera(&sim);
     let (w, h) = args.size;
+    let cam = scene_camera(&sim, (w, h));
     let mut r = Renderer::new(&ctx, &sim.stepper.gpu, w, h)?;
     args.look.apply(&mut r, &sim.scene);
     let gpu_ms = |r: &Renderer| {

@@ -108,7 +108,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         }
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
             sim.prepare_render()?;
-            let mut cam = scene_camera(&sim);
+            let mut cam = scene_camera(&sim, (w, h));
             if let Some(e) = &args.eye {
                 cam.eye = glam::DVec3::new(e[0], e[1], e[2]);
             }

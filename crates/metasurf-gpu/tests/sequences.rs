@@ -101,3 +101,44 @@ fn the_count_follows_the_area_and_a_new_piece_is_covered_within_a_tenth_of_a_sec
     assert!((1.8..=2.2).contains(&ratio), "count {} → {}", before.count, later.count);
     assert!(later.adherence_rms < 0.01 && later.off_surface == 0, "{later:?}");
 }
+
+/// The view `--input` renders use (metasurf-cli args.rs: scene_camera) shows the fluid large: on
+/// both sequences, at the start, the middle and the end, the central 98 % of the atoms span at
+/// least 30 % of a 1920×1080 image's height, and at least 98 % of them are inside the image.
+#[test]
+fn the_input_camera_shows_the_fluid_large() {
+    use metasurf_core::source::frames::FrameSequence;
+    use metasurf_gpu::render::Camera;
+    for (dir, frames) in
+        [("splishsplash-dambreak-r0.02-25fps/bgeo", 26), ("splishsplash-drop-r0.025/bgeo", 31)]
+    {
+        let d = data().join(dir);
+        let paths: Vec<PathBuf> =
+            (1..=frames).map(|k| d.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
+        let seq = FrameSequence::read(&paths, 25.0).unwrap_or_else(|e| panic!("{e}"));
+        let (lo, hi) = seq.bounds(0.01).expect("atoms");
+        let cam = Camera::fitting(lo, hi, 1920, 1080);
+        for k in [0, frames / 2, frames - 1] {
+            let mut ys: Vec<f64> = Vec::new();
+            let mut inside = 0;
+            let atoms = &seq.frames[k].pos;
+            for p in atoms {
+                if let Some((x, y)) = cam.project(*p, 1920.0 / 1080.0) {
+                    ys.push(y);
+                    inside += usize::from(x.abs() <= 1.0 && y.abs() <= 1.0);
+                }
+            }
+            ys.sort_by(f64::total_cmp);
+            let at = |q: f64| ys[((ys.len() - 1) as f64 * q).round() as usize];
+            let height = 0.5 * (at(0.99) - at(0.01));
+            let frac = inside as f64 / atoms.len() as f64;
+            eprintln!(
+                "{dir} frame {k}: fluid spans {:.0} % of the height, {:.1} % inside",
+                100.0 * height,
+                100.0 * frac
+            );
+            assert!(height >= 0.3, "{dir} frame {k}: the fluid spans {height} of the height");
+            assert!(frac >= 0.98, "{dir} frame {k}: {frac} of the atoms inside the image");
+        }
+    }
+}

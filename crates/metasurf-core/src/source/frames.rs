@@ -81,6 +81,34 @@ impl FrameSequence {
         s
     }
 
+    /// The box holding the central `1 − 2q` of the atoms along each axis over every frame (every
+    /// 16th frame and up to 20,000 atoms of each, for speed): a framing that stray splash atoms
+    /// do not stretch. None for a sequence without atoms.
+    pub fn bounds(&self, q: f64) -> Option<(glam::DVec3, glam::DVec3)> {
+        let mut axes: [Vec<f64>; 3] = Default::default();
+        let step = (self.frames.len() / 16).max(1);
+        for f in self.frames.iter().step_by(step).chain(self.frames.last()) {
+            for p in f.pos.iter().step_by((f.len() / 20_000).max(1)).filter(|p| p.is_finite()) {
+                for (a, v) in axes.iter_mut().zip([p.x, p.y, p.z]) {
+                    a.push(v);
+                }
+            }
+        }
+        let mut out = [(0.0, 0.0); 3];
+        for (o, a) in out.iter_mut().zip(axes.iter_mut()) {
+            if a.is_empty() {
+                return None;
+            }
+            a.sort_by(f64::total_cmp);
+            let at = |x: f64| a[((a.len() - 1) as f64 * x).round() as usize];
+            *o = (at(q), at(1.0 - q));
+        }
+        Some((
+            glam::DVec3::new(out[0].0, out[1].0, out[2].0),
+            glam::DVec3::new(out[0].1, out[1].1, out[2].1),
+        ))
+    }
+
     /// Simulated length of the sequence.
     pub fn duration(&self) -> f64 {
         (self.frames.len() - 1) as f64 * self.frame_dt
