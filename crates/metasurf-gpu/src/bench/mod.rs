@@ -224,7 +224,7 @@ pub fn run(
                         .iter()
                         .filter(|p| p.pass.starts_with("fate."))
                         .map(|p| p.median_ms)
-                        .sum();
+                        .fold(0.0, |a, b| a + b);
                     let row = BenchRow {
                         particles: n,
                         atoms: atoms.len() as u32,
