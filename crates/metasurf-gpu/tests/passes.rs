@@ -625,7 +625,8 @@ fn marching_cubes_matches_the_cpu_reference() {
 /// The fate pass (surface/fate.rs) against metasurf_core::surface::fate on random inputs: σ
 /// from sparse to dense, particles off the surface (trapped) and not finite, and particles on
 /// only part of the surface so that probes seed the rest. Survivors and children must match
-/// exactly in order and decision (positions of children within 1e-3 h_a). Seeds come from
+/// exactly in decision (survivors copied exactly, as sorted sets, since the GPU stores them in cell
+/// order; children within 1e-3 h_a). Seeds come from
 /// projections of probes in f32 against f64, and a probe within a few ulps of a probe-table cell
 /// face or of the coverage radius may be decided the other way: each GPU seed must lie within
 /// 1e-3 h_a of a CPU seed, and the counts may differ by at most 1 % (and 2). A second run with
@@ -703,18 +704,27 @@ fn fate_matches_the_cpu_reference() {
         );
         assert!(want.split > 50 && want.died_trapped >= n / 50);
         assert!(want.died_dense > 50 || capacity == n);
-        // Survivors and children: the same particles in the same order.
-        let born = n - want.died_dense - want.died_trapped + want.split;
-        let born = born.min(capacity);
-        for i in 0..born {
-            let e = (out.pos[i] - cpu.pos[i]).length();
-            assert!(e <= 1e-3 * h_a, "particle {i}: gpu {} cpu {}", out.pos[i], cpu.pos[i]);
-            // A survivor's timer is copied; a child's is drawn in f32 against f64.
-            let survivors = n - want.died_dense - want.died_trapped;
-            let tol = if i < survivors { 0.0 } else { 1e-6 * p.dispersion_interval };
-            assert!((out.timer[i] - cpu.timer[i]).abs() <= tol, "timer {i}");
-            assert_eq!(out.sigma[i] as f32, cpu.sigma[i] as f32, "sigma {i}");
-            assert_eq!(out.d_rep[i].as_vec3(), cpu.d_rep[i].as_vec3(), "d_rep {i}");
+        // Survivors: the same particles, copied exactly (the GPU stores them in the particle
+        // grid's cell order, the CPU in index order, so they are compared as sorted sets).
+        let survivors = n - want.died_dense - want.died_trapped;
+        let key = |s: &SurfaceParticles, i: usize| {
+            let p = s.pos[i].as_vec3();
+            ([p.x, p.y, p.z], s.timer[i] as f32, s.sigma[i] as f32, s.d_rep[i].as_vec3())
+        };
+        let sorted = |s: &SurfaceParticles| {
+            let mut v: Vec<_> = (0..survivors).map(|i| key(s, i)).collect();
+            v.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+            v
+        };
+        assert_eq!(sorted(&out), sorted(&cpu), "survivors");
+        // Children (all of them when there is room): each GPU child within 1e-3 h_a of a CPU one.
+        let born = (survivors + want.split).min(capacity);
+        if want.dropped == 0 {
+            for x in &out.pos[survivors..born] {
+                let near =
+                    cpu.pos[survivors..born].iter().any(|y| (*x - *y).length() <= 1e-3 * h_a);
+                assert!(near, "GPU child {x} has no CPU child near");
+            }
         }
         // Seeds: near-equal sets.
         let slack = (want.seeded / 100).max(2);

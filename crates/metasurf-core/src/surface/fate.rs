@@ -17,7 +17,8 @@
 //!    - it *splits* where the sampling is thin: on the surface, r < [`FATE_SPLIT_BELOW`] and
 //!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
-//!      F = iso (no child where the projection fails).
+//!      F = iso by at most [`FATE_CHILD_ITERATIONS`] Newton steps (no child where that does not
+//!      converge).
 //! 2. *seeds*, per atom a: a probe half an h_a from the atom in a random direction (fresh each step), projected onto
 //!    F = iso, is kept if it converged within h_a of the atom and no particle is within h_p of
 //!    it. Two tests at the start point, with δ = |C| / |∇F| there, skip the projection: δ > h_a
@@ -36,7 +37,8 @@
 
 use super::disperse::project;
 use super::{
-    StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_RATE, FATE_SPLIT_BELOW,
+    StepConstants, SurfaceParticles, FATE_CHILD_ITERATIONS, FATE_DIE_ABOVE, FATE_OFF_SURFACE,
+    FATE_RATE, FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -108,7 +110,9 @@ pub fn particle_fate(
         return Fate::DieDense;
     }
     if p.on_surface(i, k) && r < FATE_SPLIT_BELOW && u < rate * (FATE_SPLIT_BELOW - r) {
-        let (c, ok) = project(field, k, x + split_direction(p, i) * p.params.spacing);
+        let start = x + split_direction(p, i) * p.params.spacing;
+        let (c, ok) =
+            field.project(start, k.project_max_step, k.project_tol, FATE_CHILD_ITERATIONS as usize);
         if ok && c.is_finite() {
             return Fate::Split(c);
         }

@@ -3,9 +3,11 @@
 // probes seed particles on surface that has none near. Entry points, in order (surface/fate.rs):
 // cs_flags (per particle), cs_probe and cs_seed (per atom), the prefix sum of `offsets`
 // (grid/scan.wgsl), cs_scatter (per particle), cs_scatter_seeds (per atom), cs_finish (one thread).
-// `offsets` holds one flag per slot, survivors [0, cap), children [cap, 2 cap), seeds
-// [2 cap, 2 cap + atoms), then a zero; after the scan each flag's exclusive sum is the new index
-// and the last entry the total. The particle grid must be built over the current positions.
+// `offsets` holds one flag per slot, survivors [0, cap), children [cap, 2 cap) (both by position in
+// the particle grid's cell order), seeds [2 cap, 2 cap + atoms), then a zero; after the scan each
+// flag's exclusive sum is the new index and the last entry the total. The particle grid must be
+// built over the current positions. Unlike the CPU twin, which keeps the particles' index order,
+// the survivors (and children) come out in cell order, for memory locality in the later passes.
 #import params
 #import grid
 #import rng
@@ -22,7 +24,7 @@ struct FateParams {
     rate_dt: f32,     // FATE_RATE · Δt
     split_below: f32, // FATE_SPLIT_BELOW
     spacing: f32,     // a child's distance from its parent
-    _p0: u32,
+    child_iterations: u32, // FATE_CHILD_ITERATIONS
     die_above: f32,   // FATE_DIE_ABOVE
     off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
     _p2: u32,
@@ -61,6 +63,10 @@ struct FateParams {
 @group(0) @binding(27) var<storage, read_write> fstats: array<atomic<u32>, 8>;
 // [0]: the particle count after the pass.
 @group(0) @binding(28) var<storage, read_write> count: array<u32>;
+// The particle grid's cell order (a permutation of 0..n): the order in which cs_flags and
+// cs_scatter take particles, so neighbouring threads read neighbouring atoms and the survivors
+// are stored in cell order, near their neighbours in memory.
+@group(0) @binding(29) var<storage, read> order: array<u32>;
 
 const STREAM_FATE: u32 = 5u;
 const STREAM_SPLIT_ANGLE: u32 = 6u;
@@ -89,12 +95,13 @@ fn split_direction(i: u32) -> vec3f {
 
 @compute @workgroup_size(256)
 fn cs_flags(th: Thread) {
-    let i = thread_id(th);
-    if (i >= F.cap) { return; }
+    let k = thread_id(th);
+    if (k >= F.cap) { return; }
     var c = 0u;
     var keep = 0u;
     var split = 0u;
-    if (i < P.n) {
+    if (k < P.n) {
+        let i = order[k];
         let x = pos[i].xyz;
         let fg = field_value_grad(x);
         let g = length(fg.yzw);
@@ -108,7 +115,8 @@ fn cs_flags(th: Thread) {
                 c = 1u;
             } else if (distance[i] <= P.rescue_dist && r < F.split_below
                 && u < F.rate_dt * (F.split_below - r)) {
-                let y = project(x + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol);
+                let y = project_n(x + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol,
+                                  F.child_iterations);
                 if (y.w > 0.0 && is_finite3(y.xyz)) {
                     c = 3u;
                     child[i] = vec4f(y.xyz, 1.0);
@@ -117,10 +125,11 @@ fn cs_flags(th: Thread) {
         }
         keep = select(1u, 0u, c == 1u || c == 2u);
         split = select(0u, 1u, c == 3u);
+        code[i] = c;
     }
-    code[i] = c;
-    offsets[i] = keep;
-    offsets[F.cap + i] = split;
+    // Flags by position in the cell order.
+    offsets[k] = keep;
+    offsets[F.cap + k] = split;
 }
 
 fn slot_of(x: vec3f) -> u32 {
@@ -212,16 +221,17 @@ fn put_new(o: u32, x: vec3f, nrm: vec4f, sigma: f32, t: f32) {
 
 @compute @workgroup_size(256)
 fn cs_scatter(th: Thread) {
-    let i = thread_id(th);
-    if (i >= P.n) { return; }
+    let k = thread_id(th);
+    if (k >= P.n) { return; }
+    let i = order[k];
     let c = code[i];
     if (c == 1u || c == 2u) {
         atomicAdd(&fstats[1u + c], 1u);
         return;
     }
-    put(offsets[i], i);
+    put(offsets[k], i);
     if (c == 3u) {
-        let o = offsets[F.cap + i];
+        let o = offsets[F.cap + k];
         if (o < F.cap) {
             let t = P.disp_interval * rng_uniform(P.seed ^ STREAM_BIRTH_TIMER, i, P.step);
             put_new(o, child[i].xyz, normal[i], force_sigma[i].w, t);
