@@ -133,7 +133,7 @@ pub fn gpu_simulation(scene: Scene, options: GpuOptions) -> Result<(GpuContext, 
 /// the same for every frame; else a view framing the current atoms' bounds (render, compare).
 pub fn scene_camera<S>(sim: &Simulation<S>, size: (u32, u32)) -> Camera {
     if let (None, AtomSource::Frames(f)) = (&sim.scene.camera, &sim.source) {
-        if let Some((lo, hi)) = f.bounds(0.01) {
+        if let Some((lo, hi)) = f.view_bounds() {
             return Camera::fitting(lo, hi, size.0, size.1);
         }
     }

@@ -79,7 +79,7 @@ pub struct FateParams {
     pub rate_dt: f32,
     pub split_below: f32,
     pub spacing: f32,
-    pub child_iterations: u32,
+    pub _pad0: u32,
     pub die_above: f32,
     pub off_surface: f32,
     pub _pad: u32,

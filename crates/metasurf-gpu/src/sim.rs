@@ -111,9 +111,7 @@ impl SurfaceStepper for GpuStepper {
     }
 
     fn fate_totals(&mut self) -> Result<FateStats, GpuError> {
-        let mut t = self.gpu.fate_totals()?;
-        t.count = self.gpu.count()? as usize;
-        Ok(t)
+        self.gpu.fate_totals()
     }
 
     fn atoms_changed(&mut self) {

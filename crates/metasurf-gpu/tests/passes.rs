@@ -14,7 +14,7 @@ use metasurf_core::atoms::{AtomIndex, AtomStructure, Atoms};
 use metasurf_core::field::{Field, FieldParams};
 use metasurf_core::rng::Rng;
 use metasurf_core::surface::{self, StepConstants, SurfaceParams, SurfaceParticles};
-use metasurf_gpu::device::{read_buffer, storage_init, vec4s};
+use metasurf_gpu::device::{dvec3s, read_buffer, storage_init, vec4s};
 use metasurf_gpu::gpu_data::GridInfo;
 use metasurf_gpu::grid::GridBuild;
 use metasurf_gpu::{GpuContext, GpuOptions, GpuSurfaceParticles, NeighbourSearch, Pass};
@@ -490,10 +490,27 @@ fn disperse_and_integrate_match_the_cpu_reference() {
             assert_eq!(out.d_rep[i], DVec3::ZERO);
         }
     }
-    // A moved particle's velocity is Eq. 2's at its new point (f32 field sums against f64).
+    // A moved particle's velocity is Eq. 2's at its new point: evaluated on the CPU at the point
+    // the GPU moved it to (the two projections agree only within 1e-3 h_a, and Eq. 2's feedback
+    // turns that into a velocity difference), f32 field sums against f64.
+    let targets = dvec3s(&read_buffer(&ctx.device, &ctx.queue, &gpu.target, n, "targets").unwrap());
     let moved: Vec<usize> = (0..n).filter(|&i| cpu.moved[i]).collect();
-    let pick = |v: &[DVec3]| moved.iter().map(|&i| v[i]).collect::<Vec<_>>();
-    check_vectors("vel of moved particles", &pick(&out.vel), &pick(&cpu.vel));
+    let want: Vec<DVec3> = moved
+        .iter()
+        .map(|&i| {
+            let s = f.sample(targets[i]);
+            surface::constrained_velocity(
+                s.grad,
+                s.fq_qdot,
+                s.f - k.iso,
+                s.d_env,
+                p.feedback,
+                k.eps,
+            )
+        })
+        .collect();
+    let got: Vec<DVec3> = moved.iter().map(|&i| out.vel[i]).collect();
+    check_vectors("vel of moved particles", &got, &want);
     eprintln!("disperse: {stats:?}, positions within 1e-3 h_a");
 }
 
@@ -628,8 +645,9 @@ fn marching_cubes_matches_the_cpu_reference() {
 /// exactly in decision (survivors copied exactly, as sorted sets, since the GPU stores them in cell
 /// order; children within 1e-3 h_a). Seeds come from
 /// projections of probes in f32 against f64, and a probe within a few ulps of a probe-table cell
-/// face or of the coverage radius may be decided the other way: each GPU seed must lie within
-/// 1e-3 h_a of a CPU seed, and the counts may differ by at most 1 % (and 2). A second run with
+/// face or of the coverage radius may be decided the other way: a seed of one side with no seed
+/// of the other within 1e-3 h_a must be such a boundary case (or share its probe-table slot with
+/// one), and there may be at most 1 % (and 2) of them. A second run with
 /// sparser particles and no room for more checks that what does not fit is dropped in order.
 #[test]
 fn fate_matches_the_cpu_reference() {
@@ -680,6 +698,7 @@ fn fate_matches_the_cpu_reference() {
     st.step_index = rng.below(1000) as u32;
     let dt = 0.01;
     let mut capacity = 3 * n;
+    let mut flips = 0;
     for _ in 0..2 {
         let mut q = p.clone();
         q.budget = capacity;
@@ -726,21 +745,55 @@ fn fate_matches_the_cpu_reference() {
                 assert!(near, "GPU child {x} has no CPU child near");
             }
         }
-        // Seeds: near-equal sets.
+        // Seeds: near-equal sets. A seed of one side with none of the other near must be a
+        // boundary case: its nearest particle within 1e-4 h_p of the coverage radius h_p, or the
+        // point within 1e-4 of a probe-table cell face; or (the other side's winner of that
+        // slot then differs) share its slot with such a seed.
         let slack = (want.seeded / 100).max(2);
         assert!(got.seeded.abs_diff(want.seeded) <= slack, "seeds {got:?} {want:?}");
         if capacity > 2 * n {
             assert!(want.seeded > 20 && want.dropped == 0, "{want:?}");
-            for x in &out.pos[born..] {
-                let near = cpu.pos[born..].iter().any(|y| (*x - *y).length() <= 1e-3 * h_a);
-                assert!(near, "GPU seed {x} has no CPU seed near");
+            let before = metasurf_core::grid::PointGrid::build(&st.pos, k.h_p);
+            let boundary = |x: DVec3| {
+                let mut nearest = f64::INFINITY;
+                before.for_each_within(x, 2.0 * k.h_p, |_, _, d2| nearest = nearest.min(d2.sqrt()));
+                let c = x / k.h_p;
+                let face = (c - c.floor()).min_element().min((c.ceil() - c).min_element());
+                (nearest - k.h_p).abs() <= 1e-4 * k.h_p || face <= 1e-4
+            };
+            let unmatched = |a: &[DVec3], b: &[DVec3]| -> Vec<DVec3> {
+                a.iter()
+                    .copied()
+                    .filter(|x| !b.iter().any(|y| (*x - *y).length() <= 1e-3 * h_a))
+                    .collect()
+            };
+            let (g_only, c_only) = (
+                unmatched(&out.pos[born..], &cpu.pos[born..]),
+                unmatched(&cpu.pos[born..], &out.pos[born..]),
+            );
+            assert!(g_only.len() + c_only.len() <= slack, "unmatched seeds {g_only:?} {c_only:?}");
+            let len = surface::fate::probe_table_len(atoms.len());
+            let slot = |x: DVec3| surface::fate::probe_slot(x, k.h_p, len);
+            let flipped: Vec<DVec3> =
+                g_only.iter().chain(&c_only).copied().filter(|x| boundary(*x)).collect();
+            for x in g_only.iter().chain(&c_only) {
+                let explained = boundary(*x) || flipped.iter().any(|y| slot(*y) == slot(*x));
+                assert!(explained, "seed {x} on one side only, and not a boundary case");
+            }
+            flips = g_only.len() + c_only.len();
+            if flips == 0 {
+                assert_eq!(got.seeded, want.seeded);
             }
         } else {
-            assert_eq!((got.seeded, got.dropped), (want.seeded, want.dropped), "at capacity");
+            // The same particles probe the same surface as in the first run, so the seeds that
+            // were boundary cases there are the only drops that may differ.
+            assert_eq!((got.seeded, want.seeded), (0, 0), "at capacity");
+            assert!(got.dropped.abs_diff(want.dropped) <= flips, "at capacity {got:?} {want:?}");
             assert!(want.dropped > 0);
         }
-        assert_eq!(out.len(), cpu.len(), "count");
-        assert_eq!(gpu.count().unwrap() as usize, want.count);
+        // Everything but the seeds exactly; the seeds as above.
+        assert_eq!(out.len() - got.seeded, cpu.len() - want.seeded, "count");
+        assert_eq!(gpu.count().unwrap() as usize, out.len());
         // Next: no particle dense, room for no more than there are, so most children and
         // every seed are dropped.
         capacity = n;

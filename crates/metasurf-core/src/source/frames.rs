@@ -26,6 +26,8 @@ pub struct FrameSequence {
     pub interpolate: bool,
     /// The Hermite tangent of every atom at every frame (interpolated sequences).
     pub tangents: Vec<Vec<glam::DVec3>>,
+    /// The box framing the whole sequence, computed once (see [`Self::view_bounds`]).
+    view_bounds: Option<(glam::DVec3, glam::DVec3)>,
     pub time: f64,
     pub atoms: Atoms,
 }
@@ -75,38 +77,25 @@ impl FrameSequence {
             (true, true) => frames.iter().map(|f| f.vel.clone()).collect(),
             (true, false) => difference_tangents(&frames, frame_dt),
         };
-        let mut s =
-            Self { frames, frame_dt, interpolate, tangents, time: 0.0, atoms: Atoms::default() };
+        let view_bounds = central_bounds(&frames, 0.01);
+        let mut s = Self {
+            frames,
+            frame_dt,
+            interpolate,
+            tangents,
+            view_bounds,
+            time: 0.0,
+            atoms: Atoms::default(),
+        };
         s.set_time(0.0);
         s
     }
 
-    /// The box holding the central `1 − 2q` of the atoms along each axis over every frame (every
-    /// 16th frame and up to 20,000 atoms of each, for speed): a framing that stray splash atoms
-    /// do not stretch. None for a sequence without atoms.
-    pub fn bounds(&self, q: f64) -> Option<(glam::DVec3, glam::DVec3)> {
-        let mut axes: [Vec<f64>; 3] = Default::default();
-        let step = (self.frames.len() / 16).max(1);
-        for f in self.frames.iter().step_by(step).chain(self.frames.last()) {
-            for p in f.pos.iter().step_by((f.len() / 20_000).max(1)).filter(|p| p.is_finite()) {
-                for (a, v) in axes.iter_mut().zip([p.x, p.y, p.z]) {
-                    a.push(v);
-                }
-            }
-        }
-        let mut out = [(0.0, 0.0); 3];
-        for (o, a) in out.iter_mut().zip(axes.iter_mut()) {
-            if a.is_empty() {
-                return None;
-            }
-            a.sort_by(f64::total_cmp);
-            let at = |x: f64| a[((a.len() - 1) as f64 * x).round() as usize];
-            *o = (at(q), at(1.0 - q));
-        }
-        Some((
-            glam::DVec3::new(out[0].0, out[1].0, out[2].0),
-            glam::DVec3::new(out[0].1, out[1].1, out[2].1),
-        ))
+    /// The box holding the central 98 % of the atoms along each axis over every frame: a framing
+    /// of the whole sequence that stray splash atoms do not stretch (None without atoms).
+    /// Computed once, when the sequence is made.
+    pub fn view_bounds(&self) -> Option<(glam::DVec3, glam::DVec3)> {
+        self.view_bounds
     }
 
     /// Simulated length of the sequence.
@@ -147,6 +136,33 @@ impl FrameSequence {
             self.atoms = self.frames[k].clone();
         }
     }
+}
+
+/// The box holding the central `1 − 2q` of the atoms along each axis over the frames (every 16th
+/// frame and the last, up to 20,000 atoms of each, for speed); None without finite atoms.
+fn central_bounds(frames: &[Atoms], q: f64) -> Option<(glam::DVec3, glam::DVec3)> {
+    let mut axes: [Vec<f64>; 3] = Default::default();
+    let step = (frames.len() / 16).max(1);
+    for f in frames.iter().step_by(step).chain(frames.last()) {
+        for p in f.pos.iter().step_by((f.len() / 20_000).max(1)).filter(|p| p.is_finite()) {
+            for (a, v) in axes.iter_mut().zip([p.x, p.y, p.z]) {
+                a.push(v);
+            }
+        }
+    }
+    let mut out = [(0.0, 0.0); 3];
+    for (o, a) in out.iter_mut().zip(axes.iter_mut()) {
+        if a.is_empty() {
+            return None;
+        }
+        a.sort_by(f64::total_cmp);
+        let at = |x: f64| a[((a.len() - 1) as f64 * x).round() as usize];
+        *o = (at(q), at(1.0 - q));
+    }
+    Some((
+        glam::DVec3::new(out[0].0, out[1].0, out[2].0),
+        glam::DVec3::new(out[0].1, out[1].1, out[2].1),
+    ))
 }
 
 /// Whether the files' velocities describe the motion between the frames at this playback rate:

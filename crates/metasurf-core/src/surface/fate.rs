@@ -17,8 +17,7 @@
 //!    - it *splits* where the sampling is thin: on the surface, r < [`FATE_SPLIT_BELOW`] and
 //!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
-//!      F = iso by at most [`FATE_CHILD_ITERATIONS`] Newton steps (no child where that does not
-//!      converge).
+//!      F = iso (no child where the projection fails).
 //! 2. *seeds*, per atom a: a probe half an h_a from the atom in a random direction (fresh each step), projected onto
 //!    F = iso, is kept if it converged within h_a of the atom and no particle is within h_p of
 //!    it. Two tests at the start point, with δ = |C| / |∇F| there, skip the projection: δ > h_a
@@ -37,8 +36,7 @@
 
 use super::disperse::project;
 use super::{
-    StepConstants, SurfaceParticles, FATE_CHILD_ITERATIONS, FATE_DIE_ABOVE, FATE_OFF_SURFACE,
-    FATE_RATE, FATE_SPLIT_BELOW,
+    StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_RATE, FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -110,9 +108,7 @@ pub fn particle_fate(
         return Fate::DieDense;
     }
     if p.on_surface(i, k) && r < FATE_SPLIT_BELOW && u < rate * (FATE_SPLIT_BELOW - r) {
-        let start = x + split_direction(p, i) * p.params.spacing;
-        let (c, ok) =
-            field.project(start, k.project_max_step, k.project_tol, FATE_CHILD_ITERATIONS as usize);
+        let (c, ok) = project(field, k, x + split_direction(p, i) * p.params.spacing);
         if ok && c.is_finite() {
             return Fate::Split(c);
         }

@@ -143,13 +143,6 @@ pub const FATE_DIE_ABOVE: f64 = 1.25;
 /// distance |C| / |∇F| is ill-conditioned. On a settled surface |∇F| h_a / iso is 1.5–2.5.
 pub const FATE_MIN_GRADIENT: f64 = 0.5;
 
-/// Newton steps of a child's projection: it starts one spacing from its parent in the tangent
-/// plane, within about spacing² / (2 R) of the surface, which Newton's quadratic convergence
-/// brings within the tolerance in two or three; a child that needs more is not placed. (With the
-/// projections' usual 12, a few splitting particles held whole warps of the fate pass: 0.5 ms
-/// at 1M particles on the H100.)
-pub const FATE_CHILD_ITERATIONS: u32 = 3;
-
 /// The fate pass removes a particle farther than this from the surface (units of h_a, by
 /// |C| / |∇F| at the end of the step): it has lost its surface (a piece that vanished or merged),
 /// and children and seeds replace it where there is surface. Nearer ones are rescued by the next

@@ -18,9 +18,7 @@ use crate::gpu_data::FateParams;
 use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::fate::probe_table_len;
-use metasurf_core::surface::{
-    FATE_CHILD_ITERATIONS, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_RATE, FATE_SPLIT_BELOW,
-};
+use metasurf_core::surface::{FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_RATE, FATE_SPLIT_BELOW};
 
 const ENTRIES: [&str; 6] =
     ["cs_flags", "cs_probe", "cs_seed", "cs_scatter", "cs_scatter_seeds", "cs_finish"];
@@ -155,7 +153,7 @@ impl FatePass {
             rate_dt: (FATE_RATE * dt) as f32,
             split_below: FATE_SPLIT_BELOW as f32,
             spacing: spacing as f32,
-            child_iterations: FATE_CHILD_ITERATIONS,
+            _pad0: 0,
             die_above: FATE_DIE_ABOVE as f32,
             off_surface: FATE_OFF_SURFACE as f32,
             _pad: 0,

@@ -455,8 +455,9 @@ impl GpuSurfaceParticles {
         Ok(self.n)
     }
 
-    /// The fate pass's births and deaths over all steps.
-    pub fn fate_totals(&self) -> Result<FateStats, GpuError> {
+    /// The fate pass's births and deaths over all steps, and the live count.
+    pub fn fate_totals(&mut self) -> Result<FateStats, GpuError> {
+        let count = self.count()? as usize;
         let c: Vec<u32> = read_buffer(&self.device, &self.queue, &self.fate_stats, 5, "fate")?;
         let u = |k: usize| c[k] as usize;
         Ok(FateStats {
@@ -465,7 +466,7 @@ impl GpuSurfaceParticles {
             died_dense: u(2),
             died_trapped: u(3),
             dropped: u(4),
-            count: self.n as usize,
+            count,
         })
     }
 

@@ -100,13 +100,8 @@ fn field_value(x: vec3f) -> f32 {
 // Field::project: damped Newton steps onto C = 0 (P.proj_iterations of them at most); returns
 // (x, converged ? 1 : 0).
 fn project(x0: vec3f, max_step: f32, tol: f32) -> vec4f {
-    return project_n(x0, max_step, tol, P.proj_iterations);
-}
-
-// The same with at most `iterations` Newton steps.
-fn project_n(x0: vec3f, max_step: f32, tol: f32, iterations: u32) -> vec4f {
     var x = x0;
-    for (var it = 0u; it < iterations; it++) {
+    for (var it = 0u; it < P.proj_iterations; it++) {
         let fg = field_value_grad(x);
         let c = fg.x - P.iso;
         let g2 = dot(fg.yzw, fg.yzw);

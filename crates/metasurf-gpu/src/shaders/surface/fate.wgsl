@@ -24,7 +24,7 @@ struct FateParams {
     rate_dt: f32,     // FATE_RATE · Δt
     split_below: f32, // FATE_SPLIT_BELOW
     spacing: f32,     // a child's distance from its parent
-    child_iterations: u32, // FATE_CHILD_ITERATIONS
+    _p0: u32,
     die_above: f32,   // FATE_DIE_ABOVE
     off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
     _p2: u32,
@@ -115,8 +115,7 @@ fn cs_flags(th: Thread) {
                 c = 1u;
             } else if (distance[i] <= P.rescue_dist && r < F.split_below
                 && u < F.rate_dt * (F.split_below - r)) {
-                let y = project_n(x + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol,
-                                  F.child_iterations);
+                let y = project(x + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol);
                 if (y.w > 0.0 && is_finite3(y.xyz)) {
                     c = 3u;
                     child[i] = vec4f(y.xyz, 1.0);
