@@ -125,7 +125,11 @@ impl SurfaceStepper for CpuStepper {
         &mut self,
         edit: impl FnOnce(&mut SurfaceParticles) -> R,
     ) -> Result<R, Infallible> {
-        Ok(edit(&mut self.particles))
+        let r = edit(&mut self.particles);
+        // The edit may have moved particles: the next fate pass tests coverage against their
+        // current positions, as the GPU does after a state upload.
+        self.particles.grid_pos.clear();
+        Ok(r)
     }
 
     fn totals(&mut self) -> Result<StepTotals, Infallible> {

@@ -79,10 +79,11 @@ pub struct FateParams {
     pub rate_dt: f32,
     pub split_below: f32,
     pub spacing: f32,
-    pub _pad0: u32,
+    /// The fate pass's index (atom a probes where (a + this) % `probe_every` = 0).
+    pub fate_index: u32,
     pub die_above: f32,
     pub off_surface: f32,
-    pub _pad: u32,
+    pub probe_every: u32,
 }
 const _: () = assert!(size_of::<FateParams>() == 48);
 

@@ -640,15 +640,16 @@ fn marching_cubes_matches_the_cpu_reference() {
 }
 
 /// The fate pass (surface/fate.rs) against metasurf_core::surface::fate on random inputs: σ
-/// from sparse to dense, particles off the surface (trapped) and not finite, and particles on
-/// only part of the surface so that probes seed the rest. Survivors and children must match
-/// exactly in decision (survivors copied exactly, as sorted sets, since the GPU stores them in cell
-/// order; children within 1e-3 h_a). Seeds come from
+/// from sparse to dense, particles off the surface (trapped), not finite, and moved back onto the
+/// surface by dispersion, and particles on only part of the surface so that probes seed the rest.
+/// Both compact in place in the same order, so survivors must match exactly, slot by slot, and
+/// children (after them) within 1e-3 h_a. Seeds come from
 /// projections of probes in f32 against f64, and a probe within a few ulps of a probe-table cell
 /// face or of the coverage radius may be decided the other way: a seed of one side with no seed
 /// of the other within 1e-3 h_a must be such a boundary case (or share its probe-table slot with
-/// one), and there may be at most 1 % (and 2) of them. A second run with
-/// sparser particles and no room for more checks that what does not fit is dropped in order.
+/// one), and there may be at most 1 % (and 2) of them. The first run reuses a particle grid built
+/// beforehand (as after a step), the second builds its own. The second, with
+/// sparser particles and no room for more, checks that what does not fit is dropped in order.
 #[test]
 fn fate_matches_the_cpu_reference() {
     let ctx = ctx();
@@ -693,9 +694,15 @@ fn fate_matches_the_cpu_reference() {
         st.timer[i] = ((rng.next_f64() * 0.1) as f32) as f64;
         st.vel[i] = rng.vec3().as_vec3().as_dvec3();
         st.d_rep[i] = rng.vec3().as_vec3().as_dvec3();
+        // Moved onto the surface by the step's disperse pass after its constrain pass measured
+        // it off the surface: not trapped.
         st.moved[i] = i % 97 == 3;
+        if st.moved[i] {
+            st.distance[i] = ((0.4 * h_a) as f32) as f64;
+        }
     }
     st.step_index = rng.below(1000) as u32;
+    st.fate_index = rng.below(1000) as u32;
     let dt = 0.01;
     let mut capacity = 3 * n;
     let mut flips = 0;
@@ -708,7 +715,11 @@ fn fate_matches_the_cpu_reference() {
         assert_eq!(gpu.capacity as usize, capacity);
         poison(&gpu);
         gpu.write_state(&st).unwrap();
-        gpu.run(&[Pass::AtomGrid], dt).unwrap();
+        if capacity > n {
+            gpu.run(&[Pass::AtomGrid, Pass::ParticleGrid], dt).unwrap();
+        } else {
+            gpu.run(&[Pass::AtomGrid], dt).unwrap();
+        }
         gpu.fate(dt).unwrap();
         let mut out = st.clone();
         gpu.read_state(&mut out).unwrap();
@@ -723,27 +734,28 @@ fn fate_matches_the_cpu_reference() {
         );
         assert!(want.split > 50 && want.died_trapped >= n / 50);
         assert!(want.died_dense > 50 || capacity == n);
-        // Survivors: the same particles, copied exactly (the GPU stores them in the particle
-        // grid's cell order, the CPU in index order, so they are compared as sorted sets).
+        // Survivors: the same particles in the same slots, every field copied exactly.
         let survivors = n - want.died_dense - want.died_trapped;
         let key = |s: &SurfaceParticles, i: usize| {
-            let p = s.pos[i].as_vec3();
-            ([p.x, p.y, p.z], s.timer[i] as f32, s.sigma[i] as f32, s.d_rep[i].as_vec3())
+            let (p, v, d) = (s.pos[i].as_vec3(), s.vel[i].as_vec3(), s.d_rep[i].as_vec3());
+            let (f, nrm) = (s.force[i].as_vec3(), s.normal[i].as_vec3());
+            let scalars = [s.timer[i], s.sigma[i], s.distance[i], s.curvature[i]].map(|x| x as f32);
+            ([p, v, d, f, nrm], scalars, s.moved[i])
         };
-        let sorted = |s: &SurfaceParticles| {
-            let mut v: Vec<_> = (0..survivors).map(|i| key(s, i)).collect();
-            v.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
-            v
-        };
-        assert_eq!(sorted(&out), sorted(&cpu), "survivors");
-        // Children (all of them when there is room): each GPU child within 1e-3 h_a of a CPU one.
+        for i in 0..survivors {
+            assert_eq!(key(&out, i), key(&cpu, i), "survivor in slot {i}");
+        }
+        // Children, in the same order (all of them when there is room): within 1e-3 h_a, with
+        // their parent's normal, curvature and σ, and the same timer (interval · u, to an f32
+        // rounding).
         let born = (survivors + want.split).min(capacity);
-        if want.dropped == 0 {
-            for x in &out.pos[survivors..born] {
-                let near =
-                    cpu.pos[survivors..born].iter().any(|y| (*x - *y).length() <= 1e-3 * h_a);
-                assert!(near, "GPU child {x} has no CPU child near");
-            }
+        for i in survivors..born {
+            let (x, y) = (out.pos[i], cpu.pos[i]);
+            assert!((x - y).length() <= 1e-3 * h_a, "child in slot {i}: GPU {x}, CPU {y}");
+            let (g, c) = (key(&out, i).1, key(&cpu, i).1);
+            assert_eq!(g[1..], c[1..], "child in slot {i}: σ, distance, curvature");
+            assert!((g[0] - c[0]).abs() <= 1e-6, "child in slot {i}: timer {g:?} {c:?}");
+            assert_eq!(out.normal[i].as_vec3(), cpu.normal[i].as_vec3(), "child in slot {i}");
         }
         // Seeds: near-equal sets. A seed of one side with none of the other near must be a
         // boundary case: its nearest particle within 1e-4 h_p of the coverage radius h_p, or the

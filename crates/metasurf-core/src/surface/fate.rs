@@ -4,39 +4,48 @@
 //! particle near. Mirrored on the GPU by `metasurf_gpu::surface::fate`
 //! (`shaders/surface/fate.wgsl`), in the same three stages:
 //!
-//! The pass runs at the end of each scene step, over the atoms at the particles' new time.
+//! The pass runs at the end of each scene step, over the atoms at the particles' new time. It
+//! costs little beside the step because it reuses what the step measured: the distance of the
+//! last constrain pass, σ and the force of the last repulsion pass, and the positions of the
+//! last neighbour grid; only children and probes evaluate the field.
 //!
 //! 1. *flags*, per particle i, from σ of the last repulsion pass against the even sampling's
 //!    σ_e ([`super::SurfaceParams::even_sigma`]), with r = σ_i / σ_e and one uniform u per
 //!    (particle, step):
-//!    - it dies if it is *trapped*: off the surface at the end of the step (not finite, farther
-//!      than [`FATE_OFF_SURFACE`] h_a by |C| / |∇F|, or where F is a plateau at the iso level,
-//!      |∇F| < [`super::FATE_MIN_GRADIENT`] iso / h_a), e.g. inside the fluid, on a piece that
-//!      vanished or is about to;
+//!    - it dies if it is *trapped*: not finite, or off the surface as the step's last constrain
+//!      pass measured it (farther than [`FATE_OFF_SURFACE`] h_a by |C| / |∇F|, or infinitely
+//!      far where F is a plateau at the iso level, |∇F| < [`super::FATE_MIN_GRADIENT`]
+//!      iso / h_a), e.g. inside the fluid, on a piece that vanished or is about to, unless the
+//!      step's disperse pass moved it onto the surface since;
 //!    - it dies if it is *redundant*: r > [`FATE_DIE_ABOVE`] and u < [`FATE_RATE`] Δt (r − that);
 //!    - it *splits* where the sampling is thin: on the surface, r < [`FATE_SPLIT_BELOW`] and
 //!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
 //!      F = iso (no child where the projection fails).
-//! 2. *seeds*, per atom a: a probe half an h_a from the atom in a random direction (fresh each step), projected onto
-//!    F = iso, is kept if it converged within h_a of the atom and no particle is within h_p of
-//!    it. Two tests at the start point, with δ = |C| / |∇F| there, skip the projection: δ > h_a
-//!    (the surface is out of reach: atoms deep inside cost one field evaluation), or a particle
-//!    within h_p − 2δ (the surface point about δ away is surely covered). Of the kept probes in one cell of side h_p (hashed into a
-//!    table of a power of two ≥ the atom count), the one of the highest atom index seeds a
-//!    particle. So a piece that split off without particles gets some in the next step, and
-//!    fission fills it in.
-//! 3. *compaction*: an exclusive prefix sum over the flags (one per survivor, then one per
-//!    child, then one per seeding atom) gives every survivor, child and seed its new index, in
-//!    that order, so survivors keep their relative order and come first; children and seeds that
-//!    land at or past the capacity are dropped (survivors never exceed the old count).
+//! 2. *seeds*, per atom a, one atom in [`FATE_PROBE_EVERY`] in turn: a probe half an h_a from
+//!    the atom in a random direction (fresh each step), projected onto F = iso, is kept if it
+//!    converged within h_a of the atom and no particle is within h_p of it (against the
+//!    positions of the step's neighbour grid, [`SurfaceParticles::grid_pos`], or the current
+//!    ones where the count changed since). Two tests at the start point, with δ = |C| / |∇F|
+//!    there, skip the projection: δ > h_a (the surface is out of reach: atoms deep inside cost
+//!    one field evaluation), or a particle within h_p − 2δ (the surface point about δ away is
+//!    surely covered). Of the kept probes in one cell of side h_p (hashed into a table of a power
+//!    of two ≥ the atom count), the one of the highest atom index seeds a particle. So a piece
+//!    that split off without particles gets some within a few steps, and fission fills it in.
+//! 3. *compaction* in place, by filling the holes from the tail: with D deaths the survivors
+//!    take the first n − D slots; the survivors at or past n − D move, in index order, into
+//!    the dead slots below it, in index order (exclusive prefix sums over the death flags rank
+//!    both). Every other particle keeps its index, so the pass moves data in proportion to the
+//!    deaths, not to the count. Then the children (by parent index) and the seeds (by atom
+//!    index) are appended; those that land at or past the capacity are dropped.
 //!
 //! Decisions are pure functions of (seed, index, step) and of the state, so the GPU makes the
-//! same ones.
+//! same ones and stores the particles in the same order.
 
 use super::disperse::project;
 use super::{
-    StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_RATE, FATE_SPLIT_BELOW,
+    StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE,
+    FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -91,14 +100,7 @@ pub fn particle_fate(
     dt: f64,
 ) -> Fate {
     let x = p.pos[i];
-    if !x.is_finite() {
-        return Fate::DieTrapped;
-    }
-    let (f, g) = field.value_grad(x);
-    let g = g.length();
-    if !(g >= k.min_gradient.max(f64::MIN_POSITIVE)
-        && (f - k.iso).abs() <= FATE_OFF_SURFACE * k.h_a * g)
-    {
+    if !x.is_finite() || !(p.moved[i] || p.distance[i] <= FATE_OFF_SURFACE * k.h_a) {
         return Fate::DieTrapped;
     }
     let r = p.sigma[i] / sigma_even;
@@ -129,6 +131,11 @@ pub fn split_direction(p: &SurfaceParticles, i: usize) -> DVec3 {
     let (t1, t2) = if n.length_squared() > 0.0 { tangent_frame(n) } else { (DVec3::X, DVec3::Y) };
     let a = std::f64::consts::TAU * uniform(p.seed ^ stream::SPLIT_ANGLE, i as u32, p.step_index);
     t1 * a.cos() + t2 * a.sin()
+}
+
+/// Whether atom `a` probes in fate pass `fate_index` (one in [`FATE_PROBE_EVERY`], in turn).
+pub fn probes(a: usize, fate_index: u32) -> bool {
+    (a as u32).wrapping_add(fate_index) % FATE_PROBE_EVERY == 0
 }
 
 /// The probe of atom `a` (stage 2): the projected point if it converged within h_a of the atom
@@ -197,11 +204,14 @@ impl SurfaceParticles {
             .map(|i| particle_fate(this, field, k, sigma_even, i, dt))
             .collect();
         // Seeds: kept probes, one per hashed cell, with no particle within h_p.
-        let grid = PointGrid::build(&self.pos, k.h_p);
-        let (seed, step) = (self.seed, self.step_index);
+        let grid_pos = if self.grid_pos.len() == n { &self.grid_pos } else { &self.pos };
+        let grid = PointGrid::build(grid_pos, k.h_p);
+        let (seed, step, turn) = (self.seed, self.step_index, self.fate_index);
         let probes: Vec<Option<DVec3>> = (0..atoms.len())
             .into_par_iter()
-            .map(|a| probe(field, k, &grid, atoms.pos[a], seed, a, step))
+            .map(|a| {
+                probes(a, turn).then(|| probe(field, k, &grid, atoms.pos[a], seed, a, step))?
+            })
             .collect();
         let len = probe_table_len(atoms.len());
         let mut table = vec![0u32; len];
@@ -218,58 +228,82 @@ impl SurfaceParticles {
                 x.filter(|x| table[probe_slot(*x, k.h_p, len)] == a as u32 + 1).map(|x| (a, x))
             })
             .collect();
-        // Compaction, in the order survivors, children (by parent), seeds (by atom).
+        // Children take their parent's normal, curvature and σ (read before the compaction).
+        let children: Vec<(usize, DVec3, DVec3, f64, f64)> = (fates.iter().enumerate())
+            .filter_map(|(i, f)| match f {
+                Fate::Split(c) => Some((i, *c, self.normal[i], self.curvature[i], self.sigma[i])),
+                _ => None,
+            })
+            .collect();
+        // Compaction in place: the survivors past n − D fill the dead slots below it.
         let mut stats = FateStats::default();
-        let mut next = SurfaceParticles::from_positions(self.params.clone(), Vec::new(), self.seed);
-        next.step_index = self.step_index;
-        next.last = self.last;
-        let interval = self.params.dispersion_interval;
-        for (i, f) in fates.iter().enumerate() {
+        let dead = |f: &Fate| matches!(f, Fate::DieDense | Fate::DieTrapped);
+        for f in &fates {
             match f {
                 Fate::DieDense => stats.died_dense += 1,
                 Fate::DieTrapped => stats.died_trapped += 1,
-                Fate::Stay | Fate::Split(_) => next.push_copy(self, i),
+                _ => {}
             }
         }
-        let children = fates.iter().enumerate().filter_map(|(i, f)| match f {
-            Fate::Split(c) => Some((i, *c)),
-            _ => None,
-        });
-        for (i, c) in children {
-            if next.len() < capacity {
+        let survivors = n - stats.died_dense - stats.died_trapped;
+        let holes = (0..survivors).filter(|&i| dead(&fates[i]));
+        let movers = (survivors..n).filter(|&i| !dead(&fates[i]));
+        for (hole, from) in holes.zip(movers) {
+            self.copy_within(from, hole);
+        }
+        self.truncate(survivors);
+        let interval = self.params.dispersion_interval;
+        for (i, c, nrm, curv, sigma) in children {
+            if self.len() < capacity {
                 let timer = interval * uniform(seed ^ stream::BIRTH_TIMER, i as u32, step);
-                next.push_new(c, self.normal[i], self.curvature[i], self.sigma[i], timer);
+                self.push_new(c, nrm, curv, sigma, timer);
                 stats.split += 1;
             } else {
                 stats.dropped += 1;
             }
         }
         for (a, x) in seeds {
-            if next.len() < capacity {
+            if self.len() < capacity {
                 // Atom counters follow the particle counters in the timer stream.
                 let timer = interval * uniform(seed ^ stream::BIRTH_TIMER, (n + a) as u32, step);
-                next.push_new(x, DVec3::ZERO, 0.0, 0.0, timer);
+                self.push_new(x, DVec3::ZERO, 0.0, 0.0, timer);
                 stats.seeded += 1;
             } else {
                 stats.dropped += 1;
             }
         }
-        stats.count = next.len();
-        *self = next;
+        self.grid_pos.clear();
+        self.fate_index = self.fate_index.wrapping_add(1);
+        stats.count = self.len();
         stats
     }
 
-    fn push_copy(&mut self, from: &SurfaceParticles, i: usize) {
-        self.pos.push(from.pos[i]);
-        self.vel.push(from.vel[i]);
-        self.d_rep.push(from.d_rep[i]);
-        self.sigma.push(from.sigma[i]);
-        self.force.push(from.force[i]);
-        self.normal.push(from.normal[i]);
-        self.curvature.push(from.curvature[i]);
-        self.distance.push(from.distance[i]);
-        self.timer.push(from.timer[i]);
-        self.moved.push(from.moved[i]);
+    /// Copies every per-particle field of particle `from` to slot `to`.
+    fn copy_within(&mut self, from: usize, to: usize) {
+        self.pos[to] = self.pos[from];
+        self.vel[to] = self.vel[from];
+        self.d_rep[to] = self.d_rep[from];
+        self.sigma[to] = self.sigma[from];
+        self.force[to] = self.force[from];
+        self.normal[to] = self.normal[from];
+        self.curvature[to] = self.curvature[from];
+        self.distance[to] = self.distance[from];
+        self.timer[to] = self.timer[from];
+        self.moved[to] = self.moved[from];
+    }
+
+    /// Keeps the first `n` particles.
+    fn truncate(&mut self, n: usize) {
+        self.pos.truncate(n);
+        self.vel.truncate(n);
+        self.d_rep.truncate(n);
+        self.sigma.truncate(n);
+        self.force.truncate(n);
+        self.normal.truncate(n);
+        self.curvature.truncate(n);
+        self.distance.truncate(n);
+        self.timer.truncate(n);
+        self.moved.truncate(n);
     }
 
     /// A new particle on the surface at `x`, at rest, with the normal, curvature and σ given (its

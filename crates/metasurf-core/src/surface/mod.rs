@@ -52,8 +52,8 @@ pub use fate::FateStats;
 pub use integrate::integrate;
 pub use params::{
     CountMode, StepConstants, SurfaceParams, FATE_DIE_ABOVE, FATE_MIN_GRADIENT, FATE_OFF_SURFACE,
-    FATE_RATE, FATE_SPLIT_BELOW, FILL_MAX_FRACTION, MAX_SUBSTEPS, PROJECT_ITERATIONS,
-    PROJECT_MAX_STEP, PROJECT_TOL,
+    FATE_PROBE_EVERY, FATE_RATE, FATE_SPLIT_BELOW, FILL_MAX_FRACTION, MAX_SUBSTEPS,
+    PROJECT_ITERATIONS, PROJECT_MAX_STEP, PROJECT_TOL,
 };
 pub use placement::initial_placement;
 pub use repulsion::repulsion;
@@ -96,8 +96,17 @@ pub struct SurfaceParticles {
     pub distance: Vec<f64>,
     /// Seconds until each particle's next dispersion comparison.
     pub timer: Vec<f64>,
+    /// Whether the last disperse pass moved each particle onto the surface (its `distance` is
+    /// from before the move).
     pub moved: Vec<bool>,
+    /// The positions that the last step's repulsion pass (its neighbour grid) saw, i.e. those at
+    /// the start of the last step; empty when the count has changed since (the fate pass's
+    /// probes test coverage against these, as the GPU tests against the particle grid of the
+    /// step, built over the same positions).
+    pub grid_pos: Vec<DVec3>,
     pub step_index: u32,
+    /// Fate passes run so far (which atoms probe, see [`FATE_PROBE_EVERY`]).
+    pub fate_index: u32,
     pub last: StepStats,
 }
 
@@ -133,7 +142,9 @@ impl SurfaceParticles {
             distance: vec![f64::INFINITY; n],
             timer,
             moved: vec![false; n],
+            grid_pos: Vec::new(),
             step_index: 0,
+            fate_index: 0,
             last: StepStats::default(),
         }
     }
@@ -150,6 +161,7 @@ impl SurfaceParticles {
     pub fn step(&mut self, field: &Field, dt: f64) {
         let p = self.params.clone();
         let k = StepConstants::new(&p, &field.params);
+        self.grid_pos.clone_from(&self.pos);
         // 1. Repulsion density and force.
         (self.sigma, self.force) = repulsion(&self.pos, k.h_p, k.s_p);
         // 2. Constrained velocity.

@@ -144,7 +144,8 @@ pub const FATE_DIE_ABOVE: f64 = 1.25;
 pub const FATE_MIN_GRADIENT: f64 = 0.5;
 
 /// The fate pass removes a particle farther than this from the surface (units of h_a, by
-/// |C| / |∇F| at the end of the step): it has lost its surface (a piece that vanished or merged),
+/// |C| / |∇F| as the step's last constrain pass measured it; not a particle that the step's
+/// disperse pass moved onto the surface): it has lost its surface (a piece that vanished or merged),
 /// and children and seeds replace it where there is surface. Nearer ones are rescued by the next
 /// step's projection.
 pub const FATE_OFF_SURFACE: f64 = 0.25;
@@ -154,6 +155,12 @@ pub const FATE_OFF_SURFACE: f64 = 0.25;
 /// per step of 0.01 s at first, and slows as it fills (the dam break's surface grows by 25 % in
 /// 0.1 s; 10/s and 50/s lagged it).
 pub const FATE_RATE: f64 = 100.0;
+
+/// Each fate pass probes from one atom in this many, in turn (atom a when
+/// `(a + fate pass index) % FATE_PROBE_EVERY == 0`). 1: every atom, every step. Fewer probes
+/// slow the seeding of new surface: a ball that appears bare was still 0.52 % uncovered after
+/// 0.1 s at 2 and 1.2 % at 4 (tests/files.rs, CPU; bar 0.5 %), against 0.0 % at 1.
+pub const FATE_PROBE_EVERY: u32 = 1;
 
 impl SurfaceParams {
     /// `count` particles of spacing `spacing`, every other setting at its default.

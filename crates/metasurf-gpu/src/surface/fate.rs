@@ -1,12 +1,17 @@
 //! The fate pass on the GPU (`shaders/surface/fate.wgsl`): births and deaths so that the count
 //! follows the area, with no CPU round trip. CPU twin: `metasurf_core::surface::fate`.
 //!
-//! How it works: over the particle grid built on the current positions, `cs_flags` decides each
-//! particle's fate, `cs_probe`/`cs_seed` each atom's seed, the prefix sum of the flags gives every
-//! survivor, child and seed its new index, the two scatters write the new state into scratch
-//! buffers, `cs_finish` writes the new count, and the scratch buffers are copied back. The count
-//! stays on the GPU: [`super::GpuSurfaceParticles`] copies it into the uniforms that need it.
-//! The per-atom buffers are sized for the atoms of the frame and rebuilt when a frame has more.
+//! How it works: `cs_flags` decides each particle's fate from what the step measured (the last
+//! constrain pass's distance, the last repulsion pass's σ and force) and lists the split
+//! candidates, whose children `cs_split` projects; `cs_probe` lists the probing atoms whose probe
+//! may seed, `cs_project` projects those and `cs_seed` picks one per cell, against the step's
+//! particle grid (the lists keep the few projections off the threads that have none to do); the prefix sum of the flags ranks the
+//! deaths, children and seeds, `cs_holes` and `cs_move` compact the survivors in place (the
+//! survivors past n − D fill the dead slots below it), `cs_children` and `cs_seeds` append the
+//! births and `cs_finish` writes the new count. No state is copied wholesale: the pass moves data
+//! in proportion to the deaths and births. The count stays on the GPU:
+//! [`super::GpuSurfaceParticles`] copies it into the uniforms that need it. The per-atom
+//! buffers are sized for the atoms of the frame and rebuilt when a frame has more.
 
 use super::SurfaceBuffers;
 use crate::device::timing::PassTimer;
@@ -18,10 +23,22 @@ use crate::gpu_data::FateParams;
 use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::fate::probe_table_len;
-use metasurf_core::surface::{FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_RATE, FATE_SPLIT_BELOW};
+use metasurf_core::surface::{
+    FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE, FATE_SPLIT_BELOW,
+};
 
-const ENTRIES: [&str; 6] =
-    ["cs_flags", "cs_probe", "cs_seed", "cs_scatter", "cs_scatter_seeds", "cs_finish"];
+const ENTRIES: [&str; 10] = [
+    "cs_flags",
+    "cs_split",
+    "cs_probe",
+    "cs_project",
+    "cs_seed",
+    "cs_holes",
+    "cs_move",
+    "cs_children",
+    "cs_seeds",
+    "cs_finish",
+];
 
 /// The fate pass's pipelines, scratch buffers and bind group.
 #[derive(Debug)]
@@ -31,8 +48,7 @@ pub struct FatePass {
     scan: Scan,
     params: wgpu::Buffer,
     table: wgpu::Buffer,
-    /// The scratch state, in the order of [`SurfaceBuffers::state`].
-    pub out: Vec<wgpu::Buffer>,
+    lists: wgpu::Buffer,
     /// Cumulative [split, seeded, died dense, died trapped, dropped].
     pub stats: wgpu::Buffer,
     /// Atoms the per-atom buffers hold.
@@ -58,22 +74,15 @@ impl FatePass {
         let slots = 2 * cap + atom_slots;
         let v4 = |l: &str| storage(device, l, cap as u64 * 16);
         let f1 = |l: &str| storage(device, l, cap as u64 * 4);
-        let out = vec![
-            v4("metasurf.fate.out_pos"),
-            v4("metasurf.fate.out_normal"),
-            v4("metasurf.fate.out_force_sigma"),
-            v4("metasurf.fate.out_d_rep"),
-            v4("metasurf.fate.out_vel"),
-            v4("metasurf.fate.out_target"),
-            f1("metasurf.fate.out_distance"),
-            f1("metasurf.fate.out_timer"),
-        ];
         let code = f1("metasurf.fate.code");
+        let holes = f1("metasurf.fate.holes");
         let child = v4("metasurf.fate.child");
+        let child_normal = v4("metasurf.fate.child_normal");
         let probe = storage(device, "metasurf.fate.probe", atom_slots as u64 * 16);
         let table_len = probe_table_len(atom_slots as usize) as u64;
         let table = storage(device, "metasurf.fate.table", table_len * 4);
         let offsets = storage(device, "metasurf.fate.offsets", (slots as u64 + 1) * 4);
+        let lists = storage(device, "metasurf.fate.lists", (2 + slots as u64 - cap as u64) * 4);
         let params = uniform(device, "metasurf.fate.params", &FateParams::default());
         let entries = [
             Entry::uniform("P", b.params),
@@ -82,30 +91,24 @@ impl FatePass {
             Entry::read("cell_start", &b.grid.cells),
             Entry::read("sorted_pos", &b.grid.sorted_pos),
             Entry::read("atoms_in", atoms_in),
-            Entry::read("pos", b.pos),
-            Entry::read("normal", b.normal),
-            Entry::read("force_sigma", b.force_sigma),
-            Entry::read("d_rep", b.d_rep),
-            Entry::read("vel", b.vel),
-            Entry::read("target_pos", b.target),
-            Entry::read("distance", b.distance),
-            Entry::read("timer", b.timer),
+            Entry::read_write("pos", b.pos),
+            Entry::read_write("normal", b.normal),
+            Entry::read_write("force_sigma", b.force_sigma),
+            Entry::read_write("d_rep", b.d_rep),
+            Entry::read_write("vel", b.vel),
+            Entry::read_write("target_pos", b.target),
+            Entry::read_write("distance", b.distance),
+            Entry::read_write("timer", b.timer),
             Entry::read_write("code", &code),
             Entry::read_write("child", &child),
+            Entry::read_write("child_normal", &child_normal),
             Entry::read_write("probe", &probe),
             Entry::read_write("table", &table),
             Entry::read_write("offsets", &offsets),
-            Entry::read_write("out_pos", &out[0]),
-            Entry::read_write("out_normal", &out[1]),
-            Entry::read_write("out_force_sigma", &out[2]),
-            Entry::read_write("out_d_rep", &out[3]),
-            Entry::read_write("out_vel", &out[4]),
-            Entry::read_write("out_target", &out[5]),
-            Entry::read_write("out_distance", &out[6]),
-            Entry::read_write("out_timer", &out[7]),
+            Entry::read_write("holes", &holes),
             Entry::read_write("fstats", &stats),
             Entry::read_write("count", count),
-            Entry::read("order", &b.grid.sorted),
+            Entry::read_write("lists", &lists),
         ];
         let module = crate::device::shader::create_module(device, "fate", atoms.1)?;
         let first = ComputeStage::with_module(
@@ -134,7 +137,7 @@ impl FatePass {
             scan,
             params,
             table,
-            out,
+            lists,
             stats,
             atom_slots,
             atoms_in: atoms_in.clone(),
@@ -142,8 +145,17 @@ impl FatePass {
         })
     }
 
-    /// Writes this step's constants: `m` atoms, the even sampling's σ, the step `dt`, the spacing.
-    pub fn set(&self, queue: &wgpu::Queue, m: u32, sigma_even: f64, dt: f64, spacing: f64) {
+    /// Writes this pass's constants: `m` atoms, the even sampling's σ, the step `dt`, the
+    /// spacing, and the index of the pass (which atoms probe).
+    pub fn set(
+        &self,
+        queue: &wgpu::Queue,
+        m: u32,
+        sigma_even: f64,
+        dt: f64,
+        spacing: f64,
+        fate_index: u32,
+    ) {
         let p = FateParams {
             cap: self.cap,
             m,
@@ -153,15 +165,15 @@ impl FatePass {
             rate_dt: (FATE_RATE * dt) as f32,
             split_below: FATE_SPLIT_BELOW as f32,
             spacing: spacing as f32,
-            _pad0: 0,
+            fate_index,
             die_above: FATE_DIE_ABOVE as f32,
             off_surface: FATE_OFF_SURFACE as f32,
-            _pad: 0,
+            probe_every: FATE_PROBE_EVERY,
         };
         write(queue, &self.params, &[p]);
     }
 
-    /// Records the pass up to the new count (the caller copies the scratch state back).
+    /// Records the whole pass, up to the new count in `count`.
     pub fn encode(
         &self,
         enc: &mut wgpu::CommandEncoder,
@@ -169,17 +181,22 @@ impl FatePass {
         atoms: &wgpu::BindGroup,
     ) {
         enc.clear_buffer(&self.table, 0, None);
+        enc.clear_buffer(&self.lists, 0, Some(8));
         let (s, b, a) = (&self.stages, &self.bind, Some(atoms));
         let (cap, slots) = (self.cap, self.atom_slots);
         encode_pipeline(enc, timer, "fate.flags", &s[0], b, a, cap);
-        encode_pipeline(enc, timer, "fate.probe", &s[1], b, a, slots);
-        encode_pipeline(enc, timer, "fate.seed", &s[2], b, a, slots.max(1));
+        encode_pipeline(enc, timer, "fate.split", &s[1], b, a, cap);
+        encode_pipeline(enc, timer, "fate.probe", &s[2], b, a, slots);
+        encode_pipeline(enc, timer, "fate.project", &s[3], b, a, slots);
+        encode_pipeline(enc, timer, "fate.seed", &s[4], b, a, slots.max(1));
         {
             let mut pass = timer.compute_pass(enc, "fate.scan");
             self.scan.encode(&mut pass);
         }
-        encode_pipeline(enc, timer, "fate.scatter", &s[3], b, a, cap);
-        encode_pipeline(enc, timer, "fate.scatter_seeds", &s[4], b, a, slots);
-        encode_pipeline(enc, timer, "fate.finish", &s[5], b, a, 1);
+        encode_pipeline(enc, timer, "fate.holes", &s[5], b, a, cap);
+        encode_pipeline(enc, timer, "fate.move", &s[6], b, a, cap);
+        encode_pipeline(enc, timer, "fate.children", &s[7], b, a, cap);
+        encode_pipeline(enc, timer, "fate.seeds", &s[8], b, a, slots);
+        encode_pipeline(enc, timer, "fate.finish", &s[9], b, a, 1);
     }
 }

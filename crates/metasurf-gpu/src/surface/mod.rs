@@ -154,6 +154,11 @@ pub struct GpuSurfaceParticles {
     /// [0]: the live particle count.
     pub count: wgpu::Buffer,
     pub step_index: u32,
+    /// Fate passes run so far (which atoms probe).
+    pub fate_index: u32,
+    /// Whether the particle grid is over the current count (built by this step, no fate pass
+    /// or state upload since): the fate pass's probes then reuse it.
+    grid_current: bool,
     sim: SimParams,
     params_buf: wgpu::Buffer,
     pub pos: wgpu::Buffer,
@@ -285,6 +290,8 @@ impl GpuSurfaceParticles {
             capacity,
             count,
             step_index: 0,
+            fate_index: 0,
+            grid_current: false,
             sim,
             params_buf,
             pos,
@@ -352,7 +359,8 @@ impl GpuSurfaceParticles {
                     "particles.bounds",
                 ),
                 Pass::ParticleGrid => {
-                    self.particle_grid.encode(&mut enc, &mut self.pass_timer, "particles.grid")
+                    self.particle_grid.encode(&mut enc, &mut self.pass_timer, "particles.grid");
+                    self.grid_current = true;
                 }
                 Pass::Repulsion => match &self.raster {
                     Some(r) => r.encode(&mut enc, &mut self.pass_timer),
@@ -398,28 +406,23 @@ impl GpuSurfaceParticles {
             self.fate = Some(pass);
         }
         if let Some(f) = &self.fate {
-            f.set(&self.queue, m, self.params.even_sigma(), dt, self.params.spacing);
+            let (sigma, spacing) = (self.params.even_sigma(), self.params.spacing);
+            f.set(&self.queue, m, sigma, dt, spacing, self.fate_index);
         }
-        self.run(&[Pass::Fate], dt)
+        self.run(&[Pass::Fate], dt)?;
+        self.fate_index = self.fate_index.wrapping_add(1);
+        Ok(())
     }
 
     fn encode_fate(&mut self, enc: &mut wgpu::CommandEncoder) {
         let Some(f) = &self.fate else { return };
-        self.particle_grid.encode(enc, &mut self.pass_timer, "fate.grid");
-        f.encode(enc, &mut self.pass_timer, &self.atoms.bind);
-        let state = [
-            &self.pos,
-            &self.normal,
-            &self.force_sigma,
-            &self.d_rep,
-            &self.vel,
-            &self.target,
-            &self.distance,
-            &self.timer,
-        ];
-        for (src, dst) in f.out.iter().zip(state) {
-            enc.copy_buffer_to_buffer(src, 0, dst, 0, src.size().min(dst.size()));
+        // The probes test coverage against the step's particle grid; where there is none over
+        // this count (raster neighbours, a state just written, a second fate pass), one is built.
+        if !self.grid_current {
+            self.particle_grid.encode(enc, &mut self.pass_timer, "fate.grid");
         }
+        f.encode(enc, &mut self.pass_timer, &self.atoms.bind);
+        self.grid_current = false;
         enc.copy_buffer_to_buffer(&self.count, 0, &self.params_buf, 0, 4);
         enc.copy_buffer_to_buffer(&self.count, 0, &self.particle_grid.params, 0, 4);
         self.count_known = false;
@@ -501,6 +504,8 @@ impl GpuSurfaceParticles {
         write(q, &self.count, &[n]);
         write(q, &self.particle_grid.params, &[n]);
         (self.n, self.sim.n, self.count_known) = (n, n, true);
+        self.grid_current = false;
+        self.fate_index = s.fate_index;
         let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
         let moved: Vec<f64> = s.moved.iter().map(|&m| f64::from(u8::from(m))).collect();
         // Unmoved particles have target 0 (w = 0: integrate ignores the xyz).
@@ -553,6 +558,9 @@ impl GpuSurfaceParticles {
         s.timer = scalar(6);
         s.moved = vec4(7).iter().map(|t| t[3] != 0.0).collect();
         s.step_index = self.step_index;
+        s.fate_index = self.fate_index;
+        // The GPU keeps the step's grid, not its positions: the next CPU fate pass builds its own.
+        s.grid_pos.clear();
         Ok(())
     }
 

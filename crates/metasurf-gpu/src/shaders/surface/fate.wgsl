@@ -1,13 +1,16 @@
 // The fate pass (not in the chapter), as metasurf_core::surface::fate: particles split where the
 // sampling is thin, die where it is dense or where they are trapped off the surface, and atoms'
 // probes seed particles on surface that has none near. Entry points, in order (surface/fate.rs):
-// cs_flags (per particle), cs_probe and cs_seed (per atom), the prefix sum of `offsets`
-// (grid/scan.wgsl), cs_scatter (per particle), cs_scatter_seeds (per atom), cs_finish (one thread).
-// `offsets` holds one flag per slot, survivors [0, cap), children [cap, 2 cap) (both by position in
-// the particle grid's cell order), seeds [2 cap, 2 cap + atoms), then a zero; after the scan each
-// flag's exclusive sum is the new index and the last entry the total. The particle grid must be
-// built over the current positions. Unlike the CPU twin, which keeps the particles' index order,
-// the survivors (and children) come out in cell order, for memory locality in the later passes.
+// cs_flags, cs_split (per particle), cs_probe, cs_project, cs_seed (per atom), the prefix sum of `offsets`
+// (grid/scan.wgsl), cs_holes, cs_move, cs_children (per particle), cs_seeds (per atom),
+// cs_finish (one thread).
+// `offsets` holds one flag per slot, deaths [0, cap), children [cap, 2 cap) (both by particle
+// index), seeds [2 cap, 2 cap + atoms), then a zero; after the scan each flag's exclusive sum is
+// its rank and offsets[cap] the deaths D. The compaction is in place, as on the CPU: the
+// survivors at or past n − D move into the dead slots below it (both ranked by the scan), then
+// the children and seeds are appended. So the pass moves data in proportion to the deaths and
+// births, and the particles come out in the CPU twin's order. The particle grid must be that of
+// the step (or built over the current positions): the probes test coverage against it.
 #import params
 #import grid
 #import rng
@@ -24,10 +27,10 @@ struct FateParams {
     rate_dt: f32,     // FATE_RATE · Δt
     split_below: f32, // FATE_SPLIT_BELOW
     spacing: f32,     // a child's distance from its parent
-    _p0: u32,
+    fate_index: u32,  // fate passes so far
     die_above: f32,   // FATE_DIE_ABOVE
     off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
-    _p2: u32,
+    probe_every: u32, // FATE_PROBE_EVERY
 }
 
 @group(0) @binding(0) var<uniform> P: SimParams;
@@ -36,37 +39,33 @@ struct FateParams {
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(4) var<storage, read> sorted_pos: array<vec4f>;
 @group(0) @binding(5) var<storage, read> atoms_in: array<vec4f>;
-@group(0) @binding(6) var<storage, read> pos: array<vec4f>;
-@group(0) @binding(7) var<storage, read> normal: array<vec4f>;
-@group(0) @binding(8) var<storage, read> force_sigma: array<vec4f>;
-@group(0) @binding(9) var<storage, read> d_rep: array<vec4f>;
-@group(0) @binding(10) var<storage, read> vel: array<vec4f>;
-@group(0) @binding(11) var<storage, read> target_pos: array<vec4f>;
-@group(0) @binding(12) var<storage, read> distance: array<f32>;
-@group(0) @binding(13) var<storage, read> timer: array<f32>;
+@group(0) @binding(6) var<storage, read_write> pos: array<vec4f>;
+@group(0) @binding(7) var<storage, read_write> normal: array<vec4f>;
+@group(0) @binding(8) var<storage, read_write> force_sigma: array<vec4f>;
+@group(0) @binding(9) var<storage, read_write> d_rep: array<vec4f>;
+@group(0) @binding(10) var<storage, read_write> vel: array<vec4f>;
+@group(0) @binding(11) var<storage, read_write> target_pos: array<vec4f>;
+@group(0) @binding(12) var<storage, read_write> distance: array<f32>;
+@group(0) @binding(13) var<storage, read_write> timer: array<f32>;
 // Per particle: 0 stay, 1 dies (dense), 2 dies (trapped), 3 splits.
 @group(0) @binding(14) var<storage, read_write> code: array<u32>;
+// A child's position and σ, and its normal and curvature (its parent's, read before the moves).
 @group(0) @binding(15) var<storage, read_write> child: array<vec4f>;
+@group(0) @binding(16) var<storage, read_write> child_normal: array<vec4f>;
 // Per atom: the probe point, w = 1 where it is kept (converged, near the atom, uncovered).
-@group(0) @binding(16) var<storage, read_write> probe: array<vec4f>;
-@group(0) @binding(17) var<storage, read_write> table: array<atomic<u32>>;
-@group(0) @binding(18) var<storage, read_write> offsets: array<u32>;
-@group(0) @binding(19) var<storage, read_write> out_pos: array<vec4f>;
-@group(0) @binding(20) var<storage, read_write> out_normal: array<vec4f>;
-@group(0) @binding(21) var<storage, read_write> out_force_sigma: array<vec4f>;
-@group(0) @binding(22) var<storage, read_write> out_d_rep: array<vec4f>;
-@group(0) @binding(23) var<storage, read_write> out_vel: array<vec4f>;
-@group(0) @binding(24) var<storage, read_write> out_target: array<vec4f>;
-@group(0) @binding(25) var<storage, read_write> out_distance: array<f32>;
-@group(0) @binding(26) var<storage, read_write> out_timer: array<f32>;
+@group(0) @binding(17) var<storage, read_write> probe: array<vec4f>;
+@group(0) @binding(18) var<storage, read_write> table: array<atomic<u32>>;
+@group(0) @binding(19) var<storage, read_write> offsets: array<u32>;
+// The dead slots below n − D, by rank.
+@group(0) @binding(20) var<storage, read_write> holes: array<u32>;
 // [split, seeded, died dense, died trapped, dropped] summed over all steps.
-@group(0) @binding(27) var<storage, read_write> fstats: array<atomic<u32>, 8>;
+@group(0) @binding(21) var<storage, read_write> fstats: array<atomic<u32>, 8>;
 // [0]: the particle count after the pass.
-@group(0) @binding(28) var<storage, read_write> count: array<u32>;
-// The particle grid's cell order (a permutation of 0..n): the order in which cs_flags and
-// cs_scatter take particles, so neighbouring threads read neighbouring atoms and the survivors
-// are stored in cell order, near their neighbours in memory.
-@group(0) @binding(29) var<storage, read> order: array<u32>;
+@group(0) @binding(22) var<storage, read_write> count: array<u32>;
+// Work lists (their order depends on the scheduling, their results do not): [0] split
+// candidates, [1] probes to project, then the candidates' particle indices [2, 2 + cap), then
+// the probes' atom indices [2 + cap, 2 + cap + atoms).
+@group(0) @binding(23) var<storage, read_write> lists: array<atomic<u32>>;
 
 const STREAM_FATE: u32 = 5u;
 const STREAM_SPLIT_ANGLE: u32 = 6u;
@@ -95,18 +94,13 @@ fn split_direction(i: u32) -> vec3f {
 
 @compute @workgroup_size(256)
 fn cs_flags(th: Thread) {
-    let k = thread_id(th);
-    if (k >= F.cap) { return; }
+    let i = thread_id(th);
+    if (i >= F.cap) { return; }
     var c = 0u;
-    var keep = 0u;
-    var split = 0u;
-    if (k < P.n) {
-        let i = order[k];
+    if (i < P.n) {
         let x = pos[i].xyz;
-        let fg = field_value_grad(x);
-        let g = length(fg.yzw);
-        if (!is_finite3(x) || !(g >= max(P.min_gradient, 1e-30)
-            && abs(fg.x - P.iso) <= F.off_surface * P.h_a * g)) {
+        let moved = target_pos[i].w != 0.0;
+        if (!is_finite3(x) || !(moved || distance[i] <= F.off_surface * P.h_a)) {
             c = 2u;
         } else {
             let r = force_sigma[i].w / F.sigma_even;
@@ -115,20 +109,34 @@ fn cs_flags(th: Thread) {
                 c = 1u;
             } else if (distance[i] <= P.rescue_dist && r < F.split_below
                 && u < F.rate_dt * (F.split_below - r)) {
-                let y = project(x + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol);
-                if (y.w > 0.0 && is_finite3(y.xyz)) {
-                    c = 3u;
-                    child[i] = vec4f(y.xyz, 1.0);
-                }
+                // A candidate: cs_split projects its child (and makes it code 3).
+                let j = atomicAdd(&lists[0], 1u);
+                atomicStore(&lists[2u + j], i);
             }
         }
-        keep = select(1u, 0u, c == 1u || c == 2u);
-        split = select(0u, 1u, c == 3u);
+        if (c == 1u || c == 2u) {
+            atomicAdd(&fstats[1u + c], 1u);
+        }
         code[i] = c;
     }
-    // Flags by position in the cell order.
-    offsets[k] = keep;
-    offsets[F.cap + k] = split;
+    offsets[i] = select(0u, 1u, c == 1u || c == 2u);
+    offsets[F.cap + i] = 0u;
+}
+
+// The split candidates' children, projected over the compacted list (so no thread waits on a
+// neighbour's projection): a child where the projection converged.
+@compute @workgroup_size(256)
+fn cs_split(th: Thread) {
+    let j = thread_id(th);
+    if (j >= atomicLoad(&lists[0])) { return; }
+    let i = atomicLoad(&lists[2u + j]);
+    let y = project(pos[i].xyz + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol);
+    if (y.w > 0.0 && is_finite3(y.xyz)) {
+        code[i] = 3u;
+        offsets[F.cap + i] = 1u;
+        child[i] = vec4f(y.xyz, force_sigma[i].w);
+        child_normal[i] = normal[i];
+    }
 }
 
 fn slot_of(x: vec3f) -> u32 {
@@ -156,15 +164,21 @@ fn covered(x: vec3f, h: f32) -> bool {
     return false;
 }
 
+// Atom a's probe start point.
+fn probe_start(a: u32) -> vec3f {
+    let dir = unit_vector(rng_uniform(P.seed ^ STREAM_PROBE_U, a, P.step),
+                          rng_uniform(P.seed ^ STREAM_PROBE_V, a, P.step));
+    return atoms_in[a].xyz + dir * (0.5 * P.h_a);
+}
+
+// The cheap tests at the probe's start; the atoms that pass go on the list for cs_project.
 @compute @workgroup_size(256)
 fn cs_probe(th: Thread) {
     let a = thread_id(th);
     if (a >= F.m) { return; }
     probe[a] = vec4f(0.0);
-    let atom = atoms_in[a].xyz;
-    let dir = unit_vector(rng_uniform(P.seed ^ STREAM_PROBE_U, a, P.step),
-                          rng_uniform(P.seed ^ STREAM_PROBE_V, a, P.step));
-    let x0 = atom + dir * (0.5 * P.h_a);
+    if ((a + F.fate_index) % F.probe_every != 0u) { return; }
+    let x0 = probe_start(a);
     let fg = field_value_grad(x0);
     let delta = abs(fg.x - P.iso) / length(fg.yzw);
     // Out of reach, or surely covered (a particle within h_p − 2δ of the start is within h_p of
@@ -172,8 +186,18 @@ fn cs_probe(th: Thread) {
     if (!(delta <= P.h_a) || (2.0 * delta < P.h_p && covered(x0, P.h_p - 2.0 * delta))) {
         return;
     }
-    let y = project(x0, P.proj_max_step, P.proj_tol);
-    let d = y.xyz - atom;
+    let j = atomicAdd(&lists[1], 1u);
+    atomicStore(&lists[2u + F.cap + j], a);
+}
+
+// The listed probes, projected: kept where converged near the atom and uncovered.
+@compute @workgroup_size(256)
+fn cs_project(th: Thread) {
+    let j = thread_id(th);
+    if (j >= atomicLoad(&lists[1])) { return; }
+    let a = atomicLoad(&lists[2u + F.cap + j]);
+    let y = project(probe_start(a), P.proj_max_step, P.proj_tol);
+    let d = y.xyz - atoms_in[a].xyz;
     if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !covered(y.xyz, P.h_p)) {
         probe[a] = vec4f(y.xyz, 1.0);
         atomicMax(&table[slot_of(y.xyz)], a + 1u);
@@ -195,68 +219,96 @@ fn cs_seed(th: Thread) {
     }
 }
 
+// Copies particle i into slot o.
 fn put(o: u32, i: u32) {
-    out_pos[o] = pos[i];
-    out_normal[o] = normal[i];
-    out_force_sigma[o] = force_sigma[i];
-    out_d_rep[o] = d_rep[i];
-    out_vel[o] = vel[i];
-    out_target[o] = target_pos[i];
-    out_distance[o] = distance[i];
-    out_timer[o] = timer[i];
+    pos[o] = pos[i];
+    normal[o] = normal[i];
+    force_sigma[o] = force_sigma[i];
+    d_rep[o] = d_rep[i];
+    vel[o] = vel[i];
+    target_pos[o] = target_pos[i];
+    distance[o] = distance[i];
+    timer[o] = timer[i];
 }
 
 // A new particle at rest on the surface at x (its parent's normal and σ for a child).
 fn put_new(o: u32, x: vec3f, nrm: vec4f, sigma: f32, t: f32) {
-    out_pos[o] = vec4f(x, 0.0);
-    out_normal[o] = nrm;
-    out_force_sigma[o] = vec4f(0.0, 0.0, 0.0, sigma);
-    out_d_rep[o] = vec4f(0.0);
-    out_vel[o] = vec4f(0.0);
-    out_target[o] = vec4f(0.0);
-    out_distance[o] = 0.0;
-    out_timer[o] = t;
+    pos[o] = vec4f(x, 0.0);
+    normal[o] = nrm;
+    force_sigma[o] = vec4f(0.0, 0.0, 0.0, sigma);
+    d_rep[o] = vec4f(0.0);
+    vel[o] = vec4f(0.0);
+    target_pos[o] = vec4f(0.0);
+    distance[o] = 0.0;
+    timer[o] = t;
+}
+
+// Survivors after the pass (before births): n − D.
+fn survivors() -> u32 {
+    return P.n - offsets[F.cap];
+}
+
+// Children placed this pass, before the capacity.
+fn children() -> u32 {
+    return offsets[2u * F.cap] - offsets[F.cap];
 }
 
 @compute @workgroup_size(256)
-fn cs_scatter(th: Thread) {
-    let k = thread_id(th);
-    if (k >= P.n) { return; }
-    let i = order[k];
+fn cs_holes(th: Thread) {
+    let i = thread_id(th);
+    if (i >= survivors()) { return; }
     let c = code[i];
     if (c == 1u || c == 2u) {
-        atomicAdd(&fstats[1u + c], 1u);
-        return;
+        holes[offsets[i]] = i;
     }
-    put(offsets[k], i);
-    if (c == 3u) {
-        let o = offsets[F.cap + k];
-        if (o < F.cap) {
-            let t = P.disp_interval * rng_uniform(P.seed ^ STREAM_BIRTH_TIMER, i, P.step);
-            put_new(o, child[i].xyz, normal[i], force_sigma[i].w, t);
-            atomicAdd(&fstats[0], 1u);
-        } else {
-            atomicAdd(&fstats[4], 1u);
-        }
+}
+
+// Survivors at or past n − D into the holes below it: sources and destinations are disjoint.
+@compute @workgroup_size(256)
+fn cs_move(th: Thread) {
+    let i = thread_id(th);
+    let ns = survivors();
+    if (i < ns || i >= P.n) { return; }
+    let c = code[i];
+    if (c == 1u || c == 2u) { return; }
+    let rank = (i - ns) - (offsets[i] - offsets[ns]);
+    put(holes[rank], i);
+}
+
+@compute @workgroup_size(256)
+fn cs_children(th: Thread) {
+    let i = thread_id(th);
+    if (i >= P.n || code[i] != 3u) { return; }
+    let o = survivors() + offsets[F.cap + i] - offsets[F.cap];
+    if (o < F.cap) {
+        let t = P.disp_interval * rng_uniform(P.seed ^ STREAM_BIRTH_TIMER, i, P.step);
+        put_new(o, child[i].xyz, child_normal[i], child[i].w, t);
     }
 }
 
 @compute @workgroup_size(256)
-fn cs_scatter_seeds(th: Thread) {
+fn cs_seeds(th: Thread) {
     let a = thread_id(th);
     let k = 2u * F.cap + a;
     if (a >= F.m || offsets[k + 1u] == offsets[k]) { return; }
-    let o = offsets[k];
+    let o = survivors() + children() + offsets[k] - offsets[2u * F.cap];
     if (o < F.cap) {
         let t = P.disp_interval * rng_uniform(P.seed ^ STREAM_BIRTH_TIMER, P.n + a, P.step);
         put_new(o, probe[a].xyz, vec4f(0.0), 0.0, t);
-        atomicAdd(&fstats[1], 1u);
-    } else {
-        atomicAdd(&fstats[4], 1u);
     }
 }
 
+// The new count and the births' counters.
 @compute @workgroup_size(1)
 fn cs_finish() {
-    count[0] = min(offsets[F.slots], F.cap);
+    let ns = survivors();
+    let s = children();
+    let b = offsets[F.slots] - offsets[2u * F.cap];
+    let total = ns + s + b;
+    let n = min(total, F.cap);
+    let placed_s = min(s, F.cap - ns);
+    atomicAdd(&fstats[0], placed_s);
+    atomicAdd(&fstats[1], n - ns - placed_s);
+    atomicAdd(&fstats[4], total - n);
+    count[0] = n;
 }
