@@ -190,3 +190,26 @@ fn the_count_follows_the_area_and_a_new_piece_is_covered_within_a_tenth_of_a_sec
     assert!((later.area / before.area - 2.0).abs() < 0.05, "the area doubled");
     assert!(later.adherence_rms < 0.01 && later.off_surface == 0, "{later:?}");
 }
+
+/// The area estimate (marching tetrahedra over F, quality/isosurface.rs) converges on a real
+/// splash frame: the dam break r = 0.02 at 0.6 s (sheets and drops, the kind of frame where a
+/// coarser estimate once gave 1.43 m² for 2.00 m²), at the cell that the area count mode and the
+/// metrics use (0.25 h_a), is within 1 % of the estimate at half that cell, and the change from
+/// 0.5 h_a to 0.25 h_a is larger (measured 2026-12-15: 10.204, 10.369, 10.410 m², and 10.422 m²
+/// at 0.0625 h_a).
+#[test]
+fn the_area_estimate_converges_on_a_splash_frame() {
+    use metasurf_core::atoms::Atoms;
+    use metasurf_core::quality::isosurface::area;
+    let path = data().join("splishsplash-dambreak-r0.02-25fps/bgeo/ParticleData_Fluid_16.bgeo");
+    let scene = Scene::from_files(vec![path.clone()], 25.0, 8192, 2.0).unwrap();
+    let field = scene.field;
+    let pos = read_particles(&path).unwrap().positions;
+    let atoms = Atoms { vel: vec![glam::DVec3::ZERO; pos.len()], pos };
+    let a: Vec<f64> =
+        [0.5, 0.25, 0.125].iter().map(|c| area(&atoms, field, c * field.h_a)).collect();
+    eprintln!("area at 0.5, 0.25, 0.125 h_a: {a:?}");
+    let change = |i: usize| (a[i] / a[i + 1] - 1.0).abs();
+    assert!(change(1) <= 0.01, "0.25 h_a vs 0.125 h_a: {a:?}");
+    assert!(change(1) < change(0), "the change shrinks as the cell halves: {a:?}");
+}
