@@ -14,7 +14,7 @@ $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps
   -o "$out/bench.md" --save-json "$out/bench.json" 2> "$out/bench.log"
 if ls bench-data/r01/*.bgeo > /dev/null 2>&1; then
   $bin simulate -q --gpu --timing --input bench-data/r01/*.bgeo --fps 25 --particles 131072 \
-    --frame-interval 0.24 --json -o "$out/r01.json" 2> "$out/r01.log"
+    --frame-interval 0.04 --json -o "$out/r01.json" 2> "$out/r01.log"
 fi
 $bin simulate -q --gpu --timing --input data/splishsplash-dambreak-r0.02-25fps/bgeo/*.bgeo --fps 25 \
   --particles 32768 --frame-interval 0.1 --json -o "$out/r02.json" 2> "$out/r02.log"

@@ -237,7 +237,8 @@ impl Scene {
     /// the spacing that covers the largest isosurface area among up to 8 evenly chosen frames, so
     /// the splats still cover the surface when it grows (a dam break more than doubles it); the
     /// count then follows the area (the `area` count mode), and in the `fixed` mode hole filling
-    /// runs every 0.1 s.
+    /// runs every 0.1 s. Feedback and repulsion are stronger than the scenes' defaults (80 and
+    /// 160, see below), and particles off the surface are rescued from 0.1 h_a.
     pub fn from_files(
         paths: Vec<PathBuf>,
         fps: f64,
@@ -278,8 +279,15 @@ impl Scene {
         }
         // The count follows the area: real data splits off droplets that dispersion cannot
         // reach, and its area grows and shrinks. Hole filling serves the fixed count instead.
+        // Real fluid moves and stretches its surface faster than the built-in scenes, so the
+        // feedback and the repulsion are stronger than their defaults (40 and 40): measured on
+        // the dam break r = 0.02 over its first 0.52 s, every 0.04 s (CPU, 2026-12-15), feedback
+        // 80 took the worst adherence RMS from 0.0127 to 0.0040 h_a (the lag as the dam starts
+        // to fall), and repulsion 160 then the worst holes at the neighbour distance from 1.34 %
+        // to 0.64 % (fission's children spread sooner); repulsion 320 raised the adherence again
+        // (0.0066 h_a) and put particles off the surface.
         let surface: SurfaceParams = toml::from_str(&format!(
-            "count = {count}\nspacing = {}\nfill_interval = 0.1\ncount_mode = \"area\"\nrescue_distance = 0.1",
+            "count = {count}\nspacing = {}\nfill_interval = 0.1\ncount_mode = \"area\"\nrescue_distance = 0.1\nrepulsion = 160\nfeedback = 80",
             (area / count as f64).sqrt()
         ))
         .map_err(|e| invalid(e.to_string()))?;
