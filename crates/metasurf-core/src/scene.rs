@@ -238,7 +238,8 @@ impl Scene {
     /// the splats still cover the surface when it grows (a dam break more than doubles it); the
     /// count then follows the area (the `area` count mode), and in the `fixed` mode hole filling
     /// runs every 0.1 s. Feedback and repulsion are stronger than the scenes' defaults (80 and
-    /// 160, see below), and particles off the surface are rescued from 0.1 h_a.
+    /// 160, see below), particles off the surface are rescued from 0.1 h_a, and the particles
+    /// settle for 0.2 s on the first frame before it plays (`surface.settle`).
     pub fn from_files(
         paths: Vec<PathBuf>,
         fps: f64,
@@ -287,7 +288,7 @@ impl Scene {
         // to 0.64 % (fission's children spread sooner); repulsion 320 raised the adherence again
         // (0.0066 h_a) and put particles off the surface.
         let surface: SurfaceParams = toml::from_str(&format!(
-            "count = {count}\nspacing = {}\nfill_interval = 0.1\ncount_mode = \"area\"\nrescue_distance = 0.1\nrepulsion = 160\nfeedback = 80",
+            "count = {count}\nspacing = {}\nfill_interval = 0.1\ncount_mode = \"area\"\nrescue_distance = 0.1\nrepulsion = 160\nfeedback = 80\nsettle = 0.2",
             (area / count as f64).sqrt()
         ))
         .map_err(|e| invalid(e.to_string()))?;
@@ -337,6 +338,10 @@ impl Scene {
         positive(self.surface.h_p_factor, "surface.h_p_factor")?;
         positive(self.surface.dispersion_interval, "surface.dispersion_interval")?;
         positive(self.surface.atom_travel, "surface.atom_travel")?;
+        let settle = self.surface.settle;
+        if !(0.0..=10.0).contains(&settle) {
+            return Err(format!("surface.settle must be within 0–10 s, got {settle}"));
+        }
         if self.surface.count == 0 {
             return Err("surface.count must be at least 1".into());
         }

@@ -14,6 +14,7 @@ use crate::quality::metrics::{measure, uncovered, MetricSettings, Metrics};
 use crate::scene::{Scene, SceneError};
 use crate::source::AtomSource;
 use crate::surface::{CountMode, FateStats, StepConstants, SurfaceParticles};
+use glam::DVec3;
 use serde::Serialize;
 use std::convert::Infallible;
 
@@ -63,6 +64,9 @@ pub trait SurfaceStepper {
     fn pass_times(&self) -> Vec<(&'static str, f64)> {
         Vec::new()
     }
+
+    /// Starts the pass times afresh (after [`Simulation::settle`], so they cover scene steps only).
+    fn reset_pass_times(&mut self) {}
 }
 
 /// The CPU reference stepper: builds the scene's atom lookup over each step's atoms and runs
@@ -156,12 +160,14 @@ pub struct Simulation<S = CpuStepper> {
 }
 
 impl Simulation<CpuStepper> {
-    /// The scene on the CPU reference stepper.
+    /// The scene on the CPU reference stepper, settled ([`Self::settle`]).
     pub fn new(scene: Scene) -> Result<Self, SceneError> {
-        Self::with_stepper(scene, |scene, atoms| {
+        let mut sim = Self::with_stepper(scene, |scene, atoms| {
             let p = SurfaceParticles::new(scene.surface.clone(), scene.field, atoms, scene.seed);
             Ok::<_, SceneError>(CpuStepper::new(p, scene.field, scene.lookup))
-        })
+        })?;
+        sim.settle().unwrap_or_else(|never| match never {});
+        Ok(sim)
     }
 
     /// One step from t to t + dt (see [`Self::try_step`]).
@@ -223,6 +229,31 @@ impl<S: SurfaceStepper> Simulation<S> {
         let source = AtomSource::from_scene(&scene)?;
         let stepper = make(&scene, source.atoms())?;
         Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0, last_substeps: 1 })
+    }
+
+    /// The scene's `surface.settle` seconds of surface steps over the atoms of t = 0 held still
+    /// (their velocities zero, so Eq. 2 does not move the surface), with the fate pass in the
+    /// area mode; the scene's time and step count stay at 0. [`Self::new`] and the GPU's
+    /// `gpu_simulation` run it once, before the first step.
+    pub fn settle(&mut self) -> Result<(), S::Error> {
+        let dt = self.scene.dt;
+        let steps = (self.scene.surface.settle / dt).round() as usize;
+        if steps == 0 {
+            return Ok(());
+        }
+        let still =
+            Atoms { pos: self.atoms().pos.clone(), vel: vec![DVec3::ZERO; self.atoms().len()] };
+        self.stepper.atoms_changed();
+        for _ in 0..steps {
+            self.stepper.step(&still, dt)?;
+            if self.scene.surface.count_mode == CountMode::Area {
+                self.stepper.fate(&still, dt)?;
+            }
+        }
+        // The next step sees the scene's own atoms (with their velocities) again.
+        self.stepper.atoms_changed();
+        self.stepper.reset_pass_times();
+        Ok(())
     }
 
     /// One step from t to t + dt. The surface particles are stepped first, on the field and atom

@@ -213,3 +213,25 @@ fn the_area_estimate_converges_on_a_splash_frame() {
     assert!(change(1) <= 0.01, "0.25 h_a vs 0.125 h_a: {a:?}");
     assert!(change(1) < change(0), "the change shrinks as the cell halves: {a:?}");
 }
+
+/// Particle files settle for 0.2 s on the first frame before it plays (`surface.settle`): at
+/// t = 0 the drop's surface is already covered and evenly sampled (holes ≤ 0.5 %, NN CV ≤ 0.15,
+/// adherence RMS ≤ 0.01 h_a), the scene's clock still reads 0, and without settling the same
+/// frame is far from it (measured 2026-12-15: 20 % holes on the dam break at t = 0.02 s).
+#[test]
+fn particle_files_start_settled_on_the_first_frame() {
+    let d = data().join("splishsplash-drop-r0.025/bgeo");
+    let paths = (1..=3).map(|k| d.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
+    let scene = Scene::from_files(paths, 25.0, 4096, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(scene.surface.settle, 0.2);
+    let mut raw = scene.clone();
+    raw.surface.settle = 0.0;
+    let sim = Simulation::new(scene).expect("builds");
+    assert_eq!((sim.time, sim.steps), (0.0, 0));
+    let m = sim.metrics();
+    eprintln!("settled: {m:?}");
+    assert!(m.hole_fraction <= 0.005 && m.uniformity_cv <= 0.15, "{m:?}");
+    assert!(m.adherence_rms <= 0.01, "{m:?}");
+    let unsettled = Simulation::new(raw).expect("builds").metrics();
+    assert!(unsettled.hole_fraction > 0.05, "{unsettled:?}");
+}

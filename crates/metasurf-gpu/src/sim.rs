@@ -148,15 +148,23 @@ impl SurfaceStepper for GpuStepper {
     fn pass_times(&self) -> Vec<(&'static str, f64)> {
         self.times.clone()
     }
+
+    fn reset_pass_times(&mut self) {
+        self.times.clear();
+    }
 }
 
-/// The scene on the GPU solver.
+/// The scene on the GPU solver, settled (`Simulation::settle`).
 pub fn gpu_simulation(
     scene: Scene,
     ctx: &GpuContext,
     options: GpuOptions,
 ) -> Result<GpuSimulation, GpuError> {
-    Simulation::with_stepper(scene, |scene, atoms| GpuStepper::new(ctx, scene, atoms, options))
+    let mut sim = Simulation::with_stepper(scene, |scene, atoms| {
+        GpuStepper::new(ctx, scene, atoms, options)
+    })?;
+    sim.settle()?;
+    Ok(sim)
 }
 
 /// What only a GPU simulation does.

@@ -66,6 +66,13 @@ pub struct SurfaceParams {
     /// The most particles the `area` mode may grow to (0: 4 × `count`).
     #[serde(default)]
     pub budget: usize,
+    /// Seconds of surface steps (fate passes included) over the atoms of t = 0, held still,
+    /// before the first step (0: none; not in the chapter). The particles start on spheres
+    /// around the atoms and need a few tenths of a second to spread; this lets them do it
+    /// before the fluid moves, so the first frames are already an even sampling. Particle files
+    /// use 0.2 s.
+    #[serde(default)]
+    pub settle: f64,
 }
 
 /// How the number of surface particles is set (see [`SurfaceParams::count_mode`]).
@@ -182,6 +189,7 @@ impl SurfaceParams {
             fill_interval: 0.0,
             count_mode: CountMode::Fixed,
             budget: 0,
+            settle: 0.0,
         }
     }
 
