@@ -100,7 +100,8 @@ pub struct SurfaceParticles {
     /// from before the move).
     pub moved: Vec<bool>,
     /// The positions that the last step's repulsion pass (its neighbour grid) saw, i.e. those at
-    /// the start of the last step; empty when the count has changed since (the fate pass's
+    /// the start of the last step (area count mode only); empty when the count has changed
+    /// since, or in the fixed mode (the fate pass's
     /// probes test coverage against these, as the GPU tests against the particle grid of the
     /// step, built over the same positions).
     pub grid_pos: Vec<DVec3>,
@@ -161,7 +162,12 @@ impl SurfaceParticles {
     pub fn step(&mut self, field: &Field, dt: f64) {
         let p = self.params.clone();
         let k = StepConstants::new(&p, &field.params);
-        self.grid_pos.clone_from(&self.pos);
+        // Only the fate pass (area mode) reads them: the fixed mode's step copies nothing.
+        if p.count_mode == CountMode::Area {
+            self.grid_pos.clone_from(&self.pos);
+        } else {
+            self.grid_pos.clear();
+        }
         // 1. Repulsion density and force.
         (self.sigma, self.force) = repulsion(&self.pos, k.h_p, k.s_p);
         // 2. Constrained velocity.
