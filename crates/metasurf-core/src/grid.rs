@@ -26,15 +26,19 @@ pub struct PointGrid {
 impl PointGrid {
     pub fn build(points: &[DVec3], cell: f64) -> Self {
         assert!(cell > 0.0 && cell.is_finite(), "grid cell size must be positive");
+        // Bounds over the finite points (the others land in clamped cells and are never within
+        // a finite radius); a span that overflows is capped, so the loop below ends.
         let (mut lo, mut hi) = (DVec3::ZERO, DVec3::ZERO);
-        if let Some(&p) = points.first() {
-            (lo, hi) = points.iter().fold((p, p), |(l, h), &q| (l.min(q), h.max(q)));
+        let mut finite = points.iter().filter(|p| p.is_finite());
+        if let Some(&p) = finite.next() {
+            (lo, hi) = finite.fold((p, p), |(l, h), &q| (l.min(q), h.max(q)));
         }
+        let span = (hi - lo).min(DVec3::splat(f64::MAX));
         let mut cell = cell;
-        let mut ext = ((hi - lo) / cell).floor() + DVec3::ONE;
-        while ext.x * ext.y * ext.z > MAX_CELLS {
+        let mut ext = (span / cell).floor() + DVec3::ONE;
+        while !(ext.x * ext.y * ext.z <= MAX_CELLS) {
             cell *= 1.5;
-            ext = ((hi - lo) / cell).floor() + DVec3::ONE;
+            ext = (span / cell).floor() + DVec3::ONE;
         }
         let dims = [ext.x as usize, ext.y as usize, ext.z as usize];
         let mut grid = Self {
@@ -112,6 +116,14 @@ impl PointGrid {
         if n_other == 0 {
             return None;
         }
+        if !x.is_finite() {
+            return None;
+        }
+        // Past this radius every finite point is within reach: the rings stop there, so that
+        // distances that overflow (or points that are not finite) cannot make them grow forever.
+        let far = self.lo
+            + self.cell * DVec3::new(self.dims[0] as f64, self.dims[1] as f64, self.dims[2] as f64);
+        let reach = (x - self.lo).abs().max((x - far).abs()).length();
         let mut radius = self.cell;
         loop {
             let mut best: Option<(usize, f64)> = None;
@@ -123,6 +135,11 @@ impl PointGrid {
             if let Some((j, d2)) = best {
                 return Some((j, d2.sqrt()));
             }
+            if !(radius <= reach && radius < f64::MAX) {
+                // Only points at overflowing or undefined distances are left.
+                let j = (0..self.points.len()).find(|&j| Some(j) != exclude)?;
+                return Some((j, (self.points[j] - x).length()));
+            }
             radius *= 2.0;
         }
     }
@@ -132,6 +149,23 @@ impl PointGrid {
 mod tests {
     use super::*;
     use crate::rng::Rng;
+
+    #[test]
+    fn points_far_apart_or_not_finite_neither_hang_nor_panic() {
+        // Squared distances overflow to infinity: the ring search must still end.
+        let pts = vec![DVec3::splat(1e154), DVec3::splat(-1e154), DVec3::ZERO];
+        let grid = PointGrid::build(&pts, 0.1);
+        let (j, d) = grid.nearest(pts[0], Some(0)).expect("two others");
+        assert!(j != 0 && d.is_infinite(), "{j} {d}");
+        // Non-finite points and a span that overflows: a grid over the finite ones.
+        let pts = vec![DVec3::splat(f64::NAN), DVec3::splat(f64::MAX), DVec3::splat(-f64::MAX)];
+        let grid = PointGrid::build(&pts, 1.0);
+        assert!(grid.nearest(pts[0], None).is_none());
+        let mut seen = 0;
+        grid.for_each_within(DVec3::ZERO, 1.0, |_, _, _| seen += 1);
+        assert_eq!(seen, 0);
+        assert_eq!(grid.nearest(pts[1], Some(1)).map(|(j, _)| j), Some(0));
+    }
 
     #[test]
     fn radius_query_and_nearest_match_brute_force() {

@@ -8,7 +8,13 @@
 //!   ([`reference_samples`]), that have no particle within the splat radius, split by cause
 //!   ([`hole_causes`]: bare, lagging, thin); and the same within the mean nearest-neighbour
 //!   distance, which a splat radius larger than the real spacing cannot flatter.
-//! - *uniformity*: the coefficient of variation (std / mean) of nearest-neighbour distances.
+//! - *uniformity*: the coefficient of variation (std / mean) of nearest-neighbour distances,
+//!   over the particles that have a neighbour within [`ISOLATED_FACTOR`] × the median
+//!   nearest-neighbour distance. The others are counted apart (`isolated`): a particle alone on
+//!   a droplet too small for two at the sampling's spacing is the right sampling of it, and its
+//!   "nearest neighbour" is on another piece, so its distance measures the gap between pieces,
+//!   not the sampling (on the dam break, 1–4 such particles out of 20–34k doubled the CV's
+//!   variance). The mean nearest-neighbour distance is over the same particles.
 //! - *off-surface*: particles that are non-finite, at ∇F = 0, or farther than the rescue distance
 //!   from the surface, i.e. lost to the visualisation; split into those trapped inside the fluid
 //!   (F > iso) and those left outside (F ≤ iso, or not finite).
@@ -25,6 +31,10 @@ use serde::Serialize;
 /// the surface (the default rescue distance; fixed here so that tuning the rescue does not change
 /// what the metrics measure).
 pub const OFF_SURFACE_DISTANCE: f64 = 0.5;
+
+/// A particle whose nearest neighbour is farther than this × the median nearest-neighbour
+/// distance is *isolated* (see the module docs): left out of the uniformity CV and counted.
+pub const ISOLATED_FACTOR: f64 = 2.0;
 
 /// How the metrics are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -54,9 +64,13 @@ pub struct Metrics {
     pub holes_thin: f64,
     /// Holes at the mean nearest-neighbour distance.
     pub hole_fraction_nn: f64,
+    /// Over the particles that are not isolated.
     pub uniformity_cv: f64,
-    /// Mean nearest-neighbour distance, world units.
+    /// Mean nearest-neighbour distance of the particles that are not isolated, world units.
     pub nn_mean: f64,
+    /// Particles with no neighbour within [`ISOLATED_FACTOR`] × the median nearest-neighbour
+    /// distance (alone on a piece of surface), left out of the two above.
+    pub isolated: usize,
     pub off_surface: usize,
     /// Off-surface particles inside the fluid (F > iso) and outside it.
     pub off_inside: usize,
@@ -156,28 +170,44 @@ pub fn hole_fraction(refs: &[DVec3], pos: &[DVec3], radius: f64) -> f64 {
     uncovered(refs, pos, radius).len() as f64 / refs.len() as f64
 }
 
-/// Coefficient of variation of nearest-neighbour distances.
+/// Coefficient of variation of nearest-neighbour distances (see [`nearest_neighbour_stats`]).
 pub fn uniformity_cv(pos: &[DVec3], cell: f64) -> f64 {
-    nearest_neighbour_stats(pos, cell).1
+    nearest_neighbour_stats(pos, cell).cv
 }
 
-/// Mean nearest-neighbour distance and its coefficient of variation (0, 0 for fewer than two
-/// points).
-pub fn nearest_neighbour_stats(pos: &[DVec3], cell: f64) -> (f64, f64) {
+/// Nearest-neighbour statistics of a set of points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NeighbourStats {
+    /// Mean distance, over the points that are not isolated.
+    pub mean: f64,
+    /// Its coefficient of variation, over the same points.
+    pub cv: f64,
+    /// Points whose nearest neighbour is farther than [`ISOLATED_FACTOR`] × the median distance.
+    pub isolated: usize,
+}
+
+/// Nearest-neighbour statistics (all zero for fewer than two points).
+pub fn nearest_neighbour_stats(pos: &[DVec3], cell: f64) -> NeighbourStats {
+    let none = NeighbourStats { mean: 0.0, cv: 0.0, isolated: 0 };
     if pos.len() < 2 {
-        return (0.0, 0.0);
+        return none;
     }
     let grid = PointGrid::build(pos, cell);
-    let d: Vec<f64> = (0..pos.len())
+    let all: Vec<f64> = (0..pos.len())
         .into_par_iter()
         .filter_map(|i| grid.nearest(pos[i], Some(i)).map(|(_, d)| d))
         .collect();
+    let mut sorted = all.clone();
+    sorted.sort_by(f64::total_cmp);
+    let limit = ISOLATED_FACTOR * sorted[sorted.len() / 2];
+    let d: Vec<f64> = all.into_iter().filter(|&x| x <= limit).collect();
+    let isolated = pos.len() - d.len();
     let mean = d.iter().sum::<f64>() / d.len() as f64;
     let var = d.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / d.len() as f64;
     if mean > 0.0 {
-        (mean, var.sqrt() / mean)
+        NeighbourStats { mean, cv: var.sqrt() / mean, isolated }
     } else {
-        (0.0, 0.0)
+        NeighbourStats { isolated, ..none }
     }
 }
 
@@ -192,7 +222,8 @@ pub fn measure(field: &Field, atoms: &Atoms, pos: &[DVec3], s: &MetricSettings) 
         pos.iter().zip(&adh).filter(|(p, _)| p.is_finite()).map(|(_, a)| *a).collect();
     let [holes_bare, holes_lagging, holes_thin] =
         hole_causes(&refs.points, &finite, &finite_adh, s.splat_radius);
-    let (nn_mean, uniformity_cv) = nearest_neighbour_stats(&finite, s.splat_radius);
+    let nn = nearest_neighbour_stats(&finite, s.splat_radius);
+    let (nn_mean, uniformity_cv) = (nn.mean, nn.cv);
     let off: Vec<usize> = (0..pos.len()).filter(|&i| !(adh[i] <= s.off_surface_distance)).collect();
     let inside = |i: usize| pos[i].is_finite() && field.value_grad(pos[i]).0 > field.params.iso;
     let off_inside = off.iter().filter(|&&i| inside(i)).count();
@@ -211,6 +242,7 @@ pub fn measure(field: &Field, atoms: &Atoms, pos: &[DVec3], s: &MetricSettings) 
         },
         uniformity_cv,
         nn_mean,
+        isolated: nn.isolated,
         off_surface: off.len(),
         off_inside,
         off_outside: off.len() - off_inside,
@@ -253,16 +285,16 @@ mod tests {
         let m = measure(&field, &atoms, &pos, &s);
         assert!(m.adherence_rms.is_finite() && m.adherence_max < 1e-9, "{m:?}");
         assert_eq!((m.off_surface, m.off_inside, m.off_outside), (2, 1, 1), "{m:?}");
-        // The ring's neighbours are a chord 2r sin(π/64) apart, the centre's r away, the far
-        // particle's about 17: the mean nearest-neighbour distance (0.32 here) exceeds the splat
-        // radius, so its holes are fewer, but not none (the ring covers a band around the equator
-        // only).
-        // The far particle's nearest is the ring point at 45° (k = 8).
-        let far = (2.0 * (10.0 - r * std::f64::consts::FRAC_1_SQRT_2).powi(2) + 100.0).sqrt();
-        let nn = (64.0 * 2.0 * r * (std::f64::consts::PI / 64.0).sin() + r + far) / 66.0;
-        assert!((m.nn_mean - nn).abs() < 1e-9 * nn, "nn mean {} vs {nn}", m.nn_mean);
+        // The ring's neighbours are a chord 2r sin(π/64) apart; the centre's nearest is r away
+        // and the far particle's about 17, both past twice the median (the chord): they are
+        // isolated, and the mean and its CV are the ring's alone. The mean is below the splat
+        // radius, so its holes are more (the ring covers a band around the equator only).
+        let chord = 2.0 * r * (std::f64::consts::PI / 64.0).sin();
+        assert_eq!(m.isolated, 2, "{m:?}");
+        assert!((m.nn_mean - chord).abs() < 1e-9 * chord, "nn mean {} vs {chord}", m.nn_mean);
+        assert!(m.uniformity_cv < 1e-6, "{m:?}");
         assert!(m.hole_fraction > 0.5, "{m:?}");
-        assert!(m.hole_fraction_nn > 0.1 && m.hole_fraction_nn < m.hole_fraction, "{m:?}");
-        assert!(m.uniformity_cv.is_finite() && m.area > 0.0);
+        assert!(m.hole_fraction_nn >= m.hole_fraction && m.hole_fraction_nn < 1.0, "{m:?}");
+        assert!(m.area > 0.0);
     }
 }
