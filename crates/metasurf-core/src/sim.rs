@@ -114,6 +114,7 @@ impl SurfaceStepper for CpuStepper {
         t.died_dense += f.died_dense;
         t.died_trapped += f.died_trapped;
         t.dropped += f.dropped;
+        t.crowded += f.crowded;
         Ok(())
     }
 

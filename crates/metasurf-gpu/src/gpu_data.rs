@@ -84,8 +84,11 @@ pub struct FateParams {
     pub die_above: f32,
     pub off_surface: f32,
     pub probe_every: u32,
+    /// A child's room: no surviving particle but its parent may be nearer (world units).
+    pub clearance: f32,
+    pub _pad: [u32; 3],
 }
-const _: () = assert!(size_of::<FateParams>() == 48);
+const _: () = assert!(size_of::<FateParams>() == 64);
 
 /// `LenParams` of common/params.wgsl (the scan's and the copy kernel's uniform): one length.
 #[repr(C)]

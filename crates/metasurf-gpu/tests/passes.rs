@@ -739,11 +739,11 @@ fn fate_matches_the_cpu_reference() {
         let want = cpu.fate(&f, &atoms, &k, dt, capacity);
         eprintln!("capacity {capacity}: cpu {want:?}, gpu {got:?}");
         assert_eq!(
-            (got.split, got.died_dense, got.died_trapped),
-            (want.split, want.died_dense, want.died_trapped),
-            "fission and death"
+            (got.split, got.crowded, got.died_dense, got.died_trapped),
+            (want.split, want.crowded, want.died_dense, want.died_trapped),
+            "fission (placed and crowded) and death"
         );
-        assert!(want.split > 50 && want.died_trapped >= n / 50);
+        assert!(want.split > 50 && want.crowded > 20 && want.died_trapped >= n / 50);
         assert!(want.died_dense > 50 || capacity == n);
         // Survivors: the same particles in the same slots, every field copied exactly.
         let survivors = n - want.died_dense - want.died_trapped;

@@ -21,7 +21,11 @@
 //!    - it *splits* where the sampling is thin: on the surface, r < [`FATE_SPLIT_BELOW`] and
 //!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
-//!      F = iso (no child where the projection fails).
+//!      F = iso (no child where the projection fails, nor where a surviving particle other than
+//!      the parent is within [`FATE_CHILD_CLEARANCE`] spacings of it, against the positions of
+//!      the step's neighbour grid: the gap was smaller than it looked, often because a
+//!      neighbour across it split too. Without that test a step's fresh children sat in close
+//!      pairs, and they held the dam break's NN CV at up to 0.19; with it, 0.17).
 //! 2. *seeds*, per atom a, one atom in [`FATE_PROBE_EVERY`] in turn: a probe half an h_a from
 //!    the atom in a random direction (fresh each step), projected onto F = iso, is kept if it
 //!    converged within h_a of the atom and no particle is within h_p of it (against the
@@ -44,8 +48,8 @@
 
 use super::disperse::project;
 use super::{
-    StepConstants, SurfaceParticles, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE,
-    FATE_SPLIT_BELOW,
+    StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_DIE_ABOVE, FATE_OFF_SURFACE,
+    FATE_PROBE_EVERY, FATE_RATE, FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -77,6 +81,8 @@ pub struct FateStats {
     pub died_trapped: usize,
     /// Children and seeds that did not fit the capacity.
     pub dropped: usize,
+    /// Children not placed for want of room ([`FATE_CHILD_CLEARANCE`]).
+    pub crowded: usize,
     /// Particles after the pass.
     pub count: usize,
 }
@@ -228,16 +234,27 @@ impl SurfaceParticles {
                 x.filter(|x| table[probe_slot(*x, k.h_p, len)] == a as u32 + 1).map(|x| (a, x))
             })
             .collect();
-        // Children take their parent's normal, curvature and σ (read before the compaction).
-        let children: Vec<(usize, DVec3, DVec3, f64, f64)> = (fates.iter().enumerate())
+        // Children with room (no surviving particle but the parent within the clearance) take
+        // their parent's normal, curvature and σ (read before the compaction).
+        let dead = |f: &Fate| matches!(f, Fate::DieDense | Fate::DieTrapped);
+        let clearance = FATE_CHILD_CLEARANCE * self.params.spacing;
+        let room = |i: usize, c: DVec3| {
+            let mut crowded = false;
+            grid.for_each_within(c, clearance, |j, _, _| crowded |= j != i && !dead(&fates[j]));
+            !crowded
+        };
+        let split: Vec<(usize, DVec3)> = (fates.iter().enumerate())
             .filter_map(|(i, f)| match f {
-                Fate::Split(c) => Some((i, *c, self.normal[i], self.curvature[i], self.sigma[i])),
+                Fate::Split(c) => Some((i, *c)),
                 _ => None,
             })
             .collect();
+        let children: Vec<(usize, DVec3, DVec3, f64, f64)> = (split.iter())
+            .filter(|&&(i, c)| room(i, c))
+            .map(|&(i, c)| (i, c, self.normal[i], self.curvature[i], self.sigma[i]))
+            .collect();
         // Compaction in place: the survivors past n − D fill the dead slots below it.
-        let mut stats = FateStats::default();
-        let dead = |f: &Fate| matches!(f, Fate::DieDense | Fate::DieTrapped);
+        let mut stats = FateStats { crowded: split.len() - children.len(), ..FateStats::default() };
         for f in &fates {
             match f {
                 Fate::DieDense => stats.died_dense += 1,

@@ -143,6 +143,13 @@ pub const FILL_MAX_FRACTION: f64 = 0.02;
 pub const FATE_SPLIT_BELOW: f64 = 1.0;
 pub const FATE_DIE_ABOVE: f64 = 1.25;
 
+/// A child needs this much room (units of the spacing): none lands where a surviving particle
+/// other than its parent is nearer (see [`super::fate`]). On the dam break r = 0.02 (CPU,
+/// 0.04 s sampling, 1 s), 0.5 took the worst NN CV from 0.189 to 0.169, holes max 0.41 → 0.43 %
+/// (mean 0.049 → 0.059 %). 0.7, with children also kept apart from each other, raised the mean
+/// holes by half.
+pub const FATE_CHILD_CLEARANCE: f64 = 0.5;
+
 /// In the area count mode a particle where |∇F| < this · iso / h_a counts as off the surface
 /// (the constrain pass gives it an infinite distance, rescue leaves it, and the fate pass
 /// removes it): F is a plateau at the iso level there (a piece about to

@@ -3,7 +3,8 @@
 //!
 //! How it works: `cs_flags` decides each particle's fate from what the step measured (the last
 //! constrain pass's distance, the last repulsion pass's σ and force) and lists the split
-//! candidates, whose children `cs_split` projects; `cs_probe` lists the probing atoms whose probe
+//! candidates, whose children `cs_split` projects (and drops where the step's particle grid
+//! holds a surviving particle other than the parent within the clearance); `cs_probe` lists the probing atoms whose probe
 //! may seed, `cs_project` projects those and `cs_seed` picks one per cell, against the step's
 //! particle grid (the lists keep the few projections off the threads that have none to do); the prefix sum of the flags ranks the
 //! deaths, children and seeds, `cs_holes` and `cs_move` compact the survivors in place (the
@@ -24,7 +25,8 @@ use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::fate::probe_table_len;
 use metasurf_core::surface::{
-    FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE, FATE_SPLIT_BELOW,
+    FATE_CHILD_CLEARANCE, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE,
+    FATE_SPLIT_BELOW,
 };
 
 const ENTRIES: [&str; 10] = [
@@ -49,7 +51,7 @@ pub struct FatePass {
     params: wgpu::Buffer,
     table: wgpu::Buffer,
     lists: wgpu::Buffer,
-    /// Cumulative [split, seeded, died dense, died trapped, dropped].
+    /// Cumulative [split, seeded, died dense, died trapped, dropped, crowded].
     pub stats: wgpu::Buffer,
     /// Atoms the per-atom buffers hold.
     pub atom_slots: u32,
@@ -169,6 +171,8 @@ impl FatePass {
             die_above: FATE_DIE_ABOVE as f32,
             off_surface: FATE_OFF_SURFACE as f32,
             probe_every: FATE_PROBE_EVERY,
+            clearance: (FATE_CHILD_CLEARANCE * spacing) as f32,
+            _pad: [0; 3],
         };
         write(queue, &self.params, &[p]);
     }

@@ -461,7 +461,7 @@ impl GpuSurfaceParticles {
     /// The fate pass's births and deaths over all steps, and the live count.
     pub fn fate_totals(&mut self) -> Result<FateStats, GpuError> {
         let count = self.count()? as usize;
-        let c: Vec<u32> = read_buffer(&self.device, &self.queue, &self.fate_stats, 5, "fate")?;
+        let c: Vec<u32> = read_buffer(&self.device, &self.queue, &self.fate_stats, 6, "fate")?;
         let u = |k: usize| c[k] as usize;
         Ok(FateStats {
             split: u(0),
@@ -469,6 +469,7 @@ impl GpuSurfaceParticles {
             died_dense: u(2),
             died_trapped: u(3),
             dropped: u(4),
+            crowded: u(5),
             count,
         })
     }

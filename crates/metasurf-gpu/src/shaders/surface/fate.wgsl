@@ -31,6 +31,7 @@ struct FateParams {
     die_above: f32,   // FATE_DIE_ABOVE
     off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
     probe_every: u32, // FATE_PROBE_EVERY
+    clearance: f32,   // FATE_CHILD_CLEARANCE · spacing: a child's room
 }
 
 @group(0) @binding(0) var<uniform> P: SimParams;
@@ -58,7 +59,7 @@ struct FateParams {
 @group(0) @binding(19) var<storage, read_write> offsets: array<u32>;
 // The dead slots below n − D, by rank.
 @group(0) @binding(20) var<storage, read_write> holes: array<u32>;
-// [split, seeded, died dense, died trapped, dropped] summed over all steps.
+// [split, seeded, died dense, died trapped, dropped, crowded] summed over all steps.
 @group(0) @binding(21) var<storage, read_write> fstats: array<atomic<u32>, 8>;
 // [0]: the particle count after the pass.
 @group(0) @binding(22) var<storage, read_write> count: array<u32>;
@@ -123,8 +124,37 @@ fn cs_flags(th: Thread) {
     offsets[F.cap + i] = 0u;
 }
 
+// Whether the step's particle grid holds a particle other than `skip` within h of x; if
+// `living`, one that does not die (codes 1 and 2 are final by cs_split: it only turns 0 into 3).
+fn any_within(x: vec3f, h: f32, skip: u32, living: bool) -> bool {
+    let g = pinfo;
+    let lo = clamp_cell(g, cell_of(g, x - vec3f(h)));
+    let hi = clamp_cell(g, cell_of(g, x + vec3f(h)));
+    for (var cz = lo.z; cz <= hi.z; cz++) {
+        for (var cy = lo.y; cy <= hi.y; cy++) {
+            let row = cell_index(g, vec3i(0, cy, cz));
+            let a = cell_start[row + u32(lo.x)];
+            let b = cell_start[row + u32(hi.x) + 1u];
+            for (var s = a; s < b; s++) {
+                let q = sorted_pos[s];
+                let r = x - q.xyz;
+                let j = bitcast<u32>(q.w);
+                if (dot(r, r) < h * h && j != skip && !(living && (code[j] == 1u || code[j] == 2u))) {
+                    return true;
+                }
+            }
+        }
+    }
+    return false;
+}
+
+// A child's room: no surviving particle but its parent i within the clearance of x.
+fn crowded(i: u32, x: vec3f) -> bool {
+    return any_within(x, F.clearance, i, true);
+}
+
 // The split candidates' children, projected over the compacted list (so no thread waits on a
-// neighbour's projection): a child where the projection converged.
+// neighbour's projection): a child where the projection converged and it has room.
 @compute @workgroup_size(256)
 fn cs_split(th: Thread) {
     let j = thread_id(th);
@@ -132,6 +162,10 @@ fn cs_split(th: Thread) {
     let i = atomicLoad(&lists[2u + j]);
     let y = project(pos[i].xyz + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol);
     if (y.w > 0.0 && is_finite3(y.xyz)) {
+        if (crowded(i, y.xyz)) {
+            atomicAdd(&fstats[5], 1u);
+            return;
+        }
         code[i] = 3u;
         offsets[F.cap + i] = 1u;
         child[i] = vec4f(y.xyz, force_sigma[i].w);
@@ -145,23 +179,7 @@ fn slot_of(x: vec3f) -> u32 {
 }
 
 fn covered(x: vec3f, h: f32) -> bool {
-    let g = pinfo;
-    let lo = clamp_cell(g, cell_of(g, x - vec3f(h)));
-    let hi = clamp_cell(g, cell_of(g, x + vec3f(h)));
-    for (var cz = lo.z; cz <= hi.z; cz++) {
-        for (var cy = lo.y; cy <= hi.y; cy++) {
-            let row = cell_index(g, vec3i(0, cy, cz));
-            let a = cell_start[row + u32(lo.x)];
-            let b = cell_start[row + u32(hi.x) + 1u];
-            for (var s = a; s < b; s++) {
-                let r = x - sorted_pos[s].xyz;
-                if (dot(r, r) < h * h) {
-                    return true;
-                }
-            }
-        }
-    }
-    return false;
+    return any_within(x, h, 0xffffffffu, false);
 }
 
 // Atom a's probe start point.
