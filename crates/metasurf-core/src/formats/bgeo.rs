@@ -20,15 +20,48 @@ pub fn read_bgeo(path: &Path) -> Result<ParticleFrame, FormatError> {
     let raw = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
     let name = path.display().to_string();
     let bytes = if raw.starts_with(&[0x1f, 0x8b]) {
+        // Inflated in two steps, so a bomb stops early: the header first, then no more than
+        // the size it declares.
+        let gz = |e: std::io::Error| FormatError {
+            path: name.clone(),
+            place: "gzip".into(),
+            message: e.to_string(),
+        };
+        let mut stream = flate2::read::MultiGzDecoder::new(&raw[..]);
         let mut out = Vec::new();
-        flate2::read::MultiGzDecoder::new(&raw[..]).read_to_end(&mut out).map_err(|e| {
-            FormatError { path: name.clone(), place: "gzip".into(), message: e.to_string() }
-        })?;
+        (&mut stream).take(HEADER_READ).read_to_end(&mut out).map_err(gz)?;
+        if out.len() as u64 == HEADER_READ {
+            let size = declared_size(&out, &name)?;
+            (&mut stream)
+                .take(size.saturating_sub(out.len() as u64) + TRAILER)
+                .read_to_end(&mut out)
+                .map_err(gz)?;
+            if out.len() as u64 > size + TRAILER {
+                return Err(FormatError {
+                    path: name,
+                    place: format!("byte {size}"),
+                    message: "the data inflate past the size that the header declares".into(),
+                });
+            }
+        }
         out
     } else {
         raw
     };
     parse_bgeo(&bytes, &name)
+}
+
+/// The inflated bytes read before the header is parsed (it holds the attribute definitions).
+const HEADER_READ: u64 = 1 << 20;
+/// What may follow the point data (partio writes a few bytes of end marker).
+const TRAILER: u64 = 1 << 16;
+
+/// The bytes that the header of an inflated BGEO (its first [`HEADER_READ`] bytes at least)
+/// declares: the header itself and the point data.
+fn declared_size(bytes: &[u8], name: &str) -> Result<u64, FormatError> {
+    let mut r = Reader { b: bytes, at: 0, name };
+    let (points, width) = header(&mut r)?;
+    Ok((r.at as u64).saturating_add((points as u64).saturating_mul(4 * width as u64)))
 }
 
 struct Reader<'a> {
@@ -77,9 +110,15 @@ impl Reader<'_> {
     }
 }
 
-/// Parses the (decompressed) bytes of a BGEO file; `name` is used in errors.
-pub fn parse_bgeo(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError> {
-    let mut r = Reader { b: bytes, at: 0, name };
+/// The point count and the per-point width in words (position included).
+fn header(r: &mut Reader) -> Result<(usize, usize), FormatError> {
+    let (points, defs) = header_defs(r)?;
+    Ok((points, 4 + defs.iter().map(|d| d.1).sum::<usize>()))
+}
+
+/// The point count and the attributes' (name, size, integer) definitions.
+#[allow(clippy::type_complexity)]
+fn header_defs(r: &mut Reader) -> Result<(usize, Vec<(String, usize, bool)>), FormatError> {
     if r.take(5, "the header")? != b"BgeoV" {
         r.at = 0;
         return Err(r.err("not a BGEO file (no 'BgeoV' magic)"));
@@ -106,7 +145,8 @@ pub fn parse_bgeo(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError
         )));
     }
     // (name, components, is_int)
-    let mut defs: Vec<(String, usize, bool)> = Vec::with_capacity(attribs);
+    // Each definition takes at least 8 bytes: the count reserves no more than the file holds.
+    let mut defs: Vec<(String, usize, bool)> = Vec::with_capacity(attribs.min(r.b.len() / 8));
     for _ in 0..attribs {
         let len = r.u16("an attribute name length")? as usize;
         let attr = String::from_utf8_lossy(r.take(len, "an attribute name")?).into_owned();
@@ -132,6 +172,13 @@ pub fn parse_bgeo(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError
             _ => return Err(r.err(format!("attribute '{attr}' has unsupported type {ty}"))),
         }
     }
+    Ok((points, defs))
+}
+
+/// Parses the (decompressed) bytes of a BGEO file; `name` is used in errors.
+pub fn parse_bgeo(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError> {
+    let mut r = Reader { b: bytes, at: 0, name };
+    let (points, defs) = header_defs(&mut r)?;
     let width: usize = 4 + defs.iter().map(|d| d.1).sum::<usize>();
     let need = points.checked_mul(width * 4).ok_or_else(|| r.err("point data size overflows"))?;
     let data = r.take(need, &format!("{points} points of {} bytes", width * 4))?;
@@ -152,9 +199,7 @@ pub fn parse_bgeo(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError
         frame.attributes.insert(attr, (size, values));
         offset += size;
     }
-    if frame.positions.iter().any(|p| !p.is_finite()) {
-        return Err(r.err("a point position is not finite"));
-    }
+    super::check_positions(&frame.positions, name)?;
     Ok(frame)
 }
 

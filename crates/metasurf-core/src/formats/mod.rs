@@ -56,6 +56,27 @@ impl FormatError {
     }
 }
 
+/// The largest coordinate magnitude a particle file may hold (its own units): beyond it the
+/// squared distances of the GPU's f32 arithmetic and the grids' cell counts lose all meaning,
+/// and such a value is a corrupted file (a flipped exponent bit), not a fluid.
+pub const MAX_COORDINATE: f64 = 1e9;
+
+/// Refuses a position that is not finite or beyond [`MAX_COORDINATE`], naming the point.
+pub(crate) fn check_positions(positions: &[DVec3], name: &str) -> Result<(), FormatError> {
+    match positions.iter().position(|p| !(p.is_finite() && p.abs().max_element() <= MAX_COORDINATE))
+    {
+        None => Ok(()),
+        Some(k) => Err(FormatError {
+            path: name.into(),
+            place: format!("point {k}"),
+            message: format!(
+                "position {} is not finite or beyond ±{MAX_COORDINATE:e}",
+                positions[k]
+            ),
+        }),
+    }
+}
+
 /// Reads a particle file, choosing the reader by extension.
 pub fn read(path: &Path) -> Result<ParticleFrame, FormatError> {
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();

@@ -53,6 +53,9 @@ struct Cursor<'a> {
     line: usize,
     name: &'a str,
     binary: bool,
+    /// Newlines before `counted`: line numbers are counted on from there, not from the start
+    /// (a file of many short lines would otherwise take quadratic time).
+    counted: (usize, usize),
 }
 
 impl<'a> Cursor<'a> {
@@ -66,8 +69,16 @@ impl<'a> Cursor<'a> {
 
     /// An error in ASCII data: the line of byte `offset`.
     fn err_text(&self, offset: usize, message: impl Into<String>) -> VtkError {
-        let line = 1 + self.b[..offset.min(self.b.len())].iter().filter(|&&c| c == b'\n').count();
+        let line = 1 + newlines(&self.b[..offset.min(self.b.len())]);
         VtkError { path: self.name.into(), place: format!("line {line}"), message: message.into() }
+    }
+
+    /// The line number of byte `at`, counted on from the last one asked for.
+    fn line_of(&mut self, at: usize) -> usize {
+        let (from, lines) = if at >= self.counted.0 { self.counted } else { (0, 0) };
+        let lines = lines + newlines(&self.b[from..at]);
+        self.counted = (at, lines);
+        1 + lines
     }
 
     fn err_byte(&self, message: impl Into<String>) -> VtkError {
@@ -87,7 +98,7 @@ impl<'a> Cursor<'a> {
                 .map_or(self.b.len(), |p| self.at + p);
             let text = String::from_utf8_lossy(&self.b[self.at..end]).trim().to_string();
             // Counted from the offset, since ASCII data and binary blocks span lines too.
-            self.line = 1 + self.b[..self.at].iter().filter(|&&c| c == b'\n').count();
+            self.line = self.line_of(self.at);
             self.at = (end + 1).min(self.b.len());
             if !text.is_empty() {
                 return Some(text);
@@ -117,7 +128,9 @@ impl<'a> Cursor<'a> {
             _ => return Err(self.err(format!("unknown data type '{ty}'"))),
         };
         if !self.binary {
-            let mut out = Vec::with_capacity(n);
+            // Each value takes at least two bytes (a digit and a separator): a declared count
+            // reserves no more than the rest of the file can hold.
+            let mut out = Vec::with_capacity(n.min((self.b.len() - self.at) / 2 + 1));
             for k in 0..n {
                 let tok = self.ascii_token().ok_or_else(|| {
                     self.err_text(self.at, format!("expected {n} values, file ends after {k}"))
@@ -166,6 +179,15 @@ impl<'a> Cursor<'a> {
     }
 }
 
+fn newlines(b: &[u8]) -> usize {
+    b.iter().filter(|&&c| c == b'\n').count()
+}
+
+/// `a · b` values, or an error where the product overflows.
+fn product(c: &Cursor, a: usize, b: usize) -> Result<usize, VtkError> {
+    a.checked_mul(b).ok_or_else(|| c.err(format!("{a} × {b} values overflow")))
+}
+
 fn number(c: &Cursor, words: &[&str], k: usize) -> Result<usize, VtkError> {
     words
         .get(k)
@@ -182,7 +204,7 @@ fn word<'w>(c: &Cursor, words: &[&'w str], k: usize) -> Result<&'w str, VtkError
 
 /// Parses the bytes of a legacy VTK file; `name` is used in errors.
 pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
-    let mut c = Cursor { b: bytes, at: 0, line: 0, name, binary: false };
+    let mut c = Cursor { b: bytes, at: 0, line: 0, name, binary: false, counted: (0, 0) };
     let magic = c.line().unwrap_or_default();
     if !magic.starts_with("# vtk DataFile") {
         return Err(c.err("not a legacy VTK file (no '# vtk DataFile' header)"));
@@ -207,8 +229,11 @@ pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
                 }
             }
             "POINTS" => {
+                if n_points.is_some() {
+                    return Err(c.err("a second POINTS section (only one is allowed)"));
+                }
                 let n = number(&c, &words, 1)?;
-                let v = c.values(3 * n, word(&c, &words, 2)?)?;
+                let v = c.values(product(&c, 3, n)?, word(&c, &words, 2)?)?;
                 frame.positions = v.chunks_exact(3).map(|a| DVec3::new(a[0], a[1], a[2])).collect();
                 n_points = Some(n);
             }
@@ -261,7 +286,7 @@ pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
                         }
                     }
                 }
-                let v = c.values(comps * section_len, &ty)?;
+                let v = c.values(product(&c, comps, section_len)?, &ty)?;
                 if section_points {
                     frame.attributes.insert(name, (comps, v));
                 }
@@ -272,7 +297,7 @@ pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
                     let l = c.line().ok_or_else(|| c.err("file ends inside FIELD"))?;
                     let w: Vec<&str> = l.split_whitespace().collect();
                     let (comps, tuples) = (number(&c, &w, 1)?, number(&c, &w, 2)?);
-                    let v = c.values(comps * tuples, word(&c, &w, 3)?)?;
+                    let v = c.values(product(&c, comps, tuples)?, word(&c, &w, 3)?)?;
                     if section_points {
                         if tuples != section_len {
                             return Err(c.err(format!(
@@ -307,9 +332,7 @@ pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
     if n_points.is_none() {
         return Err(c.err("no POINTS section"));
     }
-    if frame.positions.iter().any(|p| !p.is_finite()) {
-        return Err(c.err("POINTS holds a value that is not finite"));
-    }
+    super::check_positions(&frame.positions, name)?;
     Ok(frame)
 }
 

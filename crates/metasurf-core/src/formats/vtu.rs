@@ -95,27 +95,47 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
         let e = head[s..].find(&format!("</{tag}>")).map_or(head.len(), |e| s + e);
         Some((s, e))
     };
-    let arrays_in = |(s, e): (usize, usize)| -> Vec<Array> {
+    // The DataArrays of a section, or the byte of a tag that never closes.
+    let arrays_in = |(s, e): (usize, usize)| -> Result<Vec<Array>, usize> {
         let mut out = Vec::new();
         let mut at = s;
         while let Some(k) = head[at..e].find("<DataArray") {
             let start = at + k;
-            let close = head[start..].find('>').map_or(e, |c| start + c);
+            let Some(close) = head[start..e].find('>').map(|c| start + c) else {
+                return Err(start);
+            };
             let attrs = attributes(&head[start..close]);
             let self_closing = head[..close].ends_with('/');
             let (inline, next) = if self_closing {
                 (String::new(), close + 1)
             } else {
-                let end = head[close..].find("</DataArray>").map_or(e, |c| close + c);
-                (head[close + 1..end].to_string(), end)
+                let end = head[close..e].find("</DataArray>").map_or(e, |c| close + c);
+                (head[close + 1..end.max(close + 1)].to_string(), end)
             };
             out.push(Array { at: start, attrs, inline });
             at = next;
         }
-        out
+        Ok(out)
     };
-    let points = section("Points").map(arrays_in).unwrap_or_default();
-    let point_data = section("PointData").map(arrays_in).unwrap_or_default();
+    let unclosed = |at: usize| err(at, "a <DataArray tag has no closing '>'".into());
+    let points =
+        section("Points").map(arrays_in).transpose().map_err(unclosed)?.unwrap_or_default();
+    let point_data =
+        section("PointData").map(arrays_in).transpose().map_err(unclosed)?.unwrap_or_default();
+    if head_end < bytes.len() {
+        let tag = &bytes[head_end..bytes.len().min(head_end + 200)];
+        let tag = String::from_utf8_lossy(
+            &tag[..tag.iter().position(|&b| b == b'>').unwrap_or(tag.len())],
+        );
+        if let Some((_, e)) = attributes(&tag).into_iter().find(|(k, _)| k == "encoding") {
+            if e != "raw" {
+                return Err(err(
+                    head_end,
+                    format!("<AppendedData encoding=\"{e}\"> is not supported, only raw (e.g. VTK's SetEncodeAppendedData(false), or ParaView's 'Encode Appended Data' off)"),
+                ));
+            }
+        }
+    }
     let data_start = if head_end < bytes.len() {
         let u = bytes[head_end..]
             .iter()
@@ -135,7 +155,10 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
             "Int8" | "UInt8" => 1,
             _ => return Err(err(a.at, format!("DataArray type '{ty}' is not supported"))),
         };
-        let count = n * comps;
+        let count = n
+            .checked_mul(comps)
+            .filter(|c| c.checked_mul(size).is_some())
+            .ok_or_else(|| err(a.at, format!("{n} points × {comps} components overflow")))?;
         let values: Vec<f64> = match a.get("format") {
             Some("ascii") => {
                 let v: Vec<f64> = a
@@ -153,11 +176,11 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
                     .get("offset")
                     .and_then(|o| o.parse().ok())
                     .ok_or_else(|| err(a.at, "appended DataArray without offset".into()))?;
-                let mut at = base + off;
+                let mut at = base.saturating_add(off);
                 let hsize = if header64 { 8 } else { 4 };
                 let word = |at: &mut usize| -> Result<usize, FormatError> {
                     let s = bytes
-                        .get(*at..*at + hsize)
+                        .get(*at..at.saturating_add(hsize))
                         .ok_or_else(|| err(*at, "appended header runs past the end".into()))?;
                     *at += hsize;
                     let mut b = [0u8; 8];
@@ -170,21 +193,31 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
                     let _last = word(&mut at)?;
                     let sizes: Vec<usize> =
                         (0..blocks).map(|_| word(&mut at)).collect::<Result<_, _>>()?;
+                    // Inflated no further than the values need (a bomb stops there).
+                    let want = count * size;
                     let mut out = Vec::new();
                     for s in sizes {
-                        let chunk = bytes.get(at..at + s).ok_or_else(|| {
+                        let chunk = bytes.get(at..at.saturating_add(s)).ok_or_else(|| {
                             err(at, format!("compressed block of {s} bytes runs past the end"))
                         })?;
+                        let room = (want + 1 - out.len().min(want)) as u64;
                         flate2::read::ZlibDecoder::new(chunk)
+                            .take(room)
                             .read_to_end(&mut out)
                             .map_err(|e| err(at, format!("zlib: {e}")))?;
+                        if out.len() > want {
+                            return Err(err(
+                                at,
+                                format!("compressed data inflate past the {want} bytes declared"),
+                            ));
+                        }
                         at += s;
                     }
                     out
                 } else {
                     let len = word(&mut at)?;
                     bytes
-                        .get(at..at + len)
+                        .get(at..at.saturating_add(len))
                         .ok_or_else(|| err(at, format!("{len} bytes of data run past the end")))?
                         .to_vec()
                 };
@@ -241,9 +274,7 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
         return Err(err(coords.at, format!("Points have {c} components, 3 expected")));
     }
     let positions: Vec<DVec3> = v.chunks_exact(3).map(|a| DVec3::new(a[0], a[1], a[2])).collect();
-    if positions.iter().any(|p| !p.is_finite()) {
-        return Err(err(coords.at, "a point position is not finite".into()));
-    }
+    super::check_positions(&positions, name)?;
     let mut frame = ParticleFrame { positions, ..ParticleFrame::default() };
     for a in &point_data {
         let name = a.get("Name").unwrap_or("unnamed").to_string();

@@ -39,14 +39,38 @@ pub struct ScalarGrid {
     pub values: Vec<f64>,
 }
 
+/// The most nodes a [`ScalarGrid`] samples (1 GiB of values): past it the cell grows.
+pub const MAX_GRID_NODES: f64 = 128.0e6;
+
+/// The nodes a [`ScalarGrid`] over `atoms` at `cell` would have (before the cap), for checking
+/// an input before it is sampled.
+pub fn grid_nodes(atoms: &Atoms, field: FieldParams, cell: f64) -> f64 {
+    grid_dims(atoms, field, cell).1.iter().product()
+}
+
+fn grid_dims(atoms: &Atoms, field: FieldParams, cell: f64) -> (DVec3, [f64; 3]) {
+    let (lo, hi) = atoms.bounds().unwrap_or((DVec3::ZERO, DVec3::ZERO));
+    let pad = DVec3::splat(field.h_a + cell);
+    let ext = ((hi - lo + 2.0 * pad) / cell).ceil() + DVec3::ONE;
+    (lo - pad, [ext.x, ext.y, ext.z])
+}
+
 impl ScalarGrid {
-    /// Samples F over the atoms' bounds grown by h_a (F is zero beyond).
+    /// Samples F over the atoms' bounds grown by h_a (F is zero beyond), at `cell`, or coarser
+    /// where that would take more than [`MAX_GRID_NODES`] (callers that take input check
+    /// [`grid_nodes`] first and refuse such input).
     pub fn sample(atoms: &Atoms, field: FieldParams, cell: f64) -> Self {
-        let (lo, hi) = atoms.bounds().unwrap_or((DVec3::ZERO, DVec3::ZERO));
-        let pad = DVec3::splat(field.h_a + cell);
-        let origin = lo - pad;
-        let ext = ((hi + pad - origin) / cell).ceil() + DVec3::ONE;
-        let dims = [ext.x as usize, ext.y as usize, ext.z as usize];
+        let mut cell = cell;
+        let (mut origin, mut ext) = grid_dims(atoms, field, cell);
+        while !(ext.iter().product::<f64>() <= MAX_GRID_NODES) && cell < f64::MAX {
+            cell *= 1.25;
+            (origin, ext) = grid_dims(atoms, field, cell);
+        }
+        if !(ext.iter().product::<f64>() <= MAX_GRID_NODES) {
+            // Bounds that are not finite (validated input never has them): one empty node.
+            return Self { origin: DVec3::ZERO, cell: 1.0, dims: [1, 1, 1], values: vec![0.0] };
+        }
+        let dims = [ext[0] as usize, ext[1] as usize, ext[2] as usize];
         let grid = PointGrid::build(&atoms.pos, field.h_a);
         let kernel = field.kernel();
         let values = (0..dims[0] * dims[1] * dims[2])

@@ -39,6 +39,15 @@ impl FrameSequence {
         let mut file_velocities = true;
         for p in paths {
             let f = crate::formats::read(p)?;
+            let invalid =
+                |message: String| SceneError::Invalid { origin: p.display().to_string(), message };
+            if f.positions.is_empty() {
+                // The surface would lose every particle for good: refused, not played.
+                return Err(invalid("the frame holds no particles".into()));
+            }
+            if let Some(k) = f.velocities().and_then(|v| v.iter().position(|v| !v.is_finite())) {
+                return Err(invalid(format!("point {k}: the velocity is not finite")));
+            }
             file_velocities &= f.velocities().is_some();
             let vel = f.velocities().unwrap_or_else(|| vec![glam::DVec3::ZERO; f.positions.len()]);
             let mut atoms = Atoms { pos: f.positions.clone(), vel };
