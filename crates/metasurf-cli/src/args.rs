@@ -52,8 +52,12 @@ impl SourceArgs {
         let mut scene = if self.input.is_empty() {
             Scene::load(&self.scene).context("loading the scene")?
         } else {
-            if !(self.fps > 0.0) || !(self.smoothing > 0.0) {
-                bail!("--fps and --smoothing must be positive");
+            if !(1e-3..=1e6).contains(&self.fps) || !(0.1..=100.0).contains(&self.smoothing) {
+                bail!(
+                    "--fps must be within 0.001..1e6 and --smoothing within 0.1..100, got {:?} and {:?}",
+                    self.fps,
+                    self.smoothing
+                );
             }
             let mut paths = self.input.clone();
             paths.sort_by_key(|p| natural_key(p));
@@ -61,7 +65,18 @@ impl SourceArgs {
                 .context("reading the input files")?
         };
         if let Some(n) = particles {
-            scene.surface = scene.surface.with_count(n.max(1));
+            if !(1..=metasurf_core::scene::MAX_PARTICLES).contains(&n) {
+                bail!(
+                    "--particles must be within 1..{}, got {n}",
+                    metasurf_core::scene::MAX_PARTICLES
+                );
+            }
+            scene.surface = scene.surface.with_count(n);
+        }
+        if let Some(b) = self.budget {
+            if b > metasurf_core::scene::MAX_PARTICLES {
+                bail!("--budget must be at most {}, got {b}", metasurf_core::scene::MAX_PARTICLES);
+            }
         }
         if let Some(mode) = self.count_mode {
             scene.surface.count_mode = mode;
@@ -151,6 +166,26 @@ pub fn scene_camera<S>(sim: &Simulation<S>, size: (u32, u32)) -> Camera {
 }
 
 /// The marching-cubes resolutions of bench --render and compare, checked at run time.
+/// The most scene steps one command runs (10⁶ simulated seconds at the default step).
+pub const MAX_STEPS: u64 = 100_000_000;
+
+/// The scene steps that `seconds` of simulated time take at `dt`, checked: a non-negative,
+/// finite duration of at most [`MAX_STEPS`] steps (`what` names the flag in errors).
+pub fn steps_for(seconds: f64, dt: f64, what: &str) -> Result<u64> {
+    if !(seconds >= 0.0 && seconds.is_finite()) {
+        bail!("{what} must be a non-negative number of seconds, got {seconds}");
+    }
+    check_steps((seconds / dt).round(), what)
+}
+
+/// A step count of at most [`MAX_STEPS`].
+pub fn check_steps(steps: f64, what: &str) -> Result<u64> {
+    if !(steps <= MAX_STEPS as f64) {
+        bail!("{what}: {steps:e} steps is more than the {MAX_STEPS} one run may take");
+    }
+    Ok(steps as u64)
+}
+
 pub fn check_mc_res(res: &[u32]) -> Result<()> {
     if let Some(res) = res.iter().find(|r| !(2..=1024).contains(*r)) {
         bail!("--mc-res {res}: resolutions must be 2..1024");

@@ -60,11 +60,12 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     if !(args.warmup >= 0.0) {
         bail!("--warmup must be ≥ 0");
     }
+    output::check_writable(&args.output)?;
     check_mc_res(&args.mc_res)?;
     let scene = args.source.load(args.particles)?;
     let label =
         if args.source.input.is_empty() { args.source.scene.clone() } else { scene.name.clone() };
-    let warm = (args.warmup / scene.dt).round() as u64;
+    let warm = crate::args::steps_for(args.warmup, scene.dt, "--warmup")?;
     let (ctx, mut sim) = gpu_simulation(scene, GpuOptions::default())?;
     let bar = output::progress(warm, quiet);
     for _ in 0..warm {

@@ -11,6 +11,22 @@ use std::io::Write;
 use std::path::Path;
 
 /// Writes `contents` to `path` as one file.
+/// Fails unless `path`'s folder exists and is a folder, so that an output that cannot be written
+/// is reported before any simulation runs.
+pub fn check_writable(path: &Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        anyhow::bail!("{}: the folder {} does not exist", path.display(), dir.display());
+    }
+    if path.is_dir() {
+        anyhow::bail!("{}: is a folder, not a file", path.display());
+    }
+    Ok(())
+}
+
 pub fn write_file(path: &Path, contents: impl AsRef<[u8]>) -> Result<()> {
     std::fs::write(path, contents).with_context(|| format!("writing {}", path.display()))
 }

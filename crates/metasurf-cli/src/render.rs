@@ -84,6 +84,10 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     if !(args.warmup >= 0.0) || !(args.frame_interval > 0.0) {
         bail!("--warmup must be ≥ 0 and --frame-interval > 0");
     }
+    if !(1..=1_000_000).contains(&args.frames) {
+        bail!("--frames must be within 1..1000000, got {}", args.frames);
+    }
+    output::check_writable(&args.output)?;
     frame_path(&frames_pattern, 0, args.frames)?;
     let scene = args.source.load(args.particles)?;
     let method = match args.method.as_str() {
@@ -96,7 +100,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     let (w, h) = args.size;
     let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.stepper.gpu, w, h)?;
     args.look.apply(&mut renderer, &sim.scene);
-    let warm = (args.warmup / dt).round() as u64;
+    let warm = crate::args::steps_for(args.warmup, dt, "--warmup")?;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;
     let bar = output::step_progress(total, quiet);

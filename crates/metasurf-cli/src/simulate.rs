@@ -8,7 +8,7 @@
 //! the metrics independently. At the end the frames go to `-o` or standard output as a table or
 //! one JSON [`Report`].
 
-use crate::args::{gpu_simulation, SourceArgs};
+use crate::args::{check_steps, gpu_simulation, steps_for, SourceArgs};
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -85,6 +85,9 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
     if args.particles == Some(0) {
         bail!("--particles must be at least 1");
     }
+    if let Some(o) = &args.output {
+        output::check_writable(o)?;
+    }
     let mut scene = args.source.load(args.particles)?;
     if args.no_dispersion {
         scene.surface.dispersion = false;
@@ -102,12 +105,11 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
         bail!("--frame-interval must be positive");
     }
     let steps = match (args.steps, args.seconds) {
-        (Some(n), _) => n,
-        (None, Some(s)) if s >= 0.0 && s.is_finite() => (s / scene.dt).round() as u64,
-        (None, Some(s)) => bail!("--seconds must be a non-negative number, got {s}"),
+        (Some(n), _) => check_steps(n as f64, "--steps")?,
+        (None, Some(s)) => steps_for(s, scene.dt, "--seconds")?,
         (None, None) => match &scene.files {
-            Some(f) => ((f.paths.len() - 1) as f64 / f.fps / scene.dt).round() as u64,
-            None => (3.0 / scene.dt).round() as u64,
+            Some(f) => steps_for((f.paths.len() - 1) as f64 / f.fps, scene.dt, "the sequence")?,
+            None => steps_for(3.0, scene.dt, "the default duration")?,
         },
     };
     let every = ((args.frame_interval / scene.dt).round() as u64).max(1);

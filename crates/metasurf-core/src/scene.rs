@@ -273,7 +273,12 @@ impl Scene {
                 None => crate::formats::read(path)?.positions,
             };
             let atoms = Atoms { vel: vec![DVec3::ZERO; pos.len()], pos };
-            area = area.max(crate::quality::isosurface::area(&atoms, field, 0.25 * field.h_a));
+            let cell = 0.25 * field.h_a;
+            let nodes = crate::quality::isosurface::grid_nodes(&atoms, field, cell);
+            if !(nodes <= crate::quality::isosurface::MAX_GRID_NODES) {
+                return Err(spread_error(path, &atoms.pos, d_a, nodes));
+            }
+            area = area.max(crate::quality::isosurface::area(&atoms, field, cell));
         }
         if !(area > 0.0) {
             return Err(invalid("the frames have no isosurface at iso 0.5".into()));
@@ -316,13 +321,73 @@ impl Scene {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        scene
-            .validate()
-            .map_err(|message| SceneError::Invalid { origin: origin.to_string(), message })?;
+        scene.validate().map_err(|message| {
+            // Name the line of the key that the message starts with, where the file has it.
+            let origin = match key_line(src, &message) {
+                Some(line) => format!("{origin}: line {line}"),
+                None => origin.to_string(),
+            };
+            SceneError::Invalid { origin, message }
+        })?;
         Ok(scene)
     }
 
     fn validate(&self) -> Result<(), String> {
+        // Every number finite (a NaN viscosity, gravity or box would poison every step).
+        if let Ok(value) = toml::Value::try_from(self) {
+            if let Some((key, v)) = non_finite(&value, String::new()) {
+                return Err(format!("{key} must be a finite number, got {v}"));
+            }
+        }
+        let within = |v: f64, lo: f64, hi: f64, what: &str| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{what} must be within {lo:e}..{hi:e}, got {v}"))
+            }
+        };
+        within(self.dt, 1e-6, 1.0, "dt")?;
+        let s = &self.surface;
+        for (v, what) in [(s.count, "surface.count"), (s.budget, "surface.budget")] {
+            if v > MAX_PARTICLES {
+                return Err(format!("{what} must be at most {MAX_PARTICLES}, got {v}"));
+            }
+        }
+        within(s.splat_factor, 1e-3, 100.0, "surface.splat_factor")?;
+        within(s.h_p_factor, 0.1, 100.0, "surface.h_p_factor")?;
+        for (v, what) in [
+            (s.repulsion, "surface.repulsion"),
+            (s.damping, "surface.damping"),
+            (s.feedback, "surface.feedback"),
+        ] {
+            within(v, 0.0, 1e6, what)?;
+        }
+        within(s.max_step, 1e-6, 100.0, "surface.max_step")?;
+        if let Some(sph) = &self.sph {
+            within(sph.fluid.stiffness, 0.0, 1e8, "sph.fluid.stiffness")?;
+            within(sph.fluid.viscosity, 0.0, 1e6, "sph.fluid.viscosity")?;
+            let spacing = sph.fluid.spacing;
+            // The lattice sites that the fills visit (their bounding boxes).
+            let cells: f64 = (sph.fill.iter())
+                .map(|f| {
+                    let (lo, hi) = f.bounds();
+                    ((hi - lo).max(DVec3::ZERO) / spacing + DVec3::ONE).element_product()
+                })
+                .sum();
+            if !(cells <= MAX_ATOMS as f64) {
+                return Err(format!(
+                    "sph.fill: the regions hold about {cells:.3e} atoms at sph.fluid.spacing {spacing}, more than {MAX_ATOMS}"
+                ));
+            }
+        }
+        if let Some(m) = &self.metaballs {
+            if m.count > MAX_ATOMS {
+                return Err(format!(
+                    "metaballs.count must be at most {MAX_ATOMS}, got {}",
+                    m.count
+                ));
+            }
+        }
         let positive = |v: f64, what: &str| {
             if v > 0.0 && v.is_finite() {
                 Ok(())
@@ -409,4 +474,70 @@ mod tests {
         let e = Scene::load("no-such-scene").expect_err("must fail").to_string();
         assert!(e.contains("no-such-scene") && e.contains("glass"), "{e}");
     }
+}
+
+/// The error for a frame whose particles spread too far to sample: it names the point farthest
+/// from the median position (usually a corrupted coordinate, or a particle that flew off).
+fn spread_error(path: &Path, pos: &[DVec3], spacing: f64, nodes: f64) -> SceneError {
+    let median = |axis: usize| {
+        let mut v: Vec<f64> = pos.iter().map(|p| p[axis]).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let m = DVec3::new(median(0), median(1), median(2));
+    let (k, far) = pos
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (k, (*p - m).length()))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, 0.0));
+    SceneError::Invalid {
+        origin: path.display().to_string(),
+        message: format!(
+            "the particles spread over {nodes:.3e} cells of a quarter smoothing length (at most \
+             {:.0e}): point {k} lies {far:.4e} from the median position, {:.1e} particle spacings",
+            crate::quality::isosurface::MAX_GRID_NODES,
+            far / spacing
+        ),
+    }
+}
+
+/// The most surface particles a scene may ask for (about 4 GiB of CPU state).
+pub const MAX_PARTICLES: usize = 1 << 24;
+/// The most atoms a scene may make.
+pub const MAX_ATOMS: usize = 1 << 24;
+
+/// The first number in `v` (a table, walked in key order) that is not finite, with its key.
+fn non_finite(v: &toml::Value, key: String) -> Option<(String, f64)> {
+    match v {
+        toml::Value::Float(f) if !f.is_finite() => Some((key, *f)),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            non_finite(v, if key.is_empty() { k.clone() } else { format!("{key}.{k}") })
+        }),
+        toml::Value::Array(a) => {
+            a.iter().enumerate().find_map(|(i, v)| non_finite(v, format!("{key}[{i}]")))
+        }
+        _ => None,
+    }
+}
+
+/// The line of `src` that sets the key a validation message starts with (`table.key`, or
+/// `key` at the top), found by scanning the table headers and `key =` lines.
+fn key_line(src: &str, message: &str) -> Option<usize> {
+    let path = message.split_whitespace().next()?.split('[').next()?;
+    let (table, key) = path.rsplit_once('.').unwrap_or(("", path));
+    let mut current = String::new();
+    for (k, line) in src.lines().enumerate() {
+        let t = line.trim();
+        if let Some(h) = t.strip_prefix('[') {
+            current = h.trim_start_matches('[').trim_end_matches(']').trim().to_string();
+            continue;
+        }
+        let name = t.split('=').next().unwrap_or("").trim();
+        let full = if current.is_empty() { name.to_string() } else { format!("{current}.{name}") };
+        if t.contains('=') && (full == path || (current == table && name == key)) {
+            return Some(k + 1);
+        }
+    }
+    None
 }

@@ -1,0 +1,100 @@
+//! Bad input of each class that issue 11 names ends in a clear error naming the file and the
+//! place (byte, line or point), never a panic, a hang or a huge allocation.
+
+use metasurf_core::formats::{bgeo::parse_bgeo, vtk::parse_vtk, vtu::parse_vtu};
+use metasurf_core::scene::Scene;
+use std::path::PathBuf;
+
+fn bgeo_header(points: i32, attribs: i32) -> Vec<u8> {
+    let mut b = b"BgeoV".to_vec();
+    for v in [5, points, 0, 0, 0, attribs, 0, 0, 0] {
+        b.extend_from_slice(&i32::to_be_bytes(v));
+    }
+    b
+}
+
+#[test]
+fn a_bgeo_attribute_count_reserves_nothing_the_file_cannot_hold() {
+    // A 41-byte file declaring 2³¹ − 1 attributes (once an 86 GB request).
+    let e = parse_bgeo(&bgeo_header(10, i32::MAX), "a.bgeo").unwrap_err().to_string();
+    assert!(e.starts_with("a.bgeo: byte 41:") && e.contains("needs"), "{e}");
+    let e = parse_bgeo(&bgeo_header(i32::MAX, 0), "b.bgeo").unwrap_err().to_string();
+    assert!(e.starts_with("b.bgeo: byte 41:") && e.contains("points"), "{e}");
+}
+
+#[test]
+fn coordinates_beyond_the_limit_or_not_finite_are_refused_with_the_point() {
+    for (v, what) in [(1e154, "huge"), (f64::NAN, "nan"), (3e9, "past 1e9")] {
+        let src = format!(
+            "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 1 1 0 {v} 0\n"
+        );
+        let e = parse_vtk(src.as_bytes(), "c.vtk").unwrap_err().to_string();
+        assert!(e.starts_with("c.vtk: point 2: position"), "{what}: {e}");
+    }
+}
+
+#[test]
+fn vtk_counts_that_overflow_or_repeat_are_refused() {
+    let head = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\n";
+    // A count whose 3× wraps.
+    let src = format!("{head}POINTS 6148914691236517206 float\n0 0 0\n");
+    let e = parse_vtk(src.as_bytes(), "d.vtk").unwrap_err().to_string();
+    assert!(e.starts_with("d.vtk: line 5:") && e.contains("overflow"), "{e}");
+    // A huge declared count with little data: an error at the end, no huge reservation.
+    let src = format!("{head}POINTS 1000000000000 float\n0 0 0\n");
+    let e = parse_vtk(src.as_bytes(), "e.vtk").unwrap_err().to_string();
+    assert!(e.starts_with("e.vtk: line") && e.contains("file ends after 3"), "{e}");
+    // A second POINTS section.
+    let src = format!("{head}POINTS 1 float\n0 0 0\nPOINTS 1 float\n1 1 1\n");
+    let e = parse_vtk(src.as_bytes(), "f.vtk").unwrap_err().to_string();
+    assert!(e.starts_with("f.vtk: line 7: a second POINTS"), "{e}");
+}
+
+#[test]
+fn vtu_tags_that_never_close_and_base64_data_are_refused() {
+    let src = r#"<VTKFile type="UnstructuredGrid" byte_order="LittleEndian"><UnstructuredGrid><Piece NumberOfPoints="1"><Points><DataArray type="Float32" NumberOfComponents="3" format="ascii" 0 0 0</Points></Piece></UnstructuredGrid></VTKFile>"#;
+    let e = parse_vtu(src.as_bytes(), "g.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("g.vtu: byte ") && e.contains("no closing '>'"), "{e}");
+    let src = r#"<VTKFile type="UnstructuredGrid" byte_order="LittleEndian"><UnstructuredGrid><Piece NumberOfPoints="1"><Points><DataArray type="Float32" NumberOfComponents="3" format="appended" offset="0"/></Points></Piece></UnstructuredGrid><AppendedData encoding="base64">_AAAAAA==</AppendedData></VTKFile>"#;
+    let e = parse_vtu(src.as_bytes(), "h.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("h.vtu: byte ") && e.contains("base64"), "{e}");
+}
+
+#[test]
+fn scene_values_out_of_range_name_the_line() {
+    let scene = |extra: &str| {
+        format!(
+            "name = \"x\"\ndescription = \"y\"\ndt = 0.01\n[field]\nh_a = 0.1\ns_a = 0.001\niso = 0.5\n\
+             [surface]\ncount = 1000\nspacing = 0.05\n{extra}\n[metaballs]\ncount = 3\n\
+             min = [0, 0, 0]\nmax = [1, 1, 1]\nperiod_min = 1\nperiod_max = 2\n"
+        )
+    };
+    Scene::parse(&scene(""), "ok.toml").expect("the base scene is valid");
+    for (extra, line, key) in [
+        ("repulsion = nan", 11, "surface.repulsion must be a finite number"),
+        ("splat_factor = 0", 11, "surface.splat_factor must be within"),
+        ("budget = 1000000000", 11, "surface.budget must be at most"),
+    ] {
+        let e = Scene::parse(&scene(extra), "s.toml").unwrap_err().to_string();
+        assert!(e.contains(&format!("s.toml: line {line}: {key}")), "{extra}: {e}");
+    }
+    let e = Scene::parse(&scene("").replace("max = [1, 1, 1]", "max = [1, inf, 1]"), "t.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("t.toml: line 15: metaballs.max[1] must be a finite number"), "{e}");
+}
+
+#[test]
+fn a_point_far_from_the_rest_is_named_before_any_large_grid() {
+    let dir = std::env::temp_dir().join(format!("metasurf-bad-input-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut pts: Vec<glam::DVec3> = (0..512)
+        .map(|k| glam::DVec3::new((k % 8) as f64, ((k / 8) % 8) as f64, (k / 64) as f64) * 0.02)
+        .collect();
+    pts.push(glam::DVec3::new(9e8, 0.0, 0.0));
+    let path: PathBuf = dir.join("far_1.vtk");
+    metasurf_core::formats::vtk::write_vtk_ascii(&path, &pts, None).unwrap();
+    let e = Scene::from_files(vec![path.clone()], 25.0, 1000, 2.0).unwrap_err().to_string();
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(e.contains("far_1.vtk") && e.contains("point 512 lies"), "{e}");
+}
