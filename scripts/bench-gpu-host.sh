@@ -1,23 +1,44 @@
 #!/usr/bin/env bash
-# The session's GPU measurements on an NVIDIA host (see docs/BENCHMARKS.md), written into $1:
-# the surface step with and without the fate pass at 1M particles, the GPU time per scene step of
-# the 117,649-atom dam break (bench-data/r01: frames of `scripts/sequences/make.sh OUT dambreak-r01`
-# copied there), and the quality of the repository's two 25 fps sequences on the GPU path.
+# The session's GPU measurements on an NVIDIA host (see docs/BENCHMARKS.md), written into $1 and
+# bundled as $1/results.tar.gz (the device tool brings back at most 8 files):
+# the surface step with and without the fate pass at 1M particles; the GPU time per scene step and
+# the quality of the 117,649-atom dam break (bench-data/r01: frames of
+# `scripts/sequences/make.sh OUT dambreak-r01` copied there); the quality of the repository's two
+# 25 fps sequences on the GPU path; and `compare` at 1080p (points against marching cubes at 128³)
+# at three times of each sequence.
 # Run from the checkout's root after the loader set-up that ../shared/tools/gpu-host-prep.sh prints,
 # with the release binary at target/release/metasurf.
 set -uo pipefail
 out=${1:?output folder}
 bin=target/release/metasurf
-mkdir -p "$out"
-$bin info > "$out/info.txt" 2>&1
+res=$out/results
+mkdir -p "$res"
+r02=data/splishsplash-dambreak-r0.02-25fps/bgeo/*.bgeo
+drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
+$bin info > "$res/info.txt" 2>&1
 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
-  -o "$out/bench.md" --save-json "$out/bench.json" 2> "$out/bench.log"
+  -o "$res/bench.md" --save-json "$res/bench.json" 2> "$res/bench.log"
 if ls bench-data/r01/*.bgeo > /dev/null 2>&1; then
   $bin simulate -q --gpu --timing --input bench-data/r01/*.bgeo --fps 25 --particles 131072 \
-    --frame-interval 0.04 --json -o "$out/r01.json" 2> "$out/r01.log"
+    --frame-interval 0.04 --json -o "$res/r01.json" 2> "$res/r01.log"
+  for t in 0.1 0.2 0.3; do
+    $bin compare -q --input bench-data/r01/*.bgeo --fps 25 --particles 131072 --size 1920x1080 \
+      --warmup $t --mc-res 128 --json -o "$res/compare-r01-$t.png" > "$res/compare-r01-$t.json" 2>> "$res/compare.log"
+  done
 fi
-$bin simulate -q --gpu --timing --input data/splishsplash-dambreak-r0.02-25fps/bgeo/*.bgeo --fps 25 \
-  --particles 32768 --frame-interval 0.1 --json -o "$out/r02.json" 2> "$out/r02.log"
-$bin simulate -q --gpu --timing --input data/splishsplash-drop-r0.025/bgeo/*.bgeo --fps 25 \
-  --particles 16384 --frame-interval 0.1 --json -o "$out/drop.json" 2> "$out/drop.log"
-ls -la "$out"
+# shellcheck disable=SC2086
+$bin simulate -q --gpu --timing --input $r02 --fps 25 --particles 32768 --frame-interval 0.04 \
+  --json -o "$res/r02.json" 2> "$res/r02.log"
+# shellcheck disable=SC2086
+$bin simulate -q --gpu --timing --input $drop --fps 25 --particles 16384 --frame-interval 0.04 \
+  --json -o "$res/drop.json" 2> "$res/drop.log"
+for t in 0.3 0.6 1.0; do
+  # shellcheck disable=SC2086
+  $bin compare -q --input $r02 --fps 25 --particles 32768 --size 1920x1080 --warmup $t --mc-res 128 \
+    --json -o "$res/compare-r02-$t.png" > "$res/compare-r02-$t.json" 2>> "$res/compare.log"
+  # shellcheck disable=SC2086
+  $bin compare -q --input $drop --fps 25 --particles 16384 --size 1920x1080 --warmup $t --mc-res 128 \
+    --json -o "$res/compare-drop-$t.png" > "$res/compare-drop-$t.json" 2>> "$res/compare.log"
+done
+ls -la "$res"
+tar -czf "$out/results.tar.gz" -C "$out" results && rm -rf "$res"
