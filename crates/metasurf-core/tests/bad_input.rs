@@ -51,13 +51,16 @@ fn vtk_counts_that_overflow_or_repeat_are_refused() {
 }
 
 #[test]
-fn vtu_tags_that_never_close_and_base64_data_are_refused() {
+fn vtu_tags_that_never_close_and_short_base64_data_are_refused() {
     let src = r#"<VTKFile type="UnstructuredGrid" byte_order="LittleEndian"><UnstructuredGrid><Piece NumberOfPoints="1"><Points><DataArray type="Float32" NumberOfComponents="3" format="ascii" 0 0 0</Points></Piece></UnstructuredGrid></VTKFile>"#;
     let e = parse_vtu(src.as_bytes(), "g.vtu").unwrap_err().to_string();
     assert!(e.starts_with("g.vtu: byte ") && e.contains("no closing '>'"), "{e}");
     let src = r#"<VTKFile type="UnstructuredGrid" byte_order="LittleEndian"><UnstructuredGrid><Piece NumberOfPoints="1"><Points><DataArray type="Float32" NumberOfComponents="3" format="appended" offset="0"/></Points></Piece></UnstructuredGrid><AppendedData encoding="base64">_AAAAAA==</AppendedData></VTKFile>"#;
     let e = parse_vtu(src.as_bytes(), "h.vtu").unwrap_err().to_string();
-    assert!(e.starts_with("h.vtu: byte ") && e.contains("base64"), "{e}");
+    assert!(e.starts_with("h.vtu: byte ") && e.contains("holds 0 bytes"), "{e}");
+    let src = src.replace("_AAAAAA==", "_AAAA");
+    let e = parse_vtu(src.as_bytes(), "i.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("i.vtu: byte ") && e.contains("base64"), "{e}");
 }
 
 #[test]

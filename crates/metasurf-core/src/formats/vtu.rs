@@ -1,13 +1,14 @@
 //! Reader for VTK XML unstructured grids (`.vtu`) holding particles, as splashsurf and ParaView
-//! write them: point coordinates and point-data arrays, stored `ascii` or `appended` raw, with or
-//! without `vtkZLibDataCompressor`.
+//! write them: point coordinates and point-data arrays, stored `ascii`, `binary` (base64) or
+//! `appended` (raw or base64), with or without `vtkZLibDataCompressor`.
 //!
 //! How it works: the XML head is scanned for the `<Points>` and `<PointData>` `DataArray` tags
 //! and their attributes (type, Name, NumberOfComponents, format, offset); appended data starts
 //! after the `_` that follows `<AppendedData encoding="raw">`. Each appended array is a header
 //! (UInt32 or UInt64, per `header_type`) then the bytes: for uncompressed data one size; for zlib
 //! data the block count, block size, last block size and each compressed size, then the blocks.
-//! Base64 (`format="binary"`) is rejected with a clear error. Written by hand over a minimal tag
+//! Base64, inline (`format="binary"`) or appended (`<AppendedData encoding="base64">`), is
+//! decoded into the same layout first (`base64` crate). Written by hand over a minimal tag
 //! scanner because only these few tags matter; zlib goes through `flate2`.
 
 use super::{FormatError, ParticleFrame};
@@ -122,18 +123,22 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
         section("Points").map(arrays_in).transpose().map_err(unclosed)?.unwrap_or_default();
     let point_data =
         section("PointData").map(arrays_in).transpose().map_err(unclosed)?.unwrap_or_default();
+    // `<AppendedData encoding="base64">` (VTK's default) or raw.
+    let mut appended_base64 = false;
     if head_end < bytes.len() {
         let tag = &bytes[head_end..bytes.len().min(head_end + 200)];
         let tag = String::from_utf8_lossy(
             &tag[..tag.iter().position(|&b| b == b'>').unwrap_or(tag.len())],
         );
-        if let Some((_, e)) = attributes(&tag).into_iter().find(|(k, _)| k == "encoding") {
-            if e != "raw" {
+        match attributes(&tag).into_iter().find(|(k, _)| k == "encoding") {
+            Some((_, e)) if e == "base64" => appended_base64 = true,
+            Some((_, e)) if e != "raw" => {
                 return Err(err(
                     head_end,
-                    format!("<AppendedData encoding=\"{e}\"> is not supported, only raw (e.g. VTK's SetEncodeAppendedData(false), or ParaView's 'Encode Appended Data' off)"),
+                    format!("<AppendedData encoding=\"{e}\"> is not supported (raw or base64)"),
                 ));
             }
+            _ => {}
         }
     }
     let data_start = if head_end < bytes.len() {
@@ -169,96 +174,56 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
                     .map_err(|e| err(a.at, format!("ascii DataArray: {e}")))?;
                 v
             }
-            Some("appended") => {
-                let base = data_start
-                    .ok_or_else(|| err(a.at, "appended DataArray but no <AppendedData>".into()))?;
-                let off: usize = a
-                    .get("offset")
-                    .and_then(|o| o.parse().ok())
-                    .ok_or_else(|| err(a.at, "appended DataArray without offset".into()))?;
-                let mut at = base.saturating_add(off);
+            Some(format @ ("appended" | "binary")) => {
                 let hsize = if header64 { 8 } else { 4 };
-                let word = |at: &mut usize| -> Result<usize, FormatError> {
-                    let s = bytes
-                        .get(*at..at.saturating_add(hsize))
-                        .ok_or_else(|| err(*at, "appended header runs past the end".into()))?;
-                    *at += hsize;
-                    let mut b = [0u8; 8];
-                    b[..hsize].copy_from_slice(s);
-                    Ok(u64::from_le_bytes(b) as usize)
-                };
-                let raw = if zlib {
-                    let blocks = word(&mut at)?;
-                    let _block = word(&mut at)?;
-                    let _last = word(&mut at)?;
-                    let sizes: Vec<usize> =
-                        (0..blocks).map(|_| word(&mut at)).collect::<Result<_, _>>()?;
-                    // Inflated no further than the values need (a bomb stops there).
-                    let want = count * size;
-                    let mut out = Vec::new();
-                    for s in sizes {
-                        let chunk = bytes.get(at..at.saturating_add(s)).ok_or_else(|| {
-                            err(at, format!("compressed block of {s} bytes runs past the end"))
-                        })?;
-                        let room = (want + 1 - out.len().min(want)) as u64;
-                        flate2::read::ZlibDecoder::new(chunk)
-                            .take(room)
-                            .read_to_end(&mut out)
-                            .map_err(|e| err(at, format!("zlib: {e}")))?;
-                        if out.len() > want {
-                            return Err(err(
-                                at,
-                                format!("compressed data inflate past the {want} bytes declared"),
-                            ));
-                        }
-                        at += s;
-                    }
-                    out
+                let want = count * size;
+                // The array's block: raw bytes from the file, or decoded from base64 into the
+                // same layout (header, then data); `at` is the block's byte in the file.
+                let (block, at): (std::borrow::Cow<[u8]>, usize) = if format == "binary" {
+                    let text: Vec<u8> =
+                        a.inline.bytes().filter(|b| !b.is_ascii_whitespace()).collect();
+                    let block = base64_block(&text, hsize, zlib).map_err(|m| err(a.at, m))?;
+                    (block.into(), a.at)
                 } else {
-                    let len = word(&mut at)?;
-                    bytes
-                        .get(at..at.saturating_add(len))
-                        .ok_or_else(|| err(at, format!("{len} bytes of data run past the end")))?
-                        .to_vec()
+                    let base = data_start.ok_or_else(|| {
+                        err(a.at, "appended DataArray but no <AppendedData>".into())
+                    })?;
+                    let off: usize = a
+                        .get("offset")
+                        .and_then(|o| o.parse().ok())
+                        .ok_or_else(|| err(a.at, "appended DataArray without offset".into()))?;
+                    let at = base.saturating_add(off).min(bytes.len());
+                    if appended_base64 {
+                        let end = bytes[at..]
+                            .iter()
+                            .position(|&b| b == b'<' || b.is_ascii_whitespace())
+                            .map_or(bytes.len(), |e| at + e);
+                        let block =
+                            base64_block(&bytes[at..end], hsize, zlib).map_err(|m| err(at, m))?;
+                        (block.into(), at)
+                    } else {
+                        (bytes[at..].into(), at)
+                    }
                 };
-                if raw.len() != count * size {
+                let raw = unpack(&block, hsize, zlib, want).map_err(|(k, m)| err(at + k, m))?;
+                if raw.len() != want {
                     return Err(err(
                         a.at,
                         format!(
-                            "DataArray '{}' holds {} bytes, {count} {ty} values need {}",
+                            "DataArray '{}' holds {} bytes, {count} {ty} values need {want}",
                             a.get("Name").unwrap_or("?"),
                             raw.len(),
-                            count * size
                         ),
                     ));
                 }
-                raw.chunks_exact(size)
-                    .map(|c| {
-                        let mut b = [0u8; 8];
-                        b[..size].copy_from_slice(c);
-                        match ty {
-                            "Float32" => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                            "Float64" => f64::from_le_bytes(b),
-                            "Int32" => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                            "UInt32" => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                            "Int64" => i64::from_le_bytes(b) as f64,
-                            "UInt64" => u64::from_le_bytes(b) as f64,
-                            "Int16" => i16::from_le_bytes([b[0], b[1]]) as f64,
-                            "UInt16" => u16::from_le_bytes([b[0], b[1]]) as f64,
-                            "Int8" => b[0] as i8 as f64,
-                            _ => b[0] as f64,
-                        }
-                    })
-                    .collect()
+                raw.chunks_exact(size).map(|c| value(c, ty)).collect()
             }
-            other => {
-                return Err(err(
-                    a.at,
-                    format!(
-                        "DataArray format {other:?} is not supported (ascii or appended raw only)"
-                    ),
-                ))
-            }
+            other => return Err(err(
+                a.at,
+                format!(
+                    "DataArray format {other:?} is not supported (ascii, binary or appended only)"
+                ),
+            )),
         };
         if values.len() != count {
             return Err(err(
@@ -292,6 +257,163 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
 mod tests {
     use super::*;
 
+    /// VTK 9.7.2's vtkXMLUnstructuredGridWriter in appended mode with its default base64
+    /// encoding: zlib with UInt32 headers, and uncompressed with UInt64 headers.
+    #[test]
+    fn base64_appended_data_as_vtk_writes_it() {
+        for (name, src) in [("z.vtu", VTK_B64_ZLIB), ("u.vtu", VTK_B64_U64)] {
+            let f = parse_vtu(src.as_bytes(), name).expect(name);
+            assert_eq!(f.positions[1], DVec3::new(1.0, 2.0, 3.0), "{name}");
+            assert_eq!(f.positions[2], DVec3::new(0.5, 0.25, 0.125), "{name}");
+            assert_eq!(f.velocities(), Some(vec![DVec3::X, DVec3::Y, DVec3::Z]), "{name}");
+        }
+    }
+
+    const VTK_B64_ZLIB: &str = r#"<?xml version="1.0"?>
+<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian" header_type="UInt32" compressor="vtkZLibDataCompressor">
+  <UnstructuredGrid>
+    <Piece NumberOfPoints="3"                    NumberOfCells="0"                   >
+      <PointData>
+        <DataArray type="Float64" Name="velocity" NumberOfComponents="3" format="appended" RangeMin="1"                    RangeMax="1"                    offset="0"                   />
+      </PointData>
+      <CellData>
+      </CellData>
+      <Points>
+        <DataArray type="Float32" Name="Points" NumberOfComponents="3" format="appended" RangeMin="0"                    RangeMax="3.7416573868"         offset="48"                  />
+      </Points>
+      <Cells>
+        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="108"                 />
+        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="124"                 />
+        <DataArray type="UInt8" Name="types" format="appended" RangeMin=""                     RangeMax=""                     offset="140"                 />
+      </Cells>
+    </Piece>
+  </UnstructuredGrid>
+  <AppendedData encoding="base64">
+   _AQAAAACAAABIAAAAEgAAAA==eF5jYACBD/YMeAFheQB4RQOOAQAAAACAAAAkAAAAGgAAAA==eF5jYEAGDfZAwgGIgJgByG6wA9J2ACH6Ars=AAAAAACAAAAAAAAAAAAAAACAAAAAAAAAAAAAAACAAAAAAAAA
+  </AppendedData>
+</VTKFile>
+"#;
+
+    const VTK_B64_U64: &str = r#"<?xml version="1.0"?>
+<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">
+  <UnstructuredGrid>
+    <Piece NumberOfPoints="3"                    NumberOfCells="0"                   >
+      <PointData>
+        <DataArray type="Float64" Name="velocity" NumberOfComponents="3" format="appended" RangeMin="1"                    RangeMax="1"                    offset="0"                   >
+          <InformationKey name="L2_NORM_RANGE" location="vtkDataArray" length="2">
+            <Value index="0">
+              1
+            </Value>
+            <Value index="1">
+              1
+            </Value>
+          </InformationKey>
+        </DataArray>
+      </PointData>
+      <CellData>
+      </CellData>
+      <Points>
+        <DataArray type="Float32" Name="Points" NumberOfComponents="3" format="appended" RangeMin="0"                    RangeMax="3.7416573868"         offset="108"                 >
+          <InformationKey name="L2_NORM_RANGE" location="vtkDataArray" length="2">
+            <Value index="0">
+              0
+            </Value>
+            <Value index="1">
+              3.7416573868
+            </Value>
+          </InformationKey>
+        </DataArray>
+      </Points>
+      <Cells>
+        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="168"                 />
+        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="180"                 />
+        <DataArray type="UInt8" Name="types" format="appended" RangeMin=""                     RangeMax=""                     offset="192"                 />
+      </Cells>
+    </Piece>
+  </UnstructuredGrid>
+  <AppendedData encoding="base64">
+   _SAAAAAAAAAAAAAAAAADwPwAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAPA/AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA8D8=JAAAAAAAAAAAAAAAAAAAAAAAAAAAAIA/AAAAQAAAQEAAAAA/AACAPgAAAD4=AAAAAAAAAAA=AAAAAAAAAAA=AAAAAAAAAAA=
+  </AppendedData>
+</VTKFile>
+"#;
+
+    /// meshio 5.3.5's `write(..., binary=True)`, uncompressed and zlib: base64 inline arrays.
+    #[test]
+    fn base64_inline_arrays_as_meshio_writes_them() {
+        for (name, src) in [("raw.vtu", MESHIO_RAW), ("zlib.vtu", MESHIO_ZLIB)] {
+            let f = parse_vtu(src.as_bytes(), name).expect(name);
+            assert_eq!(f.positions[1], DVec3::new(1.0, 2.0, 3.0), "{name}");
+            assert_eq!(f.positions[2], DVec3::new(0.5, 0.25, 0.125), "{name}");
+            assert_eq!(f.velocities(), Some(vec![DVec3::X, DVec3::Y, DVec3::Z]), "{name}");
+        }
+        // A byte count past the characters there are: refused before decoding.
+        let bad = MESHIO_RAW.replacen("JAAA", "JP//", 1);
+        let e = parse_vtu(bad.as_bytes(), "bad.vtu").unwrap_err().to_string();
+        assert!(e.starts_with("bad.vtu: byte ") && e.contains("base64 characters"), "{e}");
+    }
+
+    const MESHIO_RAW: &str = r#"<?xml version="1.0"?>
+<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">
+<!--This file was created by meshio v5.3.5-->
+<UnstructuredGrid>
+<Piece NumberOfPoints="3" NumberOfCells="3">
+<Points>
+<DataArray type="Float32" Name="Points" NumberOfComponents="3" format="binary">
+JAAAAAAAAAAAAAAAAAAAAAAAgD8AAABAAABAQAAAAD8AAIA+AAAAPg==
+</DataArray>
+</Points>
+<Cells>
+<DataArray type="Int64" Name="connectivity" format="binary">
+GAAAAAAAAAAAAAAAAQAAAAAAAAACAAAAAAAAAA==
+</DataArray>
+<DataArray type="Int64" Name="offsets" format="binary">
+GAAAAAEAAAAAAAAAAgAAAAAAAAADAAAAAAAAAA==
+</DataArray>
+<DataArray type="Int64" Name="types" format="binary">
+GAAAAAEAAAAAAAAAAQAAAAAAAAABAAAAAAAAAA==
+</DataArray>
+</Cells>
+<PointData>
+<DataArray type="Float64" Name="velocity" NumberOfComponents="3" format="binary">
+SAAAAAAAAAAAAPA/AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA8D8AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADwPw==
+</DataArray>
+</PointData>
+</Piece>
+</UnstructuredGrid>
+</VTKFile>
+"#;
+
+    const MESHIO_ZLIB: &str = r#"<?xml version="1.0"?>
+<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian" compressor="vtkZLibDataCompressor">
+<!--This file was created by meshio v5.3.5-->
+<UnstructuredGrid>
+<Piece NumberOfPoints="3" NumberOfCells="3">
+<Points>
+<DataArray type="Float32" Name="Points" NumberOfComponents="3" format="binary">
+AQAAAACAAAAkAAAAGgAAAA==eJxjYEAGDfZAwgGIgJgByG6wA9J2ACH6Ars=
+</DataArray>
+</Points>
+<Cells>
+<DataArray type="Int64" Name="connectivity" format="binary">
+AQAAAACAAAAYAAAAEAAAAA==eJxjYIAARijNBKUBADgABA==
+</DataArray>
+<DataArray type="Int64" Name="offsets" format="binary">
+AQAAAACAAAAYAAAAEAAAAA==eJxjZIAAJijNDKUBAGgABw==
+</DataArray>
+<DataArray type="Int64" Name="types" format="binary">
+AQAAAACAAAAYAAAADgAAAA==eJxjZIAARjQaAABIAAQ=
+</DataArray>
+</Cells>
+<PointData>
+<DataArray type="Float64" Name="velocity" NumberOfComponents="3" format="binary">
+AQAAAACAAABIAAAAEgAAAA==eJxjYACBD/YMeAFheQB4RQOO
+</DataArray>
+</PointData>
+</Piece>
+</UnstructuredGrid>
+</VTKFile>
+"#;
+
     #[test]
     fn ascii_vtu() {
         let src = r#"<?xml version="1.0"?><VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian">
@@ -303,4 +425,122 @@ mod tests {
         assert_eq!(f.positions[1], DVec3::new(1.0, 2.0, 3.0));
         assert_eq!(f.velocities(), Some(vec![DVec3::X, DVec3::Y]));
     }
+}
+
+/// One value of VTK type `ty` from its little-endian bytes.
+fn value(c: &[u8], ty: &str) -> f64 {
+    let mut b = [0u8; 8];
+    b[..c.len()].copy_from_slice(c);
+    match ty {
+        "Float32" => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        "Float64" => f64::from_le_bytes(b),
+        "Int32" => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        "UInt32" => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        "Int64" => i64::from_le_bytes(b) as f64,
+        "UInt64" => u64::from_le_bytes(b) as f64,
+        "Int16" => i16::from_le_bytes([b[0], b[1]]) as f64,
+        "UInt16" => u16::from_le_bytes([b[0], b[1]]) as f64,
+        "Int8" => b[0] as i8 as f64,
+        _ => b[0] as f64,
+    }
+}
+
+/// A little-endian header word of `hsize` bytes at `at` of `b`.
+fn header_word(b: &[u8], at: usize, hsize: usize) -> Result<usize, (usize, String)> {
+    let s = b
+        .get(at..at.saturating_add(hsize))
+        .ok_or_else(|| (at, "the array's header runs past the end".to_string()))?;
+    let mut w = [0u8; 8];
+    w[..hsize].copy_from_slice(s);
+    usize::try_from(u64::from_le_bytes(w)).map_err(|_| (at, "a header word overflows".into()))
+}
+
+/// The data bytes of an array's block (header, then data: one byte count; or, for zlib, the
+/// block count, block size, last block size and each compressed size, then the blocks),
+/// inflated no further than the `want` bytes the array needs (a bomb stops there). Errors give
+/// the byte within the block.
+fn unpack(b: &[u8], hsize: usize, zlib: bool, want: usize) -> Result<Vec<u8>, (usize, String)> {
+    if !zlib {
+        let len = header_word(b, 0, hsize)?;
+        let data = b
+            .get(hsize..hsize.saturating_add(len))
+            .ok_or_else(|| (hsize, format!("{len} bytes of data run past the end")))?;
+        return Ok(data.to_vec());
+    }
+    let blocks = header_word(b, 0, hsize)?;
+    let mut at = 3 * hsize;
+    let mut sizes = Vec::new();
+    for _ in 0..blocks {
+        sizes.push(header_word(b, at, hsize)?);
+        at += hsize;
+    }
+    let mut out = Vec::new();
+    for s in sizes {
+        let chunk = b
+            .get(at..at.saturating_add(s))
+            .ok_or_else(|| (at, format!("compressed block of {s} bytes runs past the end")))?;
+        let room = (want + 1 - out.len().min(want)) as u64;
+        flate2::read::ZlibDecoder::new(chunk)
+            .take(room)
+            .read_to_end(&mut out)
+            .map_err(|e| (at, format!("zlib: {e}")))?;
+        if out.len() > want {
+            return Err((at, format!("compressed data inflate past the {want} bytes declared")));
+        }
+        at += s;
+    }
+    Ok(out)
+}
+
+/// The characters of base64 that encode `n` bytes.
+fn b64_chars(n: usize) -> usize {
+    n.div_ceil(3).saturating_mul(4)
+}
+
+/// Decodes the base64 of a block into the raw layout that [`unpack`] reads. As VTK and meshio
+/// write it, uncompressed data are encoded with their header as one stream, and zlib data's
+/// header apart from the blocks; both are decoded by the lengths the header declares, checked
+/// against the characters there are before anything is decoded.
+fn base64_block(text: &[u8], hsize: usize, zlib: bool) -> Result<Vec<u8>, String> {
+    use base64::Engine as _;
+    let decode = |t: &[u8]| {
+        base64::engine::general_purpose::STANDARD.decode(t).map_err(|e| format!("base64: {e}"))
+    };
+    let prefix = |bytes: usize| -> Result<Vec<u8>, String> {
+        let c = b64_chars(bytes);
+        let t = text.get(..c).ok_or("the base64 data end inside the array's header")?;
+        decode(t)
+    };
+    let word = |b: &[u8], k: usize| header_word(b, k * hsize, hsize).map_err(|e| e.1);
+    let fits = |chars: usize, what: &str| {
+        if chars <= text.len() {
+            Ok(())
+        } else {
+            Err(format!("{what} need {chars} base64 characters, only {} follow", text.len()))
+        }
+    };
+    if !zlib {
+        let n = word(&prefix(hsize)?, 0)?;
+        let total = hsize.saturating_add(n);
+        fits(b64_chars(total), &format!("{n} bytes of data"))?;
+        let mut all = decode(&text[..b64_chars(total)])?;
+        all.truncate(total);
+        return Ok(all);
+    }
+    let blocks = word(&prefix(3 * hsize)?, 0)?;
+    let head_len = blocks.saturating_add(3).saturating_mul(hsize);
+    let head_chars = b64_chars(head_len);
+    fits(head_chars, &format!("the header of {blocks} compressed blocks"))?;
+    let mut head = decode(&text[..head_chars])?;
+    head.truncate(head_len);
+    let mut data_len = 0usize;
+    for k in 0..blocks {
+        data_len = data_len.saturating_add(word(&head, 3 + k)?);
+    }
+    let data_chars = b64_chars(data_len);
+    fits(head_chars.saturating_add(data_chars), &format!("{data_len} compressed bytes"))?;
+    let mut data = decode(&text[head_chars..head_chars + data_chars])?;
+    data.truncate(data_len);
+    head.extend_from_slice(&data);
+    Ok(head)
 }
