@@ -22,10 +22,12 @@
 //!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
 //!      F = iso (no child where the projection fails, nor where a surviving particle other than
-//!      the parent is within [`FATE_CHILD_CLEARANCE`] spacings of it, against the positions of
-//!      the step's neighbour grid: the gap was smaller than it looked, often because a
-//!      neighbour across it split too. Without that test a step's fresh children sat in close
-//!      pairs, and they held the dam break's NN CV at up to 0.19; with it, 0.17).
+//!      the parent is within [`FATE_CHILD_CLEARANCE`] spacings of it, at its current position,
+//!      among those that the step's neighbour grid holds within h_p more: the gap was smaller
+//!      than it looked; nor where the child of
+//!      a lower parent index that is placed is that near: neighbours split into the same gap,
+//!      see [`apart`]. Without these tests a step's fresh children sat in close pairs, and they
+//!      held the dam break's NN CV at up to 0.19).
 //! 2. *seeds*, per atom a, one atom in [`FATE_PROBE_EVERY`] in turn: a probe half an h_a from
 //!    the atom in a random direction (fresh each step), projected onto F = iso, is kept if it
 //!    converged within h_a of the atom and no particle is within h_p of it (against the
@@ -48,8 +50,8 @@
 
 use super::disperse::project;
 use super::{
-    StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_DIE_ABOVE, FATE_OFF_SURFACE,
-    FATE_PROBE_EVERY, FATE_RATE, FATE_SPLIT_BELOW,
+    StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE,
+    FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE, FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -140,6 +142,7 @@ pub fn split_direction(p: &SurfaceParticles, i: usize) -> DVec3 {
 }
 
 /// Whether atom `a` probes in fate pass `fate_index` (one in [`FATE_PROBE_EVERY`], in turn).
+#[allow(clippy::modulo_one)] // FATE_PROBE_EVERY may be 1: every atom probes
 pub fn probes(a: usize, fate_index: u32) -> bool {
     (a as u32).wrapping_add(fate_index) % FATE_PROBE_EVERY == 0
 }
@@ -169,6 +172,51 @@ pub fn probe(
     }
     let (x, ok) = project(field, k, x0);
     (ok && x.is_finite() && (x - atom).length() <= k.h_a && !covered(grid, x, k.h_p)).then_some(x)
+}
+
+/// Which of the children `spots` (parent index, position; in parent order) to place so that no
+/// two are within `r`: the first in parent order wins, as a greedy pass in that order would
+/// choose, computed in [`FATE_CHILD_ROUNDS`] synchronous rounds (as the GPU does them): an
+/// undecided child is placed once every nearer-than-`r` child of a lower parent is dropped, and
+/// dropped once one of them is placed; those still undecided after the rounds are dropped.
+pub fn apart(spots: &[(usize, DVec3)], r: f64) -> Vec<bool> {
+    #[derive(Clone, Copy, PartialEq)]
+    enum S {
+        Undecided,
+        Placed,
+        Dropped,
+    }
+    if spots.is_empty() {
+        return Vec::new();
+    }
+    let pts: Vec<DVec3> = spots.iter().map(|s| s.1).collect();
+    let grid = PointGrid::build(&pts, r);
+    let lower: Vec<Vec<usize>> = (0..pts.len())
+        .map(|a| {
+            let mut v = Vec::new();
+            grid.for_each_within(pts[a], r, |b, _, _| {
+                if b < a {
+                    v.push(b)
+                }
+            });
+            v
+        })
+        .collect();
+    let mut state = vec![S::Undecided; pts.len()];
+    for _ in 0..FATE_CHILD_ROUNDS {
+        let prev = state.clone();
+        for a in 0..pts.len() {
+            if prev[a] != S::Undecided {
+                continue;
+            }
+            if lower[a].iter().any(|&b| prev[b] == S::Placed) {
+                state[a] = S::Dropped;
+            } else if lower[a].iter().all(|&b| prev[b] == S::Dropped) {
+                state[a] = S::Placed;
+            }
+        }
+    }
+    state.into_iter().map(|s| s == S::Placed).collect()
 }
 
 /// Whether a particle of `grid` is within `r` of `x`.
@@ -238,9 +286,14 @@ impl SurfaceParticles {
         // their parent's normal, curvature and σ (read before the compaction).
         let dead = |f: &Fate| matches!(f, Fate::DieDense | Fate::DieTrapped);
         let clearance = FATE_CHILD_CLEARANCE * self.params.spacing;
+        // Against the particles' current positions: the grid (of the step's start) only finds
+        // them, within h_p more than the clearance (they moved since).
+        let pos = &self.pos;
         let room = |i: usize, c: DVec3| {
             let mut crowded = false;
-            grid.for_each_within(c, clearance, |j, _, _| crowded |= j != i && !dead(&fates[j]));
+            grid.for_each_within(c, clearance + k.h_p, |j, _, _| {
+                crowded |= j != i && !dead(&fates[j]) && (pos[j] - c).length() < clearance
+            });
             !crowded
         };
         let split: Vec<(usize, DVec3)> = (fates.iter().enumerate())
@@ -249,9 +302,12 @@ impl SurfaceParticles {
                 _ => None,
             })
             .collect();
-        let children: Vec<(usize, DVec3, DVec3, f64, f64)> = (split.iter())
-            .filter(|&&(i, c)| room(i, c))
-            .map(|&(i, c)| (i, c, self.normal[i], self.curvature[i], self.sigma[i]))
+        let spots: Vec<(usize, DVec3)> =
+            split.iter().copied().filter(|&(i, c)| room(i, c)).collect();
+        let keep = apart(&spots, clearance);
+        let children: Vec<(usize, DVec3, DVec3, f64, f64)> = (spots.iter().zip(&keep))
+            .filter(|(_, &k)| k)
+            .map(|(&(i, c), _)| (i, c, self.normal[i], self.curvature[i], self.sigma[i]))
             .collect();
         // Compaction in place: the survivors past n − D fill the dead slots below it.
         let mut stats = FateStats { crowded: split.len() - children.len(), ..FateStats::default() };
@@ -336,5 +392,48 @@ impl SurfaceParticles {
         self.distance.push(0.0);
         self.timer.push(timer);
         self.moved.push(false);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// Against a greedy pass in parent order: the placed children are a subset of the greedy
+    /// choice (the same where no conflict chain outlasts the rounds), and no two are nearer
+    /// than the clearance.
+    #[test]
+    fn apart_places_what_a_greedy_pass_in_parent_order_places() {
+        let mut rng = Rng::new(7);
+        let r = 0.05;
+        for &n in &[10, 200, 2000] {
+            let spots: Vec<(usize, DVec3)> = (0..n)
+                .map(|k| (3 * k + 1, DVec3::new(rng.next_f64(), rng.next_f64(), 0.0)))
+                .collect();
+            let keep = apart(&spots, r);
+            let mut greedy: Vec<usize> = Vec::new();
+            for a in 0..n {
+                if greedy.iter().all(|&b| (spots[a].1 - spots[b].1).length() >= r) {
+                    greedy.push(a);
+                }
+            }
+            let placed: Vec<usize> = (0..n).filter(|&a| keep[a]).collect();
+            assert!(placed.iter().all(|a| greedy.contains(a)), "n = {n}");
+            for (x, &a) in placed.iter().enumerate() {
+                for &b in &placed[..x] {
+                    assert!((spots[a].1 - spots[b].1).length() >= r, "{a} and {b} are too near");
+                }
+            }
+            assert!(
+                placed.len() * 10 >= greedy.len() * 9,
+                "n = {n}: {} of {}",
+                placed.len(),
+                greedy.len()
+            );
+            if n == 10 {
+                assert_eq!(placed, greedy);
+            }
+        }
     }
 }

@@ -150,6 +150,10 @@ pub const FATE_DIE_ABOVE: f64 = 1.25;
 /// holes by half.
 pub const FATE_CHILD_CLEARANCE: f64 = 0.5;
 
+/// Rounds of the fate pass's choice among children that are too near each other
+/// ([`super::fate::apart`]); chains of more conflicts than this drop their tail.
+pub const FATE_CHILD_ROUNDS: u32 = 4;
+
 /// In the area count mode a particle where |∇F| < this · iso / h_a counts as off the surface
 /// (the constrain pass gives it an infinite distance, rescue leaves it, and the fate pass
 /// removes it): F is a plateau at the iso level there (a piece about to

@@ -25,13 +25,16 @@ use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::fate::probe_table_len;
 use metasurf_core::surface::{
-    FATE_CHILD_CLEARANCE, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE,
-    FATE_SPLIT_BELOW,
+    FATE_CHILD_CLEARANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY,
+    FATE_RATE, FATE_SPLIT_BELOW,
 };
 
-const ENTRIES: [&str; 10] = [
+const ENTRIES: [&str; 13] = [
     "cs_flags",
     "cs_split",
+    "cs_room_ab",
+    "cs_room_ba",
+    "cs_room_done",
     "cs_probe",
     "cs_project",
     "cs_seed",
@@ -41,6 +44,9 @@ const ENTRIES: [&str; 10] = [
     "cs_seeds",
     "cs_finish",
 ];
+
+// The rounds alternate between the halves of `cstate`; the last must write the first.
+const _: () = assert!(FATE_CHILD_ROUNDS % 2 == 0);
 
 /// The fate pass's pipelines, scratch buffers and bind group.
 #[derive(Debug)]
@@ -84,6 +90,7 @@ impl FatePass {
         let table_len = probe_table_len(atom_slots as usize) as u64;
         let table = storage(device, "metasurf.fate.table", table_len * 4);
         let offsets = storage(device, "metasurf.fate.offsets", (slots as u64 + 1) * 4);
+        let cstate = storage(device, "metasurf.fate.cstate", 2 * cap as u64 * 4);
         let lists = storage(device, "metasurf.fate.lists", (2 + slots as u64 - cap as u64) * 4);
         let params = uniform(device, "metasurf.fate.params", &FateParams::default());
         let entries = [
@@ -111,6 +118,7 @@ impl FatePass {
             Entry::read_write("fstats", &stats),
             Entry::read_write("count", count),
             Entry::read_write("lists", &lists),
+            Entry::read_write("cstate", &cstate),
         ];
         let module = crate::device::shader::create_module(device, "fate", atoms.1)?;
         let first = ComputeStage::with_module(
@@ -190,17 +198,23 @@ impl FatePass {
         let (cap, slots) = (self.cap, self.atom_slots);
         encode_pipeline(enc, timer, "fate.flags", &s[0], b, a, cap);
         encode_pipeline(enc, timer, "fate.split", &s[1], b, a, cap);
-        encode_pipeline(enc, timer, "fate.probe", &s[2], b, a, slots);
-        encode_pipeline(enc, timer, "fate.project", &s[3], b, a, slots);
-        encode_pipeline(enc, timer, "fate.seed", &s[4], b, a, slots.max(1));
+        for round in 0..FATE_CHILD_ROUNDS {
+            encode_pipeline(enc, timer, "fate.room", &s[2 + (round % 2) as usize], b, a, cap);
+        }
+        encode_pipeline(enc, timer, "fate.room", &s[4], b, a, cap);
+        // The children's cell links are done with: the table serves the probes next.
+        enc.clear_buffer(&self.table, 0, None);
+        encode_pipeline(enc, timer, "fate.probe", &s[5], b, a, slots);
+        encode_pipeline(enc, timer, "fate.project", &s[6], b, a, slots);
+        encode_pipeline(enc, timer, "fate.seed", &s[7], b, a, slots.max(1));
         {
             let mut pass = timer.compute_pass(enc, "fate.scan");
             self.scan.encode(&mut pass);
         }
-        encode_pipeline(enc, timer, "fate.holes", &s[5], b, a, cap);
-        encode_pipeline(enc, timer, "fate.move", &s[6], b, a, cap);
-        encode_pipeline(enc, timer, "fate.children", &s[7], b, a, cap);
-        encode_pipeline(enc, timer, "fate.seeds", &s[8], b, a, slots);
-        encode_pipeline(enc, timer, "fate.finish", &s[9], b, a, 1);
+        encode_pipeline(enc, timer, "fate.holes", &s[8], b, a, cap);
+        encode_pipeline(enc, timer, "fate.move", &s[9], b, a, cap);
+        encode_pipeline(enc, timer, "fate.children", &s[10], b, a, cap);
+        encode_pipeline(enc, timer, "fate.seeds", &s[11], b, a, slots);
+        encode_pipeline(enc, timer, "fate.finish", &s[12], b, a, 1);
     }
 }

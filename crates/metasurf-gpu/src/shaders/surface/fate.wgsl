@@ -67,6 +67,11 @@ struct FateParams {
 // candidates, [1] probes to project, then the candidates' particle indices [2, 2 + cap), then
 // the probes' atom indices [2 + cap, 2 + cap + atoms).
 @group(0) @binding(23) var<storage, read_write> lists: array<atomic<u32>>;
+// The choice among children too near each other (metasurf_core::surface::fate::apart), per
+// particle in two halves [0, cap) and [cap, 2 cap) that the rounds read and write in turn:
+// 0 no child (or dropped), 1 undecided, 2 placed. The children with room are linked per cell
+// (of side h_p) from `table` (index + 1, 0 ends) through `holes` (free until cs_holes).
+@group(0) @binding(24) var<storage, read_write> cstate: array<u32>;
 
 const STREAM_FATE: u32 = 5u;
 const STREAM_SPLIT_ANGLE: u32 = 6u;
@@ -122,14 +127,18 @@ fn cs_flags(th: Thread) {
     }
     offsets[i] = select(0u, 1u, c == 1u || c == 2u);
     offsets[F.cap + i] = 0u;
+    cstate[i] = 0u;
+    cstate[F.cap + i] = 0u;
 }
 
-// Whether the step's particle grid holds a particle other than `skip` within h of x; if
-// `living`, one that does not die (codes 1 and 2 are final by cs_split: it only turns 0 into 3).
-fn any_within(x: vec3f, h: f32, skip: u32, living: bool) -> bool {
+// Whether the step's particle grid holds a particle other than `skip` within h of x, found in
+// the cells within `reach`; if `living`, one that does not die (codes 1 and 2 are final by
+// cs_split: it only turns 0 into 3), at its current position (the grid's are of the step's
+// start).
+fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, living: bool) -> bool {
     let g = pinfo;
-    let lo = clamp_cell(g, cell_of(g, x - vec3f(h)));
-    let hi = clamp_cell(g, cell_of(g, x + vec3f(h)));
+    let lo = clamp_cell(g, cell_of(g, x - vec3f(reach)));
+    let hi = clamp_cell(g, cell_of(g, x + vec3f(reach)));
     for (var cz = lo.z; cz <= hi.z; cz++) {
         for (var cy = lo.y; cy <= hi.y; cy++) {
             let row = cell_index(g, vec3i(0, cy, cz));
@@ -137,8 +146,12 @@ fn any_within(x: vec3f, h: f32, skip: u32, living: bool) -> bool {
             let b = cell_start[row + u32(hi.x) + 1u];
             for (var s = a; s < b; s++) {
                 let q = sorted_pos[s];
-                let r = x - q.xyz;
                 let j = bitcast<u32>(q.w);
+                var y = q.xyz;
+                if (living) {
+                    y = pos[j].xyz;
+                }
+                let r = x - y;
                 if (dot(r, r) < h * h && j != skip && !(living && (code[j] == 1u || code[j] == 2u))) {
                     return true;
                 }
@@ -150,7 +163,7 @@ fn any_within(x: vec3f, h: f32, skip: u32, living: bool) -> bool {
 
 // A child's room: no surviving particle but its parent i within the clearance of x.
 fn crowded(i: u32, x: vec3f) -> bool {
-    return any_within(x, F.clearance, i, true);
+    return any_within(x, F.clearance, F.clearance + P.h_p, i, true);
 }
 
 // The split candidates' children, projected over the compacted list (so no thread waits on a
@@ -170,6 +183,73 @@ fn cs_split(th: Thread) {
         offsets[F.cap + i] = 1u;
         child[i] = vec4f(y.xyz, force_sigma[i].w);
         child_normal[i] = normal[i];
+        cstate[i] = 1u;
+        holes[i] = atomicExchange(&table[slot_of(y.xyz)], i + 1u);
+    }
+}
+
+// One round of the choice among children (see `cstate`), reading the half at `src` and
+// writing the one at `dst`: an undecided child is placed once every child of a lower parent within
+// the clearance is dropped, and dropped once one of them is placed.
+fn room_round(j: u32, src: u32, dst: u32) {
+    if (j >= atomicLoad(&lists[0])) { return; }
+    let i = atomicLoad(&lists[2u + j]);
+    var s = cstate[src + i];
+    if (s == 1u) {
+        let x = child[i].xyz;
+        let h2 = F.clearance * F.clearance;
+        let c = vec3i(floor(x / P.h_p));
+        var placed = false;
+        var pending = false;
+        for (var dz = -1; dz <= 1; dz++) {
+            for (var dy = -1; dy <= 1; dy++) {
+                for (var dx = -1; dx <= 1; dx++) {
+                    let q = vec3u(c + vec3i(dx, dy, dz));
+                    let slot = pcg_hash(q.x ^ pcg_hash(q.y ^ pcg_hash(q.z))) & (F.table_len - 1u);
+                    var k = atomicLoad(&table[slot]);
+                    while (k != 0u) {
+                        let o = k - 1u;
+                        let r = child[o].xyz - x;
+                        if (o < i && dot(r, r) < h2) {
+                            placed = placed || cstate[src + o] == 2u;
+                            pending = pending || cstate[src + o] == 1u;
+                        }
+                        k = holes[o];
+                    }
+                }
+            }
+        }
+        if (placed) {
+            s = 0u;
+        } else if (!pending) {
+            s = 2u;
+        }
+    }
+    cstate[dst + i] = s;
+}
+
+
+@compute @workgroup_size(256)
+fn cs_room_ab(th: Thread) {
+    room_round(thread_id(th), 0u, F.cap);
+}
+
+@compute @workgroup_size(256)
+fn cs_room_ba(th: Thread) {
+    room_round(thread_id(th), F.cap, 0u);
+}
+
+// After the rounds (an even number, so the last wrote the first half): the children that were
+// not placed are dropped and counted as crowded.
+@compute @workgroup_size(256)
+fn cs_room_done(th: Thread) {
+    let j = thread_id(th);
+    if (j >= atomicLoad(&lists[0])) { return; }
+    let i = atomicLoad(&lists[2u + j]);
+    if (code[i] == 3u && cstate[i] != 2u) {
+        code[i] = 0u;
+        offsets[F.cap + i] = 0u;
+        atomicAdd(&fstats[5], 1u);
     }
 }
 
@@ -179,7 +259,7 @@ fn slot_of(x: vec3f) -> u32 {
 }
 
 fn covered(x: vec3f, h: f32) -> bool {
-    return any_within(x, h, 0xffffffffu, false);
+    return any_within(x, h, h, 0xffffffffu, false);
 }
 
 // Atom a's probe start point.
