@@ -144,10 +144,11 @@ pub const FATE_SPLIT_BELOW: f64 = 1.0;
 pub const FATE_DIE_ABOVE: f64 = 1.25;
 
 /// A child needs this much room (units of the spacing): none lands where a surviving particle
-/// other than its parent is nearer (see [`super::fate`]). On the dam break r = 0.02 (CPU,
-/// 0.04 s sampling, 1 s), 0.5 took the worst NN CV from 0.189 to 0.169, holes max 0.41 → 0.43 %
-/// (mean 0.049 → 0.059 %). 0.7, with children also kept apart from each other, raised the mean
-/// holes by half.
+/// other than its parent is nearer, nor another child placed (see [`super::fate`]). On the dam
+/// break r = 0.02 (CPU, 32,768 particles to start, metrics every 0.04 s over its first second),
+/// 0.5 took the worst NN CV from 0.189 to 0.154, the holes max 0.41 → 0.43 % (mean 0.049 →
+/// 0.067 %); tested against the particles' positions at the step's start instead of their
+/// current ones, only to 0.169; 0.7 raised the mean holes by half.
 pub const FATE_CHILD_CLEARANCE: f64 = 0.5;
 
 /// Rounds of the fate pass's choice among children that are too near each other
