@@ -32,6 +32,9 @@ struct FateParams {
     off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
     probe_every: u32, // FATE_PROBE_EVERY
     clearance: f32,   // FATE_CHILD_CLEARANCE · spacing: a child's room
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: SimParams;
