@@ -193,6 +193,19 @@ pub fn check_mc_res(res: &[u32]) -> Result<()> {
     Ok(())
 }
 
+/// A point `x,y,z` of three finite numbers.
+pub fn parse_point(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f64>().map_err(|e| format!("'{t}': {e}")))
+        .collect::<Result<_, _>>()?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+        [_, _, _] => Err(format!("'{s}': every coordinate must be finite")),
+        _ => Err(format!("'{s}': give three numbers x,y,z")),
+    }
+}
+
 pub fn parse_factor(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(f) if (1.0..=4.0).contains(&f) => Ok(f),

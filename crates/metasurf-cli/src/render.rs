@@ -40,12 +40,13 @@ pub struct RenderArgs {
     /// Simulated seconds between frames.
     #[arg(long, default_value_t = 1.0 / 30.0)]
     frame_interval: f64,
-    /// Camera position (x,y,z); default: framing the atoms from above and in front.
-    #[arg(long, value_delimiter = ',', num_args = 3)]
-    eye: Option<Vec<f64>>,
+    /// Camera position (x,y,z; `--eye 1,2,3` or `--eye=1,2,3`); default: framing the atoms from
+    /// above and in front.
+    #[arg(long, value_parser = crate::args::parse_point, allow_hyphen_values = true)]
+    eye: Option<[f64; 3]>,
     /// Point the camera looks at (x,y,z); default: the atoms' centre.
-    #[arg(long, value_delimiter = ',', num_args = 3)]
-    target: Option<Vec<f64>>,
+    #[arg(long, value_parser = crate::args::parse_point, allow_hyphen_values = true)]
+    target: Option<[f64; 3]>,
     /// Override the number of surface particles.
     #[arg(long)]
     particles: Option<usize>,
@@ -84,6 +85,11 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     if !(args.warmup >= 0.0) || !(args.frame_interval > 0.0) {
         bail!("--warmup must be ≥ 0 and --frame-interval > 0");
     }
+    if let (Some(e), Some(t)) = (args.eye, args.target) {
+        if e == t {
+            bail!("--eye and --target coincide at {e:?}: the camera looks nowhere");
+        }
+    }
     if !(1..=1_000_000).contains(&args.frames) {
         bail!("--frames must be within 1..1000000, got {}", args.frames);
     }
@@ -113,11 +119,14 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
             sim.prepare_render()?;
             let mut cam = scene_camera(&sim, (w, h));
-            if let Some(e) = &args.eye {
-                cam.eye = glam::DVec3::new(e[0], e[1], e[2]);
+            if let Some(e) = args.eye {
+                cam.eye = glam::DVec3::from_array(e);
             }
-            if let Some(t) = &args.target {
-                cam.target = glam::DVec3::new(t[0], t[1], t[2]);
+            if let Some(t) = args.target {
+                cam.target = glam::DVec3::from_array(t);
+            }
+            if !((cam.eye - cam.target).length() > 1e-9 * cam.eye.length().max(1.0)) {
+                bail!("--eye and --target coincide at {}: the camera looks nowhere", cam.eye);
             }
             let img = renderer.render(
                 &sim.stepper.gpu,

@@ -214,3 +214,29 @@ fn render_mp4_uses_ffmpeg_or_says_it_is_missing() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Nonsense flags are refused before any work, with the flag named (issue 11); the README's
+/// `--eye=x,y,z` form is accepted.
+#[test]
+fn nonsense_flags_are_refused_before_any_work() {
+    let dir = scratch_dir("flags");
+    let missing = dir.join("no-such-folder").join("out.json");
+    let missing = missing.to_str().expect("utf-8");
+    for (args, says) in [
+        (vec!["simulate", "--particles", "1000000000"], "--particles must be within"),
+        (vec!["simulate", "--particles", "0"], "--particles must be"),
+        (vec!["simulate", "--seconds", "1e300"], "--seconds"),
+        (vec!["simulate", "--steps", "18446744073709551615"], "--steps"),
+        (vec!["simulate", "--input", "x.vtk", "--fps", "1e-300"], "--fps must be within"),
+        (vec!["simulate", "--steps", "1", "-o", missing], "does not exist"),
+        (vec!["render", "--frames", "0"], "--frames must be within"),
+        (vec!["render", "--eye", "nan,0,0"], "every coordinate must be finite"),
+        (vec!["render", "--eye=1,2,3", "--target", "1,2,3"], "coincide"),
+        (vec!["render", "--eye=-1,2", "-o", "x.png"], "give three numbers"),
+    ] {
+        let out = metasurf(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(err.contains(says) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+}
