@@ -166,8 +166,11 @@ pub const FATE_MIN_GRADIENT: f64 = 0.5;
 /// |C| / |∇F| as the step's last constrain pass measured it; not a particle that the step's
 /// disperse pass moved onto the surface): it has lost its surface (a piece that vanished or merged),
 /// and children and seeds replace it where there is surface. Nearer ones are rescued by the next
-/// step's projection.
-pub const FATE_OFF_SURFACE: f64 = 0.25;
+/// step's projection. 0.15 rather than 0.25 (CPU, 8,192 particles to start, every 0.04 s): on
+/// the drop, where a droplet merging at 1.08 s left particles 0.4–0.5 h_a off the surface, the
+/// worst adherence RMS 0.0117 → 0.0078 h_a; on the 2 s dam break r = 0.02, 0.0079 → 0.0059 h_a
+/// and the worst holes 0.24 → 0.18 %, the NN CV unchanged.
+pub const FATE_OFF_SURFACE: f64 = 0.15;
 
 /// The fate pass's rate in 1/s: a particle past a threshold splits or dies with probability
 /// `FATE_RATE · dt · (how far past)` per step, so a sampling at half the density grows by half
