@@ -218,12 +218,14 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
                 }
                 raw.chunks_exact(size).map(|c| value(c, ty)).collect()
             }
-            other => return Err(err(
-                a.at,
-                format!(
+            other => {
+                return Err(err(
+                    a.at,
+                    format!(
                     "DataArray format {other:?} is not supported (ascii, binary or appended only)"
                 ),
-            )),
+                ))
+            }
         };
         if values.len() != count {
             return Err(err(
