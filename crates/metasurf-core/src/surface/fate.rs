@@ -24,9 +24,8 @@
 //!      F = iso (no child where the projection fails, nor where a surviving particle other than
 //!      the parent is within [`FATE_CHILD_CLEARANCE`] spacings of it, at its current position,
 //!      among those that the step's neighbour grid holds within h_p more: the gap was smaller
-//!      than it looked; nor where the child of
-//!      a lower parent index that is placed is that near: neighbours split into the same gap,
-//!      see [`apart`]. Without these tests a step's fresh children sat in close pairs, and they
+//!      than it looked; nor where the child of a lower parent index that is placed is that
+//!      near: neighbours split into the same gap, see [`apart`]. Without these tests a step's fresh children sat in close pairs, and they
 //!      held the dam break's NN CV at up to 0.19; with them 0.154).
 //! 2. *seeds*, per atom a, one atom in [`FATE_PROBE_EVERY`] in turn: a probe half an h_a from
 //!    the atom in a random direction (fresh each step), projected onto F = iso, is kept if it

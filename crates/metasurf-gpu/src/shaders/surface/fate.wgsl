@@ -202,11 +202,13 @@ fn room_round(j: u32, src: u32, dst: u32) {
         let x = child[i].xyz;
         let h2 = F.clearance * F.clearance;
         let c = vec3i(floor(x / P.h_p));
+        // The cells (of side h_p) that the clearance reaches: one each way unless h_p is small.
+        let span = i32(ceil(F.clearance / P.h_p));
         var placed = false;
         var pending = false;
-        for (var dz = -1; dz <= 1; dz++) {
-            for (var dy = -1; dy <= 1; dy++) {
-                for (var dx = -1; dx <= 1; dx++) {
+        for (var dz = -span; dz <= span; dz++) {
+            for (var dy = -span; dy <= span; dy++) {
+                for (var dx = -span; dx <= span; dx++) {
                     let q = vec3u(c + vec3i(dx, dy, dz));
                     let slot = pcg_hash(q.x ^ pcg_hash(q.y ^ pcg_hash(q.z))) & (F.table_len - 1u);
                     var k = atomicLoad(&table[slot]);
