@@ -13,32 +13,49 @@ out=${1:?output folder}
 bin=target/release/metasurf
 res=$out/results
 mkdir -p "$res"
+# Each stage runs under its own limit (seconds) and logs its wall time, so that one slow stage
+# still leaves the others' results; the bundle is written after every stage.
+stage() {
+  local name=$1 limit=$2
+  shift 2
+  local t0=$SECONDS
+  timeout "$limit" "$@"
+  echo "$name rc=$? wall_s=$((SECONDS - t0))" >> "$res/stages.txt"
+  tar -czf "$out/results.tar.gz" -C "$out" results
+}
 r02=data/splishsplash-dambreak-r0.02-25fps/bgeo/*.bgeo
 drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
+# $2 picks the half: "a" (bench and the 117k-atom sequence) or "b" (the repository's sequences);
+# both when absent. Each half fits one 10-minute device call.
+part=${2:-ab}
 $bin info > "$res/info.txt" 2>&1
-$bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
+if [[ $part == *a* ]]; then
+stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
   -o "$res/bench.md" --save-json "$res/bench.json" 2> "$res/bench.log"
 if ls bench-data/r01/*.bgeo > /dev/null 2>&1; then
-  $bin simulate -q --gpu --timing --input bench-data/r01/*.bgeo --fps 25 --particles 131072 \
+  stage r01 200 $bin simulate -q --gpu --timing --input bench-data/r01/*.bgeo --fps 25 --particles 131072 \
     --frame-interval 0.04 --json -o "$res/r01.json" 2> "$res/r01.log"
   for t in 0.1 0.2 0.3; do
-    $bin compare -q --input bench-data/r01/*.bgeo --fps 25 --particles 131072 --size 1920x1080 \
-      --warmup $t --mc-res 128 --json -o "$res/compare-r01-$t.png" > "$res/compare-r01-$t.json" 2>> "$res/compare.log"
+    stage "compare-r01-$t" 45 $bin compare -q --input bench-data/r01/*.bgeo --fps 25 --particles 131072 \
+      --size 1920x1080 --warmup $t --mc-res 128 --json -o "$res/compare-r01-$t.png" \
+      > "$res/compare-r01-$t.json" 2>> "$res/compare.log"
   done
 fi
+fi
+if [[ $part == *b* ]]; then
 # shellcheck disable=SC2086
-$bin simulate -q --gpu --timing --input $r02 --fps 25 --particles 32768 --frame-interval 0.04 \
+stage r02 60 $bin simulate -q --gpu --timing --input $r02 --fps 25 --particles 32768 --frame-interval 0.04 \
   --json -o "$res/r02.json" 2> "$res/r02.log"
 # shellcheck disable=SC2086
-$bin simulate -q --gpu --timing --input $drop --fps 25 --particles 16384 --frame-interval 0.04 \
+stage drop 60 $bin simulate -q --gpu --timing --input $drop --fps 25 --particles 16384 --frame-interval 0.04 \
   --json -o "$res/drop.json" 2> "$res/drop.log"
 for t in 0.3 0.6 1.0; do
   # shellcheck disable=SC2086
-  $bin compare -q --input $r02 --fps 25 --particles 32768 --size 1920x1080 --warmup $t --mc-res 128 \
-    --json -o "$res/compare-r02-$t.png" > "$res/compare-r02-$t.json" 2>> "$res/compare.log"
+  stage "compare-r02-$t" 40 $bin compare -q --input $r02 --fps 25 --particles 32768 --size 1920x1080 \
+    --warmup $t --mc-res 128 --json -o "$res/compare-r02-$t.png" > "$res/compare-r02-$t.json" 2>> "$res/compare.log"
   # shellcheck disable=SC2086
-  $bin compare -q --input $drop --fps 25 --particles 16384 --size 1920x1080 --warmup $t --mc-res 128 \
-    --json -o "$res/compare-drop-$t.png" > "$res/compare-drop-$t.json" 2>> "$res/compare.log"
+  stage "compare-drop-$t" 40 $bin compare -q --input $drop --fps 25 --particles 16384 --size 1920x1080 \
+    --warmup $t --mc-res 128 --json -o "$res/compare-drop-$t.png" > "$res/compare-drop-$t.json" 2>> "$res/compare.log"
 done
+fi
 ls -la "$res"
-tar -czf "$out/results.tar.gz" -C "$out" results && rm -rf "$res"
