@@ -50,13 +50,15 @@
 //! ```
 //!
 //! `HOSTILE_SEED` fixes the run seed (otherwise it comes from the clock); `HOSTILE_SECONDS` sets
-//! the time per reader, for longer campaigns.
+//! the time per reader, for longer campaigns. `HOSTILE_DUMP_SEEDS=<dir>` writes the seeds each
+//! reader accepts into `<dir>/<reader>/` instead of testing: the starting corpora of the
+//! coverage-guided fuzz targets in `fuzz/` (`scripts/fuzz.sh`). What counts as behaving lives
+//! in `tests/promises/mod.rs`, which the fuzz targets share.
 
-use metasurf_core::formats::bgeo::parse_bgeo;
-use metasurf_core::formats::vtk::parse_vtk;
-use metasurf_core::formats::vtu::parse_vtu;
-use metasurf_core::formats::{FormatError, ParticleFrame, MAX_COORDINATE};
-use metasurf_core::scene::{Scene, SceneError, BUILTIN};
+mod promises;
+
+use metasurf_core::scene::BUILTIN;
+use promises::{Problem, Reader};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -105,120 +107,6 @@ fn vtu() {
 #[test]
 fn scene() {
     run(Reader::Scene);
-}
-
-// ---------------------------------------------------------------------------------------------
-// The readers under test and what counts as behaving.
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Reader {
-    Bgeo,
-    Vtk,
-    Vtu,
-    Scene,
-}
-
-impl Reader {
-    const ALL: [Reader; 4] = [Reader::Bgeo, Reader::Vtk, Reader::Vtu, Reader::Scene];
-
-    fn name(self) -> &'static str {
-        match self {
-            Reader::Bgeo => "bgeo",
-            Reader::Vtk => "vtk",
-            Reader::Vtu => "vtu",
-            Reader::Scene => "scene",
-        }
-    }
-
-    fn from_name(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|r| r.name() == s)
-    }
-
-    /// The parser's result on `bytes` called `name`: whether it accepted them (and if not, why),
-    /// and any broken promise.
-    fn parse(self, bytes: &[u8], name: &str) -> (Result<(), String>, Option<Problem>) {
-        match self {
-            Reader::Bgeo => frame_outcome(parse_bgeo(bytes, name), name),
-            Reader::Vtk => frame_outcome(parse_vtk(bytes, name), name),
-            Reader::Vtu => frame_outcome(parse_vtu(bytes, name), name),
-            Reader::Scene => {
-                scene_outcome(Scene::parse(&String::from_utf8_lossy(bytes), name), name)
-            }
-        }
-    }
-}
-
-/// A broken promise: its class (what kind, for grouping) and the details of this instance.
-#[derive(Debug, Clone)]
-struct Problem {
-    class: String,
-    detail: String,
-}
-
-impl Problem {
-    fn new(class: impl Into<String>, detail: impl Into<String>) -> Self {
-        Self { class: class.into(), detail: detail.into() }
-    }
-}
-
-fn frame_outcome(
-    r: Result<ParticleFrame, FormatError>,
-    name: &str,
-) -> (Result<(), String>, Option<Problem>) {
-    match r {
-        Ok(frame) => {
-            let bad = (frame.positions.iter())
-                .position(|p| !(p.is_finite() && p.abs().max_element() <= MAX_COORDINATE))
-                .map(|i| {
-                    Problem::new(
-                        "Ok with a position that is not finite or beyond MAX_COORDINATE",
-                        format!("point {i} of {} is {}", frame.positions.len(), frame.positions[i]),
-                    )
-                });
-            (Ok(()), bad)
-        }
-        Err(e) => {
-            let message = e.to_string();
-            let bad = (!message.starts_with(&format!("{name}:"))).then(|| {
-                Problem::new("error does not start with the file name", format!("{message:?}"))
-            });
-            (Err(message), bad)
-        }
-    }
-}
-
-fn scene_outcome(
-    r: Result<Scene, SceneError>,
-    origin: &str,
-) -> (Result<(), String>, Option<Problem>) {
-    match r {
-        Ok(s) => {
-            // What `Scene::validate` promises of an accepted scene.
-            let positive = [
-                ("dt", s.dt),
-                ("field.h_a", s.field.h_a),
-                ("field.s_a", s.field.s_a),
-                ("field.iso", s.field.iso),
-                ("surface.spacing", s.surface.spacing),
-            ];
-            let bad = match positive.iter().find(|(_, v)| !(*v > 0.0 && v.is_finite())) {
-                Some((what, v)) => {
-                    Some(Problem::new(format!("Ok with {what} not positive"), format!("{v}")))
-                }
-                None if s.surface.count == 0 => {
-                    Some(Problem::new("Ok with surface.count 0", String::new()))
-                }
-                None => None,
-            };
-            (Ok(()), bad)
-        }
-        Err(e) => {
-            let message = e.to_string();
-            let bad = (!message.contains(&format!("{origin}:")))
-                .then(|| Problem::new("error does not name the scene", format!("{message:?}")));
-            (Err(message), bad)
-        }
-    }
 }
 
 thread_local! {
@@ -309,6 +197,10 @@ struct Outcome {
 }
 
 fn run(reader: Reader) {
+    if let Some(dir) = std::env::var_os("HOSTILE_DUMP_SEEDS") {
+        dump_seeds(reader, &PathBuf::from(dir));
+        return;
+    }
     if let Ok(w) = std::env::var(WORKER) {
         if w == reader.name() {
             work(reader);
@@ -588,6 +480,16 @@ fn report(reader: Reader, seed: u64, seeds: &[Seed], failures: &[Failure]) -> St
 fn failure_dir() -> PathBuf {
     let tmp = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     tmp.parent().map_or(tmp.clone(), |t| t.to_path_buf()).join("hostile-failures")
+}
+
+/// Writes the seeds that `reader` accepts into `dir/<reader>/`: the fuzz targets' starting corpus.
+fn dump_seeds(reader: Reader, dir: &std::path::Path) {
+    let dir = dir.join(reader.name());
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    for s in seeds(reader).iter().filter(|s| s.refused.is_none()) {
+        let path = dir.join(&s.name);
+        std::fs::write(&path, &s.bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
 }
 
 /// The run seed: `HOSTILE_SEED`, else from the clock (one per test process).
