@@ -339,33 +339,61 @@ impl Scene {
                 return Err(format!("{key} must be a finite number, got {v}"));
             }
         }
-        let within = |v: f64, lo: f64, hi: f64, what: &str| {
-            if (lo..=hi).contains(&v) {
+        // Every number within its range (RANGES), and every number has one.
+        if let Ok(value) = toml::Value::try_from(self) {
+            out_of_range(&value, String::new(), String::new())?;
+        }
+        let ordered = |lo: f64, hi: f64, what: &str| {
+            if lo < hi {
                 Ok(())
             } else {
-                Err(format!("{what} must be within {lo:e}..{hi:e}, got {v}"))
+                Err(format!("{what} must be above the lower bound {lo}, got {hi}"))
             }
         };
-        within(self.dt, 1e-6, 1.0, "dt")?;
-        let s = &self.surface;
-        for (v, what) in [(s.count, "surface.count"), (s.budget, "surface.budget")] {
-            if v > MAX_PARTICLES {
-                return Err(format!("{what} must be at most {MAX_PARTICLES}, got {v}"));
+        if let Some(g) = &self.glass {
+            ordered(g.bottom, g.top, "glass.top")?;
+        }
+        if let Some(c) = &self.camera {
+            let (eye, target) = (DVec3::from(c.eye), DVec3::from(c.target));
+            if !((eye - target).length() > 1e-9) {
+                return Err(format!("camera.target must differ from camera.eye, got {target}"));
             }
         }
-        within(s.splat_factor, 1e-3, 100.0, "surface.splat_factor")?;
-        within(s.h_p_factor, 0.1, 100.0, "surface.h_p_factor")?;
-        for (v, what) in [
-            (s.repulsion, "surface.repulsion"),
-            (s.damping, "surface.damping"),
-            (s.feedback, "surface.feedback"),
-        ] {
-            within(v, 0.0, 1e6, what)?;
+        if let Some(m) = &self.metaballs {
+            for k in 0..3 {
+                ordered(m.min[k], m.max[k], &format!("metaballs.max[{k}]"))?;
+            }
+            ordered(
+                m.period_min,
+                m.period_max + f64::EPSILON * m.period_max,
+                "metaballs.period_max",
+            )?;
         }
-        within(s.max_step, 1e-6, 100.0, "surface.max_step")?;
         if let Some(sph) = &self.sph {
-            within(sph.fluid.stiffness, 0.0, 1e8, "sph.fluid.stiffness")?;
-            within(sph.fluid.viscosity, 0.0, 1e6, "sph.fluid.viscosity")?;
+            match sph.container {
+                Container::Box { min, max } => {
+                    for k in 0..3 {
+                        ordered(min[k], max[k], &format!("sph.container.max[{k}]"))?;
+                    }
+                }
+                Container::Cylinder { bottom, top: Some(top), .. } => {
+                    ordered(bottom, top, "sph.container.top")?
+                }
+                _ => {}
+            }
+            for (i, f) in sph.fill.iter().enumerate() {
+                match *f {
+                    Fill::Box { min, max, .. } => {
+                        for k in 0..3 {
+                            ordered(min[k], max[k], &format!("sph.fill[{i}].max[{k}]"))?;
+                        }
+                    }
+                    Fill::Cylinder { bottom, top, .. } => {
+                        ordered(bottom, top, &format!("sph.fill[{i}].top"))?
+                    }
+                    Fill::Sphere { .. } => {}
+                }
+            }
             let spacing = sph.fluid.spacing;
             // The lattice sites that the fills visit (their bounding boxes).
             let cells: f64 = (sph.fill.iter())
@@ -380,38 +408,7 @@ impl Scene {
                 ));
             }
         }
-        if let Some(m) = &self.metaballs {
-            if m.count > MAX_ATOMS {
-                return Err(format!(
-                    "metaballs.count must be at most {MAX_ATOMS}, got {}",
-                    m.count
-                ));
-            }
-        }
-        let positive = |v: f64, what: &str| {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("{what} must be a positive number, got {v}"))
-            }
-        };
-        positive(self.dt, "dt")?;
-        positive(self.field.h_a, "field.h_a")?;
-        positive(self.field.s_a, "field.s_a")?;
-        positive(self.field.iso, "field.iso")?;
-        positive(self.surface.spacing, "surface.spacing")?;
-        positive(self.surface.h_p_factor, "surface.h_p_factor")?;
-        positive(self.surface.dispersion_interval, "surface.dispersion_interval")?;
-        positive(self.surface.atom_travel, "surface.atom_travel")?;
-        let settle = self.surface.settle;
-        if !(0.0..=10.0).contains(&settle) {
-            return Err(format!("surface.settle must be within 0–10 s, got {settle}"));
-        }
-        if self.surface.count == 0 {
-            return Err("surface.count must be at least 1".into());
-        }
         if let Some(f) = &self.files {
-            positive(f.fps, "files.fps")?;
             if f.paths.is_empty() {
                 return Err("files.paths is empty".into());
             }
@@ -422,20 +419,12 @@ impl Scene {
         }
         match (&self.sph, &self.metaballs) {
             (Some(s), None) => {
-                positive(s.fluid.spacing, "sph.fluid.spacing")?;
-                positive(s.fluid.stiffness, "sph.fluid.stiffness")?;
                 if s.fill.is_empty() {
                     return Err("[sph] needs at least one [[sph.fill]] region".into());
                 }
                 Ok(())
             }
-            (None, Some(m)) => {
-                if m.count == 0 {
-                    return Err("metaballs.count must be at least 1".into());
-                }
-                positive(m.period_min, "metaballs.period_min")?;
-                positive(m.period_max, "metaballs.period_max")
-            }
+            (None, Some(_)) => Ok(()),
             (Some(_), Some(_)) => Err("give either [sph] or [metaballs], not both".into()),
             (None, None) => Err("give an atom source: [sph], [metaballs] or [files]".into()),
         }
@@ -450,6 +439,193 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A scene with the settings no built-in scene has: a glass, a box container, box and
+    /// cylinder fills, every surface setting.
+    const EVERY_SETTING: &str = r#"
+name = "every"
+description = "every setting"
+dt = 0.01
+seed = 3
+[field]
+h_a = 0.05
+s_a = 1.5625e-5
+iso = 0.5
+[surface]
+count = 2000
+budget = 8000
+spacing = 0.01
+h_p_factor = 2.0
+repulsion = 40.0
+damping = 20.0
+feedback = 40.0
+dispersion_interval = 0.1
+threshold_scale = 1.0
+splat_factor = 1.0
+max_step = 0.25
+rescue_distance = 0.5
+atom_travel = 0.25
+fill_interval = 0.5
+settle = 0.1
+[camera]
+eye = [1.0, 1.0, 1.0]
+target = [0.0, 0.0, 0.0]
+fov_y_degrees = 40.0
+[glass]
+centre = [0.0, 0.0]
+radius = 0.3
+bottom = 0.0
+top = 0.4
+thickness = 0.005
+[sph.fluid]
+spacing = 0.025
+smoothing = 2.0
+rest_density = 1000.0
+stiffness = 30.0
+viscosity = 0.5
+artificial_viscosity = 0.5
+negative_pressure = 0.1
+gravity = [0.0, -9.81, 0.0]
+restitution = 0.3
+[[sph.fluid.attractors]]
+centre = [0.0, 0.0, 0.0]
+strength = 1.0
+axis = [1.0, 0.0, 0.0]
+amplitude = 0.1
+period = 2.0
+[sph.container]
+kind = "box"
+min = [-0.5, 0.0, -0.5]
+max = [0.5, 1.0, 0.5]
+[[sph.fill]]
+shape = "box"
+min = [-0.2, 0.0, -0.2]
+max = [0.0, 0.2, 0.0]
+velocity = [0.1, 0.0, 0.0]
+[[sph.fill]]
+shape = "cylinder"
+centre = [0.2, 0.2]
+radius = 0.1
+bottom = 0.0
+top = 0.2
+[[sph.fill]]
+shape = "sphere"
+centre = [0.0, 0.5, 0.0]
+radius = 0.1
+spin = [0.0, 1.0, 0.0]
+"#;
+
+    /// The numbers of `v` with their paths (indices as `[i]`) and generic paths (`[]`).
+    fn numbers(v: &toml::Value, key: String, generic: String, out: &mut Vec<(String, String)>) {
+        let join = |a: &str, b: &str| if a.is_empty() { b.to_string() } else { format!("{a}.{b}") };
+        match v {
+            toml::Value::Float(_) | toml::Value::Integer(_) => out.push((key, generic)),
+            toml::Value::Table(t) => {
+                t.iter().for_each(|(k, v)| numbers(v, join(&key, k), join(&generic, k), out))
+            }
+            toml::Value::Array(a) => a
+                .iter()
+                .enumerate()
+                .for_each(|(i, v)| numbers(v, format!("{key}[{i}]"), format!("{generic}[]"), out)),
+            _ => {}
+        }
+    }
+
+    fn set(v: &mut toml::Value, key: &str, to: toml::Value) {
+        let mut at = v;
+        for part in key.split('.') {
+            let (name, index) = match part.split_once('[') {
+                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
+                None => (part, None),
+            };
+            at = at.get_mut(name).expect("a key of the scene");
+            if let Some(i) = index {
+                at = at.get_mut(i).expect("an index of the array");
+            }
+        }
+        *at = to;
+    }
+
+    /// Every number of every built-in scene and of [`EVERY_SETTING`] has a range, every range
+    /// is used, and a value just outside each end of it is refused with the line that sets it.
+    #[test]
+    fn every_number_is_range_checked_at_its_line() {
+        let mut sources: Vec<(String, String)> =
+            BUILTIN.iter().map(|(n, src)| (n.to_string(), src.to_string())).collect();
+        sources.push(("every".into(), EVERY_SETTING.into()));
+        let files =
+            "name = \"f\"\ndescription = \"d\"\ndt = 0.01\n[field]\nh_a = 0.1\ns_a = 0.001\n\
+                     iso = 0.5\n[surface]\ncount = 100\nspacing = 0.01\n[files]\n\
+                     paths = [\"a.vtk\"]\nfps = 25.0\n";
+        sources.push(("files".into(), files.into()));
+        let mut used = std::collections::BTreeSet::new();
+        let mut cases = 0;
+        for (name, src) in &sources {
+            let scene = Scene::parse(src, name).unwrap_or_else(|e| panic!("{e}"));
+            // One key per line, arrays inline: the line that sets a key is easy to tell.
+            let value = toml::Value::try_from(&scene).expect("a scene serialises");
+            let mut all = Vec::new();
+            numbers(&value, String::new(), String::new(), &mut all);
+            for (key, generic) in all {
+                let &(_, lo, hi) = (RANGES.iter().find(|(p, _, _)| *p == generic))
+                    .unwrap_or_else(|| panic!("{name}: {key} has no range"));
+                used.insert(generic.clone());
+                let integer = matches!(value_at(&value, &key), toml::Value::Integer(_));
+                for bad in
+                    [if lo > 0.0 { lo * 0.5 } else { lo - 1.0 - lo.abs() }, hi + 1.0 + hi.abs()]
+                {
+                    let mut edited = value.clone();
+                    let to = if integer {
+                        toml::Value::Integer(bad.clamp(-9e18, 9e18) as i64)
+                    } else {
+                        toml::Value::Float(bad)
+                    };
+                    set(&mut edited, &key, to);
+                    let text = toml::to_string(&edited).expect("serialise");
+                    let e =
+                        Scene::parse(&text, "s.toml").expect_err(&format!("{name}: {key} = {bad}"));
+                    let e = e.to_string();
+                    let leaf = key.rsplit('.').next().unwrap_or(&key).split('[').next().unwrap();
+                    let line = text.lines().enumerate().position(|(_, l)| {
+                        l.trim_start().starts_with(&format!("{leaf} ="))
+                            || l.trim_start().starts_with(&format!("{leaf}="))
+                    });
+                    assert!(line.is_some(), "{name}: no line sets {key}");
+                    // The line named sets the key: the number's own leaf name is on it.
+                    let named = e
+                        .split("line ")
+                        .nth(1)
+                        .and_then(|r| r.split([':', ',']).next())
+                        .and_then(|n| n.trim().parse::<usize>().ok())
+                        .unwrap_or_else(|| panic!("{name}: {key} = {bad}: no line in {e:?}"));
+                    let that = text.lines().nth(named - 1).unwrap_or("");
+                    assert!(
+                        that.contains(leaf),
+                        "{name}: {key} = {bad}: line {named} is {that:?}: {e}"
+                    );
+                    cases += 1;
+                }
+            }
+        }
+        let unused: Vec<_> = RANGES.iter().filter(|(p, _, _)| !used.contains(*p)).collect();
+        assert!(unused.is_empty(), "ranges no scene exercises: {unused:?}");
+        assert!(cases > 200, "{cases}");
+    }
+
+    fn value_at<'a>(v: &'a toml::Value, key: &str) -> &'a toml::Value {
+        let mut at = v;
+        for part in key.split('.') {
+            let (name, index) = match part.split_once('[') {
+                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
+                None => (part, None),
+            };
+            at = &at[name];
+            if let Some(i) = index {
+                at = &at[i];
+            }
+        }
+        at
+    }
 
     #[test]
     fn every_builtin_scene_parses() {
@@ -507,6 +683,107 @@ pub const MAX_PARTICLES: usize = 1 << 24;
 /// The most atoms a scene may make.
 pub const MAX_ATOMS: usize = 1 << 24;
 
+/// A coordinate a scene may give, in metres (`MAX_COORDINATE` of the readers is wider: files
+/// come in any unit, scenes are written for this program).
+const COORD: f64 = 1e6;
+/// A speed or an acceleration a scene may give (m/s, m/s², rad/s).
+const SPEED: f64 = 1e4;
+
+/// The range of every number a scene may set, by its path in the scene (`[]`: any index).
+/// `validate` refuses a value outside its range, and a number that has no entry, with the
+/// file and the line; a test checks that every number of every built-in scene is listed and
+/// that a value just outside each range is refused at the line that sets it.
+const RANGES: &[(&str, f64, f64)] = &[
+    ("dt", 1e-6, 1.0),
+    ("seed", 0.0, u32::MAX as f64),
+    ("field.h_a", 1e-9, 1e9),
+    ("field.s_a", 1e-30, 1e30),
+    ("field.iso", 1e-12, 1e12),
+    ("surface.count", 1.0, MAX_PARTICLES as f64),
+    ("surface.budget", 0.0, MAX_PARTICLES as f64),
+    ("surface.spacing", 1e-10, 1e9),
+    ("surface.h_p_factor", 0.1, 100.0),
+    ("surface.repulsion", 0.0, 1e6),
+    ("surface.damping", 0.0, 1e6),
+    ("surface.feedback", 0.0, 1e6),
+    ("surface.dispersion_interval", 1e-6, 1e6),
+    ("surface.threshold_scale", 0.0, 1e3),
+    ("surface.splat_factor", 1e-3, 100.0),
+    ("surface.max_step", 1e-6, 100.0),
+    ("surface.rescue_distance", 0.0, 1e3),
+    ("surface.atom_travel", 1e-3, 100.0),
+    ("surface.fill_interval", 0.0, 1e6),
+    ("surface.settle", 0.0, 10.0),
+    ("camera.eye[]", -COORD, COORD),
+    ("camera.target[]", -COORD, COORD),
+    ("camera.fov_y_degrees", 1.0, 179.0),
+    ("glass.centre[]", -COORD, COORD),
+    ("glass.radius", 1e-6, COORD),
+    ("glass.bottom", -COORD, COORD),
+    ("glass.top", -COORD, COORD),
+    ("glass.thickness", 1e-6, COORD),
+    ("sph.fluid.spacing", 1e-9, 1e9),
+    ("sph.fluid.smoothing", 0.5, 10.0),
+    ("sph.fluid.rest_density", 1e-3, 1e6),
+    ("sph.fluid.stiffness", 1e-9, 1e8),
+    ("sph.fluid.viscosity", 0.0, 1e6),
+    ("sph.fluid.artificial_viscosity", 0.0, 1e3),
+    ("sph.fluid.negative_pressure", 0.0, 1.0),
+    ("sph.fluid.gravity[]", -SPEED, SPEED),
+    ("sph.fluid.restitution", 0.0, 1.0),
+    ("sph.fluid.attractors[].centre[]", -COORD, COORD),
+    ("sph.fluid.attractors[].strength", 0.0, 1e6),
+    ("sph.fluid.attractors[].axis[]", -COORD, COORD),
+    ("sph.fluid.attractors[].amplitude", 0.0, COORD),
+    ("sph.fluid.attractors[].period", 1e-6, 1e6),
+    ("sph.container.min[]", -COORD, COORD),
+    ("sph.container.max[]", -COORD, COORD),
+    ("sph.container.centre[]", -COORD, COORD),
+    ("sph.container.radius", 1e-6, COORD),
+    ("sph.container.bottom", -COORD, COORD),
+    ("sph.container.top", -COORD, COORD),
+    ("sph.fill[].min[]", -COORD, COORD),
+    ("sph.fill[].max[]", -COORD, COORD),
+    ("sph.fill[].centre[]", -COORD, COORD),
+    ("sph.fill[].radius", 1e-6, COORD),
+    ("sph.fill[].bottom", -COORD, COORD),
+    ("sph.fill[].top", -COORD, COORD),
+    ("sph.fill[].velocity[]", -SPEED, SPEED),
+    ("sph.fill[].spin[]", -SPEED, SPEED),
+    ("metaballs.count", 1.0, MAX_ATOMS as f64),
+    ("metaballs.min[]", -COORD, COORD),
+    ("metaballs.max[]", -COORD, COORD),
+    ("metaballs.period_min", 1e-3, 1e6),
+    ("metaballs.period_max", 1e-3, 1e6),
+    ("files.fps", 1e-3, 1e6),
+];
+
+/// The first number in `v` (at `key`; `generic` is the same path with `[]` for indices) that is
+/// outside its range in [`RANGES`] or has none, as the message `validate` gives.
+fn out_of_range(v: &toml::Value, key: String, generic: String) -> Result<(), String> {
+    let join = |a: &str, b: &str| if a.is_empty() { b.to_string() } else { format!("{a}.{b}") };
+    let number = match v {
+        toml::Value::Float(f) => *f,
+        toml::Value::Integer(i) => *i as f64,
+        toml::Value::Table(t) => {
+            return t
+                .iter()
+                .try_for_each(|(k, v)| out_of_range(v, join(&key, k), join(&generic, k)))
+        }
+        toml::Value::Array(a) => {
+            return (a.iter().enumerate()).try_for_each(|(i, v)| {
+                out_of_range(v, format!("{key}[{i}]"), format!("{generic}[]"))
+            })
+        }
+        _ => return Ok(()),
+    };
+    match RANGES.iter().find(|(path, _, _)| *path == generic) {
+        Some(&(_, lo, hi)) if (lo..=hi).contains(&number) => Ok(()),
+        Some(&(_, lo, hi)) => Err(format!("{key} must be within {lo:e}..{hi:e}, got {number}")),
+        None => Err(format!("{key} is not a setting this program knows a range for")),
+    }
+}
+
 /// The first number in `v` (a table, walked in key order) that is not finite, with its key.
 fn non_finite(v: &toml::Value, key: String) -> Option<(String, f64)> {
     match v {
@@ -521,21 +798,42 @@ fn non_finite(v: &toml::Value, key: String) -> Option<(String, f64)> {
     }
 }
 
-/// The line of `src` that sets the key a validation message starts with (`table.key`, or
-/// `key` at the top), found by scanning the table headers and `key =` lines.
+/// The line of `src` that sets the key a validation message starts with (`table.key`,
+/// `table.array[2].key`, `key[1]`, or `key` at the top), found by scanning the table headers
+/// (`[[array]]` headers counted) and `key =` lines. A path that no line sets is shortened from
+/// its end (`a.b[0].c` → `a.b[0]` → `a.b`), which finds the line of an inline array or table.
 fn key_line(src: &str, message: &str) -> Option<usize> {
-    let path = message.split_whitespace().next()?.split('[').next()?;
-    let (table, key) = path.rsplit_once('.').unwrap_or(("", path));
+    let mut path = message.split_whitespace().next()?.trim_end_matches(':').to_string();
+    loop {
+        if let Some(line) = line_setting(src, &path) {
+            return Some(line);
+        }
+        let cut = path.rfind(['.', '['])?;
+        path.truncate(cut);
+    }
+}
+
+/// The line of `src` whose key, under its table header, is `path` exactly.
+fn line_setting(src: &str, path: &str) -> Option<usize> {
     let mut current = String::new();
+    let mut arrays: std::collections::HashMap<String, usize> = Default::default();
     for (k, line) in src.lines().enumerate() {
-        let t = line.trim();
-        if let Some(h) = t.strip_prefix('[') {
-            current = h.trim_start_matches('[').trim_end_matches(']').trim().to_string();
+        let t = line.split('#').next().unwrap_or("").trim();
+        if let Some(h) = t.strip_prefix("[[") {
+            let name = h.trim_end_matches(']').trim().to_string();
+            let n = arrays.entry(name.clone()).or_insert(0);
+            current = format!("{name}[{n}]");
+            *n += 1;
             continue;
         }
-        let name = t.split('=').next().unwrap_or("").trim();
+        if let Some(h) = t.strip_prefix('[') {
+            current = h.trim_end_matches(']').trim().to_string();
+            continue;
+        }
+        let Some((name, _)) = t.split_once('=') else { continue };
+        let name = name.trim().trim_matches('"');
         let full = if current.is_empty() { name.to_string() } else { format!("{current}.{name}") };
-        if t.contains('=') && (full == path || (current == table && name == key)) {
+        if full == path {
             return Some(k + 1);
         }
     }

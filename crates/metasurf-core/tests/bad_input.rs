@@ -76,7 +76,7 @@ fn scene_values_out_of_range_name_the_line() {
     for (extra, line, key) in [
         ("repulsion = nan", 11, "surface.repulsion must be a finite number"),
         ("splat_factor = 0", 11, "surface.splat_factor must be within"),
-        ("budget = 1000000000", 11, "surface.budget must be at most"),
+        ("budget = 1000000000", 11, "surface.budget must be within"),
     ] {
         let e = Scene::parse(&scene(extra), "s.toml").unwrap_err().to_string();
         assert!(e.contains(&format!("s.toml: line {line}: {key}")), "{extra}: {e}");
@@ -85,6 +85,17 @@ fn scene_values_out_of_range_name_the_line() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("t.toml: line 15: metaballs.max[1] must be a finite number"), "{e}");
+    // Settings that are each in range but not together: the line of the second one.
+    for (from, to, line, key) in [
+        ("max = [1, 1, 1]", "max = [1, -1, 1]", 15, "metaballs.max[1] must be above"),
+        ("period_max = 2", "period_max = 0.5", 17, "metaballs.period_max must be above"),
+    ] {
+        let e = Scene::parse(&scene("").replace(from, to), "u.toml").unwrap_err().to_string();
+        assert!(e.contains(&format!("u.toml: line {line}: {key}")), "{to}: {e}");
+    }
+    let glass = "[camera]\neye = [0, 0, 1]\ntarget = [0, 0, 1]\n";
+    let e = Scene::parse(&scene(glass), "v.toml").unwrap_err().to_string();
+    assert!(e.contains("v.toml: line 13: camera.target must differ"), "{e}");
 }
 
 #[test]

@@ -10,7 +10,6 @@ use metasurf_core::formats::vtu::parse_vtu;
 use metasurf_core::formats::{FormatError, ParticleFrame, MAX_COORDINATE};
 use metasurf_core::scene::{Scene, SceneError};
 
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Reader {
     Bgeo,
