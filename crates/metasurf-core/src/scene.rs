@@ -436,222 +436,6 @@ impl Scene {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A scene with the settings no built-in scene has: a glass, a box container, box and
-    /// cylinder fills, every surface setting.
-    const EVERY_SETTING: &str = r#"
-name = "every"
-description = "every setting"
-dt = 0.01
-seed = 3
-[field]
-h_a = 0.05
-s_a = 1.5625e-5
-iso = 0.5
-[surface]
-count = 2000
-budget = 8000
-spacing = 0.01
-h_p_factor = 2.0
-repulsion = 40.0
-damping = 20.0
-feedback = 40.0
-dispersion_interval = 0.1
-threshold_scale = 1.0
-splat_factor = 1.0
-max_step = 0.25
-rescue_distance = 0.5
-atom_travel = 0.25
-fill_interval = 0.5
-settle = 0.1
-[camera]
-eye = [1.0, 1.0, 1.0]
-target = [0.0, 0.0, 0.0]
-fov_y_degrees = 40.0
-[glass]
-centre = [0.0, 0.0]
-radius = 0.3
-bottom = 0.0
-top = 0.4
-thickness = 0.005
-[sph.fluid]
-spacing = 0.025
-smoothing = 2.0
-rest_density = 1000.0
-stiffness = 30.0
-viscosity = 0.5
-artificial_viscosity = 0.5
-negative_pressure = 0.1
-gravity = [0.0, -9.81, 0.0]
-restitution = 0.3
-[[sph.fluid.attractors]]
-centre = [0.0, 0.0, 0.0]
-strength = 1.0
-axis = [1.0, 0.0, 0.0]
-amplitude = 0.1
-period = 2.0
-[sph.container]
-kind = "box"
-min = [-0.5, 0.0, -0.5]
-max = [0.5, 1.0, 0.5]
-[[sph.fill]]
-shape = "box"
-min = [-0.2, 0.0, -0.2]
-max = [0.0, 0.2, 0.0]
-velocity = [0.1, 0.0, 0.0]
-[[sph.fill]]
-shape = "cylinder"
-centre = [0.2, 0.2]
-radius = 0.1
-bottom = 0.0
-top = 0.2
-[[sph.fill]]
-shape = "sphere"
-centre = [0.0, 0.5, 0.0]
-radius = 0.1
-spin = [0.0, 1.0, 0.0]
-"#;
-
-    /// The numbers of `v` with their paths (indices as `[i]`) and generic paths (`[]`).
-    fn numbers(v: &toml::Value, key: String, generic: String, out: &mut Vec<(String, String)>) {
-        let join = |a: &str, b: &str| if a.is_empty() { b.to_string() } else { format!("{a}.{b}") };
-        match v {
-            toml::Value::Float(_) | toml::Value::Integer(_) => out.push((key, generic)),
-            toml::Value::Table(t) => {
-                t.iter().for_each(|(k, v)| numbers(v, join(&key, k), join(&generic, k), out))
-            }
-            toml::Value::Array(a) => a
-                .iter()
-                .enumerate()
-                .for_each(|(i, v)| numbers(v, format!("{key}[{i}]"), format!("{generic}[]"), out)),
-            _ => {}
-        }
-    }
-
-    fn set(v: &mut toml::Value, key: &str, to: toml::Value) {
-        let mut at = v;
-        for part in key.split('.') {
-            let (name, index) = match part.split_once('[') {
-                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
-                None => (part, None),
-            };
-            at = at.get_mut(name).expect("a key of the scene");
-            if let Some(i) = index {
-                at = at.get_mut(i).expect("an index of the array");
-            }
-        }
-        *at = to;
-    }
-
-    /// Every number of every built-in scene and of [`EVERY_SETTING`] has a range, every range
-    /// is used, and a value just outside each end of it is refused with the line that sets it.
-    #[test]
-    fn every_number_is_range_checked_at_its_line() {
-        let mut sources: Vec<(String, String)> =
-            BUILTIN.iter().map(|(n, src)| (n.to_string(), src.to_string())).collect();
-        sources.push(("every".into(), EVERY_SETTING.into()));
-        let files =
-            "name = \"f\"\ndescription = \"d\"\ndt = 0.01\n[field]\nh_a = 0.1\ns_a = 0.001\n\
-                     iso = 0.5\n[surface]\ncount = 100\nspacing = 0.01\n[files]\n\
-                     paths = [\"a.vtk\"]\nfps = 25.0\n";
-        sources.push(("files".into(), files.into()));
-        let mut used = std::collections::BTreeSet::new();
-        let mut cases = 0;
-        for (name, src) in &sources {
-            let scene = Scene::parse(src, name).unwrap_or_else(|e| panic!("{e}"));
-            // One key per line, arrays inline: the line that sets a key is easy to tell.
-            let value = toml::Value::try_from(&scene).expect("a scene serialises");
-            let mut all = Vec::new();
-            numbers(&value, String::new(), String::new(), &mut all);
-            for (key, generic) in all {
-                let &(_, lo, hi) = (RANGES.iter().find(|(p, _, _)| *p == generic))
-                    .unwrap_or_else(|| panic!("{name}: {key} has no range"));
-                used.insert(generic.clone());
-                let integer = matches!(value_at(&value, &key), toml::Value::Integer(_));
-                for bad in
-                    [if lo > 0.0 { lo * 0.5 } else { lo - 1.0 - lo.abs() }, hi + 1.0 + hi.abs()]
-                {
-                    let mut edited = value.clone();
-                    let to = if integer {
-                        toml::Value::Integer(bad.clamp(-9e18, 9e18) as i64)
-                    } else {
-                        toml::Value::Float(bad)
-                    };
-                    set(&mut edited, &key, to);
-                    let text = toml::to_string(&edited).expect("serialise");
-                    let e =
-                        Scene::parse(&text, "s.toml").expect_err(&format!("{name}: {key} = {bad}"));
-                    let e = e.to_string();
-                    let leaf = key.rsplit('.').next().unwrap_or(&key).split('[').next().unwrap();
-                    let line = text.lines().enumerate().position(|(_, l)| {
-                        l.trim_start().starts_with(&format!("{leaf} ="))
-                            || l.trim_start().starts_with(&format!("{leaf}="))
-                    });
-                    assert!(line.is_some(), "{name}: no line sets {key}");
-                    // The line named sets the key: the number's own leaf name is on it.
-                    let named = e
-                        .split("line ")
-                        .nth(1)
-                        .and_then(|r| r.split([':', ',']).next())
-                        .and_then(|n| n.trim().parse::<usize>().ok())
-                        .unwrap_or_else(|| panic!("{name}: {key} = {bad}: no line in {e:?}"));
-                    let that = text.lines().nth(named - 1).unwrap_or("");
-                    assert!(
-                        that.contains(leaf),
-                        "{name}: {key} = {bad}: line {named} is {that:?}: {e}"
-                    );
-                    cases += 1;
-                }
-            }
-        }
-        let unused: Vec<_> = RANGES.iter().filter(|(p, _, _)| !used.contains(*p)).collect();
-        assert!(unused.is_empty(), "ranges no scene exercises: {unused:?}");
-        assert!(cases > 200, "{cases}");
-    }
-
-    fn value_at<'a>(v: &'a toml::Value, key: &str) -> &'a toml::Value {
-        let mut at = v;
-        for part in key.split('.') {
-            let (name, index) = match part.split_once('[') {
-                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
-                None => (part, None),
-            };
-            at = &at[name];
-            if let Some(i) = index {
-                at = &at[i];
-            }
-        }
-        at
-    }
-
-    #[test]
-    fn every_builtin_scene_parses() {
-        for name in Scene::builtin_names() {
-            let s = Scene::load(name).unwrap_or_else(|e| panic!("{e}"));
-            assert_eq!(s.name, name);
-        }
-    }
-
-    #[test]
-    fn unknown_key_names_the_place() {
-        let src = BUILTIN[0].1.replace("iso =", "isolevel =");
-        let e = Scene::parse(&src, "test.toml").expect_err("must fail").to_string();
-        assert!(e.contains("test.toml") && e.contains("line") && e.contains("isolevel"), "{e}");
-        // The line named is the one that holds the unknown key.
-        let line = src.lines().position(|l| l.contains("isolevel")).expect("the edited line") + 1;
-        assert!(e.contains(&format!("line {line}")), "{e} (expected line {line})");
-    }
-
-    #[test]
-    fn unknown_scene_is_a_clear_error() {
-        let e = Scene::load("no-such-scene").expect_err("must fail").to_string();
-        assert!(e.contains("no-such-scene") && e.contains("glass"), "{e}");
-    }
-}
-
 /// The error for a frame whose particles spread too far to sample: it names the point farthest
 /// from the median position (usually a corrupted coordinate, or a particle that flew off).
 fn spread_error(path: &Path, pos: &[DVec3], spacing: f64, nodes: f64) -> SceneError {
@@ -838,4 +622,221 @@ fn line_setting(src: &str, path: &str) -> Option<usize> {
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scene with the settings no built-in scene has: a glass, a box container, box and
+    /// cylinder fills, every surface setting.
+    const EVERY_SETTING: &str = r#"
+name = "every"
+description = "every setting"
+dt = 0.01
+seed = 3
+[field]
+h_a = 0.05
+s_a = 1.5625e-5
+iso = 0.5
+[surface]
+count = 2000
+budget = 8000
+spacing = 0.01
+h_p_factor = 2.0
+repulsion = 40.0
+damping = 20.0
+feedback = 40.0
+dispersion_interval = 0.1
+threshold_scale = 1.0
+splat_factor = 1.0
+max_step = 0.25
+rescue_distance = 0.5
+atom_travel = 0.25
+fill_interval = 0.5
+settle = 0.1
+[camera]
+eye = [1.0, 1.0, 1.0]
+target = [0.0, 0.0, 0.0]
+fov_y_degrees = 40.0
+[glass]
+centre = [0.0, 0.0]
+radius = 0.3
+bottom = 0.0
+top = 0.4
+thickness = 0.005
+[sph.fluid]
+spacing = 0.025
+smoothing = 2.0
+rest_density = 1000.0
+stiffness = 30.0
+viscosity = 0.5
+artificial_viscosity = 0.5
+negative_pressure = 0.1
+gravity = [0.0, -9.81, 0.0]
+restitution = 0.3
+[[sph.fluid.attractors]]
+centre = [0.0, 0.0, 0.0]
+strength = 1.0
+axis = [1.0, 0.0, 0.0]
+amplitude = 0.1
+period = 2.0
+[sph.container]
+kind = "box"
+min = [-0.5, 0.0, -0.5]
+max = [0.5, 1.0, 0.5]
+[[sph.fill]]
+shape = "box"
+min = [-0.2, 0.0, -0.2]
+max = [0.0, 0.2, 0.0]
+velocity = [0.1, 0.0, 0.0]
+[[sph.fill]]
+shape = "cylinder"
+centre = [0.2, 0.2]
+radius = 0.1
+bottom = 0.0
+top = 0.2
+[[sph.fill]]
+shape = "sphere"
+centre = [0.0, 0.5, 0.0]
+radius = 0.1
+spin = [0.0, 1.0, 0.0]
+"#;
+
+    /// The numbers of `v` with their paths (indices as `[i]`) and generic paths (`[]`).
+    fn numbers(v: &toml::Value, key: String, generic: String, out: &mut Vec<(String, String)>) {
+        let join = |a: &str, b: &str| if a.is_empty() { b.to_string() } else { format!("{a}.{b}") };
+        match v {
+            toml::Value::Float(_) | toml::Value::Integer(_) => out.push((key, generic)),
+            toml::Value::Table(t) => {
+                t.iter().for_each(|(k, v)| numbers(v, join(&key, k), join(&generic, k), out))
+            }
+            toml::Value::Array(a) => a
+                .iter()
+                .enumerate()
+                .for_each(|(i, v)| numbers(v, format!("{key}[{i}]"), format!("{generic}[]"), out)),
+            _ => {}
+        }
+    }
+
+    fn set(v: &mut toml::Value, key: &str, to: toml::Value) {
+        let mut at = v;
+        for part in key.split('.') {
+            let (name, index) = match part.split_once('[') {
+                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
+                None => (part, None),
+            };
+            at = at.get_mut(name).expect("a key of the scene");
+            if let Some(i) = index {
+                at = at.get_mut(i).expect("an index of the array");
+            }
+        }
+        *at = to;
+    }
+
+    /// Every number of every built-in scene and of [`EVERY_SETTING`] has a range, every range
+    /// is used, and a value just outside each end of it is refused with the line that sets it.
+    #[test]
+    fn every_number_is_range_checked_at_its_line() {
+        let mut sources: Vec<(String, String)> =
+            BUILTIN.iter().map(|(n, src)| (n.to_string(), src.to_string())).collect();
+        sources.push(("every".into(), EVERY_SETTING.into()));
+        let files =
+            "name = \"f\"\ndescription = \"d\"\ndt = 0.01\n[field]\nh_a = 0.1\ns_a = 0.001\n\
+                     iso = 0.5\n[surface]\ncount = 100\nspacing = 0.01\n[files]\n\
+                     paths = [\"a.vtk\"]\nfps = 25.0\n";
+        sources.push(("files".into(), files.into()));
+        let mut used = std::collections::BTreeSet::new();
+        let mut cases = 0;
+        for (name, src) in &sources {
+            let scene = Scene::parse(src, name).unwrap_or_else(|e| panic!("{e}"));
+            // One key per line, arrays inline: the line that sets a key is easy to tell.
+            let value = toml::Value::try_from(&scene).expect("a scene serialises");
+            let mut all = Vec::new();
+            numbers(&value, String::new(), String::new(), &mut all);
+            for (key, generic) in all {
+                let &(_, lo, hi) = (RANGES.iter().find(|(p, _, _)| *p == generic))
+                    .unwrap_or_else(|| panic!("{name}: {key} has no range"));
+                used.insert(generic.clone());
+                let integer = matches!(value_at(&value, &key), toml::Value::Integer(_));
+                for bad in
+                    [if lo > 0.0 { lo * 0.5 } else { lo - 1.0 - lo.abs() }, hi + 1.0 + hi.abs()]
+                {
+                    let mut edited = value.clone();
+                    let to = if integer {
+                        toml::Value::Integer(bad.clamp(-9e18, 9e18) as i64)
+                    } else {
+                        toml::Value::Float(bad)
+                    };
+                    set(&mut edited, &key, to);
+                    let text = toml::to_string(&edited).expect("serialise");
+                    let e =
+                        Scene::parse(&text, "s.toml").expect_err(&format!("{name}: {key} = {bad}"));
+                    let e = e.to_string();
+                    let leaf =
+                        key.rsplit('.').next().unwrap_or(&key).split('[').next().unwrap_or("");
+                    let line = text.lines().enumerate().position(|(_, l)| {
+                        l.trim_start().starts_with(&format!("{leaf} ="))
+                            || l.trim_start().starts_with(&format!("{leaf}="))
+                    });
+                    assert!(line.is_some(), "{name}: no line sets {key}");
+                    // The line named sets the key: the number's own leaf name is on it.
+                    let named = e
+                        .split("line ")
+                        .nth(1)
+                        .and_then(|r| r.split([':', ',']).next())
+                        .and_then(|n| n.trim().parse::<usize>().ok())
+                        .unwrap_or_else(|| panic!("{name}: {key} = {bad}: no line in {e:?}"));
+                    let that = text.lines().nth(named - 1).unwrap_or("");
+                    assert!(
+                        that.contains(leaf),
+                        "{name}: {key} = {bad}: line {named} is {that:?}: {e}"
+                    );
+                    cases += 1;
+                }
+            }
+        }
+        let unused: Vec<_> = RANGES.iter().filter(|(p, _, _)| !used.contains(*p)).collect();
+        assert!(unused.is_empty(), "ranges no scene exercises: {unused:?}");
+        assert!(cases > 200, "{cases}");
+    }
+
+    fn value_at<'a>(v: &'a toml::Value, key: &str) -> &'a toml::Value {
+        let mut at = v;
+        for part in key.split('.') {
+            let (name, index) = match part.split_once('[') {
+                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
+                None => (part, None),
+            };
+            at = &at[name];
+            if let Some(i) = index {
+                at = &at[i];
+            }
+        }
+        at
+    }
+
+    #[test]
+    fn every_builtin_scene_parses() {
+        for name in Scene::builtin_names() {
+            let s = Scene::load(name).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(s.name, name);
+        }
+    }
+
+    #[test]
+    fn unknown_key_names_the_place() {
+        let src = BUILTIN[0].1.replace("iso =", "isolevel =");
+        let e = Scene::parse(&src, "test.toml").expect_err("must fail").to_string();
+        assert!(e.contains("test.toml") && e.contains("line") && e.contains("isolevel"), "{e}");
+        // The line named is the one that holds the unknown key.
+        let line = src.lines().position(|l| l.contains("isolevel")).expect("the edited line") + 1;
+        assert!(e.contains(&format!("line {line}")), "{e} (expected line {line})");
+    }
+
+    #[test]
+    fn unknown_scene_is_a_clear_error() {
+        let e = Scene::load("no-such-scene").expect_err("must fail").to_string();
+        assert!(e.contains("no-such-scene") && e.contains("glass"), "{e}");
+    }
 }
