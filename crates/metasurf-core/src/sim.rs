@@ -228,6 +228,7 @@ impl<S: SurfaceStepper> Simulation<S> {
         E: From<SceneError>,
     {
         let source = AtomSource::from_scene(&scene)?;
+        check_memory(&scene, source.atoms().len(), available_memory())?;
         let stepper = make(&scene, source.atoms())?;
         Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0, last_substeps: 1 })
     }
@@ -352,4 +353,45 @@ impl<S: SurfaceStepper> Simulation<S> {
         let field = Field::new(self.scene.field, &index);
         measure(&field, self.atoms(), &particles.pos, &self.metric_settings())
     }
+}
+
+/// Bytes of host memory per surface particle that a run may hold at most: the CPU reference's
+/// state, its particle grid and the metrics' copies (about 435 B measured, at 65k and 262k
+/// particles, `/usr/bin/time` on `simulate --steps 1`), and on the GPU path the staging and
+/// readback copies (about 565 B measured the same way on lavapipe), with room to spare.
+pub const BYTES_PER_PARTICLE: u64 = 1024;
+/// Bytes of host memory per atom (positions, velocities, density, the lookup structures).
+pub const BYTES_PER_ATOM: u64 = 1024;
+
+/// The host memory the system says it can still give (`MemAvailable` of `/proc/meminfo`), where
+/// there is such a file.
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib.saturating_mul(1024))
+}
+
+/// Refuses a scene whose surface particles (its capacity: the count, or the area mode's budget)
+/// and atoms would need more host memory than `available` (bytes; `None`: not known, no check),
+/// before anything that large is allocated.
+pub fn check_memory(scene: &Scene, atoms: usize, available: Option<u64>) -> Result<(), SceneError> {
+    let Some(available) = available else { return Ok(()) };
+    let particles = scene.surface.capacity() as u64;
+    let need = particles.saturating_mul(BYTES_PER_PARTICLE)
+        + (atoms as u64).saturating_mul(BYTES_PER_ATOM);
+    if need > available {
+        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+        return Err(SceneError::Invalid {
+            origin: scene.name.clone(),
+            message: format!(
+                "{particles} surface particles and {atoms} atoms need about {:.1} GiB of memory, \
+                 but {:.1} GiB are available: give fewer particles (--particles, surface.count, \
+                 --budget)",
+                gib(need),
+                gib(available)
+            ),
+        });
+    }
+    Ok(())
 }

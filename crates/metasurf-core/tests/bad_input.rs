@@ -112,3 +112,24 @@ fn a_point_far_from_the_rest_is_named_before_any_large_grid() {
     std::fs::remove_dir_all(&dir).ok();
     assert!(e.contains("far_1.vtk") && e.contains("point 512 lies"), "{e}");
 }
+
+#[test]
+fn a_run_that_needs_more_memory_than_there_is_is_refused_before_it_allocates() {
+    use metasurf_core::sim::{check_memory, BYTES_PER_PARTICLE};
+    let mut scene = Scene::load("glass").expect("built-in");
+    scene.surface.count = 1 << 24;
+    let gib = 1u64 << 30;
+    let e = check_memory(&scene, 2000, Some(gib)).unwrap_err().to_string();
+    assert!(
+        e.contains("glass") && e.contains("16777216 surface particles") && e.contains("GiB"),
+        "{e}"
+    );
+    // Enough memory, or none known: no refusal.
+    check_memory(&scene, 2000, Some((1 << 24) * BYTES_PER_PARTICLE + gib)).expect("it fits");
+    check_memory(&scene, 2000, None).expect("not known: not checked");
+    // The area mode's budget is what counts.
+    scene.surface.count = 1000;
+    scene.surface.count_mode = metasurf_core::surface::CountMode::Area;
+    scene.surface.budget = 1 << 24;
+    assert!(check_memory(&scene, 2000, Some(gib)).is_err());
+}
