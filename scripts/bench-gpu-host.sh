@@ -57,5 +57,15 @@ for t in 0.3 0.6 1.0; do
   stage "compare-drop-$t" 40 $bin compare -q --input $drop --fps 25 --particles 16384 --size 1920x1080 \
     --warmup $t --mc-res 128 --json -o "$res/compare-drop-$t.png" > "$res/compare-drop-$t.json" 2>> "$res/compare.log"
 done
+# The frame loop of `render --input`: 25 frames of the 32k-particle 25 fps dam break to 1080p
+# PNGs, written on the loop's thread (--png-workers 0) and on worker threads (the default).
+for w in 0 default; do
+  flag=()
+  [[ $w == default ]] || flag=(--png-workers "$w")
+  # shellcheck disable=SC2086
+  stage "render-r02-png-$w" 60 $bin render --input $r02 --fps 25 --particles 32768 --size 1920x1080 \
+    --warmup 0.04 --frames 25 --frame-interval 0.04 "${flag[@]}" -o "/tmp/render-$w-%04d.png" \
+    2> "$res/render-r02-png-$w.log"
+done
 fi
 ls -la "$res"

@@ -8,7 +8,7 @@
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Writes `contents` to `path` as one file.
 /// Fails unless `path`'s folder exists and is a folder, so that an output that cannot be written
@@ -74,4 +74,125 @@ pub fn step_progress(len: u64, quiet: bool) -> ProgressBar {
 /// Saves a rendered image as PNG.
 pub fn save_png(img: &metasurf_gpu::compare::Image, path: &Path) -> Result<()> {
     img.save_png(path).with_context(|| format!("writing {}", path.display()))
+}
+
+/// PNG frames encoded and written on worker threads while the GPU renders the next ones: the
+/// frame loop hands an image over and goes on (it waits only when [`PngWriter::QUEUE`] images
+/// per worker are already waiting, which bounds the memory). A write that fails is reported
+/// by the next [`PngWriter::write`] or by [`PngWriter::finish`]; the frames queued after it
+/// are not written. By hand on `std::thread` and a bounded channel: the loop needs back
+/// pressure and one error, not a task system.
+pub struct PngWriter {
+    sender: Option<std::sync::mpsc::SyncSender<(metasurf_gpu::compare::Image, PathBuf)>>,
+    workers: Vec<std::thread::JoinHandle<()>>,
+    error: std::sync::Arc<std::sync::Mutex<Option<anyhow::Error>>>,
+}
+
+impl PngWriter {
+    /// Images waiting per worker, at most.
+    pub const QUEUE: usize = 2;
+
+    /// A writer with `workers` threads; 0: each frame is written by [`Self::write`] itself, on the
+    /// caller's thread (the loop waits for it).
+    pub fn new(workers: usize) -> Self {
+        let (sender, receiver) = std::sync::mpsc::sync_channel::<(
+            metasurf_gpu::compare::Image,
+            PathBuf,
+        )>(workers.max(1) * Self::QUEUE);
+        let receiver = std::sync::Arc::new(std::sync::Mutex::new(receiver));
+        let error = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let workers = (0..workers)
+            .map(|_| {
+                let (receiver, error) = (receiver.clone(), error.clone());
+                std::thread::spawn(move || loop {
+                    let job = match receiver.lock() {
+                        Ok(r) => r.recv(),
+                        Err(_) => return,
+                    };
+                    let Ok((img, path)) = job else { return };
+                    let failed = error.lock().map(|e| e.is_some()).unwrap_or(true);
+                    if failed {
+                        continue;
+                    }
+                    if let Err(e) = save_png(&img, &path) {
+                        if let Ok(mut slot) = error.lock() {
+                            slot.get_or_insert(e);
+                        }
+                    }
+                })
+            })
+            .collect();
+        Self { sender: Some(sender), workers, error }
+    }
+
+    /// The worker count for this machine: all cores but the one that drives the GPU, 1–8.
+    pub fn default_workers() -> usize {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        cores.saturating_sub(1).clamp(1, 8)
+    }
+
+    fn take_error(&self) -> Result<()> {
+        match self.error.lock().ok().and_then(|mut e| e.take()) {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Queues `img` for `path`; fails with the error of an earlier write, if one failed.
+    pub fn write(&self, img: metasurf_gpu::compare::Image, path: PathBuf) -> Result<()> {
+        self.take_error()?;
+        if self.workers.is_empty() {
+            return save_png(&img, &path);
+        }
+        let sender = self.sender.as_ref().context("the PNG writer has finished")?;
+        sender.send((img, path)).ok().context("the PNG writer's threads have stopped")
+    }
+
+    /// Waits until every queued frame is written; the first error, if any.
+    pub fn finish(mut self) -> Result<()> {
+        drop(self.sender.take());
+        for w in std::mem::take(&mut self.workers) {
+            if w.join().is_err() {
+                anyhow::bail!("a PNG writer thread panicked");
+            }
+        }
+        self.take_error()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use metasurf_gpu::compare::Image;
+
+    fn image(k: u8) -> Image {
+        let (width, height) = (7, 5);
+        let rgba = (0..width * height * 4).map(|i| (i as u8).wrapping_mul(k)).collect();
+        Image { width, height, rgba }
+    }
+
+    /// Every frame the workers write holds exactly the pixels it was given, with 0, 1 and 3
+    /// workers, and a write that fails is reported, not lost.
+    #[test]
+    fn the_png_writer_writes_every_frame_and_reports_a_failure() {
+        let dir = std::env::temp_dir().join(format!("metasurf-png-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        for workers in [0, 1, 3] {
+            let w = PngWriter::new(workers);
+            for k in 0..12u8 {
+                w.write(image(k), dir.join(format!("{workers}-{k}.png"))).expect("queued");
+            }
+            w.finish().expect("written");
+            for k in 0..12u8 {
+                let path = dir.join(format!("{workers}-{k}.png"));
+                let read = image::open(&path).expect("a PNG").to_rgba8();
+                assert_eq!(read.into_raw(), image(k).rgba, "{}", path.display());
+            }
+        }
+        let w = PngWriter::new(2);
+        w.write(image(1), dir.join("no-such-folder").join("x.png")).expect("queued");
+        let e = w.finish().expect_err("the folder is missing").to_string();
+        assert!(e.contains("no-such-folder"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

@@ -53,6 +53,10 @@ pub struct RenderArgs {
     /// Output PNG; for several frames a pattern with %04d (e.g. out_%04d.png).
     #[arg(short, long, default_value = "metasurf.png")]
     output: PathBuf,
+    /// Threads that encode and write the PNGs while the GPU renders on (default: the cores but
+    /// one, at most 8); 0 writes each frame before the next step.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=64))]
+    png_workers: Option<u32>,
 }
 
 pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
@@ -111,12 +115,19 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     let total = warm + every * args.frames.saturating_sub(1) as u64;
     let bar = output::step_progress(total, quiet);
     let mut written = 0u32;
+    // PNGs are encoded on worker threads while the GPU goes on.
+    let writer = output::PngWriter::new(
+        args.png_workers.map_or_else(output::PngWriter::default_workers, |n| n as usize),
+    );
+    // Wall time from the first frame on (not the warm-up): steps, renders and PNGs.
+    let mut first: Option<std::time::Instant> = None;
     for s in 0..=total {
         if s > 0 {
             sim.try_step().context("GPU step")?;
             bar.inc(1);
         }
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
+            first.get_or_insert_with(std::time::Instant::now);
             sim.prepare_render()?;
             let mut cam = scene_camera(&sim, (w, h));
             if let Some(e) = args.eye {
@@ -135,11 +146,13 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
                 metasurf_gpu::render::RenderFlags::empty(),
             )?;
             let path = frame_path(&frames_pattern, written, args.frames)?;
-            output::save_png(&img, &path)?;
+            writer.write(img, path)?;
             written += 1;
             bar.set_message(format!("{} frames", written));
         }
     }
+    writer.finish()?;
+    let wall = first.map_or(0.0, |t| t.elapsed().as_secs_f64());
     bar.finish_and_clear();
     if mp4 {
         let fps = format!("{}", 1.0 / args.frame_interval);
@@ -159,12 +172,13 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         let times: Vec<String> =
             renderer.last_times.iter().map(|(n, ms)| format!("{n} {ms:.3} ms")).collect();
         eprintln!(
-            "{} frame(s) by {} at {w}x{h} on {} → {}{}",
+            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps, renders, PNGs)",
             written,
             method.label(),
             ctx.describe(),
             args.output.display(),
-            if times.is_empty() { String::new() } else { format!(" (GPU: {})", times.join(", ")) }
+            if times.is_empty() { String::new() } else { format!(" (GPU: {})", times.join(", ")) },
+            1e3 * wall / f64::from(written.max(1))
         );
     }
     Ok(())
