@@ -125,6 +125,11 @@ pub struct LookArgs {
     /// Leave out the scene's glass container.
     #[arg(long)]
     pub no_glass: bool,
+    /// Tiled points: shade each covered pixel with the exact field's normal at the front splat
+    /// (one field evaluation per pixel) instead of the splats' blended normals (§7.6). Not in
+    /// the chapter; `compare` measures both.
+    #[arg(long)]
+    pub field_normals: bool,
 }
 
 impl LookArgs {
@@ -132,6 +137,7 @@ impl LookArgs {
         r.glass = scene.glass.as_ref().filter(|_| !self.no_glass).map(Into::into);
         r.backend = self.splats;
         r.adaptive_size = self.adaptive_size;
+        r.field_normals = self.field_normals;
     }
 }
 

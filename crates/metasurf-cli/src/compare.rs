@@ -89,8 +89,13 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
         let holes_pct =
             100.0 * hole_fraction(&truth_mask, &r.render(&sim.stepper.gpu, &cam, m, MASK)?)?;
         let img = r.render(&sim.stepper.gpu, &cam, m, PICTURE)?;
-        let method =
-            if m == Method::Points { format!("points ({})", r.backend.name()) } else { m.label() };
+        let method = match m {
+            Method::Points if r.field_normals && r.backend == SplatBackend::Tiled => {
+                format!("points ({}, field normals)", r.backend.name())
+            }
+            Method::Points => format!("points ({})", r.backend.name()),
+            _ => m.label(),
+        };
         let row = CompareRow {
             method,
             flip_mean: flip_mean(&truth, &img)?,
@@ -108,6 +113,12 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
         rows.push(measure(&mut r, Method::Points)?.0);
     }
     r.backend = args.look.splats;
+    // The tiled points with the other normals (the splats' or the field's): a row too.
+    if r.backend == SplatBackend::Tiled {
+        r.field_normals = !args.look.field_normals;
+        rows.push(measure(&mut r, Method::Points)?.0);
+        r.field_normals = args.look.field_normals;
+    }
     let mut methods = vec![Method::Points];
     methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
     for m in methods {

@@ -180,7 +180,15 @@ fn render_methods_and_compare_report_every_method() {
         .collect();
     assert_eq!(
         methods,
-        ["points (atomic)", "points (raster)", "points (tiled)", "mc 8³", "mc 16³", "raytrace"]
+        [
+            "points (atomic)",
+            "points (raster)",
+            "points (tiled, field normals)",
+            "points (tiled)",
+            "mc 8³",
+            "mc 16³",
+            "raytrace"
+        ]
     );
     for r in v["rows"].as_array().expect("rows") {
         let f = r["flip_mean"].as_f64().expect("flip");

@@ -200,3 +200,44 @@ fn tiled_splats_handle_partial_tiles_and_list_overflow() {
     assert!(grown > 16, "the tile lists were not grown ({grown})");
     assert!(tiled == atomic, "tiled (after growing its lists) differs from atomic");
 }
+
+/// Field-normal shading of the tiled points (`field_shade.wgsl`): the coverage (mask) is the
+/// splats' own, pixel for pixel; every covered pixel may change and no uncovered one does; and
+/// the picture comes nearer the ray-traced truth than the splats' blended normals, by at least
+/// half, and nearer than marching cubes at [`MC_RES`]³, on every built-in scene.
+#[test]
+fn field_normals_keep_the_coverage_and_approach_the_truth() {
+    let ctx = GpuContext::new().expect("GPU adapter");
+    for name in Scene::builtin_names() {
+        let scene = Scene::load(name).unwrap();
+        let (sim, cam) = settled(&ctx, scene, 1.0);
+        let mut r = Renderer::new(&ctx, &sim.stepper.gpu, SIZE, SIZE).unwrap();
+        let g = &sim.stepper.gpu;
+        let (mask, picture) = (RenderFlags::MASK, RenderFlags::empty());
+        let truth = r.render(g, &cam, Method::Raytrace, picture).unwrap();
+        let mc = r.render(g, &cam, Method::Mc(MC_RES), picture).unwrap();
+        let splat_mask = r.render(g, &cam, Method::Points, mask).unwrap();
+        let splats = r.render(g, &cam, Method::Points, picture).unwrap();
+        r.field_normals = true;
+        let field_mask = r.render(g, &cam, Method::Points, mask).unwrap();
+        let field = r.render(g, &cam, Method::Points, picture).unwrap();
+        assert!(field_mask == splat_mask, "{name}: field normals changed the coverage");
+        // Only covered pixels may differ.
+        let covered = |i: usize| splat_mask.rgba[4 * i] != 0;
+        let changed = (0..(SIZE * SIZE) as usize)
+            .filter(|&i| field.rgba[4 * i..4 * i + 4] != splats.rgba[4 * i..4 * i + 4])
+            .inspect(|&i| assert!(covered(i), "{name}: uncovered pixel {i} changed"))
+            .count();
+        let (fs, ff, fm) = (
+            flip_mean(&truth, &splats).unwrap(),
+            flip_mean(&truth, &field).unwrap(),
+            flip_mean(&truth, &mc).unwrap(),
+        );
+        eprintln!(
+            "{name}: FLIP vs ray traced: splat normals {fs:.4}, field normals {ff:.4}, mc {MC_RES}³ {fm:.4}; {changed} pixels changed"
+        );
+        assert!(changed > 0, "{name}: the field-normal pass changed nothing");
+        assert!(ff < 0.5 * fs, "{name}: field normals {ff} vs splat normals {fs}");
+        assert!(ff < fm, "{name}: field normals {ff} vs marching cubes {fm}");
+    }
+}

@@ -140,11 +140,12 @@ fn wgsl_const(module: &naga::Module, name: &str) -> u32 {
 fn render_flags_match_their_wgsl_constants() {
     let m = parse("raytrace");
     assert_eq!(wgsl_const(&m, "RENDER_MASK"), RenderFlags::MASK.bits());
+    assert_eq!(wgsl_const(&m, "RENDER_FIELD_NORMALS"), RenderFlags::FIELD_NORMALS.bits());
     assert_eq!(wgsl_const(&m, "TEST_BREAK_SHADING"), TestSwitches::BREAK_SHADING.bits());
     assert_eq!(wgsl_const(&m, "TEST_BREAK_VISIBILITY"), TestSwitches::BREAK_VISIBILITY.bits());
     assert_eq!(wgsl_const(&m, "TEST_WIDE_FOOTPRINTS"), TestSwitches::WIDE_FOOTPRINTS.bits());
     // Every defined bit has its constant, and no two share one.
-    assert_eq!(RenderFlags::all().bits(), 1);
+    assert_eq!(RenderFlags::all().bits(), 3);
     assert_eq!(TestSwitches::all().bits(), 7);
 }
 

@@ -47,6 +47,7 @@ pub const PASSES: &[(&str, &str)] = &[
     ("splat_atomic", include_str!("../shaders/render/splat_atomic.wgsl")),
     ("splat_shade", include_str!("../shaders/render/splat_shade.wgsl")),
     ("raytrace", include_str!("../shaders/render/raytrace.wgsl")),
+    ("field_shade", include_str!("../shaders/render/field_shade.wgsl")),
     ("splat_tiled", include_str!("../shaders/render/splat_tiled.wgsl")),
     ("splat_raster", include_str!("../shaders/render/splat_raster.wgsl")),
     ("splat_raster_shade", include_str!("../shaders/render/splat_raster_shade.wgsl")),

@@ -46,6 +46,10 @@ bitflags::bitflags! {
         /// The coverage mask (white where the method found the surface, black elsewhere)
         /// instead of the picture.
         const MASK = 1;
+        /// Points, tiled back end: shade each covered pixel with the exact field's normal,
+        /// −∇F / |∇F| at the front splat's hit (`shaders/render/field_shade.wgsl`), instead of the
+        /// splats' blended normals (§7.6). Coverage is the splats' own. Not in the chapter.
+        const FIELD_NORMALS = 2;
     }
 }
 
@@ -151,6 +155,12 @@ pub struct Renderer {
     pub height: u32,
     params: wgpu::Buffer,
     image: wgpu::Buffer,
+    /// Per pixel, the tiled splats' front hit distance (for `field_shade`).
+    depth: wgpu::Buffer,
+    field_shade: ComputePass,
+    /// Shade the tiled points with the exact field's normal ([`RenderFlags::FIELD_NORMALS`] on
+    /// every render).
+    pub field_normals: bool,
     /// The splat back end Method::Points uses.
     pub backend: SplatBackend,
     tiled: Option<TiledSplats>,
@@ -197,6 +207,7 @@ impl Renderer {
         let params = uniform(d, "metasurf.render.params", &RenderParams::default());
         let pixels = width * height;
         let image = storage(d, "metasurf.render.image", pixels as u64 * 4);
+        let depth = storage(d, "metasurf.render.depth", pixels as u64 * 4);
         let ray = raytrace::raytrace(
             d,
             surface.atoms_layout(),
@@ -205,12 +216,24 @@ impl Renderer {
             &image,
             pixels,
         )?;
+        let field_shade = raytrace::field_shade(
+            d,
+            surface.atoms_layout(),
+            surface.params_buffer(),
+            &params,
+            &image,
+            &depth,
+            pixels,
+        )?;
         let timer = PassTimer::new(d, &ctx.queue, ctx.timestamps, 16);
         Ok(Self {
             width,
             height,
             params,
             image,
+            depth,
+            field_shade,
+            field_normals: false,
             backend: SplatBackend::default(),
             tiled: None,
             atomic: None,
@@ -252,6 +275,7 @@ impl Renderer {
         flags: RenderFlags,
         test_switches: TestSwitches,
     ) -> Result<Image, GpuError> {
+        let flags = if self.field_normals { flags | RenderFlags::FIELD_NORMALS } else { flags };
         let (vp, inv, tan_half) = camera.matrices(self.width as f64 / self.height as f64);
         let rays = camera.rays(self.width, self.height);
         let v4 = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
@@ -291,7 +315,7 @@ impl Renderer {
         if method == Method::Points {
             self.prepare_splats(surface, None)?;
         }
-        self.encode_and_submit(surface, method)?;
+        self.encode_and_submit(surface, method, flags)?;
         if let (Method::Points, SplatBackend::Tiled, Some(t)) = (method, self.backend, &self.tiled)
         {
             let entries = t.entries(&self.device, &self.queue)?;
@@ -299,7 +323,7 @@ impl Renderer {
                 // The tile lists were too small: grow them with a margin and draw again.
                 self.tiled = None;
                 self.prepare_splats(surface, Some(entries.saturating_add(entries / 4)))?;
-                self.encode_and_submit(surface, method)?;
+                self.encode_and_submit(surface, method, flags)?;
             }
         }
         if let (Method::Mc(res), Some(mc)) = (method, &self.mc) {
@@ -309,7 +333,7 @@ impl Renderer {
                 let cap = self.last_triangles.saturating_add(self.last_triangles / 4);
                 self.mc = None;
                 self.mc = Some(self.new_mc(surface, res, cap)?);
-                self.encode_and_submit(surface, method)?;
+                self.encode_and_submit(surface, method, flags)?;
             }
         }
         let px: Vec<u32> = read_buffer(
@@ -340,6 +364,7 @@ impl Renderer {
             normal: &s.normal,
             force_sigma: &s.force_sigma,
             image: &self.image,
+            depth: &self.depth,
             n: s.capacity,
         };
         match self.backend {
@@ -400,6 +425,7 @@ impl Renderer {
         &mut self,
         surface: &GpuSurfaceParticles,
         method: Method,
+        flags: RenderFlags,
     ) -> Result<(), GpuError> {
         let mut enc = self.device.create_command_encoder(&Default::default());
         // The live particle count is the GPU's (the fate pass may have changed it).
@@ -422,6 +448,13 @@ impl Renderer {
         }
         .ok_or(RenderError::NotBuilt("the splat back end"))?;
         match (method, &self.mc) {
+            (Method::Points, _)
+                if self.backend == SplatBackend::Tiled
+                    && flags.contains(RenderFlags::FIELD_NORMALS)
+                    && !flags.contains(RenderFlags::MASK) =>
+            {
+                self.field_shade.encode(&mut enc, &mut self.timer, Some(atoms))
+            }
             (Method::Points, _) => {}
             (Method::Raytrace, _) => self.ray.encode(&mut enc, &mut self.timer, Some(atoms)),
             (Method::Mc(_), Some(mc)) => mc.encode(&mut enc, &mut self.timer, atoms),

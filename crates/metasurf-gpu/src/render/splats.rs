@@ -20,5 +20,8 @@ pub struct SplatInputs<'a> {
     pub normal: &'a wgpu::Buffer,
     pub force_sigma: &'a wgpu::Buffer,
     pub image: &'a wgpu::Buffer,
+    /// Per pixel, the front-most splat hit's distance along the pixel's ray (+∞: none); the
+    /// tiled back end writes it, for the field-normal shading.
+    pub depth: &'a wgpu::Buffer,
     pub n: u32,
 }

@@ -27,7 +27,7 @@ pub struct AtomicSplats {
 
 impl AtomicSplats {
     pub fn new(device: &wgpu::Device, input: SplatInputs, pixels: u32) -> Result<Self, GpuError> {
-        let SplatInputs { params, pos, normal, force_sigma, image, n } = input;
+        let SplatInputs { params, pos, normal, force_sigma, image, n, .. } = input;
         let depth_buf = storage(device, "metasurf.splats.depth", pixels as u64 * 4);
         let accum = storage(device, "metasurf.splats.accum", pixels as u64 * 20);
         let splat = [

@@ -40,7 +40,7 @@ impl RasterSplats {
         size: (u32, u32),
         float32_blend: bool,
     ) -> Result<Self, GpuError> {
-        let SplatInputs { params, pos, normal, force_sigma, image, n } = input;
+        let SplatInputs { params, pos, normal, force_sigma, image, n, .. } = input;
         use wgpu::TextureFormat as F;
         let formats = if float32_blend {
             (F::Rgba32Float, F::R32Float)

@@ -43,7 +43,7 @@ impl TiledSplats {
         (width, height): (u32, u32),
         cap: u32,
     ) -> Result<Self, GpuError> {
-        let SplatInputs { params, pos, normal, force_sigma, image, n } = input;
+        let SplatInputs { params, pos, normal, force_sigma, image, depth, n } = input;
         check_binding(device, || format!("{cap} splat tile entries"), cap as u64 * 4)?;
         let tiles = width.div_ceil(16) * height.div_ceil(16);
         let tile_start = storage(device, "metasurf.splats.tile_start", (tiles as u64 + 1) * 4);
@@ -58,6 +58,7 @@ impl TiledSplats {
             Entry::read_write("list", &list),
             Entry::read_write("image", image),
             Entry::read("force_sigma", force_sigma),
+            Entry::read_write("depth", depth),
         ];
         let l = checked_layout(device, "splat_tiled", &entries, wgpu::ShaderStages::COMPUTE)?;
         let m = create_module(device, "splat_tiled", AtomStructure::Grid)?;

@@ -25,6 +25,7 @@ struct RenderParams {
 
 // RenderParams.flags, mirrored by render/mod.rs: RenderFlags (a test checks the values agree).
 const RENDER_MASK: u32 = 1u;            // draw the coverage mask (white where the method hit)
+const RENDER_FIELD_NORMALS: u32 = 2u;   // tiled points: shade with the exact field's normal
 
 // RenderParams.test_switches: parts broken or changed on purpose, so that tests can prove the
 // image tests catch them (render/mod.rs: TestSwitches). Production renders leave them 0.

@@ -24,6 +24,7 @@
 @group(0) @binding(5) var<storage, read_write> list: array<u32>;
 @group(0) @binding(6) var<storage, read_write> image: array<u32>;
 @group(0) @binding(7) var<storage, read> force_sigma: array<vec4f>;  // w: σ (repulsion pass)
+@group(0) @binding(8) var<storage, read_write> depth: array<f32>;  // front hit per pixel (+∞: none)
 
 fn splat(i: u32) -> Splat {
     return make_splat(R, pos[i], normal[i], force_sigma[i].w);
@@ -141,5 +142,8 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
         let k = f32(atomicLoad(&wg_acc[5u * lid + 4u])) / FIXED;
         let covered = atomicLoad(&wg_depth[lid]) != 0x7f800000u;
         image[px.y * R.width + px.x] = splat_pixel(R, pixel_ray(R, px), covered, a.x, a.yzw, k);
+        depth[px.y * R.width + px.x] = select(bitcast<f32>(0x7f800000u),
+                                              bitcast<f32>(atomicLoad(&wg_depth[lid])),
+                                              covered && a.x > 1e-3);
     }
 }
