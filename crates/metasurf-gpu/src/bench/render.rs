@@ -64,18 +64,25 @@ pub fn run_render(
         let cam = Camera::framing(lo, hi);
         let mut r = Renderer::new(ctx, &gpu, width, height)?;
         let truth = r.render(&gpu, &cam, Method::Raytrace, RenderFlags::empty())?;
-        let mut runs: Vec<(String, Method, SplatBackend)> = SplatBackend::ALL
+        let mut runs: Vec<(String, Method, SplatBackend, bool)> = SplatBackend::ALL
             .iter()
-            .map(|&b| (format!("points ({})", b.name()), Method::Points, b))
+            .map(|&b| (format!("points ({})", b.name()), Method::Points, b, false))
             .collect();
+        runs.push((
+            "points (tiled, field normals)".into(),
+            Method::Points,
+            SplatBackend::Tiled,
+            true,
+        ));
         runs.extend(
             mc_res
                 .iter()
-                .map(|&res| (Method::Mc(res).label(), Method::Mc(res), SplatBackend::Tiled)),
+                .map(|&res| (Method::Mc(res).label(), Method::Mc(res), SplatBackend::Tiled, false)),
         );
-        runs.push(("raytrace".into(), Method::Raytrace, SplatBackend::Tiled));
-        for (label, method, backend) in runs {
+        runs.push(("raytrace".into(), Method::Raytrace, SplatBackend::Tiled, false));
+        for (label, method, backend, field_normals) in runs {
             r.backend = backend;
+            r.field_normals = field_normals;
             let mut per: Vec<(&'static str, Vec<f64>)> = Vec::new();
             let mut totals = Vec::new();
             let mut flip = 0.0;
