@@ -125,11 +125,13 @@ pub struct LookArgs {
     /// Leave out the scene's glass container.
     #[arg(long)]
     pub no_glass: bool,
-    /// Tiled points: shade each covered pixel with the exact field's normal at the front splat
-    /// (one field evaluation per pixel) instead of the splats' blended normals (§7.6). Not in
-    /// the chapter; `compare` measures both.
+    /// Shade the tiled points with the splats' blended normals (§7.6, the chapter's way) instead
+    /// of the default: the exact field's normal where the pixel's ray meets F = iso near the front
+    /// splat (a few field evaluations per covered pixel; the splats still decide coverage; not in
+    /// the chapter). The atomic and raster back ends always blend the splats' normals. `compare`
+    /// measures both.
     #[arg(long)]
-    pub field_normals: bool,
+    pub splat_normals: bool,
 }
 
 impl LookArgs {
@@ -137,7 +139,7 @@ impl LookArgs {
         r.glass = scene.glass.as_ref().filter(|_| !self.no_glass).map(Into::into);
         r.backend = self.splats;
         r.adaptive_size = self.adaptive_size;
-        r.field_normals = self.field_normals;
+        r.field_normals = !self.splat_normals;
     }
 }
 

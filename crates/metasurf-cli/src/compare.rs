@@ -115,9 +115,9 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     r.backend = args.look.splats;
     // The tiled points with the other normals (the splats' or the field's): a row too.
     if r.backend == SplatBackend::Tiled {
-        r.field_normals = !args.look.field_normals;
+        r.field_normals = args.look.splat_normals;
         rows.push(measure(&mut r, Method::Points)?.0);
-        r.field_normals = args.look.field_normals;
+        r.field_normals = !args.look.splat_normals;
     }
     let mut methods = vec![Method::Points];
     methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));

@@ -183,8 +183,8 @@ fn render_methods_and_compare_report_every_method() {
         [
             "points (atomic)",
             "points (raster)",
-            "points (tiled, field normals)",
             "points (tiled)",
+            "points (tiled, field normals)",
             "mc 8³",
             "mc 16³",
             "raytrace"
