@@ -19,13 +19,7 @@ pub fn raytrace(
         Entry::uniform("R", params),
         Entry::read_write("image", image),
     ];
-    ComputePass::new(
-        device,
-        "raytrace",
-        &entries,
-        Some((atoms_layout, AtomStructure::Grid)),
-        pixels,
-    )
+    field_pixels(device, "raytrace", atoms_layout, &entries, pixels)
 }
 
 /// The field-normal shading of the tiled splats (`shaders/render/field_shade.wgsl`): one thread
@@ -45,11 +39,16 @@ pub fn field_shade(
         Entry::read_write("image", image),
         Entry::read_write("depth", depth),
     ];
-    ComputePass::new(
-        device,
-        "field_shade",
-        &entries,
-        Some((atoms_layout, AtomStructure::Grid)),
-        pixels,
-    )
+    field_pixels(device, "field_shade", atoms_layout, &entries, pixels)
+}
+
+/// A pass of one thread per pixel that reads the field through the GPU atom grid.
+fn field_pixels(
+    device: &wgpu::Device,
+    name: &'static str,
+    atoms_layout: &wgpu::BindGroupLayout,
+    entries: &[Entry],
+    pixels: u32,
+) -> Result<ComputePass, GpuError> {
+    ComputePass::new(device, name, entries, Some((atoms_layout, AtomStructure::Grid)), pixels)
 }
