@@ -49,6 +49,14 @@ impl SourceArgs {
     /// A built-in or TOML scene, or one made from particle files. `particles` overrides the
     /// number of surface particles (the spacing scales to cover the same area; 0 counts as 1).
     pub fn load(&self, particles: Option<usize>) -> Result<Scene> {
+        if let Some(n) = particles {
+            if !(1..=metasurf_core::scene::MAX_PARTICLES).contains(&n) {
+                bail!(
+                    "--particles must be within 1..{}, got {n}",
+                    metasurf_core::scene::MAX_PARTICLES
+                );
+            }
+        }
         let mut scene = if self.input.is_empty() {
             Scene::load(&self.scene).context("loading the scene")?
         } else {
@@ -65,12 +73,6 @@ impl SourceArgs {
                 .context("reading the input files")?
         };
         if let Some(n) = particles {
-            if !(1..=metasurf_core::scene::MAX_PARTICLES).contains(&n) {
-                bail!(
-                    "--particles must be within 1..{}, got {n}",
-                    metasurf_core::scene::MAX_PARTICLES
-                );
-            }
             scene.surface = scene.surface.with_count(n);
         }
         if let Some(b) = self.budget {

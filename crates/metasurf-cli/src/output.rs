@@ -79,13 +79,17 @@ pub fn save_png(img: &metasurf_gpu::compare::Image, path: &Path) -> Result<()> {
 /// PNG frames encoded and written on worker threads while the GPU renders the next ones: the
 /// frame loop hands an image over and goes on (it waits only when [`PngWriter::QUEUE`] images
 /// per worker are already waiting, which bounds the memory). A write that fails is reported
-/// by the next [`PngWriter::write`] or by [`PngWriter::finish`]; the frames queued after it
-/// are not written. By hand on `std::thread` and a bounded channel: the loop needs back
-/// pressure and one error, not a task system.
+/// by the next [`PngWriter::write`] or by [`PngWriter::finish`]; from then on no frame that a
+/// worker has not yet taken is written. Dropped without `finish` (a `?` in the loop), it
+/// still waits for the frames already taken, so no PNG is left half written. By hand on
+/// `std::thread` and a bounded channel: the loop needs back pressure and one error, not a task
+/// system.
 pub struct PngWriter {
     sender: Option<std::sync::mpsc::SyncSender<(metasurf_gpu::compare::Image, PathBuf)>>,
     workers: Vec<std::thread::JoinHandle<()>>,
     error: std::sync::Arc<std::sync::Mutex<Option<anyhow::Error>>>,
+    /// Set by the first failed write and never cleared: the workers write nothing after it.
+    failed: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl PngWriter {
@@ -101,20 +105,21 @@ impl PngWriter {
         )>(workers.max(1) * Self::QUEUE);
         let receiver = std::sync::Arc::new(std::sync::Mutex::new(receiver));
         let error = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let failed = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let workers = (0..workers)
             .map(|_| {
-                let (receiver, error) = (receiver.clone(), error.clone());
+                let (receiver, error, failed) = (receiver.clone(), error.clone(), failed.clone());
                 std::thread::spawn(move || loop {
                     let job = match receiver.lock() {
                         Ok(r) => r.recv(),
                         Err(_) => return,
                     };
                     let Ok((img, path)) = job else { return };
-                    let failed = error.lock().map(|e| e.is_some()).unwrap_or(true);
-                    if failed {
+                    if failed.load(std::sync::atomic::Ordering::Acquire) {
                         continue;
                     }
                     if let Err(e) = save_png(&img, &path) {
+                        failed.store(true, std::sync::atomic::Ordering::Release);
                         if let Ok(mut slot) = error.lock() {
                             slot.get_or_insert(e);
                         }
@@ -122,7 +127,7 @@ impl PngWriter {
                 })
             })
             .collect();
-        Self { sender: Some(sender), workers, error }
+        Self { sender: Some(sender), workers, error, failed }
     }
 
     /// The worker count for this machine: all cores but the one that drives the GPU, 1–8.
@@ -141,22 +146,39 @@ impl PngWriter {
     /// Queues `img` for `path`; fails with the error of an earlier write, if one failed.
     pub fn write(&self, img: metasurf_gpu::compare::Image, path: PathBuf) -> Result<()> {
         self.take_error()?;
+        if self.failed.load(std::sync::atomic::Ordering::Acquire) {
+            anyhow::bail!("an earlier PNG write failed");
+        }
         if self.workers.is_empty() {
-            return save_png(&img, &path);
+            return save_png(&img, &path).inspect_err(|_| {
+                self.failed.store(true, std::sync::atomic::Ordering::Release);
+            });
         }
         let sender = self.sender.as_ref().context("the PNG writer has finished")?;
         sender.send((img, path)).ok().context("the PNG writer's threads have stopped")
     }
 
+    /// Closes the queue and joins every worker; how many panicked.
+    fn join(&mut self) -> usize {
+        drop(self.sender.take());
+        let joined = std::mem::take(&mut self.workers).into_iter().map(|w| w.join());
+        joined.filter(Result::is_err).count()
+    }
+
     /// Waits until every queued frame is written; the first error, if any.
     pub fn finish(mut self) -> Result<()> {
-        drop(self.sender.take());
-        for w in std::mem::take(&mut self.workers) {
-            if w.join().is_err() {
-                anyhow::bail!("a PNG writer thread panicked");
-            }
+        let panicked = self.join();
+        self.take_error()?;
+        if panicked > 0 {
+            anyhow::bail!("{panicked} PNG writer thread(s) panicked");
         }
-        self.take_error()
+        Ok(())
+    }
+}
+
+impl Drop for PngWriter {
+    fn drop(&mut self) {
+        self.join();
     }
 }
 
@@ -193,6 +215,23 @@ mod tests {
         w.write(image(1), dir.join("no-such-folder").join("x.png")).expect("queued");
         let e = w.finish().expect_err("the folder is missing").to_string();
         assert!(e.contains("no-such-folder"), "{e}");
+        // After a failure nothing more is written: one worker, the failing frame first.
+        let w = PngWriter::new(1);
+        w.write(image(1), dir.join("no-such-folder").join("y.png")).expect("queued");
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        let later = (0..3).map(|k| w.write(image(k), dir.join(format!("after-{k}.png"))));
+        assert!(later.into_iter().any(|r| r.is_err()), "the failure is reported");
+        // The error was reported by write; finish has nothing more to say.
+        w.finish().expect("the error was reported once, by write");
+        assert!((0..3).all(|k| !dir.join(format!("after-{k}.png")).exists()), "written after it");
+        // Dropped without finish: the frames taken are written in full, none is left half done.
+        let w = PngWriter::new(2);
+        w.write(image(2), dir.join("dropped.png")).expect("queued");
+        drop(w);
+        assert_eq!(
+            image::open(dir.join("dropped.png")).expect("a PNG").to_rgba8().into_raw(),
+            image(2).rgba
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -233,6 +233,7 @@ fn nonsense_flags_are_refused_before_any_work() {
     for (args, says) in [
         (vec!["simulate", "--particles", "1000000000"], "--particles must be within"),
         (vec!["simulate", "--particles", "0"], "--particles must be"),
+        (vec!["simulate", "--input", "x.vtk", "--particles", "0"], "--particles must be"),
         (vec!["simulate", "--seconds", "1e300"], "--seconds"),
         (vec!["simulate", "--steps", "18446744073709551615"], "--steps"),
         (vec!["simulate", "--input", "x.vtk", "--fps", "1e-300"], "--fps must be within"),

@@ -311,7 +311,8 @@ impl Scene {
             metaballs: None,
             files: Some(FilesSpec { paths, fps }),
         };
-        scene.validate().map_err(invalid)?;
+        // h_a, s_a, iso and the spacing come from the data, in its units: no absolute range.
+        scene.validate_except(DERIVED).map_err(invalid)?;
         Ok(scene)
     }
 
@@ -333,6 +334,12 @@ impl Scene {
     }
 
     fn validate(&self) -> Result<(), String> {
+        self.validate_except(&[])
+    }
+
+    /// [`Self::validate`] with the numbers at the paths in `exempt` only required to be finite
+    /// (and positive where the field needs them so).
+    fn validate_except(&self, exempt: &[&str]) -> Result<(), String> {
         // Every number finite (a NaN viscosity, gravity or box would poison every step).
         if let Ok(value) = toml::Value::try_from(self) {
             if let Some((key, v)) = non_finite(&value, String::new()) {
@@ -341,7 +348,7 @@ impl Scene {
         }
         // Every number within its range (RANGES), and every number has one.
         if let Ok(value) = toml::Value::try_from(self) {
-            out_of_range(&value, String::new(), String::new())?;
+            out_of_range(&value, String::new(), String::new(), exempt)?;
         }
         let ordered = |lo: f64, hi: f64, what: &str| {
             if lo < hi {
@@ -360,14 +367,21 @@ impl Scene {
             }
         }
         if let Some(m) = &self.metaballs {
+            // A flat box (min = max on an axis) and equal periods are fine.
             for k in 0..3 {
-                ordered(m.min[k], m.max[k], &format!("metaballs.max[{k}]"))?;
+                if m.min[k] > m.max[k] {
+                    return Err(format!(
+                        "metaballs.max[{k}] must be at least metaballs.min[{k}] = {}, got {}",
+                        m.min[k], m.max[k]
+                    ));
+                }
             }
-            ordered(
-                m.period_min,
-                m.period_max + f64::EPSILON * m.period_max,
-                "metaballs.period_max",
-            )?;
+            if m.period_min > m.period_max {
+                return Err(format!(
+                    "metaballs.period_max must be at least period_min = {}, got {}",
+                    m.period_min, m.period_max
+                ));
+            }
         }
         if let Some(sph) = &self.sph {
             match sph.container {
@@ -467,6 +481,10 @@ pub const MAX_PARTICLES: usize = 1 << 24;
 /// The most atoms a scene may make.
 pub const MAX_ATOMS: usize = 1 << 24;
 
+/// What `Scene::from_files` derives from the data, in the data's units (any: the readers take
+/// coordinates up to ±1e9): these need only be positive and finite there.
+const DERIVED: &[&str] = &["field.h_a", "field.s_a", "field.iso", "surface.spacing"];
+
 /// A coordinate a scene may give, in metres (`MAX_COORDINATE` of the readers is wider: files
 /// come in any unit, scenes are written for this program).
 const COORD: f64 = 1e6;
@@ -544,7 +562,12 @@ const RANGES: &[(&str, f64, f64)] = &[
 
 /// The first number in `v` (at `key`; `generic` is the same path with `[]` for indices) that is
 /// outside its range in [`RANGES`] or has none, as the message `validate` gives.
-fn out_of_range(v: &toml::Value, key: String, generic: String) -> Result<(), String> {
+fn out_of_range(
+    v: &toml::Value,
+    key: String,
+    generic: String,
+    exempt: &[&str],
+) -> Result<(), String> {
     let join = |a: &str, b: &str| if a.is_empty() { b.to_string() } else { format!("{a}.{b}") };
     let number = match v {
         toml::Value::Float(f) => *f,
@@ -552,15 +575,22 @@ fn out_of_range(v: &toml::Value, key: String, generic: String) -> Result<(), Str
         toml::Value::Table(t) => {
             return t
                 .iter()
-                .try_for_each(|(k, v)| out_of_range(v, join(&key, k), join(&generic, k)))
+                .try_for_each(|(k, v)| out_of_range(v, join(&key, k), join(&generic, k), exempt))
         }
         toml::Value::Array(a) => {
             return (a.iter().enumerate()).try_for_each(|(i, v)| {
-                out_of_range(v, format!("{key}[{i}]"), format!("{generic}[]"))
+                out_of_range(v, format!("{key}[{i}]"), format!("{generic}[]"), exempt)
             })
         }
         _ => return Ok(()),
     };
+    if exempt.contains(&generic.as_str()) {
+        return if number > 0.0 && number.is_finite() {
+            Ok(())
+        } else {
+            Err(format!("{key} must be a positive number, got {number}"))
+        };
+    }
     match RANGES.iter().find(|(path, _, _)| *path == generic) {
         Some(&(_, lo, hi)) if (lo..=hi).contains(&number) => Ok(()),
         Some(&(_, lo, hi)) => Err(format!("{key} must be within {lo:e}..{hi:e}, got {number}")),

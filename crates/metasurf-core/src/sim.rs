@@ -360,7 +360,9 @@ impl<S: SurfaceStepper> Simulation<S> {
 /// particles, `/usr/bin/time` on `simulate --steps 1`), and on the GPU path the staging and
 /// readback copies (about 565 B measured the same way on lavapipe), with room to spare.
 pub const BYTES_PER_PARTICLE: u64 = 1024;
-/// Bytes of host memory per atom (positions, velocities, density, the lookup structures).
+/// Bytes of host memory per atom (positions, velocities, density, the lookup structures):
+/// not measured, an upper bound. The check runs after the atoms are built, so they count twice:
+/// it errs on the side of refusing.
 pub const BYTES_PER_ATOM: u64 = 1024;
 
 /// The host memory the system says it can still give (`MemAvailable` of `/proc/meminfo`), where
@@ -378,8 +380,8 @@ pub fn available_memory() -> Option<u64> {
 pub fn check_memory(scene: &Scene, atoms: usize, available: Option<u64>) -> Result<(), SceneError> {
     let Some(available) = available else { return Ok(()) };
     let particles = scene.surface.capacity() as u64;
-    let need = particles.saturating_mul(BYTES_PER_PARTICLE)
-        + (atoms as u64).saturating_mul(BYTES_PER_ATOM);
+    let need = (particles.saturating_mul(BYTES_PER_PARTICLE))
+        .saturating_add((atoms as u64).saturating_mul(BYTES_PER_ATOM));
     if need > available {
         let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
         return Err(SceneError::Invalid {
@@ -387,7 +389,7 @@ pub fn check_memory(scene: &Scene, atoms: usize, available: Option<u64>) -> Resu
             message: format!(
                 "{particles} surface particles and {atoms} atoms need about {:.1} GiB of memory, \
                  but {:.1} GiB are available: give fewer particles (--particles, surface.count, \
-                 --budget)",
+                 --budget) or atoms",
                 gib(need),
                 gib(available)
             ),

@@ -87,8 +87,8 @@ fn scene_values_out_of_range_name_the_line() {
     assert!(e.contains("t.toml: line 15: metaballs.max[1] must be a finite number"), "{e}");
     // Settings that are each in range but not together: the line of the second one.
     for (from, to, line, key) in [
-        ("max = [1, 1, 1]", "max = [1, -1, 1]", 15, "metaballs.max[1] must be above"),
-        ("period_max = 2", "period_max = 0.5", 17, "metaballs.period_max must be above"),
+        ("max = [1, 1, 1]", "max = [1, -1, 1]", 15, "metaballs.max[1] must be at least"),
+        ("period_max = 2", "period_max = 0.5", 17, "metaballs.period_max must be at least"),
     ] {
         let e = Scene::parse(&scene("").replace(from, to), "u.toml").unwrap_err().to_string();
         assert!(e.contains(&format!("u.toml: line {line}: {key}")), "{to}: {e}");
@@ -132,4 +132,26 @@ fn a_run_that_needs_more_memory_than_there_is_is_refused_before_it_allocates() {
     scene.surface.count_mode = metasurf_core::surface::CountMode::Area;
     scene.surface.budget = 1 << 24;
     assert!(check_memory(&scene, 2000, Some(gib)).is_err());
+}
+
+/// Files in any unit load: the field's h_a, s_a, iso and the spacing are derived from the data,
+/// so the scene ranges (written for metres) do not apply to them. A lattice at 3 Å spacing given
+/// in metres (molecular dynamics in SI) and one at 30 km both make a valid scene.
+#[test]
+fn files_in_any_unit_make_a_scene() {
+    let dir = std::env::temp_dir().join(format!("metasurf-units-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, spacing) in [("angstrom_1.vtk", 3e-10), ("km_1.vtk", 3e4)] {
+        let pts: Vec<glam::DVec3> = (0..512)
+            .map(|k| glam::DVec3::new((k % 8) as f64, ((k / 8) % 8) as f64, (k / 64) as f64))
+            .map(|p| p * spacing)
+            .collect();
+        let path: PathBuf = dir.join(name);
+        metasurf_core::formats::vtk::write_vtk_ascii(&path, &pts, None).unwrap();
+        let scene = Scene::from_files(vec![path], 25.0, 100_000, 2.0)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let h = scene.field.h_a / spacing;
+        assert!((1.5..2.5).contains(&h), "{name}: h_a = {} ({h} spacings)", scene.field.h_a);
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

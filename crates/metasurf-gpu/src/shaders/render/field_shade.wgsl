@@ -23,7 +23,7 @@ const FIELD_SHADE_NEWTON: i32 = 3;
 @compute @workgroup_size(256)
 fn cs_main(th: Thread) {
     let q = thread_id(th);
-    if (q >= R.width * R.height || (R.flags & RENDER_MASK) != 0u) { return; }
+    if (q >= R.width * R.height || (R.flags & RENDER_MASK) != 0u || P.m == 0u) { return; }
     let t = depth[q];
     if (!(t < 3.0e38)) { return; }  // +∞: no splat here
     let d = pixel_ray(R, vec2u(q % R.width, q / R.width));
