@@ -341,13 +341,11 @@ impl Scene {
     /// (and positive where the field needs them so).
     fn validate_except(&self, exempt: &[&str]) -> Result<(), String> {
         // Every number finite (a NaN viscosity, gravity or box would poison every step).
+        // Then every number within its range (RANGES), and every number has one.
         if let Ok(value) = toml::Value::try_from(self) {
             if let Some((key, v)) = non_finite(&value, String::new()) {
                 return Err(format!("{key} must be a finite number, got {v}"));
             }
-        }
-        // Every number within its range (RANGES), and every number has one.
-        if let Ok(value) = toml::Value::try_from(self) {
             out_of_range(&value, String::new(), String::new(), exempt)?;
         }
         let ordered = |lo: f64, hi: f64, what: &str| {
@@ -749,13 +747,17 @@ spin = [0.0, 1.0, 0.0]
         }
     }
 
+    /// The steps of a path `a.b[2].c`: each key, with its index where it has one.
+    fn parts(key: &str) -> impl Iterator<Item = (&str, Option<usize>)> {
+        key.split('.').map(|part| match part.split_once('[') {
+            Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
+            None => (part, None),
+        })
+    }
+
     fn set(v: &mut toml::Value, key: &str, to: toml::Value) {
         let mut at = v;
-        for part in key.split('.') {
-            let (name, index) = match part.split_once('[') {
-                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
-                None => (part, None),
-            };
+        for (name, index) in parts(key) {
             at = at.get_mut(name).expect("a key of the scene");
             if let Some(i) = index {
                 at = at.get_mut(i).expect("an index of the array");
@@ -833,11 +835,7 @@ spin = [0.0, 1.0, 0.0]
 
     fn value_at<'a>(v: &'a toml::Value, key: &str) -> &'a toml::Value {
         let mut at = v;
-        for part in key.split('.') {
-            let (name, index) = match part.split_once('[') {
-                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().expect("index"))),
-                None => (part, None),
-            };
+        for (name, index) in parts(key) {
             at = &at[name];
             if let Some(i) = index {
                 at = &at[i];
