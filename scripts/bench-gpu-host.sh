@@ -26,9 +26,10 @@ stage() {
 r02=data/splishsplash-dambreak-r0.02-25fps/bgeo/*.bgeo
 drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # $2 picks the parts: "a" (bench and the 117k-atom sequence), "b" (the repository's sequences:
-# quality and compare), "r" (the render frame loop); all when absent. Each fits one 10-minute
+# quality and compare), "f" (the renderers' bench at 1080p), "r" (the render frame loop); all when
+# absent. Each fits one 10-minute
 # device call.
-part=${2:-abr}
+part=${2:-abfr}
 $bin info > "$res/info.txt" 2>&1
 if [[ $part == *a* ]]; then
 stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
@@ -58,6 +59,12 @@ for t in 0.3 0.6 1.0; do
   stage "compare-drop-$t" 40 $bin compare -q --input $drop --fps 25 --particles 16384 --size 1920x1080 \
     --warmup $t --mc-res 128 --json -o "$res/compare-drop-$t.png" > "$res/compare-drop-$t.json" 2>> "$res/compare.log"
 done
+fi
+if [[ $part == *f* ]]; then
+# The renderers at 1080p over 1M particles: the tiled points with field normals (field_shade) and
+# with splat normals side by side, the other back ends, marching cubes at 128³ and the ray tracer.
+stage render-bench 150 $bin bench -q --render --particles 1048576 --atoms 100000 --mc-res 128 \
+  -o "$res/render-bench.md" --save-json "$res/render-bench.json" 2> "$res/render-bench.log"
 fi
 if [[ $part == *r* ]]; then
 # The frame loop of `render --input`: 25 frames of the 32k-particle 25 fps dam break to 1080p
