@@ -82,7 +82,7 @@ fn surface(c: &mut Criterion) {
         let field = Field::new(sim.scene.field, &index);
         let mut surf = sim.surface().clone();
         g.bench_function(format!("16384 particles, glass, {lookup} hash"), |b| {
-            b.iter(|| surf.step(&field, 0.01))
+            b.iter(|| surf.step(&field, 0.01, 0.0))
         });
     }
     g.finish();

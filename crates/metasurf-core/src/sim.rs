@@ -96,7 +96,7 @@ impl SurfaceStepper for CpuStepper {
         if let AtomIndex::Hash(h) = &index {
             self.last_hash = Some(h.stats);
         }
-        self.particles.step(&Field::new(self.field, &index), dt);
+        self.particles.step(&Field::new(self.field, &index), dt, atoms.max_speed() * dt);
         self.totals.dispersed += self.particles.last.dispersed as u64;
         self.totals.rescued += self.particles.last.rescued as u64;
         Ok(())
@@ -263,28 +263,31 @@ impl<S: SurfaceStepper> Simulation<S> {
     /// atoms advance to t + dt. Stepping the atoms first would leave the particles one step of
     /// surface motion ahead of the field they are measured against.
     ///
-    /// Where the atoms are fast ([`Self::substeps`] > 1), the atoms advance first, by the whole
-    /// step as always (so the source's own physics does not depend on the substeps), and the
-    /// surface takes its k substeps over atoms interpolated linearly from t to t + dt, with the
-    /// velocity of that motion. Hole filling, when due, runs after the surface step.
+    /// The atoms advance first, by the whole step as always (so the source's own physics does not
+    /// depend on the substeps), and the step takes [`Self::substeps`] of their motion from t to
+    /// t + dt. With one, the surface steps over the atoms at t, as above. Where the atoms are
+    /// fast (more than one), the surface takes its k substeps over atoms interpolated linearly
+    /// from t to t + dt, with the velocity of that motion. Hole filling, when due, runs after
+    /// the surface step.
     ///
     /// In the `area` count mode each step ends with the fate pass over the atoms at t + dt, so
     /// what a frame shows has been judged against the field it is measured in.
     pub fn try_step(&mut self) -> Result<(), S::Error> {
         let dt = self.scene.dt;
-        let k = self.substeps();
+        let start = self.source.atoms().clone();
+        self.source.step(dt);
+        let k = self.substeps(&start);
         if k == 1 {
-            self.stepper.step(self.source.atoms(), dt)?;
-            self.fill_if_due()?;
-            self.source.step(dt);
+            self.stepper.step(&start, dt)?;
             self.stepper.atoms_changed();
         } else {
-            let start = self.source.atoms().clone();
-            self.source.step(dt);
             let sub = dt / k as f64;
             let end = self.source.atoms();
             let vel = start.pos.iter().zip(&end.pos).map(|(a, b)| (*b - *a) / dt).collect();
             let mut atoms = Atoms { pos: start.pos.clone(), vel };
+            // The first substep's atoms are those at t, but with the velocity of the motion to
+            // t + dt, not the source's at t (which a GPU stepper may hold already).
+            self.stepper.atoms_changed();
             for j in 0..k {
                 let s = j as f64 / k as f64;
                 for ((p, a), b) in atoms.pos.iter_mut().zip(&start.pos).zip(&end.pos) {
@@ -293,7 +296,9 @@ impl<S: SurfaceStepper> Simulation<S> {
                 self.stepper.step(&atoms, sub)?;
                 self.stepper.atoms_changed();
             }
-            self.fill_if_due()?;
+        }
+        if self.fill_due() {
+            self.filled_total += self.fill_holes()? as u64;
         }
         if self.scene.surface.count_mode == CountMode::Area {
             self.stepper.fate(self.source.atoms(), dt)?;
@@ -304,18 +309,18 @@ impl<S: SurfaceStepper> Simulation<S> {
         Ok(())
     }
 
-    fn fill_if_due(&mut self) -> Result<(), S::Error> {
-        if self.fill_due() {
-            self.filled_total += self.fill_holes()? as u64;
-        }
-        Ok(())
-    }
-
-    /// Surface substeps the next step takes: enough that the fastest of the current atoms moves
-    /// at most `surface.atom_travel · h_a` in one (1 for slow atoms).
-    pub fn substeps(&self) -> u32 {
-        let v_max = self.atoms().vel.iter().map(|v| v.length()).fold(0.0, f64::max);
-        self.scene.surface.substeps(v_max, self.scene.dt, self.scene.field.h_a)
+    /// Surface substeps of the step from the atoms `start` (at t) to the current ones (at
+    /// t + dt): enough that the fastest atom moves at most `surface.atom_travel · h_a` in one
+    /// (1 for slow atoms), by its speed at t and by its displacement over the step. The second
+    /// matters where an atom starts at rest and then moves fast, as a frame sequence's atoms do
+    /// where the files jump: its speed at t alone would give one substep, and the particles
+    /// would be left behind.
+    fn substeps(&self, start: &Atoms) -> u32 {
+        let dt = self.scene.dt;
+        let end = &self.source.atoms().pos;
+        let moved = start.pos.iter().zip(end).map(|(a, b)| (*b - *a).length()).fold(0.0, f64::max);
+        let v_max = start.max_speed().max(moved / dt);
+        self.scene.surface.substeps(v_max, dt, self.scene.field.h_a)
     }
 
     /// One hole-filling pass on the current atoms (see

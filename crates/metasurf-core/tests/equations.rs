@@ -224,7 +224,7 @@ fn one_atom_gives_a_sphere_of_the_radius_computed_by_hand() {
     let index = AtomIndex::build(&atoms, 1.0, AtomStructure::InvertedHash);
     let field = Field::new(fp, &index);
     for _ in 0..200 {
-        surf.step(&field, 0.01);
+        surf.step(&field, 0.01, 0.0);
     }
     for p in &surf.pos {
         let r = (*p - centre).length();
@@ -292,7 +292,7 @@ fn vanishing_gradient_neither_blows_up_nor_loses_the_particle() {
     let sp = surface_params(start.len(), 0.03);
     let mut surf = SurfaceParticles::from_positions(sp, start, seed());
     for _ in 0..100 {
-        surf.step(&field, 0.01);
+        surf.step(&field, 0.01, 0.0);
         assert!(surf.pos.iter().all(|p| p.is_finite()));
     }
     assert_eq!(surf.len(), 202);
@@ -323,7 +323,7 @@ fn hole_filling_gives_particles_to_a_component_that_has_none() {
         seed(),
     );
     for _ in 0..20 {
-        surf.step(&field, 0.01);
+        surf.step(&field, 0.01, 0.0);
     }
     let r = surf.params.splat_radius();
     let refs =

@@ -235,3 +235,48 @@ fn particle_files_start_settled_on_the_first_frame() {
     let unsettled = Simulation::new(raw).expect("builds").metrics();
     assert!(unsettled.hole_fraction > 0.05, "{unsettled:?}");
 }
+
+/// A frame that jumps (issue 11): splashsurf's cube rests for two frames, moves 5 m within one
+/// frame of 0.04 s (125 m/s, 50 h_a per 0.01 s step), then rests again. The surface follows it
+/// without losing a particle: the jump's steps take substeps by the atoms' displacement (their
+/// speed at the frame is zero), the integration bound grows with the atoms' travel where the
+/// substeps run out, and the difference tangents keep the atoms at rest until the jump
+/// (`limit_jump`). Before, the particles were left behind: half of them died, and holes were
+/// 27 % at the next frame.
+#[test]
+fn a_frame_that_jumps_is_followed_without_losing_a_particle() {
+    let cube = read_particles(&data().join("splashsurf/cube_2366_particles.vtk"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let dir = std::env::temp_dir().join(format!("metasurf-jump-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let paths: Vec<PathBuf> = [0.0, 0.0, 5.0, 5.0]
+        .iter()
+        .enumerate()
+        .map(|(k, dx)| {
+            let moved: Vec<_> =
+                cube.positions.iter().map(|p| *p + glam::DVec3::new(*dx, 0.0, 0.0)).collect();
+            let path = dir.join(format!("jump_{k}.vtk"));
+            write_vtk_ascii(&path, &moved, None).expect("write");
+            path
+        })
+        .collect();
+    let scene = Scene::from_files(paths, 25.0, 1024, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = Simulation::new(scene).expect("builds");
+    std::fs::remove_dir_all(&dir).ok();
+    let before = sim.stepper.fate_totals;
+    let mut max_substeps = 1;
+    for step in 1..=12 {
+        sim.step();
+        max_substeps = max_substeps.max(sim.last_substeps);
+        let m = sim.metrics();
+        let fate = sim.stepper.fate_totals;
+        assert_eq!(fate.died_trapped, before.died_trapped, "step {step}: {fate:?}");
+        assert!(m.hole_fraction < 1e-3, "step {step}: holes {}", m.hole_fraction);
+        assert!(m.adherence_rms < 0.005, "step {step}: adherence {}", m.adherence_rms);
+        assert_eq!(m.off_surface, 0, "step {step}");
+    }
+    // The jump ran into the substep limit: the bound's growth was needed.
+    assert_eq!(max_substeps, metasurf_core::surface::MAX_SUBSTEPS);
+    let x = sim.surface().pos.iter().map(|p| p.x).sum::<f64>() / sim.surface().len() as f64;
+    assert!((x - 6.15).abs() < 0.05, "the particles' mean x is {x}, the cube's 6.15");
+}

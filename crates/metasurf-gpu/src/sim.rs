@@ -96,6 +96,7 @@ impl SurfaceStepper for GpuStepper {
     fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
         self.ensure_atoms(atoms, dt)?;
         self.last_hash = self.gpu.atoms.last_build;
+        self.gpu.set_atom_travel(atoms.max_speed() * dt);
         self.gpu.step_without_atoms(dt)?;
         self.add_times();
         self.synced = false;

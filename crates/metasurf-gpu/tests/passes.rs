@@ -651,8 +651,10 @@ fn marching_cubes_matches_the_cpu_reference() {
 }
 
 /// The fate pass (surface/fate.rs) against metasurf_core::surface::fate on random inputs: σ
-/// from sparse to dense, particles off the surface (trapped), not finite, and moved back onto the
-/// surface by dispersion, and particles on only part of the surface so that probes seed the rest.
+/// from sparse to dense, particles off the surface (trapped), not finite, off the surface though
+/// the step's constrain pass measured them on it (the atoms moved since), on it though it
+/// measured them off (dispersion moved them back), and particles on only part of the surface so
+/// that probes seed the rest.
 /// Both compact in place in the same order, so survivors must match exactly, slot by slot, and
 /// children (after them) within 1e-3 h_a. Seeds come from
 /// projections of probes in f32 against f64, and a probe within a few ulps of a probe-table cell
@@ -711,7 +713,18 @@ fn fate_matches_the_cpu_reference() {
         if st.moved[i] {
             st.distance[i] = ((0.4 * h_a) as f32) as f64;
         }
+        // Measured on the surface, but the surface moved 0.3 h_a away since: trapped.
+        if i % 89 == 5 && c.distance < 1e-3 * h_a {
+            let y = pos[i] - c.normal * (0.3 * h_a);
+            st.pos[i] = y.as_vec3().as_dvec3();
+            st.distance[i] = 0.0;
+        }
     }
+    let left_behind = (0..n)
+        .filter(|&i| i % 89 == 5 && st.distance[i] == 0.0)
+        .filter(|&i| surface::fate::surface_distance(&f, &k, st.pos[i]) > 0.15 * h_a)
+        .count();
+    assert!(left_behind > 20, "{left_behind} particles left behind by the surface");
     st.step_index = rng.below(1000) as u32;
     st.fate_index = rng.below(1000) as u32;
     let dt = 0.01;
@@ -743,7 +756,8 @@ fn fate_matches_the_cpu_reference() {
             (want.split, want.crowded, want.died_dense, want.died_trapped),
             "fission (placed and crowded) and death"
         );
-        assert!(want.split > 50 && want.crowded > 20 && want.died_trapped >= n / 50);
+        assert!(want.split > 50 && want.crowded > 20);
+        assert!(want.died_trapped >= n / 50 + left_behind, "{want:?}");
         assert!(want.died_dense > 50 || capacity == n);
         // Survivors: the same particles in the same slots, every field copied exactly.
         let survivors = n - want.died_dense - want.died_trapped;

@@ -30,6 +30,11 @@ impl Atoms {
         self.pos.is_empty()
     }
 
+    /// The fastest atom's speed (0 with no atoms; not finite if a velocity is not).
+    pub fn max_speed(&self) -> f64 {
+        self.vel.iter().map(|v| v.length()).fold(0.0, f64::max)
+    }
+
     /// Axis-aligned bounds of the positions.
     pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
         let first = *self.pos.first()?;

@@ -17,7 +17,7 @@ use crate::scene::SceneError;
 /// tangents are the files' `velocity` arrays where every frame has one and they match the motion
 /// between the frames at the playback rate (see [`velocities_match_motion`]), else differences of
 /// the positions (central inside, second-order one-sided at the ends), which is exact for atoms
-/// that move on parabolas. Otherwise each frame is held for 1/fps with the file's `velocity`
+/// that move on parabolas, limited where an atom jumps after resting ([`limit_jump`]). Otherwise each frame is held for 1/fps with the file's `velocity`
 /// array (or zero). After the last frame the atoms stay, at rest.
 #[derive(Debug, Clone)]
 pub struct FrameSequence {
@@ -200,25 +200,55 @@ fn velocities_match_motion(frames: &[Atoms], dt: f64) -> bool {
 
 /// Tangents from the positions alone: central differences inside, second-order one-sided ones
 /// at the ends (three frames or more; with two, the difference of the two), so that atoms moving
-/// on parabolas are interpolated exactly.
+/// on parabolas are interpolated exactly; then [`limit_jump`].
 fn difference_tangents(frames: &[Atoms], dt: f64) -> Vec<Vec<glam::DVec3>> {
     let m = frames.len();
     let p = |k: usize| &frames[k].pos;
+    // The secant of segment k (frames k and k + 1) for atom i.
+    let secant = |k: usize, i: usize| (p(k + 1)[i] - p(k)[i]) / dt;
     (0..m)
         .map(|k| {
             (0..p(k).len())
                 .map(|i| match (k, m) {
                     (_, 1) => glam::DVec3::ZERO,
-                    (_, 2) => (p(1)[i] - p(0)[i]) / dt,
-                    (0, _) => (-3.0 * p(0)[i] + 4.0 * p(1)[i] - p(2)[i]) / (2.0 * dt),
-                    (k, m) if k == m - 1 => {
-                        (3.0 * p(k)[i] - 4.0 * p(k - 1)[i] + p(k - 2)[i]) / (2.0 * dt)
-                    }
-                    (k, _) => (p(k + 1)[i] - p(k - 1)[i]) / (2.0 * dt),
+                    (_, 2) => secant(0, i),
+                    (0, _) => limit_jump(
+                        (-3.0 * p(0)[i] + 4.0 * p(1)[i] - p(2)[i]) / (2.0 * dt),
+                        secant(0, i),
+                        secant(1, i),
+                    ),
+                    (k, m) if k == m - 1 => limit_jump(
+                        (3.0 * p(k)[i] - 4.0 * p(k - 1)[i] + p(k - 2)[i]) / (2.0 * dt),
+                        secant(k - 1, i),
+                        secant(k - 2, i),
+                    ),
+                    (k, _) => limit_jump(
+                        (p(k + 1)[i] - p(k - 1)[i]) / (2.0 * dt),
+                        secant(k - 1, i),
+                        secant(k, i),
+                    ),
                 })
                 .collect()
         })
         .collect()
+}
+
+/// A tangent no longer than three times the shorter of the two secants it was made from: the
+/// Fritsch–Carlson monotonicity bound (1980), on the vector's length. Where an atom rests on
+/// one side of a frame and jumps on the other (a sequence with a frame moved, a cut, a
+/// teleport), the central difference would give it half the jump's speed at the frame, so the
+/// Hermite curve would swing it away and back during the resting segment and arrive moving;
+/// limited, it rests until the jump, which then runs from rest to rest. Where the two secants
+/// are within a factor of three of the central difference (smooth motion, a parabola away from
+/// its apex), the tangent is unchanged.
+fn limit_jump(m: glam::DVec3, a: glam::DVec3, b: glam::DVec3) -> glam::DVec3 {
+    let bound = 3.0 * a.length().min(b.length());
+    let len = m.length();
+    if len > bound {
+        m * (bound / len)
+    } else {
+        m
+    }
 }
 
 #[cfg(test)]
@@ -274,5 +304,32 @@ mod tests {
     #[test]
     fn hermite_frames_without_velocities_follow_a_parabola_exactly() {
         check(&mut FrameSequence::from_frames(frames(false, false), 25.0, true, false), false);
+    }
+
+    /// An atom at rest for two frames, then 5 m along x in one, then at rest: it rests until the
+    /// jump, runs it from rest to rest without overshooting, and rests after. The central
+    /// difference alone would give it 62.5 m/s at the frames around the jump, and swing it
+    /// 0.37 m back during the resting frame.
+    #[test]
+    fn an_atom_that_jumps_rests_until_the_jump_and_does_not_overshoot() {
+        let at = |x: f64| Atoms { pos: vec![DVec3::new(x, 1.0, 2.0)], vel: vec![DVec3::ZERO] };
+        let frames = vec![at(0.0), at(0.0), at(5.0), at(5.0), at(5.0)];
+        let mut seq = FrameSequence::from_frames(frames, 25.0, true, false);
+        for k in 0..=40 {
+            let t = k as f64 * 0.004;
+            seq.set_time(t);
+            let (x, v) = (seq.atoms.pos[0], seq.atoms.vel[0]);
+            assert!(x.is_finite() && (x.y - 1.0).abs() < 1e-12 && (x.z - 2.0).abs() < 1e-12);
+            assert!((-1e-12..=5.0 + 1e-12).contains(&x.x), "t {t}: x {}", x.x);
+            if !(0.04..=0.08).contains(&t) {
+                let rest = if t < 0.04 { 0.0 } else { 5.0 };
+                assert!((x.x - rest).abs() < 1e-12 && v.length() < 1e-9, "t {t}: {x}, {v}");
+            }
+        }
+        // From rest to rest: half way at the middle, at 1.5 times the mean speed there.
+        seq.set_time(0.06);
+        assert!(
+            (seq.atoms.pos[0].x - 2.5).abs() < 1e-9 && (seq.atoms.vel[0].x - 187.5).abs() < 1e-6
+        );
     }
 }

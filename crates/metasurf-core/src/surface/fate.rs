@@ -5,20 +5,23 @@
 //! (`shaders/surface/fate.wgsl`), in the same three stages:
 //!
 //! The pass runs at the end of each scene step, over the atoms at the particles' new time. It
-//! costs little beside the step because it reuses what the step measured: the distance of the
-//! last constrain pass, σ and the force of the last repulsion pass, and the positions of the
-//! last neighbour grid; only children and probes evaluate the field.
+//! reuses what the step measured (σ and the force of the last repulsion pass, and the positions
+//! of the last neighbour grid); the field is evaluated once per particle (its distance to the
+//! surface now), and for children and probes.
 //!
 //! 1. *flags*, per particle i, from σ of the last repulsion pass against the even sampling's
 //!    σ_e ([`super::SurfaceParams::even_sigma`]), with r = σ_i / σ_e and one uniform u per
 //!    (particle, step):
-//!    - it dies if it is *trapped*: not finite, or off the surface as the step's last constrain
-//!      pass measured it (farther than [`FATE_OFF_SURFACE`] h_a by |C| / |∇F|, or infinitely
-//!      far where F is a plateau at the iso level, |∇F| < [`super::FATE_MIN_GRADIENT`]
-//!      iso / h_a), e.g. inside the fluid, on a piece that vanished or is about to, unless the
-//!      step's disperse pass moved it onto the surface since;
+//!    - it dies if it is *trapped*: not finite, or off the surface of the atoms at the new time
+//!      ([`surface_distance`]: farther than [`FATE_OFF_SURFACE`] h_a by |C| / |∇F|, or
+//!      infinitely far where F is a plateau at the iso level, |∇F| <
+//!      [`super::FATE_MIN_GRADIENT`] iso / h_a), e.g. inside the fluid, on a piece that vanished
+//!      or is about to. Measured here, not taken from the step's last constrain pass: that one
+//!      saw the atoms of the last substep's start, and where a drop merges into the pool within
+//!      that substep, the particles between them are suddenly inside (up to 0.49 h_a in a
+//!      frame of the drop sequence, which held its adherence RMS at 0.011 h_a);
 //!    - it dies if it is *redundant*: r > [`FATE_DIE_ABOVE`] and u < [`FATE_RATE`] Δt (r − that);
-//!    - it *splits* where the sampling is thin: on the surface, r < [`FATE_SPLIT_BELOW`] and
+//!    - it *splits* where the sampling is thin: on the surface (within the rescue distance), r < [`FATE_SPLIT_BELOW`] and
 //!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
 //!      F = iso (no child where the projection fails, nor where a surviving particle other than
@@ -107,7 +110,8 @@ pub fn particle_fate(
     dt: f64,
 ) -> Fate {
     let x = p.pos[i];
-    if !x.is_finite() || !(p.moved[i] || p.distance[i] <= FATE_OFF_SURFACE * k.h_a) {
+    let d = if x.is_finite() { surface_distance(field, k, x) } else { f64::INFINITY };
+    if !(d <= FATE_OFF_SURFACE * k.h_a) {
         return Fate::DieTrapped;
     }
     let r = p.sigma[i] / sigma_even;
@@ -116,13 +120,25 @@ pub fn particle_fate(
     if r > FATE_DIE_ABOVE && u < rate * (r - FATE_DIE_ABOVE) {
         return Fate::DieDense;
     }
-    if p.on_surface(i, k) && r < FATE_SPLIT_BELOW && u < rate * (FATE_SPLIT_BELOW - r) {
+    if d <= k.rescue_distance && r < FATE_SPLIT_BELOW && u < rate * (FATE_SPLIT_BELOW - r) {
         let (c, ok) = project(field, k, x + split_direction(p, i) * p.params.spacing);
         if ok && c.is_finite() {
             return Fate::Split(c);
         }
     }
     Fate::Stay
+}
+
+/// The distance |C| / |∇F| from `x` to the surface of `field`, infinite on a plateau of F
+/// (|∇F| below `k.min_gradient`), as the constrain pass measures it.
+pub fn surface_distance(field: &Field, k: &StepConstants, x: DVec3) -> f64 {
+    let (f, g) = field.value_grad(x);
+    let g = g.length();
+    if g > 0.0 && g >= k.min_gradient {
+        (f - k.iso).abs() / g
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// Where particle i's child goes: along the tangential part of its repulsion force, which points

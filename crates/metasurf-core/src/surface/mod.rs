@@ -159,8 +159,9 @@ impl SurfaceParticles {
         self.pos.is_empty()
     }
 
-    /// One step of the visualisation loop (Fig. 7-2) over the field of the current atoms.
-    pub fn step(&mut self, field: &Field, dt: f64) {
+    /// One step of the visualisation loop (Fig. 7-2) over the field of the current atoms, whose
+    /// fastest moves `atom_travel` (world units) in `dt` (see [`StepConstants::step_bound`]).
+    pub fn step(&mut self, field: &Field, dt: f64, atom_travel: f64) {
         let p = self.params.clone();
         let k = StepConstants::new(&p, &field.params);
         // Only the fate pass (area mode) reads them: the fixed mode's step copies nothing.
@@ -186,7 +187,7 @@ impl SurfaceParticles {
         // 3. Dispersion and rescue.
         self.last = self.disperse(field, &k, dt);
         // 4. Integration.
-        integrate(&mut self.pos, &self.vel, dt, k.max_step);
+        integrate(&mut self.pos, &self.vel, dt, k.step_bound(atom_travel));
         self.step_index = self.step_index.wrapping_add(1);
     }
 }

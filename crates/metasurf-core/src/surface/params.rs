@@ -163,8 +163,7 @@ pub const FATE_CHILD_ROUNDS: u32 = 4;
 pub const FATE_MIN_GRADIENT: f64 = 0.5;
 
 /// The fate pass removes a particle farther than this from the surface (units of h_a, by
-/// |C| / |∇F| as the step's last constrain pass measured it; not a particle that the step's
-/// disperse pass moved onto the surface): it has lost its surface (a piece that vanished or merged),
+/// |C| / |∇F| over the atoms at the step's end, [`super::fate::surface_distance`]): it has lost its surface (a piece that vanished or merged),
 /// and children and seeds replace it where there is surface. Nearer ones are rescued by the next
 /// step's projection. 0.15 rather than 0.25 (CPU, 8,192 particles to start, every 0.04 s): on
 /// the drop, where a droplet merging at 1.08 s left particles 0.4–0.5 h_a off the surface, the
@@ -309,6 +308,21 @@ pub struct StepConstants {
 }
 
 impl StepConstants {
+    /// The longest displacement of one integration step over atoms whose fastest moves
+    /// `atom_travel` (world units) in it: `max_step`, or that travel where it is longer. With
+    /// the substeps of [`SurfaceParams::substeps`] the travel is within `atom_travel · h_a`
+    /// (= `max_step` by default), so this changes nothing, except where the atoms outrun
+    /// [`MAX_SUBSTEPS`] substeps (a frame that jumps): there the particles, which Eq. 2 moves
+    /// with the surface, may move as far as the atoms do rather than fall behind and die.
+    /// Not in the chapter, whose step has no bound.
+    pub fn step_bound(&self, atom_travel: f64) -> f64 {
+        if atom_travel.is_finite() {
+            self.max_step.max(atom_travel)
+        } else {
+            self.max_step
+        }
+    }
+
     pub fn new(p: &SurfaceParams, f: &FieldParams) -> Self {
         let h_p = p.h_p();
         Self {

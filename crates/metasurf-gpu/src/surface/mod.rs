@@ -159,6 +159,8 @@ pub struct GpuSurfaceParticles {
     /// Whether the particle grid is over the current count (built by this step, no fate pass
     /// or state upload since): the fate pass's probes then reuse it.
     grid_current: bool,
+    /// The step's constants (core), from which `sim` was filled.
+    constants: StepConstants,
     sim: SimParams,
     params_buf: wgpu::Buffer,
     pub pos: wgpu::Buffer,
@@ -292,6 +294,7 @@ impl GpuSurfaceParticles {
             step_index: 0,
             fate_index: 0,
             grid_current: false,
+            constants: StepConstants::new(params, field),
             sim,
             params_buf,
             pos,
@@ -329,6 +332,12 @@ impl GpuSurfaceParticles {
         self.run(&Pass::STEP, dt)?;
         self.step_index = self.step_index.wrapping_add(1);
         Ok(())
+    }
+
+    /// The next steps' integration bound, over atoms whose fastest moves `atom_travel` (world
+    /// units) in a step: `StepConstants::step_bound` (core), as the CPU step takes it.
+    pub fn set_atom_travel(&mut self, atom_travel: f64) {
+        self.sim.max_step = self.constants.step_bound(atom_travel) as f32;
     }
 
     /// One step over the atoms (and atom grid) already on the GPU: every pass but the atom grid.

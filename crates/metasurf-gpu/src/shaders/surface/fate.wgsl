@@ -108,15 +108,24 @@ fn cs_flags(th: Thread) {
     var c = 0u;
     if (i < P.n) {
         let x = pos[i].xyz;
-        let moved = target_pos[i].w != 0.0;
-        if (!is_finite3(x) || !(moved || distance[i] <= F.off_surface * P.h_a)) {
+        // The distance to the surface of the atoms now (metasurf_core::surface::fate::
+        // surface_distance); `on` is false where it is infinite (a plateau) or x is not finite.
+        var d = 0.0;
+        var on = false;
+        if (is_finite3(x)) {
+            let fg = field_value_grad(x);
+            let g = length(fg.yzw);
+            on = g > 0.0 && g >= P.min_gradient;
+            d = abs(fg.x - P.iso) / max(g, 1e-30);
+        }
+        if (!on || !(d <= F.off_surface * P.h_a)) {
             c = 2u;
         } else {
             let r = force_sigma[i].w / F.sigma_even;
             let u = rng_uniform(P.seed ^ STREAM_FATE, i, P.step);
             if (r > F.die_above && u < F.rate_dt * (r - F.die_above)) {
                 c = 1u;
-            } else if (distance[i] <= P.rescue_dist && r < F.split_below
+            } else if (d <= P.rescue_dist && r < F.split_below
                 && u < F.rate_dt * (F.split_below - r)) {
                 // A candidate: cs_split projects its child (and makes it code 3).
                 let j = atomicAdd(&lists[0], 1u);
