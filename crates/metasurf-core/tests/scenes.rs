@@ -68,19 +68,20 @@ fn dispersion_converges_faster_than_repulsion_alone_on_the_cylinder() {
     }
 }
 
-/// 10,000 steps of every scene: no NaN, no lost particle. A quarter of the scene's surface
-/// particles (the spacing scales to cover the same area) keeps the run short; the atoms are the
-/// scene's own.
+/// 3,000 steps (30 s simulated) of every scene: no NaN, no lost particle. A quarter of the
+/// scene's surface particles (the spacing scales to cover the same area) keeps the run short;
+/// the atoms are the scene's own. The 10⁵-step runs of every scene are a benchmark, not a test
+/// (docs/BENCHMARKS.md, "Long runs"): at 20–46 ms per CPU SPH step they take 30–80 min each.
 #[test]
-fn ten_thousand_steps_on_every_scene_lose_nothing() {
+fn three_thousand_steps_on_every_scene_lose_nothing() {
     for name in Scene::builtin_names() {
         let mut scene = Scene::load(name).expect("built-in scene");
         scene.surface = scene.surface.with_count(scene.surface.count / 4);
         let n = scene.surface.count;
         let mut sim = Simulation::new(scene).expect("scene builds");
-        for step in 1..=10_000u32 {
+        for step in 1..=3_000u32 {
             sim.step();
-            if step % 1000 == 0 {
+            if step % 500 == 0 {
                 assert_eq!(sim.surface().len(), n);
                 assert!(
                     sim.surface().pos.iter().all(|p| p.is_finite()),
@@ -93,8 +94,8 @@ fn ten_thousand_steps_on_every_scene_lose_nothing() {
             }
         }
         let m = sim.metrics();
-        eprintln!("{name}: after 10k steps {m:?}, rescued {}", sim.stepper.totals.rescued);
+        eprintln!("{name}: after 3k steps {m:?}, rescued {}", sim.stepper.totals.rescued);
         assert_eq!(m.count, n);
-        assert_eq!(m.off_surface, 0, "{name}: particles off the surface after 10k steps");
+        assert_eq!(m.off_surface, 0, "{name}: particles off the surface after 3k steps");
     }
 }
