@@ -155,3 +155,33 @@ fn files_in_any_unit_make_a_scene() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The frames are read in parallel, but the error is always that of the first bad file in the
+/// sequence's order (here the 11th of 20; the 14th is bad too; neither is among the 8 frames that
+/// `Scene::from_files` samples for the area, so the parallel read finds them).
+#[test]
+fn a_sequence_reports_its_first_bad_file() {
+    use metasurf_core::sim::Simulation;
+    let dir = std::env::temp_dir().join(format!("metasurf-first-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let pts: Vec<glam::DVec3> = (0..512)
+        .map(|k| glam::DVec3::new((k % 8) as f64, ((k / 8) % 8) as f64, (k / 64) as f64) * 0.02)
+        .collect();
+    let paths: Vec<PathBuf> = (0..20)
+        .map(|k| {
+            let path = dir.join(format!("frame_{k}.vtk"));
+            if k == 11 || k == 14 {
+                std::fs::write(&path, b"# vtk DataFile Version 3.0\nbad\nASCII\n").unwrap();
+            } else {
+                metasurf_core::formats::vtk::write_vtk_ascii(&path, &pts, None).unwrap();
+            }
+            path
+        })
+        .collect();
+    for _ in 0..5 {
+        let scene = Scene::from_files(paths.clone(), 25.0, 1000, 2.0).unwrap();
+        let e = Simulation::new(scene).expect_err("frame 11 is bad").to_string();
+        assert!(e.contains("frame_11.vtk") && !e.contains("frame_14.vtk"), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

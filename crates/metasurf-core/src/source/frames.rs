@@ -33,37 +33,21 @@ pub struct FrameSequence {
 }
 
 impl FrameSequence {
+    ///
+    /// The files are read and decoded in parallel (rayon); an error is that of the first bad
+    /// file in `paths`' order, so it does not depend on the scheduling.
     pub fn read(paths: &[std::path::PathBuf], fps: f64) -> Result<Self, SceneError> {
-        let mut frames = Vec::new();
-        let mut ids = Vec::new();
+        use rayon::prelude::*;
+        let read: Vec<Result<Frame, SceneError>> =
+            paths.par_iter().map(|p| read_frame(p)).collect();
+        let mut frames = Vec::with_capacity(read.len());
+        let mut ids = Vec::with_capacity(read.len());
         let mut file_velocities = true;
-        for p in paths {
-            let f = crate::formats::read(p)?;
-            let invalid =
-                |message: String| SceneError::Invalid { origin: p.display().to_string(), message };
-            if f.positions.is_empty() {
-                // The surface would lose every particle for good: refused, not played.
-                return Err(invalid("the frame holds no particles".into()));
-            }
-            if let Some(k) = f.velocities().and_then(|v| v.iter().position(|v| !v.is_finite())) {
-                return Err(invalid(format!("point {k}: the velocity is not finite")));
-            }
-            file_velocities &= f.velocities().is_some();
-            let vel = f.velocities().unwrap_or_else(|| vec![glam::DVec3::ZERO; f.positions.len()]);
-            let mut atoms = Atoms { pos: f.positions.clone(), vel };
-            // Sort by id so that particle k is the same particle in every frame.
-            if let Some(id) = f.ids() {
-                let mut order: Vec<usize> = (0..id.len()).collect();
-                order.sort_by_key(|&k| id[k]);
-                atoms.pos = order.iter().map(|&k| atoms.pos[k]).collect();
-                atoms.vel = order.iter().map(|&k| atoms.vel[k]).collect();
-                let mut sorted: Vec<u64> = order.iter().map(|&k| id[k]).collect();
-                sorted.dedup();
-                ids.push(Some(sorted));
-            } else {
-                ids.push(None);
-            }
-            frames.push(atoms);
+        for r in read {
+            let f = r?;
+            file_velocities &= f.file_velocities;
+            frames.push(f.atoms);
+            ids.push(f.ids);
         }
         let n = frames[0].len();
         let interpolate = frames.iter().all(|f| f.len() == n) && ids.iter().all(|i| *i == ids[0]);
@@ -172,6 +156,44 @@ fn central_bounds(frames: &[Atoms], q: f64) -> Option<(glam::DVec3, glam::DVec3)
         glam::DVec3::new(out[0].0, out[1].0, out[2].0),
         glam::DVec3::new(out[0].1, out[1].1, out[2].1),
     ))
+}
+
+/// One file of a sequence, as [`FrameSequence::read`] takes it.
+struct Frame {
+    /// Sorted by id where the file has ids.
+    atoms: Atoms,
+    /// The file's ids, sorted and deduplicated.
+    ids: Option<Vec<u64>>,
+    /// Whether the file has a velocity array.
+    file_velocities: bool,
+}
+
+/// Reads one frame: refuses an empty one and non-finite velocities, and sorts by id so that
+/// particle k is the same particle in every frame.
+fn read_frame(p: &std::path::Path) -> Result<Frame, SceneError> {
+    let f = crate::formats::read(p)?;
+    let invalid =
+        |message: String| SceneError::Invalid { origin: p.display().to_string(), message };
+    if f.positions.is_empty() {
+        // The surface would lose every particle for good: refused, not played.
+        return Err(invalid("the frame holds no particles".into()));
+    }
+    if let Some(k) = f.velocities().and_then(|v| v.iter().position(|v| !v.is_finite())) {
+        return Err(invalid(format!("point {k}: the velocity is not finite")));
+    }
+    let file_velocities = f.velocities().is_some();
+    let vel = f.velocities().unwrap_or_else(|| vec![glam::DVec3::ZERO; f.positions.len()]);
+    let mut atoms = Atoms { pos: f.positions.clone(), vel };
+    let ids = f.ids().map(|id| {
+        let mut order: Vec<usize> = (0..id.len()).collect();
+        order.sort_by_key(|&k| id[k]);
+        atoms.pos = order.iter().map(|&k| atoms.pos[k]).collect();
+        atoms.vel = order.iter().map(|&k| atoms.vel[k]).collect();
+        let mut sorted: Vec<u64> = order.iter().map(|&k| id[k]).collect();
+        sorted.dedup();
+        sorted
+    });
+    Ok(Frame { atoms, ids, file_velocities })
 }
 
 /// Whether the files' velocities describe the motion between the frames at this playback rate:
