@@ -450,7 +450,7 @@ impl Scene {
 
 /// The error for a frame whose particles spread too far to sample: it names the point farthest
 /// from the median position (usually a corrupted coordinate, or a particle that flew off).
-fn spread_error(path: &Path, pos: &[DVec3], spacing: f64, nodes: f64) -> SceneError {
+pub(crate) fn spread_error(path: &Path, pos: &[DVec3], spacing: f64, nodes: f64) -> SceneError {
     let median = |axis: usize| {
         let mut v: Vec<f64> = pos.iter().map(|p| p[axis]).collect();
         v.sort_by(f64::total_cmp);

@@ -185,3 +185,30 @@ fn a_sequence_reports_its_first_bad_file() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A point flown off in a frame that `Scene::from_files` does not sample (the 11th of 20) is
+/// refused too, naming that file and the point, when the sequence is read.
+#[test]
+fn a_point_far_from_the_rest_in_any_frame_is_named() {
+    use metasurf_core::sim::Simulation;
+    let dir = std::env::temp_dir().join(format!("metasurf-far-frame-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let pts: Vec<glam::DVec3> = (0..512)
+        .map(|k| glam::DVec3::new((k % 8) as f64, ((k / 8) % 8) as f64, (k / 64) as f64) * 0.02)
+        .collect();
+    let paths: Vec<PathBuf> = (0..20)
+        .map(|k| {
+            let path = dir.join(format!("frame_{k}.vtk"));
+            let mut p = pts.clone();
+            if k == 11 {
+                p[300] = glam::DVec3::new(0.0, 9e8, 0.0);
+            }
+            metasurf_core::formats::vtk::write_vtk_ascii(&path, &p, None).unwrap();
+            path
+        })
+        .collect();
+    let scene = Scene::from_files(paths, 25.0, 1000, 2.0).unwrap();
+    let e = Simulation::new(scene).expect_err("frame 11 is spread").to_string();
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(e.contains("frame_11.vtk") && e.contains("point 300 lies"), "{e}");
+}

@@ -41,7 +41,19 @@ impl AtomSource {
         } else if let Some(m) = &scene.metaballs {
             Ok(Self::Metaballs(Metaballs::new(m.clone(), scene.seed)))
         } else if let Some(f) = &scene.files {
-            Ok(Self::Frames(FrameSequence::read(&f.paths, f.fps)?))
+            let seq = FrameSequence::read(&f.paths, f.fps)?;
+            // Every frame, not only those that `Scene::from_files` sampled: one point flown off
+            // in any frame would ask the metrics for a huge grid, and make the fastest atom (and
+            // so the substeps and the step bound) that one point's.
+            let cell = 0.25 * scene.field.h_a;
+            for (path, frame) in f.paths.iter().zip(&seq.frames) {
+                let nodes = crate::quality::isosurface::grid_nodes(frame, scene.field, cell);
+                if !(nodes <= crate::quality::isosurface::MAX_GRID_NODES) {
+                    let spacing = scene.field.s_a.cbrt();
+                    return Err(crate::scene::spread_error(path, &frame.pos, spacing, nodes));
+                }
+            }
+            Ok(Self::Frames(seq))
         } else {
             Err(SceneError::Invalid {
                 origin: scene.name.clone(),
