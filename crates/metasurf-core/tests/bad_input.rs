@@ -156,28 +156,43 @@ fn files_in_any_unit_make_a_scene() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Writes 20 frames `frame_0.vtk` … `frame_19.vtk` into a fresh temporary folder `name`: a
+/// lattice of 512 points 0.02 apart, or what `bad(k, path, lattice)` writes where it returns
+/// true. Returns the folder and the paths.
+fn twenty_frames(
+    name: &str,
+    bad: impl Fn(usize, &std::path::Path, &[glam::DVec3]) -> bool,
+) -> (PathBuf, Vec<PathBuf>) {
+    let dir = std::env::temp_dir().join(format!("metasurf-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let pts: Vec<glam::DVec3> = (0..512)
+        .map(|k| glam::DVec3::new((k % 8) as f64, ((k / 8) % 8) as f64, (k / 64) as f64) * 0.02)
+        .collect();
+    let paths = (0..20)
+        .map(|k| {
+            let path = dir.join(format!("frame_{k}.vtk"));
+            if !bad(k, &path, &pts) {
+                metasurf_core::formats::vtk::write_vtk_ascii(&path, &pts, None).unwrap();
+            }
+            path
+        })
+        .collect();
+    (dir, paths)
+}
+
 /// The frames are read in parallel, but the error is always that of the first bad file in the
 /// sequence's order (here the 11th of 20; the 14th is bad too; neither is among the 8 frames that
 /// `Scene::from_files` samples for the area, so the parallel read finds them).
 #[test]
 fn a_sequence_reports_its_first_bad_file() {
     use metasurf_core::sim::Simulation;
-    let dir = std::env::temp_dir().join(format!("metasurf-first-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let pts: Vec<glam::DVec3> = (0..512)
-        .map(|k| glam::DVec3::new((k % 8) as f64, ((k / 8) % 8) as f64, (k / 64) as f64) * 0.02)
-        .collect();
-    let paths: Vec<PathBuf> = (0..20)
-        .map(|k| {
-            let path = dir.join(format!("frame_{k}.vtk"));
-            if k == 11 || k == 14 {
-                std::fs::write(&path, b"# vtk DataFile Version 3.0\nbad\nASCII\n").unwrap();
-            } else {
-                metasurf_core::formats::vtk::write_vtk_ascii(&path, &pts, None).unwrap();
-            }
-            path
-        })
-        .collect();
+    let (dir, paths) = twenty_frames("first-bad", |k, path, _| {
+        let bad = k == 11 || k == 14;
+        if bad {
+            std::fs::write(path, b"# vtk DataFile Version 3.0\nbad\nASCII\n").unwrap();
+        }
+        bad
+    });
     for _ in 0..5 {
         let scene = Scene::from_files(paths.clone(), 25.0, 1000, 2.0).unwrap();
         let e = Simulation::new(scene).expect_err("frame 11 is bad").to_string();
@@ -191,22 +206,14 @@ fn a_sequence_reports_its_first_bad_file() {
 #[test]
 fn a_point_far_from_the_rest_in_any_frame_is_named() {
     use metasurf_core::sim::Simulation;
-    let dir = std::env::temp_dir().join(format!("metasurf-far-frame-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let pts: Vec<glam::DVec3> = (0..512)
-        .map(|k| glam::DVec3::new((k % 8) as f64, ((k / 8) % 8) as f64, (k / 64) as f64) * 0.02)
-        .collect();
-    let paths: Vec<PathBuf> = (0..20)
-        .map(|k| {
-            let path = dir.join(format!("frame_{k}.vtk"));
-            let mut p = pts.clone();
-            if k == 11 {
-                p[300] = glam::DVec3::new(0.0, 9e8, 0.0);
-            }
-            metasurf_core::formats::vtk::write_vtk_ascii(&path, &p, None).unwrap();
-            path
-        })
-        .collect();
+    let (dir, paths) = twenty_frames("far-frame", |k, path, pts| {
+        if k == 11 {
+            let mut p = pts.to_vec();
+            p[300] = glam::DVec3::new(0.0, 9e8, 0.0);
+            metasurf_core::formats::vtk::write_vtk_ascii(path, &p, None).unwrap();
+        }
+        k == 11
+    });
     let scene = Scene::from_files(paths, 25.0, 1000, 2.0).unwrap();
     let e = Simulation::new(scene).expect_err("frame 11 is spread").to_string();
     std::fs::remove_dir_all(&dir).ok();
