@@ -28,6 +28,19 @@ pub fn constrained_velocity(
     d - grad * ((grad.dot(d) + fq_qdot + phi * c) / g2)
 }
 
+/// The first-order distance |C| / |∇F| to the surface from a point where C = F − iso is `c` and
+/// |∇F| is `g`: infinite where |∇F| vanishes or is below `k.min_gradient` (the area mode counts
+/// such a plateau of F at the iso level as off the surface). The constrain and fate passes
+/// measure it alike.
+#[inline]
+pub fn surface_distance_from(c: f64, g: f64, k: &StepConstants) -> f64 {
+    if g > 0.0 && g >= k.min_gradient {
+        c.abs() / g
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// Output of [`constrain`] for one particle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Constrained {
@@ -53,15 +66,15 @@ pub fn constrain(
     let c = s.f - k.iso;
     let vel = constrained_velocity(s.grad, s.fq_qdot, c, s.d_env + d_rep, params.feedback, k.eps);
     let g = s.grad.length();
-    // The area mode counts a plateau of F at the iso level as off the surface.
-    let (normal, distance, curvature) = if g > 0.0 && g >= k.min_gradient {
+    let distance = surface_distance_from(c, g, k);
+    let (normal, curvature) = if g > 0.0 && g >= k.min_gradient {
         let n = -s.grad / g;
         let t = tangent_frame(n).0 * k.splat_radius;
-        (n, c.abs() / g, curvature_scalar(s.grad, s.hess, t))
+        (n, curvature_scalar(s.grad, s.hess, t))
     } else if g > 0.0 {
-        (-s.grad / g, f64::INFINITY, 0.0)
+        (-s.grad / g, 0.0)
     } else {
-        (DVec3::ZERO, f64::INFINITY, 0.0)
+        (DVec3::ZERO, 0.0)
     };
     Constrained { vel, d_rep, normal, curvature, distance }
 }

@@ -50,6 +50,7 @@
 //! Decisions are pure functions of (seed, index, step) and of the state, so the GPU makes the
 //! same ones and stores the particles in the same order.
 
+use super::constrain::surface_distance_from;
 use super::disperse::project;
 use super::{
     StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE,
@@ -129,16 +130,11 @@ pub fn particle_fate(
     Fate::Stay
 }
 
-/// The distance |C| / |∇F| from `x` to the surface of `field`, infinite on a plateau of F
-/// (|∇F| below `k.min_gradient`), as the constrain pass measures it.
+/// The distance from `x` to the surface of `field` ([`surface_distance_from`], as the
+/// constrain pass measures it).
 pub fn surface_distance(field: &Field, k: &StepConstants, x: DVec3) -> f64 {
     let (f, g) = field.value_grad(x);
-    let g = g.length();
-    if g > 0.0 && g >= k.min_gradient {
-        (f - k.iso).abs() / g
-    } else {
-        f64::INFINITY
-    }
+    surface_distance_from(f - k.iso, g.length(), k)
 }
 
 /// Where particle i's child goes: along the tangential part of its repulsion force, which points

@@ -52,6 +52,15 @@ fn field_sample(x: vec3f) -> FieldSample {
     return FieldSample(P.fa * f, P.fa * grad, P.fa * hd, P.fa * ho, P.fa * fq, d_env);
 }
 
+// |C| / |∇F| from C and |∇F|, as metasurf_core::surface::constrain::surface_distance_from:
+// infinite where |∇F| vanishes or is below min_gradient (a plateau of F at the iso level).
+fn surface_distance_from(c: f32, g: f32) -> f32 {
+    if (g > 0.0 && g >= P.min_gradient) {
+        return abs(c) / g;
+    }
+    return inf_f32();
+}
+
 // (F, ∇F) only.
 fn field_value_grad(x: vec3f) -> vec4f {
     let r = P.h_a;

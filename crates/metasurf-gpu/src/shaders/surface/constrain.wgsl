@@ -39,8 +39,7 @@ fn cs_main(th: Thread) {
         let t = tangent_frame_t1(n) * P.splat_radius;
         let tt = t - n * dot(n, t);
         normal[i] = vec4f(n, -dot(tt, hess_mul(s.hess_diag, s.hess_off, tt)) / g);
-        // The area mode counts a plateau of F at the iso level as off the surface.
-        distance[i] = select(inf_f32(), abs(c) / g, g >= P.min_gradient);
+        distance[i] = surface_distance_from(c, g);
     } else {
         normal[i] = vec4f(0.0);
         distance[i] = inf_f32();

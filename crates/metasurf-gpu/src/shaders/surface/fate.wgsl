@@ -109,16 +109,13 @@ fn cs_flags(th: Thread) {
     if (i < P.n) {
         let x = pos[i].xyz;
         // The distance to the surface of the atoms now (metasurf_core::surface::fate::
-        // surface_distance); `on` is false where it is infinite (a plateau) or x is not finite.
-        var d = 0.0;
-        var on = false;
+        // surface_distance); infinite on a plateau or where x is not finite.
+        var d = inf_f32();
         if (is_finite3(x)) {
             let fg = field_value_grad(x);
-            let g = length(fg.yzw);
-            on = g > 0.0 && g >= P.min_gradient;
-            d = abs(fg.x - P.iso) / max(g, 1e-30);
+            d = surface_distance_from(fg.x - P.iso, length(fg.yzw));
         }
-        if (!on || !(d <= F.off_surface * P.h_a)) {
+        if (!(d <= F.off_surface * P.h_a)) {
             c = 2u;
         } else {
             let r = force_sigma[i].w / F.sigma_even;
