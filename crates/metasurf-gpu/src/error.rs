@@ -50,6 +50,16 @@ pub enum SurfaceError {
     CpuOnlyStructure(&'static str),
 }
 
+/// The GPU fluid (`fluid.rs`).
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum FluidError {
+    #[error("a GPU fluid needs at least one atom")]
+    NoAtoms,
+    #[error("the GPU fluid takes at most {max} attractors ({given} given)")]
+    TooManyWells { given: usize, max: usize },
+}
+
 /// The renderers.
 #[derive(Debug, Error)]
 #[non_exhaustive]
@@ -84,6 +94,8 @@ pub enum GpuError {
     Shader(#[from] ShaderError),
     #[error(transparent)]
     Surface(#[from] SurfaceError),
+    #[error(transparent)]
+    Fluid(#[from] FluidError),
     #[error(transparent)]
     Render(#[from] RenderError),
     #[error(transparent)]

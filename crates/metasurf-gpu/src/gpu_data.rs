@@ -144,3 +144,44 @@ pub struct McParams {
     pub _pad: u32,
 }
 const _: () = assert!(size_of::<McParams>() == 16);
+
+/// `FluidParams` of `shaders/fluid/pbf.wgsl`: the constants of one fluid substep.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct FluidParams {
+    pub n: u32,
+    /// 0 open, 1 box, 2 cylinder.
+    pub container: u32,
+    pub tensile_n: i32,
+    pub wells: u32,
+    pub dt: f32,
+    pub h: f32,
+    pub mass: f32,
+    pub rest_density: f32,
+    pub volume: f32,
+    pub epsilon: f32,
+    pub tensile: f32,
+    pub inv_w_dq: f32,
+    pub xsph: f32,
+    pub poly6: f32,
+    pub spiky: f32,
+    pub _p0: f32,
+    pub gx: f32,
+    pub gy: f32,
+    pub gz: f32,
+    /// Cylinder top (3e38 when open).
+    pub top: f32,
+    /// Box min; cylinder (centre x, bottom, centre z).
+    pub lox: f32,
+    pub loy: f32,
+    pub loz: f32,
+    pub radius: f32,
+    /// Box max.
+    pub hix: f32,
+    pub hiy: f32,
+    pub hiz: f32,
+    pub _p1: f32,
+    /// Per well: (centre, strength), (axis · amplitude, period).
+    pub well: [[f32; 4]; 8],
+}
+const _: () = assert!(size_of::<FluidParams>() == 240);

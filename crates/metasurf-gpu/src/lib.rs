@@ -18,6 +18,7 @@ pub mod bench;
 pub mod compare;
 pub mod device;
 pub mod error;
+pub mod fluid;
 pub mod gpu_data;
 pub mod grid;
 pub mod render;

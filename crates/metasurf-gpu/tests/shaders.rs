@@ -7,7 +7,7 @@
 use metasurf_core::atoms::AtomStructure;
 use metasurf_gpu::device::shader::{compose, compose_source, PASSES};
 use metasurf_gpu::gpu_data::{
-    BuildParams, FateParams, GridInfo, LenParams, McParams, RenderParams, SimParams,
+    BuildParams, FateParams, FluidParams, GridInfo, LenParams, McParams, RenderParams, SimParams,
 };
 use metasurf_gpu::render::{RenderFlags, TestSwitches};
 use std::mem::offset_of;
@@ -103,6 +103,14 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         size_of::<FateParams>(),
         offsets!(FateParams: cap, m, table_len, slots, sigma_even, rate_dt, split_below, spacing,
             fate_index, die_above, off_surface, probe_every, clearance),
+    );
+    check_layout(
+        &parse("pbf"),
+        "FluidParams",
+        size_of::<FluidParams>(),
+        offsets!(FluidParams: n, container, tensile_n, wells, dt, h, mass, rest_density, volume,
+            epsilon, tensile, inv_w_dq, xsph, poly6, spiky, gx, gy, gz, top, lox, loy, loz, radius,
+            hix, hiy, hiz, well),
     );
 
     check_layout(

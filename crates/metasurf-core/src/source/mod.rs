@@ -6,6 +6,7 @@
 
 pub mod frames;
 pub mod metaballs;
+pub mod pbf;
 pub mod sph;
 
 use crate::atoms::Atoms;

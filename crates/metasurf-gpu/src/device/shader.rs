@@ -43,6 +43,7 @@ pub const PASSES: &[(&str, &str)] = &[
     ("disperse", include_str!("../shaders/surface/disperse.wgsl")),
     ("integrate", include_str!("../shaders/surface/integrate.wgsl")),
     ("fate", include_str!("../shaders/surface/fate.wgsl")),
+    ("pbf", include_str!("../shaders/fluid/pbf.wgsl")),
     ("copy", include_str!("../shaders/bench/copy.wgsl")),
     ("splat_atomic", include_str!("../shaders/render/splat_atomic.wgsl")),
     ("splat_shade", include_str!("../shaders/render/splat_shade.wgsl")),

@@ -1,0 +1,535 @@
+//! Position-based fluids (Macklin and Müller 2013, "Position Based Fluids"): the CPU reference of
+//! the GPU fluid (`metasurf-gpu` `fluid/`), pass by pass and by the same names.
+//!
+//! Why this solver: the GPU fluid must stay stable at real-time step sizes (a few substeps per
+//! 1/60 s frame) at any atom count. An equation-of-state solver like [`super::sph`] (Müller 2003)
+//! needs `Δt ≤ CFL · h / c` with a sound speed high enough to keep the fluid nearly incompressible,
+//! i.e. tens of substeps per frame, and it boils at rest without artificial viscosity. PBF solves
+//! the density constraint `C_i = ρ_i / ρ0 − 1 = 0` by a few Jacobi iterations of position
+//! corrections per substep, so the substep is bounded by how far an atom may travel (≲ h/2), not
+//! by a sound speed; every pass is a gather over the neighbours, which maps to one GPU thread per
+//! atom. DFSPH would keep the density error lower per iteration but needs two solvers and a
+//! reduction (the average error) per iteration, i.e. a GPU→CPU wait or indirect dispatches.
+//!
+//! One substep `Δt`, passes in order (the GPU's `fluid.*` passes):
+//! 1. `predict`: `v ← v + Δt a` (gravity, attractor wells), `x* = x + Δt v`, clamped into the
+//!    container.
+//! 2. `neighbours`: the pairs with `|x*_i − x*_j| < h`, fixed for the substep (the paper keeps its
+//!    neighbour lists over the iterations as well).
+//! 3. `iterations` times:
+//!    - `lambda`: `ρ_i = Σ_j m W(x*_i − x*_j) + ρ_wall(x*_i)` (poly6), `C_i = max(ρ_i/ρ0 − 1, 0)`
+//!      (only compression: a free surface must not pull atoms into clumps),
+//!      `λ_i = −C_i / (Σ_k |∇_k C_i|² + ε)` with the spiky gradient (the paper's Eq. 9–11);
+//!    - `delta`: `Δx_i = (m/ρ0) Σ_j (λ_i + λ_j + s_corr) ∇W(x*_i − x*_j) + λ_i ∇ρ_wall/ρ0`
+//!      (Eq. 12–14, the tensile term `s_corr = −k λ₁ (W(r)/W(Δq))^n`, where the paper's `k` is
+//!      scaled by `λ₁`, the λ of a unit violation in the lattice, so that it has λ's units), applied
+//!      to every atom at once (Jacobi) and clamped into the container.
+//! 4. `update`: `v = (x* − x)/Δt`, then XSPH viscosity `v_i += c Σ_j (m/ρ0) (v_j − v_i) W_ij`
+//!    (Eq. 17, with `m/ρ0` so that `c` is the fraction of the relative velocity removed per
+//!    substep), `x = x*`.
+//!
+//! Walls neither leak nor pack atoms: the clamp keeps every atom inside, and each wall adds the
+//! density of fluid at rest filling the half-space beyond it, `ρ_wall = ρ0 Φ(s)` at distance `s`
+//! (`Φ` is the fraction of the poly6 kernel's mass beyond a plane, [`wall_fraction`]), so an atom
+//! at a wall is as dense as one inside and the constraint pushes it off the wall until it is at
+//! rest density. Curved walls (the cylinder) are taken as their tangent plane.
+//!
+//! Not implemented from the paper: vorticity confinement (Eq. 15–16; it adds energy, and the
+//! quality bars here are about a fluid that comes to rest).
+
+use super::sph::{resolve_walls, Container, SphParams};
+use crate::atoms::Atoms;
+use crate::grid::PointGrid;
+use crate::kernels::{Poly6, Spiky};
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The solver's own parameters (`[sph.pbf]`); the fluid's are [`SphParams`] (spacing, smoothing,
+/// rest density, gravity, attractors).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PbfParams {
+    /// Jacobi iterations of the density constraint per substep.
+    #[serde(default = "default_iterations")]
+    pub iterations: u32,
+    /// The longest substep, seconds; a step of `dt` takes `ceil(dt / substep)` equal substeps.
+    /// Stable while the fastest atom moves less than about h/2 per substep.
+    #[serde(default = "default_substep")]
+    pub substep: f64,
+    /// ε of λ as a fraction of `Σ|∇C|²` of an atom in the rest lattice (the paper's CFM term).
+    #[serde(default = "default_relaxation")]
+    pub relaxation: f64,
+    /// XSPH viscosity c. The paper's 0.01 leaves a pool at rest jittering at 0.02 m/s (4
+    /// iterations, substeps of 1/120 s; 8 iterations or 1/240 s substeps do not lower it); 0.3
+    /// brings it under 0.01 m/s within 2–3 s (measured on the 12 × 6 × 12 pool of the tests).
+    #[serde(default = "default_xsph")]
+    pub xsph: f64,
+    /// Tensile correction k (0 disables it), Δq as a fraction of h, and the exponent n.
+    #[serde(default = "default_tensile_k")]
+    pub tensile_k: f64,
+    #[serde(default = "default_tensile_dq")]
+    pub tensile_dq: f64,
+    #[serde(default = "default_tensile_n")]
+    pub tensile_n: i32,
+}
+
+fn default_iterations() -> u32 {
+    4
+}
+fn default_substep() -> f64 {
+    1.0 / 120.0
+}
+fn default_relaxation() -> f64 {
+    0.01
+}
+fn default_xsph() -> f64 {
+    0.3
+}
+fn default_tensile_k() -> f64 {
+    0.01
+}
+fn default_tensile_dq() -> f64 {
+    0.2
+}
+fn default_tensile_n() -> i32 {
+    4
+}
+
+impl Default for PbfParams {
+    fn default() -> Self {
+        Self {
+            iterations: default_iterations(),
+            substep: default_substep(),
+            relaxation: default_relaxation(),
+            xsph: default_xsph(),
+            tensile_k: default_tensile_k(),
+            tensile_dq: default_tensile_dq(),
+            tensile_n: default_tensile_n(),
+        }
+    }
+}
+
+/// The fraction of the poly6 kernel's mass (radius h) beyond a plane at distance `s` from its
+/// centre: `Φ(s) = 315/256 ∫_{s/h}^1 (1 − t²)⁴ dt` (the disc integral of `(h² − r²)³` over each
+/// slice is `π (h² − x²)⁴ / 4`); Φ(0) = 1/2, Φ(h) = 0, and 1/2 + Φ(−s)... is not needed: atoms
+/// are clamped inside, `s ≥ 0`.
+pub fn wall_fraction(s: f64, h: f64) -> f64 {
+    let a = (s / h).clamp(0.0, 1.0);
+    let g = |t: f64| {
+        let t2 = t * t;
+        t * (1.0 + t2 * (-4.0 / 3.0 + t2 * (6.0 / 5.0 + t2 * (-4.0 / 7.0 + t2 / 9.0))))
+    };
+    315.0 / 256.0 * (g(1.0) - g(a))
+}
+
+/// dΦ/ds = −315 / (256 h) (1 − (s/h)²)⁴ (zero at and past h).
+pub fn wall_fraction_slope(s: f64, h: f64) -> f64 {
+    let a = (s / h).clamp(0.0, 1.0);
+    let u = 1.0 - a * a;
+    -315.0 / (256.0 * h) * u * u * u * u
+}
+
+/// The walls of `container` within `h` of `x`: (distance s ≥ 0, inward unit normal).
+pub fn walls_near(container: &Container, x: DVec3, h: f64, mut f: impl FnMut(f64, DVec3)) {
+    let mut plane = |s: f64, n: DVec3| {
+        if s < h {
+            f(s.max(0.0), n);
+        }
+    };
+    match container {
+        Container::Open => {}
+        Container::Box { min, max } => {
+            for k in 0..3 {
+                let e = DVec3::AXES[k];
+                plane(x[k] - min[k], e);
+                plane(max[k] - x[k], -e);
+            }
+        }
+        Container::Cylinder { centre, radius, bottom, top } => {
+            plane(x.y - bottom, DVec3::Y);
+            if let Some(t) = top {
+                plane(t - x.y, -DVec3::Y);
+            }
+            let d = DVec3::new(x.x - centre[0], 0.0, x.z - centre[1]);
+            let r = d.length();
+            if r > 0.0 {
+                plane(radius - r, -d / r);
+            }
+        }
+    }
+}
+
+/// The density the walls add at `x` over ρ0, and its gradient.
+pub fn wall_density(container: &Container, x: DVec3, h: f64) -> (f64, DVec3) {
+    let (mut phi, mut grad) = (0.0, DVec3::ZERO);
+    walls_near(container, x, h, |s, n| {
+        phi += wall_fraction(s, h);
+        // d/dx Φ(s(x)) = Φ'(s) ∇s = Φ'(s) n.
+        grad += n * wall_fraction_slope(s, h);
+    });
+    (phi, grad)
+}
+
+/// The constants every pass reads, derived once from the parameters (the GPU's `FluidParams`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PbfConstants {
+    pub h: f64,
+    pub mass: f64,
+    pub rest_density: f64,
+    /// m / ρ0.
+    pub volume: f64,
+    /// ε of λ.
+    pub epsilon: f64,
+    /// k λ₁ of s_corr, and 1 / W(Δq).
+    pub tensile: f64,
+    pub inv_w_dq: f64,
+    pub tensile_n: i32,
+    pub xsph: f64,
+}
+
+impl PbfConstants {
+    pub fn new(fluid: &SphParams, pbf: &PbfParams) -> Self {
+        let h = fluid.h();
+        let (poly, spiky) = (Poly6::new(h), Spiky::new(h));
+        // The rest lattice around one atom: its density per unit mass and Σ|∇W|².
+        let n = fluid.smoothing.ceil() as i32;
+        let (mut w_sum, mut g2_sum) = (0.0, 0.0);
+        for i in -n..=n {
+            for j in -n..=n {
+                for k in -n..=n {
+                    let r = DVec3::new(i as f64, j as f64, k as f64) * fluid.spacing;
+                    w_sum += poly.value(r);
+                    g2_sum += spiky.gradient(r).length_squared();
+                }
+            }
+        }
+        let mass = fluid.rest_density / w_sum;
+        let volume = mass / fluid.rest_density;
+        // Σ_k |∇_k C|² of a lattice atom (its own gradient sums to zero by symmetry).
+        let grad2 = volume * volume * g2_sum;
+        let dq = pbf.tensile_dq * h;
+        Self {
+            h,
+            mass,
+            rest_density: fluid.rest_density,
+            volume,
+            epsilon: pbf.relaxation * grad2,
+            tensile: pbf.tensile_k / grad2,
+            inv_w_dq: 1.0 / poly.value_r2(dq * dq),
+            tensile_n: pbf.tensile_n,
+            xsph: pbf.xsph,
+        }
+    }
+}
+
+/// The PBF fluid state.
+#[derive(Debug, Clone)]
+pub struct PbfFluid {
+    pub params: SphParams,
+    pub pbf: PbfParams,
+    pub container: Container,
+    pub atoms: Atoms,
+    /// ρ of each atom at the last `lambda` pass (walls included).
+    pub density: Vec<f64>,
+    pub constants: PbfConstants,
+    pub time: f64,
+    pub substeps: u64,
+}
+
+impl PbfFluid {
+    pub fn new(params: SphParams, pbf: PbfParams, container: Container, atoms: Atoms) -> Self {
+        let constants = PbfConstants::new(&params, &pbf);
+        let density = vec![params.rest_density; atoms.len()];
+        Self { params, pbf, container, atoms, density, constants, time: 0.0, substeps: 0 }
+    }
+
+    /// The number of equal substeps of a step of `dt`.
+    pub fn substeps_of(&self, dt: f64) -> u32 {
+        ((dt / self.pbf.substep) * (1.0 - 1e-9)).ceil().max(1.0) as u32
+    }
+
+    /// Advances by `dt` in [`Self::substeps_of`] equal substeps.
+    pub fn step(&mut self, dt: f64) {
+        let n = self.substeps_of(dt);
+        for _ in 0..n {
+            self.substep(dt / n as f64);
+        }
+    }
+
+    /// One substep: every pass in order.
+    pub fn substep(&mut self, dt: f64) {
+        let pred = self.predict(dt);
+        let nbrs = neighbours(&pred, self.constants.h);
+        let mut cur = pred;
+        for _ in 0..self.pbf.iterations {
+            let (rho, lambda) = self.lambda(&cur, &nbrs);
+            cur = self.delta(&cur, &nbrs, &lambda);
+            self.density = rho;
+        }
+        let (pos, vel) = self.update(&cur, &nbrs, dt);
+        self.atoms.pos = pos;
+        self.atoms.vel = vel;
+        self.time += dt;
+        self.substeps += 1;
+    }
+
+    /// The acceleration of an atom at `x` at the fluid's time: gravity and its nearest well.
+    fn acceleration(&self, x: DVec3, wells: &[DVec3]) -> DVec3 {
+        let mut a = DVec3::from(self.params.gravity);
+        if let Some((k, c)) = wells
+            .iter()
+            .enumerate()
+            .min_by(|(_, c1), (_, c2)| (x - **c1).length().total_cmp(&(x - **c2).length()))
+        {
+            a -= (x - *c) * self.params.attractors[k].strength;
+        }
+        a
+    }
+
+    /// Pass `predict`: updates the velocities by the external forces and returns x*, clamped.
+    pub fn predict(&mut self, dt: f64) -> Vec<DVec3> {
+        let wells: Vec<DVec3> =
+            self.params.attractors.iter().map(|a| a.centre_at(self.time)).collect();
+        let acc: Vec<DVec3> =
+            self.atoms.pos.par_iter().map(|&x| self.acceleration(x, &wells)).collect();
+        let container = &self.container;
+        (self.atoms.pos.par_iter(), self.atoms.vel.par_iter_mut(), acc)
+            .into_par_iter()
+            .map(|(&x, v, a)| {
+                *v += a * dt;
+                clamped(container, x + *v * dt)
+            })
+            .collect()
+    }
+
+    /// Pass `lambda`: the density (walls included) and λ of every atom at positions `cur`.
+    pub fn lambda(&self, cur: &[DVec3], nbrs: &[Vec<u32>]) -> (Vec<f64>, Vec<f64>) {
+        let k = &self.constants;
+        let (poly, spiky) = (Poly6::new(k.h), Spiky::new(k.h));
+        (0..cur.len())
+            .into_par_iter()
+            .map(|i| {
+                let xi = cur[i];
+                let (wall, wall_grad) = wall_density(&self.container, xi, k.h);
+                let mut w = poly.value_r2(0.0);
+                let mut own = wall_grad;
+                let mut g2 = 0.0;
+                for &j in &nbrs[i] {
+                    let r = xi - cur[j as usize];
+                    w += poly.value(r);
+                    let g = spiky.gradient(r) * k.volume;
+                    own += g;
+                    g2 += g.length_squared();
+                }
+                let rho = k.mass * w + k.rest_density * wall;
+                let c = (rho / k.rest_density - 1.0).max(0.0);
+                let lambda = -c / (g2 + own.length_squared() + k.epsilon);
+                (rho, lambda)
+            })
+            .unzip()
+    }
+
+    /// Pass `delta`: the positions after one Jacobi correction, clamped into the container.
+    pub fn delta(&self, cur: &[DVec3], nbrs: &[Vec<u32>], lambda: &[f64]) -> Vec<DVec3> {
+        let k = &self.constants;
+        let (poly, spiky) = (Poly6::new(k.h), Spiky::new(k.h));
+        (0..cur.len())
+            .into_par_iter()
+            .map(|i| {
+                let xi = cur[i];
+                let (_, wall_grad) = wall_density(&self.container, xi, k.h);
+                let mut d = wall_grad * lambda[i];
+                for &j in &nbrs[i] {
+                    let r = xi - cur[j as usize];
+                    let s_corr = -k.tensile * (poly.value(r) * k.inv_w_dq).powi(k.tensile_n);
+                    d += spiky.gradient(r) * (k.volume * (lambda[i] + lambda[j as usize] + s_corr));
+                }
+                clamped(&self.container, xi + d)
+            })
+            .collect()
+    }
+
+    /// Pass `update`: velocities from the positions' change plus XSPH, and the new positions.
+    pub fn update(&self, cur: &[DVec3], nbrs: &[Vec<u32>], dt: f64) -> (Vec<DVec3>, Vec<DVec3>) {
+        let k = &self.constants;
+        let poly = Poly6::new(k.h);
+        let old = &self.atoms.pos;
+        let v = |i: usize| (cur[i] - old[i]) / dt;
+        let vel = (0..cur.len())
+            .into_par_iter()
+            .map(|i| {
+                let vi = v(i);
+                let mut dv = DVec3::ZERO;
+                for &j in &nbrs[i] {
+                    let j = j as usize;
+                    dv += (v(j) - vi) * (k.volume * poly.value(cur[i] - cur[j]));
+                }
+                vi + dv * k.xsph
+            })
+            .collect();
+        (cur.to_vec(), vel)
+    }
+}
+
+/// Pass `neighbours`: for each atom, the others within `h` at positions `pred`, ascending.
+pub fn neighbours(pred: &[DVec3], h: f64) -> Vec<Vec<u32>> {
+    let grid = PointGrid::build(pred, 0.5 * h);
+    (0..pred.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut n = Vec::new();
+            grid.for_each_within(pred[i], h, |j, _, _| {
+                if j != i {
+                    n.push(j as u32);
+                }
+            });
+            n.sort_unstable();
+            n
+        })
+        .collect()
+}
+
+fn clamped(container: &Container, mut x: DVec3) -> DVec3 {
+    let mut v = DVec3::ZERO;
+    resolve_walls(container, &mut x, &mut v, 0.0);
+    x
+}
+
+/// Density statistics over the atoms: (mean compression, largest compression), as fractions of
+/// ρ0 (`max(ρ/ρ0 − 1, 0)`; a free surface's thinner atoms do not hide compression elsewhere).
+pub fn compression(density: &[f64], rest_density: f64) -> (f64, f64) {
+    let c: Vec<f64> = density.iter().map(|&r| (r / rest_density - 1.0).max(0.0)).collect();
+    let mean = c.iter().sum::<f64>() / c.len().max(1) as f64;
+    (mean, c.iter().copied().fold(0.0, f64::max))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> SphParams {
+        SphParams {
+            spacing: 0.05,
+            smoothing: 2.0,
+            rest_density: 1000.0,
+            stiffness: 50.0,
+            viscosity: 0.0,
+            artificial_viscosity: 0.0,
+            negative_pressure: 0.0,
+            gravity: [0.0, -9.81, 0.0],
+            restitution: 0.0,
+            attractors: vec![],
+        }
+    }
+
+    fn block(n: [usize; 3], dx: f64) -> Atoms {
+        let mut pos = Vec::new();
+        for i in 0..n[0] {
+            for j in 0..n[1] {
+                for k in 0..n[2] {
+                    let p = DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5);
+                    pos.push(p * dx);
+                }
+            }
+        }
+        let vel = vec![DVec3::ZERO; pos.len()];
+        Atoms { pos, vel }
+    }
+
+    #[test]
+    fn the_wall_fraction_is_the_kernel_mass_beyond_the_plane() {
+        let h = 0.1;
+        let poly = Poly6::new(h);
+        // Planes on cell faces of the sum below (d = h/30), so it is second-order.
+        for s in [0.0, 4.0 * h / 30.0, 0.5 * h, 0.8 * h, h] {
+            // Riemann sum of W over the half-space x > s.
+            let n = 60;
+            let d = 2.0 * h / n as f64;
+            let mut sum = 0.0;
+            for i in 0..n {
+                for j in 0..n {
+                    for k in 0..n {
+                        let p = DVec3::new(i as f64, j as f64, k as f64) * d
+                            + DVec3::splat(-h + 0.5 * d);
+                        if p.x > s {
+                            sum += poly.value(p) * d * d * d;
+                        }
+                    }
+                }
+            }
+            let phi = wall_fraction(s, h);
+            assert!((phi - sum).abs() < 3e-3, "s {s}: {phi} vs {sum}");
+            let e = 1e-6;
+            let slope = (wall_fraction(s + e, h) - wall_fraction((s - e).max(0.0), h))
+                / (s + e - (s - e).max(0.0));
+            if s > 0.0 && s < h {
+                assert!((slope - wall_fraction_slope(s, h)).abs() < 1e-4 / h, "slope at {s}");
+            }
+        }
+        assert!((wall_fraction(0.0, h) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_lattice_interior_is_at_rest_density_and_at_rest() {
+        let mut f =
+            PbfFluid::new(params(), PbfParams::default(), Container::Open, block([9; 3], 0.05));
+        let nbrs = neighbours(&f.atoms.pos, f.constants.h);
+        let (rho, lambda) = f.lambda(&f.atoms.pos, &nbrs);
+        let centre = 4 * 81 + 4 * 9 + 4;
+        assert!((rho[centre] - 1000.0).abs() < 1e-9, "{}", rho[centre]);
+        assert!(lambda[centre].abs() < 1e-15, "{}", lambda[centre]);
+        f.params.gravity = [0.0; 3];
+        f.step(0.01);
+        assert!(f.atoms.vel[centre].length() < 1e-9);
+    }
+
+    #[test]
+    fn momentum_is_conserved_without_external_forces_or_walls() {
+        let mut p = params();
+        p.gravity = [0.0; 3];
+        let mut atoms = block([6; 3], 0.05);
+        for (i, v) in atoms.vel.iter_mut().enumerate() {
+            *v = DVec3::new((i % 7) as f64 * 0.1 - 0.3, (i % 5) as f64 * 0.1 - 0.2, 0.05);
+        }
+        // Compressed, so the constraint acts.
+        for x in &mut atoms.pos {
+            *x *= 0.9;
+        }
+        let mut f = PbfFluid::new(p, PbfParams::default(), Container::Open, atoms);
+        let m0: DVec3 = f.atoms.vel.iter().sum();
+        for _ in 0..10 {
+            f.step(0.005);
+        }
+        let m1: DVec3 = f.atoms.vel.iter().sum();
+        assert!((m1 - m0).length() < 1e-9 * f.atoms.len() as f64, "{m0} -> {m1}");
+    }
+
+    /// A pool at rest in a box, from the lattice: 12 × 6 × 12 atoms; v_rms averaged over
+    /// 2–2.5 s (it fluctuates by ±30 % from one 0.1 s to the next).
+    #[test]
+    fn a_resting_pool_comes_to_rest_at_rest_density_inside_its_box() {
+        let b = Container::Box { min: [0.0; 3], max: [0.6, 1.0, 0.6] };
+        let mut f = PbfFluid::new(params(), PbfParams::default(), b, block([12, 6, 12], 0.05));
+        let n = f.atoms.len() as f64;
+        let mut vrms = 0.0;
+        for s in 0..250 {
+            f.step(0.01);
+            if s >= 200 {
+                vrms +=
+                    (f.atoms.vel.iter().map(|v| v.length_squared()).sum::<f64>() / n).sqrt() / 50.0;
+            }
+        }
+        let (mean, max) = compression(&f.density, 1000.0);
+        let y: f64 = f.atoms.pos.iter().map(|p| p.y).sum::<f64>() / n;
+        let hi = DVec3::new(0.6, 1.0, 0.6);
+        assert!(f
+            .atoms
+            .pos
+            .iter()
+            .all(|p| p.is_finite() && p.cmpge(DVec3::ZERO).all() && p.cmple(hi).all()));
+        eprintln!("v_rms {vrms:.4} compression mean {mean:.4} max {max:.4} centre y {y:.4}");
+        assert!(vrms <= 0.01, "v_rms {vrms}");
+        assert!(mean <= 0.01, "mean compression {mean}");
+    }
+}

@@ -1,0 +1,292 @@
+//! The fluid on the GPU: position-based fluids, the passes of `metasurf_core::source::pbf` by the
+//! same names (`fluid.predict`, `fluid.grid`, `fluid.init`, `fluid.lambda`, `fluid.delta`,
+//! `fluid.update`), in `shaders/fluid/pbf.wgsl`.
+//!
+//! How it works: the atoms live in [`GpuFluid::pos`] and [`GpuFluid::vel`] (vec4, the atoms'
+//! own order, which never changes). A substep predicts into `pred`, builds the exact uniform
+//! grid over it ([`GridBuild`], cells ≥ h/2), runs the constraint iterations in the grid's cell
+//! order (two position buffers swapping), and the update writes the new velocities and
+//! positions back in the atoms' order. A step of `dt` records all its substeps into one command
+//! buffer; nothing crosses the bus unless something reads the atoms back.
+
+use crate::device::timing::PassTimer;
+use crate::device::{
+    compute_pipeline, encode_pipeline, read_ranges, storage, storage_init, uniform, vec4s, write,
+    ComputeStage, Entry,
+};
+use crate::error::{FluidError, GpuError};
+use crate::gpu_data::FluidParams;
+use crate::grid::GridBuild;
+use metasurf_core::atoms::Atoms;
+use metasurf_core::kernels::{Poly6, Spiky};
+use metasurf_core::source::pbf::{PbfConstants, PbfFluid};
+use metasurf_core::source::sph::Container;
+
+/// The most attractor wells a GPU fluid takes (`FluidParams::well` holds two vec4 per well).
+pub const MAX_WELLS: usize = 4;
+
+const STAGES: [&str; 6] =
+    ["cs_predict", "cs_init", "cs_lambda", "cs_delta", "cs_update", "cs_tick"];
+
+/// A PBF fluid on the GPU.
+#[derive(Debug)]
+pub struct GpuFluid {
+    /// Atoms.
+    pub m: u32,
+    /// Positions and velocities (vec4, xyz), in the atoms' order.
+    pub pos: wgpu::Buffer,
+    pub vel: wgpu::Buffer,
+    /// The density of each atom at the last `lambda` pass (f32, the atoms' order).
+    pub density: wgpu::Buffer,
+    /// λ per grid slot at the last `lambda` pass, and the slots' positions (w = the atom's index
+    /// as bits) after the last `delta` (for the tests).
+    pub lambda: wgpu::Buffer,
+    pred: wgpu::Buffer,
+    // Held for the bind groups.
+    _cur: [wgpu::Buffer; 2],
+    _clock: wgpu::Buffer,
+    params: FluidParams,
+    uniform: wgpu::Buffer,
+    grid: GridBuild,
+    stages: Vec<wgpu::ComputePipeline>,
+    /// Bind groups with (cur, next) = (cur[0], cur[1]) and swapped.
+    bind: [wgpu::BindGroup; 2],
+    pub iterations: u32,
+    /// The longest substep (PbfParams::substep).
+    pub substep: f64,
+    pub time: f64,
+    pub substeps: u64,
+}
+
+impl GpuFluid {
+    /// The GPU twin of `fluid` (its atoms, parameters, container and time).
+    pub fn new(device: &wgpu::Device, fluid: &PbfFluid) -> Result<Self, GpuError> {
+        let m = fluid.atoms.len() as u32;
+        let given = fluid.params.attractors.len();
+        if given > MAX_WELLS {
+            return Err(FluidError::TooManyWells { given, max: MAX_WELLS }.into());
+        }
+        if m == 0 {
+            return Err(FluidError::NoAtoms.into());
+        }
+        let params = fluid_params(fluid);
+        let n4 = m as u64 * 16;
+        let pos = storage_init(device, "metasurf.fluid.pos", &vec4s(&fluid.atoms.pos));
+        let vel = storage_init(device, "metasurf.fluid.vel", &vec4s(&fluid.atoms.vel));
+        let pred = storage(device, "metasurf.fluid.pred", n4);
+        let cur = [
+            storage(device, "metasurf.fluid.cur0", n4),
+            storage(device, "metasurf.fluid.cur1", n4),
+        ];
+        let lambda = storage(device, "metasurf.fluid.lambda", m as u64 * 4);
+        let density = storage_init(
+            device,
+            "metasurf.fluid.density",
+            &fluid.density.iter().map(|&d| d as f32).collect::<Vec<_>>(),
+        );
+        let clock =
+            storage_init(device, "metasurf.fluid.clock", &[fluid.time as f32, 0.0, 0.0, 0.0]);
+        let uniform = uniform(device, "metasurf.fluid.params", &params);
+        let cap = (8 * m).max(4096);
+        let h = fluid.constants.h as f32;
+        let grid = GridBuild::new(device, "fluid.grid", &pred, None, m, cap, 0.5 * h)?;
+        let entries = |k: usize| {
+            [
+                Entry::uniform("F", &uniform),
+                Entry::read_write("pos", &pos),
+                Entry::read_write("vel", &vel),
+                Entry::read_write("pred", &pred),
+                Entry::read("grid_info", &grid.info),
+                Entry::read("cells", &grid.cells),
+                Entry::read("sorted_pos", &grid.sorted_pos),
+                Entry::read_write("cur", &cur[k]),
+                Entry::read_write("next", &cur[1 - k]),
+                Entry::read_write("lambda", &lambda),
+                Entry::read_write("density", &density),
+                Entry::read_write("clock", &clock),
+            ]
+        };
+        let module = crate::device::shader::create_module(
+            device,
+            "pbf",
+            metasurf_core::atoms::AtomStructure::Grid,
+        )?;
+        let first =
+            ComputeStage::with_module(device, "pbf", &module, STAGES[0], &entries(0), None)?;
+        let mut stages = vec![first.pipeline.clone()];
+        for e in &STAGES[1..] {
+            stages.push(compute_pipeline(
+                device,
+                &format!("metasurf.fluid.{e}"),
+                &[&first.layout],
+                &module,
+                e,
+            )?);
+        }
+        let bind = [first.bind(device, &entries(0)), first.bind(device, &entries(1))];
+        Ok(Self {
+            m,
+            pos,
+            vel,
+            density,
+            lambda,
+            pred,
+            _cur: cur,
+            _clock: clock,
+            params,
+            uniform,
+            grid,
+            stages,
+            bind,
+            iterations: fluid.pbf.iterations,
+            substep: fluid.pbf.substep,
+            time: fluid.time,
+            substeps: fluid.substeps,
+        })
+    }
+
+    /// The number of equal substeps of a step of `dt` (as `PbfFluid::substeps_of`).
+    pub fn substeps_of(&self, dt: f64) -> u32 {
+        ((dt / self.substep) * (1.0 - 1e-9)).ceil().max(1.0) as u32
+    }
+
+    /// Records one substep of the length last set by [`Self::set_substep`].
+    pub fn encode_substep(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        let s = &self.stages;
+        let run =
+            |enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer, name, k: usize, b: usize| {
+                encode_pipeline(enc, timer, name, &s[k], &self.bind[b], None, self.m);
+            };
+        run(enc, timer, "fluid.predict", 0, 0);
+        self.grid.encode(enc, timer, "fluid.grid");
+        run(enc, timer, "fluid.init", 1, 0);
+        for it in 0..self.iterations as usize {
+            run(enc, timer, "fluid.lambda", 2, it % 2);
+            run(enc, timer, "fluid.delta", 3, it % 2);
+        }
+        run(enc, timer, "fluid.update", 4, self.iterations as usize % 2);
+        enc.copy_buffer_to_buffer(&self.pred, 0, &self.pos, 0, self.m as u64 * 16);
+        encode_pipeline(enc, timer, "fluid.tick", &s[5], &self.bind[0], None, 1);
+    }
+
+    /// Sets the substep length (uploads the uniform; takes effect at the next submission).
+    pub fn set_substep(&mut self, queue: &wgpu::Queue, dt: f64) {
+        self.params.dt = dt as f32;
+        write(queue, &self.uniform, &[self.params]);
+    }
+
+    /// Records a step of `dt` ([`Self::substeps_of`] equal substeps) and advances the CPU-side
+    /// clock; the caller submits.
+    pub fn encode_step(
+        &mut self,
+        queue: &wgpu::Queue,
+        enc: &mut wgpu::CommandEncoder,
+        timer: &mut PassTimer,
+        dt: f64,
+    ) {
+        let n = self.substeps_of(dt);
+        self.set_substep(queue, dt / n as f64);
+        for _ in 0..n {
+            self.encode_substep(enc, timer);
+        }
+        self.time += dt;
+        self.substeps += n as u64;
+    }
+
+    /// Advances by `dt` in one submission.
+    pub fn step(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, dt: f64) {
+        let mut timer = PassTimer::new(device, queue, false, 0);
+        let mut enc = device.create_command_encoder(&Default::default());
+        self.encode_step(queue, &mut enc, &mut timer, dt);
+        queue.submit([enc.finish()]);
+    }
+
+    /// The atoms (positions and velocities) and their densities, read back in one round trip.
+    pub fn read(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<(Atoms, Vec<f64>), GpuError> {
+        let n = self.m as u64;
+        let raw = read_ranges(
+            device,
+            queue,
+            &[(&self.pos, 0, n * 16), (&self.vel, 0, n * 16), (&self.density, 0, n * 4)],
+            "fluid atoms",
+        )?;
+        let v4 = |b: &[u8]| crate::device::dvec3s(&crate::device::cast_vec::<[f32; 4]>(b));
+        let density = crate::device::cast_vec::<f32>(&raw[2]).iter().map(|&d| d as f64).collect();
+        Ok((Atoms { pos: v4(&raw[0]), vel: v4(&raw[1]) }, density))
+    }
+
+    /// λ of each atom at the last `lambda` pass, in the atoms' order (tests).
+    pub fn read_lambda(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<Vec<f64>, GpuError> {
+        let n = self.m as u64;
+        let raw = read_ranges(
+            device,
+            queue,
+            &[(&self.lambda, 0, n * 4), (&self.grid.sorted_pos, 0, n * 16)],
+            "fluid lambda",
+        )?;
+        let lambda = crate::device::cast_vec::<f32>(&raw[0]);
+        let slots = crate::device::cast_vec::<[u32; 4]>(&raw[1]);
+        let mut out = vec![f64::NAN; self.m as usize];
+        for (l, s) in lambda.iter().zip(&slots) {
+            if let Some(o) = out.get_mut(s[3] as usize) {
+                *o = *l as f64;
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The uniform of `fluid`'s constants (dt is set per step).
+fn fluid_params(fluid: &PbfFluid) -> FluidParams {
+    let k: &PbfConstants = &fluid.constants;
+    let g = fluid.params.gravity;
+    let mut p = FluidParams {
+        n: fluid.atoms.len() as u32,
+        tensile_n: fluid.pbf.tensile_n,
+        wells: fluid.params.attractors.len() as u32,
+        h: k.h as f32,
+        mass: k.mass as f32,
+        rest_density: k.rest_density as f32,
+        volume: k.volume as f32,
+        epsilon: k.epsilon as f32,
+        tensile: k.tensile as f32,
+        inv_w_dq: k.inv_w_dq as f32,
+        xsph: k.xsph as f32,
+        poly6: Poly6::new(k.h).norm() as f32,
+        spiky: Spiky::new(k.h).norm() as f32,
+        gx: g[0] as f32,
+        gy: g[1] as f32,
+        gz: g[2] as f32,
+        top: 3.0e38,
+        ..Default::default()
+    };
+    match &fluid.container {
+        Container::Open => {}
+        Container::Box { min, max } => {
+            p.container = 1;
+            [p.lox, p.loy, p.loz] = min.map(|v| v as f32);
+            [p.hix, p.hiy, p.hiz] = max.map(|v| v as f32);
+        }
+        Container::Cylinder { centre, radius, bottom, top } => {
+            p.container = 2;
+            [p.lox, p.loy, p.loz] = [centre[0] as f32, *bottom as f32, centre[1] as f32];
+            p.radius = *radius as f32;
+            p.top = top.map_or(3.0e38, |t| t as f32);
+        }
+    }
+    for (k, a) in fluid.params.attractors.iter().enumerate() {
+        let c = a.centre;
+        let ax = a.axis.map(|v| (v * a.amplitude) as f32);
+        p.well[2 * k] = [c[0] as f32, c[1] as f32, c[2] as f32, a.strength as f32];
+        p.well[2 * k + 1] = [ax[0], ax[1], ax[2], a.period as f32];
+    }
+    p
+}

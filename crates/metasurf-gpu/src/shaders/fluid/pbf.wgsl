@@ -1,0 +1,290 @@
+// Position-based fluids on the GPU, pass by pass as metasurf_core::source::pbf (see there for the
+// equations and the choice of solver). One substep:
+//   cs_predict  per atom (its own order): v += Δt a (gravity, nearest well), pred = x + Δt v,
+//               clamped into the container;
+//   (grid/build.wgsl over pred, cells ≥ h/2: sorted_pos = pred in cell order, w = the atom)
+//   cs_init     per slot: cur = sorted_pos (the iterations run in cell order);
+//   iterations × (cs_lambda: ρ and λ per slot; cs_delta: the Jacobi correction, cur → next, the
+//               two buffers swapping between iterations);
+//   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pred (then copied to pos
+//               by the encoder: every thread reads the old x of its neighbours);
+//   cs_tick     one thread: the fluid's clock (the wells move with it).
+// The neighbours of a slot are the slots within h of it at the grid's positions (sorted_pos),
+// fixed for the substep as the reference's `neighbours` pass.
+#import params
+#import grid
+
+struct FluidParams {
+    n: u32,
+    container: u32,  // 0 open, 1 box, 2 cylinder
+    tensile_n: i32,
+    wells: u32,
+    dt: f32,
+    h: f32,
+    mass: f32,
+    rest_density: f32,
+    volume: f32,     // m / ρ0
+    epsilon: f32,
+    tensile: f32,    // k λ₁ of s_corr
+    inv_w_dq: f32,
+    xsph: f32,
+    poly6: f32,      // 315 / (64 π h⁹)
+    spiky: f32,      // 15 / (π h⁶)
+    _p0: f32,
+    gx: f32,
+    gy: f32,
+    gz: f32,
+    top: f32,        // cylinder: its top (3e38 when open)
+    lox: f32,        // box: min; cylinder: (centre x, bottom, centre z)
+    loy: f32,
+    loz: f32,
+    radius: f32,     // cylinder
+    hix: f32,        // box: max
+    hiy: f32,
+    hiz: f32,
+    _p1: f32,
+    well: array<vec4f, 8>,  // per well: (centre, strength), (axis · amplitude, period)
+}
+
+@group(0) @binding(0) var<uniform> F: FluidParams;
+@group(0) @binding(1) var<storage, read_write> pos: array<vec4f>;
+@group(0) @binding(2) var<storage, read_write> vel: array<vec4f>;
+@group(0) @binding(3) var<storage, read_write> pred: array<vec4f>;
+@group(0) @binding(4) var<storage, read> grid_info: GridInfo;
+@group(0) @binding(5) var<storage, read> cells: array<u32>;
+@group(0) @binding(6) var<storage, read> sorted_pos: array<vec4f>;
+@group(0) @binding(7) var<storage, read_write> cur: array<vec4f>;
+@group(0) @binding(8) var<storage, read_write> next: array<vec4f>;
+@group(0) @binding(9) var<storage, read_write> lambda: array<f32>;
+@group(0) @binding(10) var<storage, read_write> density: array<f32>;
+@group(0) @binding(11) var<storage, read_write> clock: array<f32>;
+
+fn poly6_r2(r2: f32) -> f32 {
+    let h2 = F.h * F.h;
+    if (r2 >= h2) { return 0.0; }
+    let d = h2 - r2;
+    return F.poly6 * d * d * d;
+}
+
+fn spiky_gradient(r: vec3f) -> vec3f {
+    let len = length(r);
+    if (len >= F.h || len <= 0.0) { return vec3f(0.0); }
+    let d = F.h - len;
+    return r * (-3.0 * F.spiky * d * d / len);
+}
+
+// pbf::wall_fraction and its slope.
+fn wall_fraction(s: f32) -> f32 {
+    let a = clamp(s / F.h, 0.0, 1.0);
+    let a2 = a * a;
+    let g = a * (1.0 + a2 * (-4.0 / 3.0 + a2 * (6.0 / 5.0 + a2 * (-4.0 / 7.0 + a2 / 9.0))));
+    return 315.0 / 256.0 * (128.0 / 315.0 - g);
+}
+
+fn wall_slope(s: f32) -> f32 {
+    let a = clamp(s / F.h, 0.0, 1.0);
+    let u = 1.0 - a * a;
+    return -315.0 / (256.0 * F.h) * u * u * u * u;
+}
+
+struct Wall {
+    phi: f32,
+    grad: vec3f,
+}
+
+fn add_plane(w: ptr<function, Wall>, s: f32, n: vec3f) {
+    if (s < F.h) {
+        let t = max(s, 0.0);
+        (*w).phi += wall_fraction(t);
+        (*w).grad += n * wall_slope(t);
+    }
+}
+
+// pbf::wall_density: the walls' density over ρ0 at x, and its gradient.
+fn wall_density(x: vec3f) -> Wall {
+    var w = Wall(0.0, vec3f(0.0));
+    if (F.container == 1u) {
+        let lo = vec3f(F.lox, F.loy, F.loz);
+        let hi = vec3f(F.hix, F.hiy, F.hiz);
+        for (var k = 0u; k < 3u; k++) {
+            var e = vec3f(0.0);
+            e[k] = 1.0;
+            add_plane(&w, x[k] - lo[k], e);
+            add_plane(&w, hi[k] - x[k], -e);
+        }
+    } else if (F.container == 2u) {
+        add_plane(&w, x.y - F.loy, vec3f(0.0, 1.0, 0.0));
+        if (F.top < 3.0e38) {
+            add_plane(&w, F.top - x.y, vec3f(0.0, -1.0, 0.0));
+        }
+        let d = vec3f(x.x - F.lox, 0.0, x.z - F.loz);
+        let r = length(d);
+        if (r > 0.0) {
+            add_plane(&w, F.radius - r, -d / r);
+        }
+    }
+    return w;
+}
+
+// sph::resolve_walls for a position alone.
+fn clamped(x: vec3f) -> vec3f {
+    var p = x;
+    if (F.container == 1u) {
+        p = clamp(p, vec3f(F.lox, F.loy, F.loz), vec3f(F.hix, F.hiy, F.hiz));
+    } else if (F.container == 2u) {
+        p.y = clamp(p.y, F.loy, F.top);
+        let c = vec3f(F.lox, p.y, F.loz);
+        let d = p - c;
+        let r = length(d);
+        if (r > F.radius) {
+            p = c + d / r * F.radius;
+        }
+    }
+    return p;
+}
+
+fn acceleration(x: vec3f) -> vec3f {
+    var a = vec3f(F.gx, F.gy, F.gz);
+    var best = 3.0e38;
+    var pull = vec3f(0.0);
+    let t = clock[0];
+    for (var k = 0u; k < F.wells; k++) {
+        let c0 = F.well[2u * k];
+        let c1 = F.well[2u * k + 1u];
+        let s = sin(3.14159265358979 * t / c1.w);
+        let c = c0.xyz + c1.xyz * (s * s);
+        let d = length(x - c);
+        if (d < best) {
+            best = d;
+            pull = -(x - c) * c0.w;
+        }
+    }
+    return a + pull;
+}
+
+@compute @workgroup_size(256)
+fn cs_predict(th: Thread) {
+    let i = thread_id(th);
+    if (i >= F.n) { return; }
+    let x = pos[i].xyz;
+    let v = vel[i].xyz + acceleration(x) * F.dt;
+    vel[i] = vec4f(v, 0.0);
+    pred[i] = vec4f(clamped(x + v * F.dt), 0.0);
+}
+
+@compute @workgroup_size(256)
+fn cs_init(th: Thread) {
+    let s = thread_id(th);
+    if (s >= F.n) { return; }
+    cur[s] = sorted_pos[s];
+}
+
+// The cell rows around slot s's grid position: rows (y, z) of cells lo.x..hi.x.
+struct Rows {
+    lo: vec3i,
+    hi: vec3i,
+}
+
+fn rows_of(p0: vec3f) -> Rows {
+    let lo = clamp_cell(grid_info, cell_of(grid_info, p0 - vec3f(F.h)));
+    let hi = clamp_cell(grid_info, cell_of(grid_info, p0 + vec3f(F.h)));
+    return Rows(lo, hi);
+}
+
+fn row(r: Rows, cy: i32, cz: i32) -> vec2u {
+    let a = cells[cell_index(grid_info, vec3i(r.lo.x, cy, cz))];
+    let b = cells[cell_index(grid_info, vec3i(r.hi.x, cy, cz)) + 1u];
+    return vec2u(a, b);
+}
+
+fn is_neighbour(s: u32, t: u32, p0: vec3f) -> bool {
+    let d = sorted_pos[t].xyz - p0;
+    return t != s && dot(d, d) < F.h * F.h;
+}
+
+@compute @workgroup_size(256)
+fn cs_lambda(th: Thread) {
+    let s = thread_id(th);
+    if (s >= F.n) { return; }
+    let p0 = sorted_pos[s].xyz;
+    let xi = cur[s].xyz;
+    let wall = wall_density(xi);
+    var w = poly6_r2(0.0);
+    var own = wall.grad;
+    var g2 = 0.0;
+    let r = rows_of(p0);
+    for (var cz = r.lo.z; cz <= r.hi.z; cz++) {
+        for (var cy = r.lo.y; cy <= r.hi.y; cy++) {
+            let b = row(r, cy, cz);
+            for (var t = b.x; t < b.y; t++) {
+                if (!is_neighbour(s, t, p0)) { continue; }
+                let d = xi - cur[t].xyz;
+                w += poly6_r2(dot(d, d));
+                let g = spiky_gradient(d) * F.volume;
+                own += g;
+                g2 += dot(g, g);
+            }
+        }
+    }
+    let rho = F.mass * w + F.rest_density * wall.phi;
+    let c = max(rho / F.rest_density - 1.0, 0.0);
+    lambda[s] = -c / (g2 + dot(own, own) + F.epsilon);
+    density[bitcast<u32>(sorted_pos[s].w)] = rho;
+}
+
+@compute @workgroup_size(256)
+fn cs_delta(th: Thread) {
+    let s = thread_id(th);
+    if (s >= F.n) { return; }
+    let p0 = sorted_pos[s].xyz;
+    let xi = cur[s].xyz;
+    let li = lambda[s];
+    var d = wall_density(xi).grad * li;
+    let r = rows_of(p0);
+    for (var cz = r.lo.z; cz <= r.hi.z; cz++) {
+        for (var cy = r.lo.y; cy <= r.hi.y; cy++) {
+            let b = row(r, cy, cz);
+            for (var t = b.x; t < b.y; t++) {
+                if (!is_neighbour(s, t, p0)) { continue; }
+                let e = xi - cur[t].xyz;
+                let q = poly6_r2(dot(e, e)) * F.inv_w_dq;
+                var qn = 1.0;
+                for (var k = 0; k < F.tensile_n; k++) { qn *= q; }
+                let s_corr = -F.tensile * qn;
+                d += spiky_gradient(e) * (F.volume * (li + lambda[t] + s_corr));
+            }
+        }
+    }
+    next[s] = vec4f(clamped(xi + d), cur[s].w);
+}
+
+@compute @workgroup_size(256)
+fn cs_update(th: Thread) {
+    let s = thread_id(th);
+    if (s >= F.n) { return; }
+    let p0 = sorted_pos[s].xyz;
+    let xi = cur[s].xyz;
+    let i = bitcast<u32>(sorted_pos[s].w);
+    let vi = (xi - pos[i].xyz) / F.dt;
+    var dv = vec3f(0.0);
+    let r = rows_of(p0);
+    for (var cz = r.lo.z; cz <= r.hi.z; cz++) {
+        for (var cy = r.lo.y; cy <= r.hi.y; cy++) {
+            let b = row(r, cy, cz);
+            for (var t = b.x; t < b.y; t++) {
+                if (!is_neighbour(s, t, p0)) { continue; }
+                let xj = cur[t].xyz;
+                let vj = (xj - pos[bitcast<u32>(sorted_pos[t].w)].xyz) / F.dt;
+                let e = xi - xj;
+                dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
+            }
+        }
+    }
+    vel[i] = vec4f(vi + dv * F.xsph, 0.0);
+    pred[i] = vec4f(xi, 0.0);
+}
+
+@compute @workgroup_size(1)
+fn cs_tick() {
+    clock[0] = clock[0] + F.dt;
+}
