@@ -26,10 +26,10 @@ stage() {
 r02=data/splishsplash-dambreak-r0.02-25fps/bgeo/*.bgeo
 drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # $2 picks the parts: "a" (bench and the 117k-atom sequence), "b" (the repository's sequences:
-# quality and compare), "f" (the renderers' bench at 1080p), "r" (the render frame loop); all when
-# absent. Each fits one 10-minute
+# quality and compare), "f" (the renderers' bench at 1080p), "r" (the render frame loop), "s" (the
+# GPU fluid's bench at 262k, 1M and 4M atoms); all when absent. Each fits one 10-minute
 # device call.
-part=${2:-abfr}
+part=${2:-abfrs}
 $bin info > "$res/info.txt" 2>&1
 if [[ $part == *a* ]]; then
 stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
@@ -65,6 +65,10 @@ if [[ $part == *f* ]]; then
 # with splat normals side by side, the other back ends, marching cubes at 128³ and the ray tracer.
 stage render-bench 150 $bin bench -q --render --particles 1048576 --atoms 100000 --mc-res 128 \
   -o "$res/render-bench.md" --save-json "$res/render-bench.json" 2> "$res/render-bench.log"
+fi
+if [[ $part == *s* ]]; then
+stage fluid-bench 150 $bin bench -q --fluid --atoms 262144,1048576,4194304 --steps 30 \
+  -o "$res/fluid-bench.md" --save-json "$res/fluid-bench.json" 2> "$res/fluid-bench.log"
 fi
 if [[ $part == *r* ]]; then
 # The frame loop of `render --input`: 25 frames of the 32k-particle 25 fps dam break to 1080p

@@ -1,6 +1,7 @@
 //! `metasurf bench`: per-pass GPU timings (median, p95) of the surface-particle step for every
 //! atom structure and neighbour search, beside the card's copy bandwidth; or, with `--render`,
-//! of the renderers (each splat back end, marching cubes, the ray tracer) with each image's FLIP.
+//! of the renderers (each splat back end, marching cubes, the ray tracer) with each image's FLIP;
+//! or, with `--fluid`, of the GPU fluid's passes.
 //!
 //! How it works: the flags adjust a `metasurf_gpu::bench::BenchConfig` (full or `--quick`);
 //! `metasurf_gpu::bench` runs the configurations, reporting progress lines on standard error,
@@ -47,6 +48,10 @@ pub struct BenchArgs {
     /// 100000).
     #[arg(long)]
     render: bool,
+    /// Time the GPU fluid instead (position-based fluids): per pass and per 1/60 s frame, on a
+    /// collapsing dam break of each --atoms count (default 262144,1048576; --quick 8192).
+    #[arg(long, conflicts_with = "render")]
+    fluid: bool,
     /// Marching-cubes resolutions of --render (default 64,96,128,256,512; --quick 32,64).
     #[arg(long, value_delimiter = ',')]
     mc_res: Option<Vec<u32>>,
@@ -81,6 +86,24 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
     };
     if !quiet {
         eprintln!("bench on {}", ctx.describe());
+    }
+    if args.fluid {
+        let atoms = args.atoms.clone().unwrap_or_else(|| {
+            if args.quick {
+                vec![8192]
+            } else {
+                vec![262_144, 1_048_576]
+            }
+        });
+        let steps = args.steps.unwrap_or(if args.quick { 5 } else { 30 });
+        let rows = metasurf_gpu::bench::run_fluid(&ctx, &atoms, 10, steps, log)
+            .context("running the fluid benchmark")?;
+        if let Some(path) = &args.save_json {
+            output::write_file(path, serde_json::to_string_pretty(&rows)?)?;
+        }
+        return write_report(&args, &rows, || {
+            metasurf_gpu::bench::fluid_markdown(&ctx.describe(), &rows)
+        });
     }
     if args.render {
         let particles = args.particles.clone().unwrap_or_else(|| vec![1 << 20]);

@@ -10,6 +10,7 @@
 use crate::atoms::{AtomStructure, Atoms};
 use crate::field::FieldParams;
 use crate::source::metaballs::MetaballParams;
+use crate::source::pbf::PbfParams;
 use crate::source::sph::{Container, SphParams};
 use crate::surface::SurfaceParams;
 use glam::DVec3;
@@ -138,9 +139,25 @@ impl Fill {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SphSpec {
+    /// Which solver moves the atoms: `muller` (the default; Müller et al. 2003, CPU only) or
+    /// `pbf` (position-based fluids, on the CPU and on the GPU; see `source::pbf`).
+    #[serde(default)]
+    pub solver: Solver,
     pub fluid: SphParams,
+    /// The `pbf` solver's own parameters.
+    #[serde(default)]
+    pub pbf: PbfParams,
     pub container: Container,
     pub fill: Vec<Fill>,
+}
+
+/// The fluid solver of an `[sph]` scene.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Solver {
+    #[default]
+    Muller,
+    Pbf,
 }
 
 /// Camera of the scene, for renderers.
@@ -536,6 +553,13 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("sph.fluid.attractors[].axis[]", -COORD, COORD),
     ("sph.fluid.attractors[].amplitude", 0.0, COORD),
     ("sph.fluid.attractors[].period", 1e-6, 1e6),
+    ("sph.pbf.iterations", 1.0, 100.0),
+    ("sph.pbf.substep", 1e-6, 1.0),
+    ("sph.pbf.relaxation", 1e-9, 1e3),
+    ("sph.pbf.xsph", 0.0, 1.0),
+    ("sph.pbf.tensile_k", 0.0, 10.0),
+    ("sph.pbf.tensile_dq", 0.01, 0.99),
+    ("sph.pbf.tensile_n", 1.0, 16.0),
     ("sph.container.min[]", -COORD, COORD),
     ("sph.container.max[]", -COORD, COORD),
     ("sph.container.centre[]", -COORD, COORD),

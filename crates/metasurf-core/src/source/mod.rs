@@ -1,4 +1,4 @@
-//! Where the fluid atoms come from: an SPH fluid ([`sph`]), animated metaballs ([`metaballs`]) or
+//! Where the fluid atoms come from: an SPH fluid ([`sph`], or position-based fluids: [`pbf`]), animated metaballs ([`metaballs`]) or
 //! frames of particle files ([`frames`]).
 //!
 //! How it works: [`AtomSource`] wraps one of them behind `atoms()` and `step(dt)`, so a
@@ -10,15 +10,17 @@ pub mod pbf;
 pub mod sph;
 
 use crate::atoms::Atoms;
-use crate::scene::{Scene, SceneError};
+use crate::scene::{Scene, SceneError, Solver};
 pub use frames::FrameSequence;
 use metaballs::Metaballs;
+use pbf::PbfFluid;
 use sph::SphFluid;
 
 /// Where the atoms come from.
 #[derive(Debug, Clone)]
 pub enum AtomSource {
     Sph(SphFluid),
+    Pbf(PbfFluid),
     Metaballs(Metaballs),
     Frames(FrameSequence),
 }
@@ -38,7 +40,11 @@ impl AtomSource {
                     message: "the [[sph.fill]] regions hold no lattice point".into(),
                 });
             }
-            Ok(Self::Sph(SphFluid::new(spec.fluid.clone(), spec.container.clone(), atoms)))
+            let (fluid, container) = (spec.fluid.clone(), spec.container.clone());
+            Ok(match spec.solver {
+                Solver::Muller => Self::Sph(SphFluid::new(fluid, container, atoms)),
+                Solver::Pbf => Self::Pbf(PbfFluid::new(fluid, spec.pbf.clone(), container, atoms)),
+            })
         } else if let Some(m) = &scene.metaballs {
             Ok(Self::Metaballs(Metaballs::new(m.clone(), scene.seed)))
         } else if let Some(f) = &scene.files {
@@ -66,6 +72,7 @@ impl AtomSource {
     pub fn atoms(&self) -> &Atoms {
         match self {
             Self::Sph(s) => &s.atoms,
+            Self::Pbf(s) => &s.atoms,
             Self::Metaballs(m) => &m.atoms,
             Self::Frames(f) => &f.atoms,
         }
@@ -74,6 +81,7 @@ impl AtomSource {
     pub fn step(&mut self, dt: f64) {
         match self {
             Self::Sph(s) => s.step(dt),
+            Self::Pbf(s) => s.step(dt),
             Self::Metaballs(m) => m.step(dt),
             Self::Frames(f) => f.set_time(f.time + dt),
         }

@@ -12,6 +12,7 @@
 //! `fraction of copy` is a lower bound on how much of the card's bandwidth a pass uses.
 
 pub mod copy;
+pub mod fluid;
 pub mod render;
 pub mod report;
 pub mod scenes;
@@ -21,6 +22,7 @@ use crate::device::context::GpuContext;
 use crate::error::GpuError;
 use crate::surface::{GpuOptions, GpuSurfaceParticles, NeighbourSearch};
 pub use copy::copy_bandwidth;
+pub use fluid::{fluid_markdown, run_fluid, FluidRow};
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::CountMode;
 pub use render::{run_render, RenderRow};

@@ -1,0 +1,162 @@
+//! `metasurf bench --fluid`: the GPU fluid (position-based fluids, [`crate::fluid`]) per pass, at
+//! each atom count, on a dam break that is collapsing while it is timed.
+//!
+//! How it works: a block of atoms on the rest lattice (spacing 0.02 m; 1 : 2 : 1) stands at one
+//! end of a box four blocks long. After `warmup` substeps, each of `steps` substeps is recorded
+//! alone with timestamps (its passes' GPU times, passes of one name summed: `fluid.lambda` is
+//! all iterations' λ passes); then `steps` substeps in one submission give the wall time per
+//! substep, submission and wait included. A frame is the substeps of 1/60 s.
+
+use crate::device::context::GpuContext;
+use crate::device::timing::PassTimer;
+use crate::error::GpuError;
+use crate::fluid::GpuFluid;
+use glam::DVec3;
+use metasurf_core::atoms::Atoms;
+use metasurf_core::source::pbf::{PbfFluid, PbfParams};
+use metasurf_core::source::sph::{Container, SphParams};
+use serde::Serialize;
+use std::time::Instant;
+
+use super::stats::median_p95;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct FluidRow {
+    pub atoms: u32,
+    pub iterations: u32,
+    pub substep_s: f64,
+    /// GPU time of one substep (sum of its passes), median and p95.
+    pub substep_median_ms: f64,
+    pub substep_p95_ms: f64,
+    /// Median GPU ms per pass name.
+    pub passes: Vec<(String, f64)>,
+    /// Substeps of a 1/60 s frame, and their GPU time (substeps × the median).
+    pub frame_substeps: u32,
+    pub frame_ms: f64,
+    /// Wall time per substep of `steps` substeps in one submission (record, submit, wait).
+    pub wall_ms_per_substep: f64,
+}
+
+/// The benchmark's dam break with about `m` atoms.
+pub fn dam_break(m: u32) -> PbfFluid {
+    let d = 0.02;
+    let n = ((m as f64 / 2.0).cbrt().round() as usize).max(2);
+    let mut pos = Vec::with_capacity(2 * n * n * n);
+    for i in 0..n {
+        for j in 0..2 * n {
+            for k in 0..n {
+                pos.push((DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5)) * d);
+            }
+        }
+    }
+    let vel = vec![DVec3::ZERO; pos.len()];
+    let w = n as f64 * d;
+    let container = Container::Box { min: [0.0; 3], max: [4.0 * w, 2.5 * w, w] };
+    let params = SphParams {
+        spacing: d,
+        smoothing: 2.0,
+        rest_density: 1000.0,
+        stiffness: 0.0,
+        viscosity: 0.0,
+        artificial_viscosity: 0.0,
+        negative_pressure: 0.0,
+        gravity: [0.0, -9.81, 0.0],
+        restitution: 0.0,
+        attractors: vec![],
+    };
+    PbfFluid::new(params, PbfParams::default(), container, Atoms { pos, vel })
+}
+
+/// Times the fluid at each atom count.
+pub fn run_fluid(
+    ctx: &GpuContext,
+    atoms: &[u32],
+    warmup: u32,
+    steps: u32,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<FluidRow>, GpuError> {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let mut rows = Vec::new();
+    for &m in atoms {
+        let cpu = dam_break(m);
+        let mut fluid = GpuFluid::new(device, &cpu)?;
+        let sub = fluid.substep;
+        fluid.set_substep(queue, sub);
+        for _ in 0..warmup {
+            fluid.step(device, queue, sub);
+        }
+        let mut timer = PassTimer::new(device, queue, ctx.timestamps, 64);
+        let mut per_pass: Vec<(&'static str, Vec<f64>)> = Vec::new();
+        let mut totals = Vec::new();
+        for _ in 0..steps {
+            timer.begin();
+            let mut enc = device.create_command_encoder(&Default::default());
+            fluid.encode_substep(&mut enc, &mut timer);
+            timer.resolve(&mut enc);
+            queue.submit([enc.finish()]);
+            let times = timer.read(device, queue)?;
+            totals.push(times.iter().map(|t| t.1).sum::<f64>());
+            for (name, ms) in times {
+                match per_pass.iter_mut().find(|(p, _)| *p == name) {
+                    Some(e) => e.1.push(ms),
+                    None => per_pass.push((name, vec![ms])),
+                }
+            }
+        }
+        let mut quiet = PassTimer::new(device, queue, false, 0);
+        let t0 = Instant::now();
+        let mut enc = device.create_command_encoder(&Default::default());
+        for _ in 0..steps {
+            fluid.encode_substep(&mut enc, &mut quiet);
+        }
+        queue.submit([enc.finish()]);
+        device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::readback("the queue", e))?;
+        let wall = t0.elapsed().as_secs_f64() * 1e3 / steps.max(1) as f64;
+        let (median, p95) = median_p95(totals);
+        let frame_substeps = fluid.substeps_of(1.0 / 60.0);
+        let row = FluidRow {
+            atoms: fluid.m,
+            iterations: fluid.iterations,
+            substep_s: sub,
+            substep_median_ms: median,
+            substep_p95_ms: p95,
+            passes: per_pass.into_iter().map(|(n, v)| (n.to_string(), median_p95(v).0)).collect(),
+            frame_substeps,
+            frame_ms: median * frame_substeps as f64,
+            wall_ms_per_substep: wall,
+        };
+        progress(&format!(
+            "fluid M={} substep {:.3} ms (p95 {:.3}), wall {:.3} ms",
+            row.atoms, row.substep_median_ms, row.substep_p95_ms, row.wall_ms_per_substep
+        ));
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+pub fn fluid_markdown(adapter: &str, rows: &[FluidRow]) -> String {
+    let mut s = format!(
+        "adapter: {adapter}\n\n| atoms | iterations | substep [s] | GPU ms per substep, median | p95 | wall ms per substep | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|\n"
+    );
+    for r in rows {
+        let passes: Vec<String> = r.passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
+        s.push_str(&format!(
+            "| {} | {} | {:.5} | {:.3} | {:.3} | {:.3} | {} | {:.3} | {} |\n",
+            r.atoms,
+            r.iterations,
+            r.substep_s,
+            r.substep_median_ms,
+            r.substep_p95_ms,
+            r.wall_ms_per_substep,
+            r.frame_substeps,
+            r.frame_ms,
+            passes.join(", ")
+        ));
+    }
+    if rows.iter().all(|r| r.substep_median_ms == 0.0) {
+        s.push_str("\nThis adapter has no timestamp queries: no GPU times.\n");
+    }
+    s
+}
