@@ -451,6 +451,9 @@ impl Scene {
                 if s.fill.is_empty() {
                     return Err("[sph] needs at least one [[sph.fill]] region".into());
                 }
+                if s.solver == Solver::Muller && !(s.fluid.stiffness > 0.0) {
+                    return Err("sph.fluid.stiffness must be above 0 for the muller solver (the default; solver = \"pbf\" needs none)".into());
+                }
                 Ok(())
             }
             (None, Some(_)) => Ok(()),
@@ -542,7 +545,7 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("sph.fluid.spacing", 1e-9, 1e9),
     ("sph.fluid.smoothing", 0.5, 10.0),
     ("sph.fluid.rest_density", 1e-3, 1e6),
-    ("sph.fluid.stiffness", 1e-9, 1e8),
+    ("sph.fluid.stiffness", 0.0, 1e8),
     ("sph.fluid.viscosity", 0.0, 1e6),
     ("sph.fluid.artificial_viscosity", 0.0, 1e3),
     ("sph.fluid.negative_pressure", 0.0, 1.0),

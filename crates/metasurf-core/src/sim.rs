@@ -208,13 +208,7 @@ impl<S> Simulation<S> {
     }
 
     pub fn metric_settings(&self) -> MetricSettings {
-        MetricSettings {
-            splat_radius: self.scene.surface.splat_radius(),
-            mesh_cell: 0.25,
-            reference_points: 20_000,
-            off_surface_distance: crate::quality::metrics::OFF_SURFACE_DISTANCE,
-            seed: self.scene.seed ^ (self.steps as u32).wrapping_mul(2_654_435_761),
-        }
+        MetricSettings::for_scene(&self.scene, self.steps)
     }
 }
 

@@ -158,6 +158,32 @@ impl GpuAtoms {
         Ok(())
     }
 
+    /// Reads the atoms in place from `pos` and `vel` (vec4, `m` of them: the GPU fluid's own
+    /// buffers), so that nothing is uploaded per step: the grid is built over them each step.
+    /// Grid structure only (the hashes are built on the CPU).
+    pub fn use_buffers(
+        &mut self,
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        pos: &wgpu::Buffer,
+        vel: &wgpu::Buffer,
+        m: u32,
+    ) -> Result<(), GpuError> {
+        if self.kind != AtomStructure::Grid {
+            return Err(SurfaceError::CpuOnlyStructure(self.kind.name()).into());
+        }
+        let cap = (2 * m).max(4096);
+        let grid = GridBuild::new(device, "atoms.grid", pos, Some(vel), m, cap, self.h_a as f32)?;
+        let group = [&grid.info, &grid.cells, &grid.sorted_pos, &grid.sorted_vel];
+        self.bind = atoms_bind(device, layout, group);
+        self.grid = Some(grid);
+        self.raw_pos = pos.clone();
+        self.raw_vel = vel.clone();
+        self.m = m as usize;
+        self.last_upload_bytes = 0;
+        Ok(())
+    }
+
     /// Records the per-step GPU work (the grid build; nothing for the uploaded hashes).
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
         if let Some(g) = &self.grid {

@@ -58,6 +58,8 @@ pub enum FluidError {
     NoAtoms,
     #[error("the GPU fluid takes at most {max} attractors ({given} given)")]
     TooManyWells { given: usize, max: usize },
+    #[error("scene {0}: the atoms stay on the GPU only for [sph] scenes with solver = \"pbf\"")]
+    NotPbf(String),
 }
 
 /// The renderers.

@@ -41,6 +41,11 @@ pub struct GpuFluid {
     /// λ per grid slot at the last `lambda` pass, and the slots' positions (w = the atom's index
     /// as bits) after the last `delta` (for the tests).
     pub lambda: wgpu::Buffer,
+    /// The positions at the last substep's start and the velocity of its motion
+    /// ((x(t + Δt) − x(t)) / Δt, before XSPH): the atoms as the surface steps over them, as
+    /// `Simulation::try_step` gives them (the atoms at a substep's start, moving as they will).
+    pub start: wgpu::Buffer,
+    pub motion: wgpu::Buffer,
     pred: wgpu::Buffer,
     // Held for the bind groups.
     _cur: [wgpu::Buffer; 2],
@@ -79,6 +84,8 @@ impl GpuFluid {
             storage(device, "metasurf.fluid.cur1", n4),
         ];
         let lambda = storage(device, "metasurf.fluid.lambda", m as u64 * 4);
+        let start = storage_init(device, "metasurf.fluid.start", &vec4s(&fluid.atoms.pos));
+        let motion = storage_init(device, "metasurf.fluid.motion", &vec4s(&fluid.atoms.vel));
         let density = storage_init(
             device,
             "metasurf.fluid.density",
@@ -104,6 +111,7 @@ impl GpuFluid {
                 Entry::read_write("lambda", &lambda),
                 Entry::read_write("density", &density),
                 Entry::read_write("clock", &clock),
+                Entry::read_write("motion", &motion),
             ]
         };
         let module = crate::device::shader::create_module(
@@ -130,6 +138,8 @@ impl GpuFluid {
             vel,
             density,
             lambda,
+            start,
+            motion,
             pred,
             _cur: cur,
             _clock: clock,
@@ -165,7 +175,9 @@ impl GpuFluid {
             run(enc, timer, "fluid.delta", 3, it % 2);
         }
         run(enc, timer, "fluid.update", 4, self.iterations as usize % 2);
-        enc.copy_buffer_to_buffer(&self.pred, 0, &self.pos, 0, self.m as u64 * 16);
+        let bytes = self.m as u64 * 16;
+        enc.copy_buffer_to_buffer(&self.pos, 0, &self.start, 0, bytes);
+        enc.copy_buffer_to_buffer(&self.pred, 0, &self.pos, 0, bytes);
         encode_pipeline(enc, timer, "fluid.tick", &s[5], &self.bind[0], None, 1);
     }
 
@@ -217,6 +229,29 @@ impl GpuFluid {
         let v4 = |b: &[u8]| crate::device::dvec3s(&crate::device::cast_vec::<[f32; 4]>(b));
         let density = crate::device::cast_vec::<f32>(&raw[2]).iter().map(|&d| d as f64).collect();
         Ok((Atoms { pos: v4(&raw[0]), vel: v4(&raw[1]) }, density))
+    }
+
+    /// The atoms as the surface last stepped over them: [`Self::start`] and [`Self::motion`].
+    pub fn read_motion(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<Atoms, GpuError> {
+        let n = self.m as u64;
+        let raw = read_ranges(
+            device,
+            queue,
+            &[(&self.start, 0, n * 16), (&self.motion, 0, n * 16)],
+            "fluid motion",
+        )?;
+        let v4 = |b: &[u8]| crate::device::dvec3s(&crate::device::cast_vec::<[f32; 4]>(b));
+        Ok(Atoms { pos: v4(&raw[0]), vel: v4(&raw[1]) })
+    }
+
+    /// Makes [`Self::start`] the current positions (the surface's atoms at the end of a step;
+    /// [`Self::motion`] stays the last substep's).
+    pub fn encode_settle_start(&self, enc: &mut wgpu::CommandEncoder) {
+        enc.copy_buffer_to_buffer(&self.pos, 0, &self.start, 0, self.m as u64 * 16);
     }
 
     /// λ of each atom at the last `lambda` pass, in the atoms' order (tests).

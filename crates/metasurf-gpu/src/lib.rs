@@ -21,6 +21,7 @@ pub mod error;
 pub mod fluid;
 pub mod gpu_data;
 pub mod grid;
+pub mod live;
 pub mod render;
 pub mod scan;
 pub mod sim;

@@ -247,3 +247,111 @@ fn ten_thousand_substeps_of_a_dam_break_stay_finite_inside_and_come_to_rest() {
     assert!(vrms <= 0.01, "v_rms {vrms}");
     assert!(mean <= 0.01, "mean compression {mean}");
 }
+
+/// A small dam break on the PBF solver (2,240 atoms), `count` surface particles, `mode` count mode.
+fn pbf_dam_break(count: usize, mode: &str) -> metasurf_core::scene::Scene {
+    let src = format!(
+        "name = \"pbf-test\"\ndt = 0.01\nseed = 3\n[field]\nh_a = 0.05\ns_a = 1.5625e-5\niso = 0.5\n\
+         [surface]\ncount = {count}\nspacing = 0.0105\ncount_mode = \"{mode}\"\n\
+         [sph]\nsolver = \"pbf\"\n[sph.fluid]\nspacing = 0.025\ngravity = [0.0, -9.81, 0.0]\n\
+         [sph.container]\nkind = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.8, 0.6, 0.2]\n\
+         [[sph.fill]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.25, 0.35, 0.2]\n"
+    );
+    metasurf_core::scene::Scene::parse(&src, "pbf-test.toml").unwrap()
+}
+
+/// The live scene's surface reads the fluid's buffers in place (nothing uploaded) and steps
+/// exactly as a surface over the same atoms uploaded from the CPU does.
+#[test]
+fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
+    use metasurf_core::source::AtomSource;
+    use metasurf_core::surface::SurfaceParticles;
+    use metasurf_gpu::live::LiveScene;
+    use metasurf_gpu::{AtomStructure, GpuOptions, GpuSurfaceParticles, NeighbourSearch, Pass};
+    let ctx = ctx();
+    for mode in ["fixed", "area"] {
+        let scene = pbf_dam_break(2048, mode);
+        let o = GpuOptions {
+            atoms: AtomStructure::Grid,
+            neighbours: NeighbourSearch::Grid,
+            timing: false,
+        };
+        let mut live = LiveScene::new(&ctx, scene.clone(), o).unwrap();
+        let AtomSource::Pbf(cpu) = AtomSource::from_scene(&scene).unwrap() else { panic!("pbf") };
+        let placement =
+            SurfaceParticles::new(scene.surface.clone(), scene.field, &cpu.atoms, scene.seed);
+        let mut other = GpuSurfaceParticles::new(
+            &ctx,
+            &scene.surface,
+            &scene.field,
+            &placement.pos,
+            &cpu.atoms,
+            scene.seed,
+            o,
+        )
+        .unwrap();
+        let dt = scene.dt;
+        let k = live.substeps();
+        assert!(k > 1, "the test covers substeps");
+        let mut mirror = GpuFluid::new(&ctx.device, &cpu).unwrap();
+        for step in 0..8 {
+            // The live step by hand: per substep, the fluid (a second GPU fluid from the same
+            // start, which stays equal), then the surface over its motion, uploaded.
+            for _ in 0..k {
+                mirror.step(&ctx.device, &ctx.queue, dt / k as f64);
+                other.upload_atoms(&mirror.read_motion(&ctx.device, &ctx.queue).unwrap()).unwrap();
+                other.set_atom_travel(live.atom_travel());
+                other.step(dt / k as f64).unwrap();
+            }
+            live.step().unwrap();
+            let mut end = mirror.read_motion(&ctx.device, &ctx.queue).unwrap();
+            end.pos = mirror.read(&ctx.device, &ctx.queue).unwrap().0.pos;
+            other.upload_atoms(&end).unwrap();
+            other.run(&[Pass::AtomGrid], dt).unwrap();
+            if mode == "area" {
+                other.fate(dt).unwrap();
+            }
+            assert_eq!(live.surface.atoms.last_upload_bytes, 0, "the live scene uploads nothing");
+            let (a, b) = (live.surface.read_positions().unwrap(), other.read_positions().unwrap());
+            assert_eq!(a.len(), b.len(), "{mode}, step {step}: count");
+            assert!(a == b, "{mode}, step {step}: the positions differ");
+        }
+        eprintln!(
+            "{mode}: {} particles after 8 steps, equal",
+            live.surface.read_positions().unwrap().len()
+        );
+    }
+}
+
+/// The live scene over 0.5 s of the collapse, measured every 0.1 s: the surface on the fluid.
+#[test]
+fn a_live_dam_break_keeps_its_surface_on_the_fluid() {
+    use metasurf_gpu::live::LiveScene;
+    use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
+    let ctx = ctx();
+    let scene = pbf_dam_break(4096, "area");
+    let o =
+        GpuOptions { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false };
+    let mut live = LiveScene::new(&ctx, scene, o).unwrap();
+    for step in 1..=50 {
+        live.step().unwrap();
+        if step % 10 == 0 {
+            let m = live.metrics().unwrap();
+            eprintln!(
+                "t {:.2}: count {} holes {:.4} % adherence rms {:.4} h_a, off-surface {} CV {:.3}",
+                live.time,
+                m.count,
+                100.0 * m.hole_fraction,
+                m.adherence_rms,
+                m.off_surface,
+                m.uniformity_cv
+            );
+            // Issue 10's bars for real sequences (per frame): adherence RMS ≤ 0.01 h_a, holes
+            // ≤ 0.5 %, off-surface ≤ 0.1 %. Measured 2026-12-17 (lavapipe): 0.0008–0.0031 h_a,
+            // ≤ 0.08 %, none.
+            assert!(m.adherence_rms <= 0.01, "t {}: adherence {}", live.time, m.adherence_rms);
+            assert!(m.hole_fraction <= 0.005, "t {}: holes {}", live.time, m.hole_fraction);
+            assert!(1000 * m.off_surface <= m.count, "t {}: off {}", live.time, m.off_surface);
+        }
+    }
+}

@@ -48,6 +48,19 @@ pub struct MetricSettings {
     pub seed: u32,
 }
 
+impl MetricSettings {
+    /// The settings of a scene's metrics after `steps` steps (the seed changes per step).
+    pub fn for_scene(scene: &crate::scene::Scene, steps: u64) -> Self {
+        Self {
+            splat_radius: scene.surface.splat_radius(),
+            mesh_cell: 0.25,
+            reference_points: 20_000,
+            off_surface_distance: OFF_SURFACE_DISTANCE,
+            seed: scene.seed ^ (steps as u32).wrapping_mul(2_654_435_761),
+        }
+    }
+}
+
 /// The metrics of one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Metrics {

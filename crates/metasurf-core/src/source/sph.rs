@@ -80,9 +80,12 @@ pub struct SphParams {
     pub smoothing: f64,
     #[serde(default = "default_rest_density")]
     pub rest_density: f64,
-    /// Pressure stiffness k (m²/s²; the speed of sound is √k).
+    /// Pressure stiffness k (m²/s²; the speed of sound is √k). The `muller` solver needs it
+    /// (> 0); `pbf` has no equation of state and ignores it.
+    #[serde(default)]
     pub stiffness: f64,
-    /// Dynamic viscosity μ.
+    /// Dynamic viscosity μ (`muller` only; `pbf` smooths velocities by XSPH instead).
+    #[serde(default)]
     pub viscosity: f64,
     /// Monaghan's artificial viscosity α (damps compression waves; 0 disables it).
     #[serde(default = "default_artificial_viscosity")]

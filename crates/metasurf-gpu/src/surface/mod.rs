@@ -327,6 +327,19 @@ impl GpuSurfaceParticles {
         self.atoms.upload(&self.device, &self.queue, &self.atoms_layout, atoms)
     }
 
+    /// Reads the atoms in place from another pass's buffers from now on (the GPU fluid's
+    /// positions and velocities, `m` atoms; see [`GpuAtoms::use_buffers`]): each step builds the
+    /// atom grid over them and nothing is uploaded.
+    pub fn use_atom_buffers(
+        &mut self,
+        pos: &wgpu::Buffer,
+        vel: &wgpu::Buffer,
+        m: u32,
+    ) -> Result<(), GpuError> {
+        self.sim.m = m;
+        self.atoms.use_buffers(&self.device, &self.atoms_layout, pos, vel, m)
+    }
+
     /// One whole step (Fig. 7-2) of `dt` seconds, the atom grid build included.
     pub fn step(&mut self, dt: f64) -> Result<(), GpuError> {
         self.run(&Pass::STEP, dt)?;

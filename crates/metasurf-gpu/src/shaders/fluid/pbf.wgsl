@@ -7,7 +7,9 @@
 //   iterations × (cs_lambda: ρ and λ per slot; cs_delta: the Jacobi correction, cur → next, the
 //               two buffers swapping between iterations);
 //   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pred (then copied to pos
-//               by the encoder: every thread reads the old x of its neighbours);
+//               by the encoder: every thread reads the old x of its neighbours), and the
+//               substep's motion (cur − x)/Δt alone, for the surface (the encoder also keeps
+//               x, the substep's start, in `start`);
 //   cs_tick     one thread: the fluid's clock (the wells move with it).
 // The neighbours of a slot are the slots within h of it at the grid's positions (sorted_pos),
 // fixed for the substep as the reference's `neighbours` pass.
@@ -58,6 +60,7 @@ struct FluidParams {
 @group(0) @binding(9) var<storage, read_write> lambda: array<f32>;
 @group(0) @binding(10) var<storage, read_write> density: array<f32>;
 @group(0) @binding(11) var<storage, read_write> clock: array<f32>;
+@group(0) @binding(12) var<storage, read_write> motion: array<vec4f>;
 
 fn poly6_r2(r2: f32) -> f32 {
     let h2 = F.h * F.h;
@@ -281,6 +284,7 @@ fn cs_update(th: Thread) {
         }
     }
     vel[i] = vec4f(vi + dv * F.xsph, 0.0);
+    motion[i] = vec4f(vi, 0.0);
     pred[i] = vec4f(xi, 0.0);
 }
 
