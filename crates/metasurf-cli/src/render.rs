@@ -1,16 +1,16 @@
 //! `metasurf render`: one PNG, a numbered PNG sequence or an MP4 of a scene, drawn by the
 //! chapter's splats (points), marching cubes of the field, or the ray-traced exact field.
 //!
-//! How it works: the scene is stepped on the GPU; after `--warmup` simulated seconds, and then
+//! How it works: the scene is stepped on the GPU (all of it, fluid included, for `[sph]` scenes
+//! with `solver = "pbf"`: `args::GpuScene`); after `--warmup` simulated seconds, and then
 //! every `--frame-interval`, the renderer draws the current particles (or atom grid) from the
 //! scene's camera, or `--eye`/`--target`, and the image is saved as `-o`, whose `%04d` takes the
 //! frame number. For `.mp4` the frames go to a temporary folder and through ffmpeg.
 
-use crate::args::{gpu_simulation, parse_size, scene_camera, LookArgs, SourceArgs};
+use crate::args::{parse_size, GpuScene, LookArgs, SourceArgs};
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use metasurf_gpu::sim::GpuSimulationExt;
 use metasurf_gpu::GpuOptions;
 use std::path::{Path, PathBuf};
 
@@ -106,10 +106,10 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         _ => metasurf_gpu::render::Method::Points,
     };
     let dt = scene.dt;
-    let (ctx, mut sim) = gpu_simulation(scene, GpuOptions::default())?;
+    let (ctx, mut sim) = GpuScene::new(scene, GpuOptions::default())?;
     let (w, h) = args.size;
-    let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, &sim.stepper.gpu, w, h)?;
-    args.look.apply(&mut renderer, &sim.scene);
+    let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, sim.surface(), w, h)?;
+    args.look.apply(&mut renderer, sim.scene());
     let warm = crate::args::steps_for(args.warmup, dt, "--warmup")?;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;
@@ -123,13 +123,12 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     let mut first: Option<std::time::Instant> = None;
     for s in 0..=total {
         if s > 0 {
-            sim.try_step().context("GPU step")?;
+            sim.step()?;
             bar.inc(1);
         }
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
             first.get_or_insert_with(std::time::Instant::now);
-            sim.prepare_render()?;
-            let mut cam = scene_camera(&sim, (w, h));
+            let mut cam = sim.camera((w, h))?;
             if let Some(e) = args.eye {
                 cam.eye = glam::DVec3::from_array(e);
             }
@@ -140,7 +139,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
                 bail!("--eye and --target coincide at {}: the camera looks nowhere", cam.eye);
             }
             let img = renderer.render(
-                &sim.stepper.gpu,
+                sim.prepare_render()?,
                 &cam,
                 method,
                 metasurf_gpu::render::RenderFlags::empty(),

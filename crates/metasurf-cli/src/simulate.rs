@@ -8,7 +8,7 @@
 //! the metrics independently. At the end the frames go to `-o` or standard output as a table or
 //! one JSON [`Report`].
 
-use crate::args::{check_steps, gpu_simulation, steps_for, SourceArgs};
+use crate::args::{check_steps, steps_for, GpuScene, SourceArgs};
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -18,8 +18,9 @@ use metasurf_core::atoms::Atoms;
 use metasurf_core::formats::ply::{rows_vec2, write_ply};
 use metasurf_core::quality::metrics::Metrics;
 use metasurf_core::scene::Scene;
-use metasurf_core::sim::{Simulation, SurfaceStepper};
+use metasurf_core::sim::{Simulation, StepTotals, SurfaceStepper};
 use metasurf_core::surface::{FateStats, SurfaceParticles};
+use metasurf_gpu::live::LiveScene;
 use metasurf_gpu::{GpuOptions, NeighbourSearch};
 use serde::Serialize;
 use std::io::Write;
@@ -128,9 +129,16 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
             _ => NeighbourSearch::Grid,
         };
         let options = GpuOptions { atoms: args.atoms, neighbours, timing: args.timing };
-        let (ctx, sim) = gpu_simulation(scene, options)?;
+        let (ctx, sim) = GpuScene::new(scene, options)?;
         let device = format!("{} [{} / {}]", ctx.describe(), args.atoms.name(), neighbours.name());
-        run.drive(sim, &device)
+        match sim {
+            GpuScene::Uploaded(sim) => run.drive(*sim, &device),
+            GpuScene::Live(live) => {
+                let params = live.scene.surface.clone();
+                let mirror = SurfaceParticles::from_positions(params, Vec::new(), live.scene.seed);
+                run.drive(LiveRun { live: *live, mirror }, &format!("{device}, fluid on the GPU"))
+            }
+        }
     } else {
         run.drive(Simulation::new(scene).context("building the scene")?, "cpu")
     }
@@ -147,7 +155,7 @@ struct Run<'a> {
 
 impl Run<'_> {
     /// Steps `sim`, records a frame every `every` steps and at the end, and writes the report.
-    fn drive<S: SurfaceStepper>(&self, mut sim: Simulation<S>, device: &str) -> Result<()> {
+    fn drive<D: Driven>(&self, mut sim: D, device: &str) -> Result<()> {
         if self.verbose {
             eprintln!("surface particles on: {device}");
         }
@@ -155,7 +163,7 @@ impl Run<'_> {
         let mut frames = Vec::new();
         self.record(&mut sim, &mut frames)?;
         for s in 1..=self.steps {
-            sim.try_step().context("surface step")?;
+            sim.try_step()?;
             if s % self.every == 0 || s == self.steps {
                 self.record(&mut sim, &mut frames)?;
             }
@@ -163,20 +171,21 @@ impl Run<'_> {
         }
         bar.finish_and_clear();
         let mut out = output::writer(self.args.output.as_deref())?;
+        let times = GpuTimes::of(&sim.pass_times(), self.steps);
         if self.args.json {
             let report = Report {
-                scene: &sim.scene.name,
+                scene: &sim.scene().name,
                 device,
-                params: Params::of(&sim.scene),
+                params: Params::of(sim.scene()),
                 frames: &frames,
-                gpu_ms: GpuTimes::of(&sim.stepper.pass_times(), self.steps),
+                gpu_ms: times,
             };
             serde_json::to_writer(&mut out, &report)?;
             writeln!(out)?;
         } else {
             writeln!(out, "surface particles on: {device}")?;
-            print_table(&mut out, &sim.scene, sim.atoms().len(), sim.stepper.last_hash(), &frames)?;
-            if let Some(t) = GpuTimes::of(&sim.stepper.pass_times(), self.steps) {
+            print_table(&mut out, sim.scene(), sim.atom_count(), sim.last_hash(), &frames)?;
+            if let Some(t) = times {
                 writeln!(out, "GPU time per step {:.3} ms over {} steps:", t.per_step, t.steps)?;
                 for (name, ms) in &t.per_pass {
                     writeln!(out, "  {name:<20} {ms:.4} ms")?;
@@ -188,27 +197,24 @@ impl Run<'_> {
     }
 
     /// Measures the current particles into a frame (and exports them with `--export`).
-    fn record<S: SurfaceStepper>(
-        &self,
-        sim: &mut Simulation<S>,
-        frames: &mut Vec<Frame>,
-    ) -> Result<()> {
-        let metrics = sim.try_metrics().context("reading the particles")?;
-        let totals = sim.stepper.totals().context("reading the counters")?;
-        let hash = sim.stepper.last_hash();
-        let sigma_even = sim.scene.surface.even_sigma();
-        let fate = sim.stepper.fate_totals().context("reading the fate counters")?;
-        let particles = sim.stepper.particles().context("reading the particles")?;
+    fn record<D: Driven>(&self, sim: &mut D, frames: &mut Vec<Frame>) -> Result<()> {
+        let metrics = sim.try_metrics()?;
+        let totals = sim.totals()?;
+        let hash = sim.last_hash();
+        let sigma_even = sim.scene().surface.even_sigma();
+        let fate = sim.fate_totals()?;
+        let (t, step, filled, substeps) = sim.clock();
+        let particles = sim.particles()?;
         let sigma_ratio =
             particles.sigma.iter().sum::<f64>() / (particles.len().max(1) as f64 * sigma_even);
         let frame = Frame {
-            t: sim.time,
-            step: sim.steps,
+            t,
+            step,
             metrics,
             dispersed: totals.dispersed,
             rescued: totals.rescued,
-            filled: sim.filled_total,
-            substeps: sim.last_substeps,
+            filled,
+            substeps,
             sigma_ratio,
             fate,
             hash_build_ms: hash.map(|h| h.build_time.as_secs_f64() * 1e3),
@@ -216,11 +222,110 @@ impl Run<'_> {
             hash_mean_bucket: hash.map(|h| h.mean_bucket_len),
         };
         if let Some(dir) = &self.args.export {
-            let particles = sim.stepper.particles().context("reading the particles")?;
-            export_frame(dir, frames.len(), particles, sim.source.atoms())?;
+            let atoms = sim.atoms()?;
+            export_frame(dir, frames.len(), sim.particles()?, &atoms)?;
         }
         frames.push(frame);
         Ok(())
+    }
+}
+
+/// What `simulate` drives: the CPU or GPU [`Simulation`], or a scene all on the GPU.
+trait Driven {
+    fn scene(&self) -> &Scene;
+    fn try_step(&mut self) -> Result<()>;
+    fn try_metrics(&mut self) -> Result<Metrics>;
+    fn totals(&mut self) -> Result<StepTotals>;
+    fn fate_totals(&mut self) -> Result<FateStats>;
+    /// (time, steps, particles moved by hole filling, surface substeps of the last step).
+    fn clock(&self) -> (f64, u64, u64, u32);
+    fn particles(&mut self) -> Result<&SurfaceParticles>;
+    fn atoms(&self) -> Result<Atoms>;
+    fn atom_count(&self) -> usize;
+    fn last_hash(&self) -> Option<BuildStats>;
+    fn pass_times(&self) -> Vec<(&'static str, f64)>;
+}
+
+impl<S: SurfaceStepper> Driven for Simulation<S>
+where
+    S::Error: std::error::Error + Send + Sync + 'static,
+{
+    fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    fn try_step(&mut self) -> Result<()> {
+        Simulation::try_step(self).context("surface step")
+    }
+    fn try_metrics(&mut self) -> Result<Metrics> {
+        Simulation::try_metrics(self).context("reading the particles")
+    }
+    fn totals(&mut self) -> Result<StepTotals> {
+        self.stepper.totals().context("reading the counters")
+    }
+    fn fate_totals(&mut self) -> Result<FateStats> {
+        self.stepper.fate_totals().context("reading the fate counters")
+    }
+    fn clock(&self) -> (f64, u64, u64, u32) {
+        (self.time, self.steps, self.filled_total, self.last_substeps)
+    }
+    fn particles(&mut self) -> Result<&SurfaceParticles> {
+        self.stepper.particles().context("reading the particles")
+    }
+    fn atoms(&self) -> Result<Atoms> {
+        Ok(self.source.atoms().clone())
+    }
+    fn atom_count(&self) -> usize {
+        self.source.atoms().len()
+    }
+    fn last_hash(&self) -> Option<BuildStats> {
+        self.stepper.last_hash()
+    }
+    fn pass_times(&self) -> Vec<(&'static str, f64)> {
+        self.stepper.pass_times()
+    }
+}
+
+/// A live scene with a CPU copy of its particles, read back when a frame is recorded.
+struct LiveRun {
+    live: LiveScene,
+    mirror: SurfaceParticles,
+}
+
+impl Driven for LiveRun {
+    fn scene(&self) -> &Scene {
+        &self.live.scene
+    }
+    fn try_step(&mut self) -> Result<()> {
+        self.live.step().context("GPU step")
+    }
+    fn try_metrics(&mut self) -> Result<Metrics> {
+        self.live.metrics().context("reading the particles and atoms")
+    }
+    fn totals(&mut self) -> Result<StepTotals> {
+        let (_, total) = self.live.surface.counters().context("reading the counters")?;
+        Ok(StepTotals { dispersed: total.dispersed as u64, rescued: total.rescued as u64 })
+    }
+    fn fate_totals(&mut self) -> Result<FateStats> {
+        self.live.surface.fate_totals().context("reading the fate counters")
+    }
+    fn clock(&self) -> (f64, u64, u64, u32) {
+        (self.live.time, self.live.steps, 0, self.live.substeps())
+    }
+    fn particles(&mut self) -> Result<&SurfaceParticles> {
+        self.live.surface.read_state(&mut self.mirror).context("reading the particles")?;
+        Ok(&self.mirror)
+    }
+    fn atoms(&self) -> Result<Atoms> {
+        self.live.atoms().context("reading the atoms")
+    }
+    fn atom_count(&self) -> usize {
+        self.live.fluid.m as usize
+    }
+    fn last_hash(&self) -> Option<BuildStats> {
+        None
+    }
+    fn pass_times(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
     }
 }
 

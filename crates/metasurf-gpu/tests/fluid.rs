@@ -248,7 +248,7 @@ fn ten_thousand_substeps_of_a_dam_break_stay_finite_inside_and_come_to_rest() {
     assert!(mean <= 0.01, "mean compression {mean}");
 }
 
-/// A small dam break on the PBF solver (2,240 atoms), `count` surface particles, `mode` count mode.
+/// A small dam break on the PBF solver (1,040 atoms), `count` surface particles, `mode` count mode.
 fn pbf_dam_break(count: usize, mode: &str) -> metasurf_core::scene::Scene {
     let src = format!(
         "name = \"pbf-test\"\ndt = 0.01\nseed = 3\n[field]\nh_a = 0.05\ns_a = 1.5625e-5\niso = 0.5\n\
