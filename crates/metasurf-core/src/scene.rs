@@ -27,6 +27,16 @@ pub const BUILTIN: [(&str, &str); 6] = [
     ("lava", include_str!("../scenes/lava.toml")),
 ];
 
+/// The built-in scenes at scale (position-based fluids with 210k–1.3M atoms, for the GPU path
+/// on a real GPU): loadable by name like [`BUILTIN`], but not among the scenes that the tests
+/// run in full ([`Scene::builtin_names`]); [`Scene::large_names`] lists them.
+pub const LARGE: [(&str, &str); 4] = [
+    ("dam-break-large", include_str!("../scenes/dam-break-large.toml")),
+    ("drop-pool", include_str!("../scenes/drop-pool.toml")),
+    ("double-dam-break", include_str!("../scenes/double-dam-break.toml")),
+    ("dam-break-1m", include_str!("../scenes/dam-break-1m.toml")),
+];
+
 /// The default scene.
 pub const DEFAULT_SCENE: &str = "glass";
 
@@ -46,7 +56,7 @@ pub enum SceneError {
 }
 
 fn builtin_names() -> String {
-    BUILTIN.map(|(n, _)| n).join(", ")
+    BUILTIN.iter().chain(&LARGE).map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
 }
 
 /// A region filled with atoms on a cubic lattice of the fluid's spacing.
@@ -93,7 +103,8 @@ impl Fill {
         }
     }
 
-    fn bounds(&self) -> (DVec3, DVec3) {
+    /// The region's bounding box.
+    pub fn bounds(&self) -> (DVec3, DVec3) {
         match self {
             Fill::Box { min, max, .. } => (DVec3::from(*min), DVec3::from(*max)),
             Fill::Sphere { centre, radius, .. } => {
@@ -228,7 +239,7 @@ fn default_dt() -> f64 {
 impl Scene {
     /// A built-in scene by name, or a scene file by path.
     pub fn load(name_or_path: &str) -> Result<Self, SceneError> {
-        if let Some((_, src)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+        if let Some((_, src)) = BUILTIN.iter().chain(&LARGE).find(|(n, _)| *n == name_or_path) {
             return Self::parse(src, &format!("built-in '{name_or_path}'"));
         }
         let path = Path::new(name_or_path);
@@ -465,6 +476,11 @@ impl Scene {
     /// Built-in scene names.
     pub fn builtin_names() -> Vec<&'static str> {
         BUILTIN.iter().map(|(n, _)| *n).collect()
+    }
+
+    /// The built-in scenes at scale ([`LARGE`]).
+    pub fn large_names() -> Vec<&'static str> {
+        LARGE.iter().map(|(n, _)| *n).collect()
     }
 }
 
@@ -798,7 +814,7 @@ spin = [0.0, 1.0, 0.0]
     #[test]
     fn every_number_is_range_checked_at_its_line() {
         let mut sources: Vec<(String, String)> =
-            BUILTIN.iter().map(|(n, src)| (n.to_string(), src.to_string())).collect();
+            BUILTIN.iter().chain(&LARGE).map(|(n, src)| (n.to_string(), src.to_string())).collect();
         sources.push(("every".into(), EVERY_SETTING.into()));
         let files =
             "name = \"f\"\ndescription = \"d\"\ndt = 0.01\n[field]\nh_a = 0.1\ns_a = 0.001\n\
@@ -873,7 +889,7 @@ spin = [0.0, 1.0, 0.0]
 
     #[test]
     fn every_builtin_scene_parses() {
-        for name in Scene::builtin_names() {
+        for name in Scene::builtin_names().into_iter().chain(Scene::large_names()) {
             let s = Scene::load(name).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(s.name, name);
         }

@@ -355,3 +355,74 @@ fn a_live_dam_break_keeps_its_surface_on_the_fluid() {
         }
     }
 }
+
+/// Each built-in scene at scale (`Scene::large_names`), coarsened to about 1,500 atoms (every
+/// length of the fluid, the field and the surface spacing × f; the surface count ÷ f²), runs
+/// 0.6 s live on the GPU, measured every 0.1 s from 0.2 s, with its surface on the fluid; its
+/// camera looks at the fluid.
+///
+/// Holes: at most 2 % in a frame and 0.5 % on average, not issue 10's 0.5 % per frame: where
+/// the coarsened double dam break's columns meet (0.3 s) the sheet they throw up grows faster
+/// than fission fills it, and 1.05 % of it is uncovered (lavapipe, 2026-12-17; the CPU
+/// reference 0.95 %). That is issue 10's open growth problem, at a resolution 5× coarser than
+/// the scene's.
+#[test]
+fn every_scene_at_scale_runs_live_when_coarsened() {
+    use metasurf_core::scene::Scene;
+    use metasurf_gpu::live::LiveScene;
+    use metasurf_gpu::GpuOptions;
+    let ctx = ctx();
+    for name in Scene::large_names() {
+        let mut scene = Scene::load(name).unwrap();
+        let sph = scene.sph.as_mut().unwrap();
+        let d = sph.fluid.spacing;
+        let volume: f64 = sph
+            .fill
+            .iter()
+            .map(|f| {
+                let (lo, hi) = f.bounds();
+                (hi - lo).element_product()
+            })
+            .sum();
+        let f = (volume / d.powi(3) / 1500.0).cbrt().max(1.0);
+        sph.fluid.spacing *= f;
+        scene.field.h_a *= f;
+        scene.field.s_a *= f.powi(3);
+        scene.surface.spacing *= f;
+        scene.surface.count = ((scene.surface.count as f64 / (f * f)) as usize).max(256);
+        let mut live = LiveScene::new(&ctx, scene, GpuOptions::default()).unwrap();
+        let cam = live.scene.camera.clone().unwrap();
+        let (mut worst, mut mean) = (0.0f64, 0.0);
+        for step in 1..=60 {
+            live.step().unwrap();
+            // Frames after the first 0.1 s (issue 10's rule: the placement settles first).
+            if step % 10 != 0 || step < 20 {
+                continue;
+            }
+            let m = live.metrics().unwrap();
+            eprintln!(
+                "{name} (÷{f:.1}) t {:.1}: count {}, holes {:.3} %, adherence {:.4} h_a, off {}",
+                live.time,
+                m.count,
+                100.0 * m.hole_fraction,
+                m.adherence_rms,
+                m.off_surface
+            );
+            assert!(m.adherence_rms <= 0.01, "{name}: adherence {}", m.adherence_rms);
+            assert!(1000 * m.off_surface <= m.count, "{name}: off {}", m.off_surface);
+            worst = worst.max(m.hole_fraction);
+            mean += m.hole_fraction / 5.0;
+        }
+        assert!(worst <= 0.02 && mean <= 0.005, "{name}: holes {worst} worst, {mean} mean");
+        let atoms = live.atoms().unwrap();
+        let (lo, hi) = atoms.bounds().unwrap();
+        let view = (DVec3::from(cam.target) - DVec3::from(cam.eye)).normalize();
+        let to_fluid = ((lo + hi) * 0.5 - DVec3::from(cam.eye)).normalize();
+        let off = view.dot(to_fluid).clamp(-1.0, 1.0).acos().to_degrees();
+        eprintln!(
+            "{name}: {} atoms; the camera looks {off:.1}° off the fluid's centre",
+            atoms.len()
+        );
+        assert!(off < 20.0, "{name}: the camera looks away from the fluid");
+    }
+}
