@@ -27,9 +27,10 @@ r02=data/splishsplash-dambreak-r0.02-25fps/bgeo/*.bgeo
 drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # $2 picks the parts: "a" (bench and the 117k-atom sequence), "b" (the repository's sequences:
 # quality and compare), "f" (the renderers' bench at 1080p), "r" (the render frame loop), "s" (the
-# GPU fluid's bench at 262k, 1M and 4M atoms); all when absent. Each fits one 10-minute
+# GPU fluid's bench at 262k, 1M and 4M atoms), "l" (live frames of dam-break-1m with 1M surface
+# particles at 1080p); all when absent. Each fits one 10-minute
 # device call.
-part=${2:-abfrs}
+part=${2:-abfrsl}
 $bin info > "$res/info.txt" 2>&1
 if [[ $part == *a* ]]; then
 stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
@@ -69,6 +70,10 @@ fi
 if [[ $part == *s* ]]; then
 stage fluid-bench 150 $bin bench -q --fluid --atoms 262144,1048576,4194304 --steps 30 \
   -o "$res/fluid-bench.md" --save-json "$res/fluid-bench.json" 2> "$res/fluid-bench.log"
+fi
+if [[ $part == *l* ]]; then
+stage live-bench 200 $bin bench -q --live --scene dam-break-1m --particles 1048576 --steps 30 \
+  -o "$res/live-bench.md" --save-json "$res/live-bench.json" 2> "$res/live-bench.log"
 fi
 if [[ $part == *r* ]]; then
 # The frame loop of `render --input`: 25 frames of the 32k-particle 25 fps dam break to 1080p

@@ -1,7 +1,7 @@
 //! `metasurf bench`: per-pass GPU timings (median, p95) of the surface-particle step for every
 //! atom structure and neighbour search, beside the card's copy bandwidth; or, with `--render`,
 //! of the renderers (each splat back end, marching cubes, the ray tracer) with each image's FLIP;
-//! or, with `--fluid`, of the GPU fluid's passes.
+//! or, with `--fluid`, of the GPU fluid's passes; or, with `--live`, of whole live frames.
 //!
 //! How it works: the flags adjust a `metasurf_gpu::bench::BenchConfig` (full or `--quick`);
 //! `metasurf_gpu::bench` runs the configurations, reporting progress lines on standard error,
@@ -52,6 +52,15 @@ pub struct BenchArgs {
     /// collapsing dam break of each --atoms count (default 262144,1048576; --quick 8192).
     #[arg(long, conflicts_with = "render")]
     fluid: bool,
+    /// Time live frames instead: a scene all on the GPU (fluid substeps for 1/60 s, surface
+    /// steps, fate pass, then the 1080p render of the points and its read-back), wall time per
+    /// frame (--scene, default dam-break-1m; --particles sets its surface count; --quick
+    /// coarsens it to 2,000 atoms at 320x180).
+    #[arg(long, conflicts_with_all = ["render", "fluid"])]
+    live: bool,
+    /// The scene of --live (a [sph] scene with solver = "pbf").
+    #[arg(long, default_value = "dam-break-1m", requires = "live")]
+    scene: String,
     /// Marching-cubes resolutions of --render (default 64,96,128,256,512; --quick 32,64).
     #[arg(long, value_delimiter = ',')]
     mc_res: Option<Vec<u32>>,
@@ -86,6 +95,26 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
     };
     if !quiet {
         eprintln!("bench on {}", ctx.describe());
+    }
+    if args.live {
+        let mut scene = metasurf_core::scene::Scene::load(&args.scene)?;
+        if args.quick {
+            scene = scene.coarsened(2000.0).0;
+        }
+        if let Some(n) = args.particles.as_ref().and_then(|p| p.first()) {
+            scene.surface = scene.surface.with_count(*n as usize);
+        }
+        let size = if args.quick { (320, 180) } else { (1920, 1080) };
+        let frames = args.steps.unwrap_or(if args.quick { 5 } else { 30 });
+        let row = metasurf_gpu::bench::run_live(&ctx, scene, size, 10, frames, log)
+            .context("running the live benchmark")?;
+        let rows = [row];
+        if let Some(path) = &args.save_json {
+            output::write_file(path, serde_json::to_string_pretty(&rows)?)?;
+        }
+        return write_report(&args, &rows, || {
+            metasurf_gpu::bench::live_markdown(&ctx.describe(), &rows)
+        });
     }
     if args.fluid {
         let atoms = args.atoms.clone().unwrap_or_else(|| {

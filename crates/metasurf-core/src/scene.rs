@@ -237,6 +237,24 @@ fn default_dt() -> f64 {
 }
 
 impl Scene {
+    /// An `[sph]` scene made coarser to hold about `atoms` atoms (never finer): every length of
+    /// the fluid's lattice, the field (h_a; s_a as its cube) and the surface spacing × f, the
+    /// surface count ÷ f², so that the picture and the relations between the scales stay; the
+    /// container, the fills and the camera stay. Returns the scene and f (1 for other scenes).
+    pub fn coarsened(mut self, atoms: f64) -> (Self, f64) {
+        let Some(sph) = self.sph.as_mut() else { return (self, 1.0) };
+        let d = sph.fluid.spacing;
+        let volume: f64 =
+            sph.fill.iter().map(|f| (f.bounds().1 - f.bounds().0).element_product()).sum();
+        let f = (volume / d.powi(3) / atoms.max(1.0)).cbrt().max(1.0);
+        sph.fluid.spacing *= f;
+        self.field.h_a *= f;
+        self.field.s_a *= f.powi(3);
+        self.surface.spacing *= f;
+        self.surface.count = ((self.surface.count as f64 / (f * f)) as usize).max(256);
+        (self, f)
+    }
+
     /// A built-in scene by name, or a scene file by path.
     pub fn load(name_or_path: &str) -> Result<Self, SceneError> {
         if let Some((_, src)) = BUILTIN.iter().chain(&LARGE).find(|(n, _)| *n == name_or_path) {

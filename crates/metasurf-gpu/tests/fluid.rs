@@ -356,8 +356,8 @@ fn a_live_dam_break_keeps_its_surface_on_the_fluid() {
     }
 }
 
-/// Each built-in scene at scale (`Scene::large_names`), coarsened to about 1,500 atoms (every
-/// length of the fluid, the field and the surface spacing × f; the surface count ÷ f²), runs
+/// Each built-in scene at scale (`Scene::large_names`), coarsened to about 1,500 atoms
+/// (`Scene::coarsened`), runs
 /// 0.6 s live on the GPU, measured every 0.1 s from 0.2 s, with its surface on the fluid; its
 /// camera looks at the fluid.
 ///
@@ -373,23 +373,7 @@ fn every_scene_at_scale_runs_live_when_coarsened() {
     use metasurf_gpu::GpuOptions;
     let ctx = ctx();
     for name in Scene::large_names() {
-        let mut scene = Scene::load(name).unwrap();
-        let sph = scene.sph.as_mut().unwrap();
-        let d = sph.fluid.spacing;
-        let volume: f64 = sph
-            .fill
-            .iter()
-            .map(|f| {
-                let (lo, hi) = f.bounds();
-                (hi - lo).element_product()
-            })
-            .sum();
-        let f = (volume / d.powi(3) / 1500.0).cbrt().max(1.0);
-        sph.fluid.spacing *= f;
-        scene.field.h_a *= f;
-        scene.field.s_a *= f.powi(3);
-        scene.surface.spacing *= f;
-        scene.surface.count = ((scene.surface.count as f64 / (f * f)) as usize).max(256);
+        let (scene, f) = Scene::load(name).unwrap().coarsened(1500.0);
         let mut live = LiveScene::new(&ctx, scene, GpuOptions::default()).unwrap();
         let cam = live.scene.camera.clone().unwrap();
         let (mut worst, mut mean) = (0.0f64, 0.0);

@@ -160,3 +160,117 @@ pub fn fluid_markdown(adapter: &str, rows: &[FluidRow]) -> String {
     }
     s
 }
+
+/// One live-frame timing: a scene all on the GPU, one 1/60 s frame at a time.
+#[derive(Debug, Clone, Serialize)]
+pub struct LiveRow {
+    pub scene: String,
+    pub atoms: u32,
+    /// Surface particles at the end of the timed frames.
+    pub particles: u32,
+    pub width: u32,
+    pub height: u32,
+    pub substeps: u32,
+    /// Wall ms of a frame's simulation (fluid substeps, surface steps, fate pass), waited for:
+    /// median and p95.
+    pub step_median_ms: f64,
+    pub step_p95_ms: f64,
+    /// Wall ms of a whole frame: the simulation, then the render (points, tiled splats, field
+    /// normals) and the image read back to the CPU: median and p95.
+    pub frame_median_ms: f64,
+    pub frame_p95_ms: f64,
+    /// GPU ms of the last render's passes.
+    pub render_passes: Vec<(String, f64)>,
+}
+
+/// Times `frames` live frames of 1/60 s of `scene` (after `warmup` frames), rendered at
+/// `width` × `height` from the scene's camera.
+pub fn run_live(
+    ctx: &GpuContext,
+    mut scene: metasurf_core::scene::Scene,
+    (width, height): (u32, u32),
+    warmup: u32,
+    frames: u32,
+    mut progress: impl FnMut(&str),
+) -> Result<LiveRow, GpuError> {
+    use crate::live::LiveScene;
+    use crate::render::{Camera, Method, RenderFlags, Renderer};
+    scene.dt = 1.0 / 60.0;
+    let name = scene.name.clone();
+    let cam = scene.camera.clone().map(|c| Camera {
+        eye: DVec3::from(c.eye),
+        target: DVec3::from(c.target),
+        fov_y_deg: c.fov_y_degrees,
+    });
+    let opts = crate::surface::GpuOptions::default();
+    let mut live = LiveScene::new(ctx, scene, opts)?;
+    let cam = match cam {
+        Some(c) => c,
+        None => {
+            let (lo, hi) = live.atoms()?.bounds().unwrap_or((DVec3::ZERO, DVec3::ONE));
+            Camera::framing(lo, hi)
+        }
+    };
+    let mut renderer = Renderer::new(ctx, &live.surface, width, height)?;
+    // As `render` draws by default: the tiled splats shaded by the field's normals.
+    renderer.field_normals = true;
+    for _ in 0..warmup {
+        live.step()?;
+        renderer.render(&live.surface, &cam, Method::Points, RenderFlags::empty())?;
+    }
+    let (mut step, mut frame) = (Vec::new(), Vec::new());
+    for _ in 0..frames {
+        let t0 = Instant::now();
+        live.step()?;
+        live.surface.wait()?;
+        let t1 = Instant::now();
+        renderer.render(&live.surface, &cam, Method::Points, RenderFlags::empty())?;
+        step.push((t1 - t0).as_secs_f64() * 1e3);
+        frame.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    let (step_median_ms, step_p95_ms) = median_p95(step);
+    let (frame_median_ms, frame_p95_ms) = median_p95(frame);
+    let row = LiveRow {
+        scene: name,
+        atoms: live.fluid.m,
+        particles: live.surface.count()?,
+        width,
+        height,
+        substeps: live.substeps(),
+        step_median_ms,
+        step_p95_ms,
+        frame_median_ms,
+        frame_p95_ms,
+        render_passes: renderer.last_times.iter().map(|(n, ms)| (n.to_string(), *ms)).collect(),
+    };
+    progress(&format!(
+        "live {}: {} atoms, {} particles: simulation {:.3} ms, frame {:.3} ms (wall, median)",
+        row.scene, row.atoms, row.particles, row.step_median_ms, row.frame_median_ms
+    ));
+    Ok(row)
+}
+
+pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
+    let mut s = format!(
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    for r in rows {
+        let passes: Vec<String> =
+            r.render_passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
+        s.push_str(&format!(
+            "| {} | {} | {} | {}x{} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} |\n",
+            r.scene,
+            r.atoms,
+            r.particles,
+            r.width,
+            r.height,
+            r.substeps,
+            r.step_median_ms,
+            r.step_p95_ms,
+            r.frame_median_ms,
+            r.frame_p95_ms,
+            passes.join(", ")
+        ));
+    }
+    s
+}

@@ -22,7 +22,7 @@ use crate::device::context::GpuContext;
 use crate::error::GpuError;
 use crate::surface::{GpuOptions, GpuSurfaceParticles, NeighbourSearch};
 pub use copy::copy_bandwidth;
-pub use fluid::{fluid_markdown, run_fluid, FluidRow};
+pub use fluid::{fluid_markdown, live_markdown, run_fluid, run_live, FluidRow, LiveRow};
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::CountMode;
 pub use render::{run_render, RenderRow};
