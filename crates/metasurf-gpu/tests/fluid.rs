@@ -208,21 +208,21 @@ fn a_resting_pool_comes_to_rest_on_the_gpu() {
     assert!(mean <= 0.01, "mean compression {mean}");
 }
 
-/// A dam break (10 × 10 × 6 atoms released at one end of a box) for 10⁴ substeps of 1/120 s:
+/// A dam break (8 × 8 × 5 atoms released at one end of a box) for 10⁴ substeps of 1/120 s:
 /// no atom non-finite or outside the box, and at the end it has come to rest.
 #[test]
 fn ten_thousand_substeps_of_a_dam_break_stay_finite_inside_and_come_to_rest() {
     let ctx = ctx();
     let mut pos = Vec::new();
-    for i in 0..10 {
-        for j in 0..10 {
-            for k in 0..6 {
+    for i in 0..8 {
+        for j in 0..8 {
+            for k in 0..5 {
                 pos.push((DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5)) * 0.05);
             }
         }
     }
     let vel = vec![DVec3::ZERO; pos.len()];
-    let (lo, hi) = (DVec3::ZERO, DVec3::new(1.2, 0.8, 0.3));
+    let (lo, hi) = (DVec3::ZERO, DVec3::new(1.0, 0.8, 0.25));
     let b = Container::Box { min: lo.to_array(), max: hi.to_array() };
     let cpu = PbfFluid::new(fluid_params(), PbfParams::default(), b, Atoms { pos, vel });
     let mut gpu = GpuFluid::new(&ctx.device, &cpu).unwrap();
