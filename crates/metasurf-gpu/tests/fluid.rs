@@ -18,53 +18,8 @@ use metasurf_gpu::device::write;
 use metasurf_gpu::fluid::GpuFluid;
 use metasurf_gpu::GpuContext;
 
-fn ctx() -> GpuContext {
-    let ctx =
-        GpuContext::new().expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
-    eprintln!("adapter: {}", ctx.describe());
-    ctx
-}
-
-fn seed() -> u32 {
-    let s = std::env::var("METASURF_TEST_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(
-        || {
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .unwrap()
-                .subsec_nanos()
-        },
-    );
-    eprintln!("METASURF_TEST_SEED={s}");
-    s
-}
-
-fn round(v: &[DVec3]) -> Vec<DVec3> {
-    v.iter().map(|p| p.as_vec3().as_dvec3()).collect()
-}
-
-fn rms(v: &[f64]) -> f64 {
-    (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
-}
-
-fn check_scalars(what: &str, gpu: &[f64], cpu: &[f64]) {
-    assert_eq!(gpu.len(), cpu.len(), "{what}: length");
-    let scale = rms(cpu);
-    let mut worst = 0.0f64;
-    for (k, (g, c)) in gpu.iter().zip(cpu).enumerate() {
-        let err = (g - c).abs() / (1e-3 * c.abs() + 1e-3 * scale + 1e-30);
-        assert!(err <= 1.0, "{what}[{k}]: gpu {g}, cpu {c}, scale {scale}");
-        worst = worst.max(err);
-    }
-    eprintln!("{what}: {} elements, worst error {:.3} of tolerance", gpu.len(), worst);
-}
-
-fn check_vectors(what: &str, gpu: &[DVec3], cpu: &[DVec3]) {
-    for a in 0..3 {
-        let g: Vec<f64> = gpu.iter().map(|v| v[a]).collect();
-        let c: Vec<f64> = cpu.iter().map(|v| v[a]).collect();
-        check_scalars(&format!("{what}.{}", ["x", "y", "z"][a]), &g, &c);
-    }
-}
+mod common;
+use common::{check_scalars, check_vectors, ctx, round, seed};
 
 /// Finite and within the box, up to the f32 rounding of its walls.
 fn inside(p: DVec3, lo: DVec3, hi: DVec3) -> bool {
@@ -73,18 +28,7 @@ fn inside(p: DVec3, lo: DVec3, hi: DVec3) -> bool {
 }
 
 fn fluid_params() -> SphParams {
-    SphParams {
-        spacing: 0.05,
-        smoothing: 2.0,
-        rest_density: 1000.0,
-        stiffness: 50.0,
-        viscosity: 0.0,
-        artificial_viscosity: 0.0,
-        negative_pressure: 0.0,
-        gravity: [0.0, -9.81, 0.0],
-        restitution: 0.0,
-        attractors: vec![],
-    }
+    SphParams::water(0.05)
 }
 
 /// `m` atoms at random, denser than the rest lattice (so the constraint acts), some outside
@@ -179,17 +123,9 @@ fn every_fluid_pass_matches_the_cpu_reference() {
 #[test]
 fn a_resting_pool_comes_to_rest_on_the_gpu() {
     let ctx = ctx();
-    let mut pos = Vec::new();
-    for i in 0..12 {
-        for j in 0..6 {
-            for k in 0..12 {
-                pos.push((DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5)) * 0.05);
-            }
-        }
-    }
-    let vel = vec![DVec3::ZERO; pos.len()];
     let b = Container::Box { min: [0.0; 3], max: [0.6, 1.0, 0.6] };
-    let cpu = PbfFluid::new(fluid_params(), PbfParams::default(), b, Atoms { pos, vel });
+    let atoms = Atoms::lattice([12, 6, 12], 0.05);
+    let cpu = PbfFluid::new(fluid_params(), PbfParams::default(), b, atoms);
     let mut gpu = GpuFluid::new(&ctx.device, &cpu).unwrap();
     let n = cpu.atoms.len() as f64;
     let mut vrms = 0.0;
@@ -213,18 +149,10 @@ fn a_resting_pool_comes_to_rest_on_the_gpu() {
 #[test]
 fn ten_thousand_substeps_of_a_dam_break_stay_finite_inside_and_come_to_rest() {
     let ctx = ctx();
-    let mut pos = Vec::new();
-    for i in 0..8 {
-        for j in 0..8 {
-            for k in 0..5 {
-                pos.push((DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5)) * 0.05);
-            }
-        }
-    }
-    let vel = vec![DVec3::ZERO; pos.len()];
+    let atoms = Atoms::lattice([8, 8, 5], 0.05);
     let (lo, hi) = (DVec3::ZERO, DVec3::new(1.0, 0.8, 0.25));
     let b = Container::Box { min: lo.to_array(), max: hi.to_array() };
-    let cpu = PbfFluid::new(fluid_params(), PbfParams::default(), b, Atoms { pos, vel });
+    let cpu = PbfFluid::new(fluid_params(), PbfParams::default(), b, atoms);
     let mut gpu = GpuFluid::new(&ctx.device, &cpu).unwrap();
     let n = cpu.atoms.len() as f64;
     // 100 substeps per submission; a check every 10 submissions.

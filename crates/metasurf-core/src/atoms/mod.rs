@@ -41,6 +41,22 @@ impl Atoms {
         Some(self.pos.iter().fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))))
     }
 
+    /// A block of `n[0] × n[1] × n[2]` atoms at rest on a cubic lattice of `spacing`, the first
+    /// at `spacing / 2` on every axis (a block standing in the corner of a box at the origin).
+    pub fn lattice(n: [usize; 3], spacing: f64) -> Self {
+        let mut pos = Vec::with_capacity(n[0] * n[1] * n[2]);
+        for i in 0..n[0] {
+            for j in 0..n[1] {
+                for k in 0..n[2] {
+                    let p = DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5);
+                    pos.push(p * spacing);
+                }
+            }
+        }
+        let vel = vec![DVec3::ZERO; pos.len()];
+        Self { pos, vel }
+    }
+
     /// `n` atoms uniformly at random in a box, with random velocities in [-1, 1]³ (for tests).
     pub fn random_in_box(n: usize, lo: DVec3, hi: DVec3, seed: u32) -> Self {
         let mut rng = Rng::new(seed);

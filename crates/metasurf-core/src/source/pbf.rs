@@ -409,32 +409,11 @@ mod tests {
     use super::*;
 
     fn params() -> SphParams {
-        SphParams {
-            spacing: 0.05,
-            smoothing: 2.0,
-            rest_density: 1000.0,
-            stiffness: 50.0,
-            viscosity: 0.0,
-            artificial_viscosity: 0.0,
-            negative_pressure: 0.0,
-            gravity: [0.0, -9.81, 0.0],
-            restitution: 0.0,
-            attractors: vec![],
-        }
+        SphParams::water(0.05)
     }
 
     fn block(n: [usize; 3], dx: f64) -> Atoms {
-        let mut pos = Vec::new();
-        for i in 0..n[0] {
-            for j in 0..n[1] {
-                for k in 0..n[2] {
-                    let p = DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5);
-                    pos.push(p * dx);
-                }
-            }
-        }
-        let vel = vec![DVec3::ZERO; pos.len()];
-        Atoms { pos, vel }
+        Atoms::lattice(n, dx)
     }
 
     #[test]

@@ -116,6 +116,23 @@ fn default_restitution() -> f64 {
 }
 
 impl SphParams {
+    /// Water (ρ0 1000, h = 2 spacings) under gravity, with no equation of state, viscosity or
+    /// wells: what the `pbf` solver needs (the `muller` solver needs a stiffness too).
+    pub fn water(spacing: f64) -> Self {
+        Self {
+            spacing,
+            smoothing: default_smoothing(),
+            rest_density: default_rest_density(),
+            stiffness: 0.0,
+            viscosity: 0.0,
+            artificial_viscosity: 0.0,
+            negative_pressure: 0.0,
+            gravity: [0.0, -9.81, 0.0],
+            restitution: 0.0,
+            attractors: vec![],
+        }
+    }
+
     pub fn h(&self) -> f64 {
         self.smoothing * self.spacing
     }

@@ -41,30 +41,10 @@ pub struct FluidRow {
 pub fn dam_break(m: u32) -> PbfFluid {
     let d = 0.02;
     let n = ((m as f64 / 2.0).cbrt().round() as usize).max(2);
-    let mut pos = Vec::with_capacity(2 * n * n * n);
-    for i in 0..n {
-        for j in 0..2 * n {
-            for k in 0..n {
-                pos.push((DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5)) * d);
-            }
-        }
-    }
-    let vel = vec![DVec3::ZERO; pos.len()];
     let w = n as f64 * d;
     let container = Container::Box { min: [0.0; 3], max: [4.0 * w, 2.5 * w, w] };
-    let params = SphParams {
-        spacing: d,
-        smoothing: 2.0,
-        rest_density: 1000.0,
-        stiffness: 0.0,
-        viscosity: 0.0,
-        artificial_viscosity: 0.0,
-        negative_pressure: 0.0,
-        gravity: [0.0, -9.81, 0.0],
-        restitution: 0.0,
-        attractors: vec![],
-    };
-    PbfFluid::new(params, PbfParams::default(), container, Atoms { pos, vel })
+    let atoms = Atoms::lattice([n, 2 * n, n], d);
+    PbfFluid::new(SphParams::water(d), PbfParams::default(), container, atoms)
 }
 
 /// Times the fluid at each atom count.

@@ -182,56 +182,78 @@ fn cs_init(th: Thread) {
     cur[s] = sorted_pos[s];
 }
 
-// The cell rows around slot s's grid position: rows (y, z) of cells lo.x..hi.x.
-struct Rows {
+// The neighbours of slot s: a cursor over the cell rows (y, z) of cells lo.x..hi.x around its
+// grid position, yielding each slot t ≠ s within h of it there (`next_neighbour`).
+struct Cursor {
+    s: u32,
+    p0: vec3f,
     lo: vec3i,
     hi: vec3i,
+    cy: i32,
+    cz: i32,
+    next: u32,  // the row's next candidate
+    end: u32,   // the row's end
+    t: u32,     // the neighbour found last
 }
 
-fn rows_of(p0: vec3f) -> Rows {
+fn row_start(c: ptr<function, Cursor>) {
+    (*c).next = cells[cell_index(grid_info, vec3i((*c).lo.x, (*c).cy, (*c).cz))];
+    (*c).end = cells[cell_index(grid_info, vec3i((*c).hi.x, (*c).cy, (*c).cz)) + 1u];
+}
+
+fn neighbours_of(s: u32) -> Cursor {
+    let p0 = sorted_pos[s].xyz;
     let lo = clamp_cell(grid_info, cell_of(grid_info, p0 - vec3f(F.h)));
     let hi = clamp_cell(grid_info, cell_of(grid_info, p0 + vec3f(F.h)));
-    return Rows(lo, hi);
+    var c = Cursor(s, p0, lo, hi, lo.y, lo.z, 0u, 0u, 0u);
+    row_start(&c);
+    return c;
 }
 
-fn row(r: Rows, cy: i32, cz: i32) -> vec2u {
-    let a = cells[cell_index(grid_info, vec3i(r.lo.x, cy, cz))];
-    let b = cells[cell_index(grid_info, vec3i(r.hi.x, cy, cz)) + 1u];
-    return vec2u(a, b);
-}
-
-fn is_neighbour(s: u32, t: u32, p0: vec3f) -> bool {
-    let d = sorted_pos[t].xyz - p0;
-    return t != s && dot(d, d) < F.h * F.h;
+fn next_neighbour(c: ptr<function, Cursor>) -> bool {
+    loop {
+        while ((*c).next < (*c).end) {
+            let t = (*c).next;
+            (*c).next += 1u;
+            let d = sorted_pos[t].xyz - (*c).p0;
+            if (t != (*c).s && dot(d, d) < F.h * F.h) {
+                (*c).t = t;
+                return true;
+            }
+        }
+        (*c).cy += 1;
+        if ((*c).cy > (*c).hi.y) {
+            (*c).cy = (*c).lo.y;
+            (*c).cz += 1;
+            if ((*c).cz > (*c).hi.z) {
+                return false;
+            }
+        }
+        row_start(c);
+    }
+    return false;  // not reached: naga wants a return after the loop
 }
 
 @compute @workgroup_size(256)
 fn cs_lambda(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
-    let p0 = sorted_pos[s].xyz;
     let xi = cur[s].xyz;
     let wall = wall_density(xi);
     var w = poly6_r2(0.0);
     var own = wall.grad;
     var g2 = 0.0;
-    let r = rows_of(p0);
-    for (var cz = r.lo.z; cz <= r.hi.z; cz++) {
-        for (var cy = r.lo.y; cy <= r.hi.y; cy++) {
-            let b = row(r, cy, cz);
-            for (var t = b.x; t < b.y; t++) {
-                if (!is_neighbour(s, t, p0)) { continue; }
-                let d = xi - cur[t].xyz;
-                w += poly6_r2(dot(d, d));
-                let g = spiky_gradient(d) * F.volume;
-                own += g;
-                g2 += dot(g, g);
-            }
-        }
+    var c = neighbours_of(s);
+    while (next_neighbour(&c)) {
+        let d = xi - cur[c.t].xyz;
+        w += poly6_r2(dot(d, d));
+        let g = spiky_gradient(d) * F.volume;
+        own += g;
+        g2 += dot(g, g);
     }
     let rho = F.mass * w + F.rest_density * wall.phi;
-    let c = max(rho / F.rest_density - 1.0, 0.0);
-    lambda[s] = -c / (g2 + dot(own, own) + F.epsilon);
+    let violation = max(rho / F.rest_density - 1.0, 0.0);
+    lambda[s] = -violation / (g2 + dot(own, own) + F.epsilon);
     density[bitcast<u32>(sorted_pos[s].w)] = rho;
 }
 
@@ -239,24 +261,17 @@ fn cs_lambda(th: Thread) {
 fn cs_delta(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
-    let p0 = sorted_pos[s].xyz;
     let xi = cur[s].xyz;
     let li = lambda[s];
     var d = wall_density(xi).grad * li;
-    let r = rows_of(p0);
-    for (var cz = r.lo.z; cz <= r.hi.z; cz++) {
-        for (var cy = r.lo.y; cy <= r.hi.y; cy++) {
-            let b = row(r, cy, cz);
-            for (var t = b.x; t < b.y; t++) {
-                if (!is_neighbour(s, t, p0)) { continue; }
-                let e = xi - cur[t].xyz;
-                let q = poly6_r2(dot(e, e)) * F.inv_w_dq;
-                var qn = 1.0;
-                for (var k = 0; k < F.tensile_n; k++) { qn *= q; }
-                let s_corr = -F.tensile * qn;
-                d += spiky_gradient(e) * (F.volume * (li + lambda[t] + s_corr));
-            }
-        }
+    var c = neighbours_of(s);
+    while (next_neighbour(&c)) {
+        let e = xi - cur[c.t].xyz;
+        let q = poly6_r2(dot(e, e)) * F.inv_w_dq;
+        var qn = 1.0;
+        for (var k = 0; k < F.tensile_n; k++) { qn *= q; }
+        let s_corr = -F.tensile * qn;
+        d += spiky_gradient(e) * (F.volume * (li + lambda[c.t] + s_corr));
     }
     next[s] = vec4f(clamped(xi + d), cur[s].w);
 }
@@ -265,23 +280,16 @@ fn cs_delta(th: Thread) {
 fn cs_update(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
-    let p0 = sorted_pos[s].xyz;
     let xi = cur[s].xyz;
     let i = bitcast<u32>(sorted_pos[s].w);
     let vi = (xi - pos[i].xyz) / F.dt;
     var dv = vec3f(0.0);
-    let r = rows_of(p0);
-    for (var cz = r.lo.z; cz <= r.hi.z; cz++) {
-        for (var cy = r.lo.y; cy <= r.hi.y; cy++) {
-            let b = row(r, cy, cz);
-            for (var t = b.x; t < b.y; t++) {
-                if (!is_neighbour(s, t, p0)) { continue; }
-                let xj = cur[t].xyz;
-                let vj = (xj - pos[bitcast<u32>(sorted_pos[t].w)].xyz) / F.dt;
-                let e = xi - xj;
-                dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
-            }
-        }
+    var c = neighbours_of(s);
+    while (next_neighbour(&c)) {
+        let xj = cur[c.t].xyz;
+        let vj = (xj - pos[bitcast<u32>(sorted_pos[c.t].w)].xyz) / F.dt;
+        let e = xi - xj;
+        dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
     }
     vel[i] = vec4f(vi + dv * F.xsph, 0.0);
     motion[i] = vec4f(vi, 0.0);
