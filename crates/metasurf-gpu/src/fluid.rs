@@ -6,8 +6,10 @@
 //! own order, which never changes). A substep predicts into `pred`, builds the exact uniform
 //! grid over it ([`GridBuild`], cells ≥ h/2), runs the constraint iterations in the grid's cell
 //! order (two position buffers swapping), and the update writes the new velocities and
-//! positions back in the atoms' order. A step of `dt` records all its substeps into one command
-//! buffer; nothing crosses the bus unless something reads the atoms back.
+//! positions back in the atoms' order, keeping the substep's start in `start` and its
+//! displacement velocity in `motion` (what the surface steps over: `live.rs`). A step of `dt`
+//! records all its substeps into one command buffer; nothing crosses the bus unless something
+//! reads the atoms back.
 
 use crate::device::timing::PassTimer;
 use crate::device::{
