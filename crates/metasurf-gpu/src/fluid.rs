@@ -1,6 +1,7 @@
 //! The fluid on the GPU: position-based fluids, the passes of `metasurf_core::source::pbf` by the
-//! same names (`fluid.predict`, `fluid.grid`, `fluid.init`, `fluid.lambda`, `fluid.delta`,
-//! `fluid.update`), in `shaders/fluid/pbf.wgsl`.
+//! same names (`fluid.predict`, `fluid.grid` and `fluid.neighbours` (the reference's
+//! `neighbours`), `fluid.init`, `fluid.lambda`, `fluid.delta`, `fluid.update`), in
+//! `shaders/fluid/pbf.wgsl`.
 //!
 //! How it works: the atoms live in [`GpuFluid::pos`] and [`GpuFluid::vel`] (vec4, the atoms'
 //! own order, which never changes). A substep predicts into `pred`, builds the exact uniform
@@ -27,8 +28,14 @@ use metasurf_core::source::sph::Container;
 /// The most attractor wells a GPU fluid takes (`FluidParams::well` holds two vec4 per well).
 pub const MAX_WELLS: usize = 4;
 
-const STAGES: [&str; 6] =
-    ["cs_predict", "cs_init", "cs_lambda", "cs_delta", "cs_update", "cs_tick"];
+/// Neighbours kept per atom and substep (4 bytes each). At rest an atom has ~33 within h = 2
+/// spacings (the sphere of radius 2 holds 33.5 lattice sites), and PBF keeps the density within
+/// a few % of rest, so 96 leaves room for atoms packed 2.9× denser; a count above it would lose
+/// neighbours, and [`GpuFluid::most_neighbours`] tells (the tests check it).
+pub const MAX_NEIGHBOURS: u32 = 96;
+
+const STAGES: [&str; 7] =
+    ["cs_predict", "cs_init", "cs_lambda", "cs_delta", "cs_update", "cs_tick", "cs_neighbours"];
 
 /// A PBF fluid on the GPU.
 #[derive(Debug)]
@@ -51,6 +58,8 @@ pub struct GpuFluid {
     pred: wgpu::Buffer,
     // Held for the bind groups.
     _cur: [wgpu::Buffer; 2],
+    _nbr: wgpu::Buffer,
+    nbr_count: wgpu::Buffer,
     _clock: wgpu::Buffer,
     params: FluidParams,
     uniform: wgpu::Buffer,
@@ -93,6 +102,8 @@ impl GpuFluid {
             "metasurf.fluid.density",
             &fluid.density.iter().map(|&d| d as f32).collect::<Vec<_>>(),
         );
+        let nbr = storage(device, "metasurf.fluid.nbr", m as u64 * MAX_NEIGHBOURS as u64 * 4);
+        let nbr_count = storage(device, "metasurf.fluid.nbr_count", m as u64 * 4);
         let clock =
             storage_init(device, "metasurf.fluid.clock", &[fluid.time as f32, 0.0, 0.0, 0.0]);
         let uniform = uniform(device, "metasurf.fluid.params", &params);
@@ -114,6 +125,8 @@ impl GpuFluid {
                 Entry::read_write("density", &density),
                 Entry::read_write("clock", &clock),
                 Entry::read_write("motion", &motion),
+                Entry::read_write("nbr", &nbr),
+                Entry::read_write("nbr_count", &nbr_count),
             ]
         };
         let module = crate::device::shader::create_module(
@@ -144,6 +157,8 @@ impl GpuFluid {
             motion,
             pred,
             _cur: cur,
+            _nbr: nbr,
+            nbr_count,
             _clock: clock,
             params,
             uniform,
@@ -172,6 +187,7 @@ impl GpuFluid {
         run(enc, timer, "fluid.predict", 0, 0);
         self.grid.encode(enc, timer, "fluid.grid");
         run(enc, timer, "fluid.init", 1, 0);
+        run(enc, timer, "fluid.neighbours", 6, 0);
         for it in 0..self.iterations as usize {
             run(enc, timer, "fluid.lambda", 2, it % 2);
             run(enc, timer, "fluid.delta", 3, it % 2);
@@ -256,6 +272,23 @@ impl GpuFluid {
         enc.copy_buffer_to_buffer(&self.pos, 0, &self.start, 0, self.m as u64 * 16);
     }
 
+    /// The most neighbours any atom had at the last substep (more than [`MAX_NEIGHBOURS`]
+    /// would have lost some).
+    pub fn most_neighbours(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<u32, GpuError> {
+        let counts: Vec<u32> = crate::device::read_buffer(
+            device,
+            queue,
+            &self.nbr_count,
+            self.m as usize,
+            "neighbour counts",
+        )?;
+        Ok(counts.into_iter().max().unwrap_or(0))
+    }
+
     /// λ of each atom at the last `lambda` pass, in the atoms' order (tests).
     pub fn read_lambda(
         &self,
@@ -299,6 +332,7 @@ fn fluid_params(fluid: &PbfFluid) -> FluidParams {
         xsph: k.xsph as f32,
         poly6: Poly6::new(k.h).norm() as f32,
         spiky: Spiky::new(k.h).norm() as f32,
+        max_neighbours: MAX_NEIGHBOURS,
         gx: g[0] as f32,
         gy: g[1] as f32,
         gz: g[2] as f32,

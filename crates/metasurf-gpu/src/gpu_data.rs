@@ -165,7 +165,8 @@ pub struct FluidParams {
     pub xsph: f32,
     pub poly6: f32,
     pub spiky: f32,
-    pub _p0: f32,
+    /// Neighbour slots kept per atom ([`crate::fluid::MAX_NEIGHBOURS`]).
+    pub max_neighbours: u32,
     pub gx: f32,
     pub gy: f32,
     pub gz: f32,

@@ -15,7 +15,7 @@ use metasurf_core::rng::Rng;
 use metasurf_core::source::pbf::{compression, neighbours, PbfFluid, PbfParams};
 use metasurf_core::source::sph::{Attractor, Container, SphParams};
 use metasurf_gpu::device::write;
-use metasurf_gpu::fluid::GpuFluid;
+use metasurf_gpu::fluid::{GpuFluid, MAX_NEIGHBOURS};
 use metasurf_gpu::GpuContext;
 
 mod common;
@@ -31,12 +31,12 @@ fn fluid_params() -> SphParams {
     SphParams::water(0.05)
 }
 
-/// `m` atoms at random, denser than the rest lattice (so the constraint acts), some outside
+/// `m` atoms at random, 1.4× denser than the rest lattice (so the constraint acts), some outside
 /// the container (the first clamp acts), with random velocities.
 fn random_fluid(seed: u32, m: usize, container: Container, iterations: u32) -> PbfFluid {
     let mut rng = Rng::new(seed);
     let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.next_f64();
-    let side = 0.04 * (m as f64).cbrt();
+    let side = 0.045 * (m as f64).cbrt();
     let pos: Vec<DVec3> =
         (0..m).map(|_| DVec3::new(u(-0.02, side), u(-0.02, side), u(-0.02, side))).collect();
     let vel: Vec<DVec3> =
@@ -81,7 +81,7 @@ fn every_fluid_pass_matches_the_cpu_reference() {
     let ctx = ctx();
     let s = seed();
     let m = 3000;
-    for (k, container) in containers(0.04 * (m as f64).cbrt()).into_iter().enumerate() {
+    for (k, container) in containers(0.045 * (m as f64).cbrt()).into_iter().enumerate() {
         for iterations in [1, 2] {
             eprintln!("{container:?}, {iterations} iteration(s)");
             let mut cpu = random_fluid(s.wrapping_add(k as u32), m, container.clone(), iterations);
@@ -109,6 +109,11 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             check_vectors("displacement", &moved(&atoms.pos), &moved(&pos));
             check_vectors("velocity", &atoms.vel, &vel);
             assert!(lambda.iter().filter(|&&l| l < 0.0).count() > m / 4, "the constraint acts");
+            let most = gpu.most_neighbours(&ctx.device, &ctx.queue).unwrap();
+            let cpu_most = nbrs.iter().map(|n| n.len()).max().unwrap_or(0);
+            eprintln!("most neighbours: GPU {most}, CPU {cpu_most} (room for {MAX_NEIGHBOURS})");
+            assert_eq!(most as usize, cpu_most, "the neighbour counts");
+            assert!(most <= MAX_NEIGHBOURS, "neighbours lost");
         }
     }
 }

@@ -4,6 +4,9 @@
 //               clamped into the container;
 //   (grid/build.wgsl over pred, cells ≥ h/2: sorted_pos = pred in cell order, w = the atom)
 //   cs_init     per slot: cur = sorted_pos (the iterations run in cell order);
+//   cs_neighbours per slot: the slots within h at the grid's positions, listed once (the
+//               reference's `neighbours` pass), so that the 2 × iterations + 1 gathers read
+//               ~33 neighbours each instead of testing the ~125 candidates of 5 × 5 rows;
 //   iterations × (cs_lambda: ρ and λ per slot; cs_delta: the Jacobi correction, cur → next, the
 //               two buffers swapping between iterations);
 //   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pred (then copied to pos
@@ -12,7 +15,7 @@
 //               x, the substep's start, in `start`);
 //   cs_tick     one thread: the fluid's clock (the wells move with it).
 // The neighbours of a slot are the slots within h of it at the grid's positions (sorted_pos),
-// fixed for the substep as the reference's `neighbours` pass.
+// fixed for the substep as in the reference (`cs_neighbours`).
 #import params
 #import grid
 
@@ -32,7 +35,7 @@ struct FluidParams {
     xsph: f32,
     poly6: f32,      // 315 / (64 π h⁹)
     spiky: f32,      // 15 / (π h⁶)
-    _p0: f32,
+    max_neighbours: u32,  // K: neighbour slots kept per atom
     gx: f32,
     gy: f32,
     gz: f32,
@@ -61,6 +64,11 @@ struct FluidParams {
 @group(0) @binding(10) var<storage, read_write> density: array<f32>;
 @group(0) @binding(11) var<storage, read_write> clock: array<f32>;
 @group(0) @binding(12) var<storage, read_write> motion: array<vec4f>;
+// The neighbour lists of the substep (`cs_neighbours`): slot s's k-th neighbour at
+// nbr[k · n + s] (k-major, so that a warp's reads of one k are contiguous), its count in
+// nbr_count[s] (the true count: more than K would be lost, and the tests check it never is).
+@group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
+@group(0) @binding(14) var<storage, read_write> nbr_count: array<u32>;
 
 fn poly6_r2(r2: f32) -> f32 {
     let h2 = F.h * F.h;
@@ -235,6 +243,21 @@ fn next_neighbour(c: ptr<function, Cursor>) -> bool {
 }
 
 @compute @workgroup_size(256)
+fn cs_neighbours(th: Thread) {
+    let s = thread_id(th);
+    if (s >= F.n) { return; }
+    var c = neighbours_of(s);
+    var count = 0u;
+    while (next_neighbour(&c)) {
+        if (count < F.max_neighbours) {
+            nbr[count * F.n + s] = c.t;
+        }
+        count += 1u;
+    }
+    nbr_count[s] = count;
+}
+
+@compute @workgroup_size(256)
 fn cs_lambda(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
@@ -243,9 +266,10 @@ fn cs_lambda(th: Thread) {
     var w = poly6_r2(0.0);
     var own = wall.grad;
     var g2 = 0.0;
-    var c = neighbours_of(s);
-    while (next_neighbour(&c)) {
-        let d = xi - cur[c.t].xyz;
+    let count = min(nbr_count[s], F.max_neighbours);
+    for (var k = 0u; k < count; k++) {
+        let t = nbr[k * F.n + s];
+        let d = xi - cur[t].xyz;
         w += poly6_r2(dot(d, d));
         let g = spiky_gradient(d) * F.volume;
         own += g;
@@ -264,14 +288,15 @@ fn cs_delta(th: Thread) {
     let xi = cur[s].xyz;
     let li = lambda[s];
     var d = wall_density(xi).grad * li;
-    var c = neighbours_of(s);
-    while (next_neighbour(&c)) {
-        let e = xi - cur[c.t].xyz;
+    let count = min(nbr_count[s], F.max_neighbours);
+    for (var k = 0u; k < count; k++) {
+        let t = nbr[k * F.n + s];
+        let e = xi - cur[t].xyz;
         let q = poly6_r2(dot(e, e)) * F.inv_w_dq;
         var qn = 1.0;
         for (var k = 0; k < F.tensile_n; k++) { qn *= q; }
         let s_corr = -F.tensile * qn;
-        d += spiky_gradient(e) * (F.volume * (li + lambda[c.t] + s_corr));
+        d += spiky_gradient(e) * (F.volume * (li + lambda[t] + s_corr));
     }
     next[s] = vec4f(clamped(xi + d), cur[s].w);
 }
@@ -284,10 +309,11 @@ fn cs_update(th: Thread) {
     let i = bitcast<u32>(sorted_pos[s].w);
     let vi = (xi - pos[i].xyz) / F.dt;
     var dv = vec3f(0.0);
-    var c = neighbours_of(s);
-    while (next_neighbour(&c)) {
-        let xj = cur[c.t].xyz;
-        let vj = (xj - pos[bitcast<u32>(sorted_pos[c.t].w)].xyz) / F.dt;
+    let count = min(nbr_count[s], F.max_neighbours);
+    for (var k = 0u; k < count; k++) {
+        let t = nbr[k * F.n + s];
+        let xj = cur[t].xyz;
+        let vj = (xj - pos[bitcast<u32>(sorted_pos[t].w)].xyz) / F.dt;
         let e = xi - xj;
         dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
     }
