@@ -134,6 +134,9 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
         match sim {
             GpuScene::Uploaded(sim) => run.drive(*sim, &device),
             GpuScene::Live(live) => {
+                if args.timing && !quiet {
+                    eprintln!("--timing: no per-pass times for a scene whose fluid runs on the GPU; `metasurf bench --live --scene NAME` times its frames");
+                }
                 let params = live.scene.surface.clone();
                 let mirror = SurfaceParticles::from_positions(params, Vec::new(), live.scene.seed);
                 run.drive(LiveRun { live: *live, mirror }, &format!("{device}, fluid on the GPU"))
