@@ -249,3 +249,41 @@ fn nonsense_flags_are_refused_before_any_work() {
         assert!(err.contains(says) && !err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// A `pbf` scene runs all on the GPU under `simulate --gpu` (and says so), and on the CPU
+/// without it; `bench --fluid` and `bench --live` give their tables.
+#[test]
+fn a_pbf_scene_runs_on_the_gpu_and_the_fluid_benches_report() {
+    let dir = scratch_dir("pbf");
+    let scene = dir.join("pbf.toml");
+    std::fs::write(
+        &scene,
+        "name = \"pbf\"\ndt = 0.01\n[field]\nh_a = 0.05\ns_a = 1.5625e-5\niso = 0.5\n\
+         [surface]\ncount = 1024\nspacing = 0.0105\n[sph]\nsolver = \"pbf\"\n\
+         [sph.fluid]\nspacing = 0.025\ngravity = [0.0, -9.81, 0.0]\n\
+         [sph.container]\nkind = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.4, 0.4, 0.2]\n\
+         [[sph.fill]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.15, 0.2, 0.2]\n",
+    )
+    .expect("scene file");
+    let path = scene.to_str().expect("utf-8 path");
+    for gpu in [true, false] {
+        let mut args = vec!["simulate", "--scene", path, "--steps", "5", "--json", "-q"];
+        if gpu {
+            args.push("--gpu");
+        }
+        let out = metasurf(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        let device = v["device"].as_str().expect("device");
+        assert_eq!(device.ends_with("fluid on the GPU"), gpu, "{device}");
+        let last = &v["frames"].as_array().expect("frames")[1];
+        assert!(last["adherence_rms"].as_f64().is_some_and(f64::is_finite), "{last}");
+    }
+    for bench in ["--fluid", "--live"] {
+        let out = metasurf(&["bench", bench, "--quick", "--steps", "2", "-q"]);
+        assert!(out.status.success(), "{bench}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("| atoms |") || text.contains("| scene |"), "{bench}: {text}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
