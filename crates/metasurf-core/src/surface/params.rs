@@ -172,10 +172,13 @@ pub const FATE_MIN_GRADIENT: f64 = 0.5;
 pub const FATE_OFF_SURFACE: f64 = 0.15;
 
 /// The fate pass's rate in 1/s: a particle past a threshold splits or dies with probability
-/// `FATE_RATE · dt · (how far past)` per step, so a sampling at half the density grows by half
-/// per step of 0.01 s at first, and slows as it fills (the dam break's surface grows by 25 % in
-/// 0.1 s; 10/s and 50/s lagged it).
-pub const FATE_RATE: f64 = 100.0;
+/// `FATE_RATE · dt · (how far past)` per step (at most 1), so at 800/s and dt = 0.01 a particle
+/// 12.5 % below σ_even splits in the step it is found there (the dam break's surface grows by
+/// 25 % in 0.1 s; 10/s and 50/s lagged it). 100/s (until 2026-12-17) left the growing dam
+/// break with a nearest-neighbour CV of 0.158 (bar 0.15); 200/s 0.154, 400/s 0.154, 800/s
+/// 0.149, with its worst holes 0.28 → 0.15 % (SPlisHSPlasH r0.02, 25 fps, 1 s, 8,192
+/// particles, CPU); on the drop its worst holes rose 0.025 → 0.105 % (mean 0.017 %).
+pub const FATE_RATE: f64 = 800.0;
 
 /// Each fate pass probes from one atom in this many, in turn (atom a when
 /// `(a + fate pass index) % FATE_PROBE_EVERY == 0`). 1: every atom, every step. Fewer probes
