@@ -210,22 +210,21 @@ impl GpuScene {
     }
 
     /// The camera as [`scene_camera`] chooses it (a live scene frames its atoms at t = 0
-    /// unless the scene has a camera).
-    pub fn camera(&self, size: (u32, u32)) -> Result<Camera> {
+    /// unless the scene has a camera: its atoms are on the GPU).
+    pub fn camera(&self, size: (u32, u32)) -> Camera {
         match self {
-            Self::Uploaded(s) => Ok(scene_camera(s, size)),
-            Self::Live(l) => Ok(match &l.scene.camera {
+            Self::Uploaded(s) => scene_camera(s, size),
+            Self::Live(l) => match &l.scene.camera {
                 Some(c) => Camera {
                     eye: glam::DVec3::from_array(c.eye),
                     target: glam::DVec3::from_array(c.target),
                     fov_y_deg: c.fov_y_degrees,
                 },
                 None => {
-                    let atoms = l.atoms()?;
-                    let (lo, hi) = atoms.bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
+                    let (lo, hi) = l.start_bounds.unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
                     Camera::framing(lo, hi)
                 }
-            }),
+            },
         }
     }
 }

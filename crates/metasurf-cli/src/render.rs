@@ -128,7 +128,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         }
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
             first.get_or_insert_with(std::time::Instant::now);
-            let mut cam = sim.camera((w, h))?;
+            let mut cam = sim.camera((w, h));
             if let Some(e) = args.eye {
                 cam.eye = glam::DVec3::from_array(e);
             }

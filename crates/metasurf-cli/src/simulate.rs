@@ -207,6 +207,7 @@ impl Run<'_> {
         let sigma_even = sim.scene().surface.even_sigma();
         let fate = sim.fate_totals()?;
         let (t, step, filled, substeps) = sim.clock();
+        let atoms = if self.args.export.is_some() { Some(sim.atoms()?) } else { None };
         let particles = sim.particles()?;
         let sigma_ratio =
             particles.sigma.iter().sum::<f64>() / (particles.len().max(1) as f64 * sigma_even);
@@ -224,9 +225,8 @@ impl Run<'_> {
             hash_pool_size: hash.map(|h| h.pool_size),
             hash_mean_bucket: hash.map(|h| h.mean_bucket_len),
         };
-        if let Some(dir) = &self.args.export {
-            let atoms = sim.atoms()?;
-            export_frame(dir, frames.len(), sim.particles()?, &atoms)?;
+        if let (Some(dir), Some(atoms)) = (&self.args.export, &atoms) {
+            export_frame(dir, frames.len(), particles, atoms)?;
         }
         frames.push(frame);
         Ok(())

@@ -244,8 +244,14 @@ impl Scene {
     pub fn coarsened(mut self, atoms: f64) -> (Self, f64) {
         let Some(sph) = self.sph.as_mut() else { return (self, 1.0) };
         let d = sph.fluid.spacing;
-        let volume: f64 =
-            sph.fill.iter().map(|f| (f.bounds().1 - f.bounds().0).element_product()).sum();
+        let volume: f64 = sph
+            .fill
+            .iter()
+            .map(|f| {
+                let (lo, hi) = f.bounds();
+                (hi - lo).element_product()
+            })
+            .sum();
         let f = (volume / d.powi(3) / atoms.max(1.0)).cbrt().max(1.0);
         sph.fluid.spacing *= f;
         self.field.h_a *= f;

@@ -12,7 +12,7 @@
 
 use crate::device::timing::PassTimer;
 use crate::device::{bind_entries, layout_for, storage, vec4s, write, Entry};
-use crate::error::{GpuError, SurfaceError};
+use crate::error::{FluidError, GpuError, SurfaceError};
 use crate::gpu_data::GridInfo;
 use crate::grid::GridBuild;
 use metasurf_core::atoms::hash::{BuildStats, HashKind, HashParams, SpatialHash};
@@ -86,23 +86,10 @@ impl GpuAtoms {
         match self.kind {
             AtomStructure::Grid => {
                 if atoms.len() != self.m {
-                    let m = atoms.len();
-                    self.raw_pos = storage(device, "metasurf.atoms.pos", m as u64 * 16);
-                    self.raw_vel = storage(device, "metasurf.atoms.vel", m as u64 * 16);
-                    let cap = (2 * m as u32).max(4096);
-                    let grid = GridBuild::new(
-                        device,
-                        "atoms.grid",
-                        &self.raw_pos,
-                        Some(&self.raw_vel),
-                        m as u32,
-                        cap,
-                        self.h_a as f32,
-                    )?;
-                    let group = [&grid.info, &grid.cells, &grid.sorted_pos, &grid.sorted_vel];
-                    self.bind = atoms_bind(device, layout, group);
-                    self.grid = Some(grid);
-                    self.m = m;
+                    let m = atoms.len() as u64;
+                    let pos_buf = storage(device, "metasurf.atoms.pos", m * 16);
+                    let vel_buf = storage(device, "metasurf.atoms.vel", m * 16);
+                    self.grid_over(device, layout, pos_buf, vel_buf, m as u32)?;
                 }
                 write(queue, &self.raw_pos, &pos);
                 write(queue, &self.raw_vel, &vel);
@@ -170,17 +157,31 @@ impl GpuAtoms {
         m: u32,
     ) -> Result<(), GpuError> {
         if self.kind != AtomStructure::Grid {
-            return Err(SurfaceError::CpuOnlyStructure(self.kind.name()).into());
+            return Err(FluidError::NeedsAtomGrid(self.kind.name()).into());
         }
+        self.grid_over(device, layout, pos.clone(), vel.clone(), m)?;
+        self.last_upload_bytes = 0;
+        Ok(())
+    }
+
+    /// Makes `pos` and `vel` (`m` atoms) the raw atoms, with a new grid over them and the bind
+    /// group of that grid.
+    fn grid_over(
+        &mut self,
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        pos: wgpu::Buffer,
+        vel: wgpu::Buffer,
+        m: u32,
+    ) -> Result<(), GpuError> {
         let cap = (2 * m).max(4096);
-        let grid = GridBuild::new(device, "atoms.grid", pos, Some(vel), m, cap, self.h_a as f32)?;
+        let grid = GridBuild::new(device, "atoms.grid", &pos, Some(&vel), m, cap, self.h_a as f32)?;
         let group = [&grid.info, &grid.cells, &grid.sorted_pos, &grid.sorted_vel];
         self.bind = atoms_bind(device, layout, group);
         self.grid = Some(grid);
-        self.raw_pos = pos.clone();
-        self.raw_vel = vel.clone();
+        self.raw_pos = pos;
+        self.raw_vel = vel;
         self.m = m as usize;
-        self.last_upload_bytes = 0;
         Ok(())
     }
 

@@ -60,6 +60,10 @@ pub enum FluidError {
     TooManyWells { given: usize, max: usize },
     #[error("scene {0}: the atoms stay on the GPU only for [sph] scenes with solver = \"pbf\"")]
     NotPbf(String),
+    #[error(
+        "the surface reads the GPU fluid's atoms through the atom grid (--atoms grid), not {0}"
+    )]
+    NeedsAtomGrid(&'static str),
 }
 
 /// The renderers.

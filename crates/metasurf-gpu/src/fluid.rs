@@ -22,7 +22,7 @@ use crate::gpu_data::FluidParams;
 use crate::grid::GridBuild;
 use metasurf_core::atoms::Atoms;
 use metasurf_core::kernels::{Poly6, Spiky};
-use metasurf_core::source::pbf::{PbfConstants, PbfFluid};
+use metasurf_core::source::pbf::{PbfConstants, PbfFluid, PbfParams};
 use metasurf_core::source::sph::Container;
 
 /// The most attractor wells a GPU fluid takes (`FluidParams::well` holds two vec4 per well).
@@ -67,9 +67,8 @@ pub struct GpuFluid {
     stages: Vec<wgpu::ComputePipeline>,
     /// Bind groups with (cur, next) = (cur[0], cur[1]) and swapped.
     bind: [wgpu::BindGroup; 2],
-    pub iterations: u32,
-    /// The longest substep (PbfParams::substep).
-    pub substep: f64,
+    /// The solver's parameters (iterations, substep length, …) as the CPU twin has them.
+    pub pbf: PbfParams,
     pub time: f64,
     pub substeps: u64,
 }
@@ -165,16 +164,15 @@ impl GpuFluid {
             grid,
             stages,
             bind,
-            iterations: fluid.pbf.iterations,
-            substep: fluid.pbf.substep,
+            pbf: fluid.pbf.clone(),
             time: fluid.time,
             substeps: fluid.substeps,
         })
     }
 
-    /// The number of equal substeps of a step of `dt` (as `PbfFluid::substeps_of`).
+    /// The number of equal substeps of a step of `dt` (`PbfParams::substeps_of`).
     pub fn substeps_of(&self, dt: f64) -> u32 {
-        ((dt / self.substep) * (1.0 - 1e-9)).ceil().max(1.0) as u32
+        self.pbf.substeps_of(dt)
     }
 
     /// Records one substep of the length last set by [`Self::set_substep`].
@@ -188,11 +186,11 @@ impl GpuFluid {
         self.grid.encode(enc, timer, "fluid.grid");
         run(enc, timer, "fluid.init", 1, 0);
         run(enc, timer, "fluid.neighbours", 6, 0);
-        for it in 0..self.iterations as usize {
+        for it in 0..self.pbf.iterations as usize {
             run(enc, timer, "fluid.lambda", 2, it % 2);
             run(enc, timer, "fluid.delta", 3, it % 2);
         }
-        run(enc, timer, "fluid.update", 4, self.iterations as usize % 2);
+        run(enc, timer, "fluid.update", 4, self.pbf.iterations as usize % 2);
         let bytes = self.m as u64 * 16;
         enc.copy_buffer_to_buffer(&self.pos, 0, &self.start, 0, bytes);
         enc.copy_buffer_to_buffer(&self.pred, 0, &self.pos, 0, bytes);

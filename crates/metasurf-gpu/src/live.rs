@@ -23,6 +23,7 @@ use crate::device::context::GpuContext;
 use crate::error::{FluidError, GpuError};
 use crate::fluid::GpuFluid;
 use crate::surface::{GpuOptions, GpuSurfaceParticles, Pass};
+use glam::DVec3;
 use metasurf_core::atoms::{AtomIndex, Atoms};
 use metasurf_core::field::Field;
 use metasurf_core::quality::metrics::{measure, MetricSettings, Metrics};
@@ -40,6 +41,8 @@ pub struct LiveScene {
     pub steps: u64,
     /// The fluid's h (its kernel radius).
     fluid_h: f64,
+    /// The atoms' bounding box at t = 0 (for a camera that frames them).
+    pub start_bounds: Option<(DVec3, DVec3)>,
 }
 
 impl LiveScene {
@@ -67,8 +70,8 @@ impl LiveScene {
             options,
         )?;
         surface.use_atom_buffers(&fluid.start, &fluid.motion, fluid.m)?;
-        let fluid_h = cpu.constants.h;
-        let mut live = Self { scene, fluid, surface, time: 0.0, steps: 0, fluid_h };
+        let (fluid_h, start_bounds) = (cpu.constants.h, cpu.atoms.bounds());
+        let mut live = Self { scene, fluid, surface, time: 0.0, steps: 0, fluid_h, start_bounds };
         live.settle()?;
         Ok(live)
     }

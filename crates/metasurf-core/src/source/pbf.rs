@@ -37,7 +37,7 @@
 //! Not implemented from the paper: vorticity confinement (Eq. 15–16; it adds energy, and the
 //! quality bars here are about a fluid that comes to rest).
 
-use super::sph::{resolve_walls, Container, SphParams};
+use super::sph::{resolve_walls, well_pull, Container, SphParams};
 use crate::atoms::Atoms;
 use crate::grid::PointGrid;
 use crate::kernels::{Poly6, Spiky};
@@ -94,6 +94,13 @@ fn default_tensile_dq() -> f64 {
 }
 fn default_tensile_n() -> i32 {
     4
+}
+
+impl PbfParams {
+    /// The number of equal substeps of a step of `dt`: `ceil(dt / substep)`, at least 1.
+    pub fn substeps_of(&self, dt: f64) -> u32 {
+        ((dt / self.substep) * (1.0 - 1e-9)).ceil().max(1.0) as u32
+    }
 }
 
 impl Default for PbfParams {
@@ -244,14 +251,9 @@ impl PbfFluid {
         Self { params, pbf, container, atoms, density, constants, time: 0.0, substeps: 0 }
     }
 
-    /// The number of equal substeps of a step of `dt`.
-    pub fn substeps_of(&self, dt: f64) -> u32 {
-        ((dt / self.pbf.substep) * (1.0 - 1e-9)).ceil().max(1.0) as u32
-    }
-
-    /// Advances by `dt` in [`Self::substeps_of`] equal substeps.
+    /// Advances by `dt` in [`PbfParams::substeps_of`] equal substeps.
     pub fn step(&mut self, dt: f64) {
-        let n = self.substeps_of(dt);
+        let n = self.pbf.substeps_of(dt);
         for _ in 0..n {
             self.substep(dt / n as f64);
         }
@@ -274,30 +276,15 @@ impl PbfFluid {
         self.substeps += 1;
     }
 
-    /// The acceleration of an atom at `x` at the fluid's time: gravity and its nearest well.
-    fn acceleration(&self, x: DVec3, wells: &[DVec3]) -> DVec3 {
-        let mut a = DVec3::from(self.params.gravity);
-        if let Some((k, c)) = wells
-            .iter()
-            .enumerate()
-            .min_by(|(_, c1), (_, c2)| (x - **c1).length().total_cmp(&(x - **c2).length()))
-        {
-            a -= (x - *c) * self.params.attractors[k].strength;
-        }
-        a
-    }
-
     /// Pass `predict`: updates the velocities by the external forces and returns x*, clamped.
     pub fn predict(&mut self, dt: f64) -> Vec<DVec3> {
-        let wells: Vec<DVec3> =
-            self.params.attractors.iter().map(|a| a.centre_at(self.time)).collect();
-        let acc: Vec<DVec3> =
-            self.atoms.pos.par_iter().map(|&x| self.acceleration(x, &wells)).collect();
-        let container = &self.container;
-        (self.atoms.pos.par_iter(), self.atoms.vel.par_iter_mut(), acc)
+        let p = &self.params;
+        let wells: Vec<DVec3> = p.attractors.iter().map(|a| a.centre_at(self.time)).collect();
+        let (container, gravity) = (&self.container, DVec3::from(p.gravity));
+        (self.atoms.pos.par_iter(), self.atoms.vel.par_iter_mut())
             .into_par_iter()
-            .map(|(&x, v, a)| {
-                *v += a * dt;
+            .map(|(&x, v)| {
+                *v += (gravity + well_pull(&p.attractors, &wells, x)) * dt;
                 clamped(container, x + *v * dt)
             })
             .collect()

@@ -69,6 +69,16 @@ impl Attractor {
     }
 }
 
+/// The pull on an atom at `x` of its nearest well (`wells[k]`: the centre of `attractors[k]`
+/// now; the first of equally near ones), zero without wells.
+pub fn well_pull(attractors: &[Attractor], wells: &[DVec3], x: DVec3) -> DVec3 {
+    wells
+        .iter()
+        .enumerate()
+        .min_by(|(_, c1), (_, c2)| (x - **c1).length().total_cmp(&(x - **c2).length()))
+        .map_or(DVec3::ZERO, |(k, c)| -(x - *c) * attractors[k].strength)
+}
+
 /// Physical constants of the fluid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -243,13 +253,7 @@ impl SphFluid {
                     f += (vel[j] - vel[i])
                         * (p.viscosity * m / rho[j] * visc.laplacian_r(d2.sqrt()));
                 });
-                let mut a = f / rho[i] + gravity;
-                if let Some((k, c)) = wells.iter().enumerate().min_by(|(_, c1), (_, c2)| {
-                    (xi - **c1).length().total_cmp(&(xi - **c2).length())
-                }) {
-                    a -= (xi - *c) * p.attractors[k].strength;
-                }
-                a
+                f / rho[i] + gravity + well_pull(&p.attractors, &wells, xi)
             })
             .collect()
     }

@@ -60,8 +60,7 @@ pub fn run_fluid(
     for &m in atoms {
         let cpu = dam_break(m);
         let mut fluid = GpuFluid::new(device, &cpu)?;
-        let sub = fluid.substep;
-        fluid.set_substep(queue, sub);
+        let sub = fluid.pbf.substep;
         for _ in 0..warmup {
             fluid.step(device, queue, sub);
         }
@@ -98,7 +97,7 @@ pub fn run_fluid(
         let frame_substeps = fluid.substeps_of(1.0 / 60.0);
         let row = FluidRow {
             atoms: fluid.m,
-            iterations: fluid.iterations,
+            iterations: fluid.pbf.iterations,
             substep_s: sub,
             substep_median_ms: median,
             substep_p95_ms: p95,
