@@ -11,7 +11,8 @@
 set -uo pipefail
 out=${1:?output folder}
 bin=target/release/metasurf
-res=$out/results
+# The results are gathered outside $1 and bundled into it, so that what comes back is few files.
+res=${RES:-/tmp/metasurf-bench}/results
 mkdir -p "$res"
 # Each stage runs under its own limit (seconds) and logs its wall time, so that one slow stage
 # still leaves the others' results; the bundle is written after every stage.
@@ -21,16 +22,17 @@ stage() {
   local t0=$SECONDS
   timeout "$limit" "$@"
   echo "$name rc=$? wall_s=$((SECONDS - t0))" >> "$res/stages.txt"
-  tar -czf "$out/results.tar.gz" -C "$out" results
+  tar -czf "$out/results.tar.gz" -C "$res/.." results
 }
 r02=data/splishsplash-dambreak-r0.02-25fps/bgeo/*.bgeo
 drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # $2 picks the parts: "a" (bench and the 117k-atom sequence), "b" (the repository's sequences:
 # quality and compare), "f" (the renderers' bench at 1080p), "r" (the render frame loop), "s" (the
 # GPU fluid's bench at 262k, 1M and 4M atoms), "l" (live frames of dam-break-1m with 1M surface
-# particles at 1080p); all when absent. Each fits one 10-minute
+# particles at 1080p), "i" (pictures of the scenes at scale, at full size, and the frames of a
+# short film of dam-break-large as $1/frames.tar); all when absent. Each fits one 10-minute
 # device call.
-part=${2:-abfrsl}
+part=${2:-abfrsli}
 $bin info > "$res/info.txt" 2>&1
 if [[ $part == *a* ]]; then
 stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
@@ -86,5 +88,32 @@ for w in 0 default; do
     --warmup 0.04 --frames 25 --frame-interval 0.04 "${flag[@]}" -o "/tmp/render-$w-%04d.png" \
     2> "$res/render-r02-png-$w.log"
 done
+# pysplashsurf (splashsurf 0.14's CLI through its Python wheel, unpacked into bench-data/pyss-lib)
+# meshing the same 25 files on the same machine, one after another, all cores per file; it writes
+# meshes (VTK), not pictures.
+if [[ -d bench-data/pyss-lib ]] && command -v python3 > /dev/null; then
+  mkdir -p /tmp/pyss-out
+  first=$(ls data/splishsplash-dambreak-r0.02-25fps/bgeo/ | sed 's/[^0-9]//g' | sort -n | head -1)
+  stage pysplashsurf-r02 120 env PYTHONPATH=bench-data/pyss-lib python3 -c "
+import sys, time, pysplashsurf
+t = time.time()
+pysplashsurf.run_splashsurf(['pysplashsurf', 'reconstruct',
+    'data/splishsplash-dambreak-r0.02-25fps/bgeo/ParticleData_Fluid_{}.bgeo',
+    '-r', '0.02', '-l', '2.0', '-c', '0.5', '-t', '0.6', '--output-dir', '/tmp/pyss-out',
+    '-s', '$first', '-e', str($first + 24)])
+print(f'pysplashsurf: 25 files in {time.time() - t:.3f} s wall', file=sys.stderr)
+" > "$res/pysplashsurf-r02.log" 2>&1
+fi
+fi
+if [[ $part == *i* ]]; then
+for spec in "dam-break-large 1.2" "drop-pool 0.45" "double-dam-break 0.6" "dam-break-1m 1.2"; do
+  read -r name at <<< "$spec"
+  stage "image-$name" 40 $bin render --scene "$name" --size 1280x720 --warmup "$at" \
+    -o "$res/image-$name.png" 2> "$res/image-$name.log"
+done
+mkdir -p /tmp/metasurf-frames
+stage frames-dam-break-large 100 $bin render --scene dam-break-large --size 800x450 --warmup 0 \
+  --frames 75 --frame-interval 0.04 -o /tmp/metasurf-frames/f_%04d.png 2> "$res/frames.log"
+tar -cf "$out/frames.tar" -C /tmp/metasurf-frames .
 fi
 ls -la "$res"

@@ -44,6 +44,12 @@ pub struct SourceArgs {
     /// The most surface particles the area mode may grow to (default 4 × the starting count).
     #[arg(long)]
     pub budget: Option<usize>,
+    /// Make an `[sph]` scene coarser to hold about this many atoms (never finer): the fluid's
+    /// lattice spacing, h_a and the surface spacing grow by one factor f, the surface count
+    /// shrinks by f², the container and the camera stay. For the scenes at scale on a machine
+    /// without a large GPU.
+    #[arg(long, value_name = "N", conflicts_with = "input")]
+    pub fluid_atoms: Option<u64>,
 }
 
 impl SourceArgs {
@@ -73,6 +79,15 @@ impl SourceArgs {
             Scene::from_files(paths, self.fps, particles.unwrap_or(8192), self.smoothing)
                 .context("reading the input files")?
         };
+        if let Some(atoms) = self.fluid_atoms {
+            if scene.sph.is_none() {
+                bail!("--fluid-atoms: the scene '{}' has no [sph] fluid to coarsen", scene.name);
+            }
+            if !(64..=100_000_000).contains(&atoms) {
+                bail!("--fluid-atoms must be within 64..100000000, got {atoms}");
+            }
+            scene = scene.coarsened(atoms as f64).0;
+        }
         if let Some(n) = particles {
             scene.surface = scene.surface.with_count(n);
         }

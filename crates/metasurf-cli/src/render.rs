@@ -6,6 +6,12 @@
 //! every `--frame-interval`, the renderer draws the current particles (or atom grid) from the
 //! scene's camera, or `--eye`/`--target`, and the image is saved as `-o`, whose `%04d` takes the
 //! frame number. For `.mp4` the frames go to a temporary folder and through ffmpeg.
+//!
+//! The frame loop is pipelined: a frame's picture comes back asynchronously
+//! ([`metasurf_gpu::render::Renderer::render_pending`]) and is collected after the next frame's
+//! steps are queued, then encoded to PNG on worker threads ([`output::PngWriter`]), so the CPU's
+//! work (the atoms of a file sequence, PNG encoding) overlaps the GPU's. The run ends with its
+//! wall time per frame and where it went.
 
 use crate::args::{parse_size, GpuScene, LookArgs, SourceArgs};
 use crate::output;
@@ -57,6 +63,10 @@ pub struct RenderArgs {
     /// one, at most 8); 0 writes each frame before the next step.
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=64))]
     png_workers: Option<u32>,
+    /// Read the render passes' GPU times back after every frame and print them at the end (a
+    /// wait for the GPU per frame; the adapter needs timestamp queries).
+    #[arg(long)]
+    timing: bool,
 }
 
 pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
@@ -110,6 +120,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     let (w, h) = args.size;
     let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, sim.surface(), w, h)?;
     args.look.apply(&mut renderer, sim.scene());
+    renderer.read_times = args.timing;
     let warm = crate::args::steps_for(args.warmup, dt, "--warmup")?;
     let every = ((args.frame_interval / dt).round() as u64).max(1);
     let total = warm + every * args.frames.saturating_sub(1) as u64;
@@ -121,9 +132,20 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     );
     // Wall time from the first frame on (not the warm-up): steps, renders and PNGs.
     let mut first: Option<std::time::Instant> = None;
+    // Where that wall time goes, from the first frame on: [steps, render and read-back, PNG
+    // hand-off (the wait for a free worker)], seconds.
+    let mut spent = [0.0f64; 3];
+    // The frame rendered last, collected once the next frame's steps are queued, so that the
+    // CPU prepares them while the GPU draws and copies it back.
+    let mut pending: Option<(metasurf_gpu::render::PendingImage, PathBuf)> = None;
+    let since = |t: std::time::Instant| t.elapsed().as_secs_f64();
     for s in 0..=total {
         if s > 0 {
+            let t = std::time::Instant::now();
             sim.step()?;
+            if first.is_some() {
+                spent[0] += since(t);
+            }
             bar.inc(1);
         }
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
@@ -138,19 +160,34 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             if !((cam.eye - cam.target).length() > 1e-9 * cam.eye.length().max(1.0)) {
                 bail!("--eye and --target coincide at {}: the camera looks nowhere", cam.eye);
             }
-            let img = renderer.render(
+            let t = std::time::Instant::now();
+            let next = renderer.render_pending(
                 sim.prepare_render()?,
                 &cam,
                 method,
                 metasurf_gpu::render::RenderFlags::empty(),
             )?;
             let path = frame_path(&frames_pattern, written, args.frames)?;
-            writer.write(img, path)?;
+            let last = pending.replace((next, path));
+            spent[1] += since(t);
+            if let Some((frame, path)) = last {
+                let t = std::time::Instant::now();
+                let img = renderer.finish(frame)?;
+                spent[1] += since(t);
+                let t = std::time::Instant::now();
+                writer.write(img, path)?;
+                spent[2] += since(t);
+            }
             written += 1;
             bar.set_message(format!("{} frames", written));
         }
     }
+    let t = std::time::Instant::now();
+    if let Some((frame, path)) = pending.take() {
+        writer.write(renderer.finish(frame)?, path)?;
+    }
     writer.finish()?;
+    let finish = since(t);
     let wall = first.map_or(0.0, |t| t.elapsed().as_secs_f64());
     bar.finish_and_clear();
     if mp4 {
@@ -170,14 +207,19 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     if !quiet {
         let times: Vec<String> =
             renderer.last_times.iter().map(|(n, ms)| format!("{n} {ms:.3} ms")).collect();
+        let per = |s: f64| 1e3 * s / f64::from(written.max(1));
         eprintln!(
-            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps, renders, PNGs)",
+            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps {:.1}, render and read-back {:.1}, PNG hand-off {:.1}, the last frame and PNGs {:.1})",
             written,
             method.label(),
             ctx.describe(),
             args.output.display(),
             if times.is_empty() { String::new() } else { format!(" (GPU: {})", times.join(", ")) },
-            1e3 * wall / f64::from(written.max(1))
+            per(wall),
+            per(spent[0]),
+            per(spent[1]),
+            per(spent[2]),
+            per(finish),
         );
     }
     Ok(())

@@ -179,6 +179,7 @@ impl Run<'_> {
             let report = Report {
                 scene: &sim.scene().name,
                 device,
+                atoms: sim.atom_count(),
                 params: Params::of(sim.scene()),
                 frames: &frames,
                 gpu_ms: times,
@@ -412,6 +413,8 @@ struct Report<'a> {
     scene: &'a str,
     /// "cpu", or the GPU adapter with the atom structure and neighbour search.
     device: &'a str,
+    /// Fluid atoms (of the last frame, for file sequences whose count changes).
+    atoms: usize,
     params: Params<'a>,
     frames: &'a [Frame],
     /// With --timing: GPU ms per scene step.

@@ -242,6 +242,8 @@ fn nonsense_flags_are_refused_before_any_work() {
         (vec!["render", "--eye", "nan,0,0"], "every coordinate must be finite"),
         (vec!["render", "--eye=1,2,3", "--target", "1,2,3"], "coincide"),
         (vec!["render", "--eye=-1,2", "-o", "x.png"], "give three numbers"),
+        (vec!["render", "--scene", "lava", "--fluid-atoms", "1000"], "no [sph] fluid"),
+        (vec!["simulate", "--scene", "drop-pool", "--fluid-atoms", "10"], "--fluid-atoms must be"),
     ] {
         let out = metasurf(&args);
         let err = String::from_utf8_lossy(&out.stderr);
@@ -279,6 +281,23 @@ fn a_pbf_scene_runs_on_the_gpu_and_the_fluid_benches_report() {
         let last = &v["frames"].as_array().expect("frames")[1];
         assert!(last["adherence_rms"].as_f64().is_some_and(f64::is_finite), "{last}");
     }
+    // A scene at scale made coarse enough for this machine: about 1,500 atoms, all on the GPU.
+    let out = metasurf(&[
+        "simulate",
+        "--scene",
+        "dam-break-large",
+        "--fluid-atoms",
+        "1500",
+        "--steps",
+        "2",
+        "--gpu",
+        "--json",
+        "-q",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let atoms = v["atoms"].as_u64().expect("atoms");
+    assert!((1000..=2250).contains(&atoms), "{atoms} atoms for about 1,500");
     for bench in ["--fluid", "--live"] {
         let out = metasurf(&["bench", bench, "--quick", "--steps", "2", "-q"]);
         assert!(out.status.success(), "{bench}: {}", String::from_utf8_lossy(&out.stderr));

@@ -201,6 +201,37 @@ fn tiled_splats_handle_partial_tiles_and_list_overflow() {
     assert!(tiled == atomic, "tiled (after growing its lists) differs from atomic");
 }
 
+/// A frame rendered without waiting (`render_pending`) is the picture of the particles as they
+/// were when it was queued, though the surface steps on and two more frames are queued before
+/// it is collected: every byte equals the blocking `render` of the same state, for each frame,
+/// collected in order, with the staging buffers reused.
+#[test]
+fn a_pending_frame_is_the_picture_of_its_own_step() {
+    let ctx = GpuContext::new().expect("GPU adapter");
+    let (mut sim, cam) = settled(&ctx, Scene::load("droplets").unwrap(), 0.3);
+    let mut r = Renderer::new(&ctx, &sim.stepper.gpu, 64, 48).unwrap();
+    let mut blocking = Vec::new();
+    let mut pending = std::collections::VecDeque::new();
+    let mut collected = Vec::new();
+    for frame in 0..5 {
+        let g = &sim.stepper.gpu;
+        blocking.push(r.render(g, &cam, Method::Points, RenderFlags::empty()).unwrap());
+        pending.push_back(r.render_pending(g, &cam, Method::Points, RenderFlags::empty()).unwrap());
+        for _ in 0..3 {
+            sim.try_step().unwrap();
+        }
+        sim.prepare_render().unwrap();
+        if frame >= 2 {
+            collected.push(r.finish(pending.pop_front().unwrap()).unwrap());
+        }
+    }
+    collected.extend(pending.into_iter().map(|p| r.finish(p).unwrap()));
+    assert!(blocking.windows(2).all(|w| w[0] != w[1]), "the frames differ: the surface moved");
+    for (k, (a, b)) in blocking.iter().zip(&collected).enumerate() {
+        assert!(a == b, "frame {k}: the pending picture is not its own step's");
+    }
+}
+
 /// Field-normal shading of the tiled points (`field_shade.wgsl`): the coverage (mask) is the
 /// splats' own, pixel for pixel; every covered pixel may change and no uncovered one does; and
 /// the picture comes nearer the ray-traced truth than the splats' blended normals, by at least

@@ -118,11 +118,16 @@ impl FrameSequence {
                 -6.0 * s2 + 6.0 * s,
                 3.0 * s2 - 2.0 * s,
             ];
+            // On all cores: a frame loop's CPU work per step (each atom on its own, so the
+            // result does not depend on the threads).
+            use rayon::prelude::*;
             let n = p0.len();
             self.atoms.pos = (0..n)
+                .into_par_iter()
                 .map(|i| p0[i] * h[0] + v0[i] * (d * h[1]) + p1[i] * h[2] + v1[i] * (d * h[3]))
                 .collect();
             self.atoms.vel = (0..n)
+                .into_par_iter()
                 .map(|i| (p0[i] * dh[0] + p1[i] * dh[2]) / d + v0[i] * dh[1] + v1[i] * dh[3])
                 .collect();
         } else {

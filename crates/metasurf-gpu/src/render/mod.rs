@@ -10,7 +10,10 @@
 //! last two walk the GPU atom grid, which is why the renderer needs the Grid atom structure.
 //! When a frame reports that the tile lists (tiled splats) or the triangle buffer (marching
 //! cubes) were too small, they are rebuilt 25 % larger than needed and the frame is drawn again;
-//! the count is read back every frame for this.
+//! the count is read back every frame for this. The image itself comes back asynchronously where
+//! the caller wants it so ([`Renderer::render_pending`], [`Renderer::finish`]): the copy into one
+//! of two reused staging buffers and its map are queued behind the render, and the caller
+//! collects the picture after it has queued the next frame's steps.
 
 pub mod camera;
 pub mod mc;
@@ -24,7 +27,7 @@ use crate::compare::Image;
 use crate::device::context::GpuContext;
 use crate::device::timing::PassTimer;
 use crate::device::ComputePass;
-use crate::device::{check_binding, read_buffer, storage, uniform, write};
+use crate::device::{check_binding, storage, uniform, write};
 use crate::error::{GpuError, RenderError};
 use crate::gpu_data::RenderParams;
 use crate::render::mc::{initial_triangle_capacity, MarchingCubes};
@@ -182,6 +185,22 @@ pub struct Renderer {
     mc: Option<MarchingCubes>,
     /// Triangles of the last marching-cubes frame.
     pub last_triangles: u32,
+    /// Read the passes' GPU times back after each render (a wait for the GPU per frame), when
+    /// the adapter has timestamps. On by default.
+    pub read_times: bool,
+    /// Image-sized staging buffers that finished frames gave back, for the next ones.
+    staging: Vec<wgpu::Buffer>,
+}
+
+/// A rendered frame whose picture is on its way back: copied into a staging buffer whose map is
+/// requested. [`Renderer::finish`] waits for it; later renders may be queued before that.
+#[derive(Debug)]
+pub struct PendingImage {
+    staging: wgpu::Buffer,
+    submission: wgpu::SubmissionIndex,
+    mapped: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
+    width: u32,
+    height: u32,
 }
 
 impl Renderer {
@@ -248,6 +267,8 @@ impl Renderer {
             adaptive_size: 1.0,
             mc: None,
             last_triangles: 0,
+            read_times: true,
+            staging: Vec::new(),
         })
     }
 
@@ -264,6 +285,67 @@ impl Renderer {
         self.render_with_test_switches(surface, camera, method, flags, TestSwitches::empty())
     }
 
+    /// [`Self::render`] without waiting for the picture: the render, the image's copy into a
+    /// staging buffer and its map are queued, and the caller goes on (queues the next steps,
+    /// say) before [`Self::finish`] collects it. The surface may change after this returns;
+    /// the picture is of the particles as they were.
+    pub fn render_pending(
+        &mut self,
+        surface: &GpuSurfaceParticles,
+        camera: &Camera,
+        method: Method,
+        flags: RenderFlags,
+    ) -> Result<PendingImage, GpuError> {
+        self.draw(surface, camera, method, flags, TestSwitches::empty())?;
+        Ok(self.read_image_async())
+    }
+
+    /// The picture of a [`Self::render_pending`] frame, waiting for that frame's work only
+    /// (not for what was queued after it). Its staging buffer is kept for the next frames.
+    pub fn finish(&mut self, pending: PendingImage) -> Result<Image, GpuError> {
+        let PendingImage { staging, submission, mapped, width, height } = pending;
+        let what = "image";
+        let result = match mapped.try_recv() {
+            Ok(r) => r,
+            Err(_) => {
+                let wait =
+                    wgpu::PollType::Wait { submission_index: Some(submission), timeout: None };
+                self.device.poll(wait).map_err(|e| GpuError::readback(what, e))?;
+                mapped.recv().map_err(|e| GpuError::readback(what, e))?
+            }
+        };
+        result.map_err(|e| GpuError::readback(what, e))?;
+        let view = staging.get_mapped_range(..).map_err(|e| GpuError::readback(what, e))?;
+        let rgba = view.to_vec();
+        drop(view);
+        staging.unmap();
+        if self.staging.len() < 2 {
+            self.staging.push(staging);
+        }
+        Ok(Image { width, height, rgba })
+    }
+
+    /// Queues the image's copy into a staging buffer (reused where one is free) and its map.
+    fn read_image_async(&mut self) -> PendingImage {
+        let bytes = 4 * self.width as u64 * self.height as u64;
+        let staging = self.staging.pop().unwrap_or_else(|| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("metasurf.render.staging"),
+                size: bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&self.image, 0, &staging, 0, bytes);
+        let submission = self.queue.submit([enc.finish()]);
+        let (tx, mapped) = std::sync::mpsc::channel();
+        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        PendingImage { staging, submission, mapped, width: self.width, height: self.height }
+    }
+
     /// [`Self::render`] with parts of the splat passes broken or changed on purpose. For tests
     /// only: they prove that the image tests catch such a change.
     #[doc(hidden)]
@@ -275,6 +357,20 @@ impl Renderer {
         flags: RenderFlags,
         test_switches: TestSwitches,
     ) -> Result<Image, GpuError> {
+        self.draw(surface, camera, method, flags, test_switches)?;
+        let pending = self.read_image_async();
+        self.finish(pending)
+    }
+
+    /// Records and submits one frame's passes into the image buffer (grown lists redrawn).
+    fn draw(
+        &mut self,
+        surface: &GpuSurfaceParticles,
+        camera: &Camera,
+        method: Method,
+        flags: RenderFlags,
+        test_switches: TestSwitches,
+    ) -> Result<(), GpuError> {
         let flags = if self.field_normals { flags | RenderFlags::FIELD_NORMALS } else { flags };
         let (vp, inv, tan_half) = camera.matrices(self.width as f64 / self.height as f64);
         let rays = camera.rays(self.width, self.height);
@@ -336,18 +432,7 @@ impl Renderer {
                 self.encode_and_submit(surface, method, flags)?;
             }
         }
-        let px: Vec<u32> = read_buffer(
-            &self.device,
-            &self.queue,
-            &self.image,
-            (self.width * self.height) as usize,
-            "image",
-        )?;
-        Ok(Image {
-            width: self.width,
-            height: self.height,
-            rgba: bytemuck::cast_slice(&px).to_vec(),
-        })
+        Ok(())
     }
 
     /// Builds the current splat back end unless it is built (render does this itself); `cap`:
@@ -462,7 +547,7 @@ impl Renderer {
         }
         self.timer.resolve(&mut enc);
         self.queue.submit([enc.finish()]);
-        if self.timer.enabled() {
+        if self.timer.enabled() && self.read_times {
             self.last_times = self.timer.read(&self.device, &self.queue)?;
         }
         Ok(())
