@@ -217,6 +217,14 @@ impl GpuScene {
         })
     }
 
+    /// Wall seconds spent so far in CPU hole filling (uploaded scenes; live ones have none).
+    pub fn fill_seconds(&self) -> f64 {
+        match self {
+            Self::Uploaded(s) => s.fill_seconds,
+            Self::Live(_) => 0.0,
+        }
+    }
+
     pub fn surface(&self) -> &GpuSurfaceParticles {
         match self {
             Self::Uploaded(s) => s.gpu(),

@@ -135,6 +135,8 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     // Where that wall time goes, from the first frame on: [steps, render and read-back, PNG
     // hand-off (the wait for a free worker)], seconds.
     let mut spent = [0.0f64; 3];
+    // Of the steps' time, CPU hole filling's (file sequences), from the first frame on.
+    let mut fill_before = 0.0;
     // The frame rendered last, collected once the next frame's steps are queued, so that the
     // CPU prepares them while the GPU draws and copies it back.
     let mut pending: Option<(metasurf_gpu::render::PendingImage, PathBuf)> = None;
@@ -149,7 +151,10 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             bar.inc(1);
         }
         if s >= warm && (s - warm).is_multiple_of(every) && written < args.frames {
-            first.get_or_insert_with(std::time::Instant::now);
+            if first.is_none() {
+                first = Some(std::time::Instant::now());
+                fill_before = sim.fill_seconds();
+            }
             let mut cam = sim.camera((w, h));
             if let Some(e) = args.eye {
                 cam.eye = glam::DVec3::from_array(e);
@@ -209,7 +214,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             renderer.last_times.iter().map(|(n, ms)| format!("{n} {ms:.3} ms")).collect();
         let per = |s: f64| 1e3 * s / f64::from(written.max(1));
         eprintln!(
-            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps {:.1}, render and read-back {:.1}, PNG hand-off {:.1}, the last frame and PNGs {:.1})",
+            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps {:.1} with hole filling {:.1}, render and read-back {:.1}, PNG hand-off {:.1}, the last frame and PNGs {:.1})",
             written,
             method.label(),
             ctx.describe(),
@@ -217,6 +222,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             if times.is_empty() { String::new() } else { format!(" (GPU: {})", times.join(", ")) },
             per(wall),
             per(spent[0]),
+            per(sim.fill_seconds() - fill_before),
             per(spent[1]),
             per(spent[2]),
             per(finish),

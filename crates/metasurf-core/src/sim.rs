@@ -158,6 +158,9 @@ pub struct Simulation<S = CpuStepper> {
     pub filled_total: u64,
     /// Surface substeps of the last step (see [`crate::surface::SurfaceParams::atom_travel`]).
     pub last_substeps: u32,
+    /// Wall seconds spent in hole filling (the particles read back, covered on the CPU,
+    /// written again), summed over all steps: where a frame loop's time goes.
+    pub fill_seconds: f64,
 }
 
 impl Simulation<CpuStepper> {
@@ -224,7 +227,16 @@ impl<S: SurfaceStepper> Simulation<S> {
         let source = AtomSource::from_scene(&scene)?;
         check_memory(&scene, source.atoms().len(), available_memory())?;
         let stepper = make(&scene, source.atoms())?;
-        Ok(Self { scene, source, stepper, time: 0.0, steps: 0, filled_total: 0, last_substeps: 1 })
+        Ok(Self {
+            scene,
+            source,
+            stepper,
+            time: 0.0,
+            steps: 0,
+            filled_total: 0,
+            last_substeps: 1,
+            fill_seconds: 0.0,
+        })
     }
 
     /// The scene's `surface.settle` seconds of surface steps over the atoms of t = 0 held still
@@ -292,7 +304,9 @@ impl<S: SurfaceStepper> Simulation<S> {
             }
         }
         if self.fill_due() {
+            let t = std::time::Instant::now();
             self.filled_total += self.fill_holes()? as u64;
+            self.fill_seconds += t.elapsed().as_secs_f64();
         }
         if self.scene.surface.count_mode == CountMode::Area {
             self.stepper.fate(self.source.atoms(), dt)?;

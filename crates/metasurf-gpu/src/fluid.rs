@@ -34,8 +34,16 @@ pub const MAX_WELLS: usize = 4;
 /// neighbours, and [`GpuFluid::most_neighbours`] tells (the tests check it).
 pub const MAX_NEIGHBOURS: u32 = 96;
 
-const STAGES: [&str; 7] =
-    ["cs_predict", "cs_init", "cs_lambda", "cs_delta", "cs_update", "cs_tick", "cs_neighbours"];
+const STAGES: [&str; 8] = [
+    "cs_predict",
+    "cs_init",
+    "cs_lambda",
+    "cs_delta",
+    "cs_update",
+    "cs_tick",
+    "cs_neighbours",
+    "cs_advance",
+];
 
 /// A PBF fluid on the GPU.
 #[derive(Debug)]
@@ -67,6 +75,11 @@ pub struct GpuFluid {
     stages: Vec<wgpu::ComputePipeline>,
     /// Bind groups with (cur, next) = (cur[0], cur[1]) and swapped.
     bind: [wgpu::BindGroup; 2],
+    /// The largest |motion| since it was last taken (`cs_update`, f32 bits), and its way back:
+    /// a copy being mapped, and a spare staging buffer ([`Self::request_top_speed`]).
+    top_speed: wgpu::Buffer,
+    speed_pending: Option<(wgpu::Buffer, std::sync::mpsc::Receiver<bool>)>,
+    speed_spare: Option<wgpu::Buffer>,
     /// The solver's parameters (iterations, substep length, …) as the CPU twin has them.
     pub pbf: PbfParams,
     pub time: f64,
@@ -106,6 +119,7 @@ impl GpuFluid {
         let clock =
             storage_init(device, "metasurf.fluid.clock", &[fluid.time as f32, 0.0, 0.0, 0.0]);
         let uniform = uniform(device, "metasurf.fluid.params", &params);
+        let top_speed = storage(device, "metasurf.fluid.top_speed", 16);
         let cap = (8 * m).max(4096);
         let h = fluid.constants.h as f32;
         let grid = GridBuild::new(device, "fluid.grid", &pred, None, m, cap, 0.5 * h)?;
@@ -126,6 +140,8 @@ impl GpuFluid {
                 Entry::read_write("motion", &motion),
                 Entry::read_write("nbr", &nbr),
                 Entry::read_write("nbr_count", &nbr_count),
+                Entry::read_write("start", &start),
+                Entry::read_write("top_speed", &top_speed),
             ]
         };
         let module = crate::device::shader::create_module(
@@ -164,6 +180,9 @@ impl GpuFluid {
             grid,
             stages,
             bind,
+            top_speed,
+            speed_pending: None,
+            speed_spare: None,
             pbf: fluid.pbf.clone(),
             time: fluid.time,
             substeps: fluid.substeps,
@@ -268,6 +287,76 @@ impl GpuFluid {
     /// [`Self::motion`] stays the last substep's).
     pub fn encode_settle_start(&self, enc: &mut wgpu::CommandEncoder) {
         enc.copy_buffer_to_buffer(&self.pos, 0, &self.start, 0, self.m as u64 * 16);
+    }
+
+    /// Sets the fraction of the substep by which [`Self::encode_advance_start`] moves `start`
+    /// on (uploads the uniform; takes effect at the next submission, for all of it).
+    pub fn set_advance(&mut self, queue: &wgpu::Queue, fraction: f64) {
+        self.params.advance = fraction as f32;
+        write(queue, &self.uniform, &[self.params]);
+    }
+
+    /// Records `start += motion · dt · advance` (`cs_advance`): the atoms as they will be a
+    /// fraction further into the substep just recorded, for a surface substep over them.
+    pub fn encode_advance_start(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        encode_pipeline(enc, timer, "fluid.advance", &self.stages[7], &self.bind[0], None, self.m);
+    }
+
+    /// Records the copy of the largest |motion| since the last request into a staging buffer
+    /// and the reset of the maximum, and asks for the staging buffer's map once `submit` has
+    /// submitted the encoder; [`Self::top_speed`] collects it later without waiting. Does
+    /// nothing while an earlier request is still on its way (the maximum then keeps growing
+    /// over the steps until the next request).
+    pub fn request_top_speed(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        mut enc: wgpu::CommandEncoder,
+    ) {
+        if self.speed_pending.is_some() {
+            queue.submit([enc.finish()]);
+            return;
+        }
+        let staging = self.speed_spare.take().unwrap_or_else(|| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("metasurf.fluid.top_speed.staging"),
+                size: 16,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        });
+        enc.copy_buffer_to_buffer(&self.top_speed, 0, &staging, 0, 16);
+        enc.clear_buffer(&self.top_speed, 0, None);
+        queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r.is_ok());
+        });
+        self.speed_pending = Some((staging, rx));
+    }
+
+    /// The largest atom speed (|motion|, m/s) over the steps of the latest request whose
+    /// copy has arrived, if one has arrived since the last call: polls the device once and
+    /// never waits (`wait`: waits for it, for tests).
+    pub fn top_speed(&mut self, device: &wgpu::Device, wait: bool) -> Option<f64> {
+        let poll = if wait { wgpu::PollType::wait_indefinitely() } else { wgpu::PollType::Poll };
+        let _ = device.poll(poll);
+        let (staging, rx) = self.speed_pending.as_ref()?;
+        let ok = rx.try_recv().ok()?;
+        let speed = ok
+            .then(|| {
+                let view = staging.get_mapped_range(..).ok()?;
+                let bits = u32::from_le_bytes([view[0], view[1], view[2], view[3]]);
+                Some(f32::from_bits(bits) as f64)
+            })
+            .flatten();
+        if let Some((staging, _)) = self.speed_pending.take() {
+            if ok {
+                staging.unmap();
+                self.speed_spare = Some(staging);
+            }
+        }
+        speed.filter(|v| v.is_finite())
     }
 
     /// The most neighbours any atom had at the last substep (more than [`MAX_NEIGHBOURS`]

@@ -181,7 +181,8 @@ pub struct FluidParams {
     pub hix: f32,
     pub hiy: f32,
     pub hiz: f32,
-    pub _p1: f32,
+    /// `cs_advance`: the fraction of dt by which `start` moves on along `motion`.
+    pub advance: f32,
     /// Per well: (centre, strength), (axis · amplitude, period).
     pub well: [[f32; 4]; 8],
 }

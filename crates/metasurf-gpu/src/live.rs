@@ -15,9 +15,13 @@
 //!    over them, and the fate pass in the `area` count mode, so that what is rendered after the
 //!    step has the field of t + dt.
 //!
-//! Nothing is read back unless something asks: the atoms' speed is not known on the CPU, so
-//! the surface's step bound assumes the fluid's own stability bound instead, that no atom moves
-//! more than h/2 of the fluid in one substep ([`LiveScene::atom_travel`]).
+//! Within a fluid substep the surface takes as many steps as the CPU `Simulation` would
+//! (`SurfaceParams::substeps`: no atom moves more than `atom_travel · h_a` in one), over the
+//! atoms moved on along their motion between them (`GpuFluid::encode_advance_start`). The
+//! atoms' largest speed comes from the fluid's update pass and is read back without waiting
+//! (`GpuFluid::request_top_speed`, `top_speed`), so a step uses the speed of a step or more
+//! before, with a margin ([`LiveScene::step_with`]). Nothing else is read back unless
+//! something measures.
 
 use crate::device::context::GpuContext;
 use crate::error::{FluidError, GpuError};
@@ -31,6 +35,32 @@ use metasurf_core::scene::Scene;
 use metasurf_core::source::AtomSource;
 use metasurf_core::surface::{CountMode, SurfaceParticles};
 
+/// The phases of a live step, in order ([`LiveScene::step_with`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LivePhase {
+    /// One fluid substep.
+    Fluid,
+    /// The surface step over that substep's motion.
+    Surface,
+    /// The atoms at t + dt taken as the surface's, their grid built.
+    AtomGrid,
+    /// The fate pass (area count mode).
+    Fate,
+}
+
+impl LivePhase {
+    pub const ALL: [LivePhase; 4] = [Self::Fluid, Self::Surface, Self::AtomGrid, Self::Fate];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Fluid => "fluid",
+            Self::Surface => "surface",
+            Self::AtomGrid => "atom grid",
+            Self::Fate => "fate",
+        }
+    }
+}
+
 /// A GPU-resident scene: fluid, surface particles, and (through [`Self::surface`]) the renderer.
 #[derive(Debug)]
 pub struct LiveScene {
@@ -39,10 +69,17 @@ pub struct LiveScene {
     pub surface: GpuSurfaceParticles,
     pub time: f64,
     pub steps: u64,
-    /// The fluid's h (its kernel radius).
-    fluid_h: f64,
     /// The atoms' bounding box at t = 0 (for a camera that frames them).
     pub start_bounds: Option<(DVec3, DVec3)>,
+    /// The largest atom speed last read back (m/s; at first the CPU fill's), a step or more
+    /// late: it sets the surface substeps ([`Self::surface_substeps`]).
+    pub top_speed: f64,
+    /// |gravity| (m/s²), the margin by which the speed may have grown since.
+    gravity: f64,
+    /// Surface steps per fluid substep in the last step, and the world distance an atom was
+    /// assumed to move in each (the step bound).
+    pub last_surface_substeps: u32,
+    pub last_atom_travel: f64,
 }
 
 impl LiveScene {
@@ -70,8 +107,21 @@ impl LiveScene {
             options,
         )?;
         surface.use_atom_buffers(&fluid.start, &fluid.motion, fluid.m)?;
-        let (fluid_h, start_bounds) = (cpu.constants.h, cpu.atoms.bounds());
-        let mut live = Self { scene, fluid, surface, time: 0.0, steps: 0, fluid_h, start_bounds };
+        let start_bounds = cpu.atoms.bounds();
+        let top_speed = cpu.atoms.max_speed();
+        let gravity = DVec3::from_array(cpu.params.gravity).length();
+        let mut live = Self {
+            scene,
+            fluid,
+            surface,
+            time: 0.0,
+            steps: 0,
+            start_bounds,
+            top_speed,
+            gravity,
+            last_surface_substeps: 1,
+            last_atom_travel: 0.0,
+        };
         live.settle()?;
         Ok(live)
     }
@@ -92,9 +142,19 @@ impl LiveScene {
         Ok(())
     }
 
-    /// How far an atom may move in one fluid substep: h/2 of the fluid.
-    pub fn atom_travel(&self) -> f64 {
-        0.5 * self.fluid_h
+    /// The surface steps per fluid substep of length `sub` for atoms up to `speed` fast: as
+    /// the CPU `Simulation` substeps (`SurfaceParams::substeps`), enough that no atom moves more
+    /// than `surface.atom_travel · h_a` in one. At the scenes' full size an atom at 3 m/s
+    /// moves 1.6 h_a in a fluid substep of 1/120 s, and one surface step per substep left
+    /// the particles behind (dam-break-large, H200: a third of its surface bare at 0.3 s).
+    pub fn surface_substeps(&self, speed: f64, sub: f64) -> u32 {
+        self.scene.surface.substeps(speed, sub, self.scene.field.h_a)
+    }
+
+    /// The speed a step assumes: the last one read back (a step or more old), grown by 10 %
+    /// and by gravity over a step.
+    fn assumed_speed(&self) -> f64 {
+        1.1 * self.top_speed + self.gravity * self.scene.dt
     }
 
     /// The substeps of one scene step: the fluid's (`GpuFluid::substeps_of`).
@@ -105,21 +165,53 @@ impl LiveScene {
     /// One step of the scene's `dt` (see the module docs): per fluid substep, the substep and a
     /// surface step over its motion; then the fate pass.
     pub fn step(&mut self) -> Result<(), GpuError> {
+        self.step_with(|_, _| Ok(()))
+    }
+
+    /// [`Self::step`], calling `after` once each phase is queued, with the phase's name:
+    /// `fluid` and `surface` per substep, then `atom grid` and (area mode) `fate`. A benchmark
+    /// waits there to time the phases one by one.
+    pub fn step_with(
+        &mut self,
+        mut after: impl FnMut(&Self, LivePhase) -> Result<(), GpuError>,
+    ) -> Result<(), GpuError> {
         let dt = self.scene.dt;
         let k = self.substeps();
         let sub = dt / k as f64;
         let (device, queue) = (self.surface.device().clone(), self.surface.queue().clone());
-        self.surface.set_atom_travel(self.atom_travel());
+        if let Some(v) = self.fluid.top_speed(&device, false) {
+            self.top_speed = v;
+        }
+        let speed = self.assumed_speed();
+        let ks = self.surface_substeps(speed, sub);
+        let travel = speed * sub / ks as f64;
+        self.surface.set_atom_travel(travel);
+        (self.last_surface_substeps, self.last_atom_travel) = (ks, travel);
+        if ks > 1 {
+            self.fluid.set_advance(&queue, 1.0 / ks as f64);
+        }
+        let mut quiet = crate::device::timing::PassTimer::new(&device, &queue, false, 0);
         for _ in 0..k {
             self.fluid.step(&device, &queue, sub);
-            self.surface.step(sub)?;
+            after(self, LivePhase::Fluid)?;
+            for j in 0..ks {
+                if j > 0 {
+                    let mut enc = device.create_command_encoder(&Default::default());
+                    self.fluid.encode_advance_start(&mut enc, &mut quiet);
+                    queue.submit([enc.finish()]);
+                }
+                self.surface.step(sub / ks as f64)?;
+            }
+            after(self, LivePhase::Surface)?;
         }
         let mut enc = device.create_command_encoder(&Default::default());
         self.fluid.encode_settle_start(&mut enc);
-        queue.submit([enc.finish()]);
+        self.fluid.request_top_speed(&device, &queue, enc);
         self.surface.run(&[Pass::AtomGrid], dt)?;
+        after(self, LivePhase::AtomGrid)?;
         if self.scene.surface.count_mode == CountMode::Area {
             self.surface.fate(dt)?;
+            after(self, LivePhase::Fate)?;
         }
         self.time += dt;
         self.steps += 1;

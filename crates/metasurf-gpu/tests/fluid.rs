@@ -230,13 +230,16 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
         for step in 0..8 {
             // The live step by hand: per substep, the fluid (a second GPU fluid from the same
             // start, which stays equal), then the surface over its motion, uploaded.
+            live.step().unwrap();
+            // Slow atoms: one surface step per fluid substep (the substeps within one are
+            // `a_fast_drop_takes_surface_substeps_and_stays_covered`'s).
+            assert_eq!(live.last_surface_substeps, 1, "step {step}");
             for _ in 0..k {
                 mirror.step(&ctx.device, &ctx.queue, dt / k as f64);
                 other.upload_atoms(&mirror.read_motion(&ctx.device, &ctx.queue).unwrap()).unwrap();
-                other.set_atom_travel(live.atom_travel());
+                other.set_atom_travel(live.last_atom_travel);
                 other.step(dt / k as f64).unwrap();
             }
-            live.step().unwrap();
             let mut end = mirror.read_motion(&ctx.device, &ctx.queue).unwrap();
             end.pos = mirror.read(&ctx.device, &ctx.queue).unwrap().0.pos;
             other.upload_atoms(&end).unwrap();
@@ -254,6 +257,63 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
             live.surface.read_positions().unwrap().len()
         );
     }
+}
+
+/// A block of fluid thrown sideways at 10 m/s (1 h_a per fluid substep, as at the scenes' full
+/// size): the fluid's largest speed comes back from the GPU (at least the largest |motion| read
+/// back), the live scene takes several surface steps per fluid substep (`atom_travel` 0.25),
+/// and from 0.06 s on (the placement has settled) the surface stays on the fluid and covers it
+/// by issue 10's bars. Measured (lavapipe, 2026-12-17): 5–6 surface steps per substep, holes
+/// ≤ 0.02 %, adherence RMS ≤ 0.006 h_a; with one step per substep (as before) the holes were
+/// 0.545 % at 0.06 s.
+#[test]
+fn a_fast_block_takes_surface_substeps_and_stays_covered() {
+    use metasurf_gpu::live::LiveScene;
+    use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
+    let ctx = ctx();
+    let toml =
+        "name = \"thrown\"\ndt = 0.01\nseed = 5\n[field]\nh_a = 0.05\ns_a = 1.5625e-5\niso = 0.5\n\
+         [surface]\ncount = 2048\nspacing = 0.0105\ncount_mode = \"area\"\n\
+         [sph]\nsolver = \"pbf\"\n[sph.fluid]\nspacing = 0.025\ngravity = [0.0, -9.81, 0.0]\n\
+         [sph.container]\nkind = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [2.4, 0.6, 0.2]\n\
+         [[sph.fill]]\nshape = \"box\"\nmin = [0.05, 0.0, 0.0]\nmax = [0.25, 0.2, 0.2]\n\
+         velocity = [10.0, 0.0, 0.0]\n";
+    let scene = metasurf_core::scene::Scene::parse(toml, "thrown.toml").unwrap();
+    let o =
+        GpuOptions { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false };
+    let mut live = LiveScene::new(&ctx, scene, o).unwrap();
+    let mut most = 1;
+    for step in 1..=12 {
+        live.step().unwrap();
+        most = most.max(live.last_surface_substeps);
+        if step == 1 {
+            // The speed read back: the largest |motion| of the step's substeps, at least the
+            // last substep's (which is what read_motion gives).
+            let (d, q) = (&ctx.device, &ctx.queue);
+            let top = live.fluid.top_speed(d, true).expect("the speed came back");
+            let last = live.fluid.read_motion(d, q).unwrap().max_speed();
+            assert!(top >= last * (1.0 - 1e-6) && top < 1.5 * last, "top {top}, last {last}");
+            live.top_speed = top;
+        }
+        if step % 3 == 0 {
+            let m = live.metrics().unwrap();
+            eprintln!(
+                "t {:.2}: {} surface steps per substep, count {} holes {:.4} % adherence rms {:.4} h_a, off {}",
+                live.time,
+                live.last_surface_substeps,
+                m.count,
+                100.0 * m.hole_fraction,
+                m.adherence_rms,
+                m.off_surface
+            );
+            if step >= 6 {
+                assert!(m.adherence_rms <= 0.01, "t {}: adherence {}", live.time, m.adherence_rms);
+                assert!(m.hole_fraction <= 0.005, "t {}: holes {}", live.time, m.hole_fraction);
+                assert!(1000 * m.off_surface <= m.count, "t {}: off {}", live.time, m.off_surface);
+            }
+        }
+    }
+    assert!(most >= 2, "5 m/s needs surface substeps (took {most})");
 }
 
 /// The live scene over 0.5 s of the collapse, measured every 0.1 s: the surface on the fluid.

@@ -160,6 +160,10 @@ pub struct LiveRow {
     pub frame_p95_ms: f64,
     /// GPU ms of the last render's passes.
     pub render_passes: Vec<(String, f64)>,
+    /// Wall ms per frame of each phase of the simulation, timed in further frames that wait
+    /// after every phase (`LiveScene::step_with`; fluid and surface summed over the substeps):
+    /// medians, in [`crate::live::LivePhase::ALL`]'s order.
+    pub phases: Vec<(String, f64)>,
 }
 
 /// Times `frames` live frames of 1/60 s of `scene` (after `warmup` frames), rendered at
@@ -172,7 +176,7 @@ pub fn run_live(
     frames: u32,
     mut progress: impl FnMut(&str),
 ) -> Result<LiveRow, GpuError> {
-    use crate::live::LiveScene;
+    use crate::live::{LivePhase, LiveScene};
     use crate::render::{Camera, Method, RenderFlags, Renderer};
     scene.dt = 1.0 / 60.0;
     let name = scene.name.clone();
@@ -207,6 +211,27 @@ pub fn run_live(
         step.push((t1 - t0).as_secs_f64() * 1e3);
         frame.push(t0.elapsed().as_secs_f64() * 1e3);
     }
+    // The phases one by one: a wait after each (so these frames are slower than the above).
+    let mut phases: Vec<Vec<f64>> = vec![Vec::new(); LivePhase::ALL.len()];
+    for _ in 0..frames {
+        let mut sums = vec![0.0; LivePhase::ALL.len()];
+        let mut t = Instant::now();
+        live.step_with(|l, phase| {
+            l.surface.wait()?;
+            let k = LivePhase::ALL.iter().position(|p| *p == phase).unwrap_or(0);
+            sums[k] += t.elapsed().as_secs_f64() * 1e3;
+            t = Instant::now();
+            Ok(())
+        })?;
+        for (v, s) in phases.iter_mut().zip(sums) {
+            v.push(s);
+        }
+    }
+    let phases = LivePhase::ALL
+        .iter()
+        .zip(phases)
+        .map(|(p, v)| (p.name().to_string(), median_p95(v).0))
+        .collect();
     let (step_median_ms, step_p95_ms) = median_p95(step);
     let (frame_median_ms, frame_p95_ms) = median_p95(frame);
     let row = LiveRow {
@@ -221,6 +246,7 @@ pub fn run_live(
         frame_median_ms,
         frame_p95_ms,
         render_passes: renderer.last_times.iter().map(|(n, ms)| (n.to_string(), *ms)).collect(),
+        phases,
     };
     progress(&format!(
         "live {}: {} atoms, {} particles: simulation {:.3} ms, frame {:.3} ms (wall, median)",
@@ -231,13 +257,14 @@ pub fn run_live(
 
 pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> =
             r.render_passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
+        let phases: Vec<String> = r.phases.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {} | {}x{} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} |\n",
+            "| {} | {} | {} | {}x{} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
             r.scene,
             r.atoms,
             r.particles,
@@ -248,6 +275,7 @@ pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
             r.step_p95_ms,
             r.frame_median_ms,
             r.frame_p95_ms,
+            phases.join(", "),
             passes.join(", ")
         ));
     }

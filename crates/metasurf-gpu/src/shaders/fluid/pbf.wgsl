@@ -47,7 +47,7 @@ struct FluidParams {
     hix: f32,        // box: max
     hiy: f32,
     hiz: f32,
-    _p1: f32,
+    advance: f32,    // cs_advance: the fraction of dt that `start` moves on by
     well: array<vec4f, 8>,  // per well: (centre, strength), (axis · amplitude, period)
 }
 
@@ -69,6 +69,13 @@ struct FluidParams {
 // nbr_count[s] (the true count: more than K would be lost, and the tests check it never is).
 @group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
 @group(0) @binding(14) var<storage, read_write> nbr_count: array<u32>;
+// The atoms at a substep's start (atoms' order), which the surface steps over.
+@group(0) @binding(15) var<storage, read_write> start: array<vec4f>;
+// The largest |motion| of the step so far (f32 bits; positive floats order as u32), for the
+// live scene's surface substeps (read back a step late, without waiting).
+@group(0) @binding(16) var<storage, read_write> top_speed: array<atomic<u32>>;
+
+var<workgroup> wg_speed: atomic<u32>;
 
 fn poly6_r2(r2: f32) -> f32 {
     let h2 = F.h * F.h;
@@ -304,22 +311,40 @@ fn cs_delta(th: Thread) {
 @compute @workgroup_size(256)
 fn cs_update(th: Thread) {
     let s = thread_id(th);
-    if (s >= F.n) { return; }
-    let xi = cur[s].xyz;
-    let i = bitcast<u32>(sorted_pos[s].w);
-    let vi = (xi - pos[i].xyz) / F.dt;
-    var dv = vec3f(0.0);
-    let count = min(nbr_count[s], F.max_neighbours);
-    for (var k = 0u; k < count; k++) {
-        let t = nbr[k * F.n + s];
-        let xj = cur[t].xyz;
-        let vj = (xj - pos[bitcast<u32>(sorted_pos[t].w)].xyz) / F.dt;
-        let e = xi - xj;
-        dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
+    var speed = 0.0;
+    if (s < F.n) {
+        let xi = cur[s].xyz;
+        let i = bitcast<u32>(sorted_pos[s].w);
+        let vi = (xi - pos[i].xyz) / F.dt;
+        var dv = vec3f(0.0);
+        let count = min(nbr_count[s], F.max_neighbours);
+        for (var k = 0u; k < count; k++) {
+            let t = nbr[k * F.n + s];
+            let xj = cur[t].xyz;
+            let vj = (xj - pos[bitcast<u32>(sorted_pos[t].w)].xyz) / F.dt;
+            let e = xi - xj;
+            dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
+        }
+        vel[i] = vec4f(vi + dv * F.xsph, 0.0);
+        motion[i] = vec4f(vi, 0.0);
+        pred[i] = vec4f(xi, 0.0);
+        speed = length(vi);
     }
-    vel[i] = vec4f(vi + dv * F.xsph, 0.0);
-    motion[i] = vec4f(vi, 0.0);
-    pred[i] = vec4f(xi, 0.0);
+    // The workgroup's fastest, then one global atomic per workgroup.
+    atomicMax(&wg_speed, bitcast<u32>(speed));
+    workgroupBarrier();
+    if (th.lid == 0u) {
+        atomicMax(&top_speed[0], atomicLoad(&wg_speed));
+    }
+}
+
+// The live scene's surface substeps within a fluid substep: `start` moves on along `motion` by
+// `advance` of the substep (the atoms as they will be at that fraction of it).
+@compute @workgroup_size(256)
+fn cs_advance(th: Thread) {
+    let i = thread_id(th);
+    if (i >= F.n) { return; }
+    start[i] = vec4f(start[i].xyz + motion[i].xyz * (F.dt * F.advance), start[i].w);
 }
 
 @compute @workgroup_size(1)
