@@ -78,6 +78,7 @@ pub struct GpuFluid {
     /// The largest |motion| since it was last taken (`cs_update`, f32 bits), and its way back:
     /// a copy being mapped, and a spare staging buffer ([`Self::request_top_speed`]).
     top_speed: wgpu::Buffer,
+    _old_sorted: wgpu::Buffer,
     speed_pending: Option<(wgpu::Buffer, std::sync::mpsc::Receiver<bool>)>,
     speed_spare: Option<wgpu::Buffer>,
     /// The solver's parameters (iterations, substep length, …) as the CPU twin has them.
@@ -120,6 +121,7 @@ impl GpuFluid {
             storage_init(device, "metasurf.fluid.clock", &[fluid.time as f32, 0.0, 0.0, 0.0]);
         let uniform = uniform(device, "metasurf.fluid.params", &params);
         let top_speed = storage(device, "metasurf.fluid.top_speed", 16);
+        let old_sorted = storage(device, "metasurf.fluid.old_sorted", m as u64 * 16);
         let cap = (8 * m).max(4096);
         let h = fluid.constants.h as f32;
         let grid = GridBuild::new(device, "fluid.grid", &pred, None, m, cap, 0.5 * h)?;
@@ -142,6 +144,7 @@ impl GpuFluid {
                 Entry::read_write("nbr_count", &nbr_count),
                 Entry::read_write("start", &start),
                 Entry::read_write("top_speed", &top_speed),
+                Entry::read_write("old_sorted", &old_sorted),
             ]
         };
         let module = crate::device::shader::create_module(
@@ -181,6 +184,7 @@ impl GpuFluid {
             stages,
             bind,
             top_speed,
+            _old_sorted: old_sorted,
             speed_pending: None,
             speed_spare: None,
             pbf: fluid.pbf.clone(),

@@ -75,6 +75,10 @@ struct FluidParams {
 // live scene's surface substeps (read back a step late, without waiting).
 @group(0) @binding(16) var<storage, read_write> top_speed: array<atomic<u32>>;
 
+// The positions at the substep's start in cell order (cs_init), so that cs_update reads each
+// neighbour's from its slot, not scattered over the atoms' order.
+@group(0) @binding(17) var<storage, read_write> old_sorted: array<vec4f>;
+
 var<workgroup> wg_speed: atomic<u32>;
 
 fn poly6_r2(r2: f32) -> f32 {
@@ -195,6 +199,7 @@ fn cs_init(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
     cur[s] = sorted_pos[s];
+    old_sorted[s] = vec4f(pos[bitcast<u32>(sorted_pos[s].w)].xyz, 0.0);
 }
 
 // The neighbours of slot s: a cursor over the cell rows (y, z) of cells lo.x..hi.x around its
@@ -315,13 +320,13 @@ fn cs_update(th: Thread) {
     if (s < F.n) {
         let xi = cur[s].xyz;
         let i = bitcast<u32>(sorted_pos[s].w);
-        let vi = (xi - pos[i].xyz) / F.dt;
+        let vi = (xi - old_sorted[s].xyz) / F.dt;
         var dv = vec3f(0.0);
         let count = min(nbr_count[s], F.max_neighbours);
         for (var k = 0u; k < count; k++) {
             let t = nbr[k * F.n + s];
             let xj = cur[t].xyz;
-            let vj = (xj - pos[bitcast<u32>(sorted_pos[t].w)].xyz) / F.dt;
+            let vj = (xj - old_sorted[t].xyz) / F.dt;
             let e = xi - xj;
             dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
         }
