@@ -280,3 +280,25 @@ fn a_frame_that_jumps_is_followed_without_losing_a_particle() {
     let x = sim.surface().pos.iter().map(|p| p.x).sum::<f64>() / sim.surface().len() as f64;
     assert!((x - 6.15).abs() < 0.05, "the particles' mean x is {x}, the cube's 6.15");
 }
+
+/// A sequence whose frames would not fit the memory a run may use stops with an error that
+/// names the file where the budget was passed and the sizes, before the later files are
+/// decoded; within the budget (or with none) it reads every frame, the same either way.
+#[test]
+fn a_sequence_too_large_for_memory_is_refused_naming_the_file() {
+    use metasurf_core::source::frames::{FrameSequence, BYTES_PER_FRAME_ATOM};
+    let dir = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let paths: Vec<PathBuf> =
+        (1..=6).map(|k| dir.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
+    let per_frame = 13_824 * BYTES_PER_FRAME_ATOM;
+    // Room for three and a half frames: the fourth passes it.
+    let e = FrameSequence::read_within(&paths, 25.0, Some(per_frame * 7 / 2))
+        .expect_err("six frames do not fit")
+        .to_string();
+    assert!(e.contains("ParticleData_Fluid_4.bgeo") && e.contains("frame 4 of 6"), "{e}");
+    assert!(e.contains("GiB") && e.contains("give fewer files"), "{e}");
+    let all = FrameSequence::read_within(&paths, 25.0, Some(per_frame * 6)).expect("they fit");
+    let free = FrameSequence::read_within(&paths, 25.0, None).expect("no limit");
+    assert_eq!(all.frames.len(), 6);
+    assert!(all.frames.iter().zip(&free.frames).all(|(a, b)| a.pos == b.pos && a.vel == b.vel));
+}

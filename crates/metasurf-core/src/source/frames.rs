@@ -33,21 +33,52 @@ pub struct FrameSequence {
 }
 
 impl FrameSequence {
-    ///
-    /// The files are read and decoded in parallel (rayon); an error is that of the first bad
-    /// file in `paths`' order, so it does not depend on the scheduling.
+    /// Reads every frame of `paths` (see [`Self::read_within`]) within 80 % of the memory
+    /// the system says is available.
     pub fn read(paths: &[std::path::PathBuf], fps: f64) -> Result<Self, SceneError> {
+        let budget = crate::sim::available_memory().map(|a| a / 10 * 8);
+        Self::read_within(paths, fps, budget)
+    }
+
+    /// Reads every frame of `paths`. The files are read and decoded in parallel (rayon), as
+    /// many at a time as there are threads; an error is that of the first bad file in `paths`'
+    /// order, so it does not depend on the scheduling. Every frame is held in memory (with its
+    /// tangents and ids, [`BYTES_PER_FRAME_ATOM`] per atom): once the frames read so far need
+    /// more than `budget` bytes, the read stops with an error that names the file and the
+    /// sizes, before the next files are decoded (`None`: no limit).
+    pub fn read_within(
+        paths: &[std::path::PathBuf],
+        fps: f64,
+        budget: Option<u64>,
+    ) -> Result<Self, SceneError> {
         use rayon::prelude::*;
-        let read: Vec<Result<Frame, SceneError>> =
-            paths.par_iter().map(|p| read_frame(p)).collect();
-        let mut frames = Vec::with_capacity(read.len());
-        let mut ids = Vec::with_capacity(read.len());
+        let mut frames = Vec::with_capacity(paths.len());
+        let mut ids = Vec::with_capacity(paths.len());
         let mut file_velocities = true;
-        for r in read {
-            let f = r?;
-            file_velocities &= f.file_velocities;
-            frames.push(f.atoms);
-            ids.push(f.ids);
+        let mut bytes = 0u64;
+        for chunk in paths.chunks(rayon::current_num_threads().max(1)) {
+            let read: Vec<Result<Frame, SceneError>> =
+                chunk.par_iter().map(|p| read_frame(p)).collect();
+            for (path, r) in chunk.iter().zip(read) {
+                let f = r?;
+                bytes = bytes.saturating_add(f.atoms.len() as u64 * BYTES_PER_FRAME_ATOM);
+                if let Some(budget) = budget.filter(|b| bytes > *b) {
+                    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+                    return Err(SceneError::Invalid {
+                        origin: path.display().to_string(),
+                        message: format!(
+                            "frame {} of {}: the frames read so far need about {:.2} GiB of                              memory, more than the {:.2} GiB this run may use (every frame is                              held): give fewer files",
+                            frames.len() + 1,
+                            paths.len(),
+                            gib(bytes),
+                            gib(budget)
+                        ),
+                    });
+                }
+                file_velocities &= f.file_velocities;
+                frames.push(f.atoms);
+                ids.push(f.ids);
+            }
         }
         let n = frames[0].len();
         let interpolate = frames.iter().all(|f| f.len() == n) && ids.iter().all(|i| *i == ids[0]);
@@ -162,6 +193,10 @@ fn central_bounds(frames: &[Atoms], q: f64) -> Option<(glam::DVec3, glam::DVec3)
         glam::DVec3::new(out[0].1, out[1].1, out[2].1),
     ))
 }
+
+/// Host bytes a sequence holds per atom and frame: position and velocity (f64), the Hermite
+/// tangent, and the id.
+pub const BYTES_PER_FRAME_ATOM: u64 = 3 * 24 + 8;
 
 /// One file of a sequence, as [`FrameSequence::read`] takes it.
 struct Frame {
