@@ -6,7 +6,7 @@
 //! One step of the scene's `dt`, in the order of the CPU `Simulation::try_step` (surface over the
 //! atoms at t, then the atoms advance, then the fate pass over the atoms at t + dt), with the
 //! surface substepped at the fluid's pace:
-//! 1. per fluid substep: the substep, then the surface step over the atoms at the substep's
+//! 1. per fluid substep: the substep, then the surface steps over the atoms at the substep's
 //!    start moving with the velocity of their motion over it (`GpuFluid::start`, `motion`, as
 //!    the CPU `Simulation` gives its substeps; the fluid's own velocities, smoothed by XSPH
 //!    and a substep behind, left the surface 2–4× farther from it on a dam break); its first
@@ -162,8 +162,8 @@ impl LiveScene {
         self.fluid.substeps_of(self.scene.dt)
     }
 
-    /// One step of the scene's `dt` (see the module docs): per fluid substep, the substep and a
-    /// surface step over its motion; then the fate pass.
+    /// One step of the scene's `dt` (see the module docs): per fluid substep, the substep and
+    /// [`Self::surface_substeps`] surface steps over its motion; then the fate pass.
     pub fn step(&mut self) -> Result<(), GpuError> {
         self.step_with(|_, _| Ok(()))
     }
