@@ -378,6 +378,11 @@ pub const BYTES_PER_PARTICLE: u64 = 1024;
 /// it errs on the side of refusing.
 pub const BYTES_PER_ATOM: u64 = 1024;
 
+/// Bytes in GiB, for messages.
+pub fn gib(bytes: u64) -> f64 {
+    bytes as f64 / (1u64 << 30) as f64
+}
+
 /// The host memory the system says it can still give (`MemAvailable` of `/proc/meminfo`), where
 /// there is such a file.
 pub fn available_memory() -> Option<u64> {
@@ -396,7 +401,6 @@ pub fn check_memory(scene: &Scene, atoms: usize, available: Option<u64>) -> Resu
     let need = (particles.saturating_mul(BYTES_PER_PARTICLE))
         .saturating_add((atoms as u64).saturating_mul(BYTES_PER_ATOM));
     if need > available {
-        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
         return Err(SceneError::Invalid {
             origin: scene.name.clone(),
             message: format!(

@@ -15,7 +15,7 @@
 use crate::device::timing::PassTimer;
 use crate::device::{
     compute_pipeline, encode_pipeline, read_ranges, storage, storage_init, uniform, vec4s, write,
-    ComputeStage, Entry,
+    ComputeStage, Entry, PendingRead,
 };
 use crate::error::{FluidError, GpuError};
 use crate::gpu_data::FluidParams;
@@ -79,7 +79,7 @@ pub struct GpuFluid {
     /// a copy being mapped, and a spare staging buffer ([`Self::request_top_speed`]).
     top_speed: wgpu::Buffer,
     _old_sorted: wgpu::Buffer,
-    speed_pending: Option<(wgpu::Buffer, std::sync::mpsc::Receiver<bool>)>,
+    speed_pending: Option<PendingRead>,
     speed_spare: Option<wgpu::Buffer>,
     /// The solver's parameters (iterations, substep length, …) as the CPU twin has them.
     pub pbf: PbfParams,
@@ -306,61 +306,40 @@ impl GpuFluid {
         encode_pipeline(enc, timer, "fluid.advance", &self.stages[7], &self.bind[0], None, self.m);
     }
 
-    /// Records the copy of the largest |motion| since the last request into a staging buffer
-    /// and the reset of the maximum, and asks for the staging buffer's map once `submit` has
-    /// submitted the encoder; [`Self::top_speed`] collects it later without waiting. Does
-    /// nothing while an earlier request is still on its way (the maximum then keeps growing
-    /// over the steps until the next request).
+    /// Submits `enc` with the copy of the largest |motion| since the last request behind it and
+    /// the maximum's reset, the copy's map requested; [`Self::top_speed`] collects it later
+    /// without waiting. While an earlier request is still on its way it only submits `enc` (the
+    /// maximum then keeps growing over the steps until the next request).
     pub fn request_top_speed(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
-        mut enc: wgpu::CommandEncoder,
+        enc: wgpu::CommandEncoder,
     ) {
         if self.speed_pending.is_some() {
             queue.submit([enc.finish()]);
             return;
         }
-        let staging = self.speed_spare.take().unwrap_or_else(|| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("metasurf.fluid.top_speed.staging"),
-                size: 16,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        });
-        enc.copy_buffer_to_buffer(&self.top_speed, 0, &staging, 0, 16);
-        enc.clear_buffer(&self.top_speed, 0, None);
-        queue.submit([enc.finish()]);
-        let (tx, rx) = std::sync::mpsc::channel();
-        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r.is_ok());
-        });
-        self.speed_pending = Some((staging, rx));
+        let spare = self.speed_spare.take();
+        let read = PendingRead::start(device, queue, enc, &self.top_speed, 16, spare);
+        let mut reset = device.create_command_encoder(&Default::default());
+        reset.clear_buffer(&self.top_speed, 0, None);
+        queue.submit([reset.finish()]);
+        self.speed_pending = Some(read);
     }
 
-    /// The largest atom speed (|motion|, m/s) over the steps of the latest request whose
-    /// copy has arrived, if one has arrived since the last call: polls the device once and
-    /// never waits (`wait`: waits for it, for tests).
+    /// The largest atom speed (|motion|, m/s) over the steps of the latest request, if its
+    /// copy has arrived since the last call: polls the device once and never waits (`wait`:
+    /// waits for it, for tests).
     pub fn top_speed(&mut self, device: &wgpu::Device, wait: bool) -> Option<f64> {
-        let poll = if wait { wgpu::PollType::wait_indefinitely() } else { wgpu::PollType::Poll };
-        let _ = device.poll(poll);
-        let (staging, rx) = self.speed_pending.as_ref()?;
-        let ok = rx.try_recv().ok()?;
-        let speed = ok
-            .then(|| {
-                let view = staging.get_mapped_range(..).ok()?;
-                let bits = u32::from_le_bytes([view[0], view[1], view[2], view[3]]);
-                Some(f32::from_bits(bits) as f64)
-            })
-            .flatten();
-        if let Some((staging, _)) = self.speed_pending.take() {
-            if ok {
-                staging.unmap();
-                self.speed_spare = Some(staging);
-            }
+        let read = self.speed_pending.as_mut()?;
+        if !wait && !read.ready(device) {
+            return None;
         }
-        speed.filter(|v| v.is_finite())
+        let (bytes, staging) = self.speed_pending.take()?.finish(device, "top speed").ok()?;
+        self.speed_spare = Some(staging);
+        let bits = u32::from_le_bytes(bytes.get(..4)?.try_into().ok()?);
+        Some(f32::from_bits(bits) as f64).filter(|v| v.is_finite())
     }
 
     /// The most neighbours any atom had at the last substep (more than [`MAX_NEIGHBOURS`]

@@ -63,11 +63,13 @@ impl FrameSequence {
                 let f = r?;
                 bytes = bytes.saturating_add(f.atoms.len() as u64 * BYTES_PER_FRAME_ATOM);
                 if let Some(budget) = budget.filter(|b| bytes > *b) {
-                    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+                    use crate::sim::gib;
                     return Err(SceneError::Invalid {
                         origin: path.display().to_string(),
                         message: format!(
-                            "frame {} of {}: the frames read so far need about {:.2} GiB of                              memory, more than the {:.2} GiB this run may use (every frame is                              held): give fewer files",
+                            "frame {} of {}: the frames read so far need about {:.2} GiB of \
+                             memory, more than the {:.2} GiB this run may use (every frame is \
+                             held): give fewer files",
                             frames.len() + 1,
                             paths.len(),
                             gib(bytes),

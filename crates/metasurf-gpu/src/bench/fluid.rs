@@ -218,8 +218,7 @@ pub fn run_live(
         let mut t = Instant::now();
         live.step_with(|l, phase| {
             l.surface.wait()?;
-            let k = LivePhase::ALL.iter().position(|p| *p == phase).unwrap_or(0);
-            sums[k] += t.elapsed().as_secs_f64() * 1e3;
+            sums[phase as usize] += t.elapsed().as_secs_f64() * 1e3;
             t = Instant::now();
             Ok(())
         })?;

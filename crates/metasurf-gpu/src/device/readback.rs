@@ -2,7 +2,9 @@
 //!
 //! How it works: [`read_ranges`] copies any number of buffer ranges into one staging buffer in one
 //! submission and maps it once, so reading a whole particle state costs one round trip;
-//! [`read_buffer`] and [`read_buffer_at`] read one range.
+//! [`read_buffer`] and [`read_buffer_at`] read one range. [`PendingRead`] reads one range
+//! without blocking the caller: the copy and the map are queued, and the bytes are collected
+//! later (waiting then only for that submission), its staging buffer given back for reuse.
 
 use crate::error::GpuError;
 use bytemuck::Pod;
@@ -93,4 +95,79 @@ pub fn cast_vec<T: Pod>(bytes: &[u8]) -> Vec<T> {
     let mut out = vec![T::zeroed(); n];
     bytemuck::cast_slice_mut::<T, u8>(&mut out).copy_from_slice(&bytes[..n * size_of::<T>()]);
     out
+}
+
+/// One buffer range on its way to the CPU: copied into a staging buffer (a spare one reused
+/// where given) whose map is requested behind the copy's submission.
+#[derive(Debug)]
+pub struct PendingRead {
+    staging: wgpu::Buffer,
+    submission: wgpu::SubmissionIndex,
+    mapped: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
+    /// The map's outcome once [`Self::ready`] has taken it from the channel.
+    done: Option<Result<(), wgpu::BufferAsyncError>>,
+    bytes: u64,
+}
+
+impl PendingRead {
+    /// Records the copy of `bytes` (a multiple of 4) of `src` from its start into `spare` (if
+    /// it is large enough) or a new staging buffer, submits `enc`, and asks for the map.
+    pub fn start(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        mut enc: wgpu::CommandEncoder,
+        src: &wgpu::Buffer,
+        bytes: u64,
+        spare: Option<wgpu::Buffer>,
+    ) -> Self {
+        let staging = spare.filter(|b| b.size() >= bytes).unwrap_or_else(|| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("metasurf.readback.pending"),
+                size: bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        });
+        enc.copy_buffer_to_buffer(src, 0, &staging, 0, bytes);
+        let submission = queue.submit([enc.finish()]);
+        let (tx, mapped) = std::sync::mpsc::channel();
+        staging.slice(..bytes).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        Self { staging, submission, mapped, done: None, bytes }
+    }
+
+    /// Whether the bytes have arrived: polls the device once, never waits.
+    pub fn ready(&mut self, device: &wgpu::Device) -> bool {
+        if self.done.is_none() {
+            let _ = device.poll(wgpu::PollType::Poll);
+            self.done = self.mapped.try_recv().ok();
+        }
+        self.done.is_some()
+    }
+
+    /// The bytes, waiting for the copy's submission if they have not arrived (not for what
+    /// was submitted after it), and the staging buffer, unmapped, for the next read.
+    pub fn finish(
+        mut self,
+        device: &wgpu::Device,
+        what: &str,
+    ) -> Result<(Vec<u8>, wgpu::Buffer), GpuError> {
+        let result = match self.done.take().or_else(|| self.mapped.try_recv().ok()) {
+            Some(r) => r,
+            None => {
+                let wait =
+                    wgpu::PollType::Wait { submission_index: Some(self.submission), timeout: None };
+                device.poll(wait).map_err(|e| GpuError::readback(what, e))?;
+                self.mapped.recv().map_err(|e| GpuError::readback(what, e))?
+            }
+        };
+        result.map_err(|e| GpuError::readback(what, e))?;
+        let view =
+            self.staging.get_mapped_range(..self.bytes).map_err(|e| GpuError::readback(what, e))?;
+        let out = view.to_vec();
+        drop(view);
+        self.staging.unmap();
+        Ok((out, self.staging))
+    }
 }

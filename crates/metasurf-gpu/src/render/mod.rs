@@ -27,7 +27,7 @@ use crate::compare::Image;
 use crate::device::context::GpuContext;
 use crate::device::timing::PassTimer;
 use crate::device::ComputePass;
-use crate::device::{check_binding, storage, uniform, write};
+use crate::device::{check_binding, storage, uniform, write, PendingRead};
 use crate::error::{GpuError, RenderError};
 use crate::gpu_data::RenderParams;
 use crate::render::mc::{initial_triangle_capacity, MarchingCubes};
@@ -192,13 +192,11 @@ pub struct Renderer {
     staging: Vec<wgpu::Buffer>,
 }
 
-/// A rendered frame whose picture is on its way back: copied into a staging buffer whose map is
-/// requested. [`Renderer::finish`] waits for it; later renders may be queued before that.
+/// A rendered frame whose picture is on its way back ([`PendingRead`] of the image buffer).
+/// [`Renderer::finish`] waits for it; later renders may be queued before that.
 #[derive(Debug)]
 pub struct PendingImage {
-    staging: wgpu::Buffer,
-    submission: wgpu::SubmissionIndex,
-    mapped: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
+    read: PendingRead,
     width: u32,
     height: u32,
 }
@@ -303,47 +301,20 @@ impl Renderer {
     /// The picture of a [`Self::render_pending`] frame, waiting for that frame's work only
     /// (not for what was queued after it). Its staging buffer is kept for the next frames.
     pub fn finish(&mut self, pending: PendingImage) -> Result<Image, GpuError> {
-        let PendingImage { staging, submission, mapped, width, height } = pending;
-        let what = "image";
-        let result = match mapped.try_recv() {
-            Ok(r) => r,
-            Err(_) => {
-                let wait =
-                    wgpu::PollType::Wait { submission_index: Some(submission), timeout: None };
-                self.device.poll(wait).map_err(|e| GpuError::readback(what, e))?;
-                mapped.recv().map_err(|e| GpuError::readback(what, e))?
-            }
-        };
-        result.map_err(|e| GpuError::readback(what, e))?;
-        let view = staging.get_mapped_range(..).map_err(|e| GpuError::readback(what, e))?;
-        let rgba = view.to_vec();
-        drop(view);
-        staging.unmap();
+        let (rgba, staging) = pending.read.finish(&self.device, "image")?;
         if self.staging.len() < 2 {
             self.staging.push(staging);
         }
-        Ok(Image { width, height, rgba })
+        Ok(Image { width: pending.width, height: pending.height, rgba })
     }
 
     /// Queues the image's copy into a staging buffer (reused where one is free) and its map.
     fn read_image_async(&mut self) -> PendingImage {
         let bytes = 4 * self.width as u64 * self.height as u64;
-        let staging = self.staging.pop().unwrap_or_else(|| {
-            self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("metasurf.render.staging"),
-                size: bytes,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        });
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&self.image, 0, &staging, 0, bytes);
-        let submission = self.queue.submit([enc.finish()]);
-        let (tx, mapped) = std::sync::mpsc::channel();
-        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        PendingImage { staging, submission, mapped, width: self.width, height: self.height }
+        let enc = self.device.create_command_encoder(&Default::default());
+        let spare = self.staging.pop();
+        let read = PendingRead::start(&self.device, &self.queue, enc, &self.image, bytes, spare);
+        PendingImage { read, width: self.width, height: self.height }
     }
 
     /// [`Self::render`] with parts of the splat passes broken or changed on purpose. For tests
