@@ -30,9 +30,10 @@ drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # quality and compare), "f" (the renderers' bench at 1080p), "r" (the render frame loop), "s" (the
 # GPU fluid's bench at 262k, 1M and 4M atoms), "l" (live frames of dam-break-1m with 1M surface
 # particles at 1080p), "i" (pictures of the scenes at scale, at full size, and the frames of a
-# short film of dam-break-large as $1/frames.tar); all when absent. Each fits one 10-minute
+# short film of dam-break-large as $1/frames.tar), "q" (the surface's quality on the scenes at scale,
+# live at full size); all when absent. Each fits one 10-minute
 # device call.
-part=${2:-abfrsli}
+part=${2:-abfrsliq}
 $bin info > "$res/info.txt" 2>&1
 if [[ $part == *a* ]]; then
 stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
@@ -115,5 +116,12 @@ mkdir -p /tmp/metasurf-frames
 stage frames-dam-break-large 100 $bin render --scene dam-break-large --size 800x450 --warmup 0 \
   --frames 75 --frame-interval 0.04 -o /tmp/metasurf-frames/f_%04d.png 2> "$res/frames.log"
 tar -cf "$out/frames.tar" -C /tmp/metasurf-frames .
+fi
+if [[ $part == *q* ]]; then
+for spec in "dam-break-large 1.2" "drop-pool 0.9" "double-dam-break 1.2" "dam-break-1m 0.6"; do
+  read -r name secs <<< "$spec"
+  stage "quality-$name" 150 $bin simulate -q --gpu --timing --scene "$name" --seconds "$secs" \
+    --frame-interval 0.1 --json -o "$res/quality-$name.json" 2> "$res/quality-$name.log"
+done
 fi
 ls -la "$res"
