@@ -9,14 +9,12 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use metasurf_core::scene::{Scene, Solver, DEFAULT_SCENE};
-use metasurf_core::sim::Simulation;
-use metasurf_core::source::AtomSource;
+use metasurf_core::scene::{Scene, DEFAULT_SCENE};
 use metasurf_core::surface::CountMode;
-use metasurf_gpu::live::LiveScene;
-use metasurf_gpu::render::{Camera, Renderer, SplatBackend};
-use metasurf_gpu::sim::{GpuSimulation, GpuSimulationExt};
-use metasurf_gpu::{GpuContext, GpuOptions, GpuSurfaceParticles};
+use metasurf_gpu::render::{Renderer, SplatBackend};
+use metasurf_gpu::sim::GpuSimulation;
+pub use metasurf_gpu::sim::{scene_camera, GpuScene};
+use metasurf_gpu::{GpuContext, GpuOptions};
 use std::path::{Path, PathBuf};
 
 /// Where the atoms come from (simulate, render, compare): a scene, or particle files.
@@ -169,109 +167,12 @@ pub fn gpu_simulation(scene: Scene, options: GpuOptions) -> Result<(GpuContext, 
     Ok((ctx, sim))
 }
 
-/// A scene on the GPU, either way: surface particles over atoms that the CPU advances and
-/// uploads ([`GpuSimulation`]), or, for `[sph]` scenes with `solver = "pbf"`, everything on the
-/// GPU ([`LiveScene`]: the GPU fluid, the surface over its buffers in place).
-pub enum GpuScene {
-    Uploaded(Box<GpuSimulation>),
-    Live(Box<LiveScene>),
-}
-
-impl GpuScene {
-    /// The scene on the GPU: live where its fluid can run there.
-    pub fn new(scene: Scene, options: GpuOptions) -> Result<(GpuContext, Self)> {
-        let live = scene.sph.as_ref().is_some_and(|s| s.solver == Solver::Pbf);
-        if !live {
-            let (ctx, sim) = gpu_simulation(scene, options)?;
-            return Ok((ctx, Self::Uploaded(Box::new(sim))));
-        }
-        let ctx = GpuContext::new().context("opening the GPU")?;
-        let live = LiveScene::new(&ctx, scene, options).context("building the scene on the GPU")?;
-        Ok((ctx, Self::Live(Box::new(live))))
-    }
-
-    pub fn scene(&self) -> &Scene {
-        match self {
-            Self::Uploaded(s) => &s.scene,
-            Self::Live(l) => &l.scene,
-        }
-    }
-
-    /// One scene step.
-    pub fn step(&mut self) -> Result<()> {
-        match self {
-            Self::Uploaded(s) => s.try_step().context("GPU step"),
-            Self::Live(l) => l.step().context("GPU step"),
-        }
-    }
-
-    /// Makes the GPU hold the atom grid of the particles' time, and returns the surface.
-    pub fn prepare_render(&mut self) -> Result<&GpuSurfaceParticles> {
-        Ok(match self {
-            Self::Uploaded(s) => {
-                s.prepare_render()?;
-                s.gpu()
-            }
-            // The live step ends with the atom grid over the atoms at its end.
-            Self::Live(l) => &l.surface,
-        })
-    }
-
-    /// Wall seconds spent so far in CPU hole filling (uploaded scenes; live ones have none).
-    pub fn fill_seconds(&self) -> f64 {
-        match self {
-            Self::Uploaded(s) => s.fill_seconds,
-            Self::Live(_) => 0.0,
-        }
-    }
-
-    pub fn surface(&self) -> &GpuSurfaceParticles {
-        match self {
-            Self::Uploaded(s) => s.gpu(),
-            Self::Live(l) => &l.surface,
-        }
-    }
-
-    /// The camera as [`scene_camera`] chooses it (a live scene frames its atoms at t = 0
-    /// unless the scene has a camera: its atoms are on the GPU).
-    pub fn camera(&self, size: (u32, u32)) -> Camera {
-        match self {
-            Self::Uploaded(s) => scene_camera(s, size),
-            Self::Live(l) => match &l.scene.camera {
-                Some(c) => Camera {
-                    eye: glam::DVec3::from_array(c.eye),
-                    target: glam::DVec3::from_array(c.target),
-                    fov_y_deg: c.fov_y_degrees,
-                },
-                None => {
-                    let (lo, hi) = l.start_bounds.unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
-                    Camera::framing(lo, hi)
-                }
-            },
-        }
-    }
-}
-
-/// The scene file's `[camera]`; for particle files a view that fits the fluid of the whole
-/// sequence (the central 98 % of the atoms along each axis over every frame) to a `size` image,
-/// the same for every frame; else a view framing the current atoms' bounds (render, compare).
-pub fn scene_camera<S>(sim: &Simulation<S>, size: (u32, u32)) -> Camera {
-    if let (None, AtomSource::Frames(f)) = (&sim.scene.camera, &sim.source) {
-        if let Some((lo, hi)) = f.view_bounds() {
-            return Camera::fitting(lo, hi, size.0, size.1);
-        }
-    }
-    match &sim.scene.camera {
-        Some(c) => Camera {
-            eye: glam::DVec3::from_array(c.eye),
-            target: glam::DVec3::from_array(c.target),
-            fov_y_deg: c.fov_y_degrees,
-        },
-        None => {
-            let (lo, hi) = sim.atoms().bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
-            Camera::framing(lo, hi)
-        }
-    }
+/// A scene on the GPU either way ([`metasurf_gpu::sim::GpuScene`]), with the context it runs
+/// on.
+pub fn gpu_scene(scene: Scene, options: GpuOptions) -> Result<(GpuContext, GpuScene)> {
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let sim = GpuScene::new(&ctx, scene, options).context("building the scene on the GPU")?;
+    Ok((ctx, sim))
 }
 
 /// The marching-cubes resolutions of bench --render and compare, checked at run time.

@@ -13,7 +13,7 @@
 //! work (the atoms of a file sequence, PNG encoding) overlaps the GPU's. The run ends with its
 //! wall time per frame and where it went.
 
-use crate::args::{parse_size, GpuScene, LookArgs, SourceArgs};
+use crate::args::{parse_size, LookArgs, SourceArgs};
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -116,7 +116,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         _ => metasurf_gpu::render::Method::Points,
     };
     let dt = scene.dt;
-    let (ctx, mut sim) = GpuScene::new(scene, GpuOptions::default())?;
+    let (ctx, mut sim) = crate::args::gpu_scene(scene, GpuOptions::default())?;
     let (w, h) = args.size;
     let mut renderer = metasurf_gpu::render::Renderer::new(&ctx, sim.surface(), w, h)?;
     args.look.apply(&mut renderer, sim.scene());

@@ -129,7 +129,7 @@ pub fn run(args: SimulateArgs, quiet: bool, verbose: bool) -> Result<()> {
             _ => NeighbourSearch::Grid,
         };
         let options = GpuOptions { atoms: args.atoms, neighbours, timing: args.timing };
-        let (ctx, sim) = GpuScene::new(scene, options)?;
+        let (ctx, sim) = crate::args::gpu_scene(scene, options)?;
         let device = format!("{} [{} / {}]", ctx.describe(), args.atoms.name(), neighbours.name());
         match sim {
             GpuScene::Uploaded(sim) => run.drive(*sim, &device),

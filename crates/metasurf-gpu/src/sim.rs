@@ -6,15 +6,19 @@
 //! after it advances them), so a frame that is rendered ([`GpuSimulationExt::prepare_render`]
 //! uploads and grid-builds the new atoms) and then stepped uploads them once. The mirror is read
 //! back, in one round trip, only when the particles are asked for (metrics, export, hole
-//! filling); hole filling edits the mirror and uploads it again.
+//! filling); hole filling edits the mirror and uploads it again. [`GpuScene`] is a scene on the
+//! GPU either way: this, or a [`LiveScene`] whose fluid runs on the GPU too.
 
 use crate::device::context::GpuContext;
 use crate::error::GpuError;
+use crate::live::LiveScene;
+use crate::render::Camera;
 use crate::surface::{GpuOptions, GpuSurfaceParticles, Pass};
 use metasurf_core::atoms::hash::BuildStats;
 use metasurf_core::atoms::Atoms;
-use metasurf_core::scene::Scene;
+use metasurf_core::scene::{Scene, Solver};
 use metasurf_core::sim::{Simulation, StepTotals, SurfaceStepper};
+use metasurf_core::source::AtomSource;
 use metasurf_core::surface::{FateStats, SurfaceParticles};
 
 /// A scene whose surface particles step on the GPU.
@@ -185,5 +189,109 @@ impl GpuSimulationExt for GpuSimulation {
 
     fn gpu(&self) -> &GpuSurfaceParticles {
         &self.stepper.gpu
+    }
+}
+
+/// A scene on the GPU, either way: surface particles over atoms that the CPU advances and
+/// uploads ([`GpuSimulation`]), or, for `[sph]` scenes with `solver = "pbf"`, everything on the
+/// GPU ([`LiveScene`]: the GPU fluid, the surface over its buffers in place).
+#[derive(Debug)]
+pub enum GpuScene {
+    Uploaded(Box<GpuSimulation>),
+    Live(Box<LiveScene>),
+}
+
+impl GpuScene {
+    /// The scene on the GPU: live where its fluid can run there.
+    pub fn new(ctx: &GpuContext, scene: Scene, options: GpuOptions) -> Result<Self, GpuError> {
+        let live = scene.sph.as_ref().is_some_and(|s| s.solver == Solver::Pbf);
+        Ok(if live {
+            Self::Live(Box::new(LiveScene::new(ctx, scene, options)?))
+        } else {
+            Self::Uploaded(Box::new(gpu_simulation(scene, ctx, options)?))
+        })
+    }
+
+    pub fn scene(&self) -> &Scene {
+        match self {
+            Self::Uploaded(s) => &s.scene,
+            Self::Live(l) => &l.scene,
+        }
+    }
+
+    /// One scene step.
+    pub fn step(&mut self) -> Result<(), GpuError> {
+        match self {
+            Self::Uploaded(s) => s.try_step(),
+            Self::Live(l) => l.step(),
+        }
+    }
+
+    /// Makes the GPU hold the atom grid of the particles' time, and returns the surface.
+    pub fn prepare_render(&mut self) -> Result<&GpuSurfaceParticles, GpuError> {
+        Ok(match self {
+            Self::Uploaded(s) => {
+                s.prepare_render()?;
+                s.gpu()
+            }
+            // The live step ends with the atom grid over the atoms at its end.
+            Self::Live(l) => &l.surface,
+        })
+    }
+
+    /// Wall seconds spent so far in CPU hole filling (uploaded scenes; live ones have none).
+    pub fn fill_seconds(&self) -> f64 {
+        match self {
+            Self::Uploaded(s) => s.fill_seconds,
+            Self::Live(_) => 0.0,
+        }
+    }
+
+    pub fn surface(&self) -> &GpuSurfaceParticles {
+        match self {
+            Self::Uploaded(s) => s.gpu(),
+            Self::Live(l) => &l.surface,
+        }
+    }
+
+    /// The camera as [`scene_camera`] chooses it (a live scene frames its atoms at t = 0
+    /// unless the scene has a camera: its atoms are on the GPU).
+    pub fn camera(&self, size: (u32, u32)) -> Camera {
+        match self {
+            Self::Uploaded(s) => scene_camera(s, size),
+            Self::Live(l) => match &l.scene.camera {
+                Some(c) => Camera {
+                    eye: glam::DVec3::from_array(c.eye),
+                    target: glam::DVec3::from_array(c.target),
+                    fov_y_deg: c.fov_y_degrees,
+                },
+                None => {
+                    let (lo, hi) = l.start_bounds.unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
+                    Camera::framing(lo, hi)
+                }
+            },
+        }
+    }
+}
+
+/// The scene file's `[camera]`; for particle files a view that fits the fluid of the whole
+/// sequence (the central 98 % of the atoms along each axis over every frame) to a `size` image,
+/// the same for every frame; else a view framing the current atoms' bounds (render, compare).
+pub fn scene_camera<S>(sim: &Simulation<S>, size: (u32, u32)) -> Camera {
+    if let (None, AtomSource::Frames(f)) = (&sim.scene.camera, &sim.source) {
+        if let Some((lo, hi)) = f.view_bounds() {
+            return Camera::fitting(lo, hi, size.0, size.1);
+        }
+    }
+    match &sim.scene.camera {
+        Some(c) => Camera {
+            eye: glam::DVec3::from_array(c.eye),
+            target: glam::DVec3::from_array(c.target),
+            fov_y_deg: c.fov_y_degrees,
+        },
+        None => {
+            let (lo, hi) = sim.atoms().bounds().unwrap_or((glam::DVec3::ZERO, glam::DVec3::ONE));
+            Camera::framing(lo, hi)
+        }
     }
 }
