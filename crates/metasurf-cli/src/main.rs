@@ -14,6 +14,7 @@ mod output;
 mod render;
 mod scenes;
 mod simulate;
+mod view;
 
 use clap::{Parser, Subcommand};
 
@@ -50,6 +51,10 @@ enum Command {
     Compare(compare::CompareArgs),
     /// List the built-in scenes, or print one as TOML to copy and edit.
     Scenes(scenes::ScenesArgs),
+    /// Open a window on a scene or particle files: orbit, play, switch methods and parameters
+    /// live, split view with FLIP, GPU timings, screenshots and MP4 recording (`--keys` lists
+    /// the keys).
+    View(view::ViewArgs),
 }
 
 fn main() {
@@ -61,6 +66,7 @@ fn main() {
         Command::Bench(args) => bench::run(args, cli.quiet),
         Command::Render(args) => render::run(args, cli.quiet),
         Command::Compare(args) => compare::run(args, cli.quiet),
+        Command::View(args) => view::run(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

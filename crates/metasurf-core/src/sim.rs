@@ -264,6 +264,23 @@ impl<S: SurfaceStepper> Simulation<S> {
         Ok(())
     }
 
+    /// Jumps a frame sequence to `t` (clamped to the sequence, rounded to a whole step) and
+    /// settles the surface there ([`Self::settle`]: the particles follow the atoms of the new
+    /// time, held still, for the scene's `settle` seconds). Returns false, and does nothing,
+    /// for other sources: a simulated fluid has no time to jump to. The viewer's timeline.
+    pub fn seek(&mut self, t: f64) -> Result<bool, S::Error> {
+        let dt = self.scene.dt;
+        let AtomSource::Frames(frames) = &mut self.source else {
+            return Ok(false);
+        };
+        let steps = (t.clamp(0.0, frames.duration()) / dt).round();
+        frames.set_time(steps * dt);
+        self.time = steps * dt;
+        self.steps = steps as u64;
+        self.settle()?;
+        Ok(true)
+    }
+
     /// One step from t to t + dt. The surface particles are stepped first, on the field and atom
     /// velocities at t (Eq. 2's F^q·q̇ and D_env predict how the surface moves over dt); then the
     /// atoms advance to t + dt. Stepping the atoms first would leave the particles one step of

@@ -48,6 +48,8 @@ pub enum SurfaceError {
     CountMismatch { state: usize, gpu: u32 },
     #[error("the atom structure {0} runs on the CPU only (the GPU has grid, inverted-hash and traditional-hash)")]
     CpuOnlyStructure(&'static str),
+    #[error("{0} sizes the particle buffers or grids: it takes a new surface (restart), not a live change")]
+    NotLive(&'static str),
 }
 
 /// The GPU fluid (`fluid.rs`).

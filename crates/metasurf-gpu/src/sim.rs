@@ -19,7 +19,7 @@ use metasurf_core::atoms::Atoms;
 use metasurf_core::scene::{Scene, Solver};
 use metasurf_core::sim::{Simulation, StepTotals, SurfaceStepper};
 use metasurf_core::source::AtomSource;
-use metasurf_core::surface::{FateStats, SurfaceParticles};
+use metasurf_core::surface::{FateStats, SurfaceParams, SurfaceParticles};
 
 /// A scene whose surface particles step on the GPU.
 pub type GpuSimulation = Simulation<GpuStepper>;
@@ -210,6 +210,59 @@ impl GpuScene {
         } else {
             Self::Uploaded(Box::new(gpu_simulation(scene, ctx, options)?))
         })
+    }
+
+    /// Changes the surface's parameters from the next step on, where they can change live
+    /// ([`GpuSurfaceParticles::set_params`]); the scene's copy follows, so that its substeps
+    /// use them too.
+    pub fn set_surface_params(&mut self, p: &SurfaceParams) -> Result<(), GpuError> {
+        match self {
+            Self::Uploaded(s) => {
+                s.stepper.gpu.set_params(p)?;
+                s.scene.surface = p.clone();
+            }
+            Self::Live(l) => {
+                l.surface.set_params(p)?;
+                l.scene.surface = p.clone();
+            }
+        }
+        Ok(())
+    }
+
+    /// The scene's time (s).
+    pub fn time(&self) -> f64 {
+        match self {
+            Self::Uploaded(s) => s.time,
+            Self::Live(l) => l.time,
+        }
+    }
+
+    /// A frame sequence's length in seconds (None for other sources).
+    pub fn duration(&self) -> Option<f64> {
+        match self {
+            Self::Uploaded(s) => match &s.source {
+                AtomSource::Frames(f) => Some(f.duration()),
+                _ => None,
+            },
+            Self::Live(_) => None,
+        }
+    }
+
+    /// Jumps a frame sequence to `t` and settles the surface there ([`Simulation::seek`]);
+    /// false for other sources.
+    pub fn seek(&mut self, t: f64) -> Result<bool, GpuError> {
+        match self {
+            Self::Uploaded(s) => s.seek(t),
+            Self::Live(_) => Ok(false),
+        }
+    }
+
+    /// The quality metrics of the current particles (read back).
+    pub fn metrics(&mut self) -> Result<metasurf_core::quality::metrics::Metrics, GpuError> {
+        match self {
+            Self::Uploaded(s) => s.try_metrics(),
+            Self::Live(l) => l.metrics(),
+        }
     }
 
     pub fn scene(&self) -> &Scene {

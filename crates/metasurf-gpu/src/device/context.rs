@@ -40,7 +40,16 @@ pub struct GpuContext {
 }
 
 fn instance() -> wgpu::Instance {
-    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    instance_with(wgpu::InstanceDescriptor::new_without_display_handle())
+}
+
+/// An instance of the back ends [`GpuContext::new`] uses, for a window on `display` (the
+/// viewer's; see [`GpuContext::for_surface`]).
+pub fn instance_for_display(display: Box<dyn wgpu::wgt::WgpuHasDisplayHandle>) -> wgpu::Instance {
+    instance_with(wgpu::InstanceDescriptor::new_with_display_handle(display))
+}
+
+fn instance_with(mut desc: wgpu::InstanceDescriptor) -> wgpu::Instance {
     desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12;
     wgpu::Instance::new(desc.with_env())
 }
@@ -106,8 +115,19 @@ fn choose(adapters: &[wgpu::Adapter]) -> Result<usize, GpuError> {
 impl GpuContext {
     /// Opens the preferred adapter (see the module docs).
     pub fn new() -> Result<Self, GpuError> {
-        let instance = instance();
+        Self::for_surface(instance(), None)
+    }
+
+    /// [`Self::new`] on `instance`, among the adapters that can present to `surface` where one
+    /// is given (a window's, made from the same instance).
+    pub fn for_surface(
+        instance: wgpu::Instance,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<Self, GpuError> {
         let mut adapters = sorted_adapters(&instance);
+        if let Some(surface) = surface {
+            adapters.retain(|a| a.is_surface_supported(surface));
+        }
         let k = choose(&adapters)?;
         let adapter = adapters.swap_remove(k);
         let info = adapter.get_info();

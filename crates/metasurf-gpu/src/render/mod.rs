@@ -283,6 +283,24 @@ impl Renderer {
         self.render_with_test_switches(surface, camera, method, flags, TestSwitches::empty())
     }
 
+    /// [`Self::render`] into the image buffer only ([`Self::image_buffer`]), nothing read back:
+    /// for a caller that shows the picture on the GPU (the viewer).
+    pub fn render_in_place(
+        &mut self,
+        surface: &GpuSurfaceParticles,
+        camera: &Camera,
+        method: Method,
+        flags: RenderFlags,
+    ) -> Result<(), GpuError> {
+        self.draw(surface, camera, method, flags, TestSwitches::empty())
+    }
+
+    /// The picture: one `u32` per pixel, row by row from the top, RGBA8 (red in the low byte),
+    /// sRGB-encoded, as [`Image::rgba`] holds it.
+    pub fn image_buffer(&self) -> &wgpu::Buffer {
+        &self.image
+    }
+
     /// [`Self::render`] without waiting for the picture: the render, the image's copy into a
     /// staging buffer and its map are queued, and the caller goes on (queues the next steps,
     /// say) before [`Self::finish`] collects it. The surface may change after this returns;

@@ -347,6 +347,37 @@ impl GpuSurfaceParticles {
         Ok(())
     }
 
+    /// Changes the step's parameters from the next step on (the viewer's panel): those that size
+    /// no buffer and no grid (φ, k_rep, damping, dispersion and its interval, the threshold
+    /// scale, the splat factor, the step bounds, the rescue distance, the atom travel). The
+    /// spacing, h_p, count, count mode and budget size the buffers and the particle grid:
+    /// changing them is an error ([`SurfaceError::NotLive`]); they take a new surface.
+    pub fn set_params(&mut self, p: &SurfaceParams) -> Result<(), GpuError> {
+        let old = &self.params;
+        let fixed = [
+            ("the spacing", p.spacing == old.spacing),
+            ("h_p", p.h_p_factor == old.h_p_factor),
+            ("the particle count", p.count == old.count),
+            ("the count mode", p.count_mode == old.count_mode),
+            ("the budget", p.budget == old.budget),
+        ];
+        if let Some((what, _)) = fixed.iter().find(|(_, same)| !same) {
+            return Err(SurfaceError::NotLive(what).into());
+        }
+        let s = &self.sim;
+        let (n, m, step, dt) = (s.n, s.m, s.step, f64::from(s.dt));
+        self.sim = sim_params(p, &self.field, n, m, self.seed, step, dt, &self.options);
+        self.constants = StepConstants::new(p, &self.field);
+        self.params = p.clone();
+        Ok(())
+    }
+
+    /// The step constants as the next step writes them to its uniform (the viewer's test
+    /// checks its panel against them).
+    pub fn sim_params(&self) -> &SimParams {
+        &self.sim
+    }
+
     /// The next steps' integration bound, over atoms whose fastest moves `atom_travel` (world
     /// units) in a step: `StepConstants::step_bound` (core), as the CPU step takes it.
     pub fn set_atom_travel(&mut self, atom_travel: f64) {

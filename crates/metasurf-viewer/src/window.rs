@@ -1,0 +1,227 @@
+//! The viewer's window: winit's event loop, egui-winit's input, a wgpu surface.
+//!
+//! How it works: when the event loop starts, the window opens at the asked size (physical
+//! pixels), the wgpu instance is made with the window system's display and the device on an
+//! adapter that can present to the window ([`GpuContext::for_surface`]), and the scene is built
+//! ([`Viewer::new`]). Every redraw takes egui's input from egui-winit, runs one
+//! [`Viewer::frame`], and copies the frame texture onto the window's next texture
+//! ([`Present`]); the loop asks for the next redraw at once, so the viewer runs as fast as the
+//! GPU and the display's refresh allow. A resize remakes the surface's configuration and the
+//! viewer's renderers at the new physical size; the scale factor (HiDPI) goes to egui, so the
+//! panels keep their size in points while the pictures use every pixel.
+
+use crate::display::Present;
+use crate::viewer::{Viewer, ViewerOptions};
+use crate::ViewerError;
+use metasurf_core::scene::Scene;
+use metasurf_gpu::device::context::instance_for_display;
+use metasurf_gpu::{GpuContext, GpuOptions};
+use std::path::PathBuf;
+use std::sync::Arc;
+use winit::application::ApplicationHandler;
+use winit::event::WindowEvent;
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::window::{Window, WindowId};
+
+/// How the window runs.
+#[derive(Debug, Clone, Default)]
+pub struct WindowOptions {
+    pub viewer: ViewerOptions,
+    /// Close after this many frames (scripted runs, CI).
+    pub frames: Option<u64>,
+    /// Write the last frame to this PNG before closing (with `frames`, or on quit).
+    pub screenshot: Option<PathBuf>,
+}
+
+/// Opens the window on `scene` and runs until it is closed. Without a display, says so.
+pub fn run(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Result<(), ViewerError> {
+    check_display()?;
+    let event_loop = EventLoop::new().map_err(|e| {
+        ViewerError::NoDisplay(format!("the window system could not be reached ({e})"))
+    })?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let mut app = App { scene: Some(scene), gpu, options, running: None, error: None };
+    event_loop.run_app(&mut app).map_err(|e| ViewerError::Window(e.to_string()))?;
+    match app.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// On Linux and the BSDs a window needs X11's `DISPLAY` or Wayland's `WAYLAND_DISPLAY`.
+fn check_display() -> Result<(), ViewerError> {
+    if cfg!(all(unix, not(target_os = "macos"))) {
+        let set = |v: &str| std::env::var_os(v).is_some_and(|s| !s.is_empty());
+        if !set("DISPLAY") && !set("WAYLAND_DISPLAY") {
+            return Err(ViewerError::NoDisplay(
+                "neither DISPLAY nor WAYLAND_DISPLAY is set".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+struct App {
+    scene: Option<Scene>,
+    gpu: GpuOptions,
+    options: WindowOptions,
+    running: Option<Running>,
+    error: Option<ViewerError>,
+}
+
+struct Running {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    present: Present,
+    viewer: Viewer,
+    egui: egui_winit::State,
+}
+
+impl App {
+    fn start(&mut self, event_loop: &ActiveEventLoop) -> Result<(), ViewerError> {
+        let Some(scene) = self.scene.take() else { return Ok(()) };
+        let (w, h) = self.options.viewer.size;
+        let attrs = Window::default_attributes()
+            .with_title(format!("metasurf view: {}", scene.name))
+            .with_inner_size(winit::dpi::PhysicalSize::new(w, h));
+        let window = Arc::new(
+            event_loop.create_window(attrs).map_err(|e| ViewerError::Window(e.to_string()))?,
+        );
+        let instance = instance_for_display(Box::new(event_loop.owned_display_handle()));
+        let surface = instance
+            .create_surface(window.clone())
+            .map_err(|e| ViewerError::Window(format!("a GPU surface for the window: {e}")))?;
+        let ctx = GpuContext::for_surface(instance, Some(&surface))?;
+        let caps = surface.get_capabilities(&ctx.adapter);
+        // The frame texture holds sRGB-encoded bytes: a plain format shows them as they are.
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| {
+                matches!(f, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm)
+            })
+            .or_else(|| caps.formats.first().copied())
+            .ok_or_else(|| {
+                ViewerError::Window(format!("{} cannot present to this window", ctx.describe()))
+            })?;
+        let size = window.inner_size();
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            color_space: wgpu::SurfaceColorSpace::Auto,
+            width: size.width.max(1),
+            height: size.height.max(1),
+            present_mode: wgpu::PresentMode::AutoVsync,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: caps.alpha_modes.first().copied().unwrap_or(wgpu::CompositeAlphaMode::Auto),
+            view_formats: vec![],
+        };
+        surface.configure(&ctx.device, &config);
+        let present = Present::new(&ctx.device, format);
+        let max_side = ctx.device.limits().max_texture_dimension_2d as usize;
+        let mut options = self.options.viewer.clone();
+        options.size = (config.width, config.height);
+        let viewer = Viewer::new(ctx, scene, self.gpu, options)?;
+        let egui = egui_winit::State::new(
+            viewer.egui_context().clone(),
+            egui::ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            None,
+            Some(max_side),
+        );
+        window.request_redraw();
+        self.running = Some(Running { window, surface, config, present, viewer, egui });
+        Ok(())
+    }
+
+    fn fail(&mut self, event_loop: &ActiveEventLoop, e: ViewerError) {
+        self.error = Some(e);
+        event_loop.exit();
+    }
+}
+
+impl Running {
+    /// One frame, presented. Returns whether to close.
+    fn redraw(&mut self, last: bool, screenshot: Option<&PathBuf>) -> Result<bool, ViewerError> {
+        let input = self.egui.take_egui_input(&self.window);
+        let out = self.viewer.frame(input)?;
+        self.egui.handle_platform_output(&self.window, out.platform);
+        let texture = match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => Some(t),
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                self.surface.configure(&self.viewer.ctx.device, &self.config);
+                None
+            }
+            _ => None,
+        };
+        if let Some(texture) = texture {
+            let device = &self.viewer.ctx.device;
+            let mut enc = device.create_command_encoder(&Default::default());
+            let frame = self.viewer.frame_texture().create_view(&Default::default());
+            let target = texture.texture.create_view(&Default::default());
+            self.present.encode(device, &mut enc, &frame, &target);
+            self.viewer.ctx.queue.submit([enc.finish()]);
+            self.window.pre_present_notify();
+            self.viewer.ctx.queue.present(texture);
+        }
+        let close = out.quit || last;
+        if close {
+            if let Some(path) = screenshot {
+                self.viewer.screenshot(path)?;
+            }
+        }
+        Ok(close)
+    }
+
+    fn resize(&mut self, size: winit::dpi::PhysicalSize<u32>) -> Result<(), ViewerError> {
+        if size.width == 0 || size.height == 0 {
+            return Ok(()); // minimised
+        }
+        self.config.width = size.width;
+        self.config.height = size.height;
+        self.surface.configure(&self.viewer.ctx.device, &self.config);
+        self.viewer.resize((size.width, size.height))
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if let Err(e) = self.start(event_loop) {
+            self.fail(event_loop, e);
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(run) = self.running.as_mut() else { return };
+        let _ = run.egui.on_window_event(&run.window, &event);
+        let result = match event {
+            WindowEvent::CloseRequested => {
+                event_loop.exit();
+                Ok(())
+            }
+            WindowEvent::Resized(size) => run.resize(size),
+            WindowEvent::RedrawRequested => {
+                let last = self.options.frames.is_some_and(|n| run.viewer.frames + 1 >= n);
+                match run.redraw(last, self.options.screenshot.as_ref()) {
+                    Ok(true) => {
+                        event_loop.exit();
+                        Ok(())
+                    }
+                    Ok(false) => {
+                        run.window.request_redraw();
+                        Ok(())
+                    }
+                    Err(e) => Err(e),
+                }
+            }
+            _ => Ok(()),
+        };
+        if let Err(e) = result {
+            self.fail(event_loop, e);
+        }
+    }
+}
