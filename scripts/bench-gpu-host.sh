@@ -31,9 +31,10 @@ drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # GPU fluid's bench at 262k, 1M and 4M atoms), "l" (live frames of dam-break-1m with 1M surface
 # particles at 1080p), "i" (pictures of the scenes at scale, at full size, and the frames of a
 # short film of dam-break-large as $1/frames.tar), "q" (the surface's quality on the scenes at scale,
-# live at full size); all when absent. Each fits one 10-minute
+# live at full size), "v" (the viewer's frame loop headless at 1080p, with and without its
+# panels, beside bench --live); all when absent. Each fits one 10-minute
 # device call.
-part=${2:-abfrsliq}
+part=${2:-abfrsliqv}
 $bin info > "$res/info.txt" 2>&1
 if [[ $part == *a* ]]; then
 stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
@@ -123,5 +124,15 @@ for spec in "dam-break-large 1.2" "drop-pool 0.9" "double-dam-break 1.2" "dam-br
   stage "quality-$name" 150 $bin simulate -q --gpu --timing --scene "$name" --seconds "$secs" \
     --frame-interval 0.1 --json -o "$res/quality-$name.json" 2> "$res/quality-$name.log"
 done
+fi
+if [[ $part == *v* ]]; then
+for name in glass dam-break-large; do
+  for panels in "" "--no-panels"; do
+    stage "view-$name$panels" 120 $bin view --headless --scene "$name" --size 1920x1080 --frames 120 \
+      --steps-per-frame 1 $panels >> "$res/view.txt" 2>> "$res/view.log"
+  done
+done
+stage live-bench-large 120 $bin bench -q --live --scene dam-break-large --steps 30 \
+  -o "$res/live-bench-large.md" 2> "$res/live-bench-large.log"
 fi
 ls -la "$res"

@@ -58,6 +58,10 @@ pub struct ViewArgs {
     /// Folder for screenshots (P) and recordings (O).
     #[arg(long, default_value = ".")]
     out_dir: PathBuf,
+    /// No window: run the frame loop into its texture for --frames frames (default 100) as
+    /// fast as it goes and print the wall time per frame (for a machine without a display).
+    #[arg(long)]
+    headless: bool,
     /// Print the keys and exit.
     #[arg(long)]
     keys: bool,
@@ -111,6 +115,14 @@ pub fn run(args: ViewArgs) -> Result<()> {
     };
     let options = WindowOptions { viewer, frames: args.frames, screenshot: args.screenshot };
     let gpu = metasurf_gpu::GpuOptions { timing: true, ..Default::default() };
+    if args.headless {
+        let r = metasurf_viewer::run_headless(scene, gpu, options)?;
+        println!(
+            "view --headless: {} frames at {}x{} on {}: {:.2} ms per frame median (steps {:.2}, render and composition {:.2}), p95 {:.2}",
+            r.frames, r.size.0, r.size.1, r.adapter, r.median_ms, r.step_ms, r.render_ms, r.p95_ms
+        );
+        return Ok(());
+    }
     metasurf_viewer::run(scene, gpu, options)?;
     Ok(())
 }

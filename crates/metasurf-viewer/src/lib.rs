@@ -19,7 +19,7 @@ pub mod window;
 
 pub use controls::{Action, MethodChoice};
 pub use viewer::{FrameOutput, Viewer, ViewerOptions};
-pub use window::{run, WindowOptions};
+pub use window::{run, run_headless, HeadlessReport, WindowOptions};
 
 use std::path::PathBuf;
 

@@ -48,6 +48,64 @@ pub fn run(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Result<(), 
     }
 }
 
+/// Wall times of a headless run ([`run_headless`]), ms per frame.
+#[derive(Debug, Clone)]
+pub struct HeadlessReport {
+    pub adapter: String,
+    pub size: (u32, u32),
+    pub frames: u64,
+    pub median_ms: f64,
+    pub p95_ms: f64,
+    /// Of the median frame: scene steps, and render with composition.
+    pub step_ms: f64,
+    pub render_ms: f64,
+}
+
+/// The viewer's frame loop without a window, for `options.frames` frames (default 100) into
+/// its frame texture, as fast as it goes: what a frame costs where no display can be had (a
+/// GPU server). `options.screenshot` gets the last frame.
+pub fn run_headless(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Result<HeadlessReport, ViewerError> {
+    let ctx = GpuContext::new()?;
+    let adapter = ctx.describe();
+    let size = options.viewer.size;
+    let mut viewer = Viewer::new(ctx, scene, gpu, options.viewer)?;
+    let frames = options.frames.unwrap_or(100).max(1);
+    let start = std::time::Instant::now();
+    let mut times = Vec::with_capacity(frames as usize);
+    for _ in 0..frames {
+        let input = egui::RawInput {
+            screen_rect: Some(egui::Rect::from_min_size(
+                egui::Pos2::ZERO,
+                egui::vec2(size.0 as f32, size.1 as f32),
+            )),
+            time: Some(start.elapsed().as_secs_f64()),
+            ..Default::default()
+        };
+        let t = std::time::Instant::now();
+        viewer.frame(input)?;
+        // The frame is done when the GPU is: wait, as presenting would.
+        viewer.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| ViewerError::Window(e.to_string()))?;
+        let ms = 1e3 * t.elapsed().as_secs_f64();
+        times.push((ms, viewer.stats.step_ms, viewer.stats.render_ms));
+    }
+    if let Some(path) = &options.screenshot {
+        viewer.screenshot(path)?;
+    }
+    let mut sorted = times.clone();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let at = |q: f64| sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)];
+    let median = at(0.5);
+    Ok(HeadlessReport {
+        adapter,
+        size,
+        frames,
+        median_ms: median.0,
+        p95_ms: at(0.95).0,
+        step_ms: median.1,
+        render_ms: median.2,
+    })
+}
+
 /// On Linux and the BSDs a window needs X11's `DISPLAY` or Wayland's `WAYLAND_DISPLAY`.
 fn check_display() -> Result<(), ViewerError> {
     if cfg!(all(unix, not(target_os = "macos"))) {

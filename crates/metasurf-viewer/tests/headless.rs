@@ -1,0 +1,239 @@
+//! The viewer's frame loop driven headless: scripted egui input (pointer drags, the wheel,
+//! keys) and actions, frame after frame, into the frame texture alone (no window), on whatever
+//! adapter there is (lavapipe in CI). Each test checks that what the input asks for reaches
+//! the GPU: the camera in the picture, the parameters in the step's uniform and its results.
+
+use egui::{Event, Modifiers, PointerButton, Pos2, RawInput, Rect};
+use metasurf_core::scene::Scene;
+use metasurf_gpu::{GpuContext, GpuOptions};
+use metasurf_viewer::orbit::TURN_PER_PIXEL;
+use metasurf_viewer::{Action, FrameOutput, MethodChoice, Viewer, ViewerOptions};
+
+const W: u32 = 96;
+const H: u32 = 72;
+
+fn viewer(paused: bool) -> Viewer {
+    let ctx = GpuContext::new().expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
+    eprintln!("adapter: {}", ctx.describe());
+    let mut scene = Scene::load("glass").expect("the glass scene");
+    scene.surface = scene.surface.with_count(2048);
+    let options = ViewerOptions {
+        size: (W, H),
+        paused,
+        steps_per_frame: Some(1),
+        panels: false,
+        ..Default::default()
+    };
+    Viewer::new(ctx, scene, GpuOptions::default(), options).expect("the viewer")
+}
+
+/// One frame's input: the screen and the events, at frame `k`'s time.
+fn input(k: u32, events: Vec<Event>) -> RawInput {
+    RawInput {
+        screen_rect: Some(Rect::from_min_size(Pos2::ZERO, egui::vec2(W as f32, H as f32))),
+        time: Some(f64::from(k) / 60.0),
+        events,
+        ..Default::default()
+    }
+}
+
+fn button(x: f32, y: f32, button: PointerButton, pressed: bool) -> Event {
+    Event::PointerButton { pos: Pos2::new(x, y), button, pressed, modifiers: Modifiers::NONE }
+}
+
+fn key(key: egui::Key) -> Vec<Event> {
+    let k = |pressed| Event::Key { key, physical_key: None, pressed, repeat: false, modifiers: Modifiers::NONE };
+    vec![k(true), k(false)]
+}
+
+/// Runs frames, returning the last frame's output.
+struct Script {
+    v: Viewer,
+    k: u32,
+}
+
+impl Script {
+    fn frame(&mut self, events: Vec<Event>) -> FrameOutput {
+        self.k += 1;
+        self.v.frame(input(self.k, events)).expect("a frame")
+    }
+
+    /// A drag with `button` from the middle by `moves` steps of (dx, dy) points, one per frame.
+    fn drag(&mut self, b: PointerButton, moves: u32, (dx, dy): (f32, f32)) {
+        let (mut x, mut y) = (W as f32 / 2.0, H as f32 / 2.0);
+        self.frame(vec![Event::PointerMoved(Pos2::new(x, y)), button(x, y, b, true)]);
+        for _ in 0..moves {
+            x += dx;
+            y += dy;
+            self.frame(vec![Event::PointerMoved(Pos2::new(x, y))]);
+        }
+        self.frame(vec![button(x, y, b, false)]);
+    }
+
+    fn picture(&self) -> Vec<u8> {
+        self.v.read_frame().expect("the frame read back")
+    }
+}
+
+/// Pixels that differ between two frames.
+fn differing(a: &[u8], b: &[u8]) -> usize {
+    a.chunks_exact(4).zip(b.chunks_exact(4)).filter(|(p, q)| p != q).count()
+}
+
+#[test]
+fn scripted_pointer_and_keys_move_the_camera_and_the_playback() {
+    let mut s = Script { v: viewer(true), k: 0 };
+    s.frame(vec![]);
+    let before = s.picture();
+    let home = s.v.orbit;
+
+    // A left drag of 5 × 8 points to the right orbits: the yaw falls by the pixels dragged
+    // (egui may keep the first few points to tell a drag from a click), pitch and distance stay.
+    s.drag(PointerButton::Primary, 5, (8.0, 0.0));
+    let turned = (home.yaw - s.v.orbit.yaw) / TURN_PER_PIXEL;
+    assert!((24.0..=40.0 + 1e-9).contains(&turned), "a 40-pixel drag turned the yaw by {turned} pixels' worth");
+    assert_eq!(s.v.orbit.pitch, home.pitch);
+    assert_eq!(s.v.orbit.distance, home.distance);
+    s.frame(vec![]);
+    let orbited = s.picture();
+    let moved = differing(&before, &orbited);
+    assert!(moved > (W * H / 20) as usize, "the orbit changed only {moved} pixels of the picture");
+
+    // A right drag pans: the target moves, the view direction and distance stay.
+    let o = s.v.orbit;
+    s.drag(PointerButton::Secondary, 4, (0.0, 6.0));
+    assert!((s.v.orbit.target - o.target).length() > 0.0, "the pan moved nothing");
+    assert_eq!((s.v.orbit.yaw, s.v.orbit.pitch, s.v.orbit.distance), (o.yaw, o.pitch, o.distance));
+
+    // The wheel zooms in (egui spreads a notch over a few frames).
+    let d = s.v.orbit.distance;
+    let at = Pos2::new(W as f32 / 2.0, H as f32 / 2.0);
+    s.frame(vec![
+        Event::PointerMoved(at),
+        Event::MouseWheel {
+            unit: egui::MouseWheelUnit::Point,
+            delta: egui::vec2(0.0, 60.0),
+            phase: egui::TouchPhase::Move,
+            source: egui::MouseWheelSource::Wheel,
+            modifiers: Modifiers::NONE,
+        },
+    ]);
+    for _ in 0..20 {
+        s.frame(vec![]);
+    }
+    assert!(s.v.orbit.distance < 0.95 * d, "the wheel left the distance at {} of {d}", s.v.orbit.distance);
+
+    // C puts the camera back where it started; the picture is the first one again.
+    s.frame(key(egui::Key::C));
+    assert_eq!(s.v.orbit, home);
+    s.frame(vec![]);
+    assert_eq!(differing(&before, &s.picture()), 0, "reset camera, same time: the same picture");
+
+    // Space plays: one scene step per frame (steps_per_frame 1); N steps once and pauses.
+    let dt = s.v.sim.scene().dt;
+    let t0 = s.v.sim.time();
+    assert!(!s.v.playing);
+    s.frame(key(egui::Key::Space));
+    assert!(s.v.playing);
+    for _ in 0..3 {
+        s.frame(vec![]);
+    }
+    assert!((s.v.sim.time() - (t0 + 4.0 * dt)).abs() < 1e-9, "time {} after 4 played frames from {t0}", s.v.sim.time());
+    s.frame(key(egui::Key::N));
+    assert!(!s.v.playing);
+    let t1 = s.v.sim.time();
+    s.frame(vec![]);
+    assert_eq!(s.v.sim.time(), t1, "paused after N: no steps");
+
+    // Esc asks the window to close.
+    assert!(s.frame(key(egui::Key::Escape)).quit);
+}
+
+#[test]
+fn a_parameter_change_reaches_the_gpu_step_and_the_picture() {
+    // Three viewers of one scene, stepped alike; one gets four times the repulsion and no
+    // dispersion through the panel's action. The unchanged two agree with each other; the
+    // changed one has the new constants in its step uniform and draws a different picture.
+    let mut a = Script { v: viewer(false), k: 0 };
+    let mut b = Script { v: viewer(false), k: 0 };
+    let mut c = Script { v: viewer(false), k: 0 };
+    let fp = b.v.sim.surface().sim_params().fp;
+    let mut p = b.v.params.clone();
+    p.repulsion *= 4.0;
+    p.dispersion = false;
+    p.feedback *= 0.5;
+    b.v.apply(Action::Params(p.clone()), &mut FrameOutput::default()).expect("a live change");
+    let sim = *b.v.sim.surface().sim_params();
+    assert_eq!(sim.dispersion, 0);
+    assert_eq!(sim.feedback, p.feedback as f32);
+    assert!((sim.fp / fp - 4.0).abs() < 1e-5, "s_p went from {fp} to {}", sim.fp);
+    assert_eq!(b.v.sim.scene().surface, p, "the scene's copy follows (its substeps use it)");
+    for _ in 0..12 {
+        a.frame(vec![]);
+        b.frame(vec![]);
+        c.frame(vec![]);
+    }
+    let (pa, pb, pc) = (a.picture(), b.picture(), c.picture());
+    let same = differing(&pa, &pc);
+    let changed = differing(&pa, &pb);
+    eprintln!("pixels differing: unchanged twins {same}, changed {changed} of {}", W * H);
+    assert!(changed > 10 * same + 20, "the change moved {changed} pixels, the twins differ by {same}");
+
+    // What sizes the buffers cannot change live: the action fails and says why; nothing moved.
+    let mut q = b.v.params.clone();
+    q.spacing *= 1.5;
+    let e = b.v.apply(Action::Params(q), &mut FrameOutput::default()).expect_err("spacing is not live");
+    assert!(e.to_string().contains("spacing"), "{e}");
+    assert_eq!(b.v.params, p);
+
+    // A new count takes effect on restart, from t = 0.
+    b.v.apply(Action::Count(1024), &mut FrameOutput::default()).expect("count");
+    b.v.apply(Action::Restart, &mut FrameOutput::default()).expect("restart");
+    assert_eq!(b.v.params.count, 1024);
+    assert_eq!(b.v.sim.surface().n, 1024);
+    assert_eq!(b.v.sim.time(), 0.0);
+    assert!(!b.v.params.dispersion, "the restart keeps the panel's parameters");
+}
+
+#[test]
+fn the_split_view_shows_two_methods_and_their_flip_map() {
+    let mut s = Script { v: viewer(true), k: 0 };
+    s.frame(vec![]);
+    let single = s.picture();
+    s.v.apply(Action::SetMethodRight(MethodChoice::Raytrace), &mut FrameOutput::default()).unwrap();
+    s.frame(vec![]);
+    let split = s.picture();
+    let half = (W / 2) as usize;
+    let left_same = (0..H as usize)
+        .all(|y| split[4 * (y * W as usize)..4 * (y * W as usize + half - 2)] == single[4 * (y * W as usize)..4 * (y * W as usize + half - 2)]);
+    assert!(left_same, "the split's left half is the single picture's");
+    let right_changed = differing(&split, &single);
+    assert!(right_changed > 0, "the ray tracer's half is the points' picture");
+    s.v.apply(Action::ToggleFlip, &mut FrameOutput::default()).unwrap();
+    s.frame(vec![]);
+    let f = s.v.flip_mean.expect("a FLIP mean with the map on");
+    assert!(f.is_finite() && (0.0..1.0).contains(&f), "FLIP {f}");
+    assert!(differing(&s.picture(), &split) > 0, "the FLIP map replaced the right picture");
+    eprintln!("FLIP of the ray tracer against the points: {f:.4}");
+}
+
+#[test]
+fn screenshots_are_the_frame_and_a_resize_remakes_the_pictures() {
+    let mut s = Script { v: viewer(true), k: 0 };
+    let dir = std::env::temp_dir().join(format!("metasurf-view-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    s.v.options.out_dir = dir.clone();
+    s.frame(vec![]);
+    s.frame(key(egui::Key::P));
+    let shot = dir.join("metasurf-view-0001.png");
+    let png = image::open(&shot).expect("the screenshot").to_rgba8();
+    assert_eq!(png.dimensions(), (W, H));
+    // The key is handled before that frame is drawn: its screenshot is the frame before.
+    s.frame(vec![]);
+    assert_eq!(differing(png.as_raw(), &s.picture()), 0, "a paused frame again is the same picture");
+    s.v.resize((64, 48)).unwrap();
+    s.frame(vec![]);
+    assert_eq!(s.v.read_frame().unwrap().len(), 64 * 48 * 4);
+    assert_eq!((s.v.renderer().width, s.v.renderer().height), (64, 48));
+    std::fs::remove_dir_all(&dir).ok();
+}
