@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what metasurf needs to build and test on a fresh Debian machine: a C toolchain, Mesa's
-# software Vulkan driver (lavapipe, with the Vulkan loader) for machines without a GPU, and, if
-# cargo is missing, Rust through rustup. Safe to run again; it skips what is there.
+# software Vulkan driver (lavapipe, with the Vulkan loader) for machines without a GPU, a virtual
+# X display (Xvfb) and the X libraries the viewer's window opens at run time, and, if cargo is
+# missing, Rust through rustup. Safe to run again; it skips what is there.
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
@@ -13,6 +14,12 @@ fi
 if ! ldconfig -p 2>/dev/null | grep -q 'libvulkan.so.1' || ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1; then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
+fi
+# The viewer (metasurf view): winit loads libX11, libXcursor, libXrandr, libXi and
+# libxkbcommon-x11 when a window opens; the tests open one under Xvfb.
+if ! command -v xvfb-run >/dev/null 2>&1 || ! ldconfig -p 2>/dev/null | grep -q 'libxkbcommon-x11.so.0'; then
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq xvfb xauth libxkbcommon-x11-0 libxcursor1 libxrandr2 libxi6 >/dev/null
 fi
 if ! command -v cargo >/dev/null 2>&1; then
   if [ -x "$HOME/.cargo/bin/cargo" ]; then

@@ -64,7 +64,11 @@ pub struct HeadlessReport {
 /// The viewer's frame loop without a window, for `options.frames` frames (default 100) into
 /// its frame texture, as fast as it goes: what a frame costs where no display can be had (a
 /// GPU server). `options.screenshot` gets the last frame.
-pub fn run_headless(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Result<HeadlessReport, ViewerError> {
+pub fn run_headless(
+    scene: Scene,
+    gpu: GpuOptions,
+    options: WindowOptions,
+) -> Result<HeadlessReport, ViewerError> {
     let ctx = GpuContext::new()?;
     let adapter = ctx.describe();
     let size = options.viewer.size;
@@ -84,7 +88,11 @@ pub fn run_headless(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Re
         let t = std::time::Instant::now();
         viewer.frame(input)?;
         // The frame is done when the GPU is: wait, as presenting would.
-        viewer.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| ViewerError::Window(e.to_string()))?;
+        viewer
+            .ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| ViewerError::Window(e.to_string()))?;
         let ms = 1e3 * t.elapsed().as_secs_f64();
         times.push((ms, viewer.stats.step_ms, viewer.stats.render_ms));
     }
@@ -93,7 +101,8 @@ pub fn run_headless(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Re
     }
     let mut sorted = times.clone();
     sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let at = |q: f64| sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)];
+    let at =
+        |q: f64| sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)];
     let median = at(0.5);
     Ok(HeadlessReport {
         adapter,

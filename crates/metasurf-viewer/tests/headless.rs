@@ -13,7 +13,8 @@ const W: u32 = 96;
 const H: u32 = 72;
 
 fn viewer(paused: bool) -> Viewer {
-    let ctx = GpuContext::new().expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
+    let ctx =
+        GpuContext::new().expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
     eprintln!("adapter: {}", ctx.describe());
     let mut scene = Scene::load("glass").expect("the glass scene");
     scene.surface = scene.surface.with_count(2048);
@@ -42,7 +43,13 @@ fn button(x: f32, y: f32, button: PointerButton, pressed: bool) -> Event {
 }
 
 fn key(key: egui::Key) -> Vec<Event> {
-    let k = |pressed| Event::Key { key, physical_key: None, pressed, repeat: false, modifiers: Modifiers::NONE };
+    let k = |pressed| Event::Key {
+        key,
+        physical_key: None,
+        pressed,
+        repeat: false,
+        modifiers: Modifiers::NONE,
+    };
     vec![k(true), k(false)]
 }
 
@@ -91,7 +98,10 @@ fn scripted_pointer_and_keys_move_the_camera_and_the_playback() {
     // (egui may keep the first few points to tell a drag from a click), pitch and distance stay.
     s.drag(PointerButton::Primary, 5, (8.0, 0.0));
     let turned = (home.yaw - s.v.orbit.yaw) / TURN_PER_PIXEL;
-    assert!((24.0..=40.0 + 1e-9).contains(&turned), "a 40-pixel drag turned the yaw by {turned} pixels' worth");
+    assert!(
+        (24.0..=40.0 + 1e-9).contains(&turned),
+        "a 40-pixel drag turned the yaw by {turned} pixels' worth"
+    );
     assert_eq!(s.v.orbit.pitch, home.pitch);
     assert_eq!(s.v.orbit.distance, home.distance);
     s.frame(vec![]);
@@ -121,7 +131,11 @@ fn scripted_pointer_and_keys_move_the_camera_and_the_playback() {
     for _ in 0..20 {
         s.frame(vec![]);
     }
-    assert!(s.v.orbit.distance < 0.95 * d, "the wheel left the distance at {} of {d}", s.v.orbit.distance);
+    assert!(
+        s.v.orbit.distance < 0.95 * d,
+        "the wheel left the distance at {} of {d}",
+        s.v.orbit.distance
+    );
 
     // C puts the camera back where it started; the picture is the first one again.
     s.frame(key(egui::Key::C));
@@ -138,7 +152,11 @@ fn scripted_pointer_and_keys_move_the_camera_and_the_playback() {
     for _ in 0..3 {
         s.frame(vec![]);
     }
-    assert!((s.v.sim.time() - (t0 + 4.0 * dt)).abs() < 1e-9, "time {} after 4 played frames from {t0}", s.v.sim.time());
+    assert!(
+        (s.v.sim.time() - (t0 + 4.0 * dt)).abs() < 1e-9,
+        "time {} after 4 played frames from {t0}",
+        s.v.sim.time()
+    );
     s.frame(key(egui::Key::N));
     assert!(!s.v.playing);
     let t1 = s.v.sim.time();
@@ -177,12 +195,16 @@ fn a_parameter_change_reaches_the_gpu_step_and_the_picture() {
     let same = differing(&pa, &pc);
     let changed = differing(&pa, &pb);
     eprintln!("pixels differing: unchanged twins {same}, changed {changed} of {}", W * H);
-    assert!(changed > 10 * same + 20, "the change moved {changed} pixels, the twins differ by {same}");
+    assert!(
+        changed > 10 * same + 20,
+        "the change moved {changed} pixels, the twins differ by {same}"
+    );
 
     // What sizes the buffers cannot change live: the action fails and says why; nothing moved.
     let mut q = b.v.params.clone();
     q.spacing *= 1.5;
-    let e = b.v.apply(Action::Params(q), &mut FrameOutput::default()).expect_err("spacing is not live");
+    let e =
+        b.v.apply(Action::Params(q), &mut FrameOutput::default()).expect_err("spacing is not live");
     assert!(e.to_string().contains("spacing"), "{e}");
     assert_eq!(b.v.params, p);
 
@@ -204,8 +226,10 @@ fn the_split_view_shows_two_methods_and_their_flip_map() {
     s.frame(vec![]);
     let split = s.picture();
     let half = (W / 2) as usize;
-    let left_same = (0..H as usize)
-        .all(|y| split[4 * (y * W as usize)..4 * (y * W as usize + half - 2)] == single[4 * (y * W as usize)..4 * (y * W as usize + half - 2)]);
+    let left_same = (0..H as usize).all(|y| {
+        split[4 * (y * W as usize)..4 * (y * W as usize + half - 2)]
+            == single[4 * (y * W as usize)..4 * (y * W as usize + half - 2)]
+    });
     assert!(left_same, "the split's left half is the single picture's");
     let right_changed = differing(&split, &single);
     assert!(right_changed > 0, "the ray tracer's half is the points' picture");
@@ -230,7 +254,11 @@ fn screenshots_are_the_frame_and_a_resize_remakes_the_pictures() {
     assert_eq!(png.dimensions(), (W, H));
     // The key is handled before that frame is drawn: its screenshot is the frame before.
     s.frame(vec![]);
-    assert_eq!(differing(png.as_raw(), &s.picture()), 0, "a paused frame again is the same picture");
+    assert_eq!(
+        differing(png.as_raw(), &s.picture()),
+        0,
+        "a paused frame again is the same picture"
+    );
     s.v.resize((64, 48)).unwrap();
     s.frame(vec![]);
     assert_eq!(s.v.read_frame().unwrap().len(), 64 * 48 * 4);
