@@ -42,6 +42,20 @@ pub fn run(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Result<(), 
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App { scene: Some(scene), gpu, options, running: None, error: None };
     event_loop.run_app(&mut app).map_err(|e| ViewerError::Window(e.to_string()))?;
+    if let Some(run) = &app.running {
+        let mut t = run.times.clone();
+        if !t.is_empty() {
+            t.sort_by(f64::total_cmp);
+            let (w, h) = run.viewer.size();
+            eprintln!(
+                "view: {} frames at {w}x{h} on {}: {:.2} ms per frame median, p95 {:.2} (the window's whole frame: UI, steps, render, present)",
+                t.len(),
+                run.viewer.ctx.describe(),
+                t[t.len() / 2],
+                t[((t.len() - 1) as f64 * 0.95).round() as usize],
+            );
+        }
+    }
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -143,6 +157,8 @@ struct Running {
     present: Present,
     viewer: Viewer,
     egui: egui_winit::State,
+    /// Wall ms of each redraw.
+    times: Vec<f64>,
 }
 
 impl App {
@@ -200,7 +216,7 @@ impl App {
             Some(max_side),
         );
         window.request_redraw();
-        self.running = Some(Running { window, surface, config, present, viewer, egui });
+        self.running = Some(Running { window, surface, config, present, viewer, egui, times: Vec::new() });
         Ok(())
     }
 
@@ -213,6 +229,7 @@ impl App {
 impl Running {
     /// One frame, presented. Returns whether to close.
     fn redraw(&mut self, last: bool, screenshot: Option<&PathBuf>) -> Result<bool, ViewerError> {
+        let start = std::time::Instant::now();
         let input = self.egui.take_egui_input(&self.window);
         let out = self.viewer.frame(input)?;
         self.egui.handle_platform_output(&self.window, out.platform);
@@ -235,6 +252,7 @@ impl Running {
             self.window.pre_present_notify();
             self.viewer.ctx.queue.present(texture);
         }
+        self.times.push(1e3 * start.elapsed().as_secs_f64());
         let close = out.quit || last;
         if close {
             if let Some(path) = screenshot {
