@@ -24,6 +24,9 @@ struct DisplayParams {
     height: u32,
     split: u32,
     decode_srgb: u32,
+    x0: u32,
+    y0: u32,
+    _pad: [u32; 2],
 }
 
 /// The compose pipeline and its uniform.
@@ -40,20 +43,20 @@ impl Compose {
         Self { pipeline, params }
     }
 
-    /// Draws picture `a` (or `a` left of column `split` and `b` right of it) into `target`, a
-    /// `width`×`height` view of [`FRAME_FORMAT`]; the pictures are that size too.
+    /// Draws picture `a` (or `a` left of its column `split` and `b` right of it) into `target`
+    /// (a view of [`FRAME_FORMAT`]) at `area` = (x0, y0, width, height), the pictures' size.
     pub fn encode(
         &self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         enc: &mut wgpu::CommandEncoder,
         target: &wgpu::TextureView,
-        (width, height): (u32, u32),
+        (x0, y0, width, height): (u32, u32, u32, u32),
         a: &wgpu::Buffer,
         b: Option<(&wgpu::Buffer, u32)>,
     ) {
         let (b, split) = b.unwrap_or((a, u32::MAX));
-        let p = DisplayParams { width, height, split, decode_srgb: 0 };
+        let p = DisplayParams { width, height, split, decode_srgb: 0, x0, y0, _pad: [0; 2] };
         queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("metasurf.view.compose"),

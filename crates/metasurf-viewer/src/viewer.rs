@@ -138,6 +138,9 @@ pub struct Viewer {
     pub stats: FrameStats,
     pub frames: u64,
     size: (u32, u32),
+    /// The 3D view's area in the frame, physical pixels (x0, y0, width, height): the frame
+    /// less the panels. The renderers draw at its size.
+    view: (u32, u32, u32, u32),
     left: Renderer,
     right: Option<Renderer>,
     flip_buffer: Option<wgpu::Buffer>,
@@ -151,6 +154,8 @@ pub struct Viewer {
     last_time: Option<f64>,
     last_frame: Option<Instant>,
     queued_steps: u32,
+    /// The 3D area the last UI pass laid out.
+    next_view: (u32, u32, u32, u32),
 }
 
 impl std::fmt::Debug for Viewer {
@@ -209,6 +214,7 @@ impl Viewer {
             stats: FrameStats::default(),
             frames: 0,
             size,
+            view: (0, 0, size.0, size.1),
             left,
             right: None,
             flip_buffer: None,
@@ -221,6 +227,7 @@ impl Viewer {
             last_time: None,
             last_frame: None,
             queued_steps: 0,
+            next_view: (0, 0, size.0, size.1),
             options,
             ctx,
         };
@@ -268,11 +275,22 @@ impl Viewer {
             self.stop_recording("the window's size changed");
         }
         self.size = size;
-        self.left = Renderer::new(&self.ctx, self.sim.surface(), size.0, size.1)?;
-        self.right = None;
-        self.flip_buffer = None;
         self.frame = frame_texture(&self.ctx.device, size);
-        self.look();
+        // The panels' layout follows at the next frame; until then the view is the frame.
+        self.set_view((0, 0, size.0, size.1))
+    }
+
+    /// A new 3D area (physical pixels): the renderers are made again at its size.
+    fn set_view(&mut self, view: (u32, u32, u32, u32)) -> Result<(), ViewerError> {
+        let (w, h) = (view.2.clamp(1, 8192), view.3.clamp(1, 8192));
+        let resized = (w, h) != (self.left.width, self.left.height);
+        self.view = (view.0, view.1, w, h);
+        if resized {
+            self.left = Renderer::new(&self.ctx, self.sim.surface(), w, h)?;
+            self.right = None;
+            self.flip_buffer = None;
+            self.look();
+        }
         Ok(())
     }
 
@@ -290,6 +308,9 @@ impl Viewer {
         let mut actions = Vec::new();
         let full = ctx.run_ui(input, |ui| self.ui(ui, &mut actions));
         let mut out = FrameOutput { platform: full.platform_output, quit: false };
+        if self.next_view != self.view {
+            self.set_view(self.next_view)?;
+        }
         for a in actions {
             if let Err(e) = self.apply(a, &mut out) {
                 self.status = e.to_string();
@@ -429,7 +450,7 @@ impl Viewer {
         self.scene = scene;
         self.sim = sim;
         // The renderers bind the surface's buffers: make them again.
-        self.left = Renderer::new(&self.ctx, self.sim.surface(), self.size.0, self.size.1)?;
+        self.left = Renderer::new(&self.ctx, self.sim.surface(), self.view.2, self.view.3)?;
         self.right = None;
         self.look();
         self.metrics = None;
@@ -501,7 +522,7 @@ impl Viewer {
         let right = self.split;
         if let Some(r) = right {
             if self.right.is_none() {
-                let mut renderer = Renderer::new(&self.ctx, surface, self.size.0, self.size.1)?;
+                let mut renderer = Renderer::new(&self.ctx, surface, self.view.2, self.view.3)?;
                 renderer.glass = self.left.glass;
                 renderer.adaptive_size = self.left.adaptive_size;
                 renderer.field_normals = self.left.field_normals;
@@ -520,7 +541,7 @@ impl Viewer {
                 let b = rr.render(surface, &cam, r.method(), flags)?;
                 let map = flip_map(&a, &b)?;
                 self.flip_mean = Some(flip_mean(&a, &b)?);
-                let bytes = 4 * u64::from(self.size.0) * u64::from(self.size.1);
+                let bytes = 4 * u64::from(self.view.2) * u64::from(self.view.3);
                 if self.flip_buffer.as_ref().is_none_or(|f| f.size() != bytes) {
                     self.flip_buffer = Some(metasurf_gpu::device::storage(
                         &self.ctx.device,
@@ -549,7 +570,7 @@ impl Viewer {
             passes.extend(rr.last_times.iter().map(|&(n, ms)| (n, ms)));
         }
         self.stats.render_passes = passes;
-        let split = (self.split_at.clamp(0.0, 1.0) * self.size.0 as f32) as u32;
+        let split = (self.split_at.clamp(0.0, 1.0) * self.view.2 as f32) as u32;
         let view = self.frame.create_view(&Default::default());
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         let right_buffer = match right_shows {
@@ -563,7 +584,7 @@ impl Viewer {
             &self.ctx.queue,
             &mut enc,
             &view,
-            self.size,
+            self.view,
             self.left.image_buffer(),
             b,
         );
@@ -657,6 +678,13 @@ impl Viewer {
         }
         egui::CentralPanel::no_frame().show(ui, |ui| {
             let rect = ui.max_rect();
+            let ppp = ui.ctx().pixels_per_point();
+            let px = |v: f32| (v * ppp).round().max(0.0) as u32;
+            let (x0, y0) =
+                (px(rect.min.x).min(self.size.0 - 1), px(rect.min.y).min(self.size.1 - 1));
+            let w = px(rect.width()).clamp(1, self.size.0 - x0);
+            let h = px(rect.height()).clamp(1, self.size.1 - y0);
+            self.next_view = (x0, y0, w, h);
             let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
             let ppp = f64::from(ui.ctx().pixels_per_point());
             let d = response.drag_delta();
@@ -666,7 +694,7 @@ impl Viewer {
             } else if response.dragged_by(egui::PointerButton::Secondary)
                 || response.dragged_by(egui::PointerButton::Middle)
             {
-                self.orbit.pan(dx, dy, f64::from(self.size.1));
+                self.orbit.pan(dx, dy, f64::from(self.view.3));
             }
             if response.hovered() {
                 let scroll = ui.input(|i| i.smooth_scroll_delta.y);
@@ -710,7 +738,7 @@ impl Viewer {
                         }
                     }
                     if self.recorder.is_some() {
-                        ui.colored_label(egui::Color32::RED, "● recording");
+                        ui.colored_label(egui::Color32::RED, "REC: recording");
                     }
                 });
             });

@@ -216,7 +216,8 @@ impl App {
             Some(max_side),
         );
         window.request_redraw();
-        self.running = Some(Running { window, surface, config, present, viewer, egui, times: Vec::new() });
+        self.running =
+            Some(Running { window, surface, config, present, viewer, egui, times: Vec::new() });
         Ok(())
     }
 

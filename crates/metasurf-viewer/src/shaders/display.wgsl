@@ -1,17 +1,23 @@
 // The viewer's two draws of a frame (display.rs).
 // fs_compose: the renderers' pictures (one u32 per pixel, RGBA8, sRGB-encoded, red in the low
-// byte) into the frame texture: picture A, or A left of the split column and B (or the FLIP
-// map) right of it, with a thin divider.
+// byte) into the frame texture's 3D area (from column x0, row y0, the pictures' size; the rest,
+// under the panels, dark): picture A, or A left of the split column and B (or the FLIP map)
+// right of it, with a thin divider.
 // fs_present: the frame texture onto the window, decoding sRGB where the window's format
 // encodes it itself.
 
 struct DisplayParams {
+    // The pictures' size, and where they start in the frame.
     width: u32,
     height: u32,
     // First column of the right-hand picture; width or more: picture A only.
     split: u32,
     // 1: the target encodes sRGB itself (present to an *Srgb surface): decode first.
     decode_srgb: u32,
+    x0: u32,
+    y0: u32,
+    _pad0: u32,
+    _pad1: u32,
 };
 
 @group(0) @binding(0) var<uniform> params: DisplayParams;
@@ -35,8 +41,13 @@ fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
 
 @fragment
 fn fs_compose(@builtin(position) at: vec4<f32>) -> @location(0) vec4<f32> {
-    let x = min(u32(at.x), params.width - 1u);
-    let y = min(u32(at.y), params.height - 1u);
+    let fx = u32(at.x);
+    let fy = u32(at.y);
+    if (fx < params.x0 || fy < params.y0 || fx - params.x0 >= params.width || fy - params.y0 >= params.height) {
+        return vec4<f32>(0.08, 0.08, 0.08, 1.0);
+    }
+    let x = fx - params.x0;
+    let y = fy - params.y0;
     let k = y * params.width + x;
     if (params.split < params.width && (x == params.split || x + 1u == params.split)) {
         return vec4<f32>(0.95, 0.95, 0.95, 1.0);
