@@ -29,6 +29,8 @@ pub enum Action {
     /// The FLIP error map of the right picture against the left one, in place of the right.
     ToggleFlip,
     TogglePanels,
+    /// Each pass's GPU time in the overlay, or only the totals.
+    TogglePassTimes,
     ToggleHelp,
     /// Measure the quality metrics of the current particles now.
     Measure,
@@ -63,6 +65,7 @@ pub const KEYS: &[(egui::Key, &str, &str)] = &[
     (egui::Key::V, "V", "split view on / off"),
     (egui::Key::F, "F", "FLIP error map on the right / the picture"),
     (egui::Key::H, "H", "hide / show the panels"),
+    (egui::Key::T, "T", "each pass's GPU time in the overlay / the totals"),
     (egui::Key::Q, "Q", "measure the quality metrics"),
     (egui::Key::P, "P", "screenshot (PNG)"),
     (egui::Key::O, "O", "start / stop recording (MP4 through ffmpeg)"),
@@ -89,6 +92,7 @@ pub fn action_for(key: egui::Key) -> Option<Action> {
         K::V => Action::ToggleSplit,
         K::F => Action::ToggleFlip,
         K::H => Action::TogglePanels,
+        K::T => Action::TogglePassTimes,
         K::Q => Action::Measure,
         K::P => Action::Screenshot,
         K::O => Action::ToggleRecording,

@@ -127,6 +127,8 @@ pub struct Viewer {
     pub split_at: f32,
     pub flip: bool,
     pub help: bool,
+    /// Each pass's GPU time in the overlay (else the totals).
+    pub pass_times: bool,
     /// The panel's surface parameters (applied live where they can be).
     pub params: SurfaceParams,
     /// The particle count the next restart takes.
@@ -206,6 +208,7 @@ impl Viewer {
             split_at: 0.5,
             flip: false,
             help: false,
+            pass_times: false,
             params,
             count,
             metrics: None,
@@ -373,6 +376,7 @@ impl Viewer {
             }
             Action::TogglePanels => self.options.panels = !self.options.panels,
             Action::ToggleHelp => self.help = !self.help,
+            Action::TogglePassTimes => self.pass_times = !self.pass_times,
             Action::Measure => self.metrics = Some(self.sim.metrics()?),
             Action::Screenshot => {
                 let path = next_free(&self.options.out_dir, "png");
@@ -732,8 +736,10 @@ impl Viewer {
                         if !passes.is_empty() {
                             let total: f64 = passes.iter().map(|p| p.1).sum();
                             ui.label(format!("GPU {title}: {total:.3} ms"));
-                            for (name, ms) in passes.iter() {
-                                ui.small(format!("  {name} {ms:.3}"));
+                            if self.pass_times {
+                                for (name, ms) in passes.iter() {
+                                    ui.small(format!("  {name} {ms:.3}"));
+                                }
                             }
                         }
                     }
@@ -853,9 +859,15 @@ impl Viewer {
                 actions.push(Action::ToggleRecording);
             }
         });
-        if ui.button("Keys (?)").clicked() {
-            actions.push(Action::ToggleHelp);
-        }
+        ui.horizontal(|ui| {
+            if ui.button("Keys (?)").clicked() {
+                actions.push(Action::ToggleHelp);
+            }
+            let mut t = self.pass_times;
+            if ui.checkbox(&mut t, "each pass's GPU time (T)").changed() {
+                actions.push(Action::TogglePassTimes);
+            }
+        });
         if !self.status.is_empty() {
             ui.separator();
             ui.label(&self.status);

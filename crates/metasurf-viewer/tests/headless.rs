@@ -265,3 +265,82 @@ fn screenshots_are_the_frame_and_a_resize_remakes_the_pictures() {
     assert_eq!((s.v.renderer().width, s.v.renderer().height), (64, 48));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The repository's drop sequence (SPlisHSPlasH, 25 fps, 31 frames), its first `frames`.
+fn drop_files(frames: usize) -> Vec<std::path::PathBuf> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data/splishsplash-drop-r0.025/bgeo");
+    (1..=frames).map(|k| dir.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect()
+}
+
+#[test]
+fn a_file_sequence_plays_seeks_and_stops_at_its_end() {
+    let ctx = GpuContext::new().expect("a GPU adapter");
+    let scene = Scene::from_files(drop_files(6), 25.0, 1024, 2.0).expect("the drop frames");
+    let options = ViewerOptions {
+        size: (W, H),
+        steps_per_frame: Some(4),
+        panels: false,
+        ..Default::default()
+    };
+    let mut s =
+        Script { v: Viewer::new(ctx, scene, GpuOptions::default(), options).unwrap(), k: 0 };
+    let d = s.v.sim.duration().expect("a sequence has a length");
+    let dt = s.v.sim.scene().dt;
+    assert!((d - 5.0 / 25.0).abs() < 1e-9, "6 frames at 25 fps last {d} s");
+    s.frame(vec![]);
+    assert!((s.v.sim.time() - 4.0 * dt).abs() < 1e-9);
+    let early = s.picture();
+    // The timeline: a jump to 0.16 s, the particles settled over the atoms there.
+    s.v.apply(Action::Seek(0.16), &mut FrameOutput::default()).unwrap();
+    assert!((s.v.sim.time() - 0.16).abs() <= 0.5 * dt, "seek to 0.16 s gave {}", s.v.sim.time());
+    s.v.playing = false;
+    s.frame(vec![]);
+    assert!(differing(&early, &s.picture()) > 0, "the picture at 0.16 s is the one at 0.04 s");
+    // Played on, it stops at the last frame; Space there starts it again from 0.
+    s.v.playing = true;
+    for _ in 0..8 {
+        s.frame(vec![]);
+    }
+    assert!(!s.v.playing, "playback ran past the sequence's end");
+    assert!(s.v.sim.time() <= d + 4.0 * dt);
+    s.frame(key(egui::Key::Space));
+    assert!(
+        s.v.playing && s.v.sim.time() <= 4.0 * dt + 1e-9,
+        "Space at the end restarts from 0: t = {}",
+        s.v.sim.time()
+    );
+    let m = {
+        s.v.apply(Action::Measure, &mut FrameOutput::default()).unwrap();
+        s.v.metrics.expect("metrics on demand")
+    };
+    assert!(m.hole_fraction.is_finite() && m.adherence_rms.is_finite(), "{m:?}");
+}
+
+#[test]
+fn a_live_fluid_scene_runs_in_the_viewer() {
+    let ctx = GpuContext::new().expect("a GPU adapter");
+    let scene = Scene::load("double-dam-break").unwrap().coarsened(1500.0).0;
+    let options = ViewerOptions {
+        size: (W, H),
+        steps_per_frame: Some(1),
+        panels: false,
+        ..Default::default()
+    };
+    let mut s =
+        Script { v: Viewer::new(ctx, scene, GpuOptions::default(), options).unwrap(), k: 0 };
+    assert!(matches!(s.v.sim, metasurf_gpu::sim::GpuScene::Live(_)), "a pbf scene runs live");
+    let dt = s.v.sim.scene().dt;
+    s.frame(vec![]);
+    let first = s.picture();
+    for _ in 0..5 {
+        s.frame(vec![]);
+    }
+    assert!((s.v.sim.time() - 6.0 * dt).abs() < 1e-9, "t = {}", s.v.sim.time());
+    assert!(differing(&first, &s.picture()) > 0, "the fluid moved and the picture did not");
+    let mut p = s.v.params.clone();
+    p.feedback *= 2.0;
+    s.v.apply(Action::Params(p.clone()), &mut FrameOutput::default())
+        .expect("live parameters on a live scene");
+    assert_eq!(s.v.sim.surface().sim_params().feedback, p.feedback as f32);
+}
