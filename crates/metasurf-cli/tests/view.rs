@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used)] // a test fails loudly where it unwraps
 //! `metasurf view` as a user runs it: the real window under a virtual X display (Xvfb, which
 //! `scripts/setup.sh` installs) on whatever adapter there is, compared by FLIP with `render`
 //! from the same camera; the message without a display; the key list.

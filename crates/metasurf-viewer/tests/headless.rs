@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used)] // a test fails loudly where it unwraps
 //! The viewer's frame loop driven headless: scripted egui input (pointer drags, the wheel,
 //! keys) and actions, frame after frame, into the frame texture alone (no window), on whatever
 //! adapter there is (lavapipe in CI). Each test checks that what the input asks for reaches
