@@ -11,7 +11,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use metasurf_core::scene::{Scene, DEFAULT_SCENE};
 use metasurf_core::surface::CountMode;
-use metasurf_gpu::render::{Renderer, SplatBackend};
+use metasurf_gpu::render::{Method, Renderer, SplatBackend};
 use metasurf_gpu::sim::GpuSimulation;
 pub use metasurf_gpu::sim::{scene_camera, GpuScene};
 use metasurf_gpu::{GpuContext, GpuOptions};
@@ -148,6 +148,28 @@ pub struct LookArgs {
     /// measures both.
     #[arg(long)]
     pub splat_normals: bool,
+}
+
+/// Which renderer draws (render, view).
+#[derive(Args, Debug)]
+pub struct MethodArgs {
+    /// points (the chapter's splats, by --splats), raytrace (the exact field, ground truth) or
+    /// mc (marching cubes of the field at --mc-res).
+    #[arg(long, value_parser = ["points", "raytrace", "mc"], default_value = "points")]
+    pub method: String,
+    /// Marching-cubes cells along the longest axis of the atoms' bounds.
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(2..=1024))]
+    pub mc_res: u32,
+}
+
+impl MethodArgs {
+    pub fn method(&self) -> Method {
+        match self.method.as_str() {
+            "raytrace" => Method::Raytrace,
+            "mc" => Method::Mc(self.mc_res),
+            _ => Method::Points,
+        }
+    }
 }
 
 impl LookArgs {

@@ -13,7 +13,7 @@
 //! work (the atoms of a file sequence, PNG encoding) overlaps the GPU's. The run ends with its
 //! wall time per frame and where it went.
 
-use crate::args::{parse_size, LookArgs, SourceArgs};
+use crate::args::{parse_size, LookArgs, MethodArgs, SourceArgs};
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -26,13 +26,8 @@ pub struct RenderArgs {
     source: SourceArgs,
     #[command(flatten)]
     look: LookArgs,
-    /// points (the chapter's splats), raytrace (the exact field, ground truth) or mc (marching
-    /// cubes of the field at --mc-res).
-    #[arg(long, value_parser = ["points", "raytrace", "mc"], default_value = "points")]
-    method: String,
-    /// Marching-cubes cells along the longest axis of the atoms' bounds.
-    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(2..=1024))]
-    mc_res: u32,
+    #[command(flatten)]
+    method: MethodArgs,
     /// Image size WxH.
     #[arg(long, default_value = "512x512", value_parser = parse_size)]
     size: (u32, u32),
@@ -110,11 +105,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     output::check_writable(&args.output)?;
     frame_path(&frames_pattern, 0, args.frames)?;
     let scene = args.source.load(args.particles)?;
-    let method = match args.method.as_str() {
-        "raytrace" => metasurf_gpu::render::Method::Raytrace,
-        "mc" => metasurf_gpu::render::Method::Mc(args.mc_res),
-        _ => metasurf_gpu::render::Method::Points,
-    };
+    let method = args.method.method();
     let dt = scene.dt;
     let (ctx, mut sim) = crate::args::gpu_scene(scene, GpuOptions::default())?;
     let (w, h) = args.size;

@@ -4,9 +4,10 @@
 //! method come from the same flags, and the window runs until it is closed, or for `--frames`
 //! frames (then `--screenshot` writes the last one: how CI checks the window against `render`).
 
-use crate::args::{parse_size, LookArgs, SourceArgs};
+use crate::args::{parse_size, LookArgs, MethodArgs, SourceArgs};
 use anyhow::{bail, Result};
 use clap::Args;
+use metasurf_gpu::render::Method;
 use metasurf_viewer::controls::{KEYS, MOUSE};
 use metasurf_viewer::{MethodChoice, ViewerOptions, WindowOptions};
 use std::path::PathBuf;
@@ -17,13 +18,9 @@ pub struct ViewArgs {
     source: SourceArgs,
     #[command(flatten)]
     look: LookArgs,
-    /// The first method: points (the chapter's splats, by --splats), raytrace or mc (at
-    /// --mc-res); M and B switch live.
-    #[arg(long, value_parser = ["points", "raytrace", "mc"], default_value = "points")]
-    method: String,
-    /// Marching-cubes cells along the longest axis of the atoms' bounds (--method mc).
-    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(2..=1024))]
-    mc_res: u32,
+    /// The first method (M and B switch live).
+    #[command(flatten)]
+    method: MethodArgs,
     /// The window's inner size WxH in physical pixels.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     size: (u32, u32),
@@ -93,10 +90,10 @@ pub fn run(args: ViewArgs) -> Result<()> {
     }
     let scene = args.source.load(args.particles)?;
     crate::args::steps_for(args.warmup, scene.dt, "--warmup")?;
-    let method = match args.method.as_str() {
-        "raytrace" => MethodChoice::Raytrace,
-        "mc" => MethodChoice::Mc(args.mc_res),
-        _ => MethodChoice::Points(args.look.splats),
+    let method = match args.method.method() {
+        Method::Raytrace => MethodChoice::Raytrace,
+        Method::Mc(res) => MethodChoice::Mc(res),
+        Method::Points => MethodChoice::Points(args.look.splats),
     };
     let viewer = ViewerOptions {
         size: args.size,
