@@ -345,3 +345,45 @@ fn a_live_fluid_scene_runs_in_the_viewer() {
         .expect("live parameters on a live scene");
     assert_eq!(s.v.sim.surface().sim_params().feedback, p.feedback as f32);
 }
+
+#[test]
+fn a_recording_is_an_mp4_of_the_frames_drawn() {
+    let has_ffmpeg = std::process::Command::new("ffmpeg")
+        .arg("-version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let mut s = Script { v: viewer(false), k: 0 };
+    let dir = std::env::temp_dir().join(format!("metasurf-view-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    s.v.options.out_dir = dir.clone();
+    s.frame(key(egui::Key::O));
+    if !has_ffmpeg {
+        // Without ffmpeg the key says so and the viewer goes on.
+        assert!(s.v.status.contains("ffmpeg"), "{}", s.v.status);
+        eprintln!("SKIPPED the MP4 itself: no ffmpeg on this machine");
+        return;
+    }
+    for _ in 0..4 {
+        s.frame(vec![]);
+    }
+    s.frame(key(egui::Key::O));
+    let mp4 = dir.join("metasurf-view-0001.mp4");
+    assert!(s.v.status.contains("(5 frames)"), "{}", s.v.status);
+    let probe = std::process::Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-count_frames",
+            "-show_entries",
+            "stream=nb_read_frames,width,height",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(&mp4)
+        .output();
+    if let Ok(out) = probe {
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(text.trim(), format!("{W},{H},5"), "ffprobe of the recording");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
