@@ -98,9 +98,17 @@ pub fn flip_mean(reference: &Image, test: &Image) -> Result<f32, GpuError> {
 
 /// The FLIP error map of `test` against `reference` as a colour image (magma).
 pub fn flip_map(reference: &Image, test: &Image) -> Result<Image, GpuError> {
-    let rgb = flip_error(reference, test)?.apply_color_lut(&nv_flip::magma_lut()).to_vec();
+    Ok(flip_map_and_mean(reference, test)?.0)
+}
+
+/// [`flip_map`] and [`flip_mean`] from one FLIP evaluation (the viewer's split view does both
+/// every frame).
+pub fn flip_map_and_mean(reference: &Image, test: &Image) -> Result<(Image, f32), GpuError> {
+    let error = flip_error(reference, test)?;
+    let mean = nv_flip::FlipPool::from_image(&error).mean();
+    let rgb = error.apply_color_lut(&nv_flip::magma_lut()).to_vec();
     let rgba = rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect();
-    Ok(Image { width: reference.width, height: reference.height, rgba })
+    Ok((Image { width: reference.width, height: reference.height, rgba }, mean))
 }
 
 /// Holes in image space: the fraction of the pixels where `truth_mask` (the ray tracer's

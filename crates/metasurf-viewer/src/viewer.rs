@@ -25,7 +25,7 @@ use crate::ViewerError;
 use metasurf_core::quality::metrics::Metrics;
 use metasurf_core::scene::Scene;
 use metasurf_core::surface::SurfaceParams;
-use metasurf_gpu::compare::{flip_map, flip_mean};
+use metasurf_gpu::compare::flip_map_and_mean;
 use metasurf_gpu::render::{Camera, RenderFlags, Renderer, SplatBackend};
 use metasurf_gpu::sim::GpuScene;
 use metasurf_gpu::{GpuContext, GpuOptions};
@@ -90,6 +90,10 @@ pub struct FrameOutput {
     /// egui's requests to the platform (cursor, clipboard, …).
     pub platform: egui::PlatformOutput,
     pub quit: bool,
+    /// Draw the next frame at once (playing, recording, or egui animating); else the window
+    /// waits for input, or for `repaint_after` (egui's next timed repaint: a tooltip, a caret).
+    pub again: bool,
+    pub repaint_after: Option<std::time::Duration>,
 }
 
 /// Wall times of the last frame and a running frame rate.
@@ -279,21 +283,40 @@ impl Viewer {
         }
         self.size = size;
         self.frame = frame_texture(&self.ctx.device, size);
-        // The panels' layout follows at the next frame; until then the view is the frame.
-        self.set_view((0, 0, size.0, size.1))
+        // The 3D area follows from the next frame's layout (beside the panels); until then it
+        // is what fits of the old one.
+        let (x0, y0) = (self.view.0.min(size.0 - 1), self.view.1.min(size.1 - 1));
+        let (w, h) = (self.view.2.min(size.0 - x0), self.view.3.min(size.1 - y0));
+        if !self.options.panels {
+            return self.set_view((0, 0, size.0, size.1));
+        }
+        self.set_view((x0, y0, w, h))
     }
 
     /// A new 3D area (physical pixels): the renderers are made again at its size.
+    /// Where the adapter cannot hold pictures of the new size, the old renderers stay (drawn
+    /// at the old size in the new area's corner) and the status line says why.
     fn set_view(&mut self, view: (u32, u32, u32, u32)) -> Result<(), ViewerError> {
         let (w, h) = (view.2.clamp(1, 8192), view.3.clamp(1, 8192));
-        let resized = (w, h) != (self.left.width, self.left.height);
-        self.view = (view.0, view.1, w, h);
-        if resized {
-            self.left = Renderer::new(&self.ctx, self.sim.surface(), w, h)?;
-            self.right = None;
-            self.flip_buffer = None;
-            self.look();
+        if (w, h) != (self.left.width, self.left.height) {
+            match Renderer::new(&self.ctx, self.sim.surface(), w, h) {
+                Ok(r) => {
+                    self.left = r;
+                    self.right = None;
+                    self.flip_buffer = None;
+                    self.look();
+                }
+                Err(e) => {
+                    self.status = format!(
+                        "{w}x{h}: {e}; the pictures stay at {}x{}",
+                        self.left.width, self.left.height
+                    );
+                    self.view = (view.0, view.1, self.left.width, self.left.height);
+                    return Ok(());
+                }
+            }
         }
+        self.view = (view.0, view.1, w, h);
         Ok(())
     }
 
@@ -307,10 +330,18 @@ impl Viewer {
         };
         self.last_time = input.time;
         self.last_frame = Some(start);
+        // A recording plays at RECORD_FPS: each recorded frame is 1/RECORD_FPS of wall time.
+        let wall_dt = if self.recorder.is_some() { 1.0 / f64::from(RECORD_FPS) } else { wall_dt };
         let ctx = self.egui.clone();
         let mut actions = Vec::new();
         let full = ctx.run_ui(input, |ui| self.ui(ui, &mut actions));
-        let mut out = FrameOutput { platform: full.platform_output, quit: false };
+        let delay = full.viewport_output.values().map(|v| v.repaint_delay).min();
+        let mut out = FrameOutput {
+            platform: full.platform_output,
+            quit: false,
+            again: delay.is_some_and(|d| d.is_zero()),
+            repaint_after: delay.filter(|d| *d < std::time::Duration::from_secs(3600)),
+        };
         if self.next_view != self.view {
             self.set_view(self.next_view)?;
         }
@@ -333,6 +364,7 @@ impl Viewer {
                 self.recorder = None;
             }
         }
+        out.again |= self.playing || self.recorder.is_some() || self.queued_steps > 0;
         self.frames += 1;
         let ms = 1e3 * start.elapsed().as_secs_f64();
         self.stats.frame_ms = ms;
@@ -362,12 +394,14 @@ impl Viewer {
             Action::NextMethodRight => {
                 self.split = Some(self.split.map_or(MethodChoice::Raytrace, MethodChoice::next))
             }
-            Action::ToggleSplit => {
-                self.split = match self.split {
-                    Some(_) => None,
-                    None => Some(MethodChoice::Raytrace),
+            Action::ToggleSplit => match self.split {
+                Some(_) => {
+                    self.split = None;
+                    self.right = None;
+                    self.flip = false;
                 }
-            }
+                None => self.split = Some(MethodChoice::Raytrace),
+            },
             Action::ToggleFlip => {
                 self.flip = !self.flip;
                 if self.flip && self.split.is_none() {
@@ -504,6 +538,11 @@ impl Viewer {
                 }
             }
         }
+        // A sequence plays to its last frame, not past it.
+        if let Some(d) = self.sim.duration() {
+            let left = ((d - self.sim.time()) / dt).round().max(0.0) as u32;
+            steps = steps.min(left);
+        }
         for _ in 0..steps {
             self.sim.step()?;
         }
@@ -543,8 +582,8 @@ impl Viewer {
             (Some(r), Some(rr), true) => {
                 let a = self.left.render(surface, &cam, left.method(), flags)?;
                 let b = rr.render(surface, &cam, r.method(), flags)?;
-                let map = flip_map(&a, &b)?;
-                self.flip_mean = Some(flip_mean(&a, &b)?);
+                let (map, mean) = flip_map_and_mean(&a, &b)?;
+                self.flip_mean = Some(mean);
                 let bytes = 4 * u64::from(self.view.2) * u64::from(self.view.3);
                 if self.flip_buffer.as_ref().is_none_or(|f| f.size() != bytes) {
                     self.flip_buffer = Some(metasurf_gpu::device::storage(
@@ -645,10 +684,21 @@ impl Viewer {
     fn ui(&mut self, ui: &mut egui::Ui, actions: &mut Vec<Action>) {
         let ctx = ui.ctx().clone();
         if !ctx.egui_wants_keyboard_input() {
+            // Presses only (no auto-repeat: holding O must not start and stop ffmpeg), and
+            // none with Ctrl, Alt or Command (egui's own zoom keys); Shift makes + and ?.
             ctx.input(|i| {
-                for (key, _, _) in KEYS {
-                    if i.key_pressed(*key) {
-                        actions.extend(action_for(*key));
+                for e in &i.events {
+                    if let egui::Event::Key {
+                        key, pressed: true, repeat: false, modifiers, ..
+                    } = e
+                    {
+                        if !(modifiers.ctrl
+                            || modifiers.alt
+                            || modifiers.command
+                            || modifiers.mac_cmd)
+                        {
+                            actions.extend(action_for(*key));
+                        }
                     }
                 }
             });

@@ -5,8 +5,9 @@
 //! adapter that can present to the window ([`GpuContext::for_surface`]), and the scene is built
 //! ([`Viewer::new`]). Every redraw takes egui's input from egui-winit, runs one
 //! [`Viewer::frame`], and copies the frame texture onto the window's next texture
-//! ([`Present`]); the loop asks for the next redraw at once, so the viewer runs as fast as the
-//! GPU and the display's refresh allow. A resize remakes the surface's configuration and the
+//! ([`Present`]). While the scene plays (or records, or egui animates) the loop asks for the
+//! next redraw at once, so the viewer runs as fast as the GPU and the display's refresh allow;
+//! paused, it waits for input, and an event that egui says needs a repaint asks for one. A resize remakes the surface's configuration and the
 //! viewer's renderers at the new physical size; the scale factor (HiDPI) goes to egui, so the
 //! panels keep their size in points while the pictures use every pixel.
 
@@ -39,7 +40,7 @@ pub fn run(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Result<(), 
     let event_loop = EventLoop::new().map_err(|e| {
         ViewerError::NoDisplay(format!("the window system could not be reached ({e})"))
     })?;
-    event_loop.set_control_flow(ControlFlow::Poll);
+    event_loop.set_control_flow(ControlFlow::Wait);
     let mut app = App { scene: Some(scene), gpu, options, running: None, error: None };
     event_loop.run_app(&mut app).map_err(|e| ViewerError::Window(e.to_string()))?;
     if let Some(run) = &app.running {
@@ -89,7 +90,7 @@ pub fn run_headless(
     let mut viewer = Viewer::new(ctx, scene, gpu, options.viewer)?;
     let frames = options.frames.unwrap_or(100).max(1);
     let start = std::time::Instant::now();
-    let mut times = Vec::with_capacity(frames as usize);
+    let mut times = Vec::with_capacity(frames.min(1 << 20) as usize);
     for _ in 0..frames {
         let input = egui::RawInput {
             screen_rect: Some(egui::Rect::from_min_size(
@@ -159,6 +160,8 @@ struct Running {
     egui: egui_winit::State,
     /// Wall ms of each redraw.
     times: Vec<f64>,
+    /// egui's next timed repaint, when nothing else asks for one.
+    repaint_after: Option<std::time::Duration>,
 }
 
 impl App {
@@ -216,8 +219,10 @@ impl App {
             Some(max_side),
         );
         window.request_redraw();
+        let times = Vec::new();
+        let repaint_after = None;
         self.running =
-            Some(Running { window, surface, config, present, viewer, egui, times: Vec::new() });
+            Some(Running { window, surface, config, present, viewer, egui, times, repaint_after });
         Ok(())
     }
 
@@ -228,19 +233,31 @@ impl App {
 }
 
 impl Running {
-    /// One frame, presented. Returns whether to close.
-    fn redraw(&mut self, last: bool, screenshot: Option<&PathBuf>) -> Result<bool, ViewerError> {
+    /// One frame, presented. Returns whether to close, and whether to draw again at once.
+    fn redraw(
+        &mut self,
+        last: bool,
+        screenshot: Option<&PathBuf>,
+    ) -> Result<(bool, bool), ViewerError> {
         let start = std::time::Instant::now();
         let input = self.egui.take_egui_input(&self.window);
         let out = self.viewer.frame(input)?;
         self.egui.handle_platform_output(&self.window, out.platform);
+        let mut again = out.again;
         let texture = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t)
             | wgpu::CurrentSurfaceTexture::Suboptimal(t) => Some(t),
+            // Not shown: configure again (outdated, lost) and try the next frame at once.
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 self.surface.configure(&self.viewer.ctx.device, &self.config);
+                again = true;
                 None
             }
+            wgpu::CurrentSurfaceTexture::Timeout => {
+                again = true;
+                None
+            }
+            // Occluded (minimised, hidden) and the rest: wait for the window system's events.
             _ => None,
         };
         if let Some(texture) = texture {
@@ -260,7 +277,8 @@ impl Running {
                 self.viewer.screenshot(path)?;
             }
         }
-        Ok(close)
+        self.repaint_after = out.repaint_after;
+        Ok((close, again))
     }
 
     fn resize(&mut self, size: winit::dpi::PhysicalSize<u32>) -> Result<(), ViewerError> {
@@ -275,6 +293,15 @@ impl Running {
 }
 
 impl ApplicationHandler for App {
+    fn new_events(&mut self, _event_loop: &ActiveEventLoop, cause: winit::event::StartCause) {
+        // egui's timed repaint (WaitUntil) came due.
+        if let (winit::event::StartCause::ResumeTimeReached { .. }, Some(run)) =
+            (cause, &self.running)
+        {
+            run.window.request_redraw();
+        }
+    }
+
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
         if let Err(e) = self.start(event_loop) {
             self.fail(event_loop, e);
@@ -283,22 +310,40 @@ impl ApplicationHandler for App {
 
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
         let Some(run) = self.running.as_mut() else { return };
-        let _ = run.egui.on_window_event(&run.window, &event);
+        let response = run.egui.on_window_event(&run.window, &event);
+        // egui asks to repaint after every redraw too: only input may ask here.
+        if response.repaint && !matches!(event, WindowEvent::RedrawRequested) {
+            run.window.request_redraw();
+        }
         let result = match event {
+            // As Esc: the recording is finished and --screenshot written.
             WindowEvent::CloseRequested => {
+                let mut out = crate::FrameOutput::default();
+                let quit = run.viewer.apply(crate::Action::Quit, &mut out);
+                let shot = self.options.screenshot.as_ref().map(|p| run.viewer.screenshot(p));
                 event_loop.exit();
-                Ok(())
+                quit.and(shot.unwrap_or(Ok(())))
             }
             WindowEvent::Resized(size) => run.resize(size),
             WindowEvent::RedrawRequested => {
+                let counted = self.options.frames.is_some();
                 let last = self.options.frames.is_some_and(|n| run.viewer.frames + 1 >= n);
                 match run.redraw(last, self.options.screenshot.as_ref()) {
-                    Ok(true) => {
+                    Ok((true, _)) => {
                         event_loop.exit();
                         Ok(())
                     }
-                    Ok(false) => {
-                        run.window.request_redraw();
+                    Ok((false, again)) => {
+                        // A counted run (--frames) draws on whether or not anything moves.
+                        if again || counted {
+                            run.window.request_redraw();
+                            event_loop.set_control_flow(ControlFlow::Wait);
+                        } else if let Some(d) = run.repaint_after {
+                            let at = std::time::Instant::now() + d;
+                            event_loop.set_control_flow(ControlFlow::WaitUntil(at));
+                        } else {
+                            event_loop.set_control_flow(ControlFlow::Wait);
+                        }
                         Ok(())
                     }
                     Err(e) => Err(e),

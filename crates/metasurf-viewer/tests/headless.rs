@@ -232,8 +232,19 @@ fn the_split_view_shows_two_methods_and_their_flip_map() {
             == single[4 * (y * W as usize)..4 * (y * W as usize + half - 2)]
     });
     assert!(left_same, "the split's left half is the single picture's");
-    let right_changed = differing(&split, &single);
-    assert!(right_changed > 0, "the ray tracer's half is the points' picture");
+    // Right of the divider (two columns at W/2) the ray tracer's picture, not the points'.
+    let right: usize = (0..H as usize)
+        .map(|y| {
+            let row = |img: &[u8]| {
+                img[4 * (y * W as usize + half + 2)..4 * (y * W as usize + W as usize)].to_vec()
+            };
+            differing(&row(&split), &row(&single))
+        })
+        .sum();
+    assert!(
+        right > (H as usize * (half - 2)) / 50,
+        "the ray tracer's half differs from the points' in {right} pixels"
+    );
     s.v.apply(Action::ToggleFlip, &mut FrameOutput::default()).unwrap();
     s.frame(vec![]);
     let f = s.v.flip_mean.expect("a FLIP mean with the map on");
@@ -304,7 +315,11 @@ fn a_file_sequence_plays_seeks_and_stops_at_its_end() {
         s.frame(vec![]);
     }
     assert!(!s.v.playing, "playback ran past the sequence's end");
-    assert!(s.v.sim.time() <= d + 4.0 * dt);
+    assert!(
+        (s.v.sim.time() - d).abs() < 1e-9,
+        "playback stops at the last frame, not past it: t = {}",
+        s.v.sim.time()
+    );
     s.frame(key(egui::Key::Space));
     assert!(
         s.v.playing && s.v.sim.time() <= 4.0 * dt + 1e-9,
@@ -369,6 +384,7 @@ fn a_recording_is_an_mp4_of_the_frames_drawn() {
     s.frame(key(egui::Key::O));
     let mp4 = dir.join("metasurf-view-0001.mp4");
     assert!(s.v.status.contains("(5 frames)"), "{}", s.v.status);
+    assert!(std::fs::metadata(&mp4).is_ok_and(|m| m.len() > 0), "no MP4 at {}", mp4.display());
     let probe = std::process::Command::new("ffprobe")
         .args([
             "-v",
@@ -386,4 +402,55 @@ fn a_recording_is_an_mp4_of_the_frames_drawn() {
         assert_eq!(text.trim(), format!("{W},{H},5"), "ffprobe of the recording");
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn with_the_panels_at_two_pixels_per_point_the_view_is_the_area_beside_them() {
+    // A HiDPI screen: 2 physical pixels per point. The frame is W×H physical pixels, egui's
+    // screen W/2 × H/2 points; the panel takes the right of it, and the renderers draw the rest
+    // at its physical size.
+    let ctx = GpuContext::new().expect("a GPU adapter");
+    let mut scene = Scene::load("lava").unwrap();
+    scene.surface = scene.surface.with_count(1024);
+    let (w, h) = (480u32, 240u32);
+    let options = ViewerOptions { size: (w, h), paused: true, panels: true, ..Default::default() };
+    let mut v = Viewer::new(ctx, scene, GpuOptions::default(), options).unwrap();
+    let input = || {
+        let mut i = RawInput {
+            screen_rect: Some(Rect::from_min_size(
+                Pos2::ZERO,
+                egui::vec2(w as f32 / 2.0, h as f32 / 2.0),
+            )),
+            ..Default::default()
+        };
+        i.viewports.entry(egui::ViewportId::ROOT).or_default().native_pixels_per_point = Some(2.0);
+        i
+    };
+    v.frame(input()).unwrap();
+    v.frame(input()).unwrap();
+    let r = v.renderer();
+    assert!(
+        r.width < w && r.width > w / 4,
+        "the view is {} of {w} pixels wide beside the panel",
+        r.width
+    );
+    assert_eq!(r.height, h, "the view spans the height in physical pixels");
+    // A left drag of 10 points turns by 20 pixels' worth.
+    let yaw = v.orbit.yaw;
+    let at = |x: f32| Pos2::new(x, 60.0);
+    let mut frame = |events: Vec<Event>| {
+        let mut i = input();
+        i.events = events;
+        v.frame(i).unwrap();
+    };
+    frame(vec![Event::PointerMoved(at(40.0)), button(40.0, 60.0, PointerButton::Primary, true)]);
+    for k in 1..=5 {
+        frame(vec![Event::PointerMoved(at(40.0 + 2.0 * k as f32))]);
+    }
+    frame(vec![button(50.0, 60.0, PointerButton::Primary, false)]);
+    let turned = (yaw - v.orbit.yaw) / TURN_PER_PIXEL;
+    assert!(
+        turned > 0.0 && turned <= 20.0 + 1e-9,
+        "10 points at 2 px/pt turned {turned} pixels' worth"
+    );
 }
