@@ -98,10 +98,20 @@ impl SurfaceStepper for GpuStepper {
     type Error = GpuError;
 
     fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
-        self.ensure_atoms(atoms, dt)?;
+        // New atoms: uploaded, and their grid built in the step's own submission (one per
+        // surface substep of a file sequence, not two).
+        let fresh = !self.atoms_current;
+        if fresh {
+            self.gpu.upload_atoms(atoms)?;
+            self.atoms_current = true;
+        }
         self.last_hash = self.gpu.atoms.last_build;
         self.gpu.set_atom_travel(atoms.max_speed() * dt);
-        self.gpu.step_without_atoms(dt)?;
+        if fresh {
+            self.gpu.step(dt)?;
+        } else {
+            self.gpu.step_without_atoms(dt)?;
+        }
         self.add_times();
         self.synced = false;
         Ok(())
