@@ -73,12 +73,21 @@ impl GpuStepper {
     /// Makes the GPU hold `atoms` (the simulation's current ones), grid built, uploading them only
     /// if they changed since the last upload. Returns whether it uploaded.
     fn ensure_atoms(&mut self, atoms: &Atoms, dt: f64) -> Result<bool, GpuError> {
+        let uploaded = self.upload_changed(atoms)?;
+        if uploaded {
+            self.gpu.run(&[Pass::AtomGrid], dt)?;
+            self.add_times();
+        }
+        Ok(uploaded)
+    }
+
+    /// Uploads `atoms` if they changed since the last upload; the caller builds their grid.
+    /// Returns whether it uploaded.
+    fn upload_changed(&mut self, atoms: &Atoms) -> Result<bool, GpuError> {
         if self.atoms_current {
             return Ok(false);
         }
         self.gpu.upload_atoms(atoms)?;
-        self.gpu.run(&[Pass::AtomGrid], dt)?;
-        self.add_times();
         self.atoms_current = true;
         Ok(true)
     }
@@ -98,13 +107,9 @@ impl SurfaceStepper for GpuStepper {
     type Error = GpuError;
 
     fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
-        // New atoms: uploaded, and their grid built in the step's own submission (one per
-        // surface substep of a file sequence, not two).
-        let fresh = !self.atoms_current;
-        if fresh {
-            self.gpu.upload_atoms(atoms)?;
-            self.atoms_current = true;
-        }
+        // New atoms' grid is built in the step's own submission (one per surface substep of a
+        // file sequence, not two).
+        let fresh = self.upload_changed(atoms)?;
         self.last_hash = self.gpu.atoms.last_build;
         self.gpu.set_atom_travel(atoms.max_speed() * dt);
         if fresh {

@@ -9,8 +9,7 @@
 //! decoding sRGB first where the window's format would encode it again.
 
 use crate::ViewerError;
-use metasurf_gpu::device::uniform;
-use metasurf_gpu::GpuError;
+use metasurf_gpu::device::{uniform, write, PendingRead};
 
 /// The frame texture's format.
 pub const FRAME_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -57,7 +56,7 @@ impl Compose {
     ) {
         let (b, split) = b.unwrap_or((a, u32::MAX));
         let p = DisplayParams { width, height, split, decode_srgb: 0, x0, y0, _pad: [0; 2] };
-        queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
+        write(queue, &self.params, &[p]);
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("metasurf.view.compose"),
             layout: &self.pipeline.get_bind_group_layout(0),
@@ -130,44 +129,25 @@ pub fn read_frame(
 ) -> Result<Vec<u8>, ViewerError> {
     let (w, h) = (frame.width(), frame.height());
     let row = 4 * w;
-    let padded =
-        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let staging = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("metasurf.view.frame.read"),
-        size: u64::from(padded) * u64::from(h),
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let padded = row.div_ceil(align) * align;
+    let enc = device.create_command_encoder(&Default::default());
+    let bytes = u64::from(padded) * u64::from(h);
+    let read = PendingRead::start_with(device, queue, enc, bytes, None, |enc, staging| {
+        let layout = wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(padded),
+            rows_per_image: Some(h),
+        };
+        let to = wgpu::TexelCopyBufferInfo { buffer: staging, layout };
+        enc.copy_texture_to_buffer(frame.as_image_copy(), to, frame.size());
     });
-    let mut enc = device.create_command_encoder(&Default::default());
-    enc.copy_texture_to_buffer(
-        frame.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &staging,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded),
-                rows_per_image: Some(h),
-            },
-        },
-        frame.size(),
-    );
-    queue.submit([enc.finish()]);
-    let failed = |e: &dyn std::fmt::Display| ViewerError::Gpu(GpuError::readback("the frame", e));
-    let (tx, rx) = std::sync::mpsc::channel();
-    staging.map_async(wgpu::MapMode::Read, .., move |r| {
-        let _ = tx.send(r);
-    });
-    device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| failed(&e))?;
-    rx.recv().map_err(|e| failed(&e))?.map_err(|e| failed(&e))?;
-    let mapped = staging.get_mapped_range(..).map_err(|e| failed(&e))?;
-    let mut rgba = Vec::with_capacity((row * h) as usize);
-    for r in 0..h as usize {
-        let start = r * padded as usize;
-        rgba.extend_from_slice(&mapped[start..start + row as usize]);
-    }
-    drop(mapped);
-    staging.unmap();
-    Ok(rgba)
+    let (padded_rows, _) = read.finish(device, "the frame")?;
+    Ok(padded_rows
+        .chunks_exact(padded as usize)
+        .flat_map(|r| &r[..row as usize])
+        .copied()
+        .collect())
 }
 
 fn entry(binding: u32, resource: wgpu::BindingResource<'_>) -> wgpu::BindGroupEntry<'_> {

@@ -24,9 +24,8 @@ pub fn save_png(
     (width, height): (u32, u32),
     rgba: Vec<u8>,
 ) -> Result<(), ViewerError> {
-    let img = image::RgbaImage::from_raw(width, height, rgba)
-        .ok_or_else(|| ViewerError::File(path.to_path_buf(), "the frame's size".into()))?;
-    img.save(path).map_err(|e| ViewerError::File(path.to_path_buf(), e.to_string()))
+    let image = metasurf_gpu::compare::Image { width, height, rgba };
+    image.save_png(path).map_err(|e| ViewerError::File(path.to_path_buf(), e.to_string()))
 }
 
 /// A recording in progress.

@@ -26,6 +26,7 @@ use metasurf_core::quality::metrics::Metrics;
 use metasurf_core::scene::Scene;
 use metasurf_core::surface::SurfaceParams;
 use metasurf_gpu::compare::flip_map_and_mean;
+use metasurf_gpu::device::storage;
 use metasurf_gpu::render::{Camera, RenderFlags, Renderer, SplatBackend};
 use metasurf_gpu::sim::GpuScene;
 use metasurf_gpu::{GpuContext, GpuOptions};
@@ -496,7 +497,7 @@ impl Viewer {
         Ok(())
     }
 
-    /// The renderers' look from the options.
+    /// The renderers' look from the options (their splat back ends follow each frame's methods).
     fn look(&mut self) {
         let glass =
             self.options.glass.then(|| self.sim.scene().glass.as_ref().map(Into::into)).flatten();
@@ -507,13 +508,16 @@ impl Viewer {
             r.field_normals = self.options.field_normals;
             r.read_times = timing;
         }
-        if let MethodChoice::Points(b) = self.options.method {
-            self.left.backend = b;
-        }
+    }
+
+    /// Scene steps left to a frame sequence's last frame (None for other sources).
+    fn steps_left(&self) -> Option<u32> {
+        let dt = self.sim.scene().dt;
+        self.sim.duration().map(|d| ((d - self.sim.time()) / dt).round().max(0.0) as u32)
     }
 
     fn at_end(&self) -> bool {
-        self.sim.duration().is_some_and(|d| self.sim.time() >= d - 0.5 * self.sim.scene().dt)
+        self.steps_left() == Some(0)
     }
 
     /// The scene steps of this frame (module docs, step 2).
@@ -539,8 +543,7 @@ impl Viewer {
             }
         }
         // A sequence plays to its last frame, not past it.
-        if let Some(d) = self.sim.duration() {
-            let left = ((d - self.sim.time()) / dt).round().max(0.0) as u32;
+        if let Some(left) = self.steps_left() {
             steps = steps.min(left);
         }
         for _ in 0..steps {
@@ -554,54 +557,40 @@ impl Viewer {
     /// The pictures of this frame (module docs, step 3) and their composition.
     fn draw(&mut self) -> Result<(), ViewerError> {
         let cam = self.orbit.camera();
-        if let MethodChoice::Points(b) = self.options.method {
-            if self.left.backend != b {
-                self.left.backend = b;
-            }
+        if self.split.is_some() && self.right.is_none() {
+            let (w, h) = (self.view.2, self.view.3);
+            self.right = Some(Renderer::new(&self.ctx, self.sim.surface(), w, h)?);
+            self.look();
         }
         let flags = RenderFlags::empty();
         let surface = self.sim.prepare_render()?;
         let left = self.options.method;
-        let right = self.split;
-        if let Some(r) = right {
-            if self.right.is_none() {
-                let mut renderer = Renderer::new(&self.ctx, surface, self.view.2, self.view.3)?;
-                renderer.glass = self.left.glass;
-                renderer.adaptive_size = self.left.adaptive_size;
-                renderer.field_normals = self.left.field_normals;
-                renderer.read_times = self.left.read_times;
-                self.right = Some(renderer);
-            }
-            if let (MethodChoice::Points(b), Some(rr)) = (r, self.right.as_mut()) {
-                rr.backend = b;
-            }
+        if let MethodChoice::Points(b) = left {
+            self.left.backend = b;
         }
-        // Which buffer the right half shows: 0 none, 1 the right picture, 2 the FLIP map.
-        let mut right_shows = 0;
-        match (right, self.right.as_mut(), self.flip) {
-            (Some(r), Some(rr), true) => {
-                let a = self.left.render(surface, &cam, left.method(), flags)?;
-                let b = rr.render(surface, &cam, r.method(), flags)?;
-                let (map, mean) = flip_map_and_mean(&a, &b)?;
-                self.flip_mean = Some(mean);
-                let bytes = 4 * u64::from(self.view.2) * u64::from(self.view.3);
-                if self.flip_buffer.as_ref().is_none_or(|f| f.size() != bytes) {
-                    self.flip_buffer = Some(metasurf_gpu::device::storage(
-                        &self.ctx.device,
-                        "metasurf.view.flip",
-                        bytes,
-                    ));
+        match (self.split, self.right.as_mut()) {
+            (Some(r), Some(rr)) => {
+                if let MethodChoice::Points(b) = r {
+                    rr.backend = b;
                 }
-                if let Some(f) = &self.flip_buffer {
-                    self.ctx.queue.write_buffer(f, 0, &map.rgba);
+                if self.flip {
+                    let a = self.left.render(surface, &cam, left.method(), flags)?;
+                    let b = rr.render(surface, &cam, r.method(), flags)?;
+                    let (map, mean) = flip_map_and_mean(&a, &b)?;
+                    self.flip_mean = Some(mean);
+                    let bytes = 4 * u64::from(self.view.2) * u64::from(self.view.3);
+                    if self.flip_buffer.as_ref().is_none_or(|f| f.size() != bytes) {
+                        let d = &self.ctx.device;
+                        self.flip_buffer = Some(storage(d, "metasurf.view.flip", bytes));
+                    }
+                    if let Some(f) = &self.flip_buffer {
+                        self.ctx.queue.write_buffer(f, 0, &map.rgba);
+                    }
+                } else {
+                    self.left.render_in_place(surface, &cam, left.method(), flags)?;
+                    rr.render_in_place(surface, &cam, r.method(), flags)?;
+                    self.flip_mean = None;
                 }
-                right_shows = 2;
-            }
-            (Some(r), Some(rr), false) => {
-                self.left.render_in_place(surface, &cam, left.method(), flags)?;
-                rr.render_in_place(surface, &cam, r.method(), flags)?;
-                right_shows = 1;
-                self.flip_mean = None;
             }
             _ => {
                 self.left.render_in_place(surface, &cam, left.method(), flags)?;
@@ -610,16 +599,17 @@ impl Viewer {
         }
         let mut passes = self.left.last_times.clone();
         if let Some(rr) = &self.right {
-            passes.extend(rr.last_times.iter().map(|&(n, ms)| (n, ms)));
+            passes.extend(rr.last_times.iter().copied());
         }
         self.stats.render_passes = passes;
         let split = (self.split_at.clamp(0.0, 1.0) * self.view.2 as f32) as u32;
         let view = self.frame.create_view(&Default::default());
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        let right_buffer = match right_shows {
-            1 => self.right.as_ref().map(Renderer::image_buffer),
-            2 => self.flip_buffer.as_ref(),
-            _ => None,
+        // The split's right half: the FLIP map, or the right picture.
+        let right_buffer = match (self.split, self.flip) {
+            (Some(_), true) => self.flip_buffer.as_ref(),
+            (Some(_), false) => self.right.as_ref().map(Renderer::image_buffer),
+            (None, _) => None,
         };
         let b = right_buffer.map(|b| (b, split));
         self.compose.encode(

@@ -15,6 +15,7 @@ use crate::display::Present;
 use crate::viewer::{Viewer, ViewerOptions};
 use crate::ViewerError;
 use metasurf_core::scene::Scene;
+use metasurf_gpu::bench::stats::median_p95;
 use metasurf_gpu::device::context::instance_for_display;
 use metasurf_gpu::{GpuContext, GpuOptions};
 use std::path::PathBuf;
@@ -43,19 +44,14 @@ pub fn run(scene: Scene, gpu: GpuOptions, options: WindowOptions) -> Result<(), 
     event_loop.set_control_flow(ControlFlow::Wait);
     let mut app = App { scene: Some(scene), gpu, options, running: None, error: None };
     event_loop.run_app(&mut app).map_err(|e| ViewerError::Window(e.to_string()))?;
-    if let Some(run) = &app.running {
-        let mut t = run.times.clone();
-        if !t.is_empty() {
-            t.sort_by(f64::total_cmp);
-            let (w, h) = run.viewer.size();
-            eprintln!(
-                "view: {} frames at {w}x{h} on {}: {:.2} ms per frame median, p95 {:.2} (the window's whole frame: UI, steps, render, present)",
-                t.len(),
-                run.viewer.ctx.describe(),
-                t[t.len() / 2],
-                t[((t.len() - 1) as f64 * 0.95).round() as usize],
-            );
-        }
+    if let Some(run) = app.running.as_ref().filter(|r| !r.times.is_empty()) {
+        let (median, p95) = median_p95(run.times.clone());
+        let (w, h) = run.viewer.size();
+        eprintln!(
+            "view: {} frames at {w}x{h} on {}: {median:.2} ms per frame median, p95 {p95:.2} (the window's whole frame: UI, steps, render, present)",
+            run.times.len(),
+            run.viewer.ctx.describe(),
+        );
     }
     match app.error {
         Some(e) => Err(e),
@@ -71,7 +67,7 @@ pub struct HeadlessReport {
     pub frames: u64,
     pub median_ms: f64,
     pub p95_ms: f64,
-    /// Of the median frame: scene steps, and render with composition.
+    /// Medians of the frames' scene steps, and of their render with composition.
     pub step_ms: f64,
     pub render_ms: f64,
 }
@@ -109,24 +105,21 @@ pub fn run_headless(
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| ViewerError::Window(e.to_string()))?;
         let ms = 1e3 * t.elapsed().as_secs_f64();
-        times.push((ms, viewer.stats.step_ms, viewer.stats.render_ms));
+        times.push([ms, viewer.stats.step_ms, viewer.stats.render_ms]);
     }
     if let Some(path) = &options.screenshot {
         viewer.screenshot(path)?;
     }
-    let mut sorted = times.clone();
-    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let at =
-        |q: f64| sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)];
-    let median = at(0.5);
+    let column = |k: usize| median_p95(times.iter().map(|t| t[k]).collect());
+    let (median_ms, p95_ms) = column(0);
     Ok(HeadlessReport {
         adapter,
         size,
         frames,
-        median_ms: median.0,
-        p95_ms: at(0.95).0,
-        step_ms: median.1,
-        render_ms: median.2,
+        median_ms,
+        p95_ms,
+        step_ms: column(1).0,
+        render_ms: column(2).0,
     })
 }
 

@@ -115,10 +115,25 @@ impl PendingRead {
     pub fn start(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
-        mut enc: wgpu::CommandEncoder,
+        enc: wgpu::CommandEncoder,
         src: &wgpu::Buffer,
         bytes: u64,
         spare: Option<wgpu::Buffer>,
+    ) -> Self {
+        Self::start_with(device, queue, enc, bytes, spare, |enc, staging| {
+            enc.copy_buffer_to_buffer(src, 0, staging, 0, bytes)
+        })
+    }
+
+    /// [`Self::start`] with the copy into the staging buffer recorded by `copy` (a texture's,
+    /// say), `bytes` long.
+    pub fn start_with(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        mut enc: wgpu::CommandEncoder,
+        bytes: u64,
+        spare: Option<wgpu::Buffer>,
+        copy: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::Buffer),
     ) -> Self {
         let staging = spare.filter(|b| b.size() >= bytes).unwrap_or_else(|| {
             device.create_buffer(&wgpu::BufferDescriptor {
@@ -128,7 +143,7 @@ impl PendingRead {
                 mapped_at_creation: false,
             })
         });
-        enc.copy_buffer_to_buffer(src, 0, &staging, 0, bytes);
+        copy(&mut enc, &staging);
         let submission = queue.submit([enc.finish()]);
         let (tx, mapped) = std::sync::mpsc::channel();
         staging.slice(..bytes).map_async(wgpu::MapMode::Read, move |r| {
