@@ -694,12 +694,12 @@ impl Viewer {
             });
         }
         if self.options.panels {
-            egui::Panel::right("metasurf.panel").resizable(true).default_size(260.0).show(
-                ui,
-                |ui| {
-                    egui::ScrollArea::vertical().show(ui, |ui| self.panel(ui, actions));
-                },
-            );
+            // At most 40 % of a small window at first, so it keeps a 3D view (a drag widens it).
+            let half = 0.5 * ui.max_rect().width();
+            let panel = egui::Panel::right("metasurf.panel").resizable(true);
+            panel.default_size(260.0f32.min(0.8 * half)).show(ui, |ui| {
+                egui::ScrollArea::both().show(ui, |ui| self.panel(ui, actions));
+            });
             self.overlay(&ctx);
         }
         if self.help {
