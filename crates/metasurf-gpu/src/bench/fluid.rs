@@ -158,6 +158,9 @@ pub struct LiveRow {
     /// normals) and the image read back to the CPU: median and p95.
     pub frame_median_ms: f64,
     pub frame_p95_ms: f64,
+    /// Surface steps per fluid substep over the timed frames (fewest, most): the atoms' speed
+    /// sets them (`LiveScene::surface_substeps`).
+    pub surface_substeps: (u32, u32),
     /// GPU ms of the last render's passes.
     pub render_passes: Vec<(String, f64)>,
     /// Wall ms per frame of each phase of the simulation, timed in further frames that wait
@@ -202,9 +205,12 @@ pub fn run_live(
         renderer.render(&live.surface, &cam, Method::Points, RenderFlags::empty())?;
     }
     let (mut step, mut frame) = (Vec::new(), Vec::new());
+    let mut surface_substeps = (u32::MAX, 0);
     for _ in 0..frames {
         let t0 = Instant::now();
         live.step()?;
+        let ks = live.last_surface_substeps;
+        surface_substeps = (surface_substeps.0.min(ks), surface_substeps.1.max(ks));
         live.surface.wait()?;
         let t1 = Instant::now();
         renderer.render(&live.surface, &cam, Method::Points, RenderFlags::empty())?;
@@ -240,6 +246,7 @@ pub fn run_live(
         width,
         height,
         substeps: live.substeps(),
+        surface_substeps,
         step_median_ms,
         step_p95_ms,
         frame_median_ms,
@@ -256,20 +263,22 @@ pub fn run_live(
 
 pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> =
             r.render_passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         let phases: Vec<String> = r.phases.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {} | {}x{} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
+            "| {} | {} | {} | {}x{} | {} | {}–{} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
             r.scene,
             r.atoms,
             r.particles,
             r.width,
             r.height,
             r.substeps,
+            r.surface_substeps.0,
+            r.surface_substeps.1,
             r.step_median_ms,
             r.step_p95_ms,
             r.frame_median_ms,
