@@ -3,14 +3,17 @@
 //! `neighbours`), `fluid.init`, `fluid.lambda`, `fluid.delta`, `fluid.update`), in
 //! `shaders/fluid/pbf.wgsl`.
 //!
-//! How it works: the atoms live in [`GpuFluid::pos`] and [`GpuFluid::vel`] (vec4, the atoms'
-//! own order, which never changes). A substep predicts into `pred`, builds the exact uniform
-//! grid over it ([`GridBuild`], cells ≥ h/2), runs the constraint iterations in the grid's cell
-//! order (two position buffers swapping), and the update writes the new velocities and
-//! positions back in the atoms' order, keeping the substep's start in `start` and its
-//! displacement velocity in `motion` (what the surface steps over: `live.rs`). A step of `dt`
-//! records all its substeps into one command buffer; nothing crosses the bus unless something
-//! reads the atoms back.
+//! How it works: the atoms live in [`GpuFluid::pos`] and [`GpuFluid::vel`] (vec4). A substep
+//! predicts into `pred`, builds the exact uniform grid over it ([`GridBuild`], cells ≥ h/2),
+//! runs the constraint iterations in the grid's cell order (two position buffers swapping),
+//! and the update writes the new velocities and positions in that cell order too, keeping the
+//! substep's start in `start` and its displacement velocity in `motion` (what the surface
+//! steps over: `live.rs`). So the atoms are kept sorted by cell, a substep behind, and the
+//! next substep's predict, grid build and update read and write nearly in order (at 1M atoms,
+//! writing back in the atoms' own order made the update 5× its 265k time: scattered writes);
+//! `ids` holds the atom at each position, and [`GpuFluid::read`] puts them back in the atoms'
+//! own order. A step of `dt` records all its substeps into one command buffer; nothing crosses
+//! the bus unless something reads the atoms back.
 
 use crate::device::timing::PassTimer;
 use crate::device::{
@@ -50,11 +53,14 @@ const STAGES: [&str; 8] = [
 pub struct GpuFluid {
     /// Atoms.
     pub m: u32,
-    /// Positions and velocities (vec4, xyz), in the atoms' order.
+    /// Positions and velocities (vec4, xyz), in the last substep's cell order (`ids`).
     pub pos: wgpu::Buffer,
     pub vel: wgpu::Buffer,
-    /// The density of each atom at the last `lambda` pass (f32, the atoms' order).
+    /// The density at the last `lambda` pass (f32, the same order).
     pub density: wgpu::Buffer,
+    /// The atom at each position of `pos`, `vel`, `density`, `start` and `motion` (u32).
+    pub ids: wgpu::Buffer,
+    ids_sorted: wgpu::Buffer,
     /// λ per grid slot at the last `lambda` pass, and the slots' positions (w = the atom's index
     /// as bits) after the last `delta` (for the tests).
     pub lambda: wgpu::Buffer,
@@ -122,6 +128,8 @@ impl GpuFluid {
         let uniform = uniform(device, "metasurf.fluid.params", &params);
         let top_speed = storage(device, "metasurf.fluid.top_speed", 16);
         let old_sorted = storage(device, "metasurf.fluid.old_sorted", m as u64 * 16);
+        let ids = storage_init(device, "metasurf.fluid.ids", &(0..m).collect::<Vec<u32>>());
+        let ids_sorted = storage(device, "metasurf.fluid.ids_sorted", m as u64 * 4);
         let cap = (8 * m).max(4096);
         let h = fluid.constants.h as f32;
         let grid = GridBuild::new(device, "fluid.grid", &pred, None, m, cap, 0.5 * h)?;
@@ -145,6 +153,8 @@ impl GpuFluid {
                 Entry::read_write("start", &start),
                 Entry::read_write("top_speed", &top_speed),
                 Entry::read_write("old_sorted", &old_sorted),
+                Entry::read_write("ids", &ids),
+                Entry::read_write("ids_sorted", &ids_sorted),
             ]
         };
         let module = crate::device::shader::create_module(
@@ -170,6 +180,8 @@ impl GpuFluid {
             pos,
             vel,
             density,
+            ids,
+            ids_sorted,
             lambda,
             start,
             motion,
@@ -215,8 +227,8 @@ impl GpuFluid {
         }
         run(enc, timer, "fluid.update", 4, self.pbf.iterations as usize % 2);
         let bytes = self.m as u64 * 16;
-        enc.copy_buffer_to_buffer(&self.pos, 0, &self.start, 0, bytes);
         enc.copy_buffer_to_buffer(&self.pred, 0, &self.pos, 0, bytes);
+        enc.copy_buffer_to_buffer(&self.ids_sorted, 0, &self.ids, 0, bytes / 4);
         encode_pipeline(enc, timer, "fluid.tick", &s[5], &self.bind[0], None, 1);
     }
 
@@ -252,25 +264,46 @@ impl GpuFluid {
         queue.submit([enc.finish()]);
     }
 
-    /// The atoms (positions and velocities) and their densities, read back in one round trip.
+    /// The atoms (positions and velocities) and their densities, read back in one round trip,
+    /// in the atoms' own order.
     pub fn read(
         &self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
     ) -> Result<(Atoms, Vec<f64>), GpuError> {
+        let (atoms, density, ids) = self.read_in_gpu_order(device, queue)?;
+        let pos = in_atom_order(&ids, &atoms.pos)?;
+        let vel = in_atom_order(&ids, &atoms.vel)?;
+        Ok((Atoms { pos, vel }, in_atom_order(&ids, &density)?))
+    }
+
+    /// [`Self::read`] in the order the GPU holds the atoms (the last substep's cell order), with
+    /// the atom at each position (`ids`).
+    pub fn read_in_gpu_order(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<(Atoms, Vec<f64>, Vec<u32>), GpuError> {
         let n = self.m as u64;
         let raw = read_ranges(
             device,
             queue,
-            &[(&self.pos, 0, n * 16), (&self.vel, 0, n * 16), (&self.density, 0, n * 4)],
+            &[
+                (&self.pos, 0, n * 16),
+                (&self.vel, 0, n * 16),
+                (&self.density, 0, n * 4),
+                (&self.ids, 0, n * 4),
+            ],
             "fluid atoms",
         )?;
         let v4 = |b: &[u8]| crate::device::dvec3s(&crate::device::cast_vec::<[f32; 4]>(b));
         let density = crate::device::cast_vec::<f32>(&raw[2]).iter().map(|&d| d as f64).collect();
-        Ok((Atoms { pos: v4(&raw[0]), vel: v4(&raw[1]) }, density))
+        let ids = crate::device::cast_vec::<u32>(&raw[3]);
+        Ok((Atoms { pos: v4(&raw[0]), vel: v4(&raw[1]) }, density, ids))
     }
 
-    /// The atoms as the surface last stepped over them: [`Self::start`] and [`Self::motion`].
+    /// The atoms as the surface last stepped over them: [`Self::start`] and [`Self::motion`],
+    /// in the order the GPU holds them (the last substep's cell order: what the surface reads).
     pub fn read_motion(
         &self,
         device: &wgpu::Device,
@@ -359,7 +392,8 @@ impl GpuFluid {
         Ok(counts.into_iter().max().unwrap_or(0))
     }
 
-    /// λ of each atom at the last `lambda` pass, in the atoms' order (tests).
+    /// λ of each atom at the last `lambda` pass, in the atoms' order (tests). The pass writes
+    /// λ per slot of the last substep, whose order the atoms then keep (`ids`).
     pub fn read_lambda(
         &self,
         device: &wgpu::Device,
@@ -369,19 +403,28 @@ impl GpuFluid {
         let raw = read_ranges(
             device,
             queue,
-            &[(&self.lambda, 0, n * 4), (&self.grid.sorted_pos, 0, n * 16)],
+            &[(&self.lambda, 0, n * 4), (&self.ids, 0, n * 4)],
             "fluid lambda",
         )?;
-        let lambda = crate::device::cast_vec::<f32>(&raw[0]);
-        let slots = crate::device::cast_vec::<[u32; 4]>(&raw[1]);
-        let mut out = vec![f64::NAN; self.m as usize];
-        for (l, s) in lambda.iter().zip(&slots) {
-            if let Some(o) = out.get_mut(s[3] as usize) {
-                *o = *l as f64;
-            }
-        }
-        Ok(out)
+        let lambda: Vec<f64> =
+            crate::device::cast_vec::<f32>(&raw[0]).iter().map(|&l| l as f64).collect();
+        in_atom_order(&crate::device::cast_vec::<u32>(&raw[1]), &lambda)
     }
+}
+
+/// `values` (one per position of the GPU's order) in the atoms' own order: `ids[i]` is the atom
+/// at position i. An id out of range or repeated is an error (the ids are a permutation).
+fn in_atom_order<T: Copy>(ids: &[u32], values: &[T]) -> Result<Vec<T>, GpuError> {
+    let mut out: Vec<Option<T>> = vec![None; values.len()];
+    for (&id, &v) in ids.iter().zip(values) {
+        match out.get_mut(id as usize) {
+            Some(o @ None) => *o = Some(v),
+            _ => return Err(FluidError::BadIds(id, values.len()).into()),
+        }
+    }
+    out.into_iter()
+        .collect::<Option<Vec<T>>>()
+        .ok_or_else(|| FluidError::BadIds(u32::MAX, values.len()).into())
 }
 
 /// The uniform of `fluid`'s constants (dt is set per step).

@@ -241,7 +241,8 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
                 other.step(dt / k as f64).unwrap();
             }
             let mut end = mirror.read_motion(&ctx.device, &ctx.queue).unwrap();
-            end.pos = mirror.read(&ctx.device, &ctx.queue).unwrap().0.pos;
+            // The positions in the order that the motion has (the GPU's).
+            end.pos = mirror.read_in_gpu_order(&ctx.device, &ctx.queue).unwrap().0.pos;
             other.upload_atoms(&end).unwrap();
             other.run(&[Pass::AtomGrid], dt).unwrap();
             if mode == "area" {

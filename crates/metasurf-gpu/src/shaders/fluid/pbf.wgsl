@@ -3,19 +3,24 @@
 //   cs_predict  per atom (its own order): v += Δt a (gravity, nearest well), pred = x + Δt v,
 //               clamped into the container;
 //   (grid/build.wgsl over pred, cells ≥ h/2: sorted_pos = pred in cell order, w = the atom)
-//   cs_init     per slot: cur = sorted_pos (the iterations run in cell order);
+//   cs_init     per slot: cur = sorted_pos (the iterations run in cell order), and the slot's
+//               start position and atom id gathered into cell order (old_sorted, ids_sorted);
 //   cs_neighbours per slot: the slots within h at the grid's positions, listed once (the
 //               reference's `neighbours` pass), so that the 2 × iterations + 1 gathers read
 //               ~33 neighbours each instead of testing the ~125 candidates of 5 × 5 rows;
 //   iterations × (cs_lambda: ρ and λ per slot; cs_delta: the Jacobi correction, cur → next, the
 //               two buffers swapping between iterations);
 //   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pred (then copied to pos
-//               by the encoder: every thread reads the old x of its neighbours), and the
-//               substep's motion (cur − x)/Δt alone, for the surface (the encoder also keeps
-//               x, the substep's start, in `start`);
+//               by the encoder: every thread reads the old x of its neighbours), the
+//               substep's motion (cur − x)/Δt alone and its start x, for the surface
+//               (`motion`, `start`), all at the slot: the atoms leave the substep in its cell
+//               order (the encoder copies ids_sorted to ids), so that the next substep's
+//               predict, grid build and update read and write nearly in order;
 //   cs_tick     one thread: the fluid's clock (the wells move with it).
 // The neighbours of a slot are the slots within h of it at the grid's positions (sorted_pos),
 // fixed for the substep as in the reference (`cs_neighbours`).
+// Order: pos, vel, pred, start, motion and density hold the atoms in the last substep's cell
+// order, not the atoms' own; ids[i] is the atom at position i (GpuFluid::read puts them back).
 #import params
 #import grid
 
@@ -78,6 +83,9 @@ struct FluidParams {
 // The positions at the substep's start in cell order (cs_init), so that cs_update reads each
 // neighbour's from its slot, not scattered over the atoms' order.
 @group(0) @binding(17) var<storage, read_write> old_sorted: array<vec4f>;
+// The atom at each position of pos (the current order), and at each slot (cs_init).
+@group(0) @binding(18) var<storage, read_write> ids: array<u32>;
+@group(0) @binding(19) var<storage, read_write> ids_sorted: array<u32>;
 
 var<workgroup> wg_speed: atomic<u32>;
 
@@ -199,7 +207,9 @@ fn cs_init(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
     cur[s] = sorted_pos[s];
-    old_sorted[s] = vec4f(pos[bitcast<u32>(sorted_pos[s].w)].xyz, 0.0);
+    let i = bitcast<u32>(sorted_pos[s].w);
+    old_sorted[s] = vec4f(pos[i].xyz, 0.0);
+    ids_sorted[s] = ids[i];
 }
 
 // The neighbours of slot s: a cursor over the cell rows (y, z) of cells lo.x..hi.x around its
@@ -290,7 +300,7 @@ fn cs_lambda(th: Thread) {
     let rho = F.mass * w + F.rest_density * wall.phi;
     let violation = max(rho / F.rest_density - 1.0, 0.0);
     lambda[s] = -violation / (g2 + dot(own, own) + F.epsilon);
-    density[bitcast<u32>(sorted_pos[s].w)] = rho;
+    density[s] = rho;
 }
 
 @compute @workgroup_size(256)
@@ -319,8 +329,8 @@ fn cs_update(th: Thread) {
     var speed = 0.0;
     if (s < F.n) {
         let xi = cur[s].xyz;
-        let i = bitcast<u32>(sorted_pos[s].w);
-        let vi = (xi - old_sorted[s].xyz) / F.dt;
+        let x0 = old_sorted[s].xyz;
+        let vi = (xi - x0) / F.dt;
         var dv = vec3f(0.0);
         let count = min(nbr_count[s], F.max_neighbours);
         for (var k = 0u; k < count; k++) {
@@ -330,9 +340,10 @@ fn cs_update(th: Thread) {
             let e = xi - xj;
             dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
         }
-        vel[i] = vec4f(vi + dv * F.xsph, 0.0);
-        motion[i] = vec4f(vi, 0.0);
-        pred[i] = vec4f(xi, 0.0);
+        vel[s] = vec4f(vi + dv * F.xsph, 0.0);
+        motion[s] = vec4f(vi, 0.0);
+        start[s] = vec4f(x0, 0.0);
+        pred[s] = vec4f(xi, 0.0);
         speed = length(vi);
     }
     // The workgroup's fastest, then one global atomic per workgroup.
