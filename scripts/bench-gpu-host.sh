@@ -32,9 +32,10 @@ drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # particles at 1080p), "i" (pictures of the scenes at scale, at full size, and the frames of a
 # short film of dam-break-large as $1/frames.tar), "q" (the surface's quality on the scenes at scale,
 # live at full size), "v" (the viewer's frame loop headless at 1080p, with and without its
-# panels, beside bench --live); all when absent. Each fits one 10-minute
-# device call.
-part=${2:-abfrsliqv}
+# panels, beside bench --live), "w" (the tracking substeps' counterparts: the 25 fps sequences
+# and the two dam breaks at scale with --whole-substeps, every surface substep a whole step);
+# all when absent. Each fits one 10-minute device call.
+part=${2:-abfrsliqvw}
 $bin info > "$res/info.txt" 2>&1
 if [[ $part == *a* ]]; then
 stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
@@ -134,5 +135,23 @@ for name in glass dam-break-large; do
 done
 stage live-bench-large 120 $bin bench -q --live --scene dam-break-large --steps 30 \
   -o "$res/live-bench-large.md" 2> "$res/live-bench-large.log"
+fi
+if [[ $part == *w* ]]; then
+# shellcheck disable=SC2086
+stage r02-whole 60 $bin simulate -q --gpu --timing --input $r02 --fps 25 --particles 32768 \
+  --frame-interval 0.04 --whole-substeps --json -o "$res/r02-whole.json" 2> "$res/r02-whole.log"
+# shellcheck disable=SC2086
+stage drop-whole 60 $bin simulate -q --gpu --timing --input $drop --fps 25 --particles 16384 \
+  --frame-interval 0.04 --whole-substeps --json -o "$res/drop-whole.json" 2> "$res/drop-whole.log"
+# shellcheck disable=SC2086
+stage render-r02-whole 60 $bin render --input $r02 --fps 25 --particles 32768 --size 1920x1080 \
+  --warmup 0.04 --frames 25 --frame-interval 0.04 --whole-substeps -o "/tmp/render-whole-%04d.png" \
+  2> "$res/render-r02-whole.log"
+for spec in "dam-break-large 1.2" "dam-break-1m 0.6"; do
+  read -r name secs <<< "$spec"
+  stage "quality-$name-whole" 150 $bin simulate -q --gpu --timing --scene "$name" --seconds "$secs" \
+    --frame-interval 0.1 --whole-substeps --json -o "$res/quality-$name-whole.json" \
+    2> "$res/quality-$name-whole.log"
+done
 fi
 ls -la "$res"

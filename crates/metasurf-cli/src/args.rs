@@ -48,6 +48,11 @@ pub struct SourceArgs {
     /// without a large GPU.
     #[arg(long, value_name = "N", conflicts_with = "input")]
     pub fluid_atoms: Option<u64>,
+    /// Make every surface substep a whole step (repulsion, dispersion and rescue in each), not
+    /// only each scene step's first (the others are tracking substeps by default: the
+    /// constraint and the integration alone; the scene's `tracking_substeps`).
+    #[arg(long)]
+    pub whole_substeps: bool,
 }
 
 impl SourceArgs {
@@ -99,6 +104,9 @@ impl SourceArgs {
         }
         if let Some(budget) = self.budget {
             scene.surface.budget = budget;
+        }
+        if self.whole_substeps {
+            scene.surface.tracking_substeps = false;
         }
         Ok(scene)
     }

@@ -106,9 +106,17 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
         }
         let size = if args.quick { (320, 180) } else { (1920, 1080) };
         let frames = args.steps.unwrap_or(if args.quick { 5 } else { 30 });
-        let row = metasurf_gpu::bench::run_live(&ctx, scene, size, 10, frames, log)
-            .context("running the live benchmark")?;
-        let rows = [row];
+        // Side by side: the surface substeps beyond each step's first as tracking substeps
+        // (the default) and as whole steps.
+        let mut rows = Vec::new();
+        for tracking in [true, false] {
+            let mut scene = scene.clone();
+            scene.surface.tracking_substeps = tracking;
+            rows.push(
+                metasurf_gpu::bench::run_live(&ctx, scene, size, 10, frames, log)
+                    .context("running the live benchmark")?,
+            );
+        }
         if let Some(path) = &args.save_json {
             output::write_file(path, serde_json::to_string_pretty(&rows)?)?;
         }

@@ -33,6 +33,10 @@ pub trait SurfaceStepper {
     /// One surface step of `dt` over the field of `atoms`, the atoms at the simulation's time.
     fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Self::Error>;
 
+    /// One tracking substep of `dt` over the field of `atoms` ([`SurfaceParticles::track`]:
+    /// the constraint and the integration alone).
+    fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Self::Error>;
+
     /// The atoms moved on since the last call to [`Self::step`] (the next step's atoms are new).
     fn atoms_changed(&mut self) {}
 
@@ -99,6 +103,12 @@ impl SurfaceStepper for CpuStepper {
         self.particles.step(&Field::new(self.field, &index), dt, atoms.max_speed() * dt);
         self.totals.dispersed += self.particles.last.dispersed as u64;
         self.totals.rescued += self.particles.last.rescued as u64;
+        Ok(())
+    }
+
+    fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Infallible> {
+        let index = AtomIndex::build(atoms, self.field.h_a, self.lookup);
+        self.particles.track(&Field::new(self.field, &index), dt, atoms.max_speed() * dt);
         Ok(())
     }
 
@@ -290,7 +300,9 @@ impl<S: SurfaceStepper> Simulation<S> {
     /// depend on the substeps), and the step takes [`Self::substeps`] of their motion from t to
     /// t + dt. With one, the surface steps over the atoms at t, as above. Where the atoms are
     /// fast (more than one), the surface takes its k substeps over atoms interpolated linearly
-    /// from t to t + dt, with the velocity of that motion. Hole filling, when due, runs after
+    /// from t to t + dt, with the velocity of that motion; with
+    /// [`crate::surface::SurfaceParams::tracking_substeps`] (the default) all but the first are tracking
+    /// substeps. Hole filling, when due, runs after
     /// the surface step.
     ///
     /// In the `area` count mode each step ends with the fate pass over the atoms at t + dt, so
@@ -316,7 +328,11 @@ impl<S: SurfaceStepper> Simulation<S> {
                 for ((p, a), b) in atoms.pos.iter_mut().zip(&start.pos).zip(&end.pos) {
                     *p = *a + (*b - *a) * s;
                 }
-                self.stepper.step(&atoms, sub)?;
+                if j == 0 || !self.scene.surface.tracking_substeps {
+                    self.stepper.step(&atoms, sub)?;
+                } else {
+                    self.stepper.track(&atoms, sub)?;
+                }
                 self.stepper.atoms_changed();
             }
         }

@@ -242,7 +242,7 @@ fn particle_files_start_settled_on_the_first_frame() {
 /// speed at the frame is zero), the integration bound grows with the atoms' travel where the
 /// substeps run out, and the difference tangents keep the atoms at rest until the jump
 /// (`limit_jump`). Before, the particles were left behind: half of them died, and holes were
-/// 27 % at the next frame.
+/// 27 % at the next frame. The same with tracking substeps (the default) and with whole ones.
 #[test]
 fn a_frame_that_jumps_is_followed_without_losing_a_particle() {
     let cube = read_particles(&data().join("splashsurf/cube_2366_particles.vtk"))
@@ -261,24 +261,38 @@ fn a_frame_that_jumps_is_followed_without_losing_a_particle() {
         })
         .collect();
     let scene = Scene::from_files(paths, 25.0, 1024, 2.0).unwrap_or_else(|e| panic!("{e}"));
-    let mut sim = Simulation::new(scene).expect("builds");
-    std::fs::remove_dir_all(&dir).ok();
-    let before = sim.stepper.fate_totals;
-    let mut max_substeps = 1;
-    for step in 1..=12 {
-        sim.step();
-        max_substeps = max_substeps.max(sim.last_substeps);
-        let m = sim.metrics();
-        let fate = sim.stepper.fate_totals;
-        assert_eq!(fate.died_trapped, before.died_trapped, "step {step}: {fate:?}");
-        assert!(m.hole_fraction < 1e-3, "step {step}: holes {}", m.hole_fraction);
-        assert!(m.adherence_rms < 0.005, "step {step}: adherence {}", m.adherence_rms);
-        assert_eq!(m.off_surface, 0, "step {step}");
+    // With tracking substeps (the default: one whole step per scene step, the step index counts
+    // whole steps) and with every substep a whole step.
+    for tracking in [true, false] {
+        let mut scene = scene.clone();
+        scene.surface.tracking_substeps = tracking;
+        let mut sim = Simulation::new(scene).expect("builds");
+        if !tracking {
+            std::fs::remove_dir_all(&dir).ok();
+        }
+        let before = sim.stepper.fate_totals;
+        let mut max_substeps = 1;
+        for step in 1..=12 {
+            let whole_before = sim.surface().step_index;
+            sim.step();
+            max_substeps = max_substeps.max(sim.last_substeps);
+            let whole = sim.surface().step_index.wrapping_sub(whole_before);
+            assert_eq!(whole, if tracking { 1 } else { sim.last_substeps }, "step {step}");
+            let m = sim.metrics();
+            let fate = sim.stepper.fate_totals;
+            assert_eq!(fate.died_trapped, before.died_trapped, "step {step}: {fate:?}");
+            assert!(m.hole_fraction < 1e-3, "step {step}: holes {}", m.hole_fraction);
+            assert!(m.adherence_rms < 0.005, "step {step}: adherence {}", m.adherence_rms);
+            assert_eq!(m.off_surface, 0, "step {step}");
+        }
+        // The jump ran into the substep limit: the bound's growth was needed.
+        assert_eq!(max_substeps, metasurf_core::surface::MAX_SUBSTEPS);
+        let x = sim.surface().pos.iter().map(|p| p.x).sum::<f64>() / sim.surface().len() as f64;
+        assert!(
+            (x - 6.15).abs() < 0.05,
+            "tracking {tracking}: the particles' mean x is {x}, the cube's 6.15"
+        );
     }
-    // The jump ran into the substep limit: the bound's growth was needed.
-    assert_eq!(max_substeps, metasurf_core::surface::MAX_SUBSTEPS);
-    let x = sim.surface().pos.iter().map(|p| p.x).sum::<f64>() / sim.surface().len() as f64;
-    assert!((x - 6.15).abs() < 0.05, "the particles' mean x is {x}, the cube's 6.15");
 }
 
 /// A sequence whose frames would not fit the memory a run may use stops with an error that

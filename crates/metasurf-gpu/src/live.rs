@@ -17,7 +17,10 @@
 //!
 //! Within a fluid substep the surface takes as many steps as the CPU `Simulation` would
 //! (`SurfaceParams::substeps`: no atom moves more than `atom_travel · h_a` in one), over the
-//! atoms moved on along their motion between them (`GpuFluid::encode_advance_start`). The
+//! atoms moved on along their motion between them (`GpuFluid::encode_advance_start`). With
+//! `SurfaceParams::tracking_substeps` (the default) only the scene step's first surface step
+//! is a whole one; all the others, over every fluid substep, are tracking substeps
+//! (`GpuSurfaceParticles::track`: the constraint and the integration alone). The
 //! atoms' largest speed comes from the fluid's update pass and is read back without waiting
 //! (`GpuFluid::request_top_speed`, `top_speed`), so a step uses the speed of a step or more
 //! before, with a margin ([`LiveScene::step_with`]). Nothing else is read back unless
@@ -191,6 +194,9 @@ impl LiveScene {
             self.fluid.set_advance(&queue, 1.0 / ks as f64);
         }
         let mut quiet = crate::device::timing::PassTimer::new(&device, &queue, false, 0);
+        // The step's first surface step is a whole one; with tracking substeps, the others
+        // track (as `Simulation::try_step`).
+        let mut whole = true;
         for _ in 0..k {
             self.fluid.step(&device, &queue, sub);
             after(self, LivePhase::Fluid)?;
@@ -200,7 +206,12 @@ impl LiveScene {
                     self.fluid.encode_advance_start(&mut enc, &mut quiet);
                     queue.submit([enc.finish()]);
                 }
-                self.surface.step(sub / ks as f64)?;
+                if whole || !self.scene.surface.tracking_substeps {
+                    self.surface.step(sub / ks as f64)?;
+                } else {
+                    self.surface.track(sub / ks as f64, true)?;
+                }
+                whole = false;
             }
             after(self, LivePhase::Surface)?;
         }

@@ -92,6 +92,17 @@ impl GpuStepper {
         Ok(true)
     }
 
+    /// What a step or a tracking substep over `atoms` does first: uploads them if they are new
+    /// (their grid is then built in the step's own submission, one per surface substep of a
+    /// file sequence, not two) and sets the step bound. Returns whether it uploaded.
+    fn before_step(&mut self, atoms: &Atoms, dt: f64) -> Result<bool, GpuError> {
+        let fresh = self.upload_changed(atoms)?;
+        self.last_hash = self.gpu.atoms.last_build;
+        self.gpu.set_atom_travel(atoms.max_speed() * dt);
+        self.synced = false;
+        Ok(fresh)
+    }
+
     /// Adds the last run's pass times (timing on) to the totals.
     fn add_times(&mut self) {
         for &(name, ms) in &self.gpu.last_times {
@@ -107,18 +118,20 @@ impl SurfaceStepper for GpuStepper {
     type Error = GpuError;
 
     fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
-        // New atoms' grid is built in the step's own submission (one per surface substep of a
-        // file sequence, not two).
-        let fresh = self.upload_changed(atoms)?;
-        self.last_hash = self.gpu.atoms.last_build;
-        self.gpu.set_atom_travel(atoms.max_speed() * dt);
+        let fresh = self.before_step(atoms, dt)?;
         if fresh {
             self.gpu.step(dt)?;
         } else {
             self.gpu.step_without_atoms(dt)?;
         }
         self.add_times();
-        self.synced = false;
+        Ok(())
+    }
+
+    fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
+        let fresh = self.before_step(atoms, dt)?;
+        self.gpu.track(dt, fresh)?;
+        self.add_times();
         Ok(())
     }
 

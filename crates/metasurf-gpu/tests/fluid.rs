@@ -234,11 +234,16 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
             // Slow atoms: one surface step per fluid substep (the substeps within one are
             // `a_fast_drop_takes_surface_substeps_and_stays_covered`'s).
             assert_eq!(live.last_surface_substeps, 1, "step {step}");
-            for _ in 0..k {
+            for j in 0..k {
                 mirror.step(&ctx.device, &ctx.queue, dt / k as f64);
                 other.upload_atoms(&mirror.read_motion(&ctx.device, &ctx.queue).unwrap()).unwrap();
                 other.set_atom_travel(live.last_atom_travel);
-                other.step(dt / k as f64).unwrap();
+                // The step's first surface step is whole, the others track.
+                if j == 0 {
+                    other.step(dt / k as f64).unwrap();
+                } else {
+                    other.track(dt / k as f64, true).unwrap();
+                }
             }
             let mut end = mirror.read_motion(&ctx.device, &ctx.queue).unwrap();
             // The positions in the order that the motion has (the GPU's).

@@ -349,6 +349,51 @@ fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
     }
 }
 
+/// A tracking substep (`GpuSurfaceParticles::track` against `SurfaceParticles::track`): the
+/// constraint over the repulsion forces already there and the integration, on random inputs
+/// (particles inside, on and off the surface, random D_rep and forces). Velocities, D_rep and
+/// distances as the constrain test checks them, displacements to the same tolerance; the
+/// forces, σ, timers and the step index must come through unchanged (bit for bit: nothing
+/// else runs).
+#[test]
+fn a_tracking_substep_matches_the_cpu_reference() {
+    let ctx = ctx();
+    let s = seed();
+    let mut rng = Rng::new(s ^ 0x77);
+    let (atoms, field) = scene(s, 1500);
+    let n = 3000;
+    let brute = AtomIndex::build(&atoms, field.h_a, AtomStructure::BruteForce);
+    let f = Field::new(field, &brute);
+    let pos = field_inputs(&mut rng, &atoms, &f, n);
+    let p = surface_params(n, 0.01);
+    let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 7);
+    st.d_rep = round(&(0..n).map(|_| rng.vec3() - DVec3::splat(0.5)).collect::<Vec<_>>());
+    st.force = round(&(0..n).map(|_| (rng.vec3() - DVec3::splat(0.5)) * 30.0).collect::<Vec<_>>());
+    st.sigma = (0..n).map(|_| (rng.next_f64() as f32) as f64).collect();
+    st.timer = st.timer.iter().map(|&t| (t as f32) as f64).collect();
+    st.step_index = 41;
+    let (dt, travel) = (1.0 / 240.0, 0.3 * field.h_a);
+    let mut gpu =
+        system(&ctx, &p, &field, &pos, &atoms, AtomStructure::Grid, NeighbourSearch::Grid);
+    poison(&gpu);
+    gpu.write_state(&st).unwrap();
+    gpu.set_atom_travel(travel);
+    gpu.track(dt, true).unwrap();
+    let mut out = st.clone();
+    gpu.read_state(&mut out).unwrap();
+    let mut cpu = st.clone();
+    cpu.track(&f, dt, travel);
+    check_vectors("vel", &out.vel, &cpu.vel);
+    check_vectors("d_rep", &out.d_rep, &cpu.d_rep);
+    check_scalars("distance", &out.distance, &cpu.distance);
+    let moved = |q: &[DVec3]| q.iter().zip(&pos).map(|(a, b)| *a - *b).collect::<Vec<_>>();
+    check_vectors("displacement", &moved(&out.pos), &moved(&cpu.pos));
+    assert!(moved(&cpu.pos).iter().any(|d| d.length() > 1e-3 * field.h_a), "the particles move");
+    assert!(out.force == st.force && out.sigma == st.sigma, "the forces and σ stay");
+    assert!(out.timer == st.timer, "the timers stay");
+    assert_eq!((out.step_index, cpu.step_index), (41, 41), "the step index stays");
+}
+
 #[test]
 fn disperse_and_integrate_match_the_cpu_reference() {
     let ctx = ctx();

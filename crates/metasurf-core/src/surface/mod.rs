@@ -173,9 +173,35 @@ impl SurfaceParticles {
         // 1. Repulsion density and force.
         (self.sigma, self.force) = repulsion(&self.pos, k.h_p, k.s_p);
         // 2. Constrained velocity.
+        self.constrain_all(field, &p, &k, dt);
+        // 3. Dispersion and rescue.
+        self.last = self.disperse(field, &k, dt);
+        // 4. Integration.
+        integrate(&mut self.pos, &self.vel, dt, k.step_bound(atom_travel));
+        self.step_index = self.step_index.wrapping_add(1);
+    }
+
+    /// A tracking substep ([`SurfaceParams::tracking_substeps`]): the constraint (Eq. 2, D_rep
+    /// integrated from the repulsion forces of the last whole step, [`Self::force`]) and the
+    /// integration over `field`, for `dt`. No repulsion pass, no dispersion or rescue (the next
+    /// whole step rescues), and the step index stays (it numbers whole steps). The fate pass
+    /// then builds its neighbour grid over the current positions (`grid_pos` is dropped), as
+    /// the GPU rebuilds its grid.
+    pub fn track(&mut self, field: &Field, dt: f64, atom_travel: f64) {
+        let p = self.params.clone();
+        let k = StepConstants::new(&p, &field.params);
+        self.grid_pos.clear();
+        self.constrain_all(field, &p, &k, dt);
+        self.last = StepStats::default();
+        integrate(&mut self.pos, &self.vel, dt, k.step_bound(atom_travel));
+    }
+
+    /// The constrained velocity of every particle (the constrain pass), with its D_rep, normal,
+    /// curvature and distance.
+    fn constrain_all(&mut self, field: &Field, p: &SurfaceParams, k: &StepConstants, dt: f64) {
         let out: Vec<Constrained> = (0..self.len())
             .into_par_iter()
-            .map(|i| constrain(field, &p, &k, self.pos[i], self.d_rep[i], self.force[i], dt))
+            .map(|i| constrain(field, p, k, self.pos[i], self.d_rep[i], self.force[i], dt))
             .collect();
         for (i, c) in out.into_iter().enumerate() {
             self.vel[i] = c.vel;
@@ -184,10 +210,5 @@ impl SurfaceParticles {
             self.curvature[i] = c.curvature;
             self.distance[i] = c.distance;
         }
-        // 3. Dispersion and rescue.
-        self.last = self.disperse(field, &k, dt);
-        // 4. Integration.
-        integrate(&mut self.pos, &self.vel, dt, k.step_bound(atom_travel));
-        self.step_index = self.step_index.wrapping_add(1);
     }
 }

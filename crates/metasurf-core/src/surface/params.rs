@@ -52,6 +52,15 @@ pub struct SurfaceParams {
     /// particles, whose steps are bounded by `max_step`, keep up with fast fluid.
     #[serde(default = "defaults::max_step")]
     pub atom_travel: f64,
+    /// Where a scene step takes several surface substeps (fast atoms), only its first is a
+    /// whole step (Fig. 7-2); the others are tracking substeps ([`crate::surface::
+    /// SurfaceParticles::track`]): the velocity constraint and the integration alone, over the
+    /// atoms moved on, with the repulsion forces of the whole step and no dispersion (not in
+    /// the chapter, whose steps are never substepped). The particles follow the moving surface
+    /// as before; the neighbour search and dispersion, most of a step's cost at 1M particles,
+    /// run once per scene step. `false`: every substep a whole step.
+    #[serde(default = "defaults::yes")]
+    pub tracking_substeps: bool,
     /// Hole filling (not in the chapter; 0 = off): every `fill_interval` seconds, points of the
     /// true isosurface with no particle within the splat radius each receive the particle of
     /// highest σ. This gives particles to surface parts that have none, such as newly split-off
@@ -203,6 +212,7 @@ impl SurfaceParams {
             max_step: defaults::max_step(),
             rescue_distance: defaults::rescue_distance(),
             atom_travel: defaults::max_step(),
+            tracking_substeps: true,
             fill_interval: 0.0,
             count_mode: CountMode::Fixed,
             budget: 0,
@@ -260,6 +270,8 @@ impl SurfaceParams {
     /// Surface substeps for a scene step of `dt` over atoms whose fastest moves at `v_max`
     /// (world units per second): enough that it moves at most `atom_travel · h_a` per substep,
     /// 1 for slow atoms, at most [`MAX_SUBSTEPS`] (and 1 for a speed that is not finite).
+    ///
+    /// With [`Self::tracking_substeps`] all but the first of them are tracking substeps.
     pub fn substeps(&self, v_max: f64, dt: f64, h_a: f64) -> u32 {
         let k = (v_max * dt / (self.atom_travel * h_a)).ceil();
         if k.is_finite() && k > 1.0 {

@@ -158,6 +158,9 @@ pub struct LiveRow {
     /// normals) and the image read back to the CPU: median and p95.
     pub frame_median_ms: f64,
     pub frame_p95_ms: f64,
+    /// Whether the surface substeps beyond a step's first were tracking substeps
+    /// (`SurfaceParams::tracking_substeps`) or whole steps.
+    pub tracking: bool,
     /// Surface steps per fluid substep over the timed frames (fewest, most): the atoms' speed
     /// sets them (`LiveScene::surface_substeps`).
     pub surface_substeps: (u32, u32),
@@ -183,6 +186,7 @@ pub fn run_live(
     use crate::render::{Camera, Method, RenderFlags, Renderer};
     scene.dt = 1.0 / 60.0;
     let name = scene.name.clone();
+    let tracking = scene.surface.tracking_substeps;
     let cam = scene.camera.clone().map(|c| Camera {
         eye: DVec3::from(c.eye),
         target: DVec3::from(c.target),
@@ -246,6 +250,7 @@ pub fn run_live(
         width,
         height,
         substeps: live.substeps(),
+        tracking,
         surface_substeps,
         step_median_ms,
         step_p95_ms,
@@ -263,14 +268,14 @@ pub fn run_live(
 
 pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> =
             r.render_passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         let phases: Vec<String> = r.phases.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {} | {}x{} | {} | {}–{} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
+            "| {} | {} | {} | {}x{} | {} | {}–{} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
             r.scene,
             r.atoms,
             r.particles,
@@ -279,6 +284,7 @@ pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
             r.substeps,
             r.surface_substeps.0,
             r.surface_substeps.1,
+            if r.tracking { "tracking" } else { "whole steps" },
             r.step_median_ms,
             r.step_p95_ms,
             r.frame_median_ms,

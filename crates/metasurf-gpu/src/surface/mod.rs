@@ -125,6 +125,10 @@ impl Pass {
         Pass::Disperse,
         Pass::Integrate,
     ];
+
+    /// A tracking substep (`SurfaceParticles::track`): the constraint and the integration over
+    /// the atoms' new grid.
+    pub const TRACK: [Pass; 3] = [Pass::AtomGrid, Pass::Constrain, Pass::Integrate];
 }
 
 /// Counters of the disperse pass (and the raster search's losses).
@@ -388,6 +392,17 @@ impl GpuSurfaceParticles {
     pub fn step_without_atoms(&mut self, dt: f64) -> Result<(), GpuError> {
         self.run(&Pass::STEP[1..], dt)?;
         self.step_index = self.step_index.wrapping_add(1);
+        Ok(())
+    }
+
+    /// A tracking substep of `dt` ([`Pass::TRACK`], as `SurfaceParticles::track`): the
+    /// constraint over the last whole step's repulsion forces, and the integration; the step
+    /// index stays. With `atom_grid` false the atom grid is the one already built. The fate
+    /// pass then builds its particle grid afresh (the particles moved since the step's).
+    pub fn track(&mut self, dt: f64, atom_grid: bool) -> Result<(), GpuError> {
+        let passes = if atom_grid { &Pass::TRACK[..] } else { &Pass::TRACK[1..] };
+        self.run(passes, dt)?;
+        self.grid_current = false;
         Ok(())
     }
 
