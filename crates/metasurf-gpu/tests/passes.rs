@@ -831,3 +831,15 @@ fn fate_matches_the_cpu_reference() {
         }
     }
 }
+
+/// The copy benchmark asked for more than one storage binding may hold (lavapipe: 128 MiB)
+/// copies what fits instead of failing the bind group (a wgpu panic before), and measures a
+/// finite, positive bandwidth.
+#[test]
+fn the_copy_benchmark_fits_the_binding_limit() {
+    let ctx = ctx();
+    let limit = ctx.device.limits().max_storage_buffer_binding_size as u64;
+    let mib = (limit / (1024 * 1024) + 64) as u32;
+    let bw = metasurf_gpu::bench::copy_bandwidth(&ctx, mib).unwrap();
+    assert!(bw.is_finite() && bw > 0.0, "bandwidth {bw}");
+}

@@ -43,9 +43,14 @@ impl Copy {
     }
 }
 
-/// The card's copy bandwidth (bytes read + written per second), median of 20 runs.
+/// The card's copy bandwidth (bytes read + written per second), median of 20 runs, over
+/// buffers of `mib` MiB, or of the most that one storage binding of the device may hold where
+/// that is less (lavapipe: 128 MiB; wgpu would fail the bind group, not return an error).
 pub fn copy_bandwidth(ctx: &GpuContext, mib: u32) -> Result<f64, GpuError> {
-    let n = (mib as u64 * 1024 * 1024 / 16) as u32;
+    let limits = ctx.device.limits();
+    let most = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+    let bytes = (mib as u64 * 1024 * 1024).min(most) / 16 * 16;
+    let n = (bytes / 16).min(u32::MAX as u64) as u32;
     let copy = Copy::new(&ctx.device, &ctx.queue, n)?;
     let mut timer = PassTimer::new(&ctx.device, &ctx.queue, ctx.timestamps, 1);
     let mut times = Vec::new();
