@@ -306,20 +306,28 @@ fn field_inputs(rng: &mut Rng, atoms: &Atoms, field: &Field, n: usize) -> Vec<DV
     v
 }
 
-#[test]
-fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
-    let ctx = ctx();
+/// Random inputs of the constrain pass: 1500 atoms, 3000 particles at `field_inputs`' points
+/// with random D_rep and repulsion forces (f32-rounded); the atoms' brute-force index for the
+/// CPU's field, and the generator for more.
+fn constrain_inputs(salt: u32) -> (Atoms, FieldParams, AtomIndex, SurfaceParticles, Rng) {
     let s = seed();
-    let mut rng = Rng::new(s ^ 0x55);
+    let mut rng = Rng::new(s ^ salt);
     let (atoms, field) = scene(s, 1500);
     let n = 3000;
     let brute = AtomIndex::build(&atoms, field.h_a, AtomStructure::BruteForce);
-    let f = Field::new(field, &brute);
-    let pos = field_inputs(&mut rng, &atoms, &f, n);
-    let p = surface_params(n, 0.01);
-    let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 7);
+    let pos = field_inputs(&mut rng, &atoms, &Field::new(field, &brute), n);
+    let mut st = SurfaceParticles::from_positions(surface_params(n, 0.01), pos, 7);
     st.d_rep = round(&(0..n).map(|_| rng.vec3() - DVec3::splat(0.5)).collect::<Vec<_>>());
     st.force = round(&(0..n).map(|_| (rng.vec3() - DVec3::splat(0.5)) * 30.0).collect::<Vec<_>>());
+    (atoms, field, brute, st, rng)
+}
+
+#[test]
+fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
+    let ctx = ctx();
+    let (atoms, field, brute, st, _) = constrain_inputs(0x55);
+    let f = Field::new(field, &brute);
+    let (n, p, pos) = (st.len(), st.params.clone(), st.pos.clone());
     let dt = 1.0 / 60.0;
     let k = StepConstants::new(&p, &field);
     let cpu: Vec<surface::Constrained> = (0..n)
@@ -358,17 +366,9 @@ fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
 #[test]
 fn a_tracking_substep_matches_the_cpu_reference() {
     let ctx = ctx();
-    let s = seed();
-    let mut rng = Rng::new(s ^ 0x77);
-    let (atoms, field) = scene(s, 1500);
-    let n = 3000;
-    let brute = AtomIndex::build(&atoms, field.h_a, AtomStructure::BruteForce);
+    let (atoms, field, brute, mut st, mut rng) = constrain_inputs(0x77);
     let f = Field::new(field, &brute);
-    let pos = field_inputs(&mut rng, &atoms, &f, n);
-    let p = surface_params(n, 0.01);
-    let mut st = SurfaceParticles::from_positions(p.clone(), pos.clone(), 7);
-    st.d_rep = round(&(0..n).map(|_| rng.vec3() - DVec3::splat(0.5)).collect::<Vec<_>>());
-    st.force = round(&(0..n).map(|_| (rng.vec3() - DVec3::splat(0.5)) * 30.0).collect::<Vec<_>>());
+    let (n, p, pos) = (st.len(), st.params.clone(), st.pos.clone());
     st.sigma = (0..n).map(|_| (rng.next_f64() as f32) as f64).collect();
     st.timer = st.timer.iter().map(|&t| (t as f32) as f64).collect();
     st.step_index = 41;

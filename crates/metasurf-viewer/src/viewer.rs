@@ -844,8 +844,9 @@ impl Viewer {
             egui::Slider::new(&mut p.threshold_scale, 0.25..=4.0).text("dispersion threshold × T"),
         );
         ui.add(egui::Slider::new(&mut p.splat_factor, 0.5..=2.0).text("splat radius × d"));
-        ui.checkbox(&mut p.tracking_substeps, "tracking substeps (fast atoms)")
-            .on_hover_text("a step's surface substeps after its first: the constraint and the integration alone");
+        ui.checkbox(&mut p.tracking_substeps, "tracking substeps (fast atoms)").on_hover_text(
+            "a step's surface substeps after its first: the constraint and the integration alone",
+        );
         if p != self.params {
             actions.push(Action::Params(p));
         }
