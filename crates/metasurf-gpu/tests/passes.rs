@@ -838,7 +838,7 @@ fn fate_matches_the_cpu_reference() {
 #[test]
 fn the_copy_benchmark_fits_the_binding_limit() {
     let ctx = ctx();
-    let limit = ctx.device.limits().max_storage_buffer_binding_size as u64;
+    let limit = ctx.device.limits().max_storage_buffer_binding_size;
     let mib = (limit / (1024 * 1024) + 64) as u32;
     let bw = metasurf_gpu::bench::copy_bandwidth(&ctx, mib).unwrap();
     assert!(bw.is_finite() && bw > 0.0, "bandwidth {bw}");

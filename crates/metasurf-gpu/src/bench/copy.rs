@@ -48,7 +48,7 @@ impl Copy {
 /// that is less (lavapipe: 128 MiB; wgpu would fail the bind group, not return an error).
 pub fn copy_bandwidth(ctx: &GpuContext, mib: u32) -> Result<f64, GpuError> {
     let limits = ctx.device.limits();
-    let most = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+    let most = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
     let bytes = (mib as u64 * 1024 * 1024).min(most) / 16 * 16;
     let n = (bytes / 16).min(u32::MAX as u64) as u32;
     let copy = Copy::new(&ctx.device, &ctx.queue, n)?;
