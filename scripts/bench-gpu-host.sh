@@ -32,8 +32,8 @@ drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # particles at 1080p), "i" (pictures of the scenes at scale, at full size, and the frames of a
 # short film of dam-break-large as $1/frames.tar), "q" (the surface's quality on the scenes at scale,
 # live at full size), "v" (the viewer's frame loop headless at 1080p, with and without its
-# panels, beside bench --live), "w" (the tracking substeps' counterparts: the 25 fps sequences
-# and the two dam breaks at scale with --whole-substeps, every surface substep a whole step);
+# panels, beside bench --live), "w" (the counterparts with tracking substeps: the 25 fps
+# sequences and the two dam breaks at scale with --tracking-substeps);
 # all when absent. Each fits one 10-minute device call.
 part=${2:-abfrsliqvw}
 $bin info > "$res/info.txt" 2>&1
@@ -138,20 +138,20 @@ stage live-bench-large 120 $bin bench -q --live --scene dam-break-large --steps 
 fi
 if [[ $part == *w* ]]; then
 # shellcheck disable=SC2086
-stage r02-whole 60 $bin simulate -q --gpu --timing --input $r02 --fps 25 --particles 32768 \
-  --frame-interval 0.04 --whole-substeps --json -o "$res/r02-whole.json" 2> "$res/r02-whole.log"
+stage r02-tracking 60 $bin simulate -q --gpu --timing --input $r02 --fps 25 --particles 32768 \
+  --frame-interval 0.04 --tracking-substeps --json -o "$res/r02-tracking.json" 2> "$res/r02-tracking.log"
 # shellcheck disable=SC2086
-stage drop-whole 60 $bin simulate -q --gpu --timing --input $drop --fps 25 --particles 16384 \
-  --frame-interval 0.04 --whole-substeps --json -o "$res/drop-whole.json" 2> "$res/drop-whole.log"
+stage drop-tracking 60 $bin simulate -q --gpu --timing --input $drop --fps 25 --particles 16384 \
+  --frame-interval 0.04 --tracking-substeps --json -o "$res/drop-tracking.json" 2> "$res/drop-tracking.log"
 # shellcheck disable=SC2086
-stage render-r02-whole 60 $bin render --input $r02 --fps 25 --particles 32768 --size 1920x1080 \
-  --warmup 0.04 --frames 25 --frame-interval 0.04 --whole-substeps -o "/tmp/render-whole-%04d.png" \
-  2> "$res/render-r02-whole.log"
+stage render-r02-tracking 60 $bin render --input $r02 --fps 25 --particles 32768 --size 1920x1080 \
+  --warmup 0.04 --frames 25 --frame-interval 0.04 --tracking-substeps -o "/tmp/render-tracking-%04d.png" \
+  2> "$res/render-r02-tracking.log"
 for spec in "dam-break-large 1.2" "dam-break-1m 0.6"; do
   read -r name secs <<< "$spec"
-  stage "quality-$name-whole" 150 $bin simulate -q --gpu --timing --scene "$name" --seconds "$secs" \
-    --frame-interval 0.1 --whole-substeps --json -o "$res/quality-$name-whole.json" \
-    2> "$res/quality-$name-whole.log"
+  stage "quality-$name-tracking" 150 $bin simulate -q --gpu --timing --scene "$name" --seconds "$secs" \
+    --frame-interval 0.1 --tracking-substeps --json -o "$res/quality-$name-tracking.json" \
+    2> "$res/quality-$name-tracking.log"
 done
 fi
 ls -la "$res"

@@ -48,11 +48,12 @@ pub struct SourceArgs {
     /// without a large GPU.
     #[arg(long, value_name = "N", conflicts_with = "input")]
     pub fluid_atoms: Option<u64>,
-    /// Make every surface substep a whole step (repulsion, dispersion and rescue in each), not
-    /// only each scene step's first (the others are tracking substeps by default: the
-    /// constraint and the integration alone; the scene's `tracking_substeps`).
+    /// Make the surface substeps after each scene step's first tracking substeps: the
+    /// constraint and the integration alone, with the first's repulsion forces (faster where
+    /// the atoms are fast; less even on some sequences). Default: the scene's
+    /// `tracking_substeps` (off), every substep a whole step.
     #[arg(long)]
-    pub whole_substeps: bool,
+    pub tracking_substeps: bool,
 }
 
 impl SourceArgs {
@@ -105,8 +106,8 @@ impl SourceArgs {
         if let Some(budget) = self.budget {
             scene.surface.budget = budget;
         }
-        if self.whole_substeps {
-            scene.surface.tracking_substeps = false;
+        if self.tracking_substeps {
+            scene.surface.tracking_substeps = true;
         }
         Ok(scene)
     }

@@ -107,7 +107,7 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
         let size = if args.quick { (320, 180) } else { (1920, 1080) };
         let frames = args.steps.unwrap_or(if args.quick { 5 } else { 30 });
         // Side by side: the surface substeps beyond each step's first as tracking substeps
-        // (the default) and as whole steps.
+        // and as whole steps (the default).
         let mut rows = Vec::new();
         for tracking in [true, false] {
             let mut scene = scene.clone();

@@ -301,7 +301,7 @@ impl<S: SurfaceStepper> Simulation<S> {
     /// t + dt. With one, the surface steps over the atoms at t, as above. Where the atoms are
     /// fast (more than one), the surface takes its k substeps over atoms interpolated linearly
     /// from t to t + dt, with the velocity of that motion; with
-    /// [`crate::surface::SurfaceParams::tracking_substeps`] (the default) all but the first are tracking
+    /// [`crate::surface::SurfaceParams::tracking_substeps`] (off by default) all but the first are tracking
     /// substeps. Hole filling, when due, runs after
     /// the surface step.
     ///

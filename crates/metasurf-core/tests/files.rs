@@ -242,7 +242,7 @@ fn particle_files_start_settled_on_the_first_frame() {
 /// speed at the frame is zero), the integration bound grows with the atoms' travel where the
 /// substeps run out, and the difference tangents keep the atoms at rest until the jump
 /// (`limit_jump`). Before, the particles were left behind: half of them died, and holes were
-/// 27 % at the next frame. The same with tracking substeps (the default) and with whole ones.
+/// 27 % at the next frame. The same with whole substeps (the default) and with tracking ones.
 #[test]
 fn a_frame_that_jumps_is_followed_without_losing_a_particle() {
     let cube = read_particles(&data().join("splashsurf/cube_2366_particles.vtk"))
@@ -261,8 +261,8 @@ fn a_frame_that_jumps_is_followed_without_losing_a_particle() {
         })
         .collect();
     let scene = Scene::from_files(paths, 25.0, 1024, 2.0).unwrap_or_else(|e| panic!("{e}"));
-    // With tracking substeps (the default: one whole step per scene step, the step index counts
-    // whole steps) and with every substep a whole step.
+    // With tracking substeps (one whole step per scene step; the step index counts whole
+    // steps) and with every substep a whole step (the default).
     for tracking in [true, false] {
         let mut scene = scene.clone();
         scene.surface.tracking_substeps = tracking;

@@ -18,7 +18,7 @@
 //! Within a fluid substep the surface takes as many steps as the CPU `Simulation` would
 //! (`SurfaceParams::substeps`: no atom moves more than `atom_travel · h_a` in one), over the
 //! atoms moved on along their motion between them (`GpuFluid::encode_advance_start`). With
-//! `SurfaceParams::tracking_substeps` (the default) only the scene step's first surface step
+//! `SurfaceParams::tracking_substeps` (off by default) only the scene step's first surface step
 //! is a whole one; all the others, over every fluid substep, are tracking substeps
 //! (`GpuSurfaceParticles::track`: the constraint and the integration alone). The
 //! atoms' largest speed comes from the fluid's update pass and is read back without waiting

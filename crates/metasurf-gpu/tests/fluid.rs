@@ -194,7 +194,8 @@ fn pbf_dam_break(count: usize, mode: &str) -> metasurf_core::scene::Scene {
 }
 
 /// The live scene's surface reads the fluid's buffers in place (nothing uploaded) and steps
-/// exactly as a surface over the same atoms uploaded from the CPU does.
+/// exactly as a surface over the same atoms uploaded from the CPU does (whole substeps, and
+/// tracking ones in the area mode).
 #[test]
 fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
     use metasurf_core::source::AtomSource;
@@ -202,8 +203,10 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
     use metasurf_gpu::live::LiveScene;
     use metasurf_gpu::{AtomStructure, GpuOptions, GpuSurfaceParticles, NeighbourSearch, Pass};
     let ctx = ctx();
-    for mode in ["fixed", "area"] {
-        let scene = pbf_dam_break(2048, mode);
+    // The area mode also with tracking substeps (the fluid's substeps after the step's first).
+    for (mode, tracking) in [("fixed", false), ("area", false), ("area", true)] {
+        let mut scene = pbf_dam_break(2048, mode);
+        scene.surface.tracking_substeps = tracking;
         let o = GpuOptions {
             atoms: AtomStructure::Grid,
             neighbours: NeighbourSearch::Grid,
@@ -238,8 +241,9 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
                 mirror.step(&ctx.device, &ctx.queue, dt / k as f64);
                 other.upload_atoms(&mirror.read_motion(&ctx.device, &ctx.queue).unwrap()).unwrap();
                 other.set_atom_travel(live.last_atom_travel);
-                // The step's first surface step is whole, the others track.
-                if j == 0 {
+                // The step's first surface step is whole; with tracking substeps, the others
+                // track.
+                if j == 0 || !scene.surface.tracking_substeps {
                     other.step(dt / k as f64).unwrap();
                 } else {
                     other.track(dt / k as f64, true).unwrap();
@@ -259,7 +263,7 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
             assert!(a == b, "{mode}, step {step}: the positions differ");
         }
         eprintln!(
-            "{mode}: {} particles after 8 steps, equal",
+            "{mode}, tracking {tracking}: {} particles after 8 steps, equal",
             live.surface.read_positions().unwrap().len()
         );
     }

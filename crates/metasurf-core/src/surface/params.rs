@@ -58,8 +58,11 @@ pub struct SurfaceParams {
     /// atoms moved on, with the repulsion forces of the whole step and no dispersion (not in
     /// the chapter, whose steps are never substepped). The particles follow the moving surface
     /// as before; the neighbour search and dispersion, most of a step's cost at 1M particles,
-    /// run once per scene step. `false`: every substep a whole step.
-    #[serde(default = "defaults::yes")]
+    /// run once per scene step. Off by default: on the r0.02 dam break (25 fps, 32k particles,
+    /// lavapipe, 2026-12-18) they left the sampling uneven (NN CV 0.17–0.19 against 0.10–0.14,
+    /// holes at the neighbour distance 1–2 % against ≤ 0.12 %), while a coarsened
+    /// `dam-break-large` kept its figures; see the README, "Tracking substeps".
+    #[serde(default)]
     pub tracking_substeps: bool,
     /// Hole filling (not in the chapter; 0 = off): every `fill_interval` seconds, points of the
     /// true isosurface with no particle within the splat radius each receive the particle of
@@ -212,7 +215,7 @@ impl SurfaceParams {
             max_step: defaults::max_step(),
             rescue_distance: defaults::rescue_distance(),
             atom_travel: defaults::max_step(),
-            tracking_substeps: true,
+            tracking_substeps: false,
             fill_interval: 0.0,
             count_mode: CountMode::Fixed,
             budget: 0,
