@@ -38,7 +38,10 @@ pub struct SimParams {
     pub count_mode: u32,
     /// Area count mode: FATE_MIN_GRADIENT · iso / h_a (0 in the fixed mode).
     pub min_gradient: f32,
-    pub _pad: [u32; 3],
+    /// 1 in a tracking substep (`GpuSurfaceParticles::track`): D_rep takes no repulsion
+    /// impulse, it only decays.
+    pub tracking: u32,
+    pub _pad: [u32; 2],
 }
 const _: () = assert!(size_of::<SimParams>() == 112);
 

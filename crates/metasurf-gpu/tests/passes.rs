@@ -358,7 +358,7 @@ fn constrain_matches_the_cpu_reference_for_every_atom_structure() {
 }
 
 /// A tracking substep (`GpuSurfaceParticles::track` against `SurfaceParticles::track`): the
-/// constraint over the repulsion forces already there and the integration, on random inputs
+/// constraint with D_rep decaying (no repulsion impulse) and the integration, on random inputs
 /// (particles inside, on and off the surface, random D_rep and forces). Velocities, D_rep and
 /// distances as the constrain test checks them, displacements to the same tolerance; the
 /// forces, σ, timers and the step index must come through unchanged (bit for bit: nothing

@@ -173,7 +173,7 @@ impl SurfaceParticles {
         // 1. Repulsion density and force.
         (self.sigma, self.force) = repulsion(&self.pos, k.h_p, k.s_p);
         // 2. Constrained velocity.
-        self.constrain_all(field, &p, &k, dt);
+        self.constrain_all(field, &p, &k, dt, true);
         // 3. Dispersion and rescue.
         self.last = self.disperse(field, &k, dt);
         // 4. Integration.
@@ -181,27 +181,40 @@ impl SurfaceParticles {
         self.step_index = self.step_index.wrapping_add(1);
     }
 
-    /// A tracking substep ([`SurfaceParams::tracking_substeps`]): the constraint (Eq. 2, D_rep
-    /// integrated from the repulsion forces of the last whole step, [`Self::force`]) and the
-    /// integration over `field`, for `dt`. No repulsion pass, no dispersion or rescue (the next
-    /// whole step rescues), and the step index stays (it numbers whole steps). The fate pass
-    /// then builds its neighbour grid over the current positions (`grid_pos` is dropped), as
-    /// the GPU rebuilds its grid.
+    /// A tracking substep ([`SurfaceParams::tracking_substeps`]): the constraint (Eq. 2) and
+    /// the integration over `field`, for `dt`, with D_rep decaying and no repulsion impulse. No
+    /// repulsion pass, no dispersion or rescue (the next whole step rescues), and the step
+    /// index stays (it numbers whole steps). The fate pass then builds its neighbour grid over
+    /// the current positions (`grid_pos` is dropped), as the GPU rebuilds its grid.
+    ///
+    /// Holding the whole step's repulsion forces over the tracking substeps instead (the same
+    /// impulse per scene step) left the r0.02 dam break less even: NN CV 0.17–0.19, against
+    /// 0.11–0.16 without the impulse and 0.10–0.14 with whole substeps (lavapipe, 2026-12-18).
     pub fn track(&mut self, field: &Field, dt: f64, atom_travel: f64) {
         let p = self.params.clone();
         let k = StepConstants::new(&p, &field.params);
         self.grid_pos.clear();
-        self.constrain_all(field, &p, &k, dt);
+        self.constrain_all(field, &p, &k, dt, false);
         self.last = StepStats::default();
         integrate(&mut self.pos, &self.vel, dt, k.step_bound(atom_travel));
     }
 
     /// The constrained velocity of every particle (the constrain pass), with its D_rep, normal,
-    /// curvature and distance.
-    fn constrain_all(&mut self, field: &Field, p: &SurfaceParams, k: &StepConstants, dt: f64) {
+    /// curvature and distance; D_rep takes the repulsion forces' impulse where `repulsion`.
+    fn constrain_all(
+        &mut self,
+        field: &Field,
+        p: &SurfaceParams,
+        k: &StepConstants,
+        dt: f64,
+        repulsion: bool,
+    ) {
         let out: Vec<Constrained> = (0..self.len())
             .into_par_iter()
-            .map(|i| constrain(field, p, k, self.pos[i], self.d_rep[i], self.force[i], dt))
+            .map(|i| {
+                let force = if repulsion { self.force[i] } else { DVec3::ZERO };
+                constrain(field, p, k, self.pos[i], self.d_rep[i], force, dt)
+            })
             .collect();
         for (i, c) in out.into_iter().enumerate() {
             self.vel[i] = c.vel;

@@ -55,13 +55,12 @@ pub struct SurfaceParams {
     /// Where a scene step takes several surface substeps (fast atoms), only its first is a
     /// whole step (Fig. 7-2); the others are tracking substeps ([`crate::surface::
     /// SurfaceParticles::track`]): the velocity constraint and the integration alone, over the
-    /// atoms moved on, with the repulsion forces of the whole step and no dispersion (not in
-    /// the chapter, whose steps are never substepped). The particles follow the moving surface
+    /// atoms moved on, D_rep decaying without a repulsion impulse, no dispersion (not in the
+    /// chapter, whose steps are never substepped). The particles follow the moving surface
     /// as before; the neighbour search and dispersion, most of a step's cost at 1M particles,
-    /// run once per scene step. Off by default: on the r0.02 dam break (25 fps, 32k particles,
-    /// lavapipe, 2026-12-18) they left the sampling uneven (NN CV 0.17–0.19 against 0.10–0.14,
-    /// holes at the neighbour distance 1–2 % against ≤ 0.12 %), while a coarsened
-    /// `dam-break-large` kept its figures; see the README, "Tracking substeps".
+    /// run once per scene step. Off by default: they leave the sampling less even (NN CV up to
+    /// 0.160 against 0.140 on the r0.02 dam break at 25 fps, 0.150 against 0.128 on a coarsened
+    /// `dam-break-large`; lavapipe, 2026-12-18; see the README, "Tracking substeps").
     #[serde(default)]
     pub tracking_substeps: bool,
     /// Hole filling (not in the chapter; 0 = off): every `fill_interval` seconds, points of the

@@ -396,12 +396,15 @@ impl GpuSurfaceParticles {
     }
 
     /// A tracking substep of `dt` ([`Pass::TRACK`], as `SurfaceParticles::track`): the
-    /// constraint over the last whole step's repulsion forces, and the integration; the step
-    /// index stays. With `atom_grid` false the atom grid is the one already built. The fate
+    /// constraint with D_rep decaying and no repulsion impulse (`SimParams::tracking`), and the
+    /// integration; the step index stays. With `atom_grid` false the atom grid is the one already built. The fate
     /// pass then builds its particle grid afresh (the particles moved since the step's).
     pub fn track(&mut self, dt: f64, atom_grid: bool) -> Result<(), GpuError> {
         let passes = if atom_grid { &Pass::TRACK[..] } else { &Pass::TRACK[1..] };
-        self.run(passes, dt)?;
+        self.sim.tracking = 1;
+        let r = self.run(passes, dt);
+        self.sim.tracking = 0;
+        r?;
         self.grid_current = false;
         Ok(())
     }
@@ -705,6 +708,7 @@ pub fn sim_params(
         proj_iterations: k.project_iterations,
         count_mode: u32::from(p.count_mode == CountMode::Area),
         min_gradient: k.min_gradient as f32,
-        _pad: [0; 3],
+        tracking: 0,
+        _pad: [0; 2],
     }
 }

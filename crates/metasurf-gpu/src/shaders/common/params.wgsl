@@ -27,7 +27,7 @@ struct SimParams {
     proj_iterations: u32, // Newton iterations of the projections
     count_mode: u32,     // 0 fixed, 1 area (the fate pass replaces rescue's second resort)
     min_gradient: f32,   // area mode: |∇F| below this is a plateau, off the surface (else 0)
-    _p0: u32,
+    tracking: u32,       // 1 in a tracking substep: the constraint adds no repulsion impulse
     _p1: u32,
     _p2: u32,
 }

@@ -26,7 +26,9 @@ fn cs_main(th: Thread) {
     let i = order[k];
     let x = pos[i].xyz;
     let s = field_sample(x);
-    let dr = (d_rep[i].xyz + force_sigma[i].xyz * P.dt) * max(0.0, 1.0 - P.damping * P.dt);
+    // A tracking substep adds no repulsion impulse: D_rep only decays (SurfaceParticles::track).
+    let impulse = select(P.dt, 0.0, P.tracking == 1u);
+    let dr = (d_rep[i].xyz + force_sigma[i].xyz * impulse) * max(0.0, 1.0 - P.damping * P.dt);
     let c = s.f - P.iso;
     let d = s.d_env + dr;
     let g2 = max(dot(s.grad, s.grad), P.eps * P.eps);
