@@ -33,9 +33,11 @@ pub const MAX_WELLS: usize = 4;
 
 /// Neighbours kept per atom and substep (4 bytes each). At rest an atom has ~33 within h = 2
 /// spacings (the sphere of radius 2 holds 33.5 lattice sites), and PBF keeps the density within
-/// a few % of rest, so 96 leaves room for atoms packed 2.9× denser; a count above it would lose
-/// neighbours, and [`GpuFluid::most_neighbours`] tells (the tests check it).
-pub const MAX_NEIGHBOURS: u32 = 96;
+/// a few % of rest, so 128 leaves room for atoms packed 3.9× denser (random atoms clamped onto
+/// a cylinder's wall in the tests reached 97, past the 96 kept before); a count above it would
+/// lose neighbours, and [`GpuFluid::most_neighbours`] tells (the tests check it). At 1M atoms
+/// the lists take 512 MB.
+pub const MAX_NEIGHBOURS: u32 = 128;
 
 const STAGES: [&str; 8] = [
     "cs_predict",

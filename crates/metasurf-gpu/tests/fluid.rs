@@ -100,6 +100,13 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             }
             let (pos, vel) = cpu.update(&cur, &nbrs, dt);
             gpu.step(&ctx.device, &ctx.queue, dt);
+            // The neighbour counts first: an atom with more than the lists keep would make the
+            // passes below differ for a known reason.
+            let most = gpu.most_neighbours(&ctx.device, &ctx.queue).unwrap();
+            let cpu_most = nbrs.iter().map(|n| n.len()).max().unwrap_or(0);
+            eprintln!("most neighbours: GPU {most}, CPU {cpu_most} (room for {MAX_NEIGHBOURS})");
+            assert_eq!(most as usize, cpu_most, "the neighbour counts");
+            assert!(most <= MAX_NEIGHBOURS, "neighbours lost");
             let (atoms, density) = gpu.read(&ctx.device, &ctx.queue).unwrap();
             let g_lambda = gpu.read_lambda(&ctx.device, &ctx.queue).unwrap();
             check_scalars("lambda", &g_lambda, &lambda);
@@ -109,11 +116,6 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             check_vectors("displacement", &moved(&atoms.pos), &moved(&pos));
             check_vectors("velocity", &atoms.vel, &vel);
             assert!(lambda.iter().filter(|&&l| l < 0.0).count() > m / 4, "the constraint acts");
-            let most = gpu.most_neighbours(&ctx.device, &ctx.queue).unwrap();
-            let cpu_most = nbrs.iter().map(|n| n.len()).max().unwrap_or(0);
-            eprintln!("most neighbours: GPU {most}, CPU {cpu_most} (room for {MAX_NEIGHBOURS})");
-            assert_eq!(most as usize, cpu_most, "the neighbour counts");
-            assert!(most <= MAX_NEIGHBOURS, "neighbours lost");
         }
     }
 }
