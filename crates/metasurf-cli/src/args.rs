@@ -49,8 +49,8 @@ pub struct SourceArgs {
     #[arg(long, value_name = "N", conflicts_with = "input")]
     pub fluid_atoms: Option<u64>,
     /// Make the surface substeps after each scene step's first tracking substeps: the
-    /// constraint and the integration alone, with the first's repulsion forces (faster where
-    /// the atoms are fast; less even on some sequences). Default: the scene's
+    /// constraint and the integration alone, D_rep decaying without a repulsion impulse
+    /// (faster where the atoms are fast; less even on some sequences). Default: the scene's
     /// `tracking_substeps` (off), every substep a whole step.
     #[arg(long)]
     pub tracking_substeps: bool,

@@ -66,7 +66,7 @@ pub enum FluidError {
         "the surface reads the GPU fluid's atoms through the atom grid (--atoms grid), not {0}"
     )]
     NeedsAtomGrid(&'static str),
-    #[error("the GPU fluid's atom ids read back are not a permutation of 0..{1} (id {0} out of range, repeated or missing)")]
+    #[error("the GPU fluid's atom ids read back are not a permutation of 0..{1} (id {0} out of range or repeated)")]
     BadIds(u32, usize),
 }
 

@@ -63,8 +63,8 @@ pub struct GpuFluid {
     /// The atom at each position of `pos`, `vel`, `density`, `start` and `motion` (u32).
     pub ids: wgpu::Buffer,
     ids_sorted: wgpu::Buffer,
-    /// λ per grid slot at the last `lambda` pass, and the slots' positions (w = the atom's index
-    /// as bits) after the last `delta` (for the tests).
+    /// λ per grid slot at the last `lambda` pass, the slots then being the atoms' order (`ids`;
+    /// for the tests).
     pub lambda: wgpu::Buffer,
     /// The positions at the last substep's start and the velocity of its motion
     /// ((x(t + Δt) − x(t)) / Δt, before XSPH): the atoms as the surface steps over them, as
@@ -274,9 +274,10 @@ impl GpuFluid {
         queue: &wgpu::Queue,
     ) -> Result<(Atoms, Vec<f64>), GpuError> {
         let (atoms, density, ids) = self.read_in_gpu_order(device, queue)?;
-        let pos = in_atom_order(&ids, &atoms.pos)?;
-        let vel = in_atom_order(&ids, &atoms.vel)?;
-        Ok((Atoms { pos, vel }, in_atom_order(&ids, &density)?))
+        let at = positions_of_atoms(&ids)?;
+        let order = |v: &[glam::DVec3]| at.iter().map(|&k| v[k]).collect();
+        let density = at.iter().map(|&k| density[k]).collect();
+        Ok((Atoms { pos: order(&atoms.pos), vel: order(&atoms.vel) }, density))
     }
 
     /// [`Self::read`] in the order the GPU holds the atoms (the last substep's cell order), with
@@ -408,25 +409,26 @@ impl GpuFluid {
             &[(&self.lambda, 0, n * 4), (&self.ids, 0, n * 4)],
             "fluid lambda",
         )?;
-        let lambda: Vec<f64> =
-            crate::device::cast_vec::<f32>(&raw[0]).iter().map(|&l| l as f64).collect();
-        in_atom_order(&crate::device::cast_vec::<u32>(&raw[1]), &lambda)
+        let lambda = crate::device::cast_vec::<f32>(&raw[0]);
+        let at = positions_of_atoms(&crate::device::cast_vec::<u32>(&raw[1]))?;
+        Ok(at.iter().map(|&k| lambda[k] as f64).collect())
     }
 }
 
-/// `values` (one per position of the GPU's order) in the atoms' own order: `ids[i]` is the atom
-/// at position i. An id out of range or repeated is an error (the ids are a permutation).
-fn in_atom_order<T: Copy>(ids: &[u32], values: &[T]) -> Result<Vec<T>, GpuError> {
-    let mut out: Vec<Option<T>> = vec![None; values.len()];
-    for (&id, &v) in ids.iter().zip(values) {
-        match out.get_mut(id as usize) {
-            Some(o @ None) => *o = Some(v),
-            _ => return Err(FluidError::BadIds(id, values.len()).into()),
+/// Where each atom sits in the GPU's order: `ids[i]` is the atom at position i, so the result's
+/// entry a is the i with `ids[i] == a`. Ids out of range or repeated are an error (they must be
+/// a permutation of 0..ids.len()).
+fn positions_of_atoms(ids: &[u32]) -> Result<Vec<usize>, GpuError> {
+    let n = ids.len();
+    let mut at = vec![usize::MAX; n];
+    for (i, &id) in ids.iter().enumerate() {
+        match at.get_mut(id as usize) {
+            Some(slot) if *slot == usize::MAX => *slot = i,
+            _ => return Err(FluidError::BadIds(id, n).into()),
         }
     }
-    out.into_iter()
-        .collect::<Option<Vec<T>>>()
-        .ok_or_else(|| FluidError::BadIds(u32::MAX, values.len()).into())
+    // n ids, none repeated and all below n: every atom has its position.
+    Ok(at)
 }
 
 /// The uniform of `fluid`'s constants (dt is set per step).

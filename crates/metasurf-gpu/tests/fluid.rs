@@ -415,3 +415,23 @@ fn every_scene_at_scale_runs_live_when_coarsened() {
         assert!(off < 20.0, "{name}: the camera looks away from the fluid");
     }
 }
+
+/// A substep sorts the atoms by cell (`every_fluid_pass_matches_the_cpu_reference` checks that
+/// `read` puts them back, atom by atom), and ids that are not a permutation (repeated, out of
+/// range) are an error, not a silent mix-up.
+#[test]
+fn bad_atom_ids_are_an_error() {
+    let ctx = ctx();
+    let m = 500;
+    let cpu = random_fluid(seed(), m, Container::Open, 1);
+    let mut gpu = GpuFluid::new(&ctx.device, &cpu).unwrap();
+    gpu.step(&ctx.device, &ctx.queue, cpu.pbf.substep);
+    let (_, _, ids) = gpu.read_in_gpu_order(&ctx.device, &ctx.queue).unwrap();
+    assert!(ids.iter().enumerate().any(|(i, &id)| id as usize != i), "the substep sorted them");
+    assert!(gpu.read(&ctx.device, &ctx.queue).is_ok());
+    for bad in [vec![0u32; m], (1..=m as u32).collect::<Vec<_>>()] {
+        write(&ctx.queue, &gpu.ids, &bad);
+        let e = gpu.read(&ctx.device, &ctx.queue).expect_err("bad ids").to_string();
+        assert!(e.contains("not a permutation"), "{e}");
+    }
+}
