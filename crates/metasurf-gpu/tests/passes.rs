@@ -777,7 +777,7 @@ fn fate_matches_the_cpu_reference() {
         // Seeds: near-equal sets. A seed of one side with none of the other near must be a
         // boundary case: its nearest particle within 1e-4 h_p of the coverage radius h_p, or the
         // point within 1e-4 of a probe-table cell face; or (the other side's winner of that
-        // slot then differs) share its slot with such a seed.
+        // slot then differs) share its slot with such a seed of either side.
         let slack = (want.seeded / 100).max(2);
         assert!(got.seeded.abs_diff(want.seeded) <= slack, "seeds {got:?} {want:?}");
         if capacity > 2 * n {
@@ -803,8 +803,16 @@ fn fate_matches_the_cpu_reference() {
             assert!(g_only.len() + c_only.len() <= slack, "unmatched seeds {g_only:?} {c_only:?}");
             let len = surface::fate::probe_table_len(atoms.len());
             let slot = |x: DVec3| surface::fate::probe_slot(x, k.h_p, len);
-            let flipped: Vec<DVec3> =
-                g_only.iter().chain(&c_only).copied().filter(|x| boundary(*x)).collect();
+            // Every boundary seed of either side, matched or not: one on a cell face may hash
+            // into another slot on the other side, and leave a seed of the slot it left there
+            // (seed 650005443: atom 1423's seed 4.5e-6 cells from a face is on both sides, and
+            // atom 45, whose slot it shared on the CPU only, seeds on the GPU only).
+            let flipped: Vec<DVec3> = out.pos[born..]
+                .iter()
+                .chain(&cpu.pos[born..])
+                .copied()
+                .filter(|x| boundary(*x))
+                .collect();
             for x in g_only.iter().chain(&c_only) {
                 let explained = boundary(*x) || flipped.iter().any(|y| slot(*y) == slot(*x));
                 assert!(explained, "seed {x} on one side only, and not a boundary case");
