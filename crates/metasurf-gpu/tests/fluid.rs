@@ -121,12 +121,9 @@ fn every_fluid_pass_matches_the_cpu_reference() {
 }
 
 /// 12 × 6 × 12 atoms of the rest lattice in a box, 2.5 s on the GPU: v_rms averaged over
-/// 2–2.5 s, the compression, and every atom inside.
-///
-/// The bar here is 0.025 m/s, not the 0.01 m/s that issue 12 asks: the pool keeps a jitter of
-/// 0.010–0.017 m/s at 2–2.5 s (lavapipe, 2026-12-17; the CPU reference, from the same lattice,
-/// 0.009 m/s: the jitter is chaotic, so f32 and f64 runs part ways). It decays over tens of
-/// seconds (the dam break below ends at 0.0007 m/s); see `PbfParams::xsph`.
+/// 2–2.5 s (issue 12's bar, 0.01 m/s), the compression, and every atom inside. With XSPH c = 0.7
+/// lavapipe gave 0.0064 m/s (2026-12-18; 0.0148 with the former 0.3, which this test could only
+/// hold to 0.025); see `PbfParams::xsph`.
 #[test]
 fn a_resting_pool_comes_to_rest_on_the_gpu() {
     let ctx = ctx();
@@ -147,7 +144,7 @@ fn a_resting_pool_comes_to_rest_on_the_gpu() {
     let (mean, max) = compression(&density, 1000.0);
     eprintln!("GPU pool: v_rms {vrms:.4} m/s, compression mean {mean:.4} max {max:.4}");
     assert!(atoms.pos.iter().all(|&p| inside(p, DVec3::ZERO, DVec3::new(0.6, 1.0, 0.6))));
-    assert!(vrms <= 0.025, "v_rms {vrms}");
+    assert!(vrms <= 0.01, "v_rms {vrms}");
     assert!(mean <= 0.01, "mean compression {mean}");
 }
 

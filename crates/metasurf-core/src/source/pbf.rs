@@ -61,8 +61,13 @@ pub struct PbfParams {
     #[serde(default = "default_relaxation")]
     pub relaxation: f64,
     /// XSPH viscosity c. The paper's 0.01 leaves a pool at rest jittering at 0.02 m/s (4
-    /// iterations, substeps of 1/120 s; 8 iterations or 1/240 s substeps do not lower it); 0.3
-    /// brings it under 0.01 m/s within 2–3 s (measured on the 12 × 6 × 12 pool of the tests).
+    /// iterations, substeps of 1/120 s; 8 iterations or 1/240 s substeps do not lower it). On
+    /// the 12 × 6 × 12 pool of the tests, v_rms over 2–2.5 s from the lattice and from three
+    /// starts moved by 1e-6 m (the jitter is chaotic): c = 0.3 gives 0.0093–0.0127 m/s (the GPU
+    /// 0.0148), 0.5 0.0088–0.0101, 0.7 0.0052–0.0059 (the GPU 0.0064). 0.7 slows a dam break's
+    /// bulk flow little (16 × 20 × 10 atoms: the front at 0.3 s 1.5 % behind 0.3's, v_rms at
+    /// 0.8 s 8 % lower; CPU reference, 2026-12-18). Above about 1.2 (c times the neighbours'
+    /// kernel sum, 0.8 in the lattice, past 1) it would overshoot.
     #[serde(default = "default_xsph")]
     pub xsph: f64,
     /// Tensile correction k (0 disables it), Δq as a fraction of h, and the exponent n.
@@ -84,7 +89,7 @@ fn default_relaxation() -> f64 {
     0.01
 }
 fn default_xsph() -> f64 {
-    0.3
+    0.7
 }
 fn default_tensile_k() -> f64 {
     0.01
