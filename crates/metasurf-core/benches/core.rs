@@ -68,7 +68,7 @@ fn surface(c: &mut Criterion) {
     scene.surface = scene.surface.with_count(16_384);
     let mut sim = Simulation::new(scene).expect("scene");
     for _ in 0..50 {
-        sim.step(); // past the initial rescue, onto the surface
+        sim.step().unwrap(); // past the initial rescue, onto the surface
     }
     for lookup in ["inverted", "traditional"] {
         let index = match lookup {

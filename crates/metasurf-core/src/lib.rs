@@ -18,7 +18,7 @@
 //! scene.surface = scene.surface.with_count(512); // fewer particles, same area covered
 //! let mut sim = Simulation::new(scene).unwrap();
 //! for _ in 0..20 {
-//!     sim.step();
+//!     sim.step().unwrap();
 //! }
 //! let m = sim.metrics();
 //! assert_eq!(m.count, 512);

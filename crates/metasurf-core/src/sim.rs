@@ -16,7 +16,6 @@ use crate::source::AtomSource;
 use crate::surface::{CountMode, FateStats, StepConstants, SurfaceParticles};
 use glam::DVec3;
 use serde::Serialize;
-use std::convert::Infallible;
 
 /// Dispersion and rescue moves summed over a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
@@ -28,7 +27,9 @@ pub struct StepTotals {
 /// What moves the surface particles over one step's field. It owns the particle state; the
 /// [`Simulation`] that drives it owns the atoms.
 pub trait SurfaceStepper {
-    type Error: std::error::Error + Send + Sync + 'static;
+    /// What a step can fail with; it holds a scene error (a frame file that cannot be
+    /// decoded when playback reaches it).
+    type Error: std::error::Error + Send + Sync + From<SceneError> + 'static;
 
     /// One surface step of `dt` over the field of `atoms`, the atoms at the simulation's time.
     fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Self::Error>;
@@ -93,9 +94,10 @@ impl CpuStepper {
 }
 
 impl SurfaceStepper for CpuStepper {
-    type Error = Infallible;
+    /// The CPU stepper itself cannot fail; its steps fail only on the scene's files.
+    type Error = SceneError;
 
-    fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Infallible> {
+    fn step(&mut self, atoms: &Atoms, dt: f64) -> Result<(), SceneError> {
         let index = AtomIndex::build(atoms, self.field.h_a, self.lookup);
         if let AtomIndex::Hash(h) = &index {
             self.last_hash = Some(h.stats);
@@ -106,13 +108,13 @@ impl SurfaceStepper for CpuStepper {
         Ok(())
     }
 
-    fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Infallible> {
+    fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), SceneError> {
         let index = AtomIndex::build(atoms, self.field.h_a, self.lookup);
         self.particles.track(&Field::new(self.field, &index), dt, atoms.max_speed() * dt);
         Ok(())
     }
 
-    fn fate(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Infallible> {
+    fn fate(&mut self, atoms: &Atoms, dt: f64) -> Result<(), SceneError> {
         let index = AtomIndex::build(atoms, self.field.h_a, self.lookup);
         let p = &mut self.particles;
         let k = StepConstants::new(&p.params, &self.field);
@@ -128,18 +130,18 @@ impl SurfaceStepper for CpuStepper {
         Ok(())
     }
 
-    fn fate_totals(&mut self) -> Result<FateStats, Infallible> {
+    fn fate_totals(&mut self) -> Result<FateStats, SceneError> {
         Ok(FateStats { count: self.particles.len(), ..self.fate_totals })
     }
 
-    fn particles(&mut self) -> Result<&SurfaceParticles, Infallible> {
+    fn particles(&mut self) -> Result<&SurfaceParticles, SceneError> {
         Ok(&self.particles)
     }
 
     fn edit_particles<R>(
         &mut self,
         edit: impl FnOnce(&mut SurfaceParticles) -> R,
-    ) -> Result<R, Infallible> {
+    ) -> Result<R, SceneError> {
         let r = edit(&mut self.particles);
         // The edit may have moved particles: the next fate pass tests coverage against their
         // current positions, as the GPU does after a state upload.
@@ -147,7 +149,7 @@ impl SurfaceStepper for CpuStepper {
         Ok(r)
     }
 
-    fn totals(&mut self) -> Result<StepTotals, Infallible> {
+    fn totals(&mut self) -> Result<StepTotals, SceneError> {
         Ok(self.totals)
     }
 
@@ -180,13 +182,14 @@ impl Simulation<CpuStepper> {
             let p = SurfaceParticles::new(scene.surface.clone(), scene.field, atoms, scene.seed);
             Ok::<_, SceneError>(CpuStepper::new(p, scene.field, scene.lookup))
         })?;
-        sim.settle().unwrap_or_else(|never| match never {});
+        sim.settle()?;
         Ok(sim)
     }
 
-    /// One step from t to t + dt (see [`Self::try_step`]).
-    pub fn step(&mut self) {
-        self.try_step().unwrap_or_else(|never| match never {})
+    /// One step from t to t + dt (see [`Self::try_step`]); it fails only on a frame file that
+    /// cannot be decoded.
+    pub fn step(&mut self) -> Result<(), SceneError> {
+        self.try_step()
     }
 
     /// The surface particles.
@@ -284,7 +287,7 @@ impl<S: SurfaceStepper> Simulation<S> {
             return Ok(false);
         };
         let steps = (t.clamp(0.0, frames.duration()) / dt).round();
-        frames.set_time(steps * dt);
+        frames.set_time(steps * dt)?;
         self.time = steps * dt;
         self.steps = steps as u64;
         self.settle()?;
@@ -310,7 +313,7 @@ impl<S: SurfaceStepper> Simulation<S> {
     pub fn try_step(&mut self) -> Result<(), S::Error> {
         let dt = self.scene.dt;
         let start = self.source.atoms().clone();
-        self.source.step(dt);
+        self.source.step(dt)?;
         let k = self.substeps(&start);
         if k == 1 {
             self.stepper.step(&start, dt)?;

@@ -94,7 +94,7 @@ fn surface_particles_follow_the_splishsplash_dam_break() {
     );
     let mut sim = Simulation::new(scene).expect("builds");
     for _ in 0..16 {
-        sim.step();
+        sim.step().unwrap();
     }
     let m = sim.metrics();
     eprintln!("{m:?}");
@@ -174,7 +174,7 @@ fn the_count_follows_the_area_and_a_new_piece_is_covered_within_a_tenth_of_a_sec
     let _ = std::fs::remove_dir_all(&dir);
     let at = |sim: &mut Simulation, t: f64| {
         while sim.time < t - 1e-9 {
-            sim.step();
+            sim.step().unwrap();
         }
         let m = sim.metrics();
         eprintln!("t {:.2}: {m:?}", sim.time);
@@ -274,7 +274,7 @@ fn a_frame_that_jumps_is_followed_without_losing_a_particle() {
         let mut max_substeps = 1;
         for step in 1..=12 {
             let whole_before = sim.surface().step_index;
-            sim.step();
+            sim.step().unwrap();
             max_substeps = max_substeps.max(sim.last_substeps);
             let whole = sim.surface().step_index.wrapping_sub(whole_before);
             assert_eq!(whole, if tracking { 1 } else { sim.last_substeps }, "step {step}");
@@ -295,9 +295,9 @@ fn a_frame_that_jumps_is_followed_without_losing_a_particle() {
     }
 }
 
-/// A sequence whose frames would not fit the memory a run may use stops with an error that
-/// names the file where the budget was passed and the sizes, before the later files are
-/// decoded; within the budget (or with none) it reads every frame, the same either way.
+/// A sequence whose window of frames would not fit the memory a run may use stops with an
+/// error that names the file where the budget was passed and the sizes, before the later files
+/// are decoded; within the budget (or with none) it reads the same frames either way.
 #[test]
 fn a_sequence_too_large_for_memory_is_refused_naming_the_file() {
     use metasurf_core::source::frames::{FrameSequence, BYTES_PER_FRAME_ATOM};
@@ -305,14 +305,63 @@ fn a_sequence_too_large_for_memory_is_refused_naming_the_file() {
     let paths: Vec<PathBuf> =
         (1..=6).map(|k| dir.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
     let per_frame = 13_824 * BYTES_PER_FRAME_ATOM;
-    // Room for three and a half frames: the fourth passes it.
-    let e = FrameSequence::read_within(&paths, 25.0, Some(per_frame * 7 / 2))
+    // Room for three and a half frames: the fourth passes it (six are held at the start).
+    let e = FrameSequence::read_within(&paths, 25.0, Some(per_frame * 7 / 2), None)
         .expect_err("six frames do not fit")
         .to_string();
     assert!(e.contains("ParticleData_Fluid_4.bgeo") && e.contains("frame 4 of 6"), "{e}");
-    assert!(e.contains("GiB") && e.contains("give fewer files"), "{e}");
-    let all = FrameSequence::read_within(&paths, 25.0, Some(per_frame * 6)).expect("they fit");
-    let free = FrameSequence::read_within(&paths, 25.0, None).expect("no limit");
-    assert_eq!(all.frames.len(), 6);
-    assert!(all.frames.iter().zip(&free.frames).all(|(a, b)| a.pos == b.pos && a.vel == b.vel));
+    assert!(e.contains("GiB") && e.contains("fewer particles"), "{e}");
+    let mut all =
+        FrameSequence::read_within(&paths, 25.0, Some(per_frame * 6), None).expect("they fit");
+    let mut free = FrameSequence::read_within(&paths, 25.0, None, None).expect("no limit");
+    assert_eq!((all.len(), all.held()), (6, 6));
+    for k in 0..6 {
+        let (a, b) = (all.frame(k).unwrap(), free.frame(k).unwrap());
+        assert!(a.pos == b.pos && a.vel == b.vel && a.len() == 13_824);
+    }
+}
+
+/// Frames stream: over 40 files (the 26 of the r0.02 dam break, then 14 of them again under new
+/// names) the sequence holds at most its window of frames at every step, and plays the same
+/// atoms, bit for bit, as the same frames all held in memory. A bad file that the opening sample
+/// does not read (index 13: the sample takes every second frame and 8 pairs) stops playback with
+/// an error naming it when playback needs it, not before, and not a panic.
+#[test]
+fn frames_stream_within_a_window_and_a_bad_file_stops_playback_naming_it() {
+    use metasurf_core::source::frames::FrameSequence;
+    let src = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let dir = std::env::temp_dir().join(format!("metasurf-stream-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let paths: Vec<PathBuf> = (0..40)
+        .map(|i| {
+            let to = dir.join(format!("f_{i:02}.bgeo"));
+            let from = src.join(format!("ParticleData_Fluid_{}.bgeo", i % 26 + 1));
+            std::fs::copy(from, &to).unwrap();
+            to
+        })
+        .collect();
+    let mut seq = FrameSequence::read_within(&paths, 25.0, None, None).unwrap();
+    let frames: Vec<_> = (0..40).map(|k| seq.frame(k).unwrap()).collect();
+    let mut held = FrameSequence::from_frames(frames, 25.0, seq.file_velocities());
+    let mut seq = FrameSequence::read_within(&paths, 25.0, None, None).unwrap();
+    let mut most = 0;
+    for s in 0..=160 {
+        let t = s as f64 * 0.01;
+        seq.set_time(t).unwrap();
+        held.set_time(t).unwrap();
+        assert!(seq.atoms.pos == held.atoms.pos && seq.atoms.vel == held.atoms.vel, "t {t}");
+        most = most.max(seq.held());
+    }
+    assert!(most <= seq.window(), "{most} frames held, window {}", seq.window());
+    eprintln!("40 frames played holding at most {most} (window {})", seq.window());
+    // Index 13 cut short.
+    let bytes = std::fs::read(&paths[13]).unwrap();
+    std::fs::write(&paths[13], &bytes[..bytes.len() / 2]).unwrap();
+    let mut seq = FrameSequence::read_within(&paths, 25.0, None, None)
+        .expect("the opening sample does not read index 13");
+    seq.set_time(10.5 / 25.0).expect("frames 9-12 are good");
+    let e = seq.set_time(11.5 / 25.0).expect_err("frame 13 is needed").to_string();
+    assert!(e.contains("f_13.bgeo"), "{e}");
+    eprintln!("{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -16,7 +16,7 @@ fn frames(
     let every = (every / sim.scene.dt).round() as u64;
     let mut out = Vec::new();
     for s in 1..=steps {
-        sim.step();
+        sim.step().unwrap();
         if s % every == 0 {
             out.push((sim.time, sim.metrics()));
         }
@@ -80,7 +80,7 @@ fn three_thousand_steps_on_every_scene_lose_nothing() {
         let n = scene.surface.count;
         let mut sim = Simulation::new(scene).expect("scene builds");
         for step in 1..=3_000u32 {
-            sim.step();
+            sim.step().unwrap();
             if step % 500 == 0 {
                 assert_eq!(sim.surface().len(), n);
                 assert!(

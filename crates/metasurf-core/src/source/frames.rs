@@ -1,147 +1,441 @@
 //! Atoms played back from particle files, one file per frame (SPlisHSPlasH, splashsurf, partio
 //! output read by [`crate::formats`]).
 //!
-//! How it works: [`FrameSequence::read`] reads every frame and sorts each by particle id where the
-//! files carry one; [`FrameSequence::set_time`] interpolates between the two frames around t by a
-//! cubic Hermite curve, so that the position and the velocity the surface particles see (Eq. 2's
-//! F^q·q̇ and D_env) agree, or holds the earlier frame where the frames do not hold the same
-//! particles.
+//! How it works: [`FrameSequence::read`] samples the sequence (the framing box, whether the
+//! files' velocities match the motion) and decodes the first frames; playback then streams:
+//! [`FrameSequence::set_time`] keeps the four frames around t (the Hermite tangents need a
+//! frame on either side of the segment) and, on a worker thread, decodes the next ones while
+//! the GPU works, so a sequence of any length holds only a window of frames in memory. Between
+//! two frames of the same particles (same count, and the same ids where the files carry them;
+//! each frame is sorted by id) it interpolates by a cubic Hermite curve, so that the position
+//! and the velocity the surface particles see (Eq. 2's F^q·q̇ and D_env) agree; between frames
+//! of different particles it holds the earlier frame.
 
 use crate::atoms::Atoms;
 use crate::scene::SceneError;
+use glam::DVec3;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::{mpsc, Arc};
 
-/// Atoms played back from files. Where every frame has the same particles (same count, and the
-/// same ids if the files carry an `id` array), each atom follows the cubic Hermite curve through
-/// its frame positions with the frame velocities as tangents, and its velocity is that curve's
-/// derivative: position and velocity agree, and both are continuous across frames. The
-/// tangents are the files' `velocity` arrays where every frame has one and they match the motion
-/// between the frames at the playback rate (see [`velocities_match_motion`]), else differences of
-/// the positions (central inside, second-order one-sided at the ends), which is exact for atoms
-/// that move on parabolas, limited where an atom jumps after resting ([`limit_jump`]). Otherwise each frame is held for 1/fps with the file's `velocity`
-/// array (or zero). After the last frame the atoms stay, at rest.
-#[derive(Debug, Clone)]
+/// A check every frame passes when it is decoded (the scene's: no frame so spread that the
+/// metrics' grid would be huge); its error names the file.
+pub type FrameCheck = Arc<dyn Fn(&Path, &Atoms) -> Result<(), SceneError> + Send + Sync>;
+
+/// A frame decoded on the worker thread: its index and what decoding it gave.
+type Decoded = (usize, Result<Frame, SceneError>);
+
+/// Atoms played back from files. Between two frames of the same particles each atom follows
+/// the cubic Hermite curve through its frame positions with the frame velocities as tangents,
+/// and its velocity is that curve's derivative: position and velocity agree, and both are
+/// continuous across frames. The tangents are the files' `velocity` arrays where the frames
+/// have one and the sampled frame pairs say they match the motion at the playback rate (see
+/// [`velocities_match_motion`]), else differences of the positions over the neighbouring frames
+/// of the same particles (central inside, second-order one-sided at the ends of such a run),
+/// which is exact for atoms that move on parabolas, limited where an atom jumps after resting
+/// ([`limit_jump`]). Where the next frame holds other particles, the frame is held for 1/fps
+/// with the file's `velocity` array (or zero). After the last frame the atoms stay, at rest.
+///
+/// Frames are decoded on demand and ahead of playback (see the module docs): [`Self::window`]
+/// of them at most are held at once.
 pub struct FrameSequence {
-    pub frames: Vec<Atoms>,
+    paths: Arc<Vec<PathBuf>>,
     pub frame_dt: f64,
-    pub interpolate: bool,
-    /// The Hermite tangent of every atom at every frame (interpolated sequences).
-    pub tangents: Vec<Vec<glam::DVec3>>,
+    /// Whether the files' velocities are the tangents (where a frame has them).
+    file_velocities: bool,
+    check: Option<FrameCheck>,
+    /// Decoded frames by index: those around the current time and those decoded ahead.
+    cache: BTreeMap<usize, Arc<Frame>>,
+    /// The frames a worker thread is decoding ahead, and where its results arrive.
+    ahead: Option<(Vec<usize>, mpsc::Receiver<Decoded>)>,
+    /// Frames decoded ahead that failed, with their errors (reported when needed).
+    failed: BTreeMap<usize, SceneError>,
+    /// Every frame is held (made by [`Self::from_frames`]): nothing is decoded or dropped.
+    in_memory: bool,
+    /// Frames decoded ahead of the four in use.
+    lookahead: usize,
+    budget: Option<u64>,
     /// The box framing the whole sequence, computed once (see [`Self::view_bounds`]).
-    view_bounds: Option<(glam::DVec3, glam::DVec3)>,
+    view_bounds: Option<(DVec3, DVec3)>,
     pub time: f64,
     pub atoms: Atoms,
 }
 
+impl std::fmt::Debug for FrameSequence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FrameSequence")
+            .field("frames", &self.paths.len())
+            .field("frame_dt", &self.frame_dt)
+            .field("file_velocities", &self.file_velocities)
+            .field("cached", &self.cache.keys().collect::<Vec<_>>())
+            .field("time", &self.time)
+            .finish()
+    }
+}
+
+/// A copy plays from the same time; it shares the decoded frames, not the decoding ahead.
+impl Clone for FrameSequence {
+    fn clone(&self) -> Self {
+        Self {
+            paths: self.paths.clone(),
+            frame_dt: self.frame_dt,
+            file_velocities: self.file_velocities,
+            check: self.check.clone(),
+            cache: self.cache.clone(),
+            ahead: None,
+            failed: BTreeMap::new(),
+            in_memory: self.in_memory,
+            lookahead: self.lookahead,
+            budget: self.budget,
+            view_bounds: self.view_bounds,
+            time: self.time,
+            atoms: self.atoms.clone(),
+        }
+    }
+}
+
 impl FrameSequence {
-    /// Reads every frame of `paths` (see [`Self::read_within`]) within 80 % of the memory
-    /// the system says is available.
-    pub fn read(paths: &[std::path::PathBuf], fps: f64) -> Result<Self, SceneError> {
+    /// Opens `paths` (see [`Self::read_within`]) with 80 % of the memory the system says is
+    /// available for the frames held at once.
+    pub fn read(paths: &[PathBuf], fps: f64) -> Result<Self, SceneError> {
         let budget = crate::sim::available_memory().map(|a| a / 10 * 8);
-        Self::read_within(paths, fps, budget)
+        Self::read_within(paths, fps, budget, None)
     }
 
-    /// Reads every frame of `paths`. The files are read and decoded in parallel (rayon), as
-    /// many at a time as there are threads; an error is that of the first bad file in `paths`'
-    /// order, so it does not depend on the scheduling. Every frame is held in memory (with its
-    /// tangents and ids, [`BYTES_PER_FRAME_ATOM`] per atom): once the frames read so far need
-    /// more than `budget` bytes, the read stops with an error that names the file and the
-    /// sizes, before the next files are decoded (`None`: no limit).
+    /// Opens `paths`: decodes a sample of them (every 16th frame and the last for the framing
+    /// box; up to 8 frame pairs, spread over the sequence, for the velocity test) and the first
+    /// [`Self::window`] frames, in parallel (rayon); every decoded frame passes `check`. An
+    /// error is that of the first bad file in `paths`' order among those, so it does not depend
+    /// on the scheduling; a later bad file stops playback when it is decoded, with its name.
+    /// The frames held at once (with their tangents and ids, [`BYTES_PER_FRAME_ATOM`] per atom)
+    /// may need at most `budget` bytes (`None`: no limit): past it, an error names the file
+    /// and the sizes, before the next files are decoded.
     pub fn read_within(
-        paths: &[std::path::PathBuf],
+        paths: &[PathBuf],
         fps: f64,
         budget: Option<u64>,
+        check: Option<FrameCheck>,
     ) -> Result<Self, SceneError> {
         use rayon::prelude::*;
-        let mut frames = Vec::with_capacity(paths.len());
-        let mut ids = Vec::with_capacity(paths.len());
-        let mut file_velocities = true;
-        let mut bytes = 0u64;
-        for chunk in paths.chunks(rayon::current_num_threads().max(1)) {
-            let read: Vec<Result<Frame, SceneError>> =
-                chunk.par_iter().map(|p| read_frame(p)).collect();
-            for (path, r) in chunk.iter().zip(read) {
-                let f = r?;
-                bytes = bytes.saturating_add(f.atoms.len() as u64 * BYTES_PER_FRAME_ATOM);
-                if let Some(budget) = budget.filter(|b| bytes > *b) {
-                    use crate::sim::gib;
-                    return Err(SceneError::Invalid {
-                        origin: path.display().to_string(),
-                        message: format!(
-                            "frame {} of {}: the frames read so far need about {:.2} GiB of \
-                             memory, more than the {:.2} GiB this run may use (every frame is \
-                             held): give fewer files",
-                            frames.len() + 1,
-                            paths.len(),
-                            gib(bytes),
-                            gib(budget)
-                        ),
-                    });
-                }
-                file_velocities &= f.file_velocities;
-                frames.push(f.atoms);
-                ids.push(f.ids);
+        if paths.is_empty() {
+            return Err(SceneError::Invalid {
+                origin: "--input".into(),
+                message: "no files given".into(),
+            });
+        }
+        let m = paths.len();
+        let read = |k: usize| read_frame(&paths[k], check.as_ref());
+        // The framing box from a sample of frames (up to 20,000 atoms of each).
+        let step = (m / 16).max(1);
+        let mut boxed: Vec<usize> = (0..m).step_by(step).collect();
+        if boxed.last() != Some(&(m - 1)) {
+            boxed.push(m - 1);
+        }
+        let mut sample: Vec<DVec3> = Vec::new();
+        for chunk in boxed.chunks(rayon::current_num_threads().max(1)) {
+            let got: Vec<Result<Vec<DVec3>, SceneError>> = chunk
+                .par_iter()
+                .map(|&k| {
+                    let f = read(k)?;
+                    let every = (f.atoms.len() / 20_000).max(1);
+                    Ok(f.atoms.pos.iter().step_by(every).copied().collect())
+                })
+                .collect();
+            for g in got {
+                sample.extend(g?);
             }
         }
-        let n = frames[0].len();
-        let interpolate = frames.iter().all(|f| f.len() == n) && ids.iter().all(|i| *i == ids[0]);
-        let file_velocities =
-            file_velocities && interpolate && velocities_match_motion(&frames, 1.0 / fps);
-        Ok(Self::from_frames(frames, fps, interpolate, file_velocities))
-    }
-
-    /// A sequence of `frames` at `fps`; `interpolate`: every frame holds the same atoms in the
-    /// same order; `file_velocities`: their `vel` are the tangents (else differences are).
-    pub fn from_frames(
-        frames: Vec<Atoms>,
-        fps: f64,
-        interpolate: bool,
-        file_velocities: bool,
-    ) -> Self {
-        let frame_dt = 1.0 / fps;
-        let tangents = match (interpolate, file_velocities) {
-            (false, _) => Vec::new(),
-            (true, true) => frames.iter().map(|f| f.vel.clone()).collect(),
-            (true, false) => difference_tangents(&frames, frame_dt),
+        let view_bounds = central_bounds(&sample, 0.01);
+        // The velocity test over up to 8 pairs of frames of the same particles.
+        let pairs: Vec<usize> = if m < 2 {
+            Vec::new()
+        } else {
+            let n = (m - 1).min(8);
+            let mut v: Vec<usize> = (0..n).map(|j| j * (m - 2) / (n - 1).max(1)).collect();
+            v.dedup();
+            v
         };
-        let view_bounds = central_bounds(&frames, 0.01);
-        let mut s = Self {
-            frames,
-            frame_dt,
-            interpolate,
-            tangents,
+        let mut ratios = Vec::new();
+        let mut with_velocities = !pairs.is_empty();
+        for chunk in pairs.chunks(rayon::current_num_threads().max(1)) {
+            let got: Vec<Result<Option<Vec<f64>>, SceneError>> = chunk
+                .par_iter()
+                .map(|&j| {
+                    let (a, b) = (read(j)?, read(j + 1)?);
+                    let usable = a.file_velocities && b.file_velocities && a.same_particles(&b);
+                    Ok(usable.then(|| motion_ratios(&a.atoms, &b.atoms, 1.0 / fps)))
+                })
+                .collect();
+            for g in got {
+                match g? {
+                    Some(r) => ratios.extend(r),
+                    None => with_velocities = false,
+                }
+            }
+        }
+        let file_velocities = with_velocities && velocities_match_motion(&mut ratios);
+        let lookahead = rayon::current_num_threads().max(4);
+        let mut seq = Self {
+            paths: Arc::new(paths.to_vec()),
+            frame_dt: 1.0 / fps,
+            file_velocities,
+            check,
+            cache: BTreeMap::new(),
+            ahead: None,
+            failed: BTreeMap::new(),
+            in_memory: false,
+            lookahead,
+            budget,
             view_bounds,
             time: 0.0,
             atoms: Atoms::default(),
         };
-        s.set_time(0.0);
-        s
+        seq.load((0..seq.window().min(m)).collect())?;
+        seq.set_time(0.0)?;
+        Ok(seq)
     }
 
-    /// The box holding the central 98 % of the atoms along each axis over every frame: a framing
-    /// of the whole sequence that stray splash atoms do not stretch (None without atoms).
-    /// Computed once, when the sequence is made.
-    pub fn view_bounds(&self) -> Option<(glam::DVec3, glam::DVec3)> {
+    /// A sequence of `frames` at `fps`, all held (nothing is read from files): frames of the
+    /// same count are taken as the same particles in the same order; `file_velocities`: their
+    /// `vel` are the tangents (else differences are).
+    pub fn from_frames(frames: Vec<Atoms>, fps: f64, file_velocities: bool) -> Self {
+        let mut sample = Vec::new();
+        for f in &frames {
+            sample.extend_from_slice(&f.pos);
+        }
+        let paths = (0..frames.len()).map(|k| PathBuf::from(format!("frame {k}"))).collect();
+        let cache = frames
+            .into_iter()
+            .map(|atoms| Frame { atoms, ids: None, file_velocities })
+            .enumerate()
+            .map(|(k, f)| (k, Arc::new(f)))
+            .collect();
+        let mut seq = Self {
+            paths: Arc::new(paths),
+            frame_dt: 1.0 / fps,
+            file_velocities,
+            check: None,
+            cache,
+            ahead: None,
+            failed: BTreeMap::new(),
+            in_memory: true,
+            lookahead: 4,
+            budget: None,
+            view_bounds: central_bounds(&sample, 0.01),
+            time: 0.0,
+            atoms: Atoms::default(),
+        };
+        seq.set_time(0.0).expect("every frame is held");
+        seq
+    }
+
+    /// The number of frames held at most: the four around the current time and those decoded
+    /// ahead (as many as there are threads, at least 4).
+    pub fn window(&self) -> usize {
+        4 + self.lookahead
+    }
+
+    /// The frames decoded and held now (at most [`Self::window`], bar a seek's).
+    pub fn held(&self) -> usize {
+        self.cache.len()
+    }
+
+    /// Whether the files' velocities are the Hermite tangents (where a frame has them), as
+    /// the velocity test on the sampled pairs decided.
+    pub fn file_velocities(&self) -> bool {
+        self.file_velocities
+    }
+
+    /// The number of frames (files).
+    pub fn len(&self) -> usize {
+        self.paths.len()
+    }
+
+    /// Never: a sequence has at least one frame.
+    pub fn is_empty(&self) -> bool {
+        self.paths.is_empty()
+    }
+
+    /// The atoms of frame `k` as the file holds them (sorted by id where it has ids).
+    pub fn frame(&mut self, k: usize) -> Result<Atoms, SceneError> {
+        if !self.cache.contains_key(&k) {
+            self.load(vec![k])?;
+        }
+        Ok(self.cache[&k].atoms.clone())
+    }
+
+    /// The box holding the central 98 % of the atoms along each axis over a sample of the
+    /// frames (every 16th and the last): a framing of the whole sequence that stray splash atoms
+    /// do not stretch (None without atoms). Computed once, when the sequence is opened.
+    pub fn view_bounds(&self) -> Option<(DVec3, DVec3)> {
         self.view_bounds
     }
 
     /// Simulated length of the sequence.
     pub fn duration(&self) -> f64 {
-        (self.frames.len() - 1) as f64 * self.frame_dt
+        (self.paths.len() - 1) as f64 * self.frame_dt
     }
 
-    pub fn set_time(&mut self, t: f64) {
-        self.time = t;
-        let last = self.frames.len() - 1;
+    /// Decodes the frames `ks` that are not held (in parallel) and holds them; the budget is
+    /// checked in index order.
+    fn load(&mut self, mut ks: Vec<usize>) -> Result<(), SceneError> {
+        use rayon::prelude::*;
+        ks.retain(|k| !self.cache.contains_key(k));
+        // Those the worker thread decodes already: wait for it.
+        if let Some((todo, _)) = &self.ahead {
+            if ks.iter().any(|k| todo.contains(k)) {
+                self.collect_ahead(true)?;
+                ks.retain(|k| !self.cache.contains_key(k));
+            }
+        }
+        if let Some(e) = ks.iter().find_map(|k| self.failed.remove(k)) {
+            return Err(e);
+        }
+        let check = self.check.as_ref();
+        let read: Vec<(usize, Result<Frame, SceneError>)> =
+            ks.par_iter().map(|&k| (k, read_frame(&self.paths[k], check))).collect();
+        for (k, f) in read {
+            self.hold(k, f?)?;
+        }
+        Ok(())
+    }
+
+    /// Holds frame `k`, unless the frames held would then need more than the budget.
+    fn hold(&mut self, k: usize, f: Frame) -> Result<(), SceneError> {
+        let held: u64 = self.cache.values().map(|f| f.bytes()).sum::<u64>() + f.bytes();
+        if let Some(budget) = self.budget.filter(|b| held > *b) {
+            use crate::sim::gib;
+            return Err(SceneError::Invalid {
+                origin: self.paths[k].display().to_string(),
+                message: format!(
+                    "frame {} of {}: the {} frames held at once would need about {:.2} GiB of \
+                     memory, more than the {:.2} GiB this run may use: give files of fewer \
+                     particles",
+                    k + 1,
+                    self.paths.len(),
+                    self.cache.len() + 1,
+                    gib(held),
+                    gib(budget)
+                ),
+            });
+        }
+        self.cache.insert(k, Arc::new(f));
+        Ok(())
+    }
+
+    /// Takes what the worker thread has decoded so far (all it was asked for, waiting, with
+    /// `wait`). A frame it could not decode is remembered, and its error reported when the
+    /// frame is needed.
+    fn collect_ahead(&mut self, wait: bool) -> Result<(), SceneError> {
+        let Some((mut todo, rx)) = self.ahead.take() else {
+            return Ok(());
+        };
+        while !todo.is_empty() {
+            let r = if wait { rx.recv().ok() } else { rx.try_recv().ok() };
+            let Some((k, f)) = r else { break };
+            todo.retain(|&j| j != k);
+            match f {
+                Ok(f) => self.hold(k, f)?,
+                Err(e) => {
+                    self.failed.insert(k, e);
+                }
+            }
+        }
+        if !todo.is_empty() && !wait {
+            self.ahead = Some((todo, rx));
+        }
+        Ok(())
+    }
+
+    /// Starts decoding, on a worker thread, the frames after `k + 2` within the look-ahead
+    /// that are not held, unless a decode ahead is under way.
+    fn decode_ahead(&mut self, k: usize) {
+        if self.ahead.is_some() || self.in_memory {
+            return;
+        }
+        let m = self.paths.len();
+        let todo: Vec<usize> = ((k + 3).min(m)..(k + 3 + self.lookahead).min(m))
+            .filter(|j| !self.cache.contains_key(j) && !self.failed.contains_key(j))
+            .collect();
+        if todo.is_empty() {
+            return;
+        }
+        let (tx, rx) = mpsc::channel();
+        let (paths, check, list) = (self.paths.clone(), self.check.clone(), todo.clone());
+        std::thread::spawn(move || {
+            use rayon::prelude::*;
+            list.par_iter().for_each_with(tx, |tx, &j| {
+                // The receiver may be gone (the sequence dropped or moved on): nothing to do.
+                let _ = tx.send((j, read_frame(&paths[j], check.as_ref())));
+            });
+        });
+        self.ahead = Some((todo, rx));
+    }
+
+    /// The Hermite tangent of every atom at frame `k` (its frames around held).
+    fn tangent(&self, k: usize) -> Vec<DVec3> {
+        let f = &self.cache[&k];
+        if self.file_velocities && f.file_velocities {
+            return f.atoms.vel.clone();
+        }
+        let m = self.paths.len();
+        let dt = self.frame_dt;
+        let same = |a: usize, b: usize| self.cache[&a].same_particles(&self.cache[&b]);
+        let p = |j: usize| &self.cache[&j].atoms.pos;
+        let prev = k >= 1 && same(k - 1, k);
+        let next = k + 1 < m && same(k, k + 1);
+        let prev2 = prev && k >= 2 && self.cache.contains_key(&(k - 2)) && same(k - 2, k - 1);
+        let next2 = next && k + 2 < m && self.cache.contains_key(&(k + 2)) && same(k + 1, k + 2);
+        // The secant of segment j (frames j and j + 1) for atom i.
+        let secant = |j: usize, i: usize| (p(j + 1)[i] - p(j)[i]) / dt;
+        (0..f.atoms.len())
+            .map(|i| match (prev, next) {
+                (true, true) => limit_jump(
+                    (p(k + 1)[i] - p(k - 1)[i]) / (2.0 * dt),
+                    secant(k - 1, i),
+                    secant(k, i),
+                ),
+                (false, true) if next2 => limit_jump(
+                    (-3.0 * p(k)[i] + 4.0 * p(k + 1)[i] - p(k + 2)[i]) / (2.0 * dt),
+                    secant(k, i),
+                    secant(k + 1, i),
+                ),
+                (false, true) => secant(k, i),
+                (true, false) if prev2 => limit_jump(
+                    (3.0 * p(k)[i] - 4.0 * p(k - 1)[i] + p(k - 2)[i]) / (2.0 * dt),
+                    secant(k - 1, i),
+                    secant(k - 2, i),
+                ),
+                (true, false) => secant(k - 1, i),
+                (false, false) => DVec3::ZERO,
+            })
+            .collect()
+    }
+
+    /// Moves to time `t`: the atoms (and velocities) of the sequence there. Decodes the frames
+    /// it needs that are not held (waiting for them), drops those it no longer needs, and
+    /// starts decoding the next ones. An error names a file that could not be decoded.
+    pub fn set_time(&mut self, t: f64) -> Result<(), SceneError> {
+        let last = self.paths.len() - 1;
         let x = (t / self.frame_dt).max(0.0);
         let k = (x.floor() as usize).min(last);
+        self.collect_ahead(false)?;
+        let need: Vec<usize> = (k.saturating_sub(1)..=(k + 2).min(last)).collect();
+        // Frames behind the window or past the look-ahead go (a seek back decodes again).
+        let keep = k.saturating_sub(1)..=k + 2 + self.lookahead;
+        if !self.in_memory {
+            self.cache.retain(|j, _| keep.contains(j));
+        }
+        self.load(need)?;
+        self.time = t;
         if k == last {
-            self.atoms = self.frames[last].clone();
-            self.atoms.vel.iter_mut().for_each(|v| *v = glam::DVec3::ZERO);
-        } else if self.interpolate {
+            self.atoms = self.cache[&last].atoms.clone();
+            self.atoms.vel.iter_mut().for_each(|v| *v = DVec3::ZERO);
+        } else if self.cache[&k].same_particles(&self.cache[&(k + 1)]) {
             let s = x - k as f64;
             let d = self.frame_dt;
-            let (p0, p1) = (&self.frames[k].pos, &self.frames[k + 1].pos);
-            let (v0, v1) = (&self.tangents[k], &self.tangents[k + 1]);
+            let (p0, p1) = (&self.cache[&k].atoms.pos, &self.cache[&(k + 1)].atoms.pos);
+            let (v0, v1) = (self.tangent(k), self.tangent(k + 1));
             // The cubic Hermite basis at s ∈ [0, 1] and its derivative (per frame interval).
             let (s2, s3) = (s * s, s * s * s);
             let h = [2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2];
@@ -164,21 +458,19 @@ impl FrameSequence {
                 .map(|i| (p0[i] * dh[0] + p1[i] * dh[2]) / d + v0[i] * dh[1] + v1[i] * dh[3])
                 .collect();
         } else {
-            self.atoms = self.frames[k].clone();
+            self.atoms = self.cache[&k].atoms.clone();
         }
+        self.decode_ahead(k);
+        Ok(())
     }
 }
 
-/// The box holding the central `1 − 2q` of the atoms along each axis over the frames (every 16th
-/// frame and the last, up to 20,000 atoms of each, for speed); None without finite atoms.
-fn central_bounds(frames: &[Atoms], q: f64) -> Option<(glam::DVec3, glam::DVec3)> {
+/// The box holding the central `1 − 2q` of `points` along each axis; None without finite ones.
+fn central_bounds(points: &[DVec3], q: f64) -> Option<(DVec3, DVec3)> {
     let mut axes: [Vec<f64>; 3] = Default::default();
-    let step = (frames.len() / 16).max(1);
-    for f in frames.iter().step_by(step).chain(frames.last()) {
-        for p in f.pos.iter().step_by((f.len() / 20_000).max(1)).filter(|p| p.is_finite()) {
-            for (a, v) in axes.iter_mut().zip([p.x, p.y, p.z]) {
-                a.push(v);
-            }
+    for p in points.iter().filter(|p| p.is_finite()) {
+        for (a, v) in axes.iter_mut().zip([p.x, p.y, p.z]) {
+            a.push(v);
         }
     }
     let mut out = [(0.0, 0.0); 3];
@@ -190,17 +482,14 @@ fn central_bounds(frames: &[Atoms], q: f64) -> Option<(glam::DVec3, glam::DVec3)
         let at = |x: f64| a[((a.len() - 1) as f64 * x).round() as usize];
         *o = (at(q), at(1.0 - q));
     }
-    Some((
-        glam::DVec3::new(out[0].0, out[1].0, out[2].0),
-        glam::DVec3::new(out[0].1, out[1].1, out[2].1),
-    ))
+    Some((DVec3::new(out[0].0, out[1].0, out[2].0), DVec3::new(out[0].1, out[1].1, out[2].1)))
 }
 
 /// Host bytes a sequence holds per atom and frame: position and velocity (f64), the Hermite
 /// tangent, and the id.
 pub const BYTES_PER_FRAME_ATOM: u64 = 3 * 24 + 8;
 
-/// One file of a sequence, as [`FrameSequence::read`] takes it.
+/// One file of a sequence, decoded.
 struct Frame {
     /// Sorted by id where the file has ids.
     atoms: Atoms,
@@ -210,9 +499,21 @@ struct Frame {
     file_velocities: bool,
 }
 
-/// Reads one frame: refuses an empty one and non-finite velocities, and sorts by id so that
-/// particle k is the same particle in every frame.
-fn read_frame(p: &std::path::Path) -> Result<Frame, SceneError> {
+impl Frame {
+    /// Whether `other` holds the same particles in the same order: the same count, and the
+    /// same ids where either has ids.
+    fn same_particles(&self, other: &Frame) -> bool {
+        self.atoms.len() == other.atoms.len() && self.ids == other.ids
+    }
+
+    fn bytes(&self) -> u64 {
+        self.atoms.len() as u64 * BYTES_PER_FRAME_ATOM
+    }
+}
+
+/// Reads one frame: refuses an empty one and non-finite velocities, sorts by id so that
+/// particle k is the same particle in every frame, and runs `check`.
+fn read_frame(p: &Path, check: Option<&FrameCheck>) -> Result<Frame, SceneError> {
     let f = crate::formats::read(p)?;
     let invalid =
         |message: String| SceneError::Invalid { origin: p.display().to_string(), message };
@@ -224,7 +525,7 @@ fn read_frame(p: &std::path::Path) -> Result<Frame, SceneError> {
         return Err(invalid(format!("point {k}: the velocity is not finite")));
     }
     let file_velocities = f.velocities().is_some();
-    let vel = f.velocities().unwrap_or_else(|| vec![glam::DVec3::ZERO; f.positions.len()]);
+    let vel = f.velocities().unwrap_or_else(|| vec![DVec3::ZERO; f.positions.len()]);
     let mut atoms = Atoms { pos: f.positions.clone(), vel };
     let ids = f.ids().map(|id| {
         let mut order: Vec<usize> = (0..id.len()).collect();
@@ -235,66 +536,37 @@ fn read_frame(p: &std::path::Path) -> Result<Frame, SceneError> {
         sorted.dedup();
         sorted
     });
+    if let Some(check) = check {
+        check(p, &atoms)?;
+    }
     Ok(Frame { atoms, ids, file_velocities })
 }
 
-/// Whether the files' velocities describe the motion between the frames at this playback rate:
-/// the median over atoms and frame pairs of |v_file · Δt| / |Δx| (the mean of the two frames'
-/// velocities against the difference) lies within [0.67, 1.5]. A sequence played at a rate it was
-/// not written at (every fifth frame, a wrong --fps) fails this, and its tangents then come from
-/// the positions, which always agree with the playback.
-fn velocities_match_motion(frames: &[Atoms], dt: f64) -> bool {
-    let mut ratios: Vec<f64> = Vec::new();
-    for w in frames.windows(2) {
-        for i in (0..w[0].len()).step_by((w[0].len() / 2000).max(1)) {
-            let dx = w[1].pos[i] - w[0].pos[i];
-            let v = (w[0].vel[i] + w[1].vel[i]) * (0.5 * dt);
-            if dx.length() > 0.0 && v.is_finite() {
-                ratios.push(v.length() / dx.length());
-            }
+/// |v_file · Δt| / |Δx| over a sample of the atoms of two frames of the same particles (the
+/// mean of the two frames' velocities against the difference).
+fn motion_ratios(a: &Atoms, b: &Atoms, dt: f64) -> Vec<f64> {
+    let mut ratios = Vec::new();
+    for i in (0..a.len()).step_by((a.len() / 2000).max(1)) {
+        let dx = b.pos[i] - a.pos[i];
+        let v = (a.vel[i] + b.vel[i]) * (0.5 * dt);
+        if dx.length() > 0.0 && v.is_finite() {
+            ratios.push(v.length() / dx.length());
         }
     }
+    ratios
+}
+
+/// Whether the files' velocities describe the motion between the frames at this playback rate:
+/// the median of the sampled pairs' [`motion_ratios`] lies within [0.67, 1.5]. A sequence played
+/// at a rate it was not written at (every fifth frame, a wrong --fps) fails this, and its
+/// tangents then come from the positions, which always agree with the playback.
+fn velocities_match_motion(ratios: &mut [f64]) -> bool {
     if ratios.is_empty() {
         return false;
     }
     let k = ratios.len() / 2;
     let (_, median, _) = ratios.select_nth_unstable_by(k, f64::total_cmp);
     (0.67..=1.5).contains(median)
-}
-
-/// Tangents from the positions alone: central differences inside, second-order one-sided ones
-/// at the ends (three frames or more; with two, the difference of the two), so that atoms moving
-/// on parabolas are interpolated exactly; then [`limit_jump`].
-fn difference_tangents(frames: &[Atoms], dt: f64) -> Vec<Vec<glam::DVec3>> {
-    let m = frames.len();
-    let p = |k: usize| &frames[k].pos;
-    // The secant of segment k (frames k and k + 1) for atom i.
-    let secant = |k: usize, i: usize| (p(k + 1)[i] - p(k)[i]) / dt;
-    (0..m)
-        .map(|k| {
-            (0..p(k).len())
-                .map(|i| match (k, m) {
-                    (_, 1) => glam::DVec3::ZERO,
-                    (_, 2) => secant(0, i),
-                    (0, _) => limit_jump(
-                        (-3.0 * p(0)[i] + 4.0 * p(1)[i] - p(2)[i]) / (2.0 * dt),
-                        secant(0, i),
-                        secant(1, i),
-                    ),
-                    (k, m) if k == m - 1 => limit_jump(
-                        (3.0 * p(k)[i] - 4.0 * p(k - 1)[i] + p(k - 2)[i]) / (2.0 * dt),
-                        secant(k - 1, i),
-                        secant(k - 2, i),
-                    ),
-                    (k, _) => limit_jump(
-                        (p(k + 1)[i] - p(k - 1)[i]) / (2.0 * dt),
-                        secant(k - 1, i),
-                        secant(k, i),
-                    ),
-                })
-                .collect()
-        })
-        .collect()
 }
 
 /// A tangent no longer than three times the shorter of the two secants it was made from: the
@@ -305,7 +577,7 @@ fn difference_tangents(frames: &[Atoms], dt: f64) -> Vec<Vec<glam::DVec3>> {
 /// limited, it rests until the jump, which then runs from rest to rest. Where the two secants
 /// are within a factor of three of the central difference (smooth motion, a parabola away from
 /// its apex), the tangent is unchanged.
-fn limit_jump(m: glam::DVec3, a: glam::DVec3, b: glam::DVec3) -> glam::DVec3 {
+fn limit_jump(m: DVec3, a: DVec3, b: DVec3) -> DVec3 {
     let bound = 3.0 * a.length().min(b.length());
     let len = m.length();
     if len > bound {
@@ -340,7 +612,7 @@ mod tests {
 
     fn check(seq: &mut FrameSequence, cubic: bool) {
         for t in [0.0, 0.013, 0.04, 0.0555, 0.1, 0.1399] {
-            seq.set_time(t);
+            seq.set_time(t).expect("held");
             for i in 0..3 {
                 let (p, v) = path(i, t, cubic);
                 assert!(
@@ -361,13 +633,13 @@ mod tests {
     /// positions and velocities agree at every time, not only at the frames.
     #[test]
     fn hermite_frames_with_velocities_follow_a_cubic_path_exactly() {
-        check(&mut FrameSequence::from_frames(frames(true, true), 25.0, true, true), true);
+        check(&mut FrameSequence::from_frames(frames(true, true), 25.0, true), true);
     }
 
     /// Without velocities, the difference tangents are exact for parabolas (a falling atom).
     #[test]
     fn hermite_frames_without_velocities_follow_a_parabola_exactly() {
-        check(&mut FrameSequence::from_frames(frames(false, false), 25.0, true, false), false);
+        check(&mut FrameSequence::from_frames(frames(false, false), 25.0, false), false);
     }
 
     /// An atom at rest for two frames, then 5 m along x in one, then at rest: it rests until the
@@ -378,10 +650,10 @@ mod tests {
     fn an_atom_that_jumps_rests_until_the_jump_and_does_not_overshoot() {
         let at = |x: f64| Atoms { pos: vec![DVec3::new(x, 1.0, 2.0)], vel: vec![DVec3::ZERO] };
         let frames = vec![at(0.0), at(0.0), at(5.0), at(5.0), at(5.0)];
-        let mut seq = FrameSequence::from_frames(frames, 25.0, true, false);
+        let mut seq = FrameSequence::from_frames(frames, 25.0, false);
         for k in 0..=40 {
             let t = k as f64 * 0.004;
-            seq.set_time(t);
+            seq.set_time(t).expect("held");
             let (x, v) = (seq.atoms.pos[0], seq.atoms.vel[0]);
             assert!(x.is_finite() && (x.y - 1.0).abs() < 1e-12 && (x.z - 2.0).abs() < 1e-12);
             assert!((-1e-12..=5.0 + 1e-12).contains(&x.x), "t {t}: x {}", x.x);
@@ -391,7 +663,7 @@ mod tests {
             }
         }
         // From rest to rest: half way at the middle, at 1.5 times the mean speed there.
-        seq.set_time(0.06);
+        seq.set_time(0.06).expect("held");
         assert!(
             (seq.atoms.pos[0].x - 2.5).abs() < 1e-9 && (seq.atoms.vel[0].x - 187.5).abs() < 1e-6
         );

@@ -48,18 +48,20 @@ impl AtomSource {
         } else if let Some(m) = &scene.metaballs {
             Ok(Self::Metaballs(Metaballs::new(m.clone(), scene.seed)))
         } else if let Some(f) = &scene.files {
-            let seq = FrameSequence::read(&f.paths, f.fps)?;
-            // Every frame, not only those that `Scene::from_files` sampled: one point flown off
-            // in any frame would ask the metrics for a huge grid, and make the fastest atom (and
-            // so the substeps and the step bound) that one point's.
-            let cell = 0.25 * scene.field.h_a;
-            for (path, frame) in f.paths.iter().zip(&seq.frames) {
-                let nodes = crate::quality::isosurface::grid_nodes(frame, scene.field, cell);
+            // Every frame as it is decoded, not only those that `Scene::from_files` sampled: one
+            // point flown off in any frame would ask the metrics for a huge grid, and make the
+            // fastest atom (and so the substeps and the step bound) that one point's.
+            let (field, cell) = (scene.field, 0.25 * scene.field.h_a);
+            let check: frames::FrameCheck = std::sync::Arc::new(move |path, frame| {
+                let nodes = crate::quality::isosurface::grid_nodes(frame, field, cell);
                 if !(nodes <= crate::quality::isosurface::MAX_GRID_NODES) {
-                    let spacing = scene.field.s_a.cbrt();
+                    let spacing = field.s_a.cbrt();
                     return Err(crate::scene::spread_error(path, &frame.pos, spacing, nodes));
                 }
-            }
+                Ok(())
+            });
+            let budget = crate::sim::available_memory().map(|a| a / 10 * 8);
+            let seq = FrameSequence::read_within(&f.paths, f.fps, budget, Some(check))?;
             Ok(Self::Frames(seq))
         } else {
             Err(SceneError::Invalid {
@@ -78,12 +80,14 @@ impl AtomSource {
         }
     }
 
-    pub fn step(&mut self, dt: f64) {
+    /// Advances by `dt`. Only a frame sequence can fail: a file decoded now that is bad.
+    pub fn step(&mut self, dt: f64) -> Result<(), SceneError> {
         match self {
             Self::Sph(s) => s.step(dt),
             Self::Pbf(s) => s.step(dt),
             Self::Metaballs(m) => m.step(dt),
-            Self::Frames(f) => f.set_time(f.time + dt),
+            Self::Frames(f) => return f.set_time(f.time + dt),
         }
+        Ok(())
     }
 }
