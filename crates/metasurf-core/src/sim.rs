@@ -318,6 +318,20 @@ impl<S: SurfaceStepper> Simulation<S> {
         if k == 1 {
             self.stepper.step(&start, dt)?;
             self.stepper.atoms_changed();
+        } else if start.len() != self.source.atoms().len() {
+            // The particle set changed (a frame sequence reached a frame of other particles):
+            // no per-atom motion from t to t + dt, so the substeps run over the new atoms as
+            // they are at t + dt, with their velocities.
+            let end = self.source.atoms().clone();
+            self.stepper.atoms_changed();
+            for j in 0..k {
+                if j == 0 || !self.scene.surface.tracking_substeps {
+                    self.stepper.step(&end, dt / k as f64)?;
+                } else {
+                    self.stepper.track(&end, dt / k as f64)?;
+                }
+            }
+            self.stepper.atoms_changed();
         } else {
             let sub = dt / k as f64;
             let end = self.source.atoms();
@@ -359,11 +373,20 @@ impl<S: SurfaceStepper> Simulation<S> {
     /// matters where an atom starts at rest and then moves fast, as a frame sequence's atoms do
     /// where the files jump: its speed at t alone would give one substep, and the particles
     /// would be left behind.
+    ///
+    /// Where the particle set changed over the step (other counts), by the speeds at t and
+    /// at t + dt.
     fn substeps(&self, start: &Atoms) -> u32 {
         let dt = self.scene.dt;
-        let end = &self.source.atoms().pos;
-        let moved = start.pos.iter().zip(end).map(|(a, b)| (*b - *a).length()).fold(0.0, f64::max);
-        let v_max = start.max_speed().max(moved / dt);
+        let end = self.source.atoms();
+        let v_max = if start.len() == end.len() {
+            let moved = (start.pos.iter().zip(&end.pos))
+                .map(|(a, b)| (*b - *a).length())
+                .fold(0.0, f64::max);
+            start.max_speed().max(moved / dt)
+        } else {
+            start.max_speed().max(end.max_speed())
+        };
         self.scene.surface.substeps(v_max, dt, self.scene.field.h_a)
     }
 

@@ -365,3 +365,74 @@ fn frames_stream_within_a_window_and_a_bad_file_stops_playback_naming_it() {
     eprintln!("{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Particles that vanish (as where a solver deletes those that leave its domain): frames 1–8
+/// of the r0.02 dam break, written as VTK with their velocities, and from frame 4 on without
+/// the particles of id ≡ 0 … 3(k − 3) − 1 (mod 97), about 3 % more each frame. Every step runs
+/// (before 2026-12-18 the first step over a count change indexed past the shorter velocity
+/// array and panicked) and every metric is finite. With the files' ids the particles in both
+/// frames of a pair are interpolated; without ids the frames of other counts can only be held,
+/// so at each change the atoms jump by a frame's motion: on average over the 4 measured frames
+/// after the first change the holes are 2.1 % with ids and 12.7 % without (2026-12-18; the
+/// removal itself, 3 % of the atoms each frame all through the fluid, thins the field, and
+/// particles left off the shrunken surface die). The test asks ids to cut them by 3×.
+#[test]
+fn a_sequence_whose_particles_vanish_plays_interpolated_by_id() {
+    let dir = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let mut mean = Vec::new();
+    for with_ids in [true, false] {
+        let out =
+            std::env::temp_dir().join(format!("metasurf-vanish-{with_ids}-{}", std::process::id()));
+        std::fs::create_dir_all(&out).unwrap();
+        let paths: Vec<PathBuf> = (1..=8u64)
+            .map(|k| {
+                let f =
+                    metasurf_core::formats::read(&dir.join(format!("ParticleData_Fluid_{k}.bgeo")))
+                        .unwrap();
+                let (ids, vel) = (f.ids().unwrap(), f.velocities().unwrap());
+                let keep: Vec<usize> = (0..f.positions.len())
+                    .filter(|&i| k < 4 || ids[i] % 97 >= (k - 3) * 3)
+                    .collect();
+                let pos: Vec<_> = keep.iter().map(|&i| f.positions[i]).collect();
+                let vel: Vec<_> = keep.iter().map(|&i| vel[i]).collect();
+                let ids: Vec<u64> = keep.iter().map(|&i| ids[i]).collect();
+                let path = out.join(format!("f_{k}.vtk"));
+                metasurf_core::formats::vtk::write_vtk_ascii_with_ids(
+                    &path,
+                    &pos,
+                    Some(&vel),
+                    with_ids.then_some(&ids[..]),
+                )
+                .unwrap();
+                path
+            })
+            .collect();
+        let scene = Scene::from_files(paths, 25.0, 2048, 2.0).unwrap_or_else(|e| panic!("{e}"));
+        let mut sim = Simulation::new(scene).expect("builds");
+        let mut holes: f64 = 0.0;
+        for step in 1..=28 {
+            sim.step().unwrap_or_else(|e| panic!("step {step}: {e}"));
+            if step % 4 == 0 {
+                let m = sim.metrics();
+                let finite =
+                    [m.hole_fraction, m.adherence_rms, m.uniformity_cv, m.hole_fraction_nn];
+                assert!(finite.iter().all(|x| x.is_finite()), "step {step}: {m:?}");
+                assert!(m.count > 0, "step {step}");
+                // Over the steps after the first change (frame 4, step 12).
+                if step > 12 {
+                    holes += m.hole_fraction / 4.0;
+                }
+                eprintln!(
+                    "ids {with_ids} step {step}: holes {:.3} %, adherence {:.4} h_a, count {}",
+                    100.0 * m.hole_fraction,
+                    m.adherence_rms,
+                    m.count
+                );
+            }
+        }
+        std::fs::remove_dir_all(&out).ok();
+        eprintln!("ids {with_ids}: holes {:.3} % on average after the first change", 100.0 * holes);
+        mean.push(holes);
+    }
+    assert!(mean[0] < mean[1] / 3.0, "ids do not help: mean holes {mean:?}");
+}

@@ -20,6 +20,16 @@ pub fn write_vtk_ascii(
     points: &[DVec3],
     velocities: Option<&[DVec3]>,
 ) -> std::io::Result<()> {
+    write_vtk_ascii_with_ids(path, points, velocities, None)
+}
+
+/// [`write_vtk_ascii`] with an `id` array (one integer per point), as SPlisHSPlasH writes one.
+pub fn write_vtk_ascii_with_ids(
+    path: &Path,
+    points: &[DVec3],
+    velocities: Option<&[DVec3]>,
+    ids: Option<&[u64]>,
+) -> std::io::Result<()> {
     use std::fmt::Write as _;
     let mut s = format!(
         "# vtk DataFile Version 3.0\nmetasurf points\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} float\n",
@@ -28,10 +38,19 @@ pub fn write_vtk_ascii(
     for p in points {
         let _ = writeln!(s, "{} {} {}", p.x, p.y, p.z);
     }
+    if velocities.is_some() || ids.is_some() {
+        let _ = writeln!(s, "POINT_DATA {}", points.len());
+    }
     if let Some(v) = velocities {
-        let _ = writeln!(s, "POINT_DATA {}\nVECTORS velocity float", v.len());
+        let _ = writeln!(s, "VECTORS velocity float");
         for p in v {
             let _ = writeln!(s, "{} {} {}", p.x, p.y, p.z);
+        }
+    }
+    if let Some(ids) = ids {
+        let _ = writeln!(s, "SCALARS id int 1\nLOOKUP_TABLE default");
+        for id in ids {
+            let _ = writeln!(s, "{id}");
         }
     }
     std::fs::write(path, s)

@@ -155,22 +155,27 @@ impl FrameSequence {
             v.dedup();
             v
         };
+        // (Pairs of other particles say nothing of the velocities and are passed over.)
         let mut ratios = Vec::new();
         let mut with_velocities = !pairs.is_empty();
         for chunk in pairs.chunks(rayon::current_num_threads().max(1)) {
-            let got: Vec<Result<Option<Vec<f64>>, SceneError>> = chunk
+            // Per pair: whether both files have velocities, and the ratios where they match.
+            type Pair = Result<(bool, Option<Vec<f64>>), SceneError>;
+            let got: Vec<Pair> = chunk
                 .par_iter()
                 .map(|&j| {
                     let (a, b) = (read(j)?, read(j + 1)?);
-                    let usable = a.file_velocities && b.file_velocities && a.same_particles(&b);
-                    Ok(usable.then(|| motion_ratios(&a.atoms, &b.atoms, 1.0 / fps)))
+                    let has = a.file_velocities && b.file_velocities;
+                    let same = a
+                        .matched(&b, 1.0 / fps)
+                        .or_else(|| a.same_particles(&b).then(|| b.atoms.clone()));
+                    Ok((has, same.filter(|_| has).map(|b| motion_ratios(&a.atoms, &b, 1.0 / fps))))
                 })
                 .collect();
             for g in got {
-                match g? {
-                    Some(r) => ratios.extend(r),
-                    None => with_velocities = false,
-                }
+                let (has, r) = g?;
+                with_velocities &= has;
+                ratios.extend(r.unwrap_or_default());
             }
         }
         let file_velocities = with_velocities && velocities_match_motion(&mut ratios);
@@ -199,17 +204,18 @@ impl FrameSequence {
     /// same count are taken as the same particles in the same order; `file_velocities`: their
     /// `vel` are the tangents (else differences are).
     pub fn from_frames(frames: Vec<Atoms>, fps: f64, file_velocities: bool) -> Self {
+        let frames =
+            frames.into_iter().map(|atoms| Frame { atoms, ids: None, file_velocities }).collect();
+        Self::from_decoded(frames, fps, file_velocities)
+    }
+
+    fn from_decoded(frames: Vec<Frame>, fps: f64, file_velocities: bool) -> Self {
         let mut sample = Vec::new();
         for f in &frames {
-            sample.extend_from_slice(&f.pos);
+            sample.extend_from_slice(&f.atoms.pos);
         }
         let paths = (0..frames.len()).map(|k| PathBuf::from(format!("frame {k}"))).collect();
-        let cache = frames
-            .into_iter()
-            .map(|atoms| Frame { atoms, ids: None, file_velocities })
-            .enumerate()
-            .map(|(k, f)| (k, Arc::new(f)))
-            .collect();
+        let cache = frames.into_iter().enumerate().map(|(k, f)| (k, Arc::new(f))).collect();
         let mut seq = Self {
             paths: Arc::new(paths),
             frame_dt: 1.0 / fps,
@@ -428,41 +434,55 @@ impl FrameSequence {
         }
         self.load(need)?;
         self.time = t;
+        let s = x - k as f64;
         if k == last {
             self.atoms = self.cache[&last].atoms.clone();
             self.atoms.vel.iter_mut().for_each(|v| *v = DVec3::ZERO);
         } else if self.cache[&k].same_particles(&self.cache[&(k + 1)]) {
-            let s = x - k as f64;
-            let d = self.frame_dt;
-            let (p0, p1) = (&self.cache[&k].atoms.pos, &self.cache[&(k + 1)].atoms.pos);
+            let (f0, f1) = (&self.cache[&k].atoms, &self.cache[&(k + 1)].atoms);
             let (v0, v1) = (self.tangent(k), self.tangent(k + 1));
-            // The cubic Hermite basis at s ∈ [0, 1] and its derivative (per frame interval).
-            let (s2, s3) = (s * s, s * s * s);
-            let h = [2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2];
-            let dh = [
-                6.0 * s2 - 6.0 * s,
-                3.0 * s2 - 4.0 * s + 1.0,
-                -6.0 * s2 + 6.0 * s,
-                3.0 * s2 - 2.0 * s,
-            ];
-            // On all cores: a frame loop's CPU work per step (each atom on its own, so the
-            // result does not depend on the threads).
-            use rayon::prelude::*;
-            let n = p0.len();
-            self.atoms.pos = (0..n)
-                .into_par_iter()
-                .map(|i| p0[i] * h[0] + v0[i] * (d * h[1]) + p1[i] * h[2] + v1[i] * (d * h[3]))
-                .collect();
-            self.atoms.vel = (0..n)
-                .into_par_iter()
-                .map(|i| (p0[i] * dh[0] + p1[i] * dh[2]) / d + v0[i] * dh[1] + v1[i] * dh[3])
-                .collect();
+            self.atoms = hermite(&f0.pos, &v0, &f1.pos, &v1, s, self.frame_dt);
+        } else if let Some(next) = self.cache[&k].matched(&self.cache[&(k + 1)], self.frame_dt) {
+            // Other particles, but ids on both sides: those in both frames move from one to the
+            // other, those only in frame k go on at their velocity and are gone at k + 1 (and
+            // those only in k + 1 appear there).
+            let f0 = &self.cache[&k];
+            let (v0, v1) = if self.file_velocities && f0.file_velocities {
+                (f0.atoms.vel.clone(), next.vel.clone())
+            } else {
+                let secant: Vec<DVec3> = (f0.atoms.pos.iter().zip(&next.pos))
+                    .map(|(a, b)| (*b - *a) / self.frame_dt)
+                    .collect();
+                (secant.clone(), secant)
+            };
+            self.atoms = hermite(&f0.atoms.pos, &v0, &next.pos, &v1, s, self.frame_dt);
         } else {
             self.atoms = self.cache[&k].atoms.clone();
         }
         self.decode_ahead(k);
         Ok(())
     }
+}
+
+/// The cubic Hermite curves from `p0` (tangents `v0`) to `p1` (`v1`) over a frame interval `d`,
+/// at `s` ∈ [0, 1]: positions and their derivatives. On all cores: a frame loop's CPU work per
+/// step (each atom on its own, so the result does not depend on the threads).
+fn hermite(p0: &[DVec3], v0: &[DVec3], p1: &[DVec3], v1: &[DVec3], s: f64, d: f64) -> Atoms {
+    use rayon::prelude::*;
+    let (s2, s3) = (s * s, s * s * s);
+    let h = [2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2];
+    let dh =
+        [6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0, -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s];
+    let n = p0.len();
+    let pos = (0..n)
+        .into_par_iter()
+        .map(|i| p0[i] * h[0] + v0[i] * (d * h[1]) + p1[i] * h[2] + v1[i] * (d * h[3]))
+        .collect();
+    let vel = (0..n)
+        .into_par_iter()
+        .map(|i| (p0[i] * dh[0] + p1[i] * dh[2]) / d + v0[i] * dh[1] + v1[i] * dh[3])
+        .collect();
+    Atoms { pos, vel }
 }
 
 /// The box holding the central `1 − 2q` of `points` along each axis; None without finite ones.
@@ -504,6 +524,33 @@ impl Frame {
     /// same ids where either has ids.
     fn same_particles(&self, other: &Frame) -> bool {
         self.atoms.len() == other.atoms.len() && self.ids == other.ids
+    }
+
+    /// Frame `next` seen as this frame's particles, matched by id (both frames must have
+    /// ids, each id once): a particle also in `next` takes its position and velocity there; one
+    /// that `next` lacks goes on for `dt` at its velocity (the file's, or zero). None without
+    /// unique ids on both sides.
+    fn matched(&self, next: &Frame, dt: f64) -> Option<Atoms> {
+        let (a, b) = (self.ids.as_ref()?, next.ids.as_ref()?);
+        if a.len() != self.atoms.len() || b.len() != next.atoms.len() {
+            return None;
+        }
+        let mut out = Atoms { pos: Vec::with_capacity(a.len()), vel: Vec::with_capacity(a.len()) };
+        let mut j = 0;
+        for (i, id) in a.iter().enumerate() {
+            while j < b.len() && b[j] < *id {
+                j += 1;
+            }
+            let (p, v) = if j < b.len() && b[j] == *id {
+                (next.atoms.pos[j], next.atoms.vel[j])
+            } else {
+                let v = self.atoms.vel[i];
+                (self.atoms.pos[i] + v * dt, v)
+            };
+            out.pos.push(p);
+            out.vel.push(v);
+        }
+        Some(out)
     }
 
     fn bytes(&self) -> u64 {
@@ -667,5 +714,39 @@ mod tests {
         assert!(
             (seq.atoms.pos[0].x - 2.5).abs() < 1e-9 && (seq.atoms.vel[0].x - 187.5).abs() < 1e-6
         );
+    }
+
+    /// Frames of other particles with ids on both sides (particle 2 vanishes, 4 and 5 appear):
+    /// particles 1 and 3 follow their Hermite curves from one frame to the next (here, with
+    /// the files' velocities as tangents, straight lines at constant speed), particle 2 goes on
+    /// at its velocity, and at the next frame the atoms are that frame's. Without ids the
+    /// earlier frame is held.
+    #[test]
+    fn frames_of_other_particles_are_interpolated_by_id() {
+        let v = DVec3::new(1.0, 0.0, 0.0);
+        let frame = |ids: &[u64], x: f64, with_ids: bool| Frame {
+            atoms: Atoms {
+                pos: ids.iter().map(|&i| DVec3::new(x, i as f64, 0.0)).collect(),
+                vel: vec![v; ids.len()],
+            },
+            ids: with_ids.then(|| ids.to_vec()),
+            file_velocities: true,
+        };
+        for with_ids in [true, false] {
+            let frames =
+                vec![frame(&[1, 2, 3], 0.0, with_ids), frame(&[1, 3, 4, 5], 0.04, with_ids)];
+            let mut seq = FrameSequence::from_decoded(frames, 25.0, true);
+            seq.set_time(0.01).expect("held");
+            let y: Vec<f64> = seq.atoms.pos.iter().map(|p| p.y).collect();
+            assert_eq!(y, [1.0, 2.0, 3.0]);
+            let x = if with_ids { 0.01 } else { 0.0 };
+            for (p, w) in seq.atoms.pos.iter().zip(&seq.atoms.vel) {
+                assert!((p.x - x).abs() < 1e-12, "ids {with_ids}: {p}");
+                assert!((*w - v).length() < 1e-9, "ids {with_ids}: {w}");
+            }
+            seq.set_time(0.04).expect("held");
+            let y: Vec<f64> = seq.atoms.pos.iter().map(|p| p.y).collect();
+            assert_eq!(y, [1.0, 3.0, 4.0, 5.0]);
+        }
     }
 }
