@@ -142,3 +142,44 @@ fn the_input_camera_shows_the_fluid_large() {
         }
     }
 }
+
+/// Frames whose particle count changes, without ids (frames 1–6 of the r0.02 dam break, from
+/// frame 4 on 100 particles fewer each frame, as VTK): on the GPU path every step runs (the
+/// first step over a change panicked before 2026-12-18 where the atoms were fast enough for
+/// substeps), the steps over a change take substeps, and the metrics stay finite.
+#[test]
+fn frames_of_changing_counts_play_on_the_gpu() {
+    let ctx = ctx();
+    let src = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let dir = std::env::temp_dir().join(format!("metasurf-gpu-counts-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let paths: Vec<PathBuf> = (1..=6usize)
+        .map(|k| {
+            let f = metasurf_core::formats::read(&src.join(format!("ParticleData_Fluid_{k}.bgeo")))
+                .unwrap();
+            let n = f.positions.len() - 100 * k.saturating_sub(3);
+            let vel = f.velocities().unwrap();
+            let path = dir.join(format!("f_{k}.vtk"));
+            write_vtk_ascii(&path, &f.positions[..n], Some(&vel[..n])).unwrap();
+            path
+        })
+        .collect();
+    let scene = Scene::from_files(paths, 25.0, 2048, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = gpu_simulation(scene, &ctx, GpuOptions::default()).expect("GPU scene");
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut most = 1;
+    for k in 1..=5 {
+        let t = 0.04 * k as f64;
+        while sim.time < t - 1e-9 {
+            sim.try_step().expect("GPU step");
+            most = most.max(sim.last_substeps);
+        }
+        let m = sim.try_metrics().expect("metrics");
+        eprintln!("t {t:.2}: {} atoms, {m:?}", sim.atoms().len());
+        assert!(m.count > 0, "{m:?}");
+        for v in [m.adherence_rms, m.hole_fraction, m.hole_fraction_nn, m.uniformity_cv] {
+            assert!(v.is_finite(), "t {t}: {m:?}");
+        }
+    }
+    assert!(most > 1, "the steps over the changes took no substeps");
+}
