@@ -33,9 +33,10 @@ drop=data/splishsplash-drop-r0.025/bgeo/*.bgeo
 # short film of dam-break-large as $1/frames.tar), "q" (the surface's quality on the scenes at scale,
 # live at full size), "v" (the viewer's frame loop headless at 1080p, with and without its
 # panels, beside bench --live), "w" (the counterparts with tracking substeps: the 25 fps
-# sequences and the two dam breaks at scale with --tracking-substeps);
+# sequences and the two dam breaks at scale with --tracking-substeps), "t" (dam-break-1m with
+# the former atom_travel 0.5, live bench and quality, beside parts "l" and "q" at the scene's 1.0);
 # all when absent. Each fits one 10-minute device call.
-part=${2:-abfrsliqvw}
+part=${2:-abfrsliqvwt}
 $bin info > "$res/info.txt" 2>&1
 if [[ $part == *a* ]]; then
 stage bench 240 $bin bench -q --count-mode fixed,area --particles 1048576 --atoms 100000 --steps 20 \
@@ -153,5 +154,14 @@ for spec in "dam-break-large 1.2" "dam-break-1m 0.6"; do
     --frame-interval 0.1 --tracking-substeps --json -o "$res/quality-$name-tracking.json" \
     2> "$res/quality-$name-tracking.log"
 done
+fi
+if [[ $part == *t* ]]; then
+sed 's/^atom_travel = .*/atom_travel = 0.5/' crates/metasurf-core/scenes/dam-break-1m.toml \
+  > /tmp/dam-break-1m-travel05.toml
+stage live-bench-travel05 200 $bin bench -q --live --scene /tmp/dam-break-1m-travel05.toml \
+  --particles 1048576 --steps 30 -o "$res/live-bench-travel05.md" 2> "$res/live-bench-travel05.log"
+stage quality-dam-break-1m-travel05 150 $bin simulate -q --gpu --timing \
+  --scene /tmp/dam-break-1m-travel05.toml --seconds 0.6 --frame-interval 0.1 --json \
+  -o "$res/quality-dam-break-1m-travel05.json" 2> "$res/quality-dam-break-1m-travel05.log"
 fi
 ls -la "$res"
