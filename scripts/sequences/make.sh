@@ -3,7 +3,7 @@
 #
 #   bash scripts/sequences/make.sh OUT_ROOT [SCENE ...]
 #
-# SCENE is one of: drop dambreak-r02 dambreak-r01 (default: all three, in that order).
+# SCENE is one of: drop dambreak-r02 dambreak-r01 emitter (default: the first three, in that order).
 # Each scene runs into OUT_ROOT/<scene>/; frames land in OUT_ROOT/<scene>/partio/ParticleData_Fluid_<k>.bgeo
 # (k = 1 is t = 0). Environment: VENV (default /work/splash-venv), THREADS (OpenMP threads, default 1).
 set -euo pipefail
@@ -14,7 +14,7 @@ THREADS="${THREADS:-1}"
 VERSION="2.19.0"
 
 if [ $# -lt 1 ]; then
-  echo "usage: $0 OUT_ROOT [drop|dambreak-r02|dambreak-r01 ...]" >&2
+  echo "usage: $0 OUT_ROOT [drop|dambreak-r02|dambreak-r01|emitter ...]" >&2
   exit 2
 fi
 mkdir -p "$1"
@@ -26,7 +26,7 @@ SCENES=("$@")
 # Simulated seconds per scene (frames at 25 fps: 1.2 s -> 31 files, 2 s -> 51 files).
 stop_at() {
   case "$1" in
-    drop) echo 1.2 ;;
+    drop | emitter) echo 1.2 ;;
     dambreak-r02 | dambreak-r01) echo 2.0 ;;
     *) echo "unknown scene: $1" >&2; exit 2 ;;
   esac
@@ -44,6 +44,14 @@ if [ -z "$UNITBOX" ]; then
   exit 1
 fi
 MODELS="$(dirname "$UNITBOX")"
+
+# SPlisHSPlasH looks for the emitters' boundary model (resources/emitter_boundary/EmitterBox.obj)
+# beside the running executable, which is the interpreter the venv links to, not the venv's bin:
+# link the package's resources there (the `emitter` scene needs them).
+PYBIN="$(dirname "$(readlink -f "$VENV/bin/python")")"
+if [ ! -e "$PYBIN/resources" ] && [ -d "$VENV/bin/resources" ]; then
+  ln -s "$VENV/bin/resources" "$PYBIN/resources" || echo "could not link $PYBIN/resources" >&2
+fi
 
 # Preloading libGLdispatch avoids a crash when splash imports its GL bindings without a display.
 PRELOAD=/usr/lib/x86_64-linux-gnu/libGLdispatch.so.0
