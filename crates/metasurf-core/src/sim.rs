@@ -313,15 +313,16 @@ impl<S: SurfaceStepper> Simulation<S> {
     pub fn try_step(&mut self) -> Result<(), S::Error> {
         let dt = self.scene.dt;
         let start = self.source.atoms().clone();
+        let continuous = self.source.continuous();
         self.source.step(dt)?;
         let k = self.substeps(&start);
         if k == 1 {
             self.stepper.step(&start, dt)?;
             self.stepper.atoms_changed();
-        } else if start.len() != self.source.atoms().len() {
-            // The particle set changed (a frame sequence reached a frame of other particles):
-            // no per-atom motion from t to t + dt, so the substeps run over the new atoms as
-            // they are at t + dt, with their velocities.
+        } else if start.len() != self.source.atoms().len() && !continuous {
+            // A held frame jumps to one of other particles (no ids to match them by): the
+            // substeps run over the new atoms as they are at t + dt, so the particles catch up
+            // with the jump within the step.
             let end = self.source.atoms().clone();
             self.stepper.atoms_changed();
             for j in 0..k {
@@ -332,6 +333,29 @@ impl<S: SurfaceStepper> Simulation<S> {
                 }
             }
             self.stepper.atoms_changed();
+        } else if start.len() != self.source.atoms().len() {
+            // Frames of other particles matched by id: the particles in both move on
+            // continuously, only the new ones appear (and the vanished go) at t + dt. The
+            // substeps run over the atoms of t moved on at their own velocities (as one step
+            // over them would predict); the new set is the next step's. Over the new atoms held
+            // at t + dt instead, the particles moved on at the atoms' velocities over a field
+            // that stood still: on an emitter jet, adherence RMS 0.011–0.017 h_a at the frames,
+            // against 0.0051–0.0066 so (2026-12-18).
+            let sub = dt / k as f64;
+            let mut atoms = start.clone();
+            self.stepper.atoms_changed();
+            for j in 0..k {
+                let s = j as f64 * sub;
+                for ((p, a), v) in atoms.pos.iter_mut().zip(&start.pos).zip(&start.vel) {
+                    *p = *a + *v * s;
+                }
+                if j == 0 || !self.scene.surface.tracking_substeps {
+                    self.stepper.step(&atoms, sub)?;
+                } else {
+                    self.stepper.track(&atoms, sub)?;
+                }
+                self.stepper.atoms_changed();
+            }
         } else {
             let sub = dt / k as f64;
             let end = self.source.atoms();

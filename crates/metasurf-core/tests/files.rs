@@ -373,9 +373,10 @@ fn frames_stream_within_a_window_and_a_bad_file_stops_playback_naming_it() {
 /// array and panicked) and every metric is finite. With the files' ids the particles in both
 /// frames of a pair are interpolated; without ids the frames of other counts can only be held,
 /// so at each change the atoms jump by a frame's motion: on average over the 4 measured frames
-/// after the first change the holes are 2.1 % with ids and 12.7 % without (2026-12-18; the
+/// after the first change the holes are 1.15 % with ids and 12.7 % without (2026-12-18; the
 /// removal itself, 3 % of the atoms each frame all through the fluid, thins the field, and
-/// particles left off the shrunken surface die). The test asks ids to cut them by 3×.
+/// particles left off the shrunken surface die). The test asks ids to cut them by 3×, and at
+/// most 1.5 % with ids.
 #[test]
 fn a_sequence_whose_particles_vanish_plays_interpolated_by_id() {
     let dir = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
@@ -435,4 +436,7 @@ fn a_sequence_whose_particles_vanish_plays_interpolated_by_id() {
         mean.push(holes);
     }
     assert!(mean[0] < mean[1] / 3.0, "ids do not help: mean holes {mean:?}");
+    // The steps over a change run over the atoms of t moved on at their velocities; over the
+    // new atoms held at t + dt the mean was 2.08 %.
+    assert!(mean[0] <= 0.015, "with ids: mean holes {}", mean[0]);
 }

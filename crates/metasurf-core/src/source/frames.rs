@@ -59,6 +59,9 @@ pub struct FrameSequence {
     view_bounds: Option<(DVec3, DVec3)>,
     pub time: f64,
     pub atoms: Atoms,
+    /// Whether the atoms move continuously from [`Self::time`] to the next frame: the frames
+    /// around hold the same particles or are matched by id (false where the frame is held).
+    pub interpolated: bool,
 }
 
 impl std::fmt::Debug for FrameSequence {
@@ -90,6 +93,7 @@ impl Clone for FrameSequence {
             view_bounds: self.view_bounds,
             time: self.time,
             atoms: self.atoms.clone(),
+            interpolated: self.interpolated,
         }
     }
 }
@@ -194,6 +198,7 @@ impl FrameSequence {
             view_bounds,
             time: 0.0,
             atoms: Atoms::default(),
+            interpolated: false,
         };
         seq.load((0..seq.window().min(m)).collect())?;
         seq.set_time(0.0)?;
@@ -230,6 +235,7 @@ impl FrameSequence {
             view_bounds: central_bounds(&sample, 0.01),
             time: 0.0,
             atoms: Atoms::default(),
+            interpolated: false,
         };
         seq.set_time(0.0).expect("every frame is held");
         seq
@@ -435,6 +441,7 @@ impl FrameSequence {
         self.load(need)?;
         self.time = t;
         let s = x - k as f64;
+        self.interpolated = k < last;
         if k == last {
             self.atoms = self.cache[&last].atoms.clone();
             self.atoms.vel.iter_mut().for_each(|v| *v = DVec3::ZERO);
@@ -458,6 +465,7 @@ impl FrameSequence {
             self.atoms = hermite(&f0.atoms.pos, &v0, &next.pos, &v1, s, self.frame_dt);
         } else {
             self.atoms = self.cache[&k].atoms.clone();
+            self.interpolated = false;
         }
         self.decode_ahead(k);
         Ok(())

@@ -80,6 +80,15 @@ impl AtomSource {
         }
     }
 
+    /// Whether the atoms move continuously from now on (false where a frame sequence holds a
+    /// frame and then jumps to the next: frames of other particles without ids).
+    pub fn continuous(&self) -> bool {
+        match self {
+            Self::Frames(f) => f.interpolated,
+            _ => true,
+        }
+    }
+
     /// Advances by `dt`. Only a frame sequence can fail: a file decoded now that is bad.
     pub fn step(&mut self, dt: f64) -> Result<(), SceneError> {
         match self {
