@@ -314,6 +314,7 @@ impl<S: SurfaceStepper> Simulation<S> {
         let dt = self.scene.dt;
         let start = self.source.atoms().clone();
         let continuous = self.source.continuous();
+        let tracking = self.scene.surface.tracking_substeps;
         self.source.step(dt)?;
         let k = self.substeps(&start);
         if k == 1 {
@@ -326,11 +327,7 @@ impl<S: SurfaceStepper> Simulation<S> {
             let end = self.source.atoms().clone();
             self.stepper.atoms_changed();
             for j in 0..k {
-                if j == 0 || !self.scene.surface.tracking_substeps {
-                    self.stepper.step(&end, dt / k as f64)?;
-                } else {
-                    self.stepper.track(&end, dt / k as f64)?;
-                }
+                substep(&mut self.stepper, tracking, &end, j, dt / k as f64)?;
             }
             self.stepper.atoms_changed();
         } else if start.len() != self.source.atoms().len() {
@@ -349,11 +346,7 @@ impl<S: SurfaceStepper> Simulation<S> {
                 for ((p, a), v) in atoms.pos.iter_mut().zip(&start.pos).zip(&start.vel) {
                     *p = *a + *v * s;
                 }
-                if j == 0 || !self.scene.surface.tracking_substeps {
-                    self.stepper.step(&atoms, sub)?;
-                } else {
-                    self.stepper.track(&atoms, sub)?;
-                }
+                substep(&mut self.stepper, tracking, &atoms, j, sub)?;
                 self.stepper.atoms_changed();
             }
         } else {
@@ -369,11 +362,7 @@ impl<S: SurfaceStepper> Simulation<S> {
                 for ((p, a), b) in atoms.pos.iter_mut().zip(&start.pos).zip(&end.pos) {
                     *p = *a + (*b - *a) * s;
                 }
-                if j == 0 || !self.scene.surface.tracking_substeps {
-                    self.stepper.step(&atoms, sub)?;
-                } else {
-                    self.stepper.track(&atoms, sub)?;
-                }
+                substep(&mut self.stepper, tracking, &atoms, j, sub)?;
                 self.stepper.atoms_changed();
             }
         }
@@ -460,6 +449,23 @@ pub const BYTES_PER_PARTICLE: u64 = 1024;
 /// not measured, an upper bound. The check runs after the atoms are built, so they count twice:
 /// it errs on the side of refusing.
 pub const BYTES_PER_ATOM: u64 = 1024;
+
+/// Surface substep `j` of a step, of `sub` seconds over `atoms`: a whole step, or with
+/// `tracking` ([`crate::surface::SurfaceParams::tracking_substeps`]) a tracking one but for
+/// the first.
+fn substep<S: SurfaceStepper>(
+    stepper: &mut S,
+    tracking: bool,
+    atoms: &Atoms,
+    j: u32,
+    sub: f64,
+) -> Result<(), S::Error> {
+    if j == 0 || !tracking {
+        stepper.step(atoms, sub)
+    } else {
+        stepper.track(atoms, sub)
+    }
+}
 
 /// Bytes in GiB, for messages.
 pub fn gib(bytes: u64) -> f64 {
