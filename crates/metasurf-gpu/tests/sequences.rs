@@ -115,7 +115,7 @@ fn the_input_camera_shows_the_fluid_large() {
         let d = data().join(dir);
         let paths: Vec<PathBuf> =
             (1..=frames).map(|k| d.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
-        let mut seq = FrameSequence::read(&paths, 25.0).unwrap_or_else(|e| panic!("{e}"));
+        let mut seq = FrameSequence::read(&paths, 25.0, None).unwrap_or_else(|e| panic!("{e}"));
         let (lo, hi) = seq.view_bounds().expect("atoms");
         let cam = Camera::fitting(lo, hi, 1920, 1080);
         for k in [0, frames / 2, frames - 1] {

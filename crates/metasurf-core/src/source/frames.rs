@@ -59,9 +59,17 @@ pub struct FrameSequence {
     view_bounds: Option<(DVec3, DVec3)>,
     pub time: f64,
     pub atoms: Atoms,
-    /// Whether the atoms move continuously from [`Self::time`] to the next frame: the frames
-    /// around hold the same particles or are matched by id (false where the frame is held).
-    pub interpolated: bool,
+    /// The segment (frame k to k + 1) that [`Self::time`] is in, with its curves, made once
+    /// per segment, not per step: None where frame k is held (or is the last).
+    segment: Option<(usize, Option<Arc<Curves>>)>,
+}
+
+/// The Hermite curves of one segment from frame k: the end positions (frame k + 1's, or its
+/// particles matched to frame k's by id) and the tangents at both ends.
+struct Curves {
+    p1: Vec<DVec3>,
+    v0: Vec<DVec3>,
+    v1: Vec<DVec3>,
 }
 
 impl std::fmt::Debug for FrameSequence {
@@ -93,7 +101,7 @@ impl Clone for FrameSequence {
             view_bounds: self.view_bounds,
             time: self.time,
             atoms: self.atoms.clone(),
-            interpolated: self.interpolated,
+            segment: self.segment.clone(),
         }
     }
 }
@@ -101,19 +109,24 @@ impl Clone for FrameSequence {
 impl FrameSequence {
     /// Opens `paths` (see [`Self::read_within`]) with 80 % of the memory the system says is
     /// available for the frames held at once.
-    pub fn read(paths: &[PathBuf], fps: f64) -> Result<Self, SceneError> {
+    pub fn read(
+        paths: &[PathBuf],
+        fps: f64,
+        check: Option<FrameCheck>,
+    ) -> Result<Self, SceneError> {
         let budget = crate::sim::available_memory().map(|a| a / 10 * 8);
-        Self::read_within(paths, fps, budget, None)
+        Self::read_within(paths, fps, budget, check)
     }
 
-    /// Opens `paths`: decodes a sample of them (every 16th frame and the last for the framing
-    /// box; up to 8 frame pairs, spread over the sequence, for the velocity test) and the first
-    /// [`Self::window`] frames, in parallel (rayon); every decoded frame passes `check`. An
-    /// error is that of the first bad file in `paths`' order among those, so it does not depend
-    /// on the scheduling; a later bad file stops playback when it is decoded, with its name.
-    /// The frames held at once (with their tangents and ids, [`BYTES_PER_FRAME_ATOM`] per atom)
-    /// may need at most `budget` bytes (`None`: no limit): past it, an error names the file
-    /// and the sizes, before the next files are decoded.
+    /// Opens `paths`: decodes the first [`Self::window`] frames and a sample of the others
+    /// (every 16th frame and the last for the framing box; up to 8 frame pairs, spread over the
+    /// sequence, for the velocity test), in parallel (rayon), each file once (a sampled frame
+    /// of the window is not decoded again); every decoded frame passes `check`. An error is that
+    /// of the first bad file in `paths`' order within the window, then within the sample, so it
+    /// does not depend on the scheduling; a later bad file stops playback when it is decoded,
+    /// with its name. The frames held at once (with their tangents and ids,
+    /// [`BYTES_PER_FRAME_ATOM`] per atom) may need at most `budget` bytes (`None`: no limit):
+    /// past it, an error names the file and the sizes, before the next files are decoded.
     pub fn read_within(
         paths: &[PathBuf],
         fps: f64,
@@ -128,7 +141,31 @@ impl FrameSequence {
             });
         }
         let m = paths.len();
-        let read = |k: usize| read_frame(&paths[k], check.as_ref());
+        let mut seq = Self {
+            paths: Arc::new(paths.to_vec()),
+            frame_dt: 1.0 / fps,
+            file_velocities: false,
+            check,
+            cache: BTreeMap::new(),
+            ahead: None,
+            failed: BTreeMap::new(),
+            in_memory: false,
+            lookahead: rayon::current_num_threads().max(4),
+            budget,
+            view_bounds: None,
+            time: 0.0,
+            atoms: Atoms::default(),
+            segment: None,
+        };
+        seq.load((0..seq.window().min(m)).collect())?;
+        // A sampled frame: the one held, or decoded for the sample alone (and dropped).
+        let threads = rayon::current_num_threads().max(1);
+        let frame = |k: usize| -> Result<Arc<Frame>, SceneError> {
+            match seq.cache.get(&k) {
+                Some(f) => Ok(f.clone()),
+                None => read_frame(&seq.paths[k], seq.check.as_ref()).map(Arc::new),
+            }
+        };
         // The framing box from a sample of frames (up to 20,000 atoms of each).
         let step = (m / 16).max(1);
         let mut boxed: Vec<usize> = (0..m).step_by(step).collect();
@@ -136,11 +173,11 @@ impl FrameSequence {
             boxed.push(m - 1);
         }
         let mut sample: Vec<DVec3> = Vec::new();
-        for chunk in boxed.chunks(rayon::current_num_threads().max(1)) {
+        for chunk in boxed.chunks(threads) {
             let got: Vec<Result<Vec<DVec3>, SceneError>> = chunk
                 .par_iter()
                 .map(|&k| {
-                    let f = read(k)?;
+                    let f = frame(k)?;
                     let every = (f.atoms.len() / 20_000).max(1);
                     Ok(f.atoms.pos.iter().step_by(every).copied().collect())
                 })
@@ -149,8 +186,8 @@ impl FrameSequence {
                 sample.extend(g?);
             }
         }
-        let view_bounds = central_bounds(&sample, 0.01);
-        // The velocity test over up to 8 pairs of frames of the same particles.
+        // The velocity test over up to 8 pairs of frames of the same particles (pairs of other
+        // particles say nothing of the velocities and are passed over).
         let pairs: Vec<usize> = if m < 2 {
             Vec::new()
         } else {
@@ -159,16 +196,15 @@ impl FrameSequence {
             v.dedup();
             v
         };
-        // (Pairs of other particles say nothing of the velocities and are passed over.)
         let mut ratios = Vec::new();
         let mut with_velocities = !pairs.is_empty();
-        for chunk in pairs.chunks(rayon::current_num_threads().max(1)) {
+        for chunk in pairs.chunks(threads) {
             // Per pair: whether both files have velocities, and the ratios where they match.
             type Pair = Result<(bool, Option<Vec<f64>>), SceneError>;
             let got: Vec<Pair> = chunk
                 .par_iter()
                 .map(|&j| {
-                    let (a, b) = (read(j)?, read(j + 1)?);
+                    let (a, b) = (frame(j)?, frame(j + 1)?);
                     let has = a.file_velocities && b.file_velocities;
                     let same = a
                         .matched(&b, 1.0 / fps)
@@ -182,25 +218,8 @@ impl FrameSequence {
                 ratios.extend(r.unwrap_or_default());
             }
         }
-        let file_velocities = with_velocities && velocities_match_motion(&mut ratios);
-        let lookahead = rayon::current_num_threads().max(4);
-        let mut seq = Self {
-            paths: Arc::new(paths.to_vec()),
-            frame_dt: 1.0 / fps,
-            file_velocities,
-            check,
-            cache: BTreeMap::new(),
-            ahead: None,
-            failed: BTreeMap::new(),
-            in_memory: false,
-            lookahead,
-            budget,
-            view_bounds,
-            time: 0.0,
-            atoms: Atoms::default(),
-            interpolated: false,
-        };
-        seq.load((0..seq.window().min(m)).collect())?;
+        seq.view_bounds = central_bounds(&sample, 0.01);
+        seq.file_velocities = with_velocities && velocities_match_motion(&mut ratios);
         seq.set_time(0.0)?;
         Ok(seq)
     }
@@ -235,7 +254,7 @@ impl FrameSequence {
             view_bounds: central_bounds(&sample, 0.01),
             time: 0.0,
             atoms: Atoms::default(),
-            interpolated: false,
+            segment: None,
         };
         seq.set_time(0.0).expect("every frame is held");
         seq
@@ -424,6 +443,38 @@ impl FrameSequence {
             .collect()
     }
 
+    /// Whether the atoms move continuously from [`Self::time`] to the next frame: the frames
+    /// around hold the same particles or are matched by id (false where the frame is held).
+    pub fn interpolated(&self) -> bool {
+        matches!(self.segment, Some((_, Some(_))))
+    }
+
+    /// The curves of segment `k` (its frames around held); None where frame k is held: the
+    /// last frame, or a next frame of other particles without ids on both sides.
+    fn curves(&self, k: usize) -> Option<Curves> {
+        let (f0, f1) = (&self.cache[&k], self.cache.get(&(k + 1))?);
+        if f0.same_particles(f1) {
+            return Some(Curves {
+                p1: f1.atoms.pos.clone(),
+                v0: self.tangent(k),
+                v1: self.tangent(k + 1),
+            });
+        }
+        // Other particles, but ids on both sides: those in both frames move from one to the
+        // other, those only in frame k go on at their velocity and are gone at k + 1 (and
+        // those only in k + 1 appear there).
+        let next = f0.matched(f1, self.frame_dt)?;
+        let (v0, v1) = if self.file_velocities && f0.file_velocities {
+            (f0.atoms.vel.clone(), next.vel)
+        } else {
+            let secant: Vec<DVec3> = (f0.atoms.pos.iter().zip(&next.pos))
+                .map(|(a, b)| (*b - *a) / self.frame_dt)
+                .collect();
+            (secant.clone(), secant)
+        };
+        Some(Curves { p1: next.pos, v0, v1 })
+    }
+
     /// Moves to time `t`: the atoms (and velocities) of the sequence there. Decodes the frames
     /// it needs that are not held (waiting for them), drops those it no longer needs, and
     /// starts decoding the next ones. An error names a file that could not be decoded.
@@ -440,33 +491,20 @@ impl FrameSequence {
         }
         self.load(need)?;
         self.time = t;
-        let s = x - k as f64;
-        self.interpolated = k < last;
-        if k == last {
-            self.atoms = self.cache[&last].atoms.clone();
-            self.atoms.vel.iter_mut().for_each(|v| *v = DVec3::ZERO);
-        } else if self.cache[&k].same_particles(&self.cache[&(k + 1)]) {
-            let (f0, f1) = (&self.cache[&k].atoms, &self.cache[&(k + 1)].atoms);
-            let (v0, v1) = (self.tangent(k), self.tangent(k + 1));
-            self.atoms = hermite(&f0.pos, &v0, &f1.pos, &v1, s, self.frame_dt);
-        } else if let Some(next) = self.cache[&k].matched(&self.cache[&(k + 1)], self.frame_dt) {
-            // Other particles, but ids on both sides: those in both frames move from one to the
-            // other, those only in frame k go on at their velocity and are gone at k + 1 (and
-            // those only in k + 1 appear there).
-            let f0 = &self.cache[&k];
-            let (v0, v1) = if self.file_velocities && f0.file_velocities {
-                (f0.atoms.vel.clone(), next.vel.clone())
-            } else {
-                let secant: Vec<DVec3> = (f0.atoms.pos.iter().zip(&next.pos))
-                    .map(|(a, b)| (*b - *a) / self.frame_dt)
-                    .collect();
-                (secant.clone(), secant)
-            };
-            self.atoms = hermite(&f0.atoms.pos, &v0, &next.pos, &v1, s, self.frame_dt);
-        } else {
-            self.atoms = self.cache[&k].atoms.clone();
-            self.interpolated = false;
-        }
+        let curves = match &self.segment {
+            Some((j, c)) if *j == k => c.clone(),
+            _ => {
+                let c = self.curves(k).map(Arc::new);
+                self.segment = Some((k, c.clone()));
+                c
+            }
+        };
+        let f0 = &self.cache[&k].atoms;
+        self.atoms = match curves {
+            Some(c) => hermite(&f0.pos, &c.v0, &c.p1, &c.v1, x - k as f64, self.frame_dt),
+            None if k == last => Atoms { pos: f0.pos.clone(), vel: vec![DVec3::ZERO; f0.len()] },
+            None => f0.clone(),
+        };
         self.decode_ahead(k);
         Ok(())
     }

@@ -60,8 +60,7 @@ impl AtomSource {
                 }
                 Ok(())
             });
-            let budget = crate::sim::available_memory().map(|a| a / 10 * 8);
-            let seq = FrameSequence::read_within(&f.paths, f.fps, budget, Some(check))?;
+            let seq = FrameSequence::read(&f.paths, f.fps, Some(check))?;
             Ok(Self::Frames(seq))
         } else {
             Err(SceneError::Invalid {
@@ -84,7 +83,7 @@ impl AtomSource {
     /// frame and then jumps to the next: frames of other particles without ids).
     pub fn continuous(&self) -> bool {
         match self {
-            Self::Frames(f) => f.interpolated,
+            Self::Frames(f) => f.interpolated(),
             _ => true,
         }
     }
