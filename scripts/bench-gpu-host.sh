@@ -7,10 +7,10 @@
 # 25 fps sequences on the GPU path; and `compare` at 1080p (points against marching cubes at 128³)
 # at three times of each sequence.
 # Run from the checkout's root after the loader set-up that ../shared/tools/gpu-host-prep.sh prints,
-# with the release binary at target/release/metasurf.
+# with the release binary at target/release/metasurf (or $BIN).
 set -uo pipefail
 out=${1:?output folder}
-bin=target/release/metasurf
+bin=${BIN:-target/release/metasurf}
 # The results are gathered outside $1 and bundled into it, so that what comes back is few files.
 res=${RES:-/tmp/metasurf-bench}/results
 mkdir -p "$res"

@@ -19,7 +19,7 @@ use metasurf_gpu::fluid::{GpuFluid, MAX_NEIGHBOURS};
 use metasurf_gpu::GpuContext;
 
 mod common;
-use common::{check_scalars, check_vectors, ctx, round, seed};
+use common::{check_scalars_within, check_vectors_within, ctx, round, seed};
 
 /// Finite and within the box, up to the f32 rounding of its walls.
 fn inside(p: DVec3, lo: DVec3, hi: DVec3) -> bool {
@@ -76,6 +76,75 @@ fn poison(ctx: &GpuContext, g: &GpuFluid) {
     write(&ctx.queue, &g.density, &vec![f32::NAN; m]);
 }
 
+/// Per-element slack of the pass-by-pass check, from the CPU reference's own conditioning.
+struct Slack {
+    rho: Vec<f64>,
+    lambda: Vec<f64>,
+    pos: Vec<DVec3>,
+    vel: Vec<DVec3>,
+}
+
+/// How far the CPU reference's results move when every position the GPU keeps in an f32 buffer
+/// (x*, and the positions after each Jacobi iteration) is moved to a random neighbouring f32;
+/// `ULPS_SLACK` times that is allowed on top of the fixed tolerance.
+///
+/// Random atoms (Poisson packing, up to 2.4× the rest density) include a few whose second
+/// Jacobi iteration is ill-conditioned: seed 43761456 gave atom 1571 (on the cylinder's floor,
+/// where the first iteration clamped it) a displacement 1.2e-4 from the CPU's, 1.5× the fixed
+/// tolerance, and rounding the positions to neighbouring f32s moves the CPU's own result there
+/// by 1.8e-4. With one iteration, or in the box, the same seed stays under 0.02 of the fixed
+/// tolerance. The slack is measured, not guessed: it is near zero where the f64 results do not
+/// depend on the f32 rounding of the positions.
+const ULPS_SLACK: f64 = 4.0;
+
+type Substep = (Vec<f64>, Vec<f64>, Vec<DVec3>, Vec<DVec3>);
+
+fn conditioning<F>(seed: u32, iterations: u32, substep: &F, base: &Substep) -> Slack
+where
+    F: Fn(&mut dyn FnMut(&mut [DVec3])) -> Substep,
+{
+    let m = base.0.len();
+    let mut slack = Slack {
+        rho: vec![0.0; m],
+        lambda: vec![0.0; m],
+        pos: vec![DVec3::ZERO; m],
+        vel: vec![DVec3::ZERO; m],
+    };
+    if iterations < 2 {
+        // One iteration has no second pass to carry the rounding: the fixed tolerance alone.
+        return slack;
+    }
+    let (rho, lambda, pos, vel) = base;
+    let mut rng = Rng::new(seed);
+    for _ in 0..2 {
+        let mut ulp = |x: f64| {
+            let f = x as f32;
+            f64::from(if rng.next_f64() < 0.5 { f.next_down() } else { f.next_up() })
+        };
+        let mut jitter = |p: &mut [DVec3]| {
+            for q in p {
+                *q = DVec3::new(ulp(q.x), ulp(q.y), ulp(q.z));
+            }
+        };
+        let (r2, l2, p2, v2) = substep(&mut jitter);
+        for k in 0..m {
+            let s = &mut slack;
+            s.rho[k] = s.rho[k].max(ULPS_SLACK * (r2[k] - rho[k]).abs());
+            s.lambda[k] = s.lambda[k].max(ULPS_SLACK * (l2[k] - lambda[k]).abs());
+            s.pos[k] = s.pos[k].max((p2[k] - pos[k]).abs() * ULPS_SLACK);
+            s.vel[k] = s.vel[k].max((v2[k] - vel[k]).abs() * ULPS_SLACK);
+        }
+    }
+    let most = |v: &[DVec3]| v.iter().map(|d| d.max_element()).fold(0.0f64, f64::max);
+    let moved = slack.pos.iter().filter(|d| d.max_element() > 1e-9).count();
+    eprintln!(
+        "conditioning slack: displacement ≤ {:.2e} ({moved} atoms over 1e-9), velocity ≤ {:.2e}",
+        most(&slack.pos),
+        most(&slack.vel)
+    );
+    slack
+}
+
 #[test]
 fn every_fluid_pass_matches_the_cpu_reference() {
     let ctx = ctx();
@@ -92,13 +161,21 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             // The CPU substep pass by pass, keeping the last λ.
             let pred = cpu.predict(dt);
             let nbrs = neighbours(&pred, cpu.constants.h);
-            let mut cur = pred;
-            let (mut rho, mut lambda) = (Vec::new(), Vec::new());
-            for _ in 0..iterations {
-                (rho, lambda) = cpu.lambda(&cur, &nbrs);
-                cur = cpu.delta(&cur, &nbrs, &lambda);
-            }
-            let (pos, vel) = cpu.update(&cur, &nbrs, dt);
+            // `round` moves the positions as their f32 storage would (nothing, for the result).
+            let substep = |round: &mut dyn FnMut(&mut [DVec3])| {
+                let mut cur = pred.clone();
+                let (mut rho, mut lambda) = (Vec::new(), Vec::new());
+                for _ in 0..iterations {
+                    round(&mut cur);
+                    (rho, lambda) = cpu.lambda(&cur, &nbrs);
+                    cur = cpu.delta(&cur, &nbrs, &lambda);
+                }
+                let (pos, vel) = cpu.update(&cur, &nbrs, dt);
+                (rho, lambda, pos, vel)
+            };
+            let base = substep(&mut |_| {});
+            let slack = conditioning(s ^ 0x5eed, iterations, &substep, &base);
+            let (rho, lambda, pos, vel) = base;
             gpu.step(&ctx.device, &ctx.queue, dt);
             // The neighbour counts first: an atom with more than the lists keep would make the
             // passes below differ for a known reason.
@@ -109,12 +186,12 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             assert!(most <= MAX_NEIGHBOURS, "neighbours lost");
             let (atoms, density) = gpu.read(&ctx.device, &ctx.queue).unwrap();
             let g_lambda = gpu.read_lambda(&ctx.device, &ctx.queue).unwrap();
-            check_scalars("lambda", &g_lambda, &lambda);
+            check_scalars_within("lambda", &g_lambda, &lambda, &slack.lambda);
             let excess = |d: &[f64]| d.iter().map(|r| r - 1000.0).collect::<Vec<_>>();
-            check_scalars("density - rest", &excess(&density), &excess(&rho));
+            check_scalars_within("density - rest", &excess(&density), &excess(&rho), &slack.rho);
             let moved = |p: &[DVec3]| p.iter().zip(&x0).map(|(a, b)| *a - *b).collect::<Vec<_>>();
-            check_vectors("displacement", &moved(&atoms.pos), &moved(&pos));
-            check_vectors("velocity", &atoms.vel, &vel);
+            check_vectors_within("displacement", &moved(&atoms.pos), &moved(&pos), &slack.pos);
+            check_vectors_within("velocity", &atoms.vel, &vel, &slack.vel);
             assert!(lambda.iter().filter(|&&l| l < 0.0).count() > m / 4, "the constraint acts");
         }
     }

@@ -39,7 +39,15 @@ pub fn rms(v: impl Iterator<Item = f64>) -> f64 {
 }
 
 pub fn check_scalars(what: &str, gpu: &[f64], cpu: &[f64]) {
+    check_scalars_within(what, gpu, cpu, &vec![0.0; cpu.len()]);
+}
+
+/// As [`check_scalars`], each element also allowed `slack[k]`: for results whose conditioning
+/// varies from element to element (iterated solvers), the spread of the CPU reference itself
+/// when its inputs move by their f32 rounding (see `fluid.rs`).
+pub fn check_scalars_within(what: &str, gpu: &[f64], cpu: &[f64], slack: &[f64]) {
     assert_eq!(gpu.len(), cpu.len(), "{what}: length");
+    assert_eq!(slack.len(), cpu.len(), "{what}: slack length");
     let scale = rms(cpu.iter().copied());
     let mut worst = 0.0f64;
     for (k, (g, c)) in gpu.iter().zip(cpu).enumerate() {
@@ -47,17 +55,23 @@ pub fn check_scalars(what: &str, gpu: &[f64], cpu: &[f64]) {
             assert!(g.is_infinite(), "{what}[{k}]: gpu {g}, cpu {c}");
             continue;
         }
-        let err = (g - c).abs() / (1e-3 * c.abs() + 1e-3 * scale + 1e-30);
-        assert!(err <= 1.0, "{what}[{k}]: gpu {g}, cpu {c}, scale {scale}");
+        let tol = 1e-3 * c.abs() + 1e-3 * scale + slack[k] + 1e-30;
+        let err = (g - c).abs() / tol;
+        assert!(err <= 1.0, "{what}[{k}]: gpu {g}, cpu {c}, scale {scale}, slack {}", slack[k]);
         worst = worst.max(err);
     }
     eprintln!("{what}: {} elements, worst error {:.3} of tolerance", gpu.len(), worst);
 }
 
 pub fn check_vectors(what: &str, gpu: &[DVec3], cpu: &[DVec3]) {
+    check_vectors_within(what, gpu, cpu, &vec![DVec3::ZERO; cpu.len()]);
+}
+
+/// As [`check_vectors`], with a per-element, per-axis slack (see [`check_scalars_within`]).
+pub fn check_vectors_within(what: &str, gpu: &[DVec3], cpu: &[DVec3], slack: &[DVec3]) {
     for a in 0..3 {
-        let g: Vec<f64> = gpu.iter().map(|v| v[a]).collect();
-        let c: Vec<f64> = cpu.iter().map(|v| v[a]).collect();
-        check_scalars(&format!("{what}.{}", ["x", "y", "z"][a]), &g, &c);
+        let axis = |v: &[DVec3]| v.iter().map(|v| v[a]).collect::<Vec<f64>>();
+        let what = format!("{what}.{}", ["x", "y", "z"][a]);
+        check_scalars_within(&what, &axis(gpu), &axis(cpu), &axis(slack));
     }
 }
