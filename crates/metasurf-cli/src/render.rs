@@ -128,6 +128,9 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     let mut spent = [0.0f64; 3];
     // Of the steps' time, CPU hole filling's (file sequences), from the first frame on.
     let mut fill_before = 0.0;
+    // And of the advance of the atom source (a file sequence's interpolation), and the waits
+    // for the GPU (seconds, count) over the whole loop.
+    let (mut source_before, mut waited_before) = (0.0, (0.0, 0));
     // The frame rendered last, collected once the next frame's steps are queued, so that the
     // CPU prepares them while the GPU draws and copies it back.
     let mut pending: Option<(metasurf_gpu::render::PendingImage, PathBuf)> = None;
@@ -145,6 +148,8 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             if first.is_none() {
                 first = Some(std::time::Instant::now());
                 fill_before = sim.fill_seconds();
+                source_before = sim.source_seconds();
+                waited_before = metasurf_gpu::device::readback::waited();
             }
             let mut cam = sim.camera((w, h));
             if let Some(e) = args.eye {
@@ -204,8 +209,9 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
         let times: Vec<String> =
             renderer.last_times.iter().map(|(n, ms)| format!("{n} {ms:.3} ms")).collect();
         let per = |s: f64| 1e3 * s / f64::from(written.max(1));
+        let waited = metasurf_gpu::device::readback::waited();
         eprintln!(
-            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps {:.1} with hole filling {:.1}, render and read-back {:.1}, PNG hand-off {:.1}, the last frame and PNGs {:.1})",
+            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps {:.1} with hole filling {:.1} and frame interpolation {:.1}, render and read-back {:.1}, PNG hand-off {:.1}, the last frame and PNGs {:.1}; of all that, waits for the GPU {:.1} in {:.1} waits per frame)",
             written,
             method.label(),
             ctx.describe(),
@@ -214,9 +220,12 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             per(wall),
             per(spent[0]),
             per(sim.fill_seconds() - fill_before),
+            per(sim.source_seconds() - source_before),
             per(spent[1]),
             per(spent[2]),
             per(finish),
+            per(waited.0 - waited_before.0),
+            (waited.1 - waited_before.1) as f64 / f64::from(written.max(1)),
         );
     }
     Ok(())

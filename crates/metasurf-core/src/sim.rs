@@ -173,6 +173,9 @@ pub struct Simulation<S = CpuStepper> {
     /// Wall seconds spent in hole filling (the particles read back, covered on the CPU,
     /// written again), summed over all steps: where a frame loop's time goes.
     pub fill_seconds: f64,
+    /// Wall seconds spent advancing the atom source (a file sequence's interpolation and the
+    /// wait for frames still being decoded), summed over all steps.
+    pub source_seconds: f64,
 }
 
 impl Simulation<CpuStepper> {
@@ -249,6 +252,7 @@ impl<S: SurfaceStepper> Simulation<S> {
             filled_total: 0,
             last_substeps: 1,
             fill_seconds: 0.0,
+            source_seconds: 0.0,
         })
     }
 
@@ -315,7 +319,9 @@ impl<S: SurfaceStepper> Simulation<S> {
         let start = self.source.atoms().clone();
         let continuous = self.source.continuous();
         let tracking = self.scene.surface.tracking_substeps;
+        let t = std::time::Instant::now();
         self.source.step(dt)?;
+        self.source_seconds += t.elapsed().as_secs_f64();
         let k = self.substeps(&start);
         if k == 1 {
             self.stepper.step(&start, dt)?;

@@ -320,6 +320,15 @@ impl GpuScene {
         })
     }
 
+    /// Wall seconds spent so far advancing the atom source on the CPU (uploaded scenes: a file
+    /// sequence's interpolation; live ones have none).
+    pub fn source_seconds(&self) -> f64 {
+        match self {
+            Self::Uploaded(s) => s.source_seconds,
+            Self::Live(_) => 0.0,
+        }
+    }
+
     /// Wall seconds spent so far in CPU hole filling (uploaded scenes; live ones have none).
     pub fn fill_seconds(&self) -> f64 {
         match self {

@@ -8,6 +8,27 @@
 
 use crate::error::GpuError;
 use bytemuck::Pod;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Nanoseconds and count of the CPU's blocking waits for the GPU (all threads, whole process).
+static WAITED_NS: AtomicU64 = AtomicU64::new(0);
+static WAITS: AtomicU64 = AtomicU64::new(0);
+
+/// How long (seconds) and how often the process has blocked waiting for the GPU so far, in
+/// readbacks and explicit waits: the part of a loop's wall time that is the CPU idle behind
+/// the GPU (or behind a sync point), as `render` reports it.
+pub fn waited() -> (f64, u64) {
+    (WAITED_NS.load(Ordering::Relaxed) as f64 * 1e-9, WAITS.load(Ordering::Relaxed))
+}
+
+/// Polls `device` with `poll`, adding the time to [`waited`].
+pub fn wait_for(device: &wgpu::Device, poll: wgpu::PollType) -> Result<(), wgpu::PollError> {
+    let t = std::time::Instant::now();
+    let r = device.poll(poll).map(|_| ());
+    WAITED_NS.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+    WAITS.fetch_add(1, Ordering::Relaxed);
+    r
+}
 
 /// Copies `count` elements of `T` from the start of `buffer` to the CPU (waits for the GPU).
 pub fn read_buffer<T: Pod>(
@@ -76,7 +97,8 @@ pub fn read_ranges(
     staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
         let _ = tx.send(r);
     });
-    device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::readback(what, e))?;
+    wait_for(device, wgpu::PollType::wait_indefinitely())
+        .map_err(|e| GpuError::readback(what, e))?;
     rx.recv().map_err(|e| GpuError::readback(what, e))?.map_err(|e| GpuError::readback(what, e))?;
     let view = staging.get_mapped_range(..).map_err(|e| GpuError::readback(what, e))?;
     let out = ranges
@@ -173,7 +195,7 @@ impl PendingRead {
             None => {
                 let wait =
                     wgpu::PollType::Wait { submission_index: Some(self.submission), timeout: None };
-                device.poll(wait).map_err(|e| GpuError::readback(what, e))?;
+                wait_for(device, wait).map_err(|e| GpuError::readback(what, e))?;
                 self.mapped.recv().map_err(|e| GpuError::readback(what, e))?
             }
         };

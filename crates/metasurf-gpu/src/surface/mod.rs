@@ -547,9 +547,7 @@ impl GpuSurfaceParticles {
 
     /// Waits for all submitted work.
     pub fn wait(&self) -> Result<(), GpuError> {
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map(|_| ())
+        crate::device::readback::wait_for(&self.device, wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::readback("the queue", e))
     }
 
