@@ -574,6 +574,7 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("surface.atom_travel", 1e-3, 100.0),
     ("surface.fill_interval", 0.0, 1e6),
     ("surface.settle", 0.0, 10.0),
+    ("surface.catch_up", 0.0, 64.0),
     ("camera.eye[]", -COORD, COORD),
     ("camera.target[]", -COORD, COORD),
     ("camera.fov_y_degrees", 1.0, 179.0),

@@ -266,18 +266,29 @@ impl<S: SurfaceStepper> Simulation<S> {
         if steps == 0 {
             return Ok(());
         }
+        self.hold_still(steps, dt, false)?;
+        self.stepper.reset_pass_times();
+        Ok(())
+    }
+
+    /// `steps` surface steps of `dt` over the current atoms held still (velocities zero), each
+    /// with a fate pass in the area mode, before the step (`seed_first`) or after it.
+    fn hold_still(&mut self, steps: usize, dt: f64, seed_first: bool) -> Result<(), S::Error> {
         let still =
             Atoms { pos: self.atoms().pos.clone(), vel: vec![DVec3::ZERO; self.atoms().len()] };
+        let area = self.scene.surface.count_mode == CountMode::Area;
         self.stepper.atoms_changed();
         for _ in 0..steps {
+            if area && seed_first {
+                self.stepper.fate(&still, dt)?;
+            }
             self.stepper.step(&still, dt)?;
-            if self.scene.surface.count_mode == CountMode::Area {
+            if area && !seed_first {
                 self.stepper.fate(&still, dt)?;
             }
         }
         // The next step sees the scene's own atoms (with their velocities) again.
         self.stepper.atoms_changed();
-        self.stepper.reset_pass_times();
         Ok(())
     }
 
@@ -323,14 +334,25 @@ impl<S: SurfaceStepper> Simulation<S> {
         self.source.step(dt)?;
         self.source_seconds += t.elapsed().as_secs_f64();
         let k = self.substeps(&start);
+        // A held frame stands still until it jumps: Eq. 2 sees its atoms at rest, so the
+        // particles do not drift off it (the files' velocities only set the substeps, for the
+        // jump). With the velocities the particles drifted: adherence RMS 0.064 h_a at the end
+        // of a hold on the r0.02 dam break, 0.00001 at rest (GPU path, lavapipe, 2026-12-18).
+        let at_rest = |a: &Atoms| Atoms { pos: a.pos.clone(), vel: vec![DVec3::ZERO; a.len()] };
         if k == 1 {
-            self.stepper.step(&start, dt)?;
+            if continuous {
+                self.stepper.step(&start, dt)?;
+            } else {
+                // Not the atoms with velocities that the last fate pass may have uploaded.
+                self.stepper.atoms_changed();
+                self.stepper.step(&at_rest(&start), dt)?;
+            }
             self.stepper.atoms_changed();
         } else if start.len() != self.source.atoms().len() && !continuous {
             // A held frame jumps to one of other particles (no ids to match them by): the
-            // substeps run over the new atoms as they are at t + dt, so the particles catch up
-            // with the jump within the step.
-            let end = self.source.atoms().clone();
+            // substeps run over the new atoms as they are at t + dt, at rest, so the particles
+            // catch up with the jump within the step.
+            let end = at_rest(self.source.atoms());
             self.stepper.atoms_changed();
             for j in 0..k {
                 substep(&mut self.stepper, tracking, &end, j, dt / k as f64)?;
@@ -371,6 +393,10 @@ impl<S: SurfaceStepper> Simulation<S> {
                 substep(&mut self.stepper, tracking, &atoms, j, sub)?;
                 self.stepper.atoms_changed();
             }
+        }
+        if start.len() != self.source.atoms().len() {
+            // The set of atoms changed at t + dt: their new surface has no particles yet.
+            self.hold_still(self.scene.surface.catch_up as usize, dt / k as f64, true)?;
         }
         if self.fill_due() {
             let t = std::time::Instant::now();

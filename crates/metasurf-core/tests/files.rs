@@ -372,16 +372,24 @@ fn frames_stream_within_a_window_and_a_bad_file_stops_playback_naming_it() {
 /// (before 2026-12-18 the first step over a count change indexed past the shorter velocity
 /// array and panicked) and every metric is finite. With the files' ids the particles in both
 /// frames of a pair are interpolated; without ids the frames of other counts can only be held,
-/// so at each change the atoms jump by a frame's motion: on average over the 4 measured frames
-/// after the first change the holes are 1.15 % with ids and 12.7 % without (2026-12-18; the
-/// removal itself, 3 % of the atoms each frame all through the fluid, thins the field, and
-/// particles left off the shrunken surface die). The test asks ids to cut them by 3×, and at
-/// most 1.5 % with ids.
+/// so at each change the atoms jump by a frame's motion. The catch-up steps after a change
+/// (`SurfaceParams::catch_up`) let the particles follow before the frame is shown. Mean holes
+/// over the 4 measured frames after the first change (CPU reference, 2026-12-18):
+///
+/// | | catch-up 0 | catch-up 4 (the default) |
+/// |---|---|---|
+/// | ids | 1.15 % | 0.60 % |
+/// | no ids | 13.2 % | 0.79 % |
+///
+/// (Before the catch-up and before held frames stood at rest for Eq. 2, no ids gave 12.7 %.
+/// The removal itself, 3 % of the atoms each frame all through the fluid, thins the field, and
+/// particles left off the shrunken surface die.) The test asks for at most 0.9 % with ids and
+/// 1.2 % without, and the catch-up to cut the holes without ids by 3×.
 #[test]
 fn a_sequence_whose_particles_vanish_plays_interpolated_by_id() {
     let dir = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
     let mut mean = Vec::new();
-    for with_ids in [true, false] {
+    for (with_ids, catch_up) in [(true, 4), (false, 4), (false, 0)] {
         let out =
             std::env::temp_dir().join(format!("metasurf-vanish-{with_ids}-{}", std::process::id()));
         std::fs::create_dir_all(&out).unwrap();
@@ -408,7 +416,9 @@ fn a_sequence_whose_particles_vanish_plays_interpolated_by_id() {
                 path
             })
             .collect();
-        let scene = Scene::from_files(paths, 25.0, 2048, 2.0).unwrap_or_else(|e| panic!("{e}"));
+        let mut scene = Scene::from_files(paths, 25.0, 2048, 2.0).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(scene.surface.catch_up, 4, "the default");
+        scene.surface.catch_up = catch_up;
         let mut sim = Simulation::new(scene).expect("builds");
         let mut holes: f64 = 0.0;
         for step in 1..=28 {
@@ -424,7 +434,7 @@ fn a_sequence_whose_particles_vanish_plays_interpolated_by_id() {
                     holes += m.hole_fraction / 4.0;
                 }
                 eprintln!(
-                    "ids {with_ids} step {step}: holes {:.3} %, adherence {:.4} h_a, count {}",
+                    "ids {with_ids}, catch-up {catch_up}, step {step}: holes {:.3} %, adherence {:.4} h_a, count {}",
                     100.0 * m.hole_fraction,
                     m.adherence_rms,
                     m.count
@@ -432,11 +442,15 @@ fn a_sequence_whose_particles_vanish_plays_interpolated_by_id() {
             }
         }
         std::fs::remove_dir_all(&out).ok();
-        eprintln!("ids {with_ids}: holes {:.3} % on average after the first change", 100.0 * holes);
+        eprintln!(
+            "ids {with_ids}, catch-up {catch_up}: holes {:.3} % on average after the first change",
+            100.0 * holes
+        );
         mean.push(holes);
     }
-    assert!(mean[0] < mean[1] / 3.0, "ids do not help: mean holes {mean:?}");
     // The steps over a change run over the atoms of t moved on at their velocities; over the
-    // new atoms held at t + dt the mean was 2.08 %.
-    assert!(mean[0] <= 0.015, "with ids: mean holes {}", mean[0]);
+    // new atoms held at t + dt the mean was 2.08 % (without catch-up).
+    assert!(mean[0] <= 0.009, "with ids: mean holes {}", mean[0]);
+    assert!(mean[1] <= 0.012, "without ids: mean holes {}", mean[1]);
+    assert!(mean[1] < mean[2] / 3.0, "the catch-up does not help: mean holes {mean:?}");
 }

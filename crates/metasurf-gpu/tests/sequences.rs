@@ -146,7 +146,11 @@ fn the_input_camera_shows_the_fluid_large() {
 /// Frames whose particle count changes, without ids (frames 1–6 of the r0.02 dam break, from
 /// frame 4 on 100 particles fewer each frame, as VTK): on the GPU path every step runs (the
 /// first step over a change panicked before 2026-12-18 where the atoms were fast enough for
-/// substeps), the steps over a change take substeps, and the metrics stay finite.
+/// substeps), the steps over a change take substeps, and the metrics stay finite. Frame 3 is
+/// held (the next has other particles): at rest for Eq. 2, the particles stay on it (adherence
+/// RMS 1.5e-5 h_a at its end; 0.065 while held frames kept the files' velocities), and after
+/// each change the catch-up steps leave issue 10's bars met (lavapipe, 2026-12-18: holes 0.08 %
+/// and 0.13 %, adherence 0.0017 and 0.0034 h_a, NN CV 0.134 and 0.136 at 0.16 s and 0.2 s).
 #[test]
 fn frames_of_changing_counts_play_on_the_gpu() {
     let ctx = ctx();
@@ -179,6 +183,13 @@ fn frames_of_changing_counts_play_on_the_gpu() {
         assert!(m.count > 0, "{m:?}");
         for v in [m.adherence_rms, m.hole_fraction, m.hole_fraction_nn, m.uniformity_cv] {
             assert!(v.is_finite(), "t {t}: {m:?}");
+        }
+        if k == 3 {
+            assert!(m.adherence_rms <= 0.001, "t {t}: the particles drift off the held frame");
+        }
+        if k >= 4 {
+            assert!(m.hole_fraction <= 0.005 && m.adherence_rms <= 0.01, "t {t}: {m:?}");
+            assert!(m.hole_fraction_nn <= 0.01 && m.uniformity_cv <= 0.15, "t {t}: {m:?}");
         }
     }
     assert!(most > 1, "the steps over the changes took no substeps");

@@ -84,6 +84,17 @@ pub struct SurfaceParams {
     /// use 0.2 s.
     #[serde(default)]
     pub settle: f64,
+    /// Surface steps over the atoms of a step's end, held still, where the step changed the
+    /// set of atoms (a frame sequence whose particles come and go), each after a fate pass in
+    /// the area mode (not in the chapter). New atoms bring surface that no particle is near,
+    /// and a frame is shown right after the step that brings them. On an emitter jet
+    /// (SPlisHSPlasH, 8,250 → 9,654 particles with ids, 25 fps, GPU path on lavapipe,
+    /// 2026-12-18), holes at the splat radius every 0.1 s from 0.1 s to 1.2 s: worst 1.49 %,
+    /// mean 0.55 % with none; 0.83 %, 0.27 % with 1; 0.43 %, 0.18 % with 2; 0.33 %, 0.09 %
+    /// with 4, for 50 % more wall time on that sequence, whose every frame brings atoms.
+    /// Sequences of constant count never take them.
+    #[serde(default = "defaults::catch_up")]
+    pub catch_up: u32,
 }
 
 /// How the number of surface particles is set (see [`SurfaceParams::count_mode`]).
@@ -101,6 +112,9 @@ pub enum CountMode {
 }
 
 mod defaults {
+    pub fn catch_up() -> u32 {
+        4
+    }
     pub fn h_p_factor() -> f64 {
         2.0
     }
@@ -219,6 +233,7 @@ impl SurfaceParams {
             count_mode: CountMode::Fixed,
             budget: 0,
             settle: 0.0,
+            catch_up: defaults::catch_up(),
         }
     }
 
