@@ -480,8 +480,11 @@ impl FrameSequence {
     /// starts decoding the next ones. An error names a file that could not be decoded.
     pub fn set_time(&mut self, t: f64) -> Result<(), SceneError> {
         let last = self.paths.len() - 1;
+        // A step's time is a sum of steps (0.01 · 12 is 0.11999…): within 1e-9 of a frame's
+        // time it is that frame, so a frame's new particles arrive at its own step, not the next.
         let x = (t / self.frame_dt).max(0.0);
-        let k = (x.floor() as usize).min(last);
+        let k = ((x + 1e-9).floor() as usize).min(last);
+        let x = x.max(k as f64);
         self.collect_ahead(false)?;
         let need: Vec<usize> = (k.saturating_sub(1)..=(k + 2).min(last)).collect();
         // Frames behind the window or past the look-ahead go (a seek back decodes again).
