@@ -337,7 +337,7 @@ impl<S: SurfaceStepper> Simulation<S> {
         // A held frame stands still until it jumps: Eq. 2 sees its atoms at rest, so the
         // particles do not drift off it (the files' velocities only set the substeps, for the
         // jump). With the velocities the particles drifted: adherence RMS 0.064 h_a at the end
-        // of a hold on the r0.02 dam break, 0.00001 at rest (GPU path, lavapipe, 2026-12-18).
+        // of a hold on the r0.02 dam break, 5e-5 at rest (GPU path, lavapipe, 2026-12-18).
         let at_rest = |a: &Atoms| Atoms { pos: a.pos.clone(), vel: vec![DVec3::ZERO; a.len()] };
         if k == 1 {
             if continuous {
