@@ -5,7 +5,8 @@
 #
 # SCENE is one of: drop dambreak-r02 dambreak-r01 emitter (default: the first three, in that order).
 # Each scene runs into OUT_ROOT/<scene>/; frames land in OUT_ROOT/<scene>/partio/ParticleData_Fluid_<k>.bgeo
-# (k = 1 is t = 0). Environment: VENV (default /work/splash-venv), THREADS (OpenMP threads, default 1).
+# (k = 1 is t = 0). Environment: VENV (default /work/splash-venv), THREADS (OpenMP threads, default 1),
+# STOP (simulated seconds, instead of each scene's own: STOP=0.33 gives its first 9 frames).
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -58,7 +59,7 @@ PRELOAD=/usr/lib/x86_64-linux-gnu/libGLdispatch.so.0
 [ -e "$PRELOAD" ] || PRELOAD=""
 
 for scene in "${SCENES[@]}"; do
-  T="$(stop_at "$scene")"
+  T="${STOP:-$(stop_at "$scene")}"
   OUT="$OUT_ROOT/$scene"
   mkdir -p "$OUT"
   # Scene paths must be absolute; SPlisHSPlasH keeps its sampling/volume-map cache beside the scene file.

@@ -274,8 +274,10 @@ impl<S: SurfaceStepper> Simulation<S> {
     /// `steps` surface steps of `dt` over the current atoms held still (velocities zero), each
     /// with a fate pass in the area mode, before the step (`seed_first`) or after it.
     fn hold_still(&mut self, steps: usize, dt: f64, seed_first: bool) -> Result<(), S::Error> {
-        let still =
-            Atoms { pos: self.atoms().pos.clone(), vel: vec![DVec3::ZERO; self.atoms().len()] };
+        if steps == 0 {
+            return Ok(());
+        }
+        let still = at_rest(self.atoms());
         let area = self.scene.surface.count_mode == CountMode::Area;
         self.stepper.atoms_changed();
         for _ in 0..steps {
@@ -328,17 +330,19 @@ impl<S: SurfaceStepper> Simulation<S> {
     pub fn try_step(&mut self) -> Result<(), S::Error> {
         let dt = self.scene.dt;
         let start = self.source.atoms().clone();
-        let continuous = self.source.continuous();
+        let (continuous, set) = (self.source.continuous(), self.source.particle_set());
         let tracking = self.scene.surface.tracking_substeps;
         let t = std::time::Instant::now();
         self.source.step(dt)?;
         self.source_seconds += t.elapsed().as_secs_f64();
-        let k = self.substeps(&start);
+        // The atoms at t + dt are other particles than those at t (emitted, deleted; the count
+        // may be the same): their positions do not correspond atom by atom.
+        let changed = self.source.particle_set() != set;
+        let k = self.substeps(&start, changed);
         // A held frame stands still until it jumps: Eq. 2 sees its atoms at rest, so the
         // particles do not drift off it (the files' velocities only set the substeps, for the
         // jump). With the velocities the particles drifted: adherence RMS 0.064 h_a at the end
         // of a hold on the r0.02 dam break, 5e-5 at rest (GPU path, lavapipe, 2026-12-18).
-        let at_rest = |a: &Atoms| Atoms { pos: a.pos.clone(), vel: vec![DVec3::ZERO; a.len()] };
         if k == 1 {
             if continuous {
                 self.stepper.step(&start, dt)?;
@@ -348,7 +352,7 @@ impl<S: SurfaceStepper> Simulation<S> {
                 self.stepper.step(&at_rest(&start), dt)?;
             }
             self.stepper.atoms_changed();
-        } else if start.len() != self.source.atoms().len() && !continuous {
+        } else if changed && !continuous {
             // A held frame jumps to one of other particles (no ids to match them by): the
             // substeps run over the new atoms as they are at t + dt, at rest, so the particles
             // catch up with the jump within the step.
@@ -358,7 +362,7 @@ impl<S: SurfaceStepper> Simulation<S> {
                 substep(&mut self.stepper, tracking, &end, j, dt / k as f64)?;
             }
             self.stepper.atoms_changed();
-        } else if start.len() != self.source.atoms().len() {
+        } else if changed {
             // Frames of other particles matched by id: the particles in both move on
             // continuously, only the new ones appear (and the vanished go) at t + dt. The
             // substeps run over the atoms of t moved on at their own velocities (as one step
@@ -394,7 +398,7 @@ impl<S: SurfaceStepper> Simulation<S> {
                 self.stepper.atoms_changed();
             }
         }
-        if start.len() != self.source.atoms().len() {
+        if changed {
             // The set of atoms changed at t + dt: their new surface has no particles yet.
             self.hold_still(self.scene.surface.catch_up as usize, dt / k as f64, true)?;
         }
@@ -419,12 +423,11 @@ impl<S: SurfaceStepper> Simulation<S> {
     /// where the files jump: its speed at t alone would give one substep, and the particles
     /// would be left behind.
     ///
-    /// Where the particle set changed over the step (other counts), by the speeds at t and
-    /// at t + dt.
-    fn substeps(&self, start: &Atoms) -> u32 {
+    /// Where the particle set `changed` over the step, by the speeds at t and at t + dt.
+    fn substeps(&self, start: &Atoms, changed: bool) -> u32 {
         let dt = self.scene.dt;
         let end = self.source.atoms();
-        let v_max = if start.len() == end.len() {
+        let v_max = if !changed {
             let moved = (start.pos.iter().zip(&end.pos))
                 .map(|(a, b)| (*b - *a).length())
                 .fold(0.0, f64::max);
@@ -481,6 +484,11 @@ pub const BYTES_PER_PARTICLE: u64 = 1024;
 /// not measured, an upper bound. The check runs after the atoms are built, so they count twice:
 /// it errs on the side of refusing.
 pub const BYTES_PER_ATOM: u64 = 1024;
+
+/// `atoms` at rest: their positions, velocities zero (for Eq. 2, atoms that do not move).
+fn at_rest(atoms: &Atoms) -> Atoms {
+    Atoms { pos: atoms.pos.clone(), vel: vec![DVec3::ZERO; atoms.len()] }
+}
 
 /// Surface substep `j` of a step, of `sub` seconds over `atoms`: a whole step, or with
 /// `tracking` ([`crate::surface::SurfaceParams::tracking_substeps`]) a tracking one but for

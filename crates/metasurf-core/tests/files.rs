@@ -454,3 +454,70 @@ fn a_sequence_whose_particles_vanish_plays_interpolated_by_id() {
     assert!(mean[1] <= 0.012, "without ids: mean holes {}", mean[1]);
     assert!(mean[1] < mean[2] / 3.0, "the catch-up does not help: mean holes {mean:?}");
 }
+
+/// Particles replaced one for one (as where a solver deletes some and emits as many): frames
+/// 1–6 of the r0.02 dam break with their ids, and from frame 3 on the particles of id ≡ 0 …
+/// 3(k − 2) − 1 (mod 97) under new ids, so every frame pair from 2 → 3 on has the same count
+/// but other particles. The step onto such a frame must know the set changed, not infer it
+/// from the count: matched by id, the renamed particles end as they were and appear again at
+/// the same places, so the surface barely moves. Taken for the same particles, positions at t
+/// and t + dt were paired by index across the renamed ones (the ids sort them apart), which
+/// moved atoms across the fluid within a step and asked for the most substeps.
+#[test]
+fn a_sequence_of_replaced_particles_plays_as_the_particles_move() {
+    let dir = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let out = std::env::temp_dir().join(format!("metasurf-replaced-{}", std::process::id()));
+    std::fs::create_dir_all(&out).unwrap();
+    let paths: Vec<PathBuf> = (1..=6u64)
+        .map(|k| {
+            let f = metasurf_core::formats::read(&dir.join(format!("ParticleData_Fluid_{k}.bgeo")))
+                .unwrap();
+            let (ids, vel) = (f.ids().unwrap(), f.velocities().unwrap());
+            let renamed =
+                |id: u64| if k >= 3 && id % 97 < (k - 2) * 3 { id + (1 << 40) } else { id };
+            let ids: Vec<u64> = ids.iter().map(|&id| renamed(id)).collect();
+            let path = out.join(format!("f_{k}.vtk"));
+            metasurf_core::formats::vtk::write_vtk_ascii_with_ids(
+                &path,
+                &f.positions,
+                Some(&vel),
+                Some(&ids),
+            )
+            .unwrap();
+            path
+        })
+        .collect();
+    let scene = Scene::from_files(paths, 25.0, 2048, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = Simulation::new(scene).expect("builds");
+    let mut sets = Vec::new();
+    for step in 1..=20 {
+        let before = sim.source.particle_set();
+        sim.step().unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let changed = sim.source.particle_set() != before;
+        sets.push(changed);
+        if step % 4 == 0 {
+            let m = sim.metrics();
+            eprintln!(
+                "step {step}: set changed {changed}, substeps {}, holes {:.3} %, adherence {:.4} h_a, NN CV {:.3}",
+                sim.last_substeps,
+                100.0 * m.hole_fraction,
+                m.adherence_rms,
+                m.uniformity_cv
+            );
+            for v in [m.hole_fraction, m.adherence_rms, m.uniformity_cv, m.hole_fraction_nn] {
+                assert!(v.is_finite(), "step {step}: {m:?}");
+            }
+            if step > 10 {
+                assert!(m.hole_fraction <= 0.005 && m.adherence_rms <= 0.01, "step {step}: {m:?}");
+            }
+        }
+        if changed {
+            assert!(sim.last_substeps <= 3, "step {step}: {} substeps", sim.last_substeps);
+        }
+    }
+    std::fs::remove_dir_all(&out).ok();
+    // The frames 3–6 arrive at steps 8, 12, 16 and 20; frame 2 (the same particles) does not
+    // change the set.
+    let at: Vec<usize> = (0..sets.len()).filter(|&i| sets[i]).map(|i| i + 1).collect();
+    assert_eq!(at, [8, 12, 16, 20], "the steps that change the set");
+}

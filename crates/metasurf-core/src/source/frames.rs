@@ -62,6 +62,9 @@ pub struct FrameSequence {
     /// The segment (frame k to k + 1) that [`Self::time`] is in, with its curves, made once
     /// per segment, not per step: None where frame k is held (or is the last).
     segment: Option<(usize, Option<Arc<Curves>>)>,
+    /// Counts the moves onto a frame of other particles than the last frame's (see
+    /// [`Self::particle_set`]).
+    set: u64,
 }
 
 /// The Hermite curves of one segment from frame k: the end positions (frame k + 1's, or its
@@ -102,6 +105,7 @@ impl Clone for FrameSequence {
             time: self.time,
             atoms: self.atoms.clone(),
             segment: self.segment.clone(),
+            set: self.set,
         }
     }
 }
@@ -156,6 +160,7 @@ impl FrameSequence {
             time: 0.0,
             atoms: Atoms::default(),
             segment: None,
+            set: 0,
         };
         seq.load((0..seq.window().min(m)).collect())?;
         // A sampled frame: the one held, or decoded for the sample alone (and dropped).
@@ -255,6 +260,7 @@ impl FrameSequence {
             time: 0.0,
             atoms: Atoms::default(),
             segment: None,
+            set: 0,
         };
         seq.set_time(0.0).expect("every frame is held");
         seq
@@ -443,6 +449,13 @@ impl FrameSequence {
             .collect()
     }
 
+    /// Which set of particles the atoms are: it changes where playback moves onto a frame of
+    /// other particles than the last one's (particles emitted or deleted, whatever the count),
+    /// and only there. Positions of one set correspond atom by atom.
+    pub fn particle_set(&self) -> u64 {
+        self.set
+    }
+
     /// Whether the atoms move continuously from [`Self::time`] to the next frame: the frames
     /// around hold the same particles or are matched by id (false where the frame is held).
     pub fn interpolated(&self) -> bool {
@@ -494,6 +507,13 @@ impl FrameSequence {
         }
         self.load(need)?;
         self.time = t;
+        // Onto frame k from another: other particles unless the same as that frame's (one no
+        // longer held, after a seek far back or ahead, counts as other particles).
+        if let Some((j, _)) = self.segment.as_ref().filter(|(j, _)| *j != k) {
+            if !self.cache.get(j).is_some_and(|f| f.same_particles(&self.cache[&k])) {
+                self.set += 1;
+            }
+        }
         let curves = match &self.segment {
             Some((j, c)) if *j == k => c.clone(),
             _ => {

@@ -79,6 +79,15 @@ impl AtomSource {
         }
     }
 
+    /// Which set of particles the atoms are ([`FrameSequence::particle_set`]; other sources
+    /// keep theirs): where it changes over a step, positions at t and t + dt do not correspond.
+    pub fn particle_set(&self) -> u64 {
+        match self {
+            Self::Frames(f) => f.particle_set(),
+            _ => 0,
+        }
+    }
+
     /// Whether the atoms move continuously from now on (false where a frame sequence holds a
     /// frame and then jumps to the next: frames of other particles without ids).
     pub fn continuous(&self) -> bool {
