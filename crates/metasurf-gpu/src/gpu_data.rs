@@ -89,7 +89,9 @@ pub struct FateParams {
     pub probe_every: u32,
     /// A child's room: no surviving particle but its parent may be nearer (world units).
     pub clearance: f32,
-    pub _pad: [u32; 3],
+    /// A probe seeds where no particle is within this (world units, `FATE_SEED_RADIUS` · spacing).
+    pub seed_radius: f32,
+    pub _pad: [u32; 2],
 }
 const _: () = assert!(size_of::<FateParams>() == 64);
 

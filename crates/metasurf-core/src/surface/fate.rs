@@ -32,11 +32,11 @@
 //!      held the dam break's NN CV at up to 0.19; with them 0.154).
 //! 2. *seeds*, per atom a, one atom in [`FATE_PROBE_EVERY`] in turn: a probe half an h_a from
 //!    the atom in a random direction (fresh each step), projected onto F = iso, is kept if it
-//!    converged within h_a of the atom and no particle is within h_p of it (against the
+//!    converged within h_a of the atom and no particle is within [`FATE_SEED_RADIUS`] spacings of it (against the
 //!    positions of the step's neighbour grid, [`SurfaceParticles::grid_pos`], or the current
 //!    ones where the count changed since). Two tests at the start point, with δ = |C| / |∇F|
 //!    there, skip the projection: δ > h_a (the surface is out of reach: atoms deep inside cost
-//!    one field evaluation), or a particle within h_p − 2δ (the surface point about δ away is
+//!    one field evaluation), or a particle within that radius − 2δ (the surface point about δ away is
 //!    surely covered). Of the kept probes in one cell of side h_p (hashed into a table of a power
 //!    of two ≥ the atom count), the one of the highest atom index seeds a particle. So a piece
 //!    that split off without particles gets some within a few steps, and fission fills it in.
@@ -54,7 +54,7 @@ use super::constrain::surface_distance_from;
 use super::disperse::project;
 use super::{
     StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE,
-    FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE, FATE_SPLIT_BELOW,
+    FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -159,11 +159,15 @@ pub fn probes(a: usize, fate_index: u32) -> bool {
 }
 
 /// The probe of atom `a` (stage 2): the projected point if it converged within h_a of the atom
-/// and no particle of `grid` is within h_p of it.
+/// and no particle of `grid` is within [`FATE_SEED_RADIUS`] spacings of it, nor the child
+/// placed this pass of one of them (`children`, by particle index; see [`seed_covered`]).
+#[allow(clippy::too_many_arguments)]
 pub fn probe(
     field: &Field,
     k: &StepConstants,
     grid: &PointGrid,
+    children: &[Option<DVec3>],
+    spacing: f64,
     atom: DVec3,
     seed: u32,
     a: usize,
@@ -176,13 +180,15 @@ pub fn probe(
     let x0 = atom + dir * (0.5 * k.h_a);
     let (f, g) = field.value_grad(x0);
     let delta = (f - k.iso).abs() / g.length();
-    // Out of reach, or surely covered: a particle within h_p − 2δ of the start is within h_p
-    // of the surface point about δ away.
-    if !(delta <= k.h_a) || (2.0 * delta < k.h_p && covered(grid, x0, k.h_p - 2.0 * delta)) {
+    let radius = FATE_SEED_RADIUS * spacing;
+    // Out of reach, or surely covered: a particle within r − 2δ of the start is within r of
+    // the surface point about δ away.
+    if !(delta <= k.h_a) || (2.0 * delta < radius && covered(grid, x0, radius - 2.0 * delta)) {
         return None;
     }
     let (x, ok) = project(field, k, x0);
-    (ok && x.is_finite() && (x - atom).length() <= k.h_a && !covered(grid, x, k.h_p)).then_some(x)
+    let uncovered = !seed_covered(grid, children, x, radius, spacing);
+    (ok && x.is_finite() && (x - atom).length() <= k.h_a && uncovered).then_some(x)
 }
 
 /// Which of the children `spots` (parent index, position; in parent order) to place so that no
@@ -230,6 +236,28 @@ pub fn apart(spots: &[(usize, DVec3)], r: f64) -> Vec<bool> {
     state.into_iter().map(|s| s == S::Placed).collect()
 }
 
+/// How far from its parent a child may land (spacings), as the seeds' test looks for it: the
+/// child is placed one spacing away in the tangent plane, then projected onto F = iso.
+pub const CHILD_REACH: f64 = 1.5;
+
+/// Whether a seed at `x` would be covered: a particle of `grid` is within `r` of it, or the
+/// child placed this pass of one within [`CHILD_REACH`] spacings more (`children`, by particle
+/// index). Without the children, a seed and a child took the same gap: with seeds at one
+/// spacing the GPU test of appearing particles (tests/sequences.rs) had an NN CV of 0.153.
+pub fn seed_covered(
+    grid: &PointGrid,
+    children: &[Option<DVec3>],
+    x: DVec3,
+    r: f64,
+    spacing: f64,
+) -> bool {
+    let mut any = false;
+    grid.for_each_within(x, r + CHILD_REACH * spacing, |j, _, d2| {
+        any |= d2 < r * r || children[j].is_some_and(|c| (c - x).length_squared() < r * r);
+    });
+    any
+}
+
 /// Whether a particle of `grid` is within `r` of `x`.
 fn covered(grid: &PointGrid, x: DVec3, r: f64) -> bool {
     let mut any = false;
@@ -268,31 +296,8 @@ impl SurfaceParticles {
             .into_par_iter()
             .map(|i| particle_fate(this, field, k, sigma_even, i, dt))
             .collect();
-        // Seeds: kept probes, one per hashed cell, with no particle within h_p.
         let grid_pos = if self.grid_pos.len() == n { &self.grid_pos } else { &self.pos };
         let grid = PointGrid::build(grid_pos, k.h_p);
-        let (seed, step, turn) = (self.seed, self.step_index, self.fate_index);
-        let probes: Vec<Option<DVec3>> = (0..atoms.len())
-            .into_par_iter()
-            .map(|a| {
-                probes(a, turn).then(|| probe(field, k, &grid, atoms.pos[a], seed, a, step))?
-            })
-            .collect();
-        let len = probe_table_len(atoms.len());
-        let mut table = vec![0u32; len];
-        for (a, x) in probes.iter().enumerate() {
-            if let Some(x) = x {
-                let s = probe_slot(*x, k.h_p, len);
-                table[s] = table[s].max(a as u32 + 1);
-            }
-        }
-        let seeds: Vec<(usize, DVec3)> = probes
-            .iter()
-            .enumerate()
-            .filter_map(|(a, x)| {
-                x.filter(|x| table[probe_slot(*x, k.h_p, len)] == a as u32 + 1).map(|x| (a, x))
-            })
-            .collect();
         // Children with room (no surviving particle but the parent within the clearance) take
         // their parent's normal, curvature and σ (read before the compaction).
         let dead = |f: &Fate| matches!(f, Fate::DieDense | Fate::DieTrapped);
@@ -319,6 +324,37 @@ impl SurfaceParticles {
         let children: Vec<(usize, DVec3, DVec3, f64, f64)> = (spots.iter().zip(&keep))
             .filter(|(_, &k)| k)
             .map(|(&(i, c), _)| (i, c, self.normal[i], self.curvature[i], self.sigma[i]))
+            .collect();
+        // Seeds: kept probes, one per hashed cell, with no particle nor placed child within the
+        // seed radius.
+        let mut placed = vec![None; n];
+        for &(i, c, ..) in &children {
+            placed[i] = Some(c);
+        }
+        let spacing = self.params.spacing;
+        let (seed, step, turn) = (self.seed, self.step_index, self.fate_index);
+        let probes: Vec<Option<DVec3>> = (0..atoms.len())
+            .into_par_iter()
+            .map(|a| {
+                probes(a, turn).then(|| {
+                    probe(field, k, &grid, &placed, spacing, atoms.pos[a], seed, a, step)
+                })?
+            })
+            .collect();
+        let len = probe_table_len(atoms.len());
+        let mut table = vec![0u32; len];
+        for (a, x) in probes.iter().enumerate() {
+            if let Some(x) = x {
+                let s = probe_slot(*x, k.h_p, len);
+                table[s] = table[s].max(a as u32 + 1);
+            }
+        }
+        let seeds: Vec<(usize, DVec3)> = probes
+            .iter()
+            .enumerate()
+            .filter_map(|(a, x)| {
+                x.filter(|x| table[probe_slot(*x, k.h_p, len)] == a as u32 + 1).map(|x| (a, x))
+            })
             .collect();
         // Compaction in place: the survivors past n − D fill the dead slots below it.
         let mut stats = FateStats { crowded: split.len() - children.len(), ..FateStats::default() };

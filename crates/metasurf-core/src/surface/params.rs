@@ -205,6 +205,22 @@ pub const FATE_OFF_SURFACE: f64 = 0.15;
 /// particles, CPU); on the drop its worst holes rose 0.025 → 0.105 % (mean 0.017 %).
 pub const FATE_RATE: f64 = 800.0;
 
+/// A probe seeds a particle where no particle is within this many spacings of its surface
+/// point (nor the child placed in the same pass of one of them, [`super::fate::seed_covered`]):
+/// where the default splat (radius one spacing) leaves the surface uncovered, the hole metric's
+/// own test. Until 2026-12-18 it was h_p (2 spacings), so gaps between one and two spacings wide
+/// were left to fission, which places a child only where its parent's repulsion force points
+/// (and found more than half of its children crowded). Measured frames every 0.04 s after 0.1 s,
+/// mean holes over the frames (h_p → 1 spacing), CPU reference: the emitter jet 0.072 → 0.033 %
+/// (worst frame 0.54 → 0.18 %); the r = 0.01 dam break's first 0.2 s (131,072 particles, three
+/// frames) 0.118 → 0.090 %; the r = 0.02 dam break at 7,800, 8,192 and 8,600 particles 0.032 →
+/// 0.027 % on average (its worst frame, 0.13–0.34 %, moves as much with the particle count
+/// alone), its worst NN CV 0.149–0.155 either way. 1.5 spacings gave the jet 0.058 %. With the
+/// children test added: the jet 0.033 % (worst 0.155 %), the r = 0.01 frames 0.113 %, the r =
+/// 0.02 dam break at 8,192 0.023 %; GPU path (lavapipe) the jet 0.028 % (worst 0.165 %). The
+/// cost: fewer probes are skipped as surely covered, so more are projected.
+pub const FATE_SEED_RADIUS: f64 = 1.0;
+
 /// Each fate pass probes from one atom in this many, in turn (atom a when
 /// `(a + fate pass index) % FATE_PROBE_EVERY == 0`). 1: every atom, every step. Fewer probes
 /// slow the seeding of new surface: a ball that appears bare was still 0.52 % uncovered after

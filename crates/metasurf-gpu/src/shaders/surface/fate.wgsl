@@ -32,7 +32,7 @@ struct FateParams {
     off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
     probe_every: u32, // FATE_PROBE_EVERY
     clearance: f32,   // FATE_CHILD_CLEARANCE · spacing: a child's room
-    _pad0: u32,
+    seed_radius: f32, // FATE_SEED_RADIUS · spacing: a probe seeds where no particle is nearer
     _pad1: u32,
     _pad2: u32,
 }
@@ -273,6 +273,41 @@ fn covered(x: vec3f, h: f32) -> bool {
     return any_within(x, h, h, 0xffffffffu, false);
 }
 
+// metasurf_core::surface::fate::CHILD_REACH: how far from its parent a child may land (spacings).
+const CHILD_REACH: f32 = 1.5;
+
+// Whether a seed at x would be covered (fate::seed_covered): a particle of the grid within h of
+// it, or the child placed this pass (code 3 after cs_room_done) of one within CHILD_REACH
+// spacings more.
+fn seed_covered(x: vec3f, h: f32) -> bool {
+    let g = pinfo;
+    let reach = h + CHILD_REACH * F.spacing;
+    let lo = clamp_cell(g, cell_of(g, x - vec3f(reach)));
+    let hi = clamp_cell(g, cell_of(g, x + vec3f(reach)));
+    for (var cz = lo.z; cz <= hi.z; cz++) {
+        for (var cy = lo.y; cy <= hi.y; cy++) {
+            let row = cell_index(g, vec3i(0, cy, cz));
+            let a = cell_start[row + u32(lo.x)];
+            let b = cell_start[row + u32(hi.x) + 1u];
+            for (var s = a; s < b; s++) {
+                let q = sorted_pos[s];
+                let r = x - q.xyz;
+                if (dot(r, r) < h * h) {
+                    return true;
+                }
+                let j = bitcast<u32>(q.w);
+                if (dot(r, r) <= reach * reach && code[j] == 3u) {
+                    let c = child[j].xyz - x;
+                    if (dot(c, c) < h * h) {
+                        return true;
+                    }
+                }
+            }
+        }
+    }
+    return false;
+}
+
 // Atom a's probe start point.
 fn probe_start(a: u32) -> vec3f {
     let dir = unit_vector(rng_uniform(P.seed ^ STREAM_PROBE_U, a, P.step),
@@ -290,9 +325,10 @@ fn cs_probe(th: Thread) {
     let x0 = probe_start(a);
     let fg = field_value_grad(x0);
     let delta = abs(fg.x - P.iso) / length(fg.yzw);
-    // Out of reach, or surely covered (a particle within h_p − 2δ of the start is within h_p of
-    // the surface point about δ away).
-    if (!(delta <= P.h_a) || (2.0 * delta < P.h_p && covered(x0, P.h_p - 2.0 * delta))) {
+    // Out of reach, or surely covered (a particle within r − 2δ of the start, r the seed radius,
+    // is within r of the surface point about δ away).
+    let r = F.seed_radius;
+    if (!(delta <= P.h_a) || (2.0 * delta < r && covered(x0, r - 2.0 * delta))) {
         return;
     }
     let j = atomicAdd(&lists[1], 1u);
@@ -307,7 +343,7 @@ fn cs_project(th: Thread) {
     let a = atomicLoad(&lists[2u + F.cap + j]);
     let y = project(probe_start(a), P.proj_max_step, P.proj_tol);
     let d = y.xyz - atoms_in[a].xyz;
-    if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !covered(y.xyz, P.h_p)) {
+    if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !seed_covered(y.xyz, F.seed_radius)) {
         probe[a] = vec4f(y.xyz, 1.0);
         atomicMax(&table[slot_of(y.xyz)], a + 1u);
     }
