@@ -200,20 +200,17 @@ fn frames_of_changing_counts_play_on_the_gpu() {
 /// the r0.02 dam break with their velocities and ids, frame k without the particles of
 /// id ≡ 0 … 2(8 − k) − 1 (mod 97), so about 2 % of them appear at each frame, all through the
 /// fluid and on its surface. On the GPU path the count grows at every frame and the metrics
-/// stay finite; from 0.16 s on every frame instant meets issue 10's bars but those of adherence
-/// and NN CV, the catch-up steps (`SurfaceParams::catch_up`) covering what the new atoms bring
-/// before the frame is shown.
+/// stay finite; from 0.16 s on every frame instant meets issue 10's bars but adherence's, the
+/// catch-up steps (`SurfaceParams::catch_up`) covering what the new atoms bring before the
+/// frame is shown.
 ///
 /// The frames before are a known weakness (lavapipe, 2026-12-18): at 0.04–0.12 s, while 12–8 %
-/// of the atoms are missing at random, holes stay ≤ 0.25 % but adherence RMS is 0.011–0.027
-/// h_a and NN CV 0.18–0.27 (the whole sequence: 0.0018–0.0061 h_a, CV ≤ 0.077 there). Catch-up
-/// steps of a whole scene step instead of a substep did not help. From 0.16 s: holes ≤ 0.035 %
-/// (≤ 0.12 % at the NN distance), adherence ≤ 0.0104 h_a, NN CV 0.121–0.158 (0.158 at 0.28 s),
-/// none off the surface. The NN CV is asked to 0.16 here, not the issue's 0.15: with seeds at
-/// one spacing (`FATE_SEED_RADIUS`, 2026-12-18) the last frame's CV went from 0.143 to 0.153
-/// (0.158 once seeds also keep clear of this pass's children; 0.157 and 0.151 with seeds at 1.25
-/// and 1.5 spacings), while the same change halved the emitter jet's mean holes. At 1,600
-/// particles this frame's CV moves by 0.01 with any change of the random streams.
+/// of the atoms are missing at random, holes stay ≤ 0.25 % but adherence RMS is 0.010–0.028
+/// h_a and NN CV 0.17–0.27 (the whole sequence: 0.0018–0.0061 h_a, CV ≤ 0.077 there). Catch-up
+/// steps of a whole scene step instead of a substep did not help. From 0.16 s (seeds at one
+/// spacing, children's clearance 0.6 spacing): holes 0.000 % (≤ 0.07 % at the NN distance),
+/// adherence ≤ 0.0106 h_a, NN CV 0.107–0.137, none off the surface. With seeds at one spacing
+/// and the former clearance of 0.5 the last frame's NN CV was 0.158; with seeds at h_p, 0.143.
 #[test]
 fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
     let ctx = ctx();
@@ -264,9 +261,8 @@ fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
         }
         assert!(m.hole_fraction <= 0.005 && m.off_surface == 0, "t {t}: {m:?}");
         if t > 0.15 {
-            // Adherence: 0.0104 h_a at 0.24 s misses the issue's 0.01; asked to 0.015 here.
-            // NN CV: 0.158 at 0.28 s misses the issue's 0.15; asked to 0.16 (see above).
-            assert!(m.hole_fraction_nn <= 0.01 && m.uniformity_cv <= 0.16, "t {t}: {m:?}");
+            // Adherence: 0.0106 h_a at 0.24 s misses the issue's 0.01; asked to 0.015 here.
+            assert!(m.hole_fraction_nn <= 0.01 && m.uniformity_cv <= 0.15, "t {t}: {m:?}");
             assert!(m.adherence_rms <= 0.015, "t {t}: {m:?}");
         }
     }

@@ -173,8 +173,15 @@ pub const FATE_DIE_ABOVE: f64 = 1.25;
 /// break r = 0.02 (CPU, 32,768 particles to start, metrics every 0.04 s over its first second),
 /// 0.5 took the worst NN CV from 0.189 to 0.154, the holes max 0.41 → 0.43 % (mean 0.049 →
 /// 0.067 %); tested against the particles' positions at the step's start instead of their
-/// current ones, only to 0.169; 0.7 raised the mean holes by half.
-pub const FATE_CHILD_CLEARANCE: f64 = 0.5;
+/// current ones, only to 0.169; 0.7 raised the mean holes by half. With seeds at one spacing
+/// ([`FATE_SEED_RADIUS`], which fill the gaps that crowded children leave), 0.6 since
+/// 2026-12-18: the same dam break at 7,800, 8,192 and 8,600 particles worst NN CV 0.154, 0.150,
+/// 0.152 → 0.142, 0.142, 0.140 and mean holes 0.038, 0.023, 0.033 → 0.023, 0.015, 0.018 %; the
+/// r = 0.01 dam break's first 0.2 s CV 0.114 → 0.101, mean holes 0.113 → 0.102 %; the emitter
+/// jet mean holes 0.033 → 0.044 % (worst 0.155 → 0.245 %), CV 0.103 → 0.102; the counts 2–4 %
+/// lower. 0.7: CV 0.145 and mean holes 0.022 % on the dam break at 8,192, the counts 7–10 %
+/// lower.
+pub const FATE_CHILD_CLEARANCE: f64 = 0.6;
 
 /// Rounds of the fate pass's choice among children that are too near each other
 /// ([`super::fate::apart`]); chains of more conflicts than this drop their tail.
