@@ -91,7 +91,9 @@ pub struct FateParams {
     pub clearance: f32,
     /// A probe seeds where no particle is within this (world units, `FATE_SEED_RADIUS` · spacing).
     pub seed_radius: f32,
-    pub _pad: [u32; 2],
+    /// A child's distance from its parent (world units, `FATE_CHILD_DISTANCE` · spacing).
+    pub child_distance: f32,
+    pub _pad: u32,
 }
 const _: () = assert!(size_of::<FateParams>() == 64);
 

@@ -22,7 +22,7 @@
 //!      frame of the drop sequence, which held its adherence RMS at 0.011 h_a);
 //!    - it dies if it is *redundant*: r > [`FATE_DIE_ABOVE`] and u < [`FATE_RATE`] Δt (r − that);
 //!    - it *splits* where the sampling is thin: on the surface (within the rescue distance), r < [`FATE_SPLIT_BELOW`] and
-//!      u < rate Δt (that − r); the child lands one spacing away along the tangential part of
+//!      u < rate Δt (that − r); the child lands [`FATE_CHILD_DISTANCE`] spacings away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
 //!      F = iso (no child where the projection fails, nor where a surviving particle other than
 //!      the parent is within [`FATE_CHILD_CLEARANCE`] spacings of it, at its current position,
@@ -53,8 +53,9 @@
 use super::constrain::surface_distance_from;
 use super::disperse::project;
 use super::{
-    StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE,
-    FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
+    StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE, FATE_CHILD_ROUNDS,
+    FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS,
+    FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -122,7 +123,8 @@ pub fn particle_fate(
         return Fate::DieDense;
     }
     if d <= k.rescue_distance && r < FATE_SPLIT_BELOW && u < rate * (FATE_SPLIT_BELOW - r) {
-        let (c, ok) = project(field, k, x + split_direction(p, i) * p.params.spacing);
+        let (c, ok) =
+            project(field, k, x + split_direction(p, i) * (FATE_CHILD_DISTANCE * p.params.spacing));
         if ok && c.is_finite() {
             return Fate::Split(c);
         }
@@ -237,7 +239,8 @@ pub fn apart(spots: &[(usize, DVec3)], r: f64) -> Vec<bool> {
 }
 
 /// How far from its parent a child may land (spacings), as the seeds' test looks for it: the
-/// child is placed one spacing away in the tangent plane, then projected onto F = iso.
+/// child is placed [`FATE_CHILD_DISTANCE`] spacings away in the tangent plane, then projected
+/// onto F = iso.
 pub const CHILD_REACH: f64 = 1.5;
 
 /// Whether a seed at `x` would be covered: a particle of `grid` is within `r` of it, or the

@@ -183,6 +183,17 @@ pub const FATE_DIE_ABOVE: f64 = 1.25;
 /// lower.
 pub const FATE_CHILD_CLEARANCE: f64 = 0.6;
 
+/// A child lands this many spacings from its parent (before its projection onto F = iso), along
+/// the tangential part of the parent's repulsion force. In a stretched sampling the biggest gap's
+/// centre is about 0.6 of the neighbour distance from the particles around it, so a child one
+/// spacing away landed near the gap's far side, and four children in five were refused as
+/// crowded on the growing r = 0.01 dam break. 0.8 since 2026-12-18 (CPU, frames every 0.04 s
+/// after 0.1 s, 1 → 0.8): that dam break's first 0.32 s mean holes 0.176 → 0.152 % (worst 0.425
+/// → 0.40 %), NN CV 0.128 → 0.123; the r = 0.02 dam break (8,192) worst NN CV 0.142 → 0.134;
+/// the emitter jet's mean holes 0.044 → 0.039 %. 0.7: 0.144 % on the r = 0.01 frames but NN CV
+/// 0.147 on the r = 0.02 dam break.
+pub const FATE_CHILD_DISTANCE: f64 = 0.8;
+
 /// Rounds of the fate pass's choice among children that are too near each other
 /// ([`super::fate::apart`]); chains of more conflicts than this drop their tail.
 pub const FATE_CHILD_ROUNDS: u32 = 4;

@@ -25,8 +25,8 @@ use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::fate::probe_table_len;
 use metasurf_core::surface::{
-    FATE_CHILD_CLEARANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY,
-    FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
+    FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE, FATE_OFF_SURFACE,
+    FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
 };
 
 const ENTRIES: [&str; 13] = [
@@ -181,7 +181,8 @@ impl FatePass {
             probe_every: FATE_PROBE_EVERY,
             clearance: (FATE_CHILD_CLEARANCE * spacing) as f32,
             seed_radius: (FATE_SEED_RADIUS * spacing) as f32,
-            _pad: [0; 2],
+            child_distance: (FATE_CHILD_DISTANCE * spacing) as f32,
+            _pad: 0,
         };
         write(queue, &self.params, &[p]);
     }

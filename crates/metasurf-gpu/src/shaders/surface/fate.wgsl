@@ -26,14 +26,14 @@ struct FateParams {
     sigma_even: f32,  // σ of the even sampling at the spacing
     rate_dt: f32,     // FATE_RATE · Δt
     split_below: f32, // FATE_SPLIT_BELOW
-    spacing: f32,     // a child's distance from its parent
+    spacing: f32,     // the target spacing (the seeds' test reaches CHILD_REACH of it farther)
     fate_index: u32,  // fate passes so far
     die_above: f32,   // FATE_DIE_ABOVE
     off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
     probe_every: u32, // FATE_PROBE_EVERY
     clearance: f32,   // FATE_CHILD_CLEARANCE · spacing: a child's room
     seed_radius: f32, // FATE_SEED_RADIUS · spacing: a probe seeds where no particle is nearer
-    _pad1: u32,
+    child_distance: f32, // FATE_CHILD_DISTANCE · spacing: a child's distance from its parent
     _pad2: u32,
 }
 
@@ -182,7 +182,7 @@ fn cs_split(th: Thread) {
     let j = thread_id(th);
     if (j >= atomicLoad(&lists[0])) { return; }
     let i = atomicLoad(&lists[2u + j]);
-    let y = project(pos[i].xyz + split_direction(i) * F.spacing, P.proj_max_step, P.proj_tol);
+    let y = project(pos[i].xyz + split_direction(i) * F.child_distance, P.proj_max_step, P.proj_tol);
     if (y.w > 0.0 && is_finite3(y.xyz)) {
         if (crowded(i, y.xyz)) {
             atomicAdd(&fstats[5], 1u);
