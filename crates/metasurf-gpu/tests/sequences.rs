@@ -208,9 +208,10 @@ fn frames_of_changing_counts_play_on_the_gpu() {
 /// of the atoms are missing at random, holes stay ≤ 0.25 % but adherence RMS is 0.010–0.028
 /// h_a and NN CV 0.17–0.27 (the whole sequence: 0.0018–0.0061 h_a, CV ≤ 0.077 there). Catch-up
 /// steps of a whole scene step instead of a substep did not help. From 0.16 s (seeds at one
-/// spacing, children's clearance 0.6 spacing): holes 0.000 % (≤ 0.07 % at the NN distance),
-/// adherence ≤ 0.0106 h_a, NN CV 0.107–0.137, none off the surface. With seeds at one spacing
-/// and the former clearance of 0.5 the last frame's NN CV was 0.158; with seeds at h_p, 0.143.
+/// spacing, children 0.8 spacing from their parents with 0.6 spacing of room): holes ≤ 0.025 %
+/// (≤ 0.11 % at the NN distance), adherence ≤ 0.0104 h_a, NN CV 0.106–0.141, none off the
+/// surface. With children at one spacing the last frame's NN CV was 0.137; with seeds at one
+/// spacing and the former clearance of 0.5, 0.158; with seeds at h_p, 0.143.
 #[test]
 fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
     let ctx = ctx();
@@ -261,7 +262,7 @@ fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
         }
         assert!(m.hole_fraction <= 0.005 && m.off_surface == 0, "t {t}: {m:?}");
         if t > 0.15 {
-            // Adherence: 0.0106 h_a at 0.24 s misses the 0.01; asked to 0.015 here.
+            // Adherence: 0.0104 h_a at 0.24 s misses the 0.01; asked to 0.015 here.
             assert!(m.hole_fraction_nn <= 0.01 && m.uniformity_cv <= 0.15, "t {t}: {m:?}");
             assert!(m.adherence_rms <= 0.015, "t {t}: {m:?}");
         }

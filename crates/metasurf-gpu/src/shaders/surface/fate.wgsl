@@ -141,10 +141,14 @@ fn cs_flags(th: Thread) {
 }
 
 // Whether the step's particle grid holds a particle other than `skip` within h of x, found in
-// the cells within `reach`; if `living`, one that does not die (codes 1 and 2 are final by
-// cs_split: it only turns 0 into 3), at its current position (the grid's are of the step's
-// start).
-fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, living: bool) -> bool {
+// the cells within `reach`. Modes: ANY_GRID, at the grid's positions (of the step's start);
+// ANY_LIVING, one that does not die (codes 1 and 2 are final by cs_split: it only turns 0 into
+// 3), at its current position; ANY_OR_CHILD, at the grid's positions, or the child placed this
+// pass (code 3 after cs_room_done) of one within `reach` (fate::seed_covered).
+const ANY_GRID: u32 = 0u;
+const ANY_LIVING: u32 = 1u;
+const ANY_OR_CHILD: u32 = 2u;
+fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, mode: u32) -> bool {
     let g = pinfo;
     let lo = clamp_cell(g, cell_of(g, x - vec3f(reach)));
     let hi = clamp_cell(g, cell_of(g, x + vec3f(reach)));
@@ -156,6 +160,7 @@ fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, living: bool) -> bool {
             for (var s = a; s < b; s++) {
                 let q = sorted_pos[s];
                 let j = bitcast<u32>(q.w);
+                let living = mode == ANY_LIVING;
                 var y = q.xyz;
                 if (living) {
                     y = pos[j].xyz;
@@ -163,6 +168,12 @@ fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, living: bool) -> bool {
                 let r = x - y;
                 if (dot(r, r) < h * h && j != skip && !(living && (code[j] == 1u || code[j] == 2u))) {
                     return true;
+                }
+                if (mode == ANY_OR_CHILD && dot(r, r) <= reach * reach && code[j] == 3u) {
+                    let c = child[j].xyz - x;
+                    if (dot(c, c) < h * h) {
+                        return true;
+                    }
                 }
             }
         }
@@ -172,7 +183,7 @@ fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, living: bool) -> bool {
 
 // A child's room: no surviving particle but its parent i within the clearance of x.
 fn crowded(i: u32, x: vec3f) -> bool {
-    return any_within(x, F.clearance, F.clearance + P.h_p, i, true);
+    return any_within(x, F.clearance, F.clearance + P.h_p, i, ANY_LIVING);
 }
 
 // The split candidates' children, projected over the compacted list (so no thread waits on a
@@ -270,42 +281,16 @@ fn slot_of(x: vec3f) -> u32 {
 }
 
 fn covered(x: vec3f, h: f32) -> bool {
-    return any_within(x, h, h, 0xffffffffu, false);
+    return any_within(x, h, h, 0xffffffffu, ANY_GRID);
 }
 
 // metasurf_core::surface::fate::CHILD_REACH: how far from its parent a child may land (spacings).
 const CHILD_REACH: f32 = 1.5;
 
 // Whether a seed at x would be covered (fate::seed_covered): a particle of the grid within h of
-// it, or the child placed this pass (code 3 after cs_room_done) of one within CHILD_REACH
-// spacings more.
+// it, or the child placed this pass of one within CHILD_REACH spacings more.
 fn seed_covered(x: vec3f, h: f32) -> bool {
-    let g = pinfo;
-    let reach = h + CHILD_REACH * F.spacing;
-    let lo = clamp_cell(g, cell_of(g, x - vec3f(reach)));
-    let hi = clamp_cell(g, cell_of(g, x + vec3f(reach)));
-    for (var cz = lo.z; cz <= hi.z; cz++) {
-        for (var cy = lo.y; cy <= hi.y; cy++) {
-            let row = cell_index(g, vec3i(0, cy, cz));
-            let a = cell_start[row + u32(lo.x)];
-            let b = cell_start[row + u32(hi.x) + 1u];
-            for (var s = a; s < b; s++) {
-                let q = sorted_pos[s];
-                let r = x - q.xyz;
-                if (dot(r, r) < h * h) {
-                    return true;
-                }
-                let j = bitcast<u32>(q.w);
-                if (dot(r, r) <= reach * reach && code[j] == 3u) {
-                    let c = child[j].xyz - x;
-                    if (dot(c, c) < h * h) {
-                        return true;
-                    }
-                }
-            }
-        }
-    }
-    return false;
+    return any_within(x, h, h + CHILD_REACH * F.spacing, 0xffffffffu, ANY_OR_CHILD);
 }
 
 // Atom a's probe start point.
