@@ -81,7 +81,9 @@ pub struct FateParams {
     pub sigma_even: f32,
     pub rate_dt: f32,
     pub split_below: f32,
-    pub spacing: f32,
+    /// How far from a seed the seeds' test looks for parents of placed children (world units,
+    /// (`FATE_SEED_RADIUS` + `fate::CHILD_REACH`) · spacing).
+    pub seed_reach: f32,
     /// The fate pass's index (atom a probes where (a + this) % `probe_every` = 0).
     pub fate_index: u32,
     pub die_above: f32,

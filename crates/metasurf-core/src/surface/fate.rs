@@ -189,7 +189,8 @@ pub fn probe(
         return None;
     }
     let (x, ok) = project(field, k, x0);
-    let uncovered = !seed_covered(grid, children, x, radius, spacing);
+    let reach = (FATE_SEED_RADIUS + CHILD_REACH) * spacing;
+    let uncovered = !seed_covered(grid, children, x, radius, reach);
     (ok && x.is_finite() && (x - atom).length() <= k.h_a && uncovered).then_some(x)
 }
 
@@ -244,18 +245,18 @@ pub fn apart(spots: &[(usize, DVec3)], r: f64) -> Vec<bool> {
 pub const CHILD_REACH: f64 = 1.5;
 
 /// Whether a seed at `x` would be covered: a particle of `grid` is within `r` of it, or the
-/// child placed this pass of one within [`CHILD_REACH`] spacings more (`children`, by particle
-/// index). Without the children, a seed and a child took the same gap: with seeds at one
+/// child placed this pass of one within `reach` (`r` + [`CHILD_REACH`] spacings; `children`,
+/// by particle index). Without the children, a seed and a child took the same gap: with seeds at one
 /// spacing the GPU test of appearing particles (tests/sequences.rs) had an NN CV of 0.153.
 pub fn seed_covered(
     grid: &PointGrid,
     children: &[Option<DVec3>],
     x: DVec3,
     r: f64,
-    spacing: f64,
+    reach: f64,
 ) -> bool {
     let mut any = false;
-    grid.for_each_within(x, r + CHILD_REACH * spacing, |j, _, d2| {
+    grid.for_each_within(x, reach, |j, _, d2| {
         any |= d2 < r * r || children[j].is_some_and(|c| (c - x).length_squared() < r * r);
     });
     any

@@ -23,7 +23,7 @@ use crate::error::GpuError;
 use crate::gpu_data::FateParams;
 use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
-use metasurf_core::surface::fate::probe_table_len;
+use metasurf_core::surface::fate::{probe_table_len, CHILD_REACH};
 use metasurf_core::surface::{
     FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE, FATE_OFF_SURFACE,
     FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
@@ -174,7 +174,7 @@ impl FatePass {
             sigma_even: sigma_even as f32,
             rate_dt: (FATE_RATE * dt) as f32,
             split_below: FATE_SPLIT_BELOW as f32,
-            spacing: spacing as f32,
+            seed_reach: ((FATE_SEED_RADIUS + CHILD_REACH) * spacing) as f32,
             fate_index,
             die_above: FATE_DIE_ABOVE as f32,
             off_surface: FATE_OFF_SURFACE as f32,

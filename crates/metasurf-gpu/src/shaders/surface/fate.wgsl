@@ -26,7 +26,7 @@ struct FateParams {
     sigma_even: f32,  // σ of the even sampling at the spacing
     rate_dt: f32,     // FATE_RATE · Δt
     split_below: f32, // FATE_SPLIT_BELOW
-    spacing: f32,     // the target spacing (the seeds' test reaches CHILD_REACH of it farther)
+    seed_reach: f32,  // (FATE_SEED_RADIUS + fate::CHILD_REACH) · spacing: the seeds' test's reach
     fate_index: u32,  // fate passes so far
     die_above: f32,   // FATE_DIE_ABOVE
     off_surface: f32, // FATE_OFF_SURFACE (units of h_a)
@@ -152,6 +152,7 @@ fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, mode: u32) -> bool {
     let g = pinfo;
     let lo = clamp_cell(g, cell_of(g, x - vec3f(reach)));
     let hi = clamp_cell(g, cell_of(g, x + vec3f(reach)));
+    let living = mode == ANY_LIVING;
     for (var cz = lo.z; cz <= hi.z; cz++) {
         for (var cy = lo.y; cy <= hi.y; cy++) {
             let row = cell_index(g, vec3i(0, cy, cz));
@@ -160,7 +161,6 @@ fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, mode: u32) -> bool {
             for (var s = a; s < b; s++) {
                 let q = sorted_pos[s];
                 let j = bitcast<u32>(q.w);
-                let living = mode == ANY_LIVING;
                 var y = q.xyz;
                 if (living) {
                     y = pos[j].xyz;
@@ -284,13 +284,10 @@ fn covered(x: vec3f, h: f32) -> bool {
     return any_within(x, h, h, 0xffffffffu, ANY_GRID);
 }
 
-// metasurf_core::surface::fate::CHILD_REACH: how far from its parent a child may land (spacings).
-const CHILD_REACH: f32 = 1.5;
-
-// Whether a seed at x would be covered (fate::seed_covered): a particle of the grid within h of
-// it, or the child placed this pass of one within CHILD_REACH spacings more.
-fn seed_covered(x: vec3f, h: f32) -> bool {
-    return any_within(x, h, h + CHILD_REACH * F.spacing, 0xffffffffu, ANY_OR_CHILD);
+// Whether a seed at x would be covered (fate::seed_covered): a particle of the grid within the
+// seed radius of it, or the child placed this pass of one within the seeds' reach.
+fn seed_covered(x: vec3f) -> bool {
+    return any_within(x, F.seed_radius, F.seed_reach, 0xffffffffu, ANY_OR_CHILD);
 }
 
 // Atom a's probe start point.
@@ -328,7 +325,7 @@ fn cs_project(th: Thread) {
     let a = atomicLoad(&lists[2u + F.cap + j]);
     let y = project(probe_start(a), P.proj_max_step, P.proj_tol);
     let d = y.xyz - atoms_in[a].xyz;
-    if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !seed_covered(y.xyz, F.seed_radius)) {
+    if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !seed_covered(y.xyz)) {
         probe[a] = vec4f(y.xyz, 1.0);
         atomicMax(&table[slot_of(y.xyz)], a + 1u);
     }
