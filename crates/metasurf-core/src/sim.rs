@@ -127,6 +127,7 @@ impl SurfaceStepper for CpuStepper {
         t.died_trapped += f.died_trapped;
         t.dropped += f.dropped;
         t.crowded += f.crowded;
+        t.spared += f.spared;
         Ok(())
     }
 
@@ -142,11 +143,7 @@ impl SurfaceStepper for CpuStepper {
         &mut self,
         edit: impl FnOnce(&mut SurfaceParticles) -> R,
     ) -> Result<R, SceneError> {
-        let r = edit(&mut self.particles);
-        // The edit may have moved particles: the next fate pass tests coverage against their
-        // current positions, as the GPU does after a state upload.
-        self.particles.grid_pos.clear();
-        Ok(r)
+        Ok(edit(&mut self.particles))
     }
 
     fn totals(&mut self) -> Result<StepTotals, SceneError> {

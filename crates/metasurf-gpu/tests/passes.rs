@@ -652,8 +652,8 @@ fn marching_cubes_matches_the_cpu_reference() {
 /// projections of probes in f32 against f64, and a probe within a few ulps of a probe-table cell
 /// face or of the coverage radius may be decided the other way: a seed of one side with no seed
 /// of the other within 1e-3 h_a must be such a boundary case (or share its probe-table slot with
-/// one), and there may be at most 1 % (and 2) of them. The first run reuses a particle grid built
-/// beforehand (as after a step), the second builds its own. The second, with
+/// one), and there may be at most 1 % (and 2) of them. Dense particles whose death would open a
+/// hole are spared on both sides, exactly. The second run, with
 /// sparser particles and no room for more, checks that what does not fit is dropped in order.
 #[test]
 fn fate_matches_the_cpu_reference() {
@@ -731,11 +731,7 @@ fn fate_matches_the_cpu_reference() {
         assert_eq!(gpu.capacity as usize, capacity);
         poison(&gpu);
         gpu.write_state(&st).unwrap();
-        if capacity > n {
-            gpu.run(&[Pass::AtomGrid, Pass::ParticleGrid], dt).unwrap();
-        } else {
-            gpu.run(&[Pass::AtomGrid], dt).unwrap();
-        }
+        gpu.run(&[Pass::AtomGrid], dt).unwrap();
         gpu.fate(dt).unwrap();
         let mut out = st.clone();
         gpu.read_state(&mut out).unwrap();
@@ -744,10 +740,11 @@ fn fate_matches_the_cpu_reference() {
         let want = cpu.fate(&f, &atoms, &k, dt, capacity);
         eprintln!("capacity {capacity}: cpu {want:?}, gpu {got:?}");
         assert_eq!(
-            (got.split, got.crowded, got.died_dense, got.died_trapped),
-            (want.split, want.crowded, want.died_dense, want.died_trapped),
-            "fission (placed and crowded) and death"
+            (got.split, got.crowded, got.died_dense, got.died_trapped, got.spared),
+            (want.split, want.crowded, want.died_dense, want.died_trapped, want.spared),
+            "fission (placed and crowded), death and spares"
         );
+        assert!(want.spared > 50 || capacity == n, "{want:?}");
         assert!(want.split > 50 && want.crowded > 20);
         assert!(want.died_trapped >= n / 50 + left_behind, "{want:?}");
         assert!(want.died_dense > 50 || capacity == n);
@@ -777,18 +774,20 @@ fn fate_matches_the_cpu_reference() {
         // Seeds: near-equal sets. A seed of one side with none of the other near must be a
         // boundary case: its nearest particle within 1e-4 h_p of the coverage radius h_p, or the
         // point within 1e-4 of a probe-table cell face; or (the other side's winner of that
-        // slot then differs) share its slot with such a seed of either side.
+        // slot then differs) share its slot with such a seed of either side. The seed radius is
+        // tested against the survivors and the children.
         let slack = (want.seeded / 100).max(2);
         assert!(got.seeded.abs_diff(want.seeded) <= slack, "seeds {got:?} {want:?}");
         if capacity > 2 * n {
             assert!(want.seeded > 20 && want.dropped == 0, "{want:?}");
-            let before = metasurf_core::grid::PointGrid::build(&st.pos, k.h_p);
+            let r = surface::FATE_SEED_RADIUS * p.spacing;
+            let before = metasurf_core::grid::PointGrid::build(&cpu.pos[..born], k.h_p);
             let boundary = |x: DVec3| {
                 let mut nearest = f64::INFINITY;
-                before.for_each_within(x, 2.0 * k.h_p, |_, _, d2| nearest = nearest.min(d2.sqrt()));
+                before.for_each_within(x, 2.0 * r, |_, _, d2| nearest = nearest.min(d2.sqrt()));
                 let c = x / k.h_p;
                 let face = (c - c.floor()).min_element().min((c.ceil() - c).min_element());
-                (nearest - k.h_p).abs() <= 1e-4 * k.h_p || face <= 1e-4
+                (nearest - r).abs() <= 1e-4 * r || face <= 1e-4
             };
             let unmatched = |a: &[DVec3], b: &[DVec3]| -> Vec<DVec3> {
                 a.iter()

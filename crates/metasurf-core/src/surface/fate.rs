@@ -5,9 +5,10 @@
 //! (`shaders/surface/fate.wgsl`), in the same three stages:
 //!
 //! The pass runs at the end of each scene step, over the atoms at the particles' new time. It
-//! reuses what the step measured (σ and the force of the last repulsion pass, and the positions
-//! of the last neighbour grid); the field is evaluated once per particle (its distance to the
-//! surface now), and for children and probes.
+//! reuses what the step measured (σ and the force of the last repulsion pass) and builds a
+//! neighbour grid over the particles' current positions (the step's own grid saw those of its
+//! last substep's start: where the fluid is fast, up to a step bound away); the field is
+//! evaluated once per particle (its distance to the surface now), and for children and probes.
 //!
 //! 1. *flags*, per particle i, from σ of the last repulsion pass against the even sampling's
 //!    σ_e ([`super::SurfaceParams::even_sigma`]), with r = σ_i / σ_e and one uniform u per
@@ -20,24 +21,25 @@
 //!      saw the atoms of the last substep's start, and where a drop merges into the pool within
 //!      that substep, the particles between them are suddenly inside (up to 0.49 h_a in a
 //!      frame of the drop sequence, which held its adherence RMS at 0.011 h_a);
-//!    - it dies if it is *redundant*: r > [`FATE_DIE_ABOVE`] and u < [`FATE_RATE`] Δt (r − that);
+//!    - it dies if it is *redundant*: r > [`FATE_DIE_ABOVE`] and u < [`FATE_RATE`] Δt (r − that),
+//!      unless it is *spared* ([`spared`]): where its death would leave its site with no other
+//!      particle within [`FATE_SEED_RADIUS`] spacings that is not dying in this pass, it stays;
 //!    - it *splits* where the sampling is thin: on the surface (within the rescue distance), r < [`FATE_SPLIT_BELOW`] and
 //!      u < rate Δt (that − r); the child lands [`FATE_CHILD_DISTANCE`] spacings away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
 //!      F = iso (no child where the projection fails, nor where a surviving particle other than
-//!      the parent is within [`FATE_CHILD_CLEARANCE`] spacings of it, at its current position,
-//!      among those that the step's neighbour grid holds within h_p more: the gap was smaller
+//!      the parent is within [`FATE_CHILD_CLEARANCE`] spacings of it: the gap was smaller
 //!      than it looked; nor where the child of a lower parent index that is placed is that
 //!      near: neighbours split into the same gap, see [`apart`]. Without these tests a step's fresh children sat in close pairs, and they
 //!      held the dam break's NN CV at up to 0.19; with them 0.154).
 //! 2. *seeds*, per atom a, one atom in [`FATE_PROBE_EVERY`] in turn: a probe half an h_a from
 //!    the atom in a random direction (fresh each step), projected onto F = iso, is kept if it
-//!    converged within h_a of the atom and no particle is within [`FATE_SEED_RADIUS`] spacings of it (against the
-//!    positions of the step's neighbour grid, [`SurfaceParticles::grid_pos`], or the current
-//!    ones where the count changed since). Two tests at the start point, with δ = |C| / |∇F|
-//!    there, skip the projection: δ > h_a (the surface is out of reach: atoms deep inside cost
-//!    one field evaluation), or a particle within that radius − 2δ (the surface point about δ away is
-//!    surely covered). Of the kept probes in one cell of side h_p (hashed into a table of a power
+//!    converged within h_a of the atom and no surviving particle is within [`FATE_SEED_RADIUS`]
+//!    spacings of it, nor a child placed in this pass ([`seed_covered`]; a particle that dies in
+//!    this pass covers nothing: counted, it hid the holes its death opened). Two tests at the
+//!    start point, with δ = |C| / |∇F| there, skip the projection: δ > h_a (the surface is out
+//!    of reach: atoms deep inside cost one field evaluation), or a surviving particle within
+//!    that radius − 2δ (the surface point about δ away is surely covered). Of the kept probes in one cell of side h_p (hashed into a table of a power
 //!    of two ≥ the atom count), the one of the highest atom index seeds a particle. So a piece
 //!    that split off without particles gets some within a few steps, and fission fills it in.
 //! 3. *compaction* in place, by filling the holes from the tail: with D deaths the survivors
@@ -89,6 +91,8 @@ pub struct FateStats {
     pub dropped: usize,
     /// Children not placed for want of room ([`FATE_CHILD_CLEARANCE`]).
     pub crowded: usize,
+    /// Particles found dense that stayed: their death would have opened a hole ([`spared`]).
+    pub spared: usize,
     /// Particles after the pass.
     pub count: usize,
 }
@@ -161,13 +165,14 @@ pub fn probes(a: usize, fate_index: u32) -> bool {
 }
 
 /// The probe of atom `a` (stage 2): the projected point if it converged within h_a of the atom
-/// and no particle of `grid` is within [`FATE_SEED_RADIUS`] spacings of it, nor the child
-/// placed this pass of one of them (`children`, by particle index; see [`seed_covered`]).
+/// and no `living` particle of `grid` is within [`FATE_SEED_RADIUS`] spacings of it, nor the
+/// child placed this pass of one of them (`children`, by particle index; see [`seed_covered`]).
 #[allow(clippy::too_many_arguments)]
 pub fn probe(
     field: &Field,
     k: &StepConstants,
     grid: &PointGrid,
+    living: &[bool],
     children: &[Option<DVec3>],
     spacing: f64,
     atom: DVec3,
@@ -185,12 +190,14 @@ pub fn probe(
     let radius = FATE_SEED_RADIUS * spacing;
     // Out of reach, or surely covered: a particle within r − 2δ of the start is within r of
     // the surface point about δ away.
-    if !(delta <= k.h_a) || (2.0 * delta < radius && covered(grid, x0, radius - 2.0 * delta)) {
+    if !(delta <= k.h_a)
+        || (2.0 * delta < radius && covered(grid, living, x0, radius - 2.0 * delta))
+    {
         return None;
     }
     let (x, ok) = project(field, k, x0);
     let reach = (FATE_SEED_RADIUS + CHILD_REACH) * spacing;
-    let uncovered = !seed_covered(grid, children, x, radius, reach);
+    let uncovered = !seed_covered(grid, living, children, x, radius, reach);
     (ok && x.is_finite() && (x - atom).length() <= k.h_a && uncovered).then_some(x)
 }
 
@@ -244,12 +251,14 @@ pub fn apart(spots: &[(usize, DVec3)], r: f64) -> Vec<bool> {
 /// onto F = iso.
 pub const CHILD_REACH: f64 = 1.5;
 
-/// Whether a seed at `x` would be covered: a particle of `grid` is within `r` of it, or the
-/// child placed this pass of one within `reach` (`r` + [`CHILD_REACH`] spacings; `children`,
-/// by particle index). Without the children, a seed and a child took the same gap: with seeds at one
-/// spacing the GPU test of appearing particles (tests/sequences.rs) had an NN CV of 0.153.
+/// Whether a seed at `x` would be covered: a `living` particle of `grid` (one that does not
+/// die in this pass) is within `r` of it, or the child placed this pass of one within `reach`
+/// (`r` + [`CHILD_REACH`] spacings; `children`, by particle index). Without the children, a
+/// seed and a child took the same gap: with seeds at one spacing the GPU test of appearing
+/// particles (tests/sequences.rs) had an NN CV of 0.153.
 pub fn seed_covered(
     grid: &PointGrid,
+    living: &[bool],
     children: &[Option<DVec3>],
     x: DVec3,
     r: f64,
@@ -257,16 +266,33 @@ pub fn seed_covered(
 ) -> bool {
     let mut any = false;
     grid.for_each_within(x, reach, |j, _, d2| {
-        any |= d2 < r * r || children[j].is_some_and(|c| (c - x).length_squared() < r * r);
+        any |= (living[j] && d2 < r * r)
+            || children[j].is_some_and(|c| (c - x).length_squared() < r * r);
     });
     any
 }
 
-/// Whether a particle of `grid` is within `r` of `x`.
-fn covered(grid: &PointGrid, x: DVec3, r: f64) -> bool {
+/// Whether a `living` particle of `grid` is within `r` of `x`.
+fn covered(grid: &PointGrid, living: &[bool], x: DVec3, r: f64) -> bool {
     let mut any = false;
-    grid.for_each_within(x, r, |_, _, _| any = true);
+    grid.for_each_within(x, r, |j, _, _| any |= living[j]);
     any
+}
+
+/// Whether particle `i`, found dense, is spared (stage 1): its death would leave its site with
+/// no particle of `grid` (over the current positions) within [`FATE_SEED_RADIUS`] spacings
+/// but it and those `dying` in this pass (found dense, spared or not, or trapped). σ counts
+/// neighbours out to h_p, so a particle can be dense where its nearest ones are far. Before
+/// the spares (and while the seeds' test still counted the particles dying in the pass as
+/// cover), 45 of the 53 holes left after a fate pass of the r = 0.01 dam break were next to such
+/// a death (CPU, 0.22–0.29 s); its mean holes over 0.1–0.32 s went 0.152 → 0.008 % (the seeds'
+/// test alone: 0.111 %). Also testing a ring of six points at half a spacing around the site
+/// gave 0.005 %, but an NN CV of 0.154 on the r = 0.02 dam break (0.141 without it).
+pub fn spared(grid: &PointGrid, dying: &[bool], pos: DVec3, i: usize, spacing: f64) -> bool {
+    let r = FATE_SEED_RADIUS * spacing;
+    let mut kept = false;
+    grid.for_each_within(pos, r, |j, _, _| kept |= j != i && !dying[j]);
+    !kept
 }
 
 /// The slot of the probe table (of `len`, a power of two) for the cell of side `cell` holding
@@ -296,24 +322,31 @@ impl SurfaceParticles {
         let sigma_even = self.params.even_sigma();
         let n = self.len();
         let this = &*self;
-        let fates: Vec<Fate> = (0..n)
+        let mut fates: Vec<Fate> = (0..n)
             .into_par_iter()
             .map(|i| particle_fate(this, field, k, sigma_even, i, dt))
             .collect();
-        let grid_pos = if self.grid_pos.len() == n { &self.grid_pos } else { &self.pos };
-        let grid = PointGrid::build(grid_pos, k.h_p);
+        let grid = PointGrid::build(&self.pos, k.h_p);
+        let dead = |f: &Fate| matches!(f, Fate::DieDense | Fate::DieTrapped);
+        // Deaths that would open a hole are spared, each against the deaths as first found.
+        let dying: Vec<bool> = fates.iter().map(dead).collect();
+        let spacing = self.params.spacing;
+        let spare: Vec<bool> = (0..n)
+            .into_par_iter()
+            .map(|i| fates[i] == Fate::DieDense && spared(&grid, &dying, this.pos[i], i, spacing))
+            .collect();
+        let mut stats = FateStats::default();
+        for (f, _) in fates.iter_mut().zip(&spare).filter(|(_, &s)| s) {
+            *f = Fate::Stay;
+            stats.spared += 1;
+        }
+        let living: Vec<bool> = fates.iter().map(|f| !dead(f)).collect();
         // Children with room (no surviving particle but the parent within the clearance) take
         // their parent's normal, curvature and σ (read before the compaction).
-        let dead = |f: &Fate| matches!(f, Fate::DieDense | Fate::DieTrapped);
-        let clearance = FATE_CHILD_CLEARANCE * self.params.spacing;
-        // Against the particles' current positions: the grid (of the step's start) only finds
-        // them, within h_p more than the clearance (they moved since).
-        let pos = &self.pos;
+        let clearance = FATE_CHILD_CLEARANCE * spacing;
         let room = |i: usize, c: DVec3| {
             let mut crowded = false;
-            grid.for_each_within(c, clearance + k.h_p, |j, _, _| {
-                crowded |= j != i && !dead(&fates[j]) && (pos[j] - c).length() < clearance
-            });
+            grid.for_each_within(c, clearance, |j, _, _| crowded |= j != i && living[j]);
             !crowded
         };
         let split: Vec<(usize, DVec3)> = (fates.iter().enumerate())
@@ -335,13 +368,12 @@ impl SurfaceParticles {
         for &(i, c, ..) in &children {
             placed[i] = Some(c);
         }
-        let spacing = self.params.spacing;
         let (seed, step, turn) = (self.seed, self.step_index, self.fate_index);
         let probes: Vec<Option<DVec3>> = (0..atoms.len())
             .into_par_iter()
             .map(|a| {
                 probes(a, turn).then(|| {
-                    probe(field, k, &grid, &placed, spacing, atoms.pos[a], seed, a, step)
+                    probe(field, k, &grid, &living, &placed, spacing, atoms.pos[a], seed, a, step)
                 })?
             })
             .collect();
@@ -361,7 +393,7 @@ impl SurfaceParticles {
             })
             .collect();
         // Compaction in place: the survivors past n − D fill the dead slots below it.
-        let mut stats = FateStats { crowded: split.len() - children.len(), ..FateStats::default() };
+        stats.crowded = split.len() - children.len();
         for f in &fates {
             match f {
                 Fate::DieDense => stats.died_dense += 1,
@@ -396,7 +428,6 @@ impl SurfaceParticles {
                 stats.dropped += 1;
             }
         }
-        self.grid_pos.clear();
         self.fate_index = self.fate_index.wrapping_add(1);
         stats.count = self.len();
         stats
@@ -450,6 +481,56 @@ impl SurfaceParticles {
 mod tests {
     use super::*;
     use crate::rng::Rng;
+
+    /// A flat hexagonal lattice of neighbour distance `a` (spacings) in the plane z = 0, the
+    /// particle at the origin first.
+    fn lattice(a: f64) -> Vec<DVec3> {
+        let mut pts = vec![DVec3::ZERO];
+        for j in -6i32..=6 {
+            for i in -6i32..=6 {
+                let x =
+                    DVec3::new(a * (i as f64 + 0.5 * j as f64), a * 0.75f64.sqrt() * j as f64, 0.0);
+                if x.length() > 1e-9 {
+                    pts.push(x);
+                }
+            }
+        }
+        pts
+    }
+
+    /// Against the geometry: in an even sampling (neighbours at (2/√3)^½ ≈ 1.075 spacings) a
+    /// death leaves its site farther than the seed radius (one spacing) from every other
+    /// particle, so it is spared; in one 1.3 times as dense (0.943) not, unless its six
+    /// neighbours die too (the next are 0.943·√3 away); a second particle near it covers it.
+    #[test]
+    fn a_dense_death_is_spared_where_it_would_open_a_hole() {
+        let even = lattice((2.0 / 3f64.sqrt()).sqrt());
+        let none = vec![false; even.len()];
+        assert!(spared(&PointGrid::build(&even, 2.0), &none, even[0], 0, 1.0));
+        let dense = lattice((2.0 / 3f64.sqrt() / 1.3).sqrt());
+        let grid = PointGrid::build(&dense, 2.0);
+        let mut dying = vec![false; dense.len()];
+        assert!(!spared(&grid, &dying, dense[0], 0, 1.0));
+        let near = |j: usize| j > 0 && dense[j].length() < 1.0;
+        let first = (0..dense.len()).find(|&j| near(j)).unwrap();
+        dying[first] = true;
+        assert!(!spared(&grid, &dying, dense[0], 0, 1.0), "one neighbour of six dies");
+        for (j, d) in dying.iter_mut().enumerate() {
+            *d = near(j);
+        }
+        assert_eq!(dying.iter().filter(|&&d| d).count(), 6);
+        assert!(spared(&grid, &dying, dense[0], 0, 1.0), "all six neighbours die");
+        let mut pair = even.clone();
+        pair.push(DVec3::new(0.2, 0.0, 0.0));
+        let none = vec![false; pair.len()];
+        assert!(!spared(&PointGrid::build(&pair, 2.0), &none, pair[0], 0, 1.0));
+        // Two particles alone, just inside and just outside the seed radius.
+        for (d, want) in [(0.99, false), (1.01, true)] {
+            let two = [DVec3::ZERO, DVec3::new(0.0, d, 0.0)];
+            let grid = PointGrid::build(&two, 2.0);
+            assert_eq!(spared(&grid, &[false; 2], two[0], 0, 1.0), want, "{d} apart");
+        }
+    }
 
     /// Against a greedy pass in parent order: the placed children are a subset of the greedy
     /// choice (the same where no conflict chain outlasts the rounds), and no two are nearer

@@ -100,12 +100,6 @@ pub struct SurfaceParticles {
     /// Whether the last disperse pass moved each particle onto the surface (its `distance` is
     /// from before the move).
     pub moved: Vec<bool>,
-    /// The positions that the last step's repulsion pass (its neighbour grid) saw, i.e. those at
-    /// the start of the last step (area count mode only); empty when the count has changed
-    /// since, or in the fixed mode (the fate pass's
-    /// probes test coverage against these, as the GPU tests against the particle grid of the
-    /// step, built over the same positions).
-    pub grid_pos: Vec<DVec3>,
     pub step_index: u32,
     /// Fate passes run so far (which atoms probe, see [`FATE_PROBE_EVERY`]).
     pub fate_index: u32,
@@ -144,7 +138,6 @@ impl SurfaceParticles {
             distance: vec![f64::INFINITY; n],
             timer,
             moved: vec![false; n],
-            grid_pos: Vec::new(),
             step_index: 0,
             fate_index: 0,
             last: StepStats::default(),
@@ -164,12 +157,6 @@ impl SurfaceParticles {
     pub fn step(&mut self, field: &Field, dt: f64, atom_travel: f64) {
         let p = self.params.clone();
         let k = StepConstants::new(&p, &field.params);
-        // Only the fate pass (area mode) reads them: the fixed mode's step copies nothing.
-        if p.count_mode == CountMode::Area {
-            self.grid_pos.clone_from(&self.pos);
-        } else {
-            self.grid_pos.clear();
-        }
         // 1. Repulsion density and force.
         (self.sigma, self.force) = repulsion(&self.pos, k.h_p, k.s_p);
         // 2. Constrained velocity.
@@ -184,8 +171,7 @@ impl SurfaceParticles {
     /// A tracking substep ([`SurfaceParams::tracking_substeps`]): the constraint (Eq. 2) and
     /// the integration over `field`, for `dt`, with D_rep decaying and no repulsion impulse. No
     /// repulsion pass, no dispersion or rescue (the next whole step rescues), and the step
-    /// index stays (it numbers whole steps). The fate pass then builds its neighbour grid over
-    /// the current positions (`grid_pos` is dropped), as the GPU rebuilds its grid.
+    /// index stays (it numbers whole steps).
     ///
     /// Holding the whole step's repulsion forces over the tracking substeps instead (the same
     /// impulse per scene step) left the r0.02 dam break less even: NN CV 0.17–0.19, against
@@ -193,7 +179,6 @@ impl SurfaceParticles {
     pub fn track(&mut self, field: &Field, dt: f64, atom_travel: f64) {
         let p = self.params.clone();
         let k = StepConstants::new(&p, &field.params);
-        self.grid_pos.clear();
         self.constrain_all(field, &p, &k, dt, false);
         self.last = StepStats::default();
         integrate(&mut self.pos, &self.vel, dt, k.step_bound(atom_travel));

@@ -1,12 +1,14 @@
 //! The fate pass on the GPU (`shaders/surface/fate.wgsl`): births and deaths so that the count
 //! follows the area, with no CPU round trip. CPU twin: `metasurf_core::surface::fate`.
 //!
-//! How it works: `cs_flags` decides each particle's fate from what the step measured (the last
+//! How it works: the particle grid is built over the current positions (`fate.grid`), then
+//! `cs_flags` decides each particle's fate from what the step measured (the last
 //! constrain pass's distance, the last repulsion pass's σ and force) and lists the split
-//! candidates, whose children `cs_split` projects (and drops where the step's particle grid
-//! holds a surviving particle other than the parent within the clearance); `cs_probe` lists the probing atoms whose probe
-//! may seed, `cs_project` projects those and `cs_seed` picks one per cell, against the step's
-//! particle grid (the lists keep the few projections off the threads that have none to do); the prefix sum of the flags ranks the
+//! candidates; `cs_spare` keeps the dense particles whose death would open a hole; `cs_split`
+//! projects the candidates' children (and drops those with a surviving particle other than the
+//! parent within the clearance); `cs_probe` lists the probing atoms whose probe
+//! may seed, `cs_project` projects those and `cs_seed` picks one per cell, against the
+//! survivors and the children (the lists keep the few projections off the threads that have none to do); the prefix sum of the flags ranks the
 //! deaths, children and seeds, `cs_holes` and `cs_move` compact the survivors in place (the
 //! survivors past n − D fill the dead slots below it), `cs_children` and `cs_seeds` append the
 //! births and `cs_finish` writes the new count. No state is copied wholesale: the pass moves data
@@ -29,8 +31,9 @@ use metasurf_core::surface::{
     FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
 };
 
-const ENTRIES: [&str; 13] = [
+const ENTRIES: [&str; 14] = [
     "cs_flags",
+    "cs_spare",
     "cs_split",
     "cs_room_ab",
     "cs_room_ba",
@@ -199,24 +202,25 @@ impl FatePass {
         let (s, b, a) = (&self.stages, &self.bind, Some(atoms));
         let (cap, slots) = (self.cap, self.atom_slots);
         encode_pipeline(enc, timer, "fate.flags", &s[0], b, a, cap);
-        encode_pipeline(enc, timer, "fate.split", &s[1], b, a, cap);
+        encode_pipeline(enc, timer, "fate.spare", &s[1], b, a, cap);
+        encode_pipeline(enc, timer, "fate.split", &s[2], b, a, cap);
         for round in 0..FATE_CHILD_ROUNDS {
-            encode_pipeline(enc, timer, "fate.room", &s[2 + (round % 2) as usize], b, a, cap);
+            encode_pipeline(enc, timer, "fate.room", &s[3 + (round % 2) as usize], b, a, cap);
         }
-        encode_pipeline(enc, timer, "fate.room", &s[4], b, a, cap);
+        encode_pipeline(enc, timer, "fate.room", &s[5], b, a, cap);
         // The children's cell links are done with: the table serves the probes next.
         enc.clear_buffer(&self.table, 0, None);
-        encode_pipeline(enc, timer, "fate.probe", &s[5], b, a, slots);
-        encode_pipeline(enc, timer, "fate.project", &s[6], b, a, slots);
-        encode_pipeline(enc, timer, "fate.seed", &s[7], b, a, slots.max(1));
+        encode_pipeline(enc, timer, "fate.probe", &s[6], b, a, slots);
+        encode_pipeline(enc, timer, "fate.project", &s[7], b, a, slots);
+        encode_pipeline(enc, timer, "fate.seed", &s[8], b, a, slots.max(1));
         {
             let mut pass = timer.compute_pass(enc, "fate.scan");
             self.scan.encode(&mut pass);
         }
-        encode_pipeline(enc, timer, "fate.holes", &s[8], b, a, cap);
-        encode_pipeline(enc, timer, "fate.move", &s[9], b, a, cap);
-        encode_pipeline(enc, timer, "fate.children", &s[10], b, a, cap);
-        encode_pipeline(enc, timer, "fate.seeds", &s[11], b, a, slots);
-        encode_pipeline(enc, timer, "fate.finish", &s[12], b, a, 1);
+        encode_pipeline(enc, timer, "fate.holes", &s[9], b, a, cap);
+        encode_pipeline(enc, timer, "fate.move", &s[10], b, a, cap);
+        encode_pipeline(enc, timer, "fate.children", &s[11], b, a, cap);
+        encode_pipeline(enc, timer, "fate.seeds", &s[12], b, a, slots);
+        encode_pipeline(enc, timer, "fate.finish", &s[13], b, a, 1);
     }
 }

@@ -160,9 +160,6 @@ pub struct GpuSurfaceParticles {
     pub step_index: u32,
     /// Fate passes run so far (which atoms probe).
     pub fate_index: u32,
-    /// Whether the particle grid is over the current count (built by this step, no fate pass
-    /// or state upload since): the fate pass's probes then reuse it.
-    grid_current: bool,
     /// The step's constants (core), from which `sim` was filled.
     constants: StepConstants,
     sim: SimParams,
@@ -297,7 +294,6 @@ impl GpuSurfaceParticles {
             count,
             step_index: 0,
             fate_index: 0,
-            grid_current: false,
             constants: StepConstants::new(params, field),
             sim,
             params_buf,
@@ -405,7 +401,6 @@ impl GpuSurfaceParticles {
         let r = self.run(passes, dt);
         self.sim.tracking = 0;
         r?;
-        self.grid_current = false;
         Ok(())
     }
 
@@ -430,8 +425,7 @@ impl GpuSurfaceParticles {
                     "particles.bounds",
                 ),
                 Pass::ParticleGrid => {
-                    self.particle_grid.encode(&mut enc, &mut self.pass_timer, "particles.grid");
-                    self.grid_current = true;
+                    self.particle_grid.encode(&mut enc, &mut self.pass_timer, "particles.grid")
                 }
                 Pass::Repulsion => match &self.raster {
                     Some(r) => r.encode(&mut enc, &mut self.pass_timer),
@@ -487,13 +481,9 @@ impl GpuSurfaceParticles {
 
     fn encode_fate(&mut self, enc: &mut wgpu::CommandEncoder) {
         let Some(f) = &self.fate else { return };
-        // The probes test coverage against the step's particle grid; where there is none over
-        // this count (raster neighbours, a state just written, a second fate pass), one is built.
-        if !self.grid_current {
-            self.particle_grid.encode(enc, &mut self.pass_timer, "fate.grid");
-        }
+        // Over the current positions: the step's grid saw those of its last substep's start.
+        self.particle_grid.encode(enc, &mut self.pass_timer, "fate.grid");
         f.encode(enc, &mut self.pass_timer, &self.atoms.bind);
-        self.grid_current = false;
         enc.copy_buffer_to_buffer(&self.count, 0, &self.params_buf, 0, 4);
         enc.copy_buffer_to_buffer(&self.count, 0, &self.particle_grid.params, 0, 4);
         self.count_known = false;
@@ -532,7 +522,7 @@ impl GpuSurfaceParticles {
     /// The fate pass's births and deaths over all steps, and the live count.
     pub fn fate_totals(&mut self) -> Result<FateStats, GpuError> {
         let count = self.count()? as usize;
-        let c: Vec<u32> = read_buffer(&self.device, &self.queue, &self.fate_stats, 6, "fate")?;
+        let c: Vec<u32> = read_buffer(&self.device, &self.queue, &self.fate_stats, 7, "fate")?;
         let u = |k: usize| c[k] as usize;
         Ok(FateStats {
             split: u(0),
@@ -541,6 +531,7 @@ impl GpuSurfaceParticles {
             died_trapped: u(3),
             dropped: u(4),
             crowded: u(5),
+            spared: u(6),
             count,
         })
     }
@@ -574,7 +565,6 @@ impl GpuSurfaceParticles {
         write(q, &self.count, &[n]);
         write(q, &self.particle_grid.params, &[n]);
         (self.n, self.sim.n, self.count_known) = (n, n, true);
-        self.grid_current = false;
         self.fate_index = s.fate_index;
         let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
         let moved: Vec<f64> = s.moved.iter().map(|&m| f64::from(u8::from(m))).collect();
@@ -629,8 +619,6 @@ impl GpuSurfaceParticles {
         s.moved = vec4(7).iter().map(|t| t[3] != 0.0).collect();
         s.step_index = self.step_index;
         s.fate_index = self.fate_index;
-        // The GPU keeps the step's grid, not its positions: the next CPU fate pass builds its own.
-        s.grid_pos.clear();
         Ok(())
     }
 

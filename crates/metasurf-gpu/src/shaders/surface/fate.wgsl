@@ -1,7 +1,7 @@
 // The fate pass (not in the chapter), as metasurf_core::surface::fate: particles split where the
 // sampling is thin, die where it is dense or where they are trapped off the surface, and atoms'
 // probes seed particles on surface that has none near. Entry points, in order (surface/fate.rs):
-// cs_flags, cs_split (per particle), cs_probe, cs_project, cs_seed (per atom), the prefix sum of `offsets`
+// cs_flags, cs_spare, cs_split (per particle), cs_probe, cs_project, cs_seed (per atom), the prefix sum of `offsets`
 // (grid/scan.wgsl), cs_holes, cs_move, cs_children (per particle), cs_seeds (per atom),
 // cs_finish (one thread).
 // `offsets` holds one flag per slot, deaths [0, cap), children [cap, 2 cap) (both by particle
@@ -9,8 +9,8 @@
 // its rank and offsets[cap] the deaths D. The compaction is in place, as on the CPU: the
 // survivors at or past n − D move into the dead slots below it (both ranked by the scan), then
 // the children and seeds are appended. So the pass moves data in proportion to the deaths and
-// births, and the particles come out in the CPU twin's order. The particle grid must be that of
-// the step (or built over the current positions): the probes test coverage against it.
+// births, and the particles come out in the CPU twin's order. The particle grid must be built
+// over the current positions: the spares, the children's room and the probes test against it.
 #import params
 #import grid
 #import rng
@@ -51,7 +51,8 @@ struct FateParams {
 @group(0) @binding(11) var<storage, read_write> target_pos: array<vec4f>;
 @group(0) @binding(12) var<storage, read_write> distance: array<f32>;
 @group(0) @binding(13) var<storage, read_write> timer: array<f32>;
-// Per particle: 0 stay, 1 dies (dense), 2 dies (trapped), 3 splits.
+// Per particle: 0 stay, 1 dies (dense), 2 dies (trapped), 3 splits, 4 found dense but spared
+// (stays; cs_spare).
 @group(0) @binding(14) var<storage, read_write> code: array<u32>;
 // A child's position and σ, and its normal and curvature (its parent's, read before the moves).
 @group(0) @binding(15) var<storage, read_write> child: array<vec4f>;
@@ -62,7 +63,7 @@ struct FateParams {
 @group(0) @binding(19) var<storage, read_write> offsets: array<u32>;
 // The dead slots below n − D, by rank.
 @group(0) @binding(20) var<storage, read_write> holes: array<u32>;
-// [split, seeded, died dense, died trapped, dropped, crowded] summed over all steps.
+// [split, seeded, died dense, died trapped, dropped, crowded, spared] summed over all steps.
 @group(0) @binding(21) var<storage, read_write> fstats: array<atomic<u32>, 8>;
 // [0]: the particle count after the pass.
 @group(0) @binding(22) var<storage, read_write> count: array<u32>;
@@ -140,19 +141,19 @@ fn cs_flags(th: Thread) {
     cstate[F.cap + i] = 0u;
 }
 
-// Whether the step's particle grid holds a particle other than `skip` within h of x, found in
-// the cells within `reach`. Modes: ANY_GRID, at the grid's positions (of the step's start);
-// ANY_LIVING, one that does not die (codes 1 and 2 are final by cs_split: it only turns 0 into
-// 3), at its current position; ANY_OR_CHILD, at the grid's positions, or the child placed this
-// pass (code 3 after cs_room_done) of one within `reach` (fate::seed_covered).
-const ANY_GRID: u32 = 0u;
+// Whether the particle grid (over the current positions) holds a particle other than `skip`
+// within h of x, found in the cells within `reach`. Modes: ANY_KEPT, one not found dying by
+// cs_flags (codes 1 and 2; 4 is a 1 that cs_spare is sparing, which may be read either way);
+// ANY_LIVING, one that does not die (codes 1 and 2 are final after cs_spare; cs_split only
+// turns 0 into 3); ANY_LIVING_OR_CHILD, that, or the child placed this pass (code 3 after
+// cs_room_done) of one within `reach` (fate::seed_covered).
+const ANY_KEPT: u32 = 0u;
 const ANY_LIVING: u32 = 1u;
-const ANY_OR_CHILD: u32 = 2u;
+const ANY_LIVING_OR_CHILD: u32 = 2u;
 fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, mode: u32) -> bool {
     let g = pinfo;
     let lo = clamp_cell(g, cell_of(g, x - vec3f(reach)));
     let hi = clamp_cell(g, cell_of(g, x + vec3f(reach)));
-    let living = mode == ANY_LIVING;
     for (var cz = lo.z; cz <= hi.z; cz++) {
         for (var cy = lo.y; cy <= hi.y; cy++) {
             let row = cell_index(g, vec3i(0, cy, cz));
@@ -161,15 +162,13 @@ fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, mode: u32) -> bool {
             for (var s = a; s < b; s++) {
                 let q = sorted_pos[s];
                 let j = bitcast<u32>(q.w);
-                var y = q.xyz;
-                if (living) {
-                    y = pos[j].xyz;
-                }
-                let r = x - y;
-                if (dot(r, r) < h * h && j != skip && !(living && (code[j] == 1u || code[j] == 2u))) {
+                let r = x - q.xyz;
+                let c = code[j];
+                let dies = c == 1u || c == 2u || (mode == ANY_KEPT && c == 4u);
+                if (dot(r, r) < h * h && j != skip && !dies) {
                     return true;
                 }
-                if (mode == ANY_OR_CHILD && dot(r, r) <= reach * reach && code[j] == 3u) {
+                if (mode == ANY_LIVING_OR_CHILD && dot(r, r) <= reach * reach && c == 3u) {
                     let c = child[j].xyz - x;
                     if (dot(c, c) < h * h) {
                         return true;
@@ -183,7 +182,21 @@ fn any_within(x: vec3f, h: f32, reach: f32, skip: u32, mode: u32) -> bool {
 
 // A child's room: no surviving particle but its parent i within the clearance of x.
 fn crowded(i: u32, x: vec3f) -> bool {
-    return any_within(x, F.clearance, F.clearance + P.h_p, i, ANY_LIVING);
+    return any_within(x, F.clearance, F.clearance, i, ANY_LIVING);
+}
+
+// A dense death that would open a hole is spared (fate::spared): particle i stays where no
+// particle but it that cs_flags did not find dying is within the seed radius of its site.
+@compute @workgroup_size(256)
+fn cs_spare(th: Thread) {
+    let i = thread_id(th);
+    if (i >= P.n || code[i] != 1u) { return; }
+    if (!any_within(pos[i].xyz, F.seed_radius, F.seed_radius, i, ANY_KEPT)) {
+        code[i] = 4u;
+        offsets[i] = 0u;
+        atomicSub(&fstats[2], 1u);
+        atomicAdd(&fstats[6], 1u);
+    }
 }
 
 // The split candidates' children, projected over the compacted list (so no thread waits on a
@@ -281,13 +294,13 @@ fn slot_of(x: vec3f) -> u32 {
 }
 
 fn covered(x: vec3f, h: f32) -> bool {
-    return any_within(x, h, h, 0xffffffffu, ANY_GRID);
+    return any_within(x, h, h, 0xffffffffu, ANY_LIVING);
 }
 
-// Whether a seed at x would be covered (fate::seed_covered): a particle of the grid within the
+// Whether a seed at x would be covered (fate::seed_covered): a surviving particle within the
 // seed radius of it, or the child placed this pass of one within the seeds' reach.
 fn seed_covered(x: vec3f) -> bool {
-    return any_within(x, F.seed_radius, F.seed_reach, 0xffffffffu, ANY_OR_CHILD);
+    return any_within(x, F.seed_radius, F.seed_reach, 0xffffffffu, ANY_LIVING_OR_CHILD);
 }
 
 // Atom a's probe start point.
