@@ -512,7 +512,7 @@ mod tests {
         let mut dying = vec![false; dense.len()];
         assert!(!spared(&grid, &dying, dense[0], 0, 1.0));
         let near = |j: usize| j > 0 && dense[j].length() < 1.0;
-        let first = (0..dense.len()).find(|&j| near(j)).unwrap();
+        let first = (0..dense.len()).find(|&j| near(j)).expect("the lattice has neighbours");
         dying[first] = true;
         assert!(!spared(&grid, &dying, dense[0], 0, 1.0), "one neighbour of six dies");
         for (j, d) in dying.iter_mut().enumerate() {
