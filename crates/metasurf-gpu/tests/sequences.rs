@@ -208,9 +208,10 @@ fn frames_of_changing_counts_play_on_the_gpu() {
 /// of the atoms are missing at random, holes stay ≤ 0.25 % but adherence RMS is 0.010–0.028
 /// h_a and NN CV 0.17–0.27 (the whole sequence: 0.0018–0.0061 h_a, CV ≤ 0.077 there). Catch-up
 /// steps of a whole scene step instead of a substep did not help. From 0.16 s (seeds at one
-/// spacing, children 0.8 spacing from their parents with 0.6 spacing of room): holes ≤ 0.025 %
-/// (≤ 0.11 % at the NN distance), adherence ≤ 0.0104 h_a, NN CV 0.106–0.141, none off the
-/// surface. With children at one spacing the last frame's NN CV was 0.137; with seeds at one
+/// spacing, children 0.8 spacing from their parents with 0.6 spacing of room, dense deaths that
+/// would open a hole spared): holes 0 (≤ 0.075 % at the NN distance), adherence ≤ 0.0102 h_a,
+/// NN CV 0.106–0.138, none off the surface; before the spares holes ≤ 0.025 %, NN CV ≤ 0.141.
+/// With children at one spacing the last frame's NN CV was 0.137; with seeds at one
 /// spacing and the former clearance of 0.5, 0.158; with seeds at h_p, 0.143.
 #[test]
 fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
