@@ -191,7 +191,7 @@ pub fn probe(
     // Out of reach, or surely covered: a particle within r − 2δ of the start is within r of
     // the surface point about δ away.
     if !(delta <= k.h_a)
-        || (2.0 * delta < radius && covered(grid, living, x0, radius - 2.0 * delta))
+        || (2.0 * delta < radius && any_within(grid, living, usize::MAX, x0, radius - 2.0 * delta))
     {
         return None;
     }
@@ -272,27 +272,25 @@ pub fn seed_covered(
     any
 }
 
-/// Whether a `living` particle of `grid` is within `r` of `x`.
-fn covered(grid: &PointGrid, living: &[bool], x: DVec3, r: f64) -> bool {
+/// Whether a particle of `grid` other than `skip` and marked in `among` is within `r` of `x`
+/// (WGSL `any_within`, whose modes say which particles count).
+fn any_within(grid: &PointGrid, among: &[bool], skip: usize, x: DVec3, r: f64) -> bool {
     let mut any = false;
-    grid.for_each_within(x, r, |j, _, _| any |= living[j]);
+    grid.for_each_within(x, r, |j, _, _| any |= j != skip && among[j]);
     any
 }
 
 /// Whether particle `i`, found dense, is spared (stage 1): its death would leave its site with
 /// no particle of `grid` (over the current positions) within [`FATE_SEED_RADIUS`] spacings
-/// but it and those `dying` in this pass (found dense, spared or not, or trapped). σ counts
+/// but it and those not `kept` (found dying in this pass: dense, spared or not, or trapped). σ counts
 /// neighbours out to h_p, so a particle can be dense where its nearest ones are far. Before
 /// the spares (and while the seeds' test still counted the particles dying in the pass as
 /// cover), 45 of the 53 holes left after a fate pass of the r = 0.01 dam break were next to such
 /// a death (CPU, 0.22–0.29 s); its mean holes over 0.1–0.32 s went 0.152 → 0.008 % (the seeds'
 /// test alone: 0.111 %). Also testing a ring of six points at half a spacing around the site
 /// gave 0.005 %, but an NN CV of 0.154 on the r = 0.02 dam break (0.141 without it).
-pub fn spared(grid: &PointGrid, dying: &[bool], pos: DVec3, i: usize, spacing: f64) -> bool {
-    let r = FATE_SEED_RADIUS * spacing;
-    let mut kept = false;
-    grid.for_each_within(pos, r, |j, _, _| kept |= j != i && !dying[j]);
-    !kept
+pub fn spared(grid: &PointGrid, kept: &[bool], pos: DVec3, i: usize, spacing: f64) -> bool {
+    !any_within(grid, kept, i, pos, FATE_SEED_RADIUS * spacing)
 }
 
 /// The slot of the probe table (of `len`, a power of two) for the cell of side `cell` holding
@@ -329,11 +327,11 @@ impl SurfaceParticles {
         let grid = PointGrid::build(&self.pos, k.h_p);
         let dead = |f: &Fate| matches!(f, Fate::DieDense | Fate::DieTrapped);
         // Deaths that would open a hole are spared, each against the deaths as first found.
-        let dying: Vec<bool> = fates.iter().map(dead).collect();
+        let kept: Vec<bool> = fates.iter().map(|f| !dead(f)).collect();
         let spacing = self.params.spacing;
         let spare: Vec<bool> = (0..n)
             .into_par_iter()
-            .map(|i| fates[i] == Fate::DieDense && spared(&grid, &dying, this.pos[i], i, spacing))
+            .map(|i| fates[i] == Fate::DieDense && spared(&grid, &kept, this.pos[i], i, spacing))
             .collect();
         let mut stats = FateStats::default();
         for (f, _) in fates.iter_mut().zip(&spare).filter(|(_, &s)| s) {
@@ -344,11 +342,7 @@ impl SurfaceParticles {
         // Children with room (no surviving particle but the parent within the clearance) take
         // their parent's normal, curvature and σ (read before the compaction).
         let clearance = FATE_CHILD_CLEARANCE * spacing;
-        let room = |i: usize, c: DVec3| {
-            let mut crowded = false;
-            grid.for_each_within(c, clearance, |j, _, _| crowded |= j != i && living[j]);
-            !crowded
-        };
+        let room = |i: usize, c: DVec3| !any_within(&grid, &living, i, c, clearance);
         let split: Vec<(usize, DVec3)> = (fates.iter().enumerate())
             .filter_map(|(i, f)| match f {
                 Fate::Split(c) => Some((i, *c)),
@@ -505,30 +499,30 @@ mod tests {
     #[test]
     fn a_dense_death_is_spared_where_it_would_open_a_hole() {
         let even = lattice((2.0 / 3f64.sqrt()).sqrt());
-        let none = vec![false; even.len()];
-        assert!(spared(&PointGrid::build(&even, 2.0), &none, even[0], 0, 1.0));
+        let all = vec![true; even.len()];
+        assert!(spared(&PointGrid::build(&even, 2.0), &all, even[0], 0, 1.0));
         let dense = lattice((2.0 / 3f64.sqrt() / 1.3).sqrt());
         let grid = PointGrid::build(&dense, 2.0);
-        let mut dying = vec![false; dense.len()];
-        assert!(!spared(&grid, &dying, dense[0], 0, 1.0));
+        let mut kept = vec![true; dense.len()];
+        assert!(!spared(&grid, &kept, dense[0], 0, 1.0));
         let near = |j: usize| j > 0 && dense[j].length() < 1.0;
         let first = (0..dense.len()).find(|&j| near(j)).expect("the lattice has neighbours");
-        dying[first] = true;
-        assert!(!spared(&grid, &dying, dense[0], 0, 1.0), "one neighbour of six dies");
-        for (j, d) in dying.iter_mut().enumerate() {
-            *d = near(j);
+        kept[first] = false;
+        assert!(!spared(&grid, &kept, dense[0], 0, 1.0), "one neighbour of six dies");
+        for (j, k) in kept.iter_mut().enumerate() {
+            *k = !near(j);
         }
-        assert_eq!(dying.iter().filter(|&&d| d).count(), 6);
-        assert!(spared(&grid, &dying, dense[0], 0, 1.0), "all six neighbours die");
+        assert_eq!(kept.iter().filter(|&&k| !k).count(), 6);
+        assert!(spared(&grid, &kept, dense[0], 0, 1.0), "all six neighbours die");
         let mut pair = even.clone();
         pair.push(DVec3::new(0.2, 0.0, 0.0));
-        let none = vec![false; pair.len()];
-        assert!(!spared(&PointGrid::build(&pair, 2.0), &none, pair[0], 0, 1.0));
+        let all = vec![true; pair.len()];
+        assert!(!spared(&PointGrid::build(&pair, 2.0), &all, pair[0], 0, 1.0));
         // Two particles alone, just inside and just outside the seed radius.
         for (d, want) in [(0.99, false), (1.01, true)] {
             let two = [DVec3::ZERO, DVec3::new(0.0, d, 0.0)];
             let grid = PointGrid::build(&two, 2.0);
-            assert_eq!(spared(&grid, &[false; 2], two[0], 0, 1.0), want, "{d} apart");
+            assert_eq!(spared(&grid, &[true; 2], two[0], 0, 1.0), want, "{d} apart");
         }
     }
 
