@@ -74,8 +74,10 @@ pub struct GpuFluid {
     pred: wgpu::Buffer,
     // Held for the bind groups.
     _cur: [wgpu::Buffer; 2],
-    _nbr: wgpu::Buffer,
-    nbr_count: wgpu::Buffer,
+    /// The neighbour lists of the last substep (u32 slots, k-major: slot s's k-th at
+    /// k · m + s) and their counts (u32 per slot; the true count, which may pass the room).
+    pub nbr: wgpu::Buffer,
+    pub nbr_count: wgpu::Buffer,
     _clock: wgpu::Buffer,
     params: FluidParams,
     uniform: wgpu::Buffer,
@@ -189,7 +191,7 @@ impl GpuFluid {
             motion,
             pred,
             _cur: cur,
-            _nbr: nbr,
+            nbr,
             nbr_count,
             _clock: clock,
             params,
@@ -393,6 +395,43 @@ impl GpuFluid {
             "neighbour counts",
         )?;
         Ok(counts.into_iter().max().unwrap_or(0))
+    }
+
+    /// The neighbour lists of the last substep (`fluid.neighbours`), in the atoms' order: for
+    /// each atom the atoms within h of it at the substep's predicted positions, ascending, as
+    /// the reference's `neighbours` gives them (tests). Slot t's atom is `ids[t]` after the
+    /// substep; a list longer than [`MAX_NEIGHBOURS`] comes back cut to it.
+    pub fn read_neighbours(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<Vec<Vec<u32>>, GpuError> {
+        let n = self.m as u64;
+        let raw = read_ranges(
+            device,
+            queue,
+            &[
+                (&self.nbr, 0, n * MAX_NEIGHBOURS as u64 * 4),
+                (&self.nbr_count, 0, n * 4),
+                (&self.ids, 0, n * 4),
+            ],
+            "fluid neighbours",
+        )?;
+        let nbr = crate::device::cast_vec::<u32>(&raw[0]);
+        let count = crate::device::cast_vec::<u32>(&raw[1]);
+        let ids = crate::device::cast_vec::<u32>(&raw[2]);
+        let at = positions_of_atoms(&ids)?;
+        let slot_atom = |t: u32| ids.get(t as usize).copied().unwrap_or(u32::MAX);
+        Ok(at
+            .iter()
+            .map(|&s| {
+                let k = count[s].min(MAX_NEIGHBOURS) as usize;
+                let mut list: Vec<u32> =
+                    (0..k).map(|j| slot_atom(nbr[j * n as usize + s])).collect();
+                list.sort_unstable();
+                list
+            })
+            .collect())
     }
 
     /// λ of each atom at the last `lambda` pass, in the atoms' order (tests). The pass writes

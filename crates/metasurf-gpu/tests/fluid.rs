@@ -74,6 +74,8 @@ fn poison(ctx: &GpuContext, g: &GpuFluid) {
     let m = g.m as usize;
     write(&ctx.queue, &g.lambda, &vec![f32::NAN; m]);
     write(&ctx.queue, &g.density, &vec![f32::NAN; m]);
+    write(&ctx.queue, &g.nbr, &vec![u32::MAX; m * MAX_NEIGHBOURS as usize]);
+    write(&ctx.queue, &g.nbr_count, &vec![u32::MAX; m]);
 }
 
 /// Per-element slack of the pass-by-pass check, from the CPU reference's own conditioning.
@@ -184,6 +186,29 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             eprintln!("most neighbours: GPU {most}, CPU {cpu_most} (room for {MAX_NEIGHBOURS})");
             assert_eq!(most as usize, cpu_most, "the neighbour counts");
             assert!(most <= MAX_NEIGHBOURS, "neighbours lost");
+            // Every list, atom by atom (the lists were poisoned): exactly, but for pairs whose
+            // distance is within f32 rounding of h (the GPU tests f32 positions against h).
+            let g_nbrs = gpu.read_neighbours(&ctx.device, &ctx.queue).unwrap();
+            let h = cpu.constants.h;
+            let (mut borderline, mut wrong) = (0, Vec::new());
+            for a in 0..m {
+                let (g, c) = (&g_nbrs[a], &nbrs[a]);
+                for &b in
+                    g.iter().filter(|b| !c.contains(b)).chain(c.iter().filter(|b| !g.contains(b)))
+                {
+                    let d = pred[a].distance(pred[b as usize]);
+                    if (d - h).abs() <= 1e-5 * h {
+                        borderline += 1;
+                    } else {
+                        wrong.push((a, b, d / h));
+                    }
+                }
+            }
+            eprintln!("neighbour lists: {borderline} pair(s) within 1e-5 h of h differ");
+            assert!(
+                wrong.is_empty(),
+                "neighbours differ (atom, neighbour, distance / h): {wrong:?}"
+            );
             let (atoms, density) = gpu.read(&ctx.device, &ctx.queue).unwrap();
             let g_lambda = gpu.read_lambda(&ctx.device, &ctx.queue).unwrap();
             check_scalars_within("lambda", &g_lambda, &lambda, &slack.lambda);

@@ -35,6 +35,10 @@ pub struct FluidRow {
     pub frame_ms: f64,
     /// Wall time per substep of `steps` substeps in one submission (record, submit, wait).
     pub wall_ms_per_substep: f64,
+    /// Of that wall time, the CPU's per substep: recording the passes (and finishing the
+    /// command buffer), and submitting it. The GPU waits for the recording's end.
+    pub record_ms_per_substep: f64,
+    pub submit_ms_per_substep: f64,
 }
 
 /// The benchmark's dam break with about `m` atoms.
@@ -88,11 +92,15 @@ pub fn run_fluid(
         for _ in 0..steps {
             fluid.encode_substep(&mut enc, &mut quiet);
         }
-        queue.submit([enc.finish()]);
+        let commands = enc.finish();
+        let recorded = t0.elapsed();
+        queue.submit([commands]);
+        let submitted = t0.elapsed();
         device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::readback("the queue", e))?;
-        let wall = t0.elapsed().as_secs_f64() * 1e3 / steps.max(1) as f64;
+        let per = |d: std::time::Duration| d.as_secs_f64() * 1e3 / steps.max(1) as f64;
+        let wall = per(t0.elapsed());
         let (median, p95) = median_p95(totals);
         let frame_substeps = fluid.substeps_of(1.0 / 60.0);
         let row = FluidRow {
@@ -105,10 +113,17 @@ pub fn run_fluid(
             frame_substeps,
             frame_ms: median * frame_substeps as f64,
             wall_ms_per_substep: wall,
+            record_ms_per_substep: per(recorded),
+            submit_ms_per_substep: per(submitted - recorded),
         };
         progress(&format!(
-            "fluid M={} substep {:.3} ms (p95 {:.3}), wall {:.3} ms",
-            row.atoms, row.substep_median_ms, row.substep_p95_ms, row.wall_ms_per_substep
+            "fluid M={} substep {:.3} ms (p95 {:.3}), wall {:.3} ms (recording {:.3}, submit {:.3})",
+            row.atoms,
+            row.substep_median_ms,
+            row.substep_p95_ms,
+            row.wall_ms_per_substep,
+            row.record_ms_per_substep,
+            row.submit_ms_per_substep
         ));
         rows.push(row);
     }
@@ -117,18 +132,20 @@ pub fn run_fluid(
 
 pub fn fluid_markdown(adapter: &str, rows: &[FluidRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| atoms | iterations | substep [s] | GPU ms per substep, median | p95 | wall ms per substep | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| atoms | iterations | substep [s] | GPU ms per substep, median | p95 | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> = r.passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {:.5} | {:.3} | {:.3} | {:.3} | {} | {:.3} | {} |\n",
+            "| {} | {} | {:.5} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
             r.atoms,
             r.iterations,
             r.substep_s,
             r.substep_median_ms,
             r.substep_p95_ms,
             r.wall_ms_per_substep,
+            r.record_ms_per_substep,
+            r.submit_ms_per_substep,
             r.frame_substeps,
             r.frame_ms,
             passes.join(", ")

@@ -212,8 +212,12 @@ fn cs_init(th: Thread) {
     ids_sorted[s] = ids[i];
 }
 
-// The neighbours of slot s: a cursor over the cell rows (y, z) of cells lo.x..hi.x around its
-// grid position, yielding each slot t ≠ s within h of it there (`next_neighbour`).
+// The neighbours of slot s: a cursor over the cell rows (y, z) of cells around its grid
+// position, yielding each slot t ≠ s within h of it there (`next_neighbour`). A row farther
+// than h from it in y and z is passed over, and of the others only the cells within
+// √(h² − d²) in x are read (d the row's distance in y and z): 84 cells of h/2 on average
+// instead of the 125 of the 5 × 5 rows of 5 (the sphere of radius h holds 33.5 of them), the
+// same neighbours in the same order.
 struct Cursor {
     s: u32,
     p0: vec3f,
@@ -226,9 +230,28 @@ struct Cursor {
     t: u32,     // the neighbour found last
 }
 
+// Distance from a to the interval [lo, lo + cell].
+fn gap(a: f32, lo: f32) -> f32 {
+    return max(max(lo - a, a - (lo + grid_info.cell)), 0.0);
+}
+
+// The candidates of row (cy, cz): its cells that can hold a slot within h (none when the row
+// is farther than h). The reach is widened by a part in 10⁴ so that no rounding loses one.
 fn row_start(c: ptr<function, Cursor>) {
-    (*c).next = cells[cell_index(grid_info, vec3i((*c).lo.x, (*c).cy, (*c).cz))];
-    (*c).end = cells[cell_index(grid_info, vec3i((*c).hi.x, (*c).cy, (*c).cz)) + 1u];
+    let o = grid_info.origin;
+    let dy = gap((*c).p0.y, o.y + f32((*c).cy) * grid_info.cell);
+    let dz = gap((*c).p0.z, o.z + f32((*c).cz) * grid_info.cell);
+    let reach2 = F.h * F.h * 1.0002 - dy * dy - dz * dz;
+    if (reach2 < 0.0) {
+        (*c).next = 0u;
+        (*c).end = 0u;
+        return;
+    }
+    let dx = sqrt(reach2);
+    let lx = max(i32(floor(((*c).p0.x - dx - o.x) * grid_info.inv_cell)), (*c).lo.x);
+    let hx = min(i32(floor(((*c).p0.x + dx - o.x) * grid_info.inv_cell)), (*c).hi.x);
+    (*c).next = cells[cell_index(grid_info, vec3i(lx, (*c).cy, (*c).cz))];
+    (*c).end = cells[cell_index(grid_info, vec3i(hx, (*c).cy, (*c).cz)) + 1u];
 }
 
 fn neighbours_of(s: u32) -> Cursor {
