@@ -7,7 +7,7 @@
 //               start position and atom id gathered into cell order (old_sorted, ids_sorted);
 //   cs_neighbours per slot: the slots within h at the grid's positions, listed once (the
 //               reference's `neighbours` pass), so that the 2 × iterations + 1 gathers read
-//               ~33 neighbours each instead of testing the ~125 candidates of 5 × 5 rows;
+//               ~33 neighbours each instead of testing the ~84 candidate cells of the rows within h;
 //   iterations × (cs_lambda: ρ and λ per slot; cs_delta: the Jacobi correction, cur → next, the
 //               two buffers swapping between iterations);
 //   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pred (then copied to pos
