@@ -230,26 +230,21 @@ struct Cursor {
     t: u32,     // the neighbour found last
 }
 
-// Distance from a to the interval [lo, lo + cell].
-fn gap(a: f32, lo: f32) -> f32 {
-    return max(max(lo - a, a - (lo + grid_info.cell)), 0.0);
-}
-
 // The candidates of row (cy, cz): its cells that can hold a slot within h (none when the row
 // is farther than h). The reach is widened by a part in 10⁴ so that no rounding loses one.
 fn row_start(c: ptr<function, Cursor>) {
     let o = grid_info.origin;
-    let dy = gap((*c).p0.y, o.y + f32((*c).cy) * grid_info.cell);
-    let dz = gap((*c).p0.z, o.z + f32((*c).cz) * grid_info.cell);
-    let reach2 = F.h * F.h * 1.0002 - dy * dy - dz * dz;
+    // The row's distance in y and z: its cell 0's from the point moved to x = origin.x.
+    let d2 = cell_dist2(grid_info, vec3i(0, (*c).cy, (*c).cz), vec3f(o.x, (*c).p0.yz));
+    let reach2 = F.h * F.h * 1.0002 - d2;
     if (reach2 < 0.0) {
         (*c).next = 0u;
         (*c).end = 0u;
         return;
     }
     let dx = sqrt(reach2);
-    let lx = max(i32(floor(((*c).p0.x - dx - o.x) * grid_info.inv_cell)), (*c).lo.x);
-    let hx = min(i32(floor(((*c).p0.x + dx - o.x) * grid_info.inv_cell)), (*c).hi.x);
+    let lx = max(cell_of(grid_info, (*c).p0 - vec3f(dx, 0.0, 0.0)).x, (*c).lo.x);
+    let hx = min(cell_of(grid_info, (*c).p0 + vec3f(dx, 0.0, 0.0)).x, (*c).hi.x);
     (*c).next = cells[cell_index(grid_info, vec3i(lx, (*c).cy, (*c).cz))];
     (*c).end = cells[cell_index(grid_info, vec3i(hx, (*c).cy, (*c).cz)) + 1u];
 }
