@@ -31,7 +31,9 @@ pub struct SourceArgs {
     /// Frames per second of the --input sequence.
     #[arg(long, default_value_t = 25.0, help_heading = "Input files")]
     pub fps: f64,
-    /// h_a as a multiple of the input's median particle spacing.
+    /// h_a as a multiple of the input's atom spacing (of its first file: the median
+    /// nearest-neighbour distance, or the spacing of the bulk's number density where that is
+    /// larger, as in any frame of a disordered fluid).
     #[arg(long, default_value_t = 2.0, help_heading = "Input files")]
     pub smoothing: f64,
     /// How many surface particles there are: fixed (the chapter's, the count given for good) or

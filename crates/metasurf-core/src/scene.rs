@@ -236,6 +236,65 @@ fn default_dt() -> f64 {
     0.01
 }
 
+/// The atoms of the bulk, for [`atom_spacing`]: those whose SPH number density is at least
+/// [`BULK_DENSITY_FRACTION`] × its [`BULK_DENSITY_QUANTILE`] quantile (atoms near the surface are
+/// short of neighbours); the bulk's density is their median. In an SPH fluid the bulk's density
+/// varies by 1–2 % and the median is within 1 % of the quantile; where it is noisy (a lattice
+/// with each point moved at random), the quantile alone was 15 % high.
+pub const BULK_DENSITY_QUANTILE: f64 = 0.9;
+/// See [`BULK_DENSITY_QUANTILE`].
+pub const BULK_DENSITY_FRACTION: f64 = 0.8;
+
+/// The atom spacing d_a of a set of particles (the first frame of a sequence): the larger of
+/// their median nearest-neighbour distance d_nn and n^(−1/3), with n the bulk's number density
+/// ([`BULK_DENSITY_QUANTILE`]) of the atoms' Σ_j W(x_i − x_j) (Poly6 of radius 2 d, the atom
+/// itself included, with d = d_nn and then d = the first estimate: a kernel of 2 d_nn holds too
+/// few atoms where d_nn is far below the spacing). Zero where the points coincide (d_nn = 0).
+///
+/// Both agree on a lattice, as SPlisHSPlasH's first frame is (there n^(−1/3) is 0.3 % short of
+/// the lattice spacing, the kernel sum's discretisation, and d_nn is exact). In a disordered
+/// fluid, any later frame or splashsurf's samples, d_nn is only 0.86–0.88 of n^(−1/3): with
+/// s_a = d_nn³ the bulk's F was 0.63–0.68 instead of 1 (frames 26–51 of the r0.01 dam break,
+/// splashsurf's dam break 0.61, its double dam break 0.53), barely above iso 0.5, and a start
+/// there gave a ragged surface with persistent thin holes (frames 40–51: mean holes 0.16 %,
+/// where the sequence played from its lattice frame had 0.04 % at the same instants).
+pub fn atom_spacing(pos: &[DVec3]) -> f64 {
+    use rayon::prelude::*;
+    if pos.len() < 2 {
+        return 0.0;
+    }
+    let grid = crate::grid::PointGrid::build(pos, 1e-3);
+    let mut nn: Vec<f64> =
+        (0..pos.len()).into_par_iter().filter_map(|i| grid.nearest(pos[i], Some(i)).map(|(_, d)| d)).collect();
+    nn.sort_by(f64::total_cmp);
+    let d_nn = nn[nn.len() / 2];
+    if !(d_nn > 0.0 && d_nn.is_finite()) {
+        return d_nn;
+    }
+    // The density's kernel radius is 2 spacings; d_nn can be far below the spacing, so the
+    // estimate is taken twice, the second time with the radius the first gave.
+    let mut d = d_nn;
+    for _ in 0..2 {
+        let h = 2.0 * d;
+        let kernel = crate::kernels::Poly6::new(h);
+        let grid = crate::grid::PointGrid::build(pos, h);
+        let mut n: Vec<f64> = pos
+            .par_iter()
+            .map(|&x| {
+                let mut sum = 0.0;
+                grid.for_each_within(x, h, |_, _, d2| sum += kernel.value_r2(d2));
+                sum
+            })
+            .collect();
+        n.sort_by(f64::total_cmp);
+        let high = n[((n.len() - 1) as f64 * BULK_DENSITY_QUANTILE) as usize];
+        let first = n.partition_point(|&x| x < BULK_DENSITY_FRACTION * high);
+        let bulk = n[first + (n.len() - first) / 2];
+        d = d_nn.max(bulk.powf(-1.0 / 3.0));
+    }
+    d
+}
+
 impl Scene {
     /// An `[sph]` scene made coarser to hold about `atoms` atoms (never finer): every length of
     /// the fluid's lattice, the field (h_a; s_a as its cube) and the surface spacing × f, the
@@ -283,9 +342,11 @@ impl Scene {
         Ok(scene)
     }
 
-    /// A scene over particle files with settings derived from the data: the atom spacing d_a is
-    /// the median nearest-neighbour distance of the first frame; h_a = `smoothing` · d_a,
-    /// s_a = d_a³ (so F ≈ 1 inside the fluid) and iso = 0.5. The `count` surface particles get
+    /// A scene over particle files with settings derived from the data: the atom spacing d_a of
+    /// the first frame ([`atom_spacing`]: its median nearest-neighbour distance, or the spacing
+    /// of its bulk's number density where that is larger, as in any frame but a lattice);
+    /// h_a = `smoothing` · d_a, s_a = d_a³ (so F ≈ 1 inside the fluid) and iso = 0.5. The
+    /// `count` surface particles get
     /// the spacing that covers the largest isosurface area among up to 8 evenly chosen frames, so
     /// the splats still cover the surface when it grows (a dam break more than doubles it); the
     /// count then follows the area (the `area` count mode), and in the `fixed` mode hole filling
@@ -305,12 +366,7 @@ impl Scene {
         if frame.positions.len() < 2 {
             return Err(invalid("the first frame has fewer than two particles".into()));
         }
-        let grid = crate::grid::PointGrid::build(&frame.positions, 1e-3);
-        let mut nn: Vec<f64> = (0..frame.positions.len())
-            .filter_map(|i| grid.nearest(frame.positions[i], Some(i)).map(|(_, d)| d))
-            .collect();
-        nn.sort_by(f64::total_cmp);
-        let d_a = nn[nn.len() / 2];
+        let d_a = atom_spacing(&frame.positions);
         if !(d_a > 0.0) {
             return Err(invalid("particles coincide: the median neighbour distance is 0".into()));
         }
@@ -910,6 +966,37 @@ spin = [0.0, 1.0, 0.0]
             }
         }
         at
+    }
+
+    /// A lattice's spacing is its nearest-neighbour distance; a disordered set of the same number
+    /// density (the lattice with each point moved up to 0.3 spacings along each axis, whose
+    /// nearest neighbours are far closer) gets the same spacing from its density, within 2 %.
+    #[test]
+    fn the_atom_spacing_follows_the_number_density_not_the_nearest_neighbour() {
+        let d = 0.02;
+        let lattice: Vec<DVec3> = (0..24 * 24 * 24)
+            .map(|k| DVec3::new((k % 24) as f64, ((k / 24) % 24) as f64, (k / 576) as f64) * d)
+            .collect();
+        assert!((atom_spacing(&lattice) / d - 1.0).abs() < 1e-9, "{}", atom_spacing(&lattice));
+        let seed = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(1, |t| t.subsec_nanos());
+        let jitter = |k: usize, axis: u32| 0.6 * d * (crate::rng::uniform(seed, axis, k as u32) - 0.5);
+        let disordered: Vec<DVec3> = lattice
+            .iter()
+            .enumerate()
+            .map(|(k, &p)| p + DVec3::new(jitter(k, 0), jitter(k, 1), jitter(k, 2)))
+            .collect();
+        let grid = crate::grid::PointGrid::build(&disordered, 1e-3);
+        let mut nn: Vec<f64> = (0..disordered.len())
+            .map(|i| grid.nearest(disordered[i], Some(i)).unwrap().1)
+            .collect();
+        nn.sort_by(f64::total_cmp);
+        assert!(nn[nn.len() / 2] < 0.9 * d, "seed {seed}: the median nearest neighbour {}", nn[nn.len() / 2]);
+        let s = atom_spacing(&disordered);
+        assert!((s / d - 1.0).abs() < 0.02, "seed {seed}: spacing {s} for a lattice of {d}");
+        assert_eq!(atom_spacing(&lattice[..1]), 0.0);
+        assert_eq!(atom_spacing(&[DVec3::ONE; 4]), 0.0);
     }
 
     #[test]

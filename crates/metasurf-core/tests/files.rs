@@ -195,8 +195,9 @@ fn the_count_follows_the_area_and_a_new_piece_is_covered_within_a_tenth_of_a_sec
 /// splash frame: the dam break r = 0.02 at 0.6 s (sheets and drops, the kind of frame where a
 /// coarser estimate once gave 1.43 m² for 2.00 m²), at the cell that the area count mode and the
 /// metrics use (0.25 h_a), is within 1 % of the estimate at half that cell, and the change from
-/// 0.5 h_a to 0.25 h_a is larger (measured 2026-12-15: 10.204, 10.369, 10.410 m², and 10.422 m²
-/// at 0.0625 h_a).
+/// 0.5 h_a to 0.25 h_a is larger (measured 2026-12-18, with the spacing from the bulk's density:
+/// 11.004, 11.186, 11.274 m²; 10.204, 10.369, 10.410 m² on 2026-12-15 with the smaller h_a of
+/// the nearest-neighbour spacing).
 #[test]
 fn the_area_estimate_converges_on_a_splash_frame() {
     use metasurf_core::atoms::Atoms;
@@ -212,6 +213,40 @@ fn the_area_estimate_converges_on_a_splash_frame() {
     let change = |i: usize| (a[i] / a[i + 1] - 1.0).abs();
     assert!(change(1) <= 0.01, "0.25 h_a vs 0.125 h_a: {a:?}");
     assert!(change(1) < change(0), "the change shrinks as the cell halves: {a:?}");
+}
+
+/// The field of a sequence that starts mid-splash is the field of one that starts at the
+/// lattice: the atom spacing comes from the bulk's number density, not from the nearest
+/// neighbours (0.86–0.88 of the spacing once the fluid is disordered), so h_a and s_a from a later
+/// frame of each repository sequence are within 1.5 % and 4.5 % of those from its first, and F in
+/// the bulk (its atoms' 75th percentile) is within 0.97–1.05 on every frame. Before (the median
+/// nearest-neighbour distance as the spacing), frame 20 of the dam break gave h_a 14 % short and
+/// F 0.61–0.63 in the bulk, barely above iso 0.5.
+#[test]
+fn a_sequence_started_mid_splash_gets_the_field_of_its_first_frame() {
+    use metasurf_core::atoms::{AtomIndex, AtomStructure, Atoms};
+    use metasurf_core::field::Field;
+    for (dir, frames) in [
+        ("splishsplash-dambreak-r0.02-25fps/bgeo", [1, 8, 16, 26]),
+        ("splishsplash-drop-r0.025/bgeo", [1, 10, 20, 31]),
+    ] {
+        let path = |k: usize| data().join(dir).join(format!("ParticleData_Fluid_{k}.bgeo"));
+        let first = Scene::from_files(vec![path(1)], 25.0, 1000, 2.0).unwrap().field;
+        for k in frames {
+            let field = Scene::from_files(vec![path(k)], 25.0, 1000, 2.0).unwrap().field;
+            let (dh, ds) = (field.h_a / first.h_a - 1.0, field.s_a / first.s_a - 1.0);
+            let pos = read_particles(&path(k)).unwrap().positions;
+            let atoms = Atoms { vel: vec![glam::DVec3::ZERO; pos.len()], pos };
+            let index = AtomIndex::build(&atoms, field.h_a, AtomStructure::Grid);
+            let f = Field::new(field, &index);
+            let mut v: Vec<f64> = atoms.pos.iter().map(|&x| f.value_grad(x).0).collect();
+            v.sort_by(f64::total_cmp);
+            let bulk = v[v.len() * 3 / 4];
+            eprintln!("{dir} frame {k}: h_a {:+.4}, s_a {:+.4}, F in the bulk {bulk:.4}", dh, ds);
+            assert!(dh.abs() <= 0.015 && ds.abs() <= 0.045, "{dir} frame {k}: h_a {dh:+}, s_a {ds:+}");
+            assert!((0.97..=1.05).contains(&bulk), "{dir} frame {k}: F in the bulk {bulk}");
+        }
+    }
 }
 
 /// Particle files settle for 0.2 s on the first frame before it plays (`surface.settle`): at
