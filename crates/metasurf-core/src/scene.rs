@@ -264,8 +264,10 @@ pub fn atom_spacing(pos: &[DVec3]) -> f64 {
         return 0.0;
     }
     let grid = crate::grid::PointGrid::build(pos, 1e-3);
-    let mut nn: Vec<f64> =
-        (0..pos.len()).into_par_iter().filter_map(|i| grid.nearest(pos[i], Some(i)).map(|(_, d)| d)).collect();
+    let mut nn: Vec<f64> = (0..pos.len())
+        .into_par_iter()
+        .filter_map(|i| grid.nearest(pos[i], Some(i)).map(|(_, d)| d))
+        .collect();
     nn.sort_by(f64::total_cmp);
     let d_nn = nn[nn.len() / 2];
     if !(d_nn > 0.0 && d_nn.is_finite()) {
@@ -981,7 +983,8 @@ spin = [0.0, 1.0, 0.0]
         let seed = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(1, |t| t.subsec_nanos());
-        let jitter = |k: usize, axis: u32| 0.6 * d * (crate::rng::uniform(seed, axis, k as u32) - 0.5);
+        let jitter =
+            |k: usize, axis: u32| 0.6 * d * (crate::rng::uniform(seed, axis, k as u32) - 0.5);
         let disordered: Vec<DVec3> = lattice
             .iter()
             .enumerate()
@@ -992,7 +995,11 @@ spin = [0.0, 1.0, 0.0]
             .map(|i| grid.nearest(disordered[i], Some(i)).unwrap().1)
             .collect();
         nn.sort_by(f64::total_cmp);
-        assert!(nn[nn.len() / 2] < 0.9 * d, "seed {seed}: the median nearest neighbour {}", nn[nn.len() / 2]);
+        assert!(
+            nn[nn.len() / 2] < 0.9 * d,
+            "seed {seed}: the median nearest neighbour {}",
+            nn[nn.len() / 2]
+        );
         let s = atom_spacing(&disordered);
         assert!((s / d - 1.0).abs() < 0.02, "seed {seed}: spacing {s} for a lattice of {d}");
         assert_eq!(atom_spacing(&lattice[..1]), 0.0);

@@ -243,7 +243,10 @@ fn a_sequence_started_mid_splash_gets_the_field_of_its_first_frame() {
             v.sort_by(f64::total_cmp);
             let bulk = v[v.len() * 3 / 4];
             eprintln!("{dir} frame {k}: h_a {:+.4}, s_a {:+.4}, F in the bulk {bulk:.4}", dh, ds);
-            assert!(dh.abs() <= 0.015 && ds.abs() <= 0.045, "{dir} frame {k}: h_a {dh:+}, s_a {ds:+}");
+            assert!(
+                dh.abs() <= 0.015 && ds.abs() <= 0.045,
+                "{dir} frame {k}: h_a {dh:+}, s_a {ds:+}"
+            );
             assert!((0.97..=1.05).contains(&bulk), "{dir} frame {k}: F in the bulk {bulk}");
         }
     }

@@ -200,19 +200,20 @@ fn frames_of_changing_counts_play_on_the_gpu() {
 /// the r0.02 dam break with their velocities and ids, frame k without the particles of
 /// id ≡ 0 … 2(8 − k) − 1 (mod 97), so about 2 % of them appear at each frame, all through the
 /// fluid and on its surface. On the GPU path the count grows at every frame and the metrics
-/// stay finite; from 0.16 s on every frame instant meets issue 10's bars but adherence's, the
-/// catch-up steps (`SurfaceParams::catch_up`) covering what the new atoms bring before the
-/// frame is shown.
+/// stay finite; from 0.16 s on every frame instant meets issue 10's bars, the catch-up steps
+/// (`SurfaceParams::catch_up`) covering what the new atoms bring before the frame is shown.
 ///
-/// The frames before are a known weakness (lavapipe, 2026-12-18): at 0.04–0.12 s, while 12–8 %
-/// of the atoms are missing at random, holes stay ≤ 0.25 % but adherence RMS is 0.010–0.028
-/// h_a and NN CV 0.17–0.27 (the whole sequence: 0.0018–0.0061 h_a, CV ≤ 0.077 there). Catch-up
-/// steps of a whole scene step instead of a substep did not help. From 0.16 s (seeds at one
-/// spacing, children 0.8 spacing from their parents with 0.6 spacing of room, dense deaths that
-/// would open a hole spared): holes 0 (≤ 0.075 % at the NN distance), adherence ≤ 0.0102 h_a,
-/// NN CV 0.106–0.138, none off the surface; before the spares holes ≤ 0.025 %, NN CV ≤ 0.141.
-/// With children at one spacing the last frame's NN CV was 0.137; with seeds at one
-/// spacing and the former clearance of 0.5, 0.158; with seeds at h_p, 0.143.
+/// The frames before are a known weakness (lavapipe, 2026-12-18): at 0.04–0.08 s, while 12–10 %
+/// of the atoms are missing at random, holes stay ≤ 0.005 % but adherence RMS is 0.025–0.026
+/// h_a and NN CV 0.21–0.22 (0.12 s: 0.0074 h_a, CV 0.162; the whole sequence: 0.0018–0.0061
+/// h_a, CV ≤ 0.077 there). Catch-up steps of a whole scene step instead of a substep did not
+/// help. From 0.16 s: holes 0 (≤ 0.075 % at the NN distance), adherence 0.0030–0.0098 h_a
+/// (the most at 0.28 s), NN CV 0.099–0.140, none off the surface. Before the atom spacing came
+/// from the bulk's density (commit a3071e1) the first frame, a lattice with 14 % of its atoms
+/// missing, got the lattice's spacing (its nearest neighbours are still one spacing apart), so
+/// F about 0.86 in its bulk, and the adherence reached 0.0104 h_a at 0.24 s. With children at
+/// one spacing the last frame's NN CV was 0.137; with seeds at one spacing and the former
+/// clearance of 0.5, 0.158; with seeds at h_p, 0.143.
 #[test]
 fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
     let ctx = ctx();
@@ -263,9 +264,8 @@ fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
         }
         assert!(m.hole_fraction <= 0.005 && m.off_surface == 0, "t {t}: {m:?}");
         if t > 0.15 {
-            // Adherence: 0.0104 h_a at 0.24 s misses the issue's 0.01; asked to 0.015 here.
             assert!(m.hole_fraction_nn <= 0.01 && m.uniformity_cv <= 0.15, "t {t}: {m:?}");
-            assert!(m.adherence_rms <= 0.015, "t {t}: {m:?}");
+            assert!(m.adherence_rms <= 0.01, "t {t}: {m:?}");
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
