@@ -1,6 +1,6 @@
 //! Real and synthetic SPH sequences on the GPU path in the area count mode (the default for
-//! particle files): the SPlisHSPlasH drop into a pool from the repository's `data/` against the
-//! quality bars, and a frame pair whose area doubles at once with a new piece that has no
+//! particle files): the SPlisHSPlasH drop into a pool from the repository's `data/` and the
+//! r0.02 dam break started mid-splash against the quality bars, and a frame pair whose area doubles at once with a new piece that has no
 //! particles.
 
 #![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
@@ -35,6 +35,36 @@ fn at(sim: &mut GpuSimulation, t: f64) -> Metrics {
     let m = sim.try_metrics().expect("metrics");
     eprintln!("t {:.2}: {m:?}", sim.time);
     m
+}
+
+/// A sequence that starts mid-splash, as a user's file may: frames 10–16 of the r0.02 dam break
+/// (0.36–0.6 s, the front running up the far wall), 8,192 particles to start. Its first file is
+/// a disordered fluid, whose nearest neighbours are 0.86 of its spacing; the field comes from
+/// its bulk's density (`scene::atom_spacing`), so every frame after the first 0.1 s meets issue
+/// 10's bars on the GPU path. With the nearest-neighbour spacing (before commit a3071e1: F 0.61
+/// in the bulk, barely above iso 0.5) the same run on the CPU reference had mean holes 0.175 %
+/// and 0.88 % at the neighbour distance, NN CV up to 0.150; with it, 0.001 % and 0.033 %, CV
+/// ≤ 0.118 (2026-12-18).
+#[test]
+fn a_sequence_started_mid_splash_meets_the_bars_on_the_gpu() {
+    let ctx = ctx();
+    let d = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let paths = (10..=16).map(|k| d.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
+    let scene = Scene::from_files(paths, 25.0, 8192, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = gpu_simulation(scene, &ctx, GpuOptions::default()).expect("GPU scene");
+    let mut holes = Vec::new();
+    for t in [0.12, 0.16, 0.2, 0.24] {
+        let m = at(&mut sim, t);
+        for v in [m.adherence_rms, m.hole_fraction, m.hole_fraction_nn, m.uniformity_cv] {
+            assert!(v.is_finite(), "t {t}: {m:?}");
+        }
+        assert!(m.hole_fraction <= 0.005 && m.hole_fraction_nn <= 0.01, "t {t}: {m:?}");
+        assert!(m.adherence_rms <= 0.01 && m.uniformity_cv <= 0.15, "t {t}: {m:?}");
+        assert!(m.off_surface as f64 <= 0.001 * m.count as f64, "t {t}: {m:?}");
+        holes.push(m.hole_fraction);
+    }
+    let mean = holes.iter().sum::<f64>() / holes.len() as f64;
+    assert!(mean <= 0.001, "mean holes {mean}: {holes:?}");
 }
 
 /// The drop into a pool (31 frames at 25 fps, 9,590 atoms), 4,096 particles to start: every
