@@ -263,13 +263,7 @@ pub fn atom_spacing(pos: &[DVec3]) -> f64 {
     if pos.len() < 2 {
         return 0.0;
     }
-    let grid = crate::grid::PointGrid::build(pos, 1e-3);
-    let mut nn: Vec<f64> = (0..pos.len())
-        .into_par_iter()
-        .filter_map(|i| grid.nearest(pos[i], Some(i)).map(|(_, d)| d))
-        .collect();
-    nn.sort_by(f64::total_cmp);
-    let d_nn = nn[nn.len() / 2];
+    let d_nn = median_nearest_distance(pos);
     if !(d_nn > 0.0 && d_nn.is_finite()) {
         return d_nn;
     }
@@ -295,6 +289,18 @@ pub fn atom_spacing(pos: &[DVec3]) -> f64 {
         d = d_nn.max(bulk.powf(-1.0 / 3.0));
     }
     d
+}
+
+/// The median over the points (at least two) of the distance to their nearest other point.
+fn median_nearest_distance(pos: &[DVec3]) -> f64 {
+    use rayon::prelude::*;
+    let grid = crate::grid::PointGrid::build(pos, 1e-3);
+    let mut nn: Vec<f64> = (0..pos.len())
+        .into_par_iter()
+        .filter_map(|i| grid.nearest(pos[i], Some(i)).map(|(_, d)| d))
+        .collect();
+    nn.sort_by(f64::total_cmp);
+    nn[nn.len() / 2]
 }
 
 impl Scene {
@@ -990,16 +996,8 @@ spin = [0.0, 1.0, 0.0]
             .enumerate()
             .map(|(k, &p)| p + DVec3::new(jitter(k, 0), jitter(k, 1), jitter(k, 2)))
             .collect();
-        let grid = crate::grid::PointGrid::build(&disordered, 1e-3);
-        let mut nn: Vec<f64> = (0..disordered.len())
-            .map(|i| grid.nearest(disordered[i], Some(i)).unwrap().1)
-            .collect();
-        nn.sort_by(f64::total_cmp);
-        assert!(
-            nn[nn.len() / 2] < 0.9 * d,
-            "seed {seed}: the median nearest neighbour {}",
-            nn[nn.len() / 2]
-        );
+        let d_nn = median_nearest_distance(&disordered);
+        assert!(d_nn < 0.9 * d, "seed {seed}: the median nearest neighbour {d_nn}");
         let s = atom_spacing(&disordered);
         assert!((s / d - 1.0).abs() < 0.02, "seed {seed}: spacing {s} for a lattice of {d}");
         assert_eq!(atom_spacing(&lattice[..1]), 0.0);

@@ -1,7 +1,7 @@
 //! Real and synthetic SPH sequences on the GPU path in the area count mode (the default for
 //! particle files): the SPlisHSPlasH drop into a pool from the repository's `data/` and the
-//! r0.02 dam break started mid-splash against the quality bars, and a frame pair whose area doubles at once with a new piece that has no
-//! particles.
+//! r0.02 dam break started mid-splash against the quality bars, and a frame pair whose area
+//! doubles at once with a new piece that has no particles.
 
 #![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
 
