@@ -13,7 +13,7 @@ out=${1:?output folder}
 bin=${BIN:-target/release/metasurf}
 # The results are gathered outside $1 and bundled into it, so that what comes back is few files.
 res=${RES:-/tmp/metasurf-bench}/results
-mkdir -p "$res"
+mkdir -p "$res" "$out"
 # Each stage runs under its own limit (seconds) and logs its wall time, so that one slow stage
 # still leaves the others' results; the bundle is written after every stage.
 stage() {

@@ -68,6 +68,8 @@ pub enum FluidError {
     NeedsAtomGrid(&'static str),
     #[error("the GPU fluid's atom ids read back are not a permutation of 0..{1} (id {0} out of range or repeated)")]
     BadIds(u32, usize),
+    #[error("{m} atoms are too many for one GPU fluid on this device: their neighbour lists (at least {} slots of 4 bytes an atom) pass its storage binding limit of {limit} bytes; at most {most} atoms fit", crate::fluid::MIN_NEIGHBOURS)]
+    TooManyAtoms { m: u32, most: u64, limit: u64 },
 }
 
 /// The renderers.

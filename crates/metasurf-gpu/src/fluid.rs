@@ -36,8 +36,27 @@ pub const MAX_WELLS: usize = 4;
 /// a few % of rest, so 128 leaves room for atoms packed 3.9× denser (random atoms clamped onto
 /// a cylinder's wall in the tests reached 97, past the 96 kept before); a count above it would
 /// lose neighbours, and [`GpuFluid::most_neighbours`] tells (the tests check it). At 1M atoms
-/// the lists take 512 MB.
+/// the lists take 512 MB. Past 4,194,303 atoms the lists pass the 2 GiB that one storage binding
+/// holds on common drivers (NVIDIA: 2^31 − 4 bytes), so a fluid that large keeps as many slots
+/// as fit the device's limit ([`neighbour_slots`]).
 pub const MAX_NEIGHBOURS: u32 = 128;
+
+/// The fewest neighbour slots a GPU fluid runs with: at rest an atom has ~33 neighbours, and
+/// PBF lets the density swing by a few tens of %, so 64 still leaves room for atoms packed
+/// nearly twice as dense.
+pub const MIN_NEIGHBOURS: u32 = 64;
+
+/// The neighbour slots per atom for `m` atoms under a storage binding limit of `limit` bytes:
+/// [`MAX_NEIGHBOURS`], or as many as fit when the lists (4 bytes a slot) would pass the limit.
+/// Fewer than [`MIN_NEIGHBOURS`] is an error naming the most atoms that fit.
+pub fn neighbour_slots(m: u32, limit: u64) -> Result<u32, FluidError> {
+    let fit = limit / (4 * u64::from(m.max(1)));
+    if fit >= u64::from(MIN_NEIGHBOURS) {
+        Ok(fit.min(u64::from(MAX_NEIGHBOURS)) as u32)
+    } else {
+        Err(FluidError::TooManyAtoms { m, most: limit / (4 * u64::from(MIN_NEIGHBOURS)), limit })
+    }
+}
 
 const STAGES: [&str; 8] = [
     "cs_predict",
@@ -55,6 +74,8 @@ const STAGES: [&str; 8] = [
 pub struct GpuFluid {
     /// Atoms.
     pub m: u32,
+    /// Neighbour slots kept per atom ([`neighbour_slots`]).
+    pub slots: u32,
     /// Positions and velocities (vec4, xyz), in the last substep's cell order (`ids`).
     pub pos: wgpu::Buffer,
     pub vel: wgpu::Buffer,
@@ -108,7 +129,8 @@ impl GpuFluid {
         if m == 0 {
             return Err(FluidError::NoAtoms.into());
         }
-        let params = fluid_params(fluid);
+        let slots = neighbour_slots(m, u64::from(device.limits().max_storage_buffer_binding_size))?;
+        let params = fluid_params(fluid, slots);
         let n4 = m as u64 * 16;
         let pos = storage_init(device, "metasurf.fluid.pos", &vec4s(&fluid.atoms.pos));
         let vel = storage_init(device, "metasurf.fluid.vel", &vec4s(&fluid.atoms.vel));
@@ -125,7 +147,7 @@ impl GpuFluid {
             "metasurf.fluid.density",
             &fluid.density.iter().map(|&d| d as f32).collect::<Vec<_>>(),
         );
-        let nbr = storage(device, "metasurf.fluid.nbr", m as u64 * MAX_NEIGHBOURS as u64 * 4);
+        let nbr = storage(device, "metasurf.fluid.nbr", m as u64 * slots as u64 * 4);
         let nbr_count = storage(device, "metasurf.fluid.nbr_count", m as u64 * 4);
         let clock =
             storage_init(device, "metasurf.fluid.clock", &[fluid.time as f32, 0.0, 0.0, 0.0]);
@@ -181,6 +203,7 @@ impl GpuFluid {
         let bind = [first.bind(device, &entries(0)), first.bind(device, &entries(1))];
         Ok(Self {
             m,
+            slots,
             pos,
             vel,
             density,
@@ -380,8 +403,8 @@ impl GpuFluid {
         Some(f32::from_bits(bits) as f64).filter(|v| v.is_finite())
     }
 
-    /// The most neighbours any atom had at the last substep (more than [`MAX_NEIGHBOURS`]
-    /// would have lost some).
+    /// The most neighbours any atom had at the last substep (more than [`Self::slots`] would
+    /// have lost some).
     pub fn most_neighbours(
         &self,
         device: &wgpu::Device,
@@ -400,7 +423,7 @@ impl GpuFluid {
     /// The neighbour lists of the last substep (`fluid.neighbours`), in the atoms' order: for
     /// each atom the atoms within h of it at the substep's predicted positions, ascending, as
     /// the reference's `neighbours` gives them (tests). Slot t's atom is `ids[t]` after the
-    /// substep; a list longer than [`MAX_NEIGHBOURS`] comes back cut to it.
+    /// substep; a list longer than [`Self::slots`] comes back cut to it.
     pub fn read_neighbours(
         &self,
         device: &wgpu::Device,
@@ -411,7 +434,7 @@ impl GpuFluid {
             device,
             queue,
             &[
-                (&self.nbr, 0, n * MAX_NEIGHBOURS as u64 * 4),
+                (&self.nbr, 0, n * self.slots as u64 * 4),
                 (&self.nbr_count, 0, n * 4),
                 (&self.ids, 0, n * 4),
             ],
@@ -425,7 +448,7 @@ impl GpuFluid {
         Ok(at
             .iter()
             .map(|&s| {
-                let k = count[s].min(MAX_NEIGHBOURS) as usize;
+                let k = count[s].min(self.slots) as usize;
                 let mut list: Vec<u32> =
                     (0..k).map(|j| slot_atom(nbr[j * n as usize + s])).collect();
                 list.sort_unstable();
@@ -470,8 +493,8 @@ fn positions_of_atoms(ids: &[u32]) -> Result<Vec<usize>, GpuError> {
     Ok(at)
 }
 
-/// The uniform of `fluid`'s constants (dt is set per step).
-fn fluid_params(fluid: &PbfFluid) -> FluidParams {
+/// The uniform of `fluid`'s constants with `slots` neighbour slots per atom (dt is set per step).
+fn fluid_params(fluid: &PbfFluid, slots: u32) -> FluidParams {
     let k: &PbfConstants = &fluid.constants;
     let g = fluid.params.gravity;
     let mut p = FluidParams {
@@ -488,7 +511,7 @@ fn fluid_params(fluid: &PbfFluid) -> FluidParams {
         xsph: k.xsph as f32,
         poly6: Poly6::new(k.h).norm() as f32,
         spiky: Spiky::new(k.h).norm() as f32,
-        max_neighbours: MAX_NEIGHBOURS,
+        max_neighbours: slots,
         gx: g[0] as f32,
         gy: g[1] as f32,
         gz: g[2] as f32,
@@ -516,4 +539,35 @@ fn fluid_params(fluid: &PbfFluid) -> FluidParams {
         p.well[2 * k + 1] = [ax[0], ax[1], ax[2], a.period as f32];
     }
     p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_neighbour_lists_fit_one_storage_binding() {
+        // NVIDIA's limit (2^31 - 4 bytes, as the H100's Vulkan driver reports it), wgpu's
+        // default (128 MiB) and lavapipe's.
+        let nvidia = (1u64 << 31) - 4;
+        assert_eq!(neighbour_slots(1_062_882, nvidia).unwrap(), MAX_NEIGHBOURS);
+        // 4,194,304 atoms at 128 slots are 2^31 bytes, 4 past the limit (the H100 run of
+        // 2026-12-23 stopped there): they keep 127.
+        let s = neighbour_slots(4_194_304, nvidia).unwrap();
+        assert_eq!(s, 127);
+        assert!(4_194_304 * u64::from(s) * 4 <= nvidia);
+        // Every count up to the most that fit gets a list within the limit.
+        for limit in [128u64 << 20, nvidia, u64::from(u32::MAX)] {
+            let most = limit / (4 * u64::from(MIN_NEIGHBOURS));
+            for m in [1, 1000, most as u32 / 2, most as u32 - 1, most as u32] {
+                let s = neighbour_slots(m, limit).unwrap();
+                assert!((MIN_NEIGHBOURS..=MAX_NEIGHBOURS).contains(&s), "{m} atoms: {s}");
+                assert!(u64::from(m) * u64::from(s) * 4 <= limit, "{m} atoms: {s}");
+            }
+            match neighbour_slots(most as u32 + 1, limit) {
+                Err(FluidError::TooManyAtoms { most: said, .. }) => assert_eq!(said, most),
+                other => panic!("{} atoms under {limit}: {other:?}", most + 1),
+            }
+        }
+    }
 }

@@ -174,7 +174,7 @@ pub struct FluidParams {
     pub xsph: f32,
     pub poly6: f32,
     pub spiky: f32,
-    /// Neighbour slots kept per atom ([`crate::fluid::MAX_NEIGHBOURS`]).
+    /// Neighbour slots kept per atom ([`crate::fluid::neighbour_slots`]).
     pub max_neighbours: u32,
     pub gx: f32,
     pub gy: f32,

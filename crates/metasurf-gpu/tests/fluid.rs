@@ -74,7 +74,7 @@ fn poison(ctx: &GpuContext, g: &GpuFluid) {
     let m = g.m as usize;
     write(&ctx.queue, &g.lambda, &vec![f32::NAN; m]);
     write(&ctx.queue, &g.density, &vec![f32::NAN; m]);
-    write(&ctx.queue, &g.nbr, &vec![u32::MAX; m * MAX_NEIGHBOURS as usize]);
+    write(&ctx.queue, &g.nbr, &vec![u32::MAX; m * g.slots as usize]);
     write(&ctx.queue, &g.nbr_count, &vec![u32::MAX; m]);
 }
 
@@ -183,9 +183,10 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             // passes below differ for a known reason.
             let most = gpu.most_neighbours(&ctx.device, &ctx.queue).unwrap();
             let cpu_most = nbrs.iter().map(|n| n.len()).max().unwrap_or(0);
-            eprintln!("most neighbours: GPU {most}, CPU {cpu_most} (room for {MAX_NEIGHBOURS})");
+            eprintln!("most neighbours: GPU {most}, CPU {cpu_most} (room for {})", gpu.slots);
+            assert_eq!(gpu.slots, MAX_NEIGHBOURS, "a small fluid keeps every slot");
             assert_eq!(most as usize, cpu_most, "the neighbour counts");
-            assert!(most <= MAX_NEIGHBOURS, "neighbours lost");
+            assert!(most <= gpu.slots, "neighbours lost");
             // Every list, atom by atom (the lists were poisoned): exactly, but for pairs whose
             // distance is within f32 rounding of h (the GPU tests f32 positions against h).
             let g_nbrs = gpu.read_neighbours(&ctx.device, &ctx.queue).unwrap();
