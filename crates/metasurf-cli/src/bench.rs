@@ -54,7 +54,7 @@ pub struct BenchArgs {
     fluid: bool,
     /// Time live frames instead: a scene all on the GPU (fluid substeps for 1/60 s, surface
     /// steps, fate pass, then the 1080p render of the points and its read-back), wall time per
-    /// frame (--scene, default dam-break-1m; --particles sets its surface count; --quick
+    /// frame (--scene, default dam-break-1m; --particles sets its surface count and budget; --quick
     /// coarsens it to 2,000 atoms at 320x180).
     #[arg(long, conflicts_with_all = ["render", "fluid"])]
     live: bool,
@@ -102,18 +102,27 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
             scene = scene.coarsened(2000.0).0;
         }
         if let Some(n) = args.particles.as_ref().and_then(|p| p.first()) {
+            // N particles at the start, and at most N after: in the area mode the count
+            // follows the area, which a dam break grows threefold by its splashes (1.9 and
+            // 2.8 million particles at the end of the timed frames on the H100, 2026-12-23,
+            // when N was only the start).
             scene.surface = scene.surface.with_count(*n as usize);
+            scene.surface.budget = *n as usize;
         }
         let size = if args.quick { (320, 180) } else { (1920, 1080) };
         let frames = args.steps.unwrap_or(if args.quick { 5 } else { 30 });
         // Side by side: the surface substeps beyond each step's first as tracking substeps
-        // and as whole steps (the default).
+        // and as whole steps (the default), set by the dense atoms' speed (the default); and
+        // whole steps set by every atom's speed (as before 2026-12-23).
+        use metasurf_gpu::live::SubstepSpeed;
         let mut rows = Vec::new();
-        for tracking in [true, false] {
+        for (tracking, speed) in
+            [(true, SubstepSpeed::Dense), (false, SubstepSpeed::Dense), (false, SubstepSpeed::All)]
+        {
             let mut scene = scene.clone();
             scene.surface.tracking_substeps = tracking;
             rows.push(
-                metasurf_gpu::bench::run_live(&ctx, scene, size, 10, frames, log)
+                metasurf_gpu::bench::run_live(&ctx, scene, speed, size, 10, frames, log)
                     .context("running the live benchmark")?,
             );
         }

@@ -313,7 +313,7 @@ impl Driven for LiveRun {
         self.live.surface.fate_totals().context("reading the fate counters")
     }
     fn clock(&self) -> (f64, u64, u64, u32) {
-        (self.live.time, self.live.steps, 0, self.live.substeps())
+        (self.live.time, self.live.steps, 0, self.live.last_fluid_substeps.max(1))
     }
     fn particles(&mut self) -> Result<&SurfaceParticles> {
         self.live.surface.read_state(&mut self.mirror).context("reading the particles")?;

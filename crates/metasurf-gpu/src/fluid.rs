@@ -41,6 +41,31 @@ pub const MAX_WELLS: usize = 4;
 /// as fit the device's limit ([`neighbour_slots`]).
 pub const MAX_NEIGHBOURS: u32 = 128;
 
+/// An atom counts for [`TopSpeed::dense`] where its density (at the last `lambda` pass) is at
+/// least this fraction of the rest density (`cs_update` in `pbf.wgsl` holds the same 0.5).
+pub const DENSE_FRACTION: f64 = 0.5;
+
+/// The largest atom speeds of a request ([`GpuFluid::top_speed`]), m/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TopSpeed {
+    /// Over every atom.
+    pub all: f64,
+    /// Over the atoms at least [`DENSE_FRACTION`] as dense as at rest: the bulk and its surface
+    /// layer (a surface atom has about half its neighbours), not an atom flying alone (0.2 of
+    /// the rest density with h = 2 spacings) or a loose pair, which have no isosurface of
+    /// their own at iso 0.5. The CPU `PbfFluid` throws such atoms off at 7–35 m/s from a dam
+    /// break whose fluid moves at up to 5 m/s (its 99.9th percentile; dam-break-1m at full
+    /// size, 0.1–0.2 s, 2026-12-23), and one of them set the surface substeps of a whole frame.
+    pub dense: f64,
+    /// The largest |v| after XSPH (the fluid's own velocity, which the next substep moves the
+    /// atoms by), over every atom: it sets the fluid's substeps (`PbfParams::substeps_for`), as
+    /// the CPU's `Atoms::max_speed` does there. The motion's speed (`all`) holds the position
+    /// corrections too, which grow as the substeps shorten: taken for the CFL number it made
+    /// the substeps shorten themselves (13 substeps of a 0.01 s step at 0.1 s of the
+    /// 1.33M-atom dam break, H200, 2026-12-23).
+    pub velocity: f64,
+}
+
 /// The fewest neighbour slots a GPU fluid runs with: at rest an atom has ~33 neighbours, and
 /// PBF lets the density swing by a few tens of %, so 64 still leaves room for atoms packed
 /// nearly twice as dense.
@@ -232,9 +257,16 @@ impl GpuFluid {
         })
     }
 
-    /// The number of equal substeps of a step of `dt` (`PbfParams::substeps_of`).
+    /// The fewest equal substeps of a step of `dt` (`PbfParams::substeps_of`): what
+    /// [`Self::step`] takes, which knows no speed.
     pub fn substeps_of(&self, dt: f64) -> u32 {
         self.pbf.substeps_of(dt)
+    }
+
+    /// The substeps of a step of `dt` for atoms up to `v_max` fast (`PbfParams::substeps_for`,
+    /// as the CPU `PbfFluid::substeps_of` takes them at its atoms' largest speed).
+    pub fn substeps_for(&self, dt: f64, v_max: f64) -> u32 {
+        self.pbf.substeps_for(dt, v_max, f64::from(self.params.h))
     }
 
     /// Records one substep of the length last set by [`Self::set_substep`].
@@ -389,18 +421,21 @@ impl GpuFluid {
         self.speed_pending = Some(read);
     }
 
-    /// The largest atom speed (|motion|, m/s) over the steps of the latest request, if its
+    /// The largest atom speeds (|motion|, m/s) over the steps of the latest request, if its
     /// copy has arrived since the last call: polls the device once and never waits (`wait`:
     /// waits for it, for tests).
-    pub fn top_speed(&mut self, device: &wgpu::Device, wait: bool) -> Option<f64> {
+    pub fn top_speed(&mut self, device: &wgpu::Device, wait: bool) -> Option<TopSpeed> {
         let read = self.speed_pending.as_mut()?;
         if !wait && !read.ready(device) {
             return None;
         }
         let (bytes, staging) = self.speed_pending.take()?.finish(device, "top speed").ok()?;
         self.speed_spare = Some(staging);
-        let bits = u32::from_le_bytes(bytes.get(..4)?.try_into().ok()?);
-        Some(f32::from_bits(bits) as f64).filter(|v| v.is_finite())
+        let at = |k: usize| {
+            let bits = u32::from_le_bytes(bytes.get(4 * k..4 * k + 4)?.try_into().ok()?);
+            Some(f32::from_bits(bits) as f64).filter(|v| v.is_finite())
+        };
+        Some(TopSpeed { all: at(0)?, dense: at(1)?, velocity: at(2)? })
     }
 
     /// The most neighbours any atom had at the last substep (more than [`Self::slots`] would

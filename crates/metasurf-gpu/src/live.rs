@@ -23,8 +23,11 @@
 //! (`GpuSurfaceParticles::track`: the constraint and the integration alone). The
 //! atoms' largest speed comes from the fluid's update pass and is read back without waiting
 //! (`GpuFluid::request_top_speed`, `top_speed`), so a step uses the speed of a step or more
-//! before, with a margin ([`LiveScene::step_with`]). Nothing else is read back unless
-//! something measures.
+//! before, with a margin ([`LiveScene::step_with`]). By default it is the largest speed of the
+//! atoms at least half as dense as at rest ([`crate::fluid::TopSpeed::dense`]): one atom thrown
+//! off alone, which has no isosurface of its own, made a whole frame of the 1.33M-atom dam
+//! break take 64 surface steps per fluid substep ([`SubstepSpeed`]). Nothing else is read back
+//! unless something measures.
 
 use crate::device::context::GpuContext;
 use crate::error::{FluidError, GpuError};
@@ -64,6 +67,16 @@ impl LivePhase {
     }
 }
 
+/// Which atoms' speed sets a live step's surface substeps ([`LiveScene::substep_speed`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SubstepSpeed {
+    /// Every atom's, as the CPU `Simulation` takes it (`Atoms::max_speed`).
+    All,
+    /// The atoms' at least half as dense as at rest ([`crate::fluid::TopSpeed::dense`]).
+    #[default]
+    Dense,
+}
+
 /// A GPU-resident scene: fluid, surface particles, and (through [`Self::surface`]) the renderer.
 #[derive(Debug)]
 pub struct LiveScene {
@@ -74,9 +87,20 @@ pub struct LiveScene {
     pub steps: u64,
     /// The atoms' bounding box at t = 0 (for a camera that frames them).
     pub start_bounds: Option<(DVec3, DVec3)>,
-    /// The largest atom speed last read back (m/s; at first the CPU fill's), a step or more
-    /// late: it sets the surface substeps ([`Self::surface_substeps`]).
+    /// The largest atom speed last read back (m/s; at first the CPU fill's) of the atoms that
+    /// [`Self::substep_speed`] picks, a step or more late: it sets the surface substeps
+    /// ([`Self::surface_substeps`]).
     pub top_speed: f64,
+    /// Which atoms' speed [`Self::top_speed`] is.
+    pub substep_speed: SubstepSpeed,
+    /// The largest velocity (after XSPH) of every atom last read back (m/s; at first the CPU
+    /// fill's, `TopSpeed::velocity`): it sets the fluid's substeps by the CFL number
+    /// ([`Self::substeps`]).
+    pub fluid_speed: f64,
+    /// Fluid substeps in the last step.
+    pub last_fluid_substeps: u32,
+    /// Both speeds as last read back (none before the first).
+    pub last_speeds: Option<crate::fluid::TopSpeed>,
     /// |gravity| (m/s²), the margin by which the speed may have grown since.
     gravity: f64,
     /// Surface steps per fluid substep in the last step, and the world distance an atom was
@@ -121,6 +145,10 @@ impl LiveScene {
             steps: 0,
             start_bounds,
             top_speed,
+            substep_speed: SubstepSpeed::default(),
+            fluid_speed: top_speed,
+            last_fluid_substeps: 0,
+            last_speeds: None,
             gravity,
             last_surface_substeps: 1,
             last_atom_travel: 0.0,
@@ -154,15 +182,17 @@ impl LiveScene {
         self.scene.surface.substeps(speed, sub, self.scene.field.h_a)
     }
 
-    /// The speed a step assumes: the last one read back (a step or more old), grown by 10 %
-    /// and by gravity over a step.
-    fn assumed_speed(&self) -> f64 {
-        1.1 * self.top_speed + self.gravity * self.scene.dt
+    /// The speed a step assumes from one read back (a step or more old): grown by 10 % and by
+    /// gravity over a step.
+    fn assumed(&self, speed: f64) -> f64 {
+        1.1 * speed + self.gravity * self.scene.dt
     }
 
-    /// The substeps of one scene step: the fluid's (`GpuFluid::substeps_of`).
+    /// The fluid substeps of the next scene step: enough that no atom moves more than `cfl · h`
+    /// in one at the assumed speed of every atom (`GpuFluid::substeps_for`; the CPU
+    /// `PbfFluid::substeps_of` takes its atoms' exact speed).
     pub fn substeps(&self) -> u32 {
-        self.fluid.substeps_of(self.scene.dt)
+        self.fluid.substeps_for(self.scene.dt, self.assumed(self.fluid_speed))
     }
 
     /// One step of the scene's `dt` (see the module docs): per fluid substep, the substep and
@@ -179,13 +209,19 @@ impl LiveScene {
         mut after: impl FnMut(&Self, LivePhase) -> Result<(), GpuError>,
     ) -> Result<(), GpuError> {
         let dt = self.scene.dt;
-        let k = self.substeps();
-        let sub = dt / k as f64;
         let (device, queue) = (self.surface.device().clone(), self.surface.queue().clone());
         if let Some(v) = self.fluid.top_speed(&device, false) {
-            self.top_speed = v;
+            self.top_speed = match self.substep_speed {
+                SubstepSpeed::All => v.all,
+                SubstepSpeed::Dense => v.dense,
+            };
+            self.fluid_speed = v.velocity;
+            self.last_speeds = Some(v);
         }
-        let speed = self.assumed_speed();
+        let k = self.substeps();
+        self.last_fluid_substeps = k;
+        let sub = dt / k as f64;
+        let speed = self.assumed(self.top_speed);
         let ks = self.surface_substeps(speed, sub);
         let travel = speed * sub / ks as f64;
         self.surface.set_atom_travel(travel);

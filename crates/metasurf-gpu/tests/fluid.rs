@@ -329,13 +329,13 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
         )
         .unwrap();
         let dt = scene.dt;
-        let k = live.substeps();
-        assert!(k > 1, "the test covers substeps");
         let mut mirror = GpuFluid::new(&ctx.device, &cpu).unwrap();
         for step in 0..8 {
             // The live step by hand: per substep, the fluid (a second GPU fluid from the same
             // start, which stays equal), then the surface over its motion, uploaded.
             live.step().unwrap();
+            let k = live.last_fluid_substeps;
+            assert!(k > 1, "the test covers substeps");
             // Slow atoms: one surface step per fluid substep (the substeps within one are
             // `a_fast_drop_takes_surface_substeps_and_stays_covered`'s).
             assert_eq!(live.last_surface_substeps, 1, "step {step}");
@@ -403,9 +403,12 @@ fn a_fast_block_takes_surface_substeps_and_stays_covered() {
             // last substep's (which is what read_motion gives).
             let (d, q) = (&ctx.device, &ctx.queue);
             let top = live.fluid.top_speed(d, true).expect("the speed came back");
-            let last = live.fluid.read_motion(d, q).unwrap().max_speed();
-            assert!(top >= last * (1.0 - 1e-6) && top < 1.5 * last, "top {top}, last {last}");
-            live.top_speed = top;
+            let motion = live.fluid.read_motion(d, q).unwrap();
+            let last = motion.max_speed();
+            assert!(top.all >= last * (1.0 - 1e-6) && top.all < 1.5 * last, "{top:?}, last {last}");
+            // The block moves as one: its dense atoms are as fast as any, and no faster.
+            assert!(top.dense <= top.all && top.dense >= 0.9 * top.all, "{top:?}");
+            live.top_speed = top.dense;
         }
         if step % 3 == 0 {
             let m = live.metrics().unwrap();
@@ -534,4 +537,82 @@ fn bad_atom_ids_are_an_error() {
         let e = gpu.read(&ctx.device, &ctx.queue).expect_err("bad ids").to_string();
         assert!(e.contains("not a permutation"), "{e}");
     }
+}
+
+/// A block of fluid at rest and one atom thrown off alone at 30 m/s (as the PBF solver throws
+/// atoms off a dam break at full size, 7–35 m/s from fluid at ≤ 5 m/s): the speed over every
+/// atom is the lone atom's, the speed of the dense atoms (at least half the rest density) is
+/// the block's, and a live scene takes its surface substeps by the dense one (by default) or
+/// by every atom's ([`SubstepSpeed::All`]).
+#[test]
+fn an_atom_thrown_off_alone_does_not_set_the_surface_substeps() {
+    use metasurf_gpu::fluid::DENSE_FRACTION;
+    use metasurf_gpu::live::{LiveScene, SubstepSpeed};
+    use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
+    let ctx = ctx();
+    let toml =
+        "name = \"spray\"\ndt = 0.01\nseed = 5\n[field]\nh_a = 0.05\ns_a = 1.5625e-5\niso = 0.5\n\
+         [surface]\ncount = 2048\nspacing = 0.0105\ncount_mode = \"fixed\"\n\
+         [sph]\nsolver = \"pbf\"\n[sph.fluid]\nspacing = 0.025\ngravity = [0.0, -9.81, 0.0]\n\
+         [sph.container]\nkind = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [2.4, 0.6, 0.2]\n\
+         [[sph.fill]]\nshape = \"box\"\nmin = [0.05, 0.0, 0.0]\nmax = [0.25, 0.2, 0.2]\n\
+         [[sph.fill]]\nshape = \"box\"\nmin = [1.0, 0.4, 0.08]\nmax = [1.026, 0.426, 0.106]\n\
+         velocity = [30.0, 0.0, 0.0]\n";
+    let scene = metasurf_core::scene::Scene::parse(toml, "spray.toml").unwrap();
+    let o =
+        GpuOptions { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false };
+    let mut surface_steps = Vec::new();
+    for rule in [SubstepSpeed::Dense, SubstepSpeed::All] {
+        let mut live = LiveScene::new(&ctx, scene.clone(), o).unwrap();
+        live.substep_speed = rule;
+        let (d, q) = (&ctx.device, &ctx.queue);
+        live.step().unwrap();
+        let top = live.fluid.top_speed(d, true).expect("the speed came back");
+        // The lone atom's |motion| and the fastest of the others', from the GPU's own buffers.
+        let motion = live.fluid.read_motion(d, q).unwrap();
+        let density: Vec<f32> = metasurf_gpu::device::read_buffer(
+            d,
+            q,
+            &live.fluid.density,
+            live.fluid.m as usize,
+            "density",
+        )
+        .unwrap();
+        let rest = scene.sph.as_ref().unwrap().fluid.rest_density;
+        // 30 m/s, assumed 1.1 · 30 + g dt = 33.1 m/s: 9 fluid substeps of 1.1 ms (each at
+        // most CFL 0.8 of h = 0.05), not the 2 of 1/120 s.
+        assert_eq!(live.last_fluid_substeps, 9, "the lone atom's speed sets the fluid's substeps");
+        let (mut dense, mut lone) = (0.0f64, 0.0f64);
+        for (v, &rho) in motion.vel.iter().zip(&density) {
+            if f64::from(rho) >= DENSE_FRACTION * rest {
+                dense = dense.max(v.length());
+            } else {
+                lone = lone.max(v.length());
+            }
+        }
+        eprintln!("{rule:?}: {top:?}; from the buffers: dense {dense:.4}, the others {lone:.4}");
+        assert!(lone > 29.0, "the lone atom is not dense: {lone}");
+        // The speeds read back are the largest over the step's substeps; the buffers hold the
+        // last substep's motion and densities. The block settles from its lattice in the
+        // first substeps (measured: 3.11 m/s at most, 2.02 in the last of the 9).
+        assert!((top.all - lone).abs() <= 1e-4 * lone, "{top:?} against {lone}");
+        assert!(top.dense >= dense * (1.0 - 1e-6), "{top:?}, {dense}");
+        assert!(top.dense < 0.15 * top.all, "the lone atom is not among the dense: {top:?}");
+        live.top_speed = match rule {
+            SubstepSpeed::Dense => top.dense,
+            SubstepSpeed::All => top.all,
+        };
+        // The read above took the pending speed: the next step keeps this one.
+        live.step().unwrap();
+        let ks = live.last_surface_substeps;
+        eprintln!("{rule:?}: {ks} surface steps per fluid substep");
+        surface_steps.push(ks);
+    }
+    // 33 m/s assumed over a fluid substep of 1.1 ms is 0.74 h_a (atom_travel 0.25: 3 steps);
+    // the block's 3.5 m/s is 0.08 h_a (1 step).
+    assert_eq!(
+        surface_steps,
+        [1, 3],
+        "surface steps per fluid substep, by the dense atoms and by all"
+    );
 }

@@ -53,10 +53,19 @@ pub struct PbfParams {
     /// Jacobi iterations of the density constraint per substep.
     #[serde(default = "default_iterations")]
     pub iterations: u32,
-    /// The longest substep, seconds; a step of `dt` takes `ceil(dt / substep)` equal substeps.
-    /// Stable while the fastest atom moves less than about h/2 per substep.
+    /// The longest substep, seconds; a step of `dt` takes at least `ceil(dt / substep)` equal
+    /// substeps, more where the atoms are fast ([`Self::cfl`]).
     #[serde(default = "default_substep")]
     pub substep: f64,
+    /// The CFL number: a step takes enough substeps that its fastest atom moves at most
+    /// `cfl · h` in one ([`PbfParams::substeps_for`]). With 1/120 s substeps whatever the
+    /// speed, the 1.33M-atom dam break (h = 12 mm; its bulk at 4–5 m/s, 0.5–0.6 h a substep,
+    /// its fastest atoms twice that) packed atoms at the walls to 25× the rest density, filled
+    /// 270,000 neighbour lists and threw atoms off at up to 270 m/s from 0.2 s on; at 1/240 s
+    /// the densest was 2.8 ρ0 and the fastest 35 m/s, at 1/480 s (0.8 h a substep at 4.5 m/s)
+    /// 1.67 ρ0 and 7 m/s (GPU fluid on an H100, 2026-12-23).
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
     /// ε of λ as a fraction of `Σ|∇C|²` of an atom in the rest lattice (the paper's CFM term).
     #[serde(default = "default_relaxation")]
     pub relaxation: f64,
@@ -85,6 +94,9 @@ fn default_iterations() -> u32 {
 fn default_substep() -> f64 {
     1.0 / 120.0
 }
+fn default_cfl() -> f64 {
+    0.8
+}
 fn default_relaxation() -> f64 {
     0.01
 }
@@ -101,10 +113,26 @@ fn default_tensile_n() -> i32 {
     4
 }
 
+/// The most substeps a PBF step takes ([`PbfParams::substeps_for`]).
+pub const MAX_SUBSTEPS: u32 = 64;
+
 impl PbfParams {
-    /// The number of equal substeps of a step of `dt`: `ceil(dt / substep)`, at least 1.
+    /// The fewest equal substeps of a step of `dt`: `ceil(dt / substep)`, at least 1.
     pub fn substeps_of(&self, dt: f64) -> u32 {
         ((dt / self.substep) * (1.0 - 1e-9)).ceil().max(1.0) as u32
+    }
+
+    /// The equal substeps of a step of `dt` for atoms up to `v_max` fast (m/s) with smoothing
+    /// radius `h`: [`Self::substeps_of`], or more so that none moves more than `cfl · h` in
+    /// one, at most [`MAX_SUBSTEPS`] (a speed that is not finite counts as none).
+    pub fn substeps_for(&self, dt: f64, v_max: f64, h: f64) -> u32 {
+        let least = self.substeps_of(dt);
+        let k = (v_max * dt / (self.cfl * h) * (1.0 - 1e-9)).ceil();
+        if k.is_finite() && k > f64::from(least) {
+            (k as u32).min(MAX_SUBSTEPS).max(least)
+        } else {
+            least
+        }
     }
 }
 
@@ -113,6 +141,7 @@ impl Default for PbfParams {
         Self {
             iterations: default_iterations(),
             substep: default_substep(),
+            cfl: default_cfl(),
             relaxation: default_relaxation(),
             xsph: default_xsph(),
             tensile_k: default_tensile_k(),
@@ -256,9 +285,15 @@ impl PbfFluid {
         Self { params, pbf, container, atoms, density, constants, time: 0.0, substeps: 0 }
     }
 
-    /// Advances by `dt` in [`PbfParams::substeps_of`] equal substeps.
+    /// The substeps that a step of `dt` takes now ([`PbfParams::substeps_for`] at the atoms'
+    /// largest speed).
+    pub fn substeps_of(&self, dt: f64) -> u32 {
+        self.pbf.substeps_for(dt, self.atoms.max_speed(), self.constants.h)
+    }
+
+    /// Advances by `dt` in [`Self::substeps_of`] equal substeps.
     pub fn step(&mut self, dt: f64) {
-        let n = self.pbf.substeps_of(dt);
+        let n = self.substeps_of(dt);
         for _ in 0..n {
             self.substep(dt / n as f64);
         }
@@ -399,6 +434,29 @@ pub fn compression(density: &[f64], rest_density: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_atoms_take_substeps_of_at_most_cfl_h() {
+        let p = PbfParams::default();
+        let (dt, h) = (1.0 / 60.0, 0.012);
+        // Slow atoms: the longest substep's two.
+        assert_eq!(p.substeps_for(dt, 0.0, h), 2);
+        assert_eq!(p.substeps_for(dt, 0.5, h), 2);
+        // 4.5 m/s: 4.5 · (1/60) / (0.8 · 0.012) = 7.8, so 8 substeps, each moving 0.78 h.
+        assert_eq!(p.substeps_for(dt, 4.5, h), 8);
+        for v in [1.0, 2.0, 4.5, 10.0, 30.0] {
+            let k = p.substeps_for(dt, v, h);
+            assert!(v * dt / f64::from(k) <= p.cfl * h * (1.0 + 1e-9), "{v} m/s: {k}");
+            assert!(
+                k == 2 || v * dt / f64::from(k - 1) > p.cfl * h,
+                "{v} m/s: {k} is not the least"
+            );
+        }
+        // Capped, and a speed that is not finite counts as none.
+        assert_eq!(p.substeps_for(dt, 1e6, h), MAX_SUBSTEPS);
+        assert_eq!(p.substeps_for(dt, f64::NAN, h), 2);
+        assert_eq!(p.substeps_for(dt, f64::INFINITY, h), 2);
+    }
 
     fn params() -> SphParams {
         SphParams::water(0.05)

@@ -166,7 +166,9 @@ pub struct LiveRow {
     pub particles: u32,
     pub width: u32,
     pub height: u32,
-    pub substeps: u32,
+    /// Fluid substeps per 1/60 s frame over the timed frames (fewest, most): the CFL number
+    /// sets them at the atoms' speed (`LiveScene::substeps`).
+    pub substeps: (u32, u32),
     /// Wall ms of a frame's simulation (fluid substeps, surface steps, fate pass), waited for:
     /// median and p95.
     pub step_median_ms: f64,
@@ -181,6 +183,11 @@ pub struct LiveRow {
     /// Surface steps per fluid substep over the timed frames (fewest, most): the atoms' speed
     /// sets them (`LiveScene::surface_substeps`).
     pub surface_substeps: (u32, u32),
+    /// Which atoms' speed set them (`LiveScene::substep_speed`: `All` or `Dense`).
+    pub substep_speed: String,
+    /// The largest speeds read back over the timed frames, of every atom and of the dense
+    /// atoms (m/s; `GpuFluid::top_speed`).
+    pub top_speeds: (f64, f64),
     /// GPU ms of the last render's passes.
     pub render_passes: Vec<(String, f64)>,
     /// Wall ms per frame of each phase of the simulation, timed in further frames that wait
@@ -194,6 +201,7 @@ pub struct LiveRow {
 pub fn run_live(
     ctx: &GpuContext,
     mut scene: metasurf_core::scene::Scene,
+    substep_speed: crate::live::SubstepSpeed,
     (width, height): (u32, u32),
     warmup: u32,
     frames: u32,
@@ -211,6 +219,7 @@ pub fn run_live(
     });
     let opts = crate::surface::GpuOptions::default();
     let mut live = LiveScene::new(ctx, scene, opts)?;
+    live.substep_speed = substep_speed;
     let cam = match cam {
         Some(c) => c,
         None => {
@@ -227,11 +236,18 @@ pub fn run_live(
     }
     let (mut step, mut frame) = (Vec::new(), Vec::new());
     let mut surface_substeps = (u32::MAX, 0);
+    let mut top_speeds = (0.0f64, 0.0f64);
+    let mut substeps = (u32::MAX, 0);
     for _ in 0..frames {
         let t0 = Instant::now();
         live.step()?;
         let ks = live.last_surface_substeps;
+        let kf = live.last_fluid_substeps;
+        substeps = (substeps.0.min(kf), substeps.1.max(kf));
         surface_substeps = (surface_substeps.0.min(ks), surface_substeps.1.max(ks));
+        if let Some(v) = live.last_speeds {
+            top_speeds = (top_speeds.0.max(v.all), top_speeds.1.max(v.dense));
+        }
         live.surface.wait()?;
         let t1 = Instant::now();
         renderer.render(&live.surface, &cam, Method::Points, RenderFlags::empty())?;
@@ -266,9 +282,11 @@ pub fn run_live(
         particles: live.surface.count()?,
         width,
         height,
-        substeps: live.substeps(),
+        substeps,
         tracking,
         surface_substeps,
+        substep_speed: format!("{substep_speed:?}"),
+        top_speeds,
         step_median_ms,
         step_p95_ms,
         frame_median_ms,
@@ -285,22 +303,26 @@ pub fn run_live(
 
 pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> =
             r.render_passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         let phases: Vec<String> = r.phases.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {} | {}x{} | {} | {}–{} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
+            "| {} | {} | {} | {}x{} | {}–{} | {}–{} | {} | {:.2} / {:.2} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
             r.scene,
             r.atoms,
             r.particles,
             r.width,
             r.height,
-            r.substeps,
+            r.substeps.0,
+            r.substeps.1,
             r.surface_substeps.0,
             r.surface_substeps.1,
+            if r.substep_speed == "All" { "every atom" } else { "the dense atoms" },
+            r.top_speeds.0,
+            r.top_speeds.1,
             if r.tracking { "tracking" } else { "whole steps" },
             r.step_median_ms,
             r.step_p95_ms,

@@ -88,6 +88,8 @@ struct FluidParams {
 @group(0) @binding(19) var<storage, read_write> ids_sorted: array<u32>;
 
 var<workgroup> wg_speed: atomic<u32>;
+var<workgroup> wg_dense_speed: atomic<u32>;
+var<workgroup> wg_vel_speed: atomic<u32>;
 
 fn poly6_r2(r2: f32) -> f32 {
     let h2 = F.h * F.h;
@@ -345,6 +347,13 @@ fn cs_delta(th: Thread) {
 fn cs_update(th: Thread) {
     let s = thread_id(th);
     var speed = 0.0;
+    // The same over the atoms at least half as dense as at rest (DENSE_FRACTION in fluid.rs):
+    // the bulk and its surface layer, not atoms flying alone (0.2 of the rest density with
+    // h = 2 spacings), which have no isosurface of their own at iso 0.5.
+    var dense_speed = 0.0;
+    // And the largest |v| after XSPH, which sets the fluid's own substeps (CFL), as the CPU
+    // `PbfFluid::substeps_of` takes it.
+    var vel_speed = 0.0;
     if (s < F.n) {
         let xi = cur[s].xyz;
         let x0 = old_sorted[s].xyz;
@@ -358,17 +367,26 @@ fn cs_update(th: Thread) {
             let e = xi - xj;
             dv += (vj - vi) * (F.volume * poly6_r2(dot(e, e)));
         }
-        vel[s] = vec4f(vi + dv * F.xsph, 0.0);
+        let v = vi + dv * F.xsph;
+        vel[s] = vec4f(v, 0.0);
+        vel_speed = length(v);
         motion[s] = vec4f(vi, 0.0);
         start[s] = vec4f(x0, 0.0);
         pred[s] = vec4f(xi, 0.0);
         speed = length(vi);
+        if (density[s] >= 0.5 * F.rest_density) {
+            dense_speed = speed;
+        }
     }
     // The workgroup's fastest, then one global atomic per workgroup.
     atomicMax(&wg_speed, bitcast<u32>(speed));
+    atomicMax(&wg_dense_speed, bitcast<u32>(dense_speed));
+    atomicMax(&wg_vel_speed, bitcast<u32>(vel_speed));
     workgroupBarrier();
     if (th.lid == 0u) {
         atomicMax(&top_speed[0], atomicLoad(&wg_speed));
+        atomicMax(&top_speed[1], atomicLoad(&wg_dense_speed));
+        atomicMax(&top_speed[2], atomicLoad(&wg_vel_speed));
     }
 }
 
