@@ -21,8 +21,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let ctx = GpuContext::new()?;
     let o =
         GpuOptions { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false };
-    let rest = scene.sph.as_ref().map_or(1000.0, |s| s.fluid.rest_density);
-    let (lo, hi) = match &scene.sph.as_ref().unwrap().container {
+    let Some(sph) = scene.sph.as_ref() else {
+        return Err(format!("{}: not an [sph] scene", scene.name).into());
+    };
+    let rest = sph.fluid.rest_density;
+    let (lo, hi) = match &sph.container {
         metasurf_core::source::sph::Container::Box { min, max } => (*min, *max),
         _ => ([f64::MIN; 3], [f64::MAX; 3]),
     };

@@ -154,7 +154,7 @@ impl GpuFluid {
         if m == 0 {
             return Err(FluidError::NoAtoms.into());
         }
-        let slots = neighbour_slots(m, u64::from(device.limits().max_storage_buffer_binding_size))?;
+        let slots = neighbour_slots(m, device.limits().max_storage_buffer_binding_size)?;
         let params = fluid_params(fluid, slots);
         let n4 = m as u64 * 16;
         let pos = storage_init(device, "metasurf.fluid.pos", &vec4s(&fluid.atoms.pos));
@@ -585,17 +585,16 @@ mod tests {
         // NVIDIA's limit (2^31 - 4 bytes, as the H100's Vulkan driver reports it), wgpu's
         // default (128 MiB) and lavapipe's.
         let nvidia = (1u64 << 31) - 4;
-        assert_eq!(neighbour_slots(1_062_882, nvidia).unwrap(), MAX_NEIGHBOURS);
+        assert_eq!(neighbour_slots(1_062_882, nvidia).ok(), Some(MAX_NEIGHBOURS));
         // 4,194,304 atoms at 128 slots are 2^31 bytes, 4 past the limit (the H100 run of
         // 2026-12-23 stopped there): they keep 127.
-        let s = neighbour_slots(4_194_304, nvidia).unwrap();
-        assert_eq!(s, 127);
-        assert!(4_194_304 * u64::from(s) * 4 <= nvidia);
+        assert_eq!(neighbour_slots(4_194_304, nvidia).ok(), Some(127));
+        assert!(4_194_304 * 127 * 4 <= nvidia);
         // Every count up to the most that fit gets a list within the limit.
         for limit in [128u64 << 20, nvidia, u64::from(u32::MAX)] {
             let most = limit / (4 * u64::from(MIN_NEIGHBOURS));
             for m in [1, 1000, most as u32 / 2, most as u32 - 1, most as u32] {
-                let s = neighbour_slots(m, limit).unwrap();
+                let s = neighbour_slots(m, limit).unwrap_or(0);
                 assert!((MIN_NEIGHBOURS..=MAX_NEIGHBOURS).contains(&s), "{m} atoms: {s}");
                 assert!(u64::from(m) * u64::from(s) * 4 <= limit, "{m} atoms: {s}");
             }

@@ -371,6 +371,20 @@ fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
     }
 }
 
+/// A PBF block of 8 × 8 × 8 atoms (spacing 0.025 m, h_a = 0.05) at one end of a box 2.4 m long,
+/// 2,048 surface particles in the `mode` count mode; `more` follows the block's fill (its
+/// velocity, further fills).
+fn block_in_a_long_box(name: &str, mode: &str, more: &str) -> metasurf_core::scene::Scene {
+    let toml = format!(
+        "name = \"{name}\"\ndt = 0.01\nseed = 5\n[field]\nh_a = 0.05\ns_a = 1.5625e-5\niso = 0.5\n\
+         [surface]\ncount = 2048\nspacing = 0.0105\ncount_mode = \"{mode}\"\n\
+         [sph]\nsolver = \"pbf\"\n[sph.fluid]\nspacing = 0.025\ngravity = [0.0, -9.81, 0.0]\n\
+         [sph.container]\nkind = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [2.4, 0.6, 0.2]\n\
+         [[sph.fill]]\nshape = \"box\"\nmin = [0.05, 0.0, 0.0]\nmax = [0.25, 0.2, 0.2]\n{more}"
+    );
+    metasurf_core::scene::Scene::parse(&toml, &format!("{name}.toml")).unwrap()
+}
+
 /// A block of fluid thrown sideways at 10 m/s (1 h_a per fluid substep, as at the scenes' full
 /// size): the fluid's largest speed comes back from the GPU (at least the largest |motion| read
 /// back), the live scene takes several surface steps per fluid substep (`atom_travel` 0.25),
@@ -383,14 +397,7 @@ fn a_fast_block_takes_surface_substeps_and_stays_covered() {
     use metasurf_gpu::live::LiveScene;
     use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
     let ctx = ctx();
-    let toml =
-        "name = \"thrown\"\ndt = 0.01\nseed = 5\n[field]\nh_a = 0.05\ns_a = 1.5625e-5\niso = 0.5\n\
-         [surface]\ncount = 2048\nspacing = 0.0105\ncount_mode = \"area\"\n\
-         [sph]\nsolver = \"pbf\"\n[sph.fluid]\nspacing = 0.025\ngravity = [0.0, -9.81, 0.0]\n\
-         [sph.container]\nkind = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [2.4, 0.6, 0.2]\n\
-         [[sph.fill]]\nshape = \"box\"\nmin = [0.05, 0.0, 0.0]\nmax = [0.25, 0.2, 0.2]\n\
-         velocity = [10.0, 0.0, 0.0]\n";
-    let scene = metasurf_core::scene::Scene::parse(toml, "thrown.toml").unwrap();
+    let scene = block_in_a_long_box("thrown", "area", "velocity = [10.0, 0.0, 0.0]\n");
     let o =
         GpuOptions { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false };
     let mut live = LiveScene::new(&ctx, scene, o).unwrap();
@@ -550,15 +557,13 @@ fn an_atom_thrown_off_alone_does_not_set_the_surface_substeps() {
     use metasurf_gpu::live::{LiveScene, SubstepSpeed};
     use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
     let ctx = ctx();
-    let toml =
-        "name = \"spray\"\ndt = 0.01\nseed = 5\n[field]\nh_a = 0.05\ns_a = 1.5625e-5\niso = 0.5\n\
-         [surface]\ncount = 2048\nspacing = 0.0105\ncount_mode = \"fixed\"\n\
-         [sph]\nsolver = \"pbf\"\n[sph.fluid]\nspacing = 0.025\ngravity = [0.0, -9.81, 0.0]\n\
-         [sph.container]\nkind = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [2.4, 0.6, 0.2]\n\
-         [[sph.fill]]\nshape = \"box\"\nmin = [0.05, 0.0, 0.0]\nmax = [0.25, 0.2, 0.2]\n\
-         [[sph.fill]]\nshape = \"box\"\nmin = [1.0, 0.4, 0.08]\nmax = [1.026, 0.426, 0.106]\n\
-         velocity = [30.0, 0.0, 0.0]\n";
-    let scene = metasurf_core::scene::Scene::parse(toml, "spray.toml").unwrap();
+    // The block at rest, then a fill of one lattice point (the box holds one at spacing 0.025).
+    let scene = block_in_a_long_box(
+        "spray",
+        "fixed",
+        "[[sph.fill]]\nshape = \"box\"\nmin = [1.0, 0.4, 0.08]\nmax = [1.026, 0.426, 0.106]\n\
+         velocity = [30.0, 0.0, 0.0]\n",
+    );
     let o =
         GpuOptions { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false };
     let mut surface_steps = Vec::new();
