@@ -286,6 +286,7 @@ impl GpuFluid {
         }
         run(enc, timer, "fluid.update", 4, self.pbf.iterations as usize % 2);
         let bytes = self.m as u64 * 16;
+        timer.end_pass();
         enc.copy_buffer_to_buffer(&self.pred, 0, &self.pos, 0, bytes);
         enc.copy_buffer_to_buffer(&self.ids_sorted, 0, &self.ids, 0, bytes / 4);
         encode_pipeline(enc, timer, "fluid.tick", &s[5], &self.bind[0], None, 1);
@@ -320,6 +321,7 @@ impl GpuFluid {
         let mut timer = PassTimer::new(device, queue, false, 0);
         let mut enc = device.create_command_encoder(&Default::default());
         self.encode_step(queue, &mut enc, &mut timer, dt);
+        timer.end_pass();
         queue.submit([enc.finish()]);
     }
 

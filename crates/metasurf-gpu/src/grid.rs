@@ -132,8 +132,9 @@ impl GridBuild {
         timer: &mut PassTimer,
         name: &'static str,
     ) {
+        timer.end_pass();
         enc.clear_buffer(&self.cells, 0, None);
-        let mut pass = timer.compute_pass(enc, name);
+        let pass = timer.compute_pass(enc, name);
         let s = &self.stages;
         let stage = |pass: &mut wgpu::ComputePass, k: usize, threads: Option<u32>| {
             pass.set_pipeline(&s[k]);
@@ -143,15 +144,15 @@ impl GridBuild {
                 None => pass.dispatch_workgroups(1, 1, 1),
             }
         };
-        stage(&mut pass, 0, Some(self.n));
-        stage(&mut pass, 1, None);
-        stage(&mut pass, 2, Some(self.n));
-        self.scan.encode(&mut pass);
-        stage(&mut pass, 3, Some(self.n));
-        stage(&mut pass, 4, Some(self.n));
-        stage(&mut pass, 5, Some(self.n));
+        stage(pass, 0, Some(self.n));
+        stage(pass, 1, None);
+        stage(pass, 2, Some(self.n));
+        self.scan.encode(pass);
+        stage(pass, 3, Some(self.n));
+        stage(pass, 4, Some(self.n));
+        stage(pass, 5, Some(self.n));
         if self.with_vel {
-            stage(&mut pass, 6, Some(self.n));
+            stage(pass, 6, Some(self.n));
         }
     }
 
@@ -162,10 +163,10 @@ impl GridBuild {
         timer: &mut PassTimer,
         name: &'static str,
     ) {
-        let mut pass = timer.compute_pass(enc, name);
+        let pass = timer.compute_pass(enc, name);
         pass.set_bind_group(0, &self.bind, &[]);
         pass.set_pipeline(&self.stages[0]);
-        dispatch(&mut pass, self.n);
+        dispatch(pass, self.n);
         pass.set_pipeline(&self.stages[1]);
         pass.dispatch_workgroups(1, 1, 1);
     }

@@ -240,6 +240,7 @@ impl LiveScene {
                 if j > 0 {
                     let mut enc = device.create_command_encoder(&Default::default());
                     self.fluid.encode_advance_start(&mut enc, &mut quiet);
+                    quiet.end_pass();
                     queue.submit([enc.finish()]);
                 }
                 if whole || !self.scene.surface.tracking_substeps {

@@ -86,6 +86,7 @@ fn grid_build_matches_a_cpu_counting_sort() {
         let mut timer = metasurf_gpu::device::PassTimer::new(&ctx.device, &ctx.queue, false, 1);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         grid.encode(&mut enc, &mut timer, "grid");
+        timer.end_pass();
         ctx.queue.submit([enc.finish()]);
         let info: GridInfo =
             read_buffer(&ctx.device, &ctx.queue, &grid.info, 1, "info").unwrap()[0];

@@ -92,6 +92,7 @@ pub fn run_fluid(
         for _ in 0..steps {
             fluid.encode_substep(&mut enc, &mut quiet);
         }
+        quiet.end_pass();
         let commands = enc.finish();
         let recorded = t0.elapsed();
         queue.submit([commands]);

@@ -129,11 +129,11 @@ pub fn encode_pipeline(
     atoms: Option<&wgpu::BindGroup>,
     n: u32,
 ) {
-    let mut pass = timer.compute_pass(enc, name);
+    let pass = timer.compute_pass(enc, name);
     pass.set_pipeline(pipeline);
     pass.set_bind_group(0, bind, &[]);
     if let Some(a) = atoms {
         pass.set_bind_group(1, a, &[]);
     }
-    crate::device::dispatch(&mut pass, n);
+    crate::device::dispatch(pass, n);
 }

@@ -14,6 +14,9 @@ pub struct PassTimer {
     names: Vec<&'static str>,
     cap: u32,
     period_ns: f64,
+    /// The compute pass open on the caller's encoder (see [`Self::compute_pass`]), and whether
+    /// it is a timed one (which no later dispatch shares).
+    open: Option<(wgpu::ComputePass<'static>, bool)>,
 }
 
 impl PassTimer {
@@ -39,6 +42,7 @@ impl PassTimer {
             names: Vec::new(),
             cap,
             period_ns: queue.get_timestamp_period() as f64,
+            open: None,
         }
     }
 
@@ -60,12 +64,20 @@ impl PassTimer {
         Some(self.names.len() as u32 - 1)
     }
 
-    /// Begins a compute pass labelled `metasurf.<name>`, timed when timestamps are on.
-    pub fn compute_pass<'e>(
+    /// A compute pass for the dispatches of the stage `name` on `enc`: a pass of its own, timed,
+    /// when timestamps are on; otherwise the pass already open on `enc`, or a new one, which
+    /// the following stages share until [`Self::end_pass`]. On an NVIDIA H200 (Vulkan, wgpu 30,
+    /// `examples/record_cost.rs`, 2026-12-23) a dispatch in a pass of its own cost 7.4–10.4 µs
+    /// of CPU recording and 12–13 µs more GPU time than one among 200 in one pass, and the
+    /// submission 130 µs instead of 21–38 µs; wgpu orders the dispatches within a pass as it
+    /// orders passes (each dispatch is a usage scope). The pass holds `enc` locked: before any
+    /// other command on it (a copy, a clear, a render pass, `finish`) call [`Self::end_pass`]
+    /// (`resolve` and `render_pass` do).
+    pub fn compute_pass(
         &mut self,
-        enc: &'e mut wgpu::CommandEncoder,
+        enc: &mut wgpu::CommandEncoder,
         name: &'static str,
-    ) -> wgpu::ComputePass<'e> {
+    ) -> &mut wgpu::ComputePass<'static> {
         let k = self.next(name);
         let writes = match (k, &self.set) {
             (Some(k), Some(set)) => Some(wgpu::ComputePassTimestampWrites {
@@ -75,10 +87,21 @@ impl PassTimer {
             }),
             _ => None,
         };
-        enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some(name),
-            timestamp_writes: writes,
-        })
+        let timed = writes.is_some();
+        if timed || self.open.as_ref().is_none_or(|(_, t)| *t) {
+            // Ends the open one first: the encoder takes one pass at a time.
+            self.open = None;
+        }
+        let (pass, _) = self.open.get_or_insert_with(|| {
+            let desc = wgpu::ComputePassDescriptor { label: Some(name), timestamp_writes: writes };
+            (enc.begin_compute_pass(&desc).forget_lifetime(), timed)
+        });
+        pass
+    }
+
+    /// Ends the compute pass open on the caller's encoder, if any.
+    pub fn end_pass(&mut self) {
+        self.open = None;
     }
 
     /// Begins a render pass labelled `name` with these attachments, timed when timestamps are on.
@@ -89,6 +112,7 @@ impl PassTimer {
         color_attachments: &[Option<wgpu::RenderPassColorAttachment<'_>>],
         depth_stencil_attachment: Option<wgpu::RenderPassDepthStencilAttachment<'_>>,
     ) -> wgpu::RenderPass<'e> {
+        self.end_pass();
         let timestamp_writes = self.render_writes(name);
         enc.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some(name),
@@ -113,8 +137,10 @@ impl PassTimer {
         })
     }
 
-    /// Resolves this step's queries (call once, at the end of the encoder).
-    pub fn resolve(&self, enc: &mut wgpu::CommandEncoder) {
+    /// Ends the open pass and resolves this step's queries (call once, at the end of the
+    /// encoder).
+    pub fn resolve(&mut self, enc: &mut wgpu::CommandEncoder) {
+        self.end_pass();
         if let (Some(set), Some(buf)) = (&self.set, &self.resolve) {
             let n = 2 * self.names.len() as u32;
             if n > 0 {

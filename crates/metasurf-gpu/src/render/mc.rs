@@ -192,7 +192,7 @@ impl MarchingCubes {
         encode_pipeline(enc, timer, "mc.setup", &self.setup, b, a, 1);
         encode_pipeline(enc, timer, "mc.field", &self.field, b, a, self.cap_vertices);
         encode_pipeline(enc, timer, "mc.classify", &self.classify, b, a, self.cap_cells + 1);
-        self.scan.encode(&mut timer.compute_pass(enc, "mc.scan"));
+        self.scan.encode(timer.compute_pass(enc, "mc.scan"));
         encode_pipeline(enc, timer, "mc.generate", &self.generate, b, a, self.cap_cells);
         encode_pipeline(enc, timer, "mc.args", &self.args_stage, b, a, 1);
     }

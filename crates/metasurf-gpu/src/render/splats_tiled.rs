@@ -82,11 +82,12 @@ impl TiledSplats {
     }
 
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        timer.end_pass();
         enc.clear_buffer(&self.tile_start, 0, None);
         enc.clear_buffer(&self.tile_fill, 0, None);
         let b = &self.bind;
         encode_pipeline(enc, timer, "splats.count", &self.count, b, None, self.n);
-        self.scan.encode(&mut timer.compute_pass(enc, "splats.scan"));
+        self.scan.encode(timer.compute_pass(enc, "splats.scan"));
         encode_pipeline(enc, timer, "splats.scatter", &self.scatter, b, None, self.n);
         encode_pipeline(enc, timer, "splats.tiles", &self.render, b, None, self.tiles * 256);
     }

@@ -197,6 +197,7 @@ impl FatePass {
         timer: &mut PassTimer,
         atoms: &wgpu::BindGroup,
     ) {
+        timer.end_pass();
         enc.clear_buffer(&self.table, 0, None);
         enc.clear_buffer(&self.lists, 0, Some(8));
         let (s, b, a) = (&self.stages, &self.bind, Some(atoms));
@@ -209,14 +210,12 @@ impl FatePass {
         }
         encode_pipeline(enc, timer, "fate.room", &s[5], b, a, cap);
         // The children's cell links are done with: the table serves the probes next.
+        timer.end_pass();
         enc.clear_buffer(&self.table, 0, None);
         encode_pipeline(enc, timer, "fate.probe", &s[6], b, a, slots);
         encode_pipeline(enc, timer, "fate.project", &s[7], b, a, slots);
         encode_pipeline(enc, timer, "fate.seed", &s[8], b, a, slots.max(1));
-        {
-            let mut pass = timer.compute_pass(enc, "fate.scan");
-            self.scan.encode(&mut pass);
-        }
+        self.scan.encode(timer.compute_pass(enc, "fate.scan"));
         encode_pipeline(enc, timer, "fate.holes", &s[9], b, a, cap);
         encode_pipeline(enc, timer, "fate.move", &s[10], b, a, cap);
         encode_pipeline(enc, timer, "fate.children", &s[11], b, a, cap);

@@ -484,6 +484,7 @@ impl GpuSurfaceParticles {
         // Over the current positions: the step's grid saw those of its last substep's start.
         self.particle_grid.encode(enc, &mut self.pass_timer, "fate.grid");
         f.encode(enc, &mut self.pass_timer, &self.atoms.bind);
+        self.pass_timer.end_pass();
         enc.copy_buffer_to_buffer(&self.count, 0, &self.params_buf, 0, 4);
         enc.copy_buffer_to_buffer(&self.count, 0, &self.particle_grid.params, 0, 4);
         self.count_known = false;

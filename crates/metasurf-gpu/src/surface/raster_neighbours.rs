@@ -134,9 +134,9 @@ impl RasterNeighbours {
             pass.set_bind_group(0, &self.bind_splats, &[]);
             pass.draw(0..6, 0..self.n);
         }
-        let mut pass = timer.compute_pass(enc, "raster.gather");
+        let pass = timer.compute_pass(enc, "raster.gather");
         pass.set_pipeline(&self.gather.pipeline);
         pass.set_bind_group(0, &self.bind_gather, &[]);
-        dispatch(&mut pass, self.n);
+        dispatch(pass, self.n);
     }
 }
