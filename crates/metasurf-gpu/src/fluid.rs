@@ -53,9 +53,10 @@ pub struct TopSpeed {
     /// Over the atoms at least [`DENSE_FRACTION`] as dense as at rest: the bulk and its surface
     /// layer (a surface atom has about half its neighbours), not an atom flying alone (0.2 of
     /// the rest density with h = 2 spacings) or a loose pair, which have no isosurface of
-    /// their own at iso 0.5. The CPU `PbfFluid` throws such atoms off at 7–35 m/s from a dam
-    /// break whose fluid moves at up to 5 m/s (its 99.9th percentile; dam-break-1m at full
-    /// size, 0.1–0.2 s, 2026-12-23), and one of them set the surface substeps of a whole frame.
+    /// their own at iso 0.5, and whose speed would set a whole frame's surface substeps. (At
+    /// 1/120 s substeps, before the CFL number, the CPU `PbfFluid` threw atoms off at 7–35 m/s
+    /// from a dam break whose 99.9th percentile was ≤ 5 m/s: dam-break-1m at full size, 0.1–0.2
+    /// s, 2026-12-23; on the GPU the fastest were dense atoms packed at the walls.)
     pub dense: f64,
     /// The largest |v| after XSPH (the fluid's own velocity, which the next substep moves the
     /// atoms by), over every atom: it sets the fluid's substeps (`PbfParams::substeps_for`), as

@@ -24,10 +24,10 @@
 //! atoms' largest speed comes from the fluid's update pass and is read back without waiting
 //! (`GpuFluid::request_top_speed`, `top_speed`), so a step uses the speed of a step or more
 //! before, with a margin ([`LiveScene::step_with`]). By default it is the largest speed of the
-//! atoms at least half as dense as at rest ([`crate::fluid::TopSpeed::dense`]): one atom thrown
-//! off alone, which has no isosurface of its own, made a whole frame of the 1.33M-atom dam
-//! break take 64 surface steps per fluid substep ([`SubstepSpeed`]). Nothing else is read back
-//! unless something measures.
+//! atoms at least half as dense as at rest ([`crate::fluid::TopSpeed::dense`]), so that an atom
+//! thrown off alone, which has no isosurface of its own, does not set a whole frame's surface
+//! substeps ([`SubstepSpeed`]; on the scenes at scale the two speeds were the same, H100 and
+//! H200, 2026-12-23). Nothing else is read back unless something measures.
 
 use crate::device::context::GpuContext;
 use crate::error::{FluidError, GpuError};
