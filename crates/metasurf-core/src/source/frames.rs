@@ -523,36 +523,50 @@ impl FrameSequence {
             }
         };
         let f0 = &self.cache[&k].atoms;
-        self.atoms = match curves {
-            Some(c) => hermite(&f0.pos, &c.v0, &c.p1, &c.v1, x - k as f64, self.frame_dt),
-            None if k == last => Atoms { pos: f0.pos.clone(), vel: vec![DVec3::ZERO; f0.len()] },
-            None => f0.clone(),
-        };
+        match curves {
+            Some(c) => {
+                let s = x - k as f64;
+                hermite_into(&mut self.atoms, [&f0.pos, &c.v0, &c.p1, &c.v1], s, self.frame_dt);
+            }
+            None if k == last => {
+                self.atoms = Atoms { pos: f0.pos.clone(), vel: vec![DVec3::ZERO; f0.len()] };
+            }
+            None => self.atoms = f0.clone(),
+        }
         self.decode_ahead(k);
         Ok(())
     }
 }
 
 /// The cubic Hermite curves from `p0` (tangents `v0`) to `p1` (`v1`) over a frame interval `d`,
-/// at `s` ∈ [0, 1]: positions and their derivatives. On all cores: a frame loop's CPU work per
-/// step (each atom on its own, so the result does not depend on the threads).
-fn hermite(p0: &[DVec3], v0: &[DVec3], p1: &[DVec3], v1: &[DVec3], s: f64, d: f64) -> Atoms {
+/// at `s` ∈ [0, 1]: positions and their derivatives, written over `out` (its buffers reused: a
+/// step of a sequence allocated two). On all cores in one pass: a frame loop's CPU work per step
+/// (each atom on its own, so the result does not depend on the threads; on one below
+/// [`HERMITE_PARALLEL_FROM`] atoms).
+fn hermite_into(out: &mut Atoms, [p0, v0, p1, v1]: [&[DVec3]; 4], s: f64, d: f64) {
     use rayon::prelude::*;
     let (s2, s3) = (s * s, s * s * s);
     let h = [2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2];
     let dh =
         [6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0, -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s];
     let n = p0.len();
-    let pos = (0..n)
-        .into_par_iter()
-        .map(|i| p0[i] * h[0] + v0[i] * (d * h[1]) + p1[i] * h[2] + v1[i] * (d * h[3]))
-        .collect();
-    let vel = (0..n)
-        .into_par_iter()
-        .map(|i| (p0[i] * dh[0] + p1[i] * dh[2]) / d + v0[i] * dh[1] + v1[i] * dh[3])
-        .collect();
-    Atoms { pos, vel }
+    out.pos.resize(n, DVec3::ZERO);
+    out.vel.resize(n, DVec3::ZERO);
+    let at = |i: usize, (x, v): (&mut DVec3, &mut DVec3)| {
+        *x = p0[i] * h[0] + v0[i] * (d * h[1]) + p1[i] * h[2] + v1[i] * (d * h[3]);
+        *v = (p0[i] * dh[0] + p1[i] * dh[2]) / d + v0[i] * dh[1] + v1[i] * dh[3];
+    };
+    if n < HERMITE_PARALLEL_FROM {
+        out.pos.iter_mut().zip(out.vel.iter_mut()).enumerate().for_each(|(i, xv)| at(i, xv));
+    } else {
+        let pairs = (out.pos.par_iter_mut(), out.vel.par_iter_mut()).into_par_iter();
+        pairs.enumerate().for_each(|(i, xv)| at(i, xv));
+    }
 }
+
+/// [`hermite_into`] runs on one thread below this many atoms: for the r0.02 dam break's 13,824
+/// the thread pool's start and join cost more than the arithmetic.
+const HERMITE_PARALLEL_FROM: usize = 1 << 16;
 
 /// The box holding the central `1 − 2q` of `points` along each axis; None without finite ones.
 fn central_bounds(points: &[DVec3], q: f64) -> Option<(DVec3, DVec3)> {
