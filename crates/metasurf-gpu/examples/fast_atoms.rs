@@ -51,15 +51,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let full = counts.iter().filter(|&&c| c >= live.fluid.slots).count();
         println!(
             "frame {f} t {:.3}: top {:.2} m/s, 99.9th pct {q999:.2}, {above} above {threshold}, fluid substeps {}, surface steps/substep {}, densest {densest:.2} rho0, {full} atoms with full lists, speeds read {:?}",
-            live.time, speed[0].0, live.last_fluid_substeps, live.last_surface_substeps, live.last_speeds
+            live.time, speed[0].0, live.last_fluid_substeps, live.last_surface_substeps, live.speeds
         );
         for &(v, i) in speed.iter().take(above.min(8)) {
             let p = now.pos[i];
-            let s = motion.pos[i];
             let wall = (0..3).map(|k| (p[k] - lo[k]).min(hi[k] - p[k])).fold(f64::MAX, f64::min);
             println!(
-                "   {v:7.2} m/s at [{:.4} {:.4} {:.4}] from [{:.4} {:.4} {:.4}], wall {wall:.4}, rho/rho0 {:.3}, {} nbrs, v [{:.2} {:.2} {:.2}]",
-                p.x, p.y, p.z, s.x, s.y, s.z, density[i] / rest, counts[i],
+                "   {v:7.2} m/s at [{:.4} {:.4} {:.4}], wall {wall:.4}, rho/rho0 {:.3}, {} nbrs, v [{:.2} {:.2} {:.2}]",
+                p.x, p.y, p.z, density[i] / rest, counts[i],
                 motion.vel[i].x, motion.vel[i].y, motion.vel[i].z
             );
         }

@@ -1,6 +1,6 @@
 //! What recording compute work costs the CPU through wgpu: N dispatches of a trivial kernel
-//! recorded one compute pass each (as `device::stage::encode_pipeline` does) or all in one
-//! pass, timed on the CPU (recording, submission) and to completion. A diagnostic for the
+//! recorded one compute pass each (as every stage was before `PassTimer::compute_pass` shared
+//! one) or all in one pass, timed on the CPU (recording, submission) and to completion. A diagnostic for the
 //! frame loop's CPU time (`render --input` spends its steps' time recording, not waiting).
 //!
 //!     cargo run --release -p metasurf-gpu --example record_cost -- [N] [REPEATS] [THREADS]

@@ -42,7 +42,7 @@ pub const MAX_WELLS: usize = 4;
 pub const MAX_NEIGHBOURS: u32 = 128;
 
 /// An atom counts for [`TopSpeed::dense`] where its density (at the last `lambda` pass) is at
-/// least this fraction of the rest density (`cs_update` in `pbf.wgsl` holds the same 0.5).
+/// least this fraction of the rest density (`FluidParams::dense_density`).
 pub const DENSE_FRACTION: f64 = 0.5;
 
 /// The largest atom speeds of a request ([`GpuFluid::top_speed`]), m/s.
@@ -550,6 +550,7 @@ fn fluid_params(fluid: &PbfFluid, slots: u32) -> FluidParams {
         poly6: Poly6::new(k.h).norm() as f32,
         spiky: Spiky::new(k.h).norm() as f32,
         max_neighbours: slots,
+        dense_density: (DENSE_FRACTION * k.rest_density) as f32,
         gx: g[0] as f32,
         gy: g[1] as f32,
         gz: g[2] as f32,

@@ -192,7 +192,11 @@ pub struct FluidParams {
     pub hiz: f32,
     /// `cs_advance`: the fraction of dt by which `start` moves on along `motion`.
     pub advance: f32,
+    /// `cs_update`: the density from which an atom counts for the dense top speed
+    /// ([`crate::fluid::DENSE_FRACTION`] of the rest density).
+    pub dense_density: f32,
+    pub _pad: [u32; 3],
     /// Per well: (centre, strength), (axis · amplitude, period).
     pub well: [[f32; 4]; 8],
 }
-const _: () = assert!(size_of::<FluidParams>() == 240);
+const _: () = assert!(size_of::<FluidParams>() == 256);

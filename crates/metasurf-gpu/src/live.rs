@@ -31,7 +31,7 @@
 
 use crate::device::context::GpuContext;
 use crate::error::{FluidError, GpuError};
-use crate::fluid::GpuFluid;
+use crate::fluid::{GpuFluid, TopSpeed};
 use crate::surface::{GpuOptions, GpuSurfaceParticles, Pass};
 use glam::DVec3;
 use metasurf_core::atoms::{AtomIndex, Atoms};
@@ -68,7 +68,7 @@ impl LivePhase {
 }
 
 /// Which atoms' speed sets a live step's surface substeps ([`LiveScene::substep_speed`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum SubstepSpeed {
     /// Every atom's, as the CPU `Simulation` takes it (`Atoms::max_speed`).
     All,
@@ -87,20 +87,15 @@ pub struct LiveScene {
     pub steps: u64,
     /// The atoms' bounding box at t = 0 (for a camera that frames them).
     pub start_bounds: Option<(DVec3, DVec3)>,
-    /// The largest atom speed last read back (m/s; at first the CPU fill's) of the atoms that
-    /// [`Self::substep_speed`] picks, a step or more late: it sets the surface substeps
+    /// The atoms' largest speeds last read back, a step or more late (m/s; at first all three
+    /// the CPU fill's largest): `velocity` sets the fluid's substeps by the CFL number
+    /// ([`Self::substeps`]), `dense` or `all` ([`Self::substep_speed`]) the surface substeps
     /// ([`Self::surface_substeps`]).
-    pub top_speed: f64,
-    /// Which atoms' speed [`Self::top_speed`] is.
+    pub speeds: TopSpeed,
+    /// Which atoms' speed sets the surface substeps.
     pub substep_speed: SubstepSpeed,
-    /// The largest velocity (after XSPH) of every atom last read back (m/s; at first the CPU
-    /// fill's, `TopSpeed::velocity`): it sets the fluid's substeps by the CFL number
-    /// ([`Self::substeps`]).
-    pub fluid_speed: f64,
     /// Fluid substeps in the last step.
     pub last_fluid_substeps: u32,
-    /// Both speeds as last read back (none before the first).
-    pub last_speeds: Option<crate::fluid::TopSpeed>,
     /// |gravity| (m/s²), the margin by which the speed may have grown since.
     gravity: f64,
     /// Surface steps per fluid substep in the last step, and the world distance an atom was
@@ -135,7 +130,7 @@ impl LiveScene {
         )?;
         surface.use_atom_buffers(&fluid.start, &fluid.motion, fluid.m)?;
         let start_bounds = cpu.atoms.bounds();
-        let top_speed = cpu.atoms.max_speed();
+        let fill = cpu.atoms.max_speed();
         let gravity = DVec3::from_array(cpu.params.gravity).length();
         let mut live = Self {
             scene,
@@ -144,11 +139,9 @@ impl LiveScene {
             time: 0.0,
             steps: 0,
             start_bounds,
-            top_speed,
+            speeds: TopSpeed { all: fill, dense: fill, velocity: fill },
             substep_speed: SubstepSpeed::default(),
-            fluid_speed: top_speed,
             last_fluid_substeps: 0,
-            last_speeds: None,
             gravity,
             last_surface_substeps: 1,
             last_atom_travel: 0.0,
@@ -192,7 +185,7 @@ impl LiveScene {
     /// in one at the assumed speed of every atom (`GpuFluid::substeps_for`; the CPU
     /// `PbfFluid::substeps_of` takes its atoms' exact speed).
     pub fn substeps(&self) -> u32 {
-        self.fluid.substeps_for(self.scene.dt, self.assumed(self.fluid_speed))
+        self.fluid.substeps_for(self.scene.dt, self.assumed(self.speeds.velocity))
     }
 
     /// One step of the scene's `dt` (see the module docs): per fluid substep, the substep and
@@ -211,17 +204,15 @@ impl LiveScene {
         let dt = self.scene.dt;
         let (device, queue) = (self.surface.device().clone(), self.surface.queue().clone());
         if let Some(v) = self.fluid.top_speed(&device, false) {
-            self.top_speed = match self.substep_speed {
-                SubstepSpeed::All => v.all,
-                SubstepSpeed::Dense => v.dense,
-            };
-            self.fluid_speed = v.velocity;
-            self.last_speeds = Some(v);
+            self.speeds = v;
         }
         let k = self.substeps();
         self.last_fluid_substeps = k;
         let sub = dt / k as f64;
-        let speed = self.assumed(self.top_speed);
+        let speed = self.assumed(match self.substep_speed {
+            SubstepSpeed::All => self.speeds.all,
+            SubstepSpeed::Dense => self.speeds.dense,
+        });
         let ks = self.surface_substeps(speed, sub);
         let travel = speed * sub / ks as f64;
         self.surface.set_atom_travel(travel);

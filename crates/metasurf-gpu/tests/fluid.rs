@@ -415,7 +415,7 @@ fn a_fast_block_takes_surface_substeps_and_stays_covered() {
             assert!(top.all >= last * (1.0 - 1e-6) && top.all < 1.5 * last, "{top:?}, last {last}");
             // The block moves as one: its dense atoms are as fast as any, and no faster.
             assert!(top.dense <= top.all && top.dense >= 0.9 * top.all, "{top:?}");
-            live.top_speed = top.dense;
+            live.speeds = top;
         }
         if step % 3 == 0 {
             let m = live.metrics().unwrap();
@@ -603,10 +603,7 @@ fn an_atom_thrown_off_alone_does_not_set_the_surface_substeps() {
         assert!((top.all - lone).abs() <= 1e-4 * lone, "{top:?} against {lone}");
         assert!(top.dense >= dense * (1.0 - 1e-6), "{top:?}, {dense}");
         assert!(top.dense < 0.15 * top.all, "the lone atom is not among the dense: {top:?}");
-        live.top_speed = match rule {
-            SubstepSpeed::Dense => top.dense,
-            SubstepSpeed::All => top.all,
-        };
+        live.speeds = top;
         // The read above took the pending speed: the next step keeps this one.
         live.step().unwrap();
         let ks = live.last_surface_substeps;

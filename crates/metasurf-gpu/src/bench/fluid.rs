@@ -184,8 +184,8 @@ pub struct LiveRow {
     /// Surface steps per fluid substep over the timed frames (fewest, most): the atoms' speed
     /// sets them (`LiveScene::surface_substeps`).
     pub surface_substeps: (u32, u32),
-    /// Which atoms' speed set them (`LiveScene::substep_speed`: `All` or `Dense`).
-    pub substep_speed: String,
+    /// Which atoms' speed set them (`LiveScene::substep_speed`).
+    pub substep_speed: crate::live::SubstepSpeed,
     /// The largest speeds read back over the timed frames, of every atom and of the dense
     /// atoms (m/s; `GpuFluid::top_speed`).
     pub top_speeds: (f64, f64),
@@ -246,9 +246,8 @@ pub fn run_live(
         let kf = live.last_fluid_substeps;
         substeps = (substeps.0.min(kf), substeps.1.max(kf));
         surface_substeps = (surface_substeps.0.min(ks), surface_substeps.1.max(ks));
-        if let Some(v) = live.last_speeds {
-            top_speeds = (top_speeds.0.max(v.all), top_speeds.1.max(v.dense));
-        }
+        let v = live.speeds;
+        top_speeds = (top_speeds.0.max(v.all), top_speeds.1.max(v.dense));
         live.surface.wait()?;
         let t1 = Instant::now();
         renderer.render(&live.surface, &cam, Method::Points, RenderFlags::empty())?;
@@ -286,7 +285,7 @@ pub fn run_live(
         substeps,
         tracking,
         surface_substeps,
-        substep_speed: format!("{substep_speed:?}"),
+        substep_speed,
         top_speeds,
         step_median_ms,
         step_p95_ms,
@@ -321,7 +320,10 @@ pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
             r.substeps.1,
             r.surface_substeps.0,
             r.surface_substeps.1,
-            if r.substep_speed == "All" { "every atom" } else { "the dense atoms" },
+            match r.substep_speed {
+                crate::live::SubstepSpeed::All => "every atom",
+                crate::live::SubstepSpeed::Dense => "the dense atoms",
+            },
             r.top_speeds.0,
             r.top_speeds.1,
             if r.tracking { "tracking" } else { "whole steps" },

@@ -53,6 +53,10 @@ struct FluidParams {
     hiy: f32,
     hiz: f32,
     advance: f32,    // cs_advance: the fraction of dt that `start` moves on by
+    dense_density: f32,  // cs_update: from here an atom counts for the dense top speed
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
     well: array<vec4f, 8>,  // per well: (centre, strength), (axis · amplitude, period)
 }
 
@@ -347,7 +351,7 @@ fn cs_delta(th: Thread) {
 fn cs_update(th: Thread) {
     let s = thread_id(th);
     var speed = 0.0;
-    // The same over the atoms at least half as dense as at rest (DENSE_FRACTION in fluid.rs):
+    // The same over the atoms at least half as dense as at rest (F.dense_density):
     // the bulk and its surface layer, not atoms flying alone (0.2 of the rest density with
     // h = 2 spacings), which have no isosurface of their own at iso 0.5.
     var dense_speed = 0.0;
@@ -374,7 +378,7 @@ fn cs_update(th: Thread) {
         start[s] = vec4f(x0, 0.0);
         pred[s] = vec4f(xi, 0.0);
         speed = length(vi);
-        if (density[s] >= 0.5 * F.rest_density) {
+        if (density[s] >= F.dense_density) {
             dense_speed = speed;
         }
     }
