@@ -38,6 +38,22 @@ pub trait SurfaceStepper {
     /// the constraint and the integration alone).
     fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), Self::Error>;
 
+    /// The `k` substeps of `sub` seconds of a scene step over atoms that move on linearly: in
+    /// substep j the field is that of `atoms` moved on by their velocities for j·sub seconds,
+    /// a whole step ([`Self::step`]) first and then, where `tracking`, tracking substeps. A
+    /// stepper that can do them at once does (the GPU stepper: one upload and one submission)
+    /// and returns true; the default does nothing and returns false, and the caller steps one
+    /// substep at a time, as the CPU reference does.
+    fn moving_substeps(
+        &mut self,
+        _atoms: &Atoms,
+        _k: u32,
+        _sub: f64,
+        _tracking: bool,
+    ) -> Result<bool, Self::Error> {
+        Ok(false)
+    }
+
     /// The atoms moved on since the last call to [`Self::step`] (the next step's atoms are new).
     fn atoms_changed(&mut self) {}
 
@@ -370,7 +386,8 @@ impl<S: SurfaceStepper> Simulation<S> {
             let sub = dt / k as f64;
             let mut atoms = start.clone();
             self.stepper.atoms_changed();
-            for j in 0..k {
+            let batched = self.stepper.moving_substeps(&start, k, sub, tracking)?;
+            for j in (0..k).filter(|_| !batched) {
                 let s = j as f64 * sub;
                 for ((p, a), v) in atoms.pos.iter_mut().zip(&start.pos).zip(&start.vel) {
                     *p = *a + *v * s;
@@ -386,7 +403,10 @@ impl<S: SurfaceStepper> Simulation<S> {
             // The first substep's atoms are those at t, but with the velocity of the motion to
             // t + dt, not the source's at t (which a GPU stepper may hold already).
             self.stepper.atoms_changed();
-            for j in 0..k {
+            // Substep j's atoms, start + (end − start)·j/k, are those at t moved on at that
+            // velocity for j·sub seconds: a stepper that batches the substeps does so.
+            let batched = self.stepper.moving_substeps(&atoms, k, sub, tracking)?;
+            for j in (0..k).filter(|_| !batched) {
                 let s = j as f64 / k as f64;
                 for ((p, a), b) in atoms.pos.iter_mut().zip(&start.pos).zip(&end.pos) {
                     *p = *a + (*b - *a) * s;

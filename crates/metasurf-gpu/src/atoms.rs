@@ -27,6 +27,9 @@ pub struct GpuAtoms {
     m: usize,
     raw_pos: wgpu::Buffer,
     raw_vel: wgpu::Buffer,
+    /// The atoms at a scene step's start, which `move_atoms` moves on into `raw_pos` for each
+    /// surface substep ([`Self::upload_moving`]; Grid structure only).
+    base_pos: Option<wgpu::Buffer>,
     grid: Option<GridBuild>,
     info: wgpu::Buffer,
     index: wgpu::Buffer,
@@ -60,6 +63,7 @@ impl GpuAtoms {
             m: usize::MAX,
             raw_pos: s("metasurf.atoms.pos"),
             raw_vel: s("metasurf.atoms.vel"),
+            base_pos: None,
             grid: None,
             info: storage(device, "metasurf.atoms.info", 48),
             index: s("metasurf.atoms.index"),
@@ -143,6 +147,43 @@ impl GpuAtoms {
             }
         }
         Ok(())
+    }
+
+    /// Uploads a scene step's atoms at its start for [`Self::moving_buffers`]: their positions
+    /// as the base that `move_atoms` moves on in each surface substep, their velocities as the
+    /// raw ones (the field's in every substep). Grid structure only (the hashes are built on the
+    /// CPU over each substep's atoms): for the others it uploads nothing and returns false.
+    pub fn upload_moving(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        layout: &wgpu::BindGroupLayout,
+        atoms: &Atoms,
+    ) -> Result<bool, GpuError> {
+        if self.kind != AtomStructure::Grid {
+            return Ok(false);
+        }
+        let m = atoms.len() as u64;
+        if atoms.len() != self.m {
+            let pos_buf = storage(device, "metasurf.atoms.pos", m * 16);
+            let vel_buf = storage(device, "metasurf.atoms.vel", m * 16);
+            self.grid_over(device, layout, pos_buf, vel_buf, m as u32)?;
+        }
+        let base = match self.base_pos.take() {
+            Some(b) if b.size() >= m * 16 => b,
+            _ => storage(device, "metasurf.atoms.base_pos", m * 16),
+        };
+        write(queue, &base, &vec4s(&atoms.pos));
+        write(queue, &self.raw_vel, &vec4s(&atoms.vel));
+        self.base_pos = Some(base);
+        self.last_upload_bytes = 32 * m;
+        Ok(true)
+    }
+
+    /// The buffers of `move_atoms` after [`Self::upload_moving`]: the base positions, the
+    /// velocities, and the positions it writes (those the grid build reads).
+    pub fn moving_buffers(&self) -> Option<[&wgpu::Buffer; 3]> {
+        Some([self.base_pos.as_ref()?, &self.raw_vel, &self.raw_pos])
     }
 
     /// Reads the atoms in place from `pos` and `vel` (vec4, `m` of them: the GPU fluid's own

@@ -41,7 +41,10 @@ pub struct SimParams {
     /// 1 in a tracking substep (`GpuSurfaceParticles::track`): D_rep takes no repulsion
     /// impulse, it only decays.
     pub tracking: u32,
-    pub _pad: [u32; 2],
+    /// `move_atoms`: the seconds that the substep's atoms moved on from the scene step's start
+    /// ([`crate::surface::GpuSurfaceParticles::moving_steps`]).
+    pub atom_time: f32,
+    pub _pad: u32,
 }
 const _: () = assert!(size_of::<SimParams>() == 112);
 

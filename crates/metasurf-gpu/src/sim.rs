@@ -39,6 +39,9 @@ pub struct GpuStepper {
     last_hash: Option<BuildStats>,
     /// Per-pass GPU ms summed over all runs (timing on).
     times: Vec<(&'static str, f64)>,
+    /// A scene step's substeps over moving atoms go in one submission
+    /// ([`SurfaceStepper::moving_substeps`]; on by default, off to compare with one per substep).
+    pub batch_substeps: bool,
 }
 
 impl GpuStepper {
@@ -67,6 +70,7 @@ impl GpuStepper {
             atoms_current: false,
             last_hash: None,
             times: Vec::new(),
+            batch_substeps: true,
         })
     }
 
@@ -128,6 +132,28 @@ impl SurfaceStepper for GpuStepper {
         Ok(())
     }
 
+    fn moving_substeps(
+        &mut self,
+        atoms: &Atoms,
+        k: u32,
+        sub: f64,
+        tracking: bool,
+    ) -> Result<bool, GpuError> {
+        if !self.batch_substeps {
+            return Ok(false);
+        }
+        self.gpu.set_atom_travel(atoms.max_speed() * sub);
+        if !self.gpu.moving_steps(atoms, k, sub, tracking)? {
+            return Ok(false);
+        }
+        // The GPU holds the last substep's atoms, not the source's: the next use uploads.
+        self.atoms_current = false;
+        self.last_hash = None;
+        self.synced = false;
+        self.add_times();
+        Ok(true)
+    }
+
     fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
         let fresh = self.before_step(atoms, dt)?;
         self.gpu.track(dt, fresh)?;
@@ -136,8 +162,9 @@ impl SurfaceStepper for GpuStepper {
     }
 
     fn fate(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
-        self.ensure_atoms(atoms, dt)?;
-        self.gpu.fate(dt)?;
+        // New atoms are gridded in the fate pass's own submission.
+        let fresh = self.upload_changed(atoms)?;
+        self.gpu.fate_over(dt, fresh)?;
         self.add_times();
         self.synced = false;
         Ok(())

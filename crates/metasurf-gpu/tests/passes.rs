@@ -395,6 +395,69 @@ fn a_tracking_substep_matches_the_cpu_reference() {
     assert_eq!((out.step_index, cpu.step_index), (41, 41), "the step index stays");
 }
 
+/// A scene step's surface substeps over moving atoms in one submission
+/// (`GpuSurfaceParticles::moving_steps`, what a file sequence's steps do) against the same
+/// substeps one by one over atoms placed on the CPU (`Simulation::try_step`'s loop): substep j's
+/// atoms are those at the step's start moved on by their velocities for j·Δt. The atoms'
+/// positions of the last substep, written by `move_atoms` over poisoned ones, match the CPU's to
+/// the constrain test's tolerance; so do the particles' displacements, velocities and D_rep after
+/// a whole step and two tracking substeps, and the step index is the one-by-one one.
+#[test]
+fn batched_substeps_over_moving_atoms_match_one_by_one() {
+    let ctx = ctx();
+    let (atoms, field, _, st, _) = constrain_inputs(0x99);
+    let atoms =
+        Atoms { vel: round(&atoms.vel.iter().map(|v| *v * 3.0).collect::<Vec<_>>()), ..atoms };
+    let (p, pos, m) = (st.params.clone(), st.pos.clone(), atoms.len());
+    let (k, dt) = (3u32, 1.0 / 240.0);
+    let travel = atoms.max_speed() * dt;
+    let at = |j: u32| Atoms {
+        pos: round(
+            &atoms
+                .pos
+                .iter()
+                .zip(&atoms.vel)
+                .map(|(x, v)| *x + *v * (f64::from(j) * dt))
+                .collect::<Vec<_>>(),
+        ),
+        vel: atoms.vel.clone(),
+    };
+    let new = || system(&ctx, &p, &field, &pos, &atoms, AtomStructure::Grid, NeighbourSearch::Grid);
+    let mut batched = new();
+    poison(&batched);
+    let nan4 = vec![[f32::NAN; 4]; m];
+    batched.queue().write_buffer(batched.atoms.positions().0, 0, bytemuck::cast_slice(&nan4));
+    batched.write_state(&st).unwrap();
+    batched.set_atom_travel(travel);
+    assert!(batched.moving_steps(&atoms, k, dt, true).unwrap(), "the grid structure batches");
+    let (buf, count) = batched.atoms.positions();
+    assert_eq!(count as usize, m);
+    let last: Vec<[f32; 4]> =
+        read_buffer(batched.device(), batched.queue(), buf, m, "atoms").unwrap();
+    check_vectors("the last substep's atoms", &dvec3s(&last), &at(k - 1).pos);
+    let mut one = new();
+    poison(&one);
+    one.write_state(&st).unwrap();
+    for j in 0..k {
+        one.upload_atoms(&at(j)).unwrap();
+        one.set_atom_travel(travel);
+        if j == 0 {
+            one.step(dt).unwrap();
+        } else {
+            one.track(dt, true).unwrap();
+        }
+    }
+    let (mut a, mut b) = (st.clone(), st.clone());
+    batched.read_state(&mut a).unwrap();
+    one.read_state(&mut b).unwrap();
+    let moved = |q: &[DVec3]| q.iter().zip(&pos).map(|(x, y)| *x - *y).collect::<Vec<_>>();
+    check_vectors("displacement", &moved(&a.pos), &moved(&b.pos));
+    assert!(moved(&b.pos).iter().any(|d| d.length() > 1e-3 * field.h_a), "the particles move");
+    check_vectors("vel", &a.vel, &b.vel);
+    check_vectors("d_rep", &a.d_rep, &b.d_rep);
+    assert_eq!((a.step_index, b.step_index), (st.step_index + 1, st.step_index + 1));
+}
+
 #[test]
 fn disperse_and_integrate_match_the_cpu_reference() {
     let ctx = ctx();

@@ -82,7 +82,8 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         size_of::<SimParams>(),
         offsets!(SimParams: n, m, seed, step, h_a, fa, iso, eps, h_p, fp, dt, damping, feedback,
             splat_radius, max_step, rescue_dist, dispersion, disp_interval, threshold, proj_tol,
-            proj_max_step, raster_size, proj_iterations, count_mode, min_gradient, tracking),
+            proj_max_step, raster_size, proj_iterations, count_mode, min_gradient, tracking,
+            atom_time),
     );
     check_layout(
         &constrain,

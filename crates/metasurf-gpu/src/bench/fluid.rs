@@ -39,6 +39,10 @@ pub struct FluidRow {
     /// command buffer), and submitting it. The GPU waits for the recording's end.
     pub record_ms_per_substep: f64,
     pub submit_ms_per_substep: f64,
+    /// GPU ms per substep of those `steps` substeps in one submission, from a timestamp before
+    /// the first and one after the last (no pass of its own per stage): what a substep costs
+    /// the GPU where nothing else is timed (0 without timestamp queries).
+    pub span_ms_per_substep: f64,
 }
 
 /// The benchmark's dam break with about `m` atoms.
@@ -87,12 +91,16 @@ pub fn run_fluid(
             }
         }
         let mut quiet = PassTimer::new(device, queue, false, 0);
+        let span = Span::new(device, ctx.timestamps);
         let t0 = Instant::now();
         let mut enc = device.create_command_encoder(&Default::default());
+        span.mark(&mut enc, 0);
         for _ in 0..steps {
             fluid.encode_substep(&mut enc, &mut quiet);
         }
         quiet.end_pass();
+        span.mark(&mut enc, 1);
+        span.resolve(&mut enc);
         let commands = enc.finish();
         let recorded = t0.elapsed();
         queue.submit([commands]);
@@ -116,12 +124,14 @@ pub fn run_fluid(
             wall_ms_per_substep: wall,
             record_ms_per_substep: per(recorded),
             submit_ms_per_substep: per(submitted - recorded),
+            span_ms_per_substep: span.read(device, queue)? / steps.max(1) as f64,
         };
         progress(&format!(
-            "fluid M={} substep {:.3} ms (p95 {:.3}), wall {:.3} ms (recording {:.3}, submit {:.3})",
+            "fluid M={} substep {:.3} ms (p95 {:.3}), in one submission {:.3} ms of GPU, wall {:.3} ms (recording {:.3}, submit {:.3})",
             row.atoms,
             row.substep_median_ms,
             row.substep_p95_ms,
+            row.span_ms_per_substep,
             row.wall_ms_per_substep,
             row.record_ms_per_substep,
             row.submit_ms_per_substep
@@ -133,17 +143,18 @@ pub fn run_fluid(
 
 pub fn fluid_markdown(adapter: &str, rows: &[FluidRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| atoms | iterations | substep [s] | GPU ms per substep, median | p95 | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| atoms | iterations | substep [s] | GPU ms per substep, median (a pass per stage, timed) | p95 | GPU ms per substep, one submission | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> = r.passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {:.5} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
+            "| {} | {} | {:.5} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
             r.atoms,
             r.iterations,
             r.substep_s,
             r.substep_median_ms,
             r.substep_p95_ms,
+            r.span_ms_per_substep,
             r.wall_ms_per_substep,
             r.record_ms_per_substep,
             r.submit_ms_per_substep,
@@ -336,4 +347,59 @@ pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
         ));
     }
     s
+}
+
+/// Two timestamps around work recorded between them: [`Self::mark`] 0 before, 1 after (each an
+/// empty compute pass that writes one timestamp), then [`Self::resolve`] and [`Self::read`].
+/// Without timestamp queries every call is a no-op and the span reads 0.
+struct Span {
+    set: Option<(wgpu::QuerySet, wgpu::Buffer)>,
+}
+
+impl Span {
+    fn new(device: &wgpu::Device, enabled: bool) -> Self {
+        let set = enabled.then(|| {
+            let q = device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("metasurf.bench.span"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            });
+            let b = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("metasurf.bench.span.resolve"),
+                size: 16,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            (q, b)
+        });
+        Self { set }
+    }
+
+    fn mark(&self, enc: &mut wgpu::CommandEncoder, k: u32) {
+        if let Some((q, _)) = &self.set {
+            let writes = wgpu::ComputePassTimestampWrites {
+                query_set: q,
+                beginning_of_pass_write_index: (k == 0).then_some(0),
+                end_of_pass_write_index: (k == 1).then_some(1),
+            };
+            let desc = wgpu::ComputePassDescriptor {
+                label: Some("metasurf.bench.span"),
+                timestamp_writes: Some(writes),
+            };
+            drop(enc.begin_compute_pass(&desc));
+        }
+    }
+
+    fn resolve(&self, enc: &mut wgpu::CommandEncoder) {
+        if let Some((q, b)) = &self.set {
+            enc.resolve_query_set(q, 0..2, b, 0);
+        }
+    }
+
+    /// The span in ms (after the submission).
+    fn read(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<f64, GpuError> {
+        let Some((_, b)) = &self.set else { return Ok(0.0) };
+        let t: Vec<u64> = crate::device::read_buffer(device, queue, b, 2, "timestamps")?;
+        Ok(t[1].saturating_sub(t[0]) as f64 * f64::from(queue.get_timestamp_period()) * 1e-6)
+    }
 }

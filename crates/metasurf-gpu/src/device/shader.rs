@@ -42,6 +42,7 @@ pub const PASSES: &[(&str, &str)] = &[
     ("constrain", include_str!("../shaders/surface/constrain.wgsl")),
     ("disperse", include_str!("../shaders/surface/disperse.wgsl")),
     ("integrate", include_str!("../shaders/surface/integrate.wgsl")),
+    ("move_atoms", include_str!("../shaders/surface/move_atoms.wgsl")),
     ("fate", include_str!("../shaders/surface/fate.wgsl")),
     ("pbf", include_str!("../shaders/fluid/pbf.wgsl")),
     ("copy", include_str!("../shaders/bench/copy.wgsl")),

@@ -181,6 +181,12 @@ pub struct GpuSurfaceParticles {
     constrain: ComputePass,
     disperse: ComputePass,
     integrate: ComputePass,
+    /// `move_atoms` over the buffers it was built for ([`Self::moving_steps`]), built on first
+    /// use and again when the atoms' buffers change.
+    move_atoms: Option<(ComputePass, [wgpu::Buffer; 3])>,
+    /// The uniforms of a scene step's substeps, copied into `params_buf` before each
+    /// ([`Self::moving_steps`]).
+    params_seq: wgpu::Buffer,
     /// The fate pass, built on first use (area count mode) and again when a frame has more atoms.
     fate: Option<fate::FatePass>,
     /// Births and deaths of the fate pass over all steps.
@@ -281,6 +287,7 @@ impl GpuSurfaceParticles {
         let disperse = disperse::disperse(&device, &b, atoms)?;
         let integrate = integrate::integrate(&device, &b)?;
         let pass_timer = PassTimer::new(&device, &queue, ctx.timestamps && options.timing, 16);
+        let params_seq = storage(&device, "metasurf.params_seq", 16);
         Ok(Self {
             device,
             queue,
@@ -314,6 +321,8 @@ impl GpuSurfaceParticles {
             constrain,
             disperse,
             integrate,
+            move_atoms: None,
+            params_seq,
             fate: None,
             fate_stats,
             pass_timer,
@@ -412,35 +421,126 @@ impl GpuSurfaceParticles {
         let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("metasurf.step"),
         });
+        self.pass_timer.begin();
+        self.record(&mut enc, passes);
+        self.submit(enc)
+    }
+
+    /// Whether [`Self::moving_steps`] can run: over the GPU atom grid (the hashes are built on
+    /// the CPU per substep), untimed (a timed step keeps a submission per substep, its
+    /// timestamps in a set of 16 pairs).
+    pub fn can_move_atoms(&self) -> bool {
+        self.atoms.kind == AtomStructure::Grid && !self.pass_timer.enabled()
+    }
+
+    /// The `k` surface substeps of `dt` each of a scene step over atoms that move on linearly,
+    /// in one submission with one upload: in substep j the field is that of `atoms` moved on by
+    /// their velocities for j·dt seconds (`move_atoms`), as the CPU's substeps place them, then
+    /// the atom grid and the step's passes ([`Pass::STEP`]; [`Pass::TRACK`] after the first
+    /// where `tracking`). Each substep's uniform is copied from `params_seq` in the encoder, the
+    /// live count over it as in [`Self::run`]. Returns false, having done nothing, where it
+    /// cannot run ([`Self::can_move_atoms`]). The step bound is the caller's
+    /// ([`Self::set_atom_travel`]), as for [`Self::step`].
+    pub fn moving_steps(
+        &mut self,
+        atoms: &Atoms,
+        k: u32,
+        dt: f64,
+        tracking: bool,
+    ) -> Result<bool, GpuError> {
+        if !self.can_move_atoms() {
+            return Ok(false);
+        }
+        self.sim.m = atoms.len() as u32;
+        if !self.atoms.upload_moving(&self.device, &self.queue, &self.atoms_layout, atoms)? {
+            return Ok(false);
+        }
+        let Some(bufs) = self.atoms.moving_buffers() else { return Ok(false) };
+        let built = self.move_atoms.as_ref().is_some_and(|(_, b)| b.iter().eq(bufs));
+        if !built {
+            let entries = [
+                crate::device::Entry::uniform("P", &self.params_buf),
+                crate::device::Entry::read("base_pos", bufs[0]),
+                crate::device::Entry::read("atom_vel", bufs[1]),
+                crate::device::Entry::read_write("atom_pos", bufs[2]),
+            ];
+            let pass = ComputePass::new(&self.device, "move_atoms", &entries, None, self.sim.m)?;
+            self.move_atoms = Some((pass, bufs.map(|b| b.clone())));
+        }
+        let mut seq = Vec::with_capacity(k as usize);
+        for j in 0..k {
+            let whole = j == 0 || !tracking;
+            let mut p = self.sim;
+            p.dt = dt as f32;
+            p.step = self.step_index;
+            p.tracking = u32::from(!whole);
+            p.atom_time = (f64::from(j) * dt) as f32;
+            seq.push(p);
+            if whole {
+                self.step_index = self.step_index.wrapping_add(1);
+            }
+        }
+        let size = size_of::<SimParams>() as u64;
+        if self.params_seq.size() < size * u64::from(k) {
+            let bytes = size * u64::from(k.next_power_of_two());
+            self.params_seq = storage(&self.device, "metasurf.params_seq", bytes);
+        }
+        write(&self.queue, &self.params_seq, &seq);
+        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("metasurf.moving_steps"),
+        });
+        self.pass_timer.begin();
+        for (j, p) in seq.iter().enumerate() {
+            self.pass_timer.end_pass();
+            enc.copy_buffer_to_buffer(&self.params_seq, j as u64 * size, &self.params_buf, 0, size);
+            if let Some((pass, _)) = &self.move_atoms {
+                pass.encode(&mut enc, &mut self.pass_timer, None);
+            }
+            let passes = if p.tracking == 0 { &Pass::STEP[..] } else { &Pass::TRACK[..] };
+            self.record(&mut enc, passes);
+        }
+        self.sim = seq.last().copied().unwrap_or(self.sim);
+        self.sim.tracking = 0;
+        self.sim.atom_time = 0.0;
+        self.submit(enc)?;
+        Ok(true)
+    }
+
+    /// Records `passes` in the order given, over the uniform in `params_buf` with the GPU's
+    /// live count copied over it.
+    fn record(&mut self, enc: &mut wgpu::CommandEncoder, passes: &[Pass]) {
+        self.pass_timer.end_pass();
         enc.clear_buffer(&self.stats, 0, Some(16));
         // The live count is the GPU's: over the CPU's copy in the uniform just written.
         enc.copy_buffer_to_buffer(&self.count, 0, &self.params_buf, 0, 4);
-        self.pass_timer.begin();
         for p in passes {
             match p {
-                Pass::AtomGrid => self.atoms.encode(&mut enc, &mut self.pass_timer),
-                Pass::ParticleGrid if self.raster.is_some() => self.particle_grid.encode_bounds(
-                    &mut enc,
-                    &mut self.pass_timer,
-                    "particles.bounds",
-                ),
+                Pass::AtomGrid => self.atoms.encode(enc, &mut self.pass_timer),
+                Pass::ParticleGrid if self.raster.is_some() => {
+                    self.particle_grid.encode_bounds(enc, &mut self.pass_timer, "particles.bounds")
+                }
                 Pass::ParticleGrid => {
-                    self.particle_grid.encode(&mut enc, &mut self.pass_timer, "particles.grid")
+                    self.particle_grid.encode(enc, &mut self.pass_timer, "particles.grid")
                 }
                 Pass::Repulsion => match &self.raster {
-                    Some(r) => r.encode(&mut enc, &mut self.pass_timer),
-                    None => self.repulsion.encode(&mut enc, &mut self.pass_timer, None),
+                    Some(r) => r.encode(enc, &mut self.pass_timer),
+                    None => self.repulsion.encode(enc, &mut self.pass_timer, None),
                 },
                 Pass::Constrain => {
-                    self.constrain.encode(&mut enc, &mut self.pass_timer, Some(&self.atoms.bind))
+                    self.constrain.encode(enc, &mut self.pass_timer, Some(&self.atoms.bind))
                 }
                 Pass::Disperse => {
-                    self.disperse.encode(&mut enc, &mut self.pass_timer, Some(&self.atoms.bind))
+                    self.disperse.encode(enc, &mut self.pass_timer, Some(&self.atoms.bind))
                 }
-                Pass::Integrate => self.integrate.encode(&mut enc, &mut self.pass_timer, None),
-                Pass::Fate => self.encode_fate(&mut enc),
+                Pass::Integrate => self.integrate.encode(enc, &mut self.pass_timer, None),
+                Pass::Fate => self.encode_fate(enc),
             }
         }
+    }
+
+    /// Ends the encoder's passes, resolves its timestamps, submits it and (timing on) reads
+    /// the pass times back.
+    fn submit(&mut self, mut enc: wgpu::CommandEncoder) -> Result<(), GpuError> {
         self.pass_timer.resolve(&mut enc);
         self.queue.submit([enc.finish()]);
         if self.pass_timer.enabled() {
@@ -452,6 +552,12 @@ impl GpuSurfaceParticles {
     /// The fate pass (area count mode) for a scene step of `dt`: the particle grid over the
     /// current positions, then births and deaths (see [`fate`]). The count stays on the GPU.
     pub fn fate(&mut self, dt: f64) -> Result<(), GpuError> {
+        self.fate_over(dt, false)
+    }
+
+    /// [`Self::fate`], with the atom grid built first in the same submission where `atom_grid`
+    /// (over atoms just uploaded).
+    pub fn fate_over(&mut self, dt: f64, atom_grid: bool) -> Result<(), GpuError> {
         let (atoms_in, m) = self.atoms.positions();
         let fits = self.fate.as_ref().is_some_and(|f| f.atom_slots >= m && f.atoms_in == *atoms_in);
         if !fits {
@@ -474,7 +580,8 @@ impl GpuSurfaceParticles {
             let (sigma, spacing) = (self.params.even_sigma(), self.params.spacing);
             f.set(&self.queue, m, sigma, dt, spacing, self.fate_index);
         }
-        self.run(&[Pass::Fate], dt)?;
+        let passes: &[Pass] = if atom_grid { &[Pass::AtomGrid, Pass::Fate] } else { &[Pass::Fate] };
+        self.run(passes, dt)?;
         self.fate_index = self.fate_index.wrapping_add(1);
         Ok(())
     }
@@ -696,6 +803,7 @@ pub fn sim_params(
         count_mode: u32::from(p.count_mode == CountMode::Area),
         min_gradient: k.min_gradient as f32,
         tracking: 0,
-        _pad: [0; 2],
+        atom_time: 0.0,
+        _pad: 0,
     }
 }

@@ -28,7 +28,7 @@ struct SimParams {
     count_mode: u32,     // 0 fixed, 1 area (the fate pass replaces rescue's second resort)
     min_gradient: f32,   // area mode: |∇F| below this is a plateau, off the surface (else 0)
     tracking: u32,       // 1 in a tracking substep: the constraint adds no repulsion impulse
-    _p1: u32,
+    atom_time: f32,      // move_atoms: seconds the substep's atoms moved on from the step's start
     _p2: u32,
 }
 
