@@ -91,7 +91,7 @@ const STAGES: [&str; 8] = [
     "cs_delta",
     "cs_update",
     "cs_tick",
-    "cs_neighbours",
+    "cs_neighbours_lambda",
     "cs_advance",
 ];
 
@@ -280,9 +280,12 @@ impl GpuFluid {
         run(enc, timer, "fluid.predict", 0, 0);
         self.grid.encode(enc, timer, "fluid.grid");
         run(enc, timer, "fluid.init", 1, 0);
-        run(enc, timer, "fluid.neighbours", 6, 0);
+        // The lists and the first iteration's λ (at the grid's positions) in one pass.
+        run(enc, timer, "fluid.neighbours_lambda", 6, 0);
         for it in 0..self.pbf.iterations as usize {
-            run(enc, timer, "fluid.lambda", 2, it % 2);
+            if it > 0 {
+                run(enc, timer, "fluid.lambda", 2, it % 2);
+            }
             run(enc, timer, "fluid.delta", 3, it % 2);
         }
         run(enc, timer, "fluid.update", 4, self.pbf.iterations as usize % 2);

@@ -5,11 +5,12 @@
 //   (grid/build.wgsl over pred, cells ≥ h/2: sorted_pos = pred in cell order, w = the atom)
 //   cs_init     per slot: cur = sorted_pos (the iterations run in cell order), and the slot's
 //               start position and atom id gathered into cell order (old_sorted, ids_sorted);
-//   cs_neighbours per slot: the slots within h at the grid's positions, listed once (the
-//               reference's `neighbours` pass), so that the 2 × iterations + 1 gathers read
-//               ~33 neighbours each instead of testing the ~84 candidate cells of the rows within h;
-//   iterations × (cs_lambda: ρ and λ per slot; cs_delta: the Jacobi correction, cur → next, the
-//               two buffers swapping between iterations);
+//   cs_neighbours_lambda per slot: the slots within h at the grid's positions, listed once (the
+//               reference's `neighbours` pass), so that the later gathers read ~33 neighbours
+//               each instead of testing the ~84 candidate cells of the rows within h; and the
+//               first iteration's ρ and λ, at those positions, as the search finds them;
+//   iterations × (cs_lambda: ρ and λ per slot, but in the first; cs_delta: the Jacobi
+//               correction, cur → next, the two buffers swapping between iterations);
 //   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pred (then copied to pos
 //               by the encoder: every thread reads the old x of its neighbours), the
 //               substep's motion (cur − x)/Δt alone and its start x, for the surface
@@ -18,7 +19,7 @@
 //               predict, grid build and update read and write nearly in order;
 //   cs_tick     one thread: the fluid's clock (the wells move with it).
 // The neighbours of a slot are the slots within h of it at the grid's positions (sorted_pos),
-// fixed for the substep as in the reference (`cs_neighbours`).
+// fixed for the substep as in the reference (`cs_neighbours_lambda`).
 // Order: pos, vel, pred, start, motion and density hold the atoms in the last substep's cell
 // order, not the atoms' own; ids[i] is the atom at position i (GpuFluid::read puts them back).
 #import params
@@ -73,7 +74,7 @@ struct FluidParams {
 @group(0) @binding(10) var<storage, read_write> density: array<f32>;
 @group(0) @binding(11) var<storage, read_write> clock: array<f32>;
 @group(0) @binding(12) var<storage, read_write> motion: array<vec4f>;
-// The neighbour lists of the substep (`cs_neighbours`): slot s's k-th neighbour at
+// The neighbour lists of the substep (`cs_neighbours_lambda`): slot s's k-th neighbour at
 // nbr[k · n + s] (k-major, so that a warp's reads of one k are contiguous), its count in
 // nbr_count[s] (the true count: more than K would be lost, and the tests check it never is).
 @group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
@@ -288,43 +289,70 @@ fn next_neighbour(c: ptr<function, Cursor>) -> bool {
     return false;  // not reached: naga wants a return after the loop
 }
 
+// The sums of λ_i (pbf::lambda) over slot s's neighbours, one neighbour at a time.
+struct LambdaSum {
+    wall: Wall,
+    w: f32,       // Σ W, the atom's own term first
+    own: vec3f,   // ∇_i C_i: the walls' and Σ the neighbours' gradients
+    g2: f32,      // Σ |∇_j C_i|²
+}
+
+fn lambda_start(xi: vec3f) -> LambdaSum {
+    let wall = wall_density(xi);
+    return LambdaSum(wall, poly6_r2(0.0), wall.grad, 0.0);
+}
+
+// Adds the neighbour at d = x_i − x_j.
+fn lambda_add(a: ptr<function, LambdaSum>, d: vec3f) {
+    (*a).w += poly6_r2(dot(d, d));
+    let g = spiky_gradient(d) * F.volume;
+    (*a).own += g;
+    (*a).g2 += dot(g, g);
+}
+
+fn lambda_finish(s: u32, a: LambdaSum) {
+    let rho = F.mass * a.w + F.rest_density * a.wall.phi;
+    let violation = max(rho / F.rest_density - 1.0, 0.0);
+    lambda[s] = -violation / (a.g2 + dot(a.own, a.own) + F.epsilon);
+    density[s] = rho;
+}
+
+// The neighbour lists (the reference's `neighbours`) and the first iteration's λ (its first
+// `lambda`) in one pass: that λ is taken at the grid's positions (cs_init copied them into
+// cur), where the search finds each neighbour, so it sums the same terms in the same order as
+// cs_lambda would over the lists, without reading them back (one λ pass of the iterations' 4
+// fewer).
 @compute @workgroup_size(256)
-fn cs_neighbours(th: Thread) {
+fn cs_neighbours_lambda(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
     var c = neighbours_of(s);
+    let xi = sorted_pos[s].xyz;
+    var a = lambda_start(xi);
     var count = 0u;
     while (next_neighbour(&c)) {
         if (count < F.max_neighbours) {
             nbr[count * F.n + s] = c.t;
+            lambda_add(&a, xi - sorted_pos[c.t].xyz);
         }
         count += 1u;
     }
     nbr_count[s] = count;
+    lambda_finish(s, a);
 }
 
+// λ of the later iterations, over the lists.
 @compute @workgroup_size(256)
 fn cs_lambda(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
     let xi = cur[s].xyz;
-    let wall = wall_density(xi);
-    var w = poly6_r2(0.0);
-    var own = wall.grad;
-    var g2 = 0.0;
+    var a = lambda_start(xi);
     let count = min(nbr_count[s], F.max_neighbours);
     for (var k = 0u; k < count; k++) {
-        let t = nbr[k * F.n + s];
-        let d = xi - cur[t].xyz;
-        w += poly6_r2(dot(d, d));
-        let g = spiky_gradient(d) * F.volume;
-        own += g;
-        g2 += dot(g, g);
+        lambda_add(&a, xi - cur[nbr[k * F.n + s]].xyz);
     }
-    let rho = F.mass * w + F.rest_density * wall.phi;
-    let violation = max(rho / F.rest_density - 1.0, 0.0);
-    lambda[s] = -violation / (g2 + dot(own, own) + F.epsilon);
-    density[s] = rho;
+    lambda_finish(s, a);
 }
 
 @compute @workgroup_size(256)
