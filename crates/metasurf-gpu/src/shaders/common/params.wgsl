@@ -71,6 +71,16 @@ fn thread_id(t: Thread) -> u32 {
     return linear_id(t.wid, t.nwg, t.lid);
 }
 
+// The thread's item of a dispatch over a list that the work fills from the front, often much
+// shorter than the dispatch (the fate pass's candidates and probes): item j goes to workgroup
+// j mod G of the G workgroups, as its thread j / G, so that a short list spreads over every
+// workgroup, and so every multiprocessor, instead of filling the first few workgroups. A
+// bijection of [0, G · WG), as thread_id is.
+fn spread_id(t: Thread) -> u32 {
+    let g = t.nwg.x * t.nwg.y;
+    return t.lid * g + (t.wid.x + t.wid.y * t.nwg.x);
+}
+
 fn inf_f32() -> f32 {
     return bitcast<f32>(0x7f800000u);
 }

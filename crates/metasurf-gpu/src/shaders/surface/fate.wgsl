@@ -203,7 +203,7 @@ fn cs_spare(th: Thread) {
 // neighbour's projection): a child where the projection converged and it has room.
 @compute @workgroup_size(256)
 fn cs_split(th: Thread) {
-    let j = thread_id(th);
+    let j = spread_id(th);
     if (j >= atomicLoad(&lists[0])) { return; }
     let i = atomicLoad(&lists[2u + j]);
     let y = project(pos[i].xyz + split_direction(i) * F.child_distance, P.proj_max_step, P.proj_tol);
@@ -266,19 +266,19 @@ fn room_round(j: u32, src: u32, dst: u32) {
 
 @compute @workgroup_size(256)
 fn cs_room_ab(th: Thread) {
-    room_round(thread_id(th), 0u, F.cap);
+    room_round(spread_id(th), 0u, F.cap);
 }
 
 @compute @workgroup_size(256)
 fn cs_room_ba(th: Thread) {
-    room_round(thread_id(th), F.cap, 0u);
+    room_round(spread_id(th), F.cap, 0u);
 }
 
 // After the rounds (an even number, so the last wrote the first half): the children that were
 // not placed are dropped and counted as crowded.
 @compute @workgroup_size(256)
 fn cs_room_done(th: Thread) {
-    let j = thread_id(th);
+    let j = spread_id(th);
     if (j >= atomicLoad(&lists[0])) { return; }
     let i = atomicLoad(&lists[2u + j]);
     if (code[i] == 3u && cstate[i] != 2u) {
@@ -333,7 +333,7 @@ fn cs_probe(th: Thread) {
 // The listed probes, projected: kept where converged near the atom and uncovered.
 @compute @workgroup_size(256)
 fn cs_project(th: Thread) {
-    let j = thread_id(th);
+    let j = spread_id(th);
     if (j >= atomicLoad(&lists[1])) { return; }
     let a = atomicLoad(&lists[2u + F.cap + j]);
     let y = project(probe_start(a), P.proj_max_step, P.proj_tol);
