@@ -131,6 +131,8 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     // And of the advance of the atom source (a file sequence's interpolation), and the waits
     // for the GPU (seconds, count) over the whole loop.
     let (mut source_before, mut waited_before) = (0.0, (0.0, 0));
+    // And the CPU's recording, submissions and atom uploads of the surface steps.
+    let mut cpu_before = sim.cpu_spent();
     // The frame rendered last, collected once the next frame's steps are queued, so that the
     // CPU prepares them while the GPU draws and copies it back.
     let mut pending: Option<(metasurf_gpu::render::PendingImage, PathBuf)> = None;
@@ -150,6 +152,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
                 fill_before = sim.fill_seconds();
                 source_before = sim.source_seconds();
                 waited_before = metasurf_gpu::device::readback::waited();
+                cpu_before = sim.cpu_spent();
             }
             let mut cam = sim.camera((w, h));
             if let Some(e) = args.eye {
@@ -210,8 +213,9 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             renderer.last_times.iter().map(|(n, ms)| format!("{n} {ms:.3} ms")).collect();
         let per = |s: f64| 1e3 * s / f64::from(written.max(1));
         let waited = metasurf_gpu::device::readback::waited();
+        let cpu = sim.cpu_spent();
         eprintln!(
-            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps {:.1} with hole filling {:.1} and frame interpolation {:.1}, render and read-back {:.1}, PNG hand-off {:.1}, the last frame and PNGs {:.1}; of all that, waits for the GPU {:.1} in {:.1} waits per frame)",
+            "{} frame(s) by {} at {w}x{h} on {} → {}{}; {:.1} ms wall per frame from the first (steps {:.1} with hole filling {:.1}, frame interpolation {:.1}, recording {:.1}, {:.1} submissions taking {:.1} and atom uploads {:.1}; render and read-back {:.1}, PNG hand-off {:.1}, the last frame and PNGs {:.1}; of all that, waits for the GPU {:.1} in {:.1} waits per frame)",
             written,
             method.label(),
             ctx.describe(),
@@ -221,6 +225,10 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             per(spent[0]),
             per(sim.fill_seconds() - fill_before),
             per(sim.source_seconds() - source_before),
+            per(cpu.record - cpu_before.record),
+            (cpu.submissions - cpu_before.submissions) as f64 / f64::from(written.max(1)),
+            per(cpu.submit - cpu_before.submit),
+            per(cpu.upload - cpu_before.upload),
             per(spent[1]),
             per(spent[2]),
             per(finish),

@@ -356,6 +356,12 @@ impl GpuScene {
         }
     }
 
+    /// The CPU's time spent so far recording and submitting the surface's steps and uploading
+    /// atoms ([`crate::surface::CpuSpent`]; a live scene's surface, its fluid not included).
+    pub fn cpu_spent(&self) -> crate::surface::CpuSpent {
+        self.surface().cpu
+    }
+
     /// Wall seconds spent so far in CPU hole filling (uploaded scenes; live ones have none).
     pub fn fill_seconds(&self) -> f64 {
         match self {

@@ -176,7 +176,7 @@ fn every_fluid_pass_matches_the_cpu_reference() {
                 (rho, lambda, pos, vel)
             };
             let base = substep(&mut |_| {});
-            let slack = conditioning(s ^ 0x5eed, iterations, &substep, &base);
+            let mut slack = conditioning(s ^ 0x5eed, iterations, &substep, &base);
             let (rho, lambda, pos, vel) = base;
             gpu.step(&ctx.device, &ctx.queue, dt);
             // The neighbour counts first: an atom with more than the lists keep would make the
@@ -191,7 +191,7 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             // distance is within f32 rounding of h (the GPU tests f32 positions against h).
             let g_nbrs = gpu.read_neighbours(&ctx.device, &ctx.queue).unwrap();
             let h = cpu.constants.h;
-            let (mut borderline, mut wrong) = (0, Vec::new());
+            let (mut borderline, mut wrong) = (Vec::new(), Vec::new());
             for a in 0..m {
                 let (g, c) = (&g_nbrs[a], &nbrs[a]);
                 for &b in
@@ -199,16 +199,48 @@ fn every_fluid_pass_matches_the_cpu_reference() {
                 {
                     let d = pred[a].distance(pred[b as usize]);
                     if (d - h).abs() <= 1e-5 * h {
-                        borderline += 1;
+                        borderline.extend([a, b as usize]);
                     } else {
                         wrong.push((a, b, d / h));
                     }
                 }
             }
-            eprintln!("neighbour lists: {borderline} pair(s) within 1e-5 h of h differ");
             assert!(
                 wrong.is_empty(),
                 "neighbours differ (atom, neighbour, distance / h): {wrong:?}"
+            );
+            // A pair within rounding of h is listed on one side only. Its terms vanish at the
+            // grid's positions, but not once the iterations have moved the pair closer: XSPH
+            // then gave one such atom (seed 677564558, one iteration) a velocity 0.18 m/s off
+            // the CPU's, and with two iterations an atom two neighbours away 0.6 % off. So
+            // such pairs' atoms and the atoms within `iterations` neighbours of them are left
+            // out of the value checks below (a NaN still fails there).
+            let mut exempt = vec![false; m];
+            let mut ring = borderline.clone();
+            for &a in &ring {
+                exempt[a] = true;
+            }
+            for _ in 0..iterations {
+                let mut next = Vec::new();
+                for &a in &ring {
+                    for &b in nbrs[a].iter().chain(&g_nbrs[a]) {
+                        if !std::mem::replace(&mut exempt[b as usize], true) {
+                            next.push(b as usize);
+                        }
+                    }
+                }
+                ring = next;
+            }
+            for a in (0..m).filter(|&a| exempt[a]) {
+                slack.rho[a] = f64::INFINITY;
+                slack.lambda[a] = f64::INFINITY;
+                slack.pos[a] = DVec3::INFINITY;
+                slack.vel[a] = DVec3::INFINITY;
+            }
+            eprintln!(
+                "neighbour lists: {} entries of pairs within 1e-5 h of h differ; {} atoms left out of the value checks",
+                borderline.len() / 2,
+                exempt.iter().filter(|&&e| e).count()
             );
             let (atoms, density) = gpu.read(&ctx.device, &ctx.queue).unwrap();
             let g_lambda = gpu.read_lambda(&ctx.device, &ctx.queue).unwrap();

@@ -43,6 +43,9 @@ pub struct FluidRow {
     /// the first and one after the last (no pass of its own per stage): what a substep costs
     /// the GPU where nothing else is timed (0 without timestamp queries).
     pub span_ms_per_substep: f64,
+    /// Median GPU ms from the first timed pass's beginning to the last one's end of a substep
+    /// recorded alone: the passes' sum and the gaps between them.
+    pub timed_span_ms: f64,
 }
 
 /// The benchmark's dam break with about `m` atoms.
@@ -74,15 +77,16 @@ pub fn run_fluid(
         }
         let mut timer = PassTimer::new(device, queue, ctx.timestamps, 64);
         let mut per_pass: Vec<(&'static str, Vec<f64>)> = Vec::new();
-        let mut totals = Vec::new();
+        let (mut totals, mut spans) = (Vec::new(), Vec::new());
         for _ in 0..steps {
             timer.begin();
             let mut enc = device.create_command_encoder(&Default::default());
             fluid.encode_substep(&mut enc, &mut timer);
             timer.resolve(&mut enc);
             queue.submit([enc.finish()]);
-            let times = timer.read(device, queue)?;
+            let (times, span) = timer.read_with_span(device, queue)?;
             totals.push(times.iter().map(|t| t.1).sum::<f64>());
+            spans.push(span);
             for (name, ms) in times {
                 match per_pass.iter_mut().find(|(p, _)| *p == name) {
                     Some(e) => e.1.push(ms),
@@ -111,6 +115,7 @@ pub fn run_fluid(
         let per = |d: std::time::Duration| d.as_secs_f64() * 1e3 / steps.max(1) as f64;
         let wall = per(t0.elapsed());
         let (median, p95) = median_p95(totals);
+        let timed_span = median_p95(spans).0;
         let frame_substeps = fluid.substeps_of(1.0 / 60.0);
         let row = FluidRow {
             atoms: fluid.m,
@@ -125,6 +130,7 @@ pub fn run_fluid(
             record_ms_per_substep: per(recorded),
             submit_ms_per_substep: per(submitted - recorded),
             span_ms_per_substep: span.read(device, queue)? / steps.max(1) as f64,
+            timed_span_ms: timed_span,
         };
         progress(&format!(
             "fluid M={} substep {:.3} ms (p95 {:.3}), in one submission {:.3} ms of GPU, wall {:.3} ms (recording {:.3}, submit {:.3})",
@@ -143,17 +149,18 @@ pub fn run_fluid(
 
 pub fn fluid_markdown(adapter: &str, rows: &[FluidRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| atoms | iterations | substep [s] | GPU ms per substep, median (a pass per stage, timed) | p95 | GPU ms per substep, one submission | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| atoms | iterations | substep [s] | GPU ms per substep, median (a pass per stage, timed) | p95 | its first pass's start to its last's end | GPU ms per substep, one submission | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> = r.passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {:.5} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
+            "| {} | {} | {:.5} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
             r.atoms,
             r.iterations,
             r.substep_s,
             r.substep_median_ms,
             r.substep_p95_ms,
+            r.timed_span_ms,
             r.span_ms_per_substep,
             r.wall_ms_per_substep,
             r.record_ms_per_substep,
@@ -314,7 +321,7 @@ pub fn run_live(
 
 pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> =

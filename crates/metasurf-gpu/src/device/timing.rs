@@ -156,12 +156,23 @@ impl PassTimer {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
     ) -> Result<Vec<(&'static str, f64)>, GpuError> {
-        let Some(buf) = &self.resolve else { return Ok(Vec::new()) };
+        Ok(self.read_with_span(device, queue)?.0)
+    }
+
+    /// [`Self::read`], and the span from the first pass's beginning to the last one's end in ms
+    /// (the gaps between the passes included; 0 when nothing was timed).
+    pub fn read_with_span(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<(Vec<(&'static str, f64)>, f64), GpuError> {
+        let Some(buf) = &self.resolve else { return Ok((Vec::new(), 0.0)) };
         if self.names.is_empty() {
-            return Ok(Vec::new());
+            return Ok((Vec::new(), 0.0));
         }
         let raw: Vec<u64> =
             crate::device::read_buffer(device, queue, buf, 2 * self.names.len(), "timestamps")?;
+        let span = raw[raw.len() - 1].saturating_sub(raw[0]) as f64 * self.period_ns * 1e-6;
         let mut out: Vec<(&'static str, f64)> = Vec::new();
         for (k, name) in self.names.iter().enumerate() {
             let ms = raw[2 * k + 1].saturating_sub(raw[2 * k]) as f64 * self.period_ns * 1e-6;
@@ -170,6 +181,6 @@ impl PassTimer {
                 None => out.push((name, ms)),
             }
         }
-        Ok(out)
+        Ok((out, span))
     }
 }

@@ -41,6 +41,7 @@ use metasurf_core::surface::{
     initial_timers, CountMode, FateStats, StepConstants, SurfaceParams, SurfaceParticles,
 };
 use serde::Serialize;
+use std::time::Instant;
 
 /// The buffers the surface passes bind, borrowed from a [`GpuSurfaceParticles`] while it builds
 /// its passes: the step's uniform, the particle state (named as in
@@ -194,6 +195,19 @@ pub struct GpuSurfaceParticles {
     pass_timer: PassTimer,
     /// (pass, ms) of the last step, when timing is on.
     pub last_times: Vec<(&'static str, f64)>,
+    /// The CPU's time spent on the steps so far (recording, submitting, uploading atoms).
+    pub cpu: CpuSpent,
+}
+
+/// Wall seconds that the CPU spent on a [`GpuSurfaceParticles`]' steps and fate passes: recording
+/// their commands (from the encoder's creation to its end), submitting them, and uploading atoms
+/// (converting them to f32 and handing them to the queue); and the submissions.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct CpuSpent {
+    pub record: f64,
+    pub submit: f64,
+    pub upload: f64,
+    pub submissions: u64,
 }
 
 impl GpuSurfaceParticles {
@@ -327,13 +341,17 @@ impl GpuSurfaceParticles {
             fate_stats,
             pass_timer,
             last_times: Vec::new(),
+            cpu: CpuSpent::default(),
         })
     }
 
     /// Uploads this frame's atoms (for the hash variants, builds the hash on the CPU first).
     pub fn upload_atoms(&mut self, atoms: &Atoms) -> Result<(), GpuError> {
+        let t = Instant::now();
         self.sim.m = atoms.len() as u32;
-        self.atoms.upload(&self.device, &self.queue, &self.atoms_layout, atoms)
+        let r = self.atoms.upload(&self.device, &self.queue, &self.atoms_layout, atoms);
+        self.cpu.upload += t.elapsed().as_secs_f64();
+        r
     }
 
     /// Reads the atoms in place from another pass's buffers from now on (the GPU fluid's
@@ -418,12 +436,13 @@ impl GpuSurfaceParticles {
         self.sim.dt = dt as f32;
         self.sim.step = self.step_index;
         write(&self.queue, &self.params_buf, &[self.sim]);
+        let started = Instant::now();
         let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("metasurf.step"),
         });
         self.pass_timer.begin();
         self.record(&mut enc, passes);
-        self.submit(enc)
+        self.submit(enc, started)
     }
 
     /// Whether [`Self::moving_steps`] can run: over the GPU atom grid (the hashes are built on
@@ -452,7 +471,11 @@ impl GpuSurfaceParticles {
             return Ok(false);
         }
         self.sim.m = atoms.len() as u32;
-        if !self.atoms.upload_moving(&self.device, &self.queue, &self.atoms_layout, atoms)? {
+        let t = Instant::now();
+        let uploaded =
+            self.atoms.upload_moving(&self.device, &self.queue, &self.atoms_layout, atoms)?;
+        self.cpu.upload += t.elapsed().as_secs_f64();
+        if !uploaded {
             return Ok(false);
         }
         let Some(bufs) = self.atoms.moving_buffers() else { return Ok(false) };
@@ -486,6 +509,7 @@ impl GpuSurfaceParticles {
             self.params_seq = storage(&self.device, "metasurf.params_seq", bytes);
         }
         write(&self.queue, &self.params_seq, &seq);
+        let started = Instant::now();
         let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("metasurf.moving_steps"),
         });
@@ -502,7 +526,7 @@ impl GpuSurfaceParticles {
         self.sim = seq.last().copied().unwrap_or(self.sim);
         self.sim.tracking = 0;
         self.sim.atom_time = 0.0;
-        self.submit(enc)?;
+        self.submit(enc, started)?;
         Ok(true)
     }
 
@@ -539,10 +563,16 @@ impl GpuSurfaceParticles {
     }
 
     /// Ends the encoder's passes, resolves its timestamps, submits it and (timing on) reads
-    /// the pass times back.
-    fn submit(&mut self, mut enc: wgpu::CommandEncoder) -> Result<(), GpuError> {
+    /// the pass times back; adds the CPU's time recording it (since `started`) and submitting
+    /// it to `cpu`.
+    fn submit(&mut self, mut enc: wgpu::CommandEncoder, started: Instant) -> Result<(), GpuError> {
         self.pass_timer.resolve(&mut enc);
-        self.queue.submit([enc.finish()]);
+        let commands = enc.finish();
+        let t = Instant::now();
+        self.queue.submit([commands]);
+        self.cpu.record += (t - started).as_secs_f64();
+        self.cpu.submit += t.elapsed().as_secs_f64();
+        self.cpu.submissions += 1;
         if self.pass_timer.enabled() {
             self.last_times = self.pass_timer.read(&self.device, &self.queue)?;
         }
