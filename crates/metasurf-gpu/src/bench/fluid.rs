@@ -1,11 +1,14 @@
 //! `metasurf bench --fluid`: the GPU fluid (position-based fluids, [`crate::fluid`]) per pass, at
-//! each atom count, on a dam break that is collapsing while it is timed.
+//! each atom count, on a dam break that is collapsing while it is timed, each substep as long as
+//! the CFL number asks ([`cfl_substep`]), as the live scenes take them.
 //!
 //! How it works: a block of atoms on the rest lattice (spacing 0.02 m; 1 : 2 : 1) stands at one
 //! end of a box four blocks long. After `warmup` substeps, each of `steps` substeps is recorded
 //! alone with timestamps (its passes' GPU times, passes of one name summed: `fluid.lambda` is
-//! all iterations' λ passes); then `steps` substeps in one submission give the wall time per
-//! substep, submission and wait included. A frame is the substeps of 1/60 s.
+//! all iterations' λ passes, and the span from the first's start to the last's end); then `steps`
+//! substeps in one submission give the wall time per substep, submission and wait included, and
+//! the GPU's span; then `steps` substeps again, each alone between two timestamps. A frame is the
+//! substeps of 1/60 s at the median substep.
 
 use crate::device::context::GpuContext;
 use crate::device::timing::PassTimer;
@@ -24,13 +27,20 @@ use super::stats::median_p95;
 pub struct FluidRow {
     pub atoms: u32,
     pub iterations: u32,
+    /// The substeps' length (the CFL number's, [`cfl_substep`]): median, and fewest and most
+    /// seconds.
     pub substep_s: f64,
+    pub substep_range_s: (f64, f64),
+    /// The fluid's simulated seconds at the end, and the most neighbours an atom had then.
+    pub seconds: f64,
+    pub most_neighbours: u32,
     /// GPU time of one substep (sum of its passes), median and p95.
     pub substep_median_ms: f64,
     pub substep_p95_ms: f64,
     /// Median GPU ms per pass name.
     pub passes: Vec<(String, f64)>,
-    /// Substeps of a 1/60 s frame, and their GPU time (substeps × the median).
+    /// Substeps of a 1/60 s frame at the median length, and their GPU time (substeps × the
+    /// median).
     pub frame_substeps: u32,
     pub frame_ms: f64,
     /// Wall time per substep of `steps` substeps in one submission (record, submit, wait).
@@ -46,6 +56,9 @@ pub struct FluidRow {
     /// Median GPU ms from the first timed pass's beginning to the last one's end of a substep
     /// recorded alone: the passes' sum and the gaps between them.
     pub timed_span_ms: f64,
+    /// Median GPU ms of a substep submitted alone (untimed passes, between two timestamps)
+    /// after the one submission: at the state of the flow that it reached.
+    pub alone_after_ms: f64,
 }
 
 /// The benchmark's dam break with about `m` atoms.
@@ -58,7 +71,23 @@ pub fn dam_break(m: u32) -> PbfFluid {
     PbfFluid::new(SphParams::water(d), PbfParams::default(), container, atoms)
 }
 
-/// Times the fluid at each atom count.
+/// The substep that the CFL number gives the fluid now (`PbfParams::substeps_for` over 1/60 s
+/// at the largest velocity since the last call, read back, grown by 10 % and g/60 as
+/// `LiveScene` grows it), set for the next substeps; returns its length. With fixed 1/120 s
+/// substeps a dam break of 1M atoms packed atoms to 25× the rest density by 0.15 s and a
+/// substep's cost grew with its neighbour lists (2.7 ms at 0.1–0.33 s, 5.4 ms at 0.6–0.8 s on
+/// an H100, 2026-12-23): the figures timed a fluid that no scene runs.
+fn cfl_substep(fluid: &mut GpuFluid, device: &wgpu::Device, queue: &wgpu::Queue, g: f64) -> f64 {
+    let frame = 1.0 / 60.0;
+    fluid.request_top_speed(device, queue, device.create_command_encoder(&Default::default()));
+    let v = fluid.top_speed(device, true).map_or(0.0, |s| s.velocity);
+    let sub = frame / f64::from(fluid.substeps_for(frame, 1.1 * v + g * frame));
+    fluid.set_substep(queue, sub);
+    sub
+}
+
+/// Times the fluid at each atom count, each substep as long as the CFL number asks
+/// ([`cfl_substep`]).
 pub fn run_fluid(
     ctx: &GpuContext,
     atoms: &[u32],
@@ -70,20 +99,27 @@ pub fn run_fluid(
     let mut rows = Vec::new();
     for &m in atoms {
         let cpu = dam_break(m);
+        let g = DVec3::from_array(cpu.params.gravity).length();
         let mut fluid = GpuFluid::new(device, &cpu)?;
-        let sub = fluid.pbf.substep;
+        let mut quiet = PassTimer::new(device, queue, false, 0);
+        let one_substep = |fluid: &mut GpuFluid, timer: &mut PassTimer| {
+            let mut enc = device.create_command_encoder(&Default::default());
+            fluid.encode_substep(&mut enc, timer);
+            timer.resolve(&mut enc);
+            queue.submit([enc.finish()]);
+        };
+        let mut subs = Vec::new();
         for _ in 0..warmup {
-            fluid.step(device, queue, sub);
+            subs.push(cfl_substep(&mut fluid, device, queue, g));
+            one_substep(&mut fluid, &mut quiet);
         }
         let mut timer = PassTimer::new(device, queue, ctx.timestamps, 64);
         let mut per_pass: Vec<(&'static str, Vec<f64>)> = Vec::new();
         let (mut totals, mut spans) = (Vec::new(), Vec::new());
         for _ in 0..steps {
+            subs.push(cfl_substep(&mut fluid, device, queue, g));
             timer.begin();
-            let mut enc = device.create_command_encoder(&Default::default());
-            fluid.encode_substep(&mut enc, &mut timer);
-            timer.resolve(&mut enc);
-            queue.submit([enc.finish()]);
+            one_substep(&mut fluid, &mut timer);
             let (times, span) = timer.read_with_span(device, queue)?;
             totals.push(times.iter().map(|t| t.1).sum::<f64>());
             spans.push(span);
@@ -94,7 +130,9 @@ pub fn run_fluid(
                 }
             }
         }
-        let mut quiet = PassTimer::new(device, queue, false, 0);
+        // The one submission keeps the substep that the CFL number gives at its start.
+        let batch = cfl_substep(&mut fluid, device, queue, g);
+        subs.extend((0..steps).map(|_| batch));
         let span = Span::new(device, ctx.timestamps);
         let t0 = Instant::now();
         let mut enc = device.create_command_encoder(&Default::default());
@@ -116,11 +154,34 @@ pub fn run_fluid(
         let wall = per(t0.elapsed());
         let (median, p95) = median_p95(totals);
         let timed_span = median_p95(spans).0;
-        let frame_substeps = fluid.substeps_of(1.0 / 60.0);
+        let span_ms_per_substep = span.read(device, queue)? / steps.max(1) as f64;
+        // Then each substep alone again, between two timestamps: the same as the timed
+        // substeps, at the state of the flow that the one submission reached.
+        let mut alone = Vec::new();
+        for _ in 0..steps {
+            subs.push(cfl_substep(&mut fluid, device, queue, g));
+            let one = Span::new(device, ctx.timestamps);
+            let mut enc = device.create_command_encoder(&Default::default());
+            one.mark(&mut enc, 0);
+            fluid.encode_substep(&mut enc, &mut quiet);
+            quiet.end_pass();
+            one.mark(&mut enc, 1);
+            one.resolve(&mut enc);
+            queue.submit([enc.finish()]);
+            alone.push(one.read(device, queue)?);
+        }
+        let sub = median_p95(subs.clone()).0;
+        let sub_range =
+            subs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+        let frame_substeps = (1.0 / 60.0 / sub).round().max(1.0) as u32;
+        let most = fluid.most_neighbours(device, queue)?;
         let row = FluidRow {
             atoms: fluid.m,
             iterations: fluid.pbf.iterations,
             substep_s: sub,
+            substep_range_s: sub_range,
+            seconds: subs.iter().sum(),
+            most_neighbours: most,
             substep_median_ms: median,
             substep_p95_ms: p95,
             passes: per_pass.into_iter().map(|(n, v)| (n.to_string(), median_p95(v).0)).collect(),
@@ -129,8 +190,9 @@ pub fn run_fluid(
             wall_ms_per_substep: wall,
             record_ms_per_substep: per(recorded),
             submit_ms_per_substep: per(submitted - recorded),
-            span_ms_per_substep: span.read(device, queue)? / steps.max(1) as f64,
+            span_ms_per_substep,
             timed_span_ms: timed_span,
+            alone_after_ms: median_p95(alone).0,
         };
         progress(&format!(
             "fluid M={} substep {:.3} ms (p95 {:.3}), in one submission {:.3} ms of GPU, wall {:.3} ms (recording {:.3}, submit {:.3})",
@@ -149,19 +211,24 @@ pub fn run_fluid(
 
 pub fn fluid_markdown(adapter: &str, rows: &[FluidRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| atoms | iterations | substep [s] | GPU ms per substep, median (a pass per stage, timed) | p95 | its first pass's start to its last's end | GPU ms per substep, one submission | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| atoms | iterations | substep [s] (CFL), median (fewest–most) | simulated s at the end | most neighbours then | GPU ms per substep, median (a pass per stage, timed) | p95 | its first pass's start to its last's end | GPU ms per substep, one submission | then alone, untimed passes | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> = r.passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {:.5} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
+            "| {} | {} | {:.5} ({:.5}–{:.5}) | {:.3} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
             r.atoms,
             r.iterations,
             r.substep_s,
+            r.substep_range_s.0,
+            r.substep_range_s.1,
+            r.seconds,
+            r.most_neighbours,
             r.substep_median_ms,
             r.substep_p95_ms,
             r.timed_span_ms,
             r.span_ms_per_substep,
+            r.alone_after_ms,
             r.wall_ms_per_substep,
             r.record_ms_per_substep,
             r.submit_ms_per_substep,
@@ -321,7 +388,7 @@ pub fn run_live(
 
 pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> =
