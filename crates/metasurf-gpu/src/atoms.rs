@@ -1,6 +1,6 @@
 //! Fluid atoms on the GPU, three ways (selectable with [`AtomStructure`]):
 //! - `Grid` (default): positions and velocities are uploaded as they are and a uniform grid with
-//!   cells ≥ h_a is built on the GPU each step by a counting sort, so nothing but the raw atoms
+//!   cells ≥ h_a / 2 ([`ATOM_CELL`]) is built on the GPU each step by a counting sort, so nothing but the raw atoms
 //!   crosses the bus;
 //! - `InvertedHash`: the chapter's inverted hash, built on the CPU (metasurf_core::atoms::hash) and
 //!   uploaded each frame as index table plus attribute pools; a query reads one bucket;
@@ -18,6 +18,17 @@ use crate::grid::GridBuild;
 use metasurf_core::atoms::hash::{BuildStats, HashKind, HashParams, SpatialHash};
 use metasurf_core::atoms::AtomStructure;
 use metasurf_core::atoms::Atoms;
+
+/// The atom grid's least cell, in units of h_a. A field query (radius h_a) visits the 5 × 5
+/// rows of cells around x, each trimmed to the cells within h_a of x
+/// (`shaders/common/atoms_grid.wgsl`): about 10.5 h_a³ of cells, against 27 h_a³ with cells
+/// of h_a, so every field evaluation tests about 2.6× fewer atoms.
+pub const ATOM_CELL: f64 = 0.5;
+
+/// The atom grid's most cells per atom (its cell grows past [`ATOM_CELL`] · h_a where the
+/// atoms' bounding box needs more): 8, room for a box 8× the fluid's volume at h_a = 2
+/// spacings before the cells grow.
+pub const ATOM_CELLS_PER_ATOM: u32 = 8;
 
 /// The atoms of the current frame on the GPU.
 #[derive(Debug)]
@@ -215,8 +226,9 @@ impl GpuAtoms {
         vel: wgpu::Buffer,
         m: u32,
     ) -> Result<(), GpuError> {
-        let cap = (2 * m).max(4096);
-        let grid = GridBuild::new(device, "atoms.grid", &pos, Some(&vel), m, cap, self.h_a as f32)?;
+        let cap = m.saturating_mul(ATOM_CELLS_PER_ATOM).clamp(4096, 1 << 27);
+        let cell = (ATOM_CELL * self.h_a) as f32;
+        let grid = GridBuild::new(device, "atoms.grid", &pos, Some(&vel), m, cap, cell)?;
         let group = [&grid.info, &grid.cells, &grid.sorted_pos, &grid.sorted_vel];
         self.bind = atoms_bind(device, layout, group);
         self.grid = Some(grid);

@@ -1,4 +1,4 @@
-// Uniform grid built on the GPU by a counting sort (used for atoms, cells ≥ h_a, and for surface
+// Uniform grid built on the GPU by a counting sort (used for atoms, cells ≥ h_a / 2, and for surface
 // particles, cells ≥ h_p). Stages, in order:
 //   cs_bounds   bounding box: a tree reduction per workgroup, then order-preserving integer
 //               atomics across workgroups;

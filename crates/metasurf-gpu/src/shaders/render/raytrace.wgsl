@@ -1,7 +1,7 @@
 // Ground truth: a ray tracer of the exact field C = F − iso over the GPU atom grid. Each pixel's
 // ray is clipped to the atoms' bounds grown by h_a, then marched: where the atom grid says the
-// 27 cells around the current cell hold no atom (cells ≥ h_a, so F = 0 in the whole cell) the ray
-// jumps to the cell's exit; elsewhere it steps by `R.step` (h_a / 8) and at the first sign change
+// cells within h_a of the current cell hold no atom (k = ⌈h_a / cell⌉ on each side: 2 for the
+// grid's cells of h_a / 2, so F = 0 in the whole cell) the ray jumps to the cell's exit; elsewhere it steps by `R.step` (h_a / 8) and at the first sign change
 // of C refines the root by 12 bisections. The normal is −∇F / |∇F| at the root, and the shading is
 // the splats' own (common/render.wgsl).
 #import params
@@ -16,8 +16,9 @@
 
 fn neighbourhood_empty(c: vec3i) -> bool {
     let g = atom_info;
-    let lo = clamp_cell(g, c - vec3i(1));
-    let hi = clamp_cell(g, c + vec3i(1));
+    let k = max(i32(ceil(P.h_a * g.inv_cell)), 1);
+    let lo = clamp_cell(g, c - vec3i(k));
+    let hi = clamp_cell(g, c + vec3i(k));
     for (var z = lo.z; z <= hi.z; z++) {
         for (var y = lo.y; y <= hi.y; y++) {
             let row = cell_index(g, vec3i(0, y, z));
