@@ -54,6 +54,12 @@ pub trait SurfaceStepper {
         Ok(false)
     }
 
+    /// After [`Self::moving_substeps`] did the substeps: its atoms moved on for all `k · sub`
+    /// seconds are the step's atoms at t + dt (up to their velocities), which the fate pass
+    /// that follows may take from there instead of from its argument's positions (the GPU
+    /// stepper moves them on itself rather than upload them again).
+    fn moved_to_end(&mut self) {}
+
     /// The atoms moved on since the last call to [`Self::step`] (the next step's atoms are new).
     fn atoms_changed(&mut self) {}
 
@@ -406,6 +412,10 @@ impl<S: SurfaceStepper> Simulation<S> {
             // Substep j's atoms, start + (end − start)·j/k, are those at t moved on at that
             // velocity for j·sub seconds: a stepper that batches the substeps does so.
             let batched = self.stepper.moving_substeps(&atoms, k, sub, tracking)?;
+            if batched {
+                // start + (end − start) = end: the fate pass may take the atoms from there.
+                self.stepper.moved_to_end();
+            }
             for j in (0..k).filter(|_| !batched) {
                 let s = j as f64 / k as f64;
                 for ((p, a), b) in atoms.pos.iter_mut().zip(&start.pos).zip(&end.pos) {

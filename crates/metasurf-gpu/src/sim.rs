@@ -42,6 +42,15 @@ pub struct GpuStepper {
     /// A scene step's substeps over moving atoms go in one submission
     /// ([`SurfaceStepper::moving_substeps`]; on by default, off to compare with one per substep).
     pub batch_substeps: bool,
+    /// The seconds for which the last batch's atoms, moved on, are the step's atoms at t + dt
+    /// ([`SurfaceStepper::moved_to_end`]), until the fate pass takes them or new atoms come.
+    end_by_move: Option<f64>,
+    /// The last batch's substeps and their length.
+    last_batch: (u32, f64),
+    /// The GPU holds the positions of the simulation's current atoms, gridded, moved there by
+    /// the fate pass ([`GpuSurfaceParticles::fate_over_moved`]), with the velocities of the
+    /// step's motion: enough for a render, not for a step.
+    positions_current: bool,
 }
 
 impl GpuStepper {
@@ -71,6 +80,9 @@ impl GpuStepper {
             last_hash: None,
             times: Vec::new(),
             batch_substeps: true,
+            end_by_move: None,
+            last_batch: (0, 0.0),
+            positions_current: false,
         })
     }
 
@@ -91,6 +103,8 @@ impl GpuStepper {
         if self.atoms_current {
             return Ok(false);
         }
+        self.end_by_move = None;
+        self.positions_current = false;
         self.gpu.upload_atoms(atoms)?;
         self.atoms_current = true;
         Ok(true)
@@ -142,16 +156,24 @@ impl SurfaceStepper for GpuStepper {
         if !self.batch_substeps {
             return Ok(false);
         }
+        self.end_by_move = None;
+        self.positions_current = false;
         self.gpu.set_atom_travel(atoms.max_speed() * sub);
         if !self.gpu.moving_steps(atoms, k, sub, tracking)? {
             return Ok(false);
         }
+        self.last_batch = (k, sub);
         // The GPU holds the last substep's atoms, not the source's: the next use uploads.
         self.atoms_current = false;
         self.last_hash = None;
         self.synced = false;
         self.add_times();
         Ok(true)
+    }
+
+    fn moved_to_end(&mut self) {
+        let (k, sub) = self.last_batch;
+        self.end_by_move = Some(f64::from(k) * sub);
     }
 
     fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
@@ -162,9 +184,21 @@ impl SurfaceStepper for GpuStepper {
     }
 
     fn fate(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {
-        // New atoms are gridded in the fate pass's own submission.
-        let fresh = self.upload_changed(atoms)?;
-        self.gpu.fate_over(dt, fresh)?;
+        // After a batch whose atoms end at t + dt, the GPU moves them there itself (nothing is
+        // uploaded, and the atoms stay marked as not the source's: their velocities are the
+        // step's motion). Otherwise new atoms are gridded in the fate pass's own submission.
+        match self.end_by_move.take() {
+            Some(t)
+                if !self.atoms_current && atoms.len() == self.gpu.atoms.positions().1 as usize =>
+            {
+                self.gpu.fate_over_moved(dt, t)?;
+                self.positions_current = true;
+            }
+            _ => {
+                let fresh = self.upload_changed(atoms)?;
+                self.gpu.fate_over(dt, fresh)?;
+            }
+        }
         self.add_times();
         self.synced = false;
         Ok(())
@@ -176,6 +210,7 @@ impl SurfaceStepper for GpuStepper {
 
     fn atoms_changed(&mut self) {
         self.atoms_current = false;
+        self.positions_current = false;
     }
 
     fn particles(&mut self) -> Result<&SurfaceParticles, GpuError> {
@@ -239,6 +274,10 @@ pub trait GpuSimulationExt {
 
 impl GpuSimulationExt for GpuSimulation {
     fn prepare_render(&mut self) -> Result<(), GpuError> {
+        // The fate pass moved the atoms to t + dt and gridded them: a render needs no more.
+        if self.stepper.positions_current {
+            return Ok(());
+        }
         self.stepper.ensure_atoms(self.source.atoms(), self.scene.dt).map(|_| ())
     }
 

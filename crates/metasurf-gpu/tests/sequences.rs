@@ -67,6 +67,40 @@ fn a_sequence_started_mid_splash_meets_the_bars_on_the_gpu() {
     assert!(mean <= 0.001, "mean holes {mean}: {holes:?}");
 }
 
+/// A file sequence's scene steps with their surface substeps in one submission and the fate
+/// pass over the atoms moved on by the GPU (the default) against one submission per substep
+/// over atoms placed and uploaded by the CPU (`GpuStepper::batch_substeps` off): the r0.02 dam
+/// break's frames 10–13 (3–5 substeps a step), 4,096 particles, to 0.2 s. The atoms differ by
+/// their f32 rounding only, so the counts agree to 0.5 % and the metrics to a fraction of
+/// their bars, and at least one step took several substeps.
+#[test]
+fn batched_substeps_give_the_surface_of_one_submission_per_substep() {
+    let ctx = ctx();
+    let d = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let paths: Vec<PathBuf> =
+        (10..=13).map(|k| d.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
+    let run = |batch: bool| {
+        let scene = Scene::from_files(paths.clone(), 25.0, 4096, 2.0).unwrap();
+        let mut sim = gpu_simulation(scene, &ctx, GpuOptions::default()).expect("GPU scene");
+        sim.stepper.batch_substeps = batch;
+        let mut most = 0;
+        while sim.time < 0.2 - 1e-9 {
+            sim.try_step().expect("GPU step");
+            most = most.max(sim.last_substeps);
+        }
+        (sim.try_metrics().expect("metrics"), most)
+    };
+    let ((a, most), (b, _)) = (run(true), run(false));
+    eprintln!("batched {a:?}\none by one {b:?}");
+    assert!(most > 1, "a step took several substeps ({most})");
+    let rel = (a.count as f64 - b.count as f64).abs() / b.count as f64;
+    assert!(rel <= 0.005, "counts {} and {}", a.count, b.count);
+    assert!((a.hole_fraction - b.hole_fraction).abs() <= 0.001, "holes {a:?} {b:?}");
+    assert!((a.adherence_rms - b.adherence_rms).abs() <= 0.002, "adherence {a:?} {b:?}");
+    assert!((a.uniformity_cv - b.uniformity_cv).abs() <= 0.02, "NN CV {a:?} {b:?}");
+    assert_eq!((a.off_surface, b.off_surface), (0, 0));
+}
+
 /// The drop into a pool (31 frames at 25 fps, 9,590 atoms), 4,096 particles to start: every
 /// frame after the first 0.1 s meets the bars for holes (≤ 0.5 % at the splat radius,
 /// mean ≤ 0.1 %; ≤ 1 % at the mean neighbour distance), adherence (RMS ≤ 0.01 h_a, mean ≤

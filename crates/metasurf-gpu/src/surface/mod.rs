@@ -115,6 +115,9 @@ pub enum Pass {
     /// The fate pass (area count mode only; it needs the particle grid over the current
     /// positions, so [`GpuSurfaceParticles::fate`] builds it first).
     Fate,
+    /// `move_atoms` over the atoms of the last [`GpuSurfaceParticles::moving_steps`], for the
+    /// uniform's `atom_time` ([`GpuSurfaceParticles::fate_over_moved`]).
+    MoveAtoms,
 }
 
 impl Pass {
@@ -558,6 +561,11 @@ impl GpuSurfaceParticles {
                 }
                 Pass::Integrate => self.integrate.encode(enc, &mut self.pass_timer, None),
                 Pass::Fate => self.encode_fate(enc),
+                Pass::MoveAtoms => {
+                    if let Some((pass, _)) = &self.move_atoms {
+                        pass.encode(enc, &mut self.pass_timer, None);
+                    }
+                }
             }
         }
     }
@@ -585,9 +593,30 @@ impl GpuSurfaceParticles {
         self.fate_over(dt, false)
     }
 
+    /// [`Self::fate`] over the atoms of the last [`Self::moving_steps`] moved on for `t`
+    /// seconds (`move_atoms`), gridded in the same submission: for a scene step whose atoms at
+    /// t + dt are those at t moved on at the step's velocities, so that they are not uploaded
+    /// again. The GPU then holds their positions at t + dt with the velocities of the step's
+    /// motion, not the source's.
+    pub fn fate_over_moved(&mut self, dt: f64, t: f64) -> Result<(), GpuError> {
+        if self.move_atoms.is_none() {
+            return self.fate_over(dt, false);
+        }
+        self.sim.atom_time = t as f32;
+        let r = self.fate_passes(dt, &[Pass::MoveAtoms, Pass::AtomGrid, Pass::Fate]);
+        self.sim.atom_time = 0.0;
+        r
+    }
+
     /// [`Self::fate`], with the atom grid built first in the same submission where `atom_grid`
     /// (over atoms just uploaded).
     pub fn fate_over(&mut self, dt: f64, atom_grid: bool) -> Result<(), GpuError> {
+        let passes: &[Pass] = if atom_grid { &[Pass::AtomGrid, Pass::Fate] } else { &[Pass::Fate] };
+        self.fate_passes(dt, passes)
+    }
+
+    /// The fate pass (built for the atoms' buffers if need be) after `passes`' others.
+    fn fate_passes(&mut self, dt: f64, passes: &[Pass]) -> Result<(), GpuError> {
         let (atoms_in, m) = self.atoms.positions();
         let fits = self.fate.as_ref().is_some_and(|f| f.atom_slots >= m && f.atoms_in == *atoms_in);
         if !fits {
@@ -610,7 +639,6 @@ impl GpuSurfaceParticles {
             let (sigma, spacing) = (self.params.even_sigma(), self.params.spacing);
             f.set(&self.queue, m, sigma, dt, spacing, self.fate_index);
         }
-        let passes: &[Pass] = if atom_grid { &[Pass::AtomGrid, Pass::Fate] } else { &[Pass::Fate] };
         self.run(passes, dt)?;
         self.fate_index = self.fate_index.wrapping_add(1);
         Ok(())
