@@ -202,6 +202,11 @@ pub struct GpuSurfaceParticles {
     pub cpu: CpuSpent,
 }
 
+/// Timestamp pairs of one submission when timing is on: a scene step's batch of at most
+/// `MAX_SUBSTEPS` surface substeps, each of `move_atoms`, the two grids and up to seven more
+/// passes (the raster search's three for `repulsion`).
+pub const TIMED_PASSES: u32 = 16 + 10 * metasurf_core::surface::MAX_SUBSTEPS;
+
 /// Wall seconds that the CPU spent on a [`GpuSurfaceParticles`]' steps and fate passes: recording
 /// their commands (from the encoder's creation to its end), submitting them, and uploading atoms
 /// (converting them to f32 and handing them to the queue); and the submissions.
@@ -303,7 +308,8 @@ impl GpuSurfaceParticles {
         let constrain = constrain::constrain(&device, &b, atoms)?;
         let disperse = disperse::disperse(&device, &b, atoms)?;
         let integrate = integrate::integrate(&device, &b)?;
-        let pass_timer = PassTimer::new(&device, &queue, ctx.timestamps && options.timing, 16);
+        let pass_timer =
+            PassTimer::new(&device, &queue, ctx.timestamps && options.timing, TIMED_PASSES);
         let params_seq = storage(&device, "metasurf.params_seq", 16);
         Ok(Self {
             device,
@@ -449,10 +455,10 @@ impl GpuSurfaceParticles {
     }
 
     /// Whether [`Self::moving_steps`] can run: over the GPU atom grid (the hashes are built on
-    /// the CPU per substep), untimed (a timed step keeps a submission per substep, its
-    /// timestamps in a set of 16 pairs).
+    /// the CPU per substep). Timed, each stage of each substep is a pass with its timestamps
+    /// ([`TIMED_PASSES`] hold the most substeps), summed by name.
     pub fn can_move_atoms(&self) -> bool {
-        self.atoms.kind == AtomStructure::Grid && !self.pass_timer.enabled()
+        self.atoms.kind == AtomStructure::Grid
     }
 
     /// The `k` surface substeps of `dt` each of a scene step over atoms that move on linearly,
