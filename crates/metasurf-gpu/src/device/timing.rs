@@ -7,6 +7,9 @@
 
 use crate::error::GpuError;
 
+/// (pass, ms) of one step, in pass order, passes of one name summed.
+pub type PassTimes = Vec<(&'static str, f64)>;
+
 #[derive(Debug)]
 pub struct PassTimer {
     set: Option<wgpu::QuerySet>,
@@ -151,11 +154,7 @@ impl PassTimer {
 
     /// (pass, milliseconds) of the last resolved step, in pass order; passes of the same name
     /// are summed.
-    pub fn read(
-        &self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-    ) -> Result<Vec<(&'static str, f64)>, GpuError> {
+    pub fn read(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<PassTimes, GpuError> {
         Ok(self.read_with_span(device, queue)?.0)
     }
 
@@ -165,7 +164,7 @@ impl PassTimer {
         &self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
-    ) -> Result<(Vec<(&'static str, f64)>, f64), GpuError> {
+    ) -> Result<(PassTimes, f64), GpuError> {
         let Some(buf) = &self.resolve else { return Ok((Vec::new(), 0.0)) };
         if self.names.is_empty() {
             return Ok((Vec::new(), 0.0));
