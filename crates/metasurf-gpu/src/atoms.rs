@@ -100,12 +100,7 @@ impl GpuAtoms {
         let vel = vec4s(&atoms.vel);
         match self.kind {
             AtomStructure::Grid => {
-                if atoms.len() != self.m {
-                    let m = atoms.len() as u64;
-                    let pos_buf = storage(device, "metasurf.atoms.pos", m * 16);
-                    let vel_buf = storage(device, "metasurf.atoms.vel", m * 16);
-                    self.grid_over(device, layout, pos_buf, vel_buf, m as u32)?;
-                }
+                self.fit_grid(device, layout, atoms.len())?;
                 write(queue, &self.raw_pos, &pos);
                 write(queue, &self.raw_vel, &vel);
                 self.last_upload_bytes = 32 * atoms.len() as u64;
@@ -174,12 +169,8 @@ impl GpuAtoms {
         if self.kind != AtomStructure::Grid {
             return Ok(false);
         }
+        self.fit_grid(device, layout, atoms.len())?;
         let m = atoms.len() as u64;
-        if atoms.len() != self.m {
-            let pos_buf = storage(device, "metasurf.atoms.pos", m * 16);
-            let vel_buf = storage(device, "metasurf.atoms.vel", m * 16);
-            self.grid_over(device, layout, pos_buf, vel_buf, m as u32)?;
-        }
         let base = match self.base_pos.take() {
             Some(b) if b.size() >= m * 16 => b,
             _ => storage(device, "metasurf.atoms.base_pos", m * 16),
@@ -213,6 +204,21 @@ impl GpuAtoms {
         }
         self.grid_over(device, layout, pos.clone(), vel.clone(), m)?;
         self.last_upload_bytes = 0;
+        Ok(())
+    }
+
+    /// Raw atom buffers of `m` atoms and a grid over them, new where the count changed.
+    fn fit_grid(
+        &mut self,
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        m: usize,
+    ) -> Result<(), GpuError> {
+        if m != self.m {
+            let pos = storage(device, "metasurf.atoms.pos", m as u64 * 16);
+            let vel = storage(device, "metasurf.atoms.vel", m as u64 * 16);
+            self.grid_over(device, layout, pos, vel, m as u32)?;
+        }
         Ok(())
     }
 

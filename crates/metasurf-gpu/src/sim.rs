@@ -45,8 +45,8 @@ pub struct GpuStepper {
     /// The seconds for which the last batch's atoms, moved on, are the step's atoms at t + dt
     /// ([`SurfaceStepper::moved_to_end`]), until the fate pass takes them or new atoms come.
     end_by_move: Option<f64>,
-    /// The last batch's substeps and their length.
-    last_batch: (u32, f64),
+    /// The seconds that the last batch's substeps spanned.
+    batch_seconds: f64,
     /// The GPU holds the positions of the simulation's current atoms, gridded, moved there by
     /// the fate pass ([`GpuSurfaceParticles::fate_over_moved`]), with the velocities of the
     /// step's motion: enough for a render, not for a step.
@@ -81,7 +81,7 @@ impl GpuStepper {
             times: Vec::new(),
             batch_substeps: true,
             end_by_move: None,
-            last_batch: (0, 0.0),
+            batch_seconds: 0.0,
             positions_current: false,
         })
     }
@@ -162,7 +162,7 @@ impl SurfaceStepper for GpuStepper {
         if !self.gpu.moving_steps(atoms, k, sub, tracking)? {
             return Ok(false);
         }
-        self.last_batch = (k, sub);
+        self.batch_seconds = f64::from(k) * sub;
         // The GPU holds the last substep's atoms, not the source's: the next use uploads.
         self.atoms_current = false;
         self.last_hash = None;
@@ -172,8 +172,7 @@ impl SurfaceStepper for GpuStepper {
     }
 
     fn moved_to_end(&mut self) {
-        let (k, sub) = self.last_batch;
-        self.end_by_move = Some(f64::from(k) * sub);
+        self.end_by_move = Some(self.batch_seconds);
     }
 
     fn track(&mut self, atoms: &Atoms, dt: f64) -> Result<(), GpuError> {

@@ -133,15 +133,16 @@ pub fn run_fluid(
         // The one submission keeps the substep that the CFL number gives at its start.
         let batch = cfl_substep(&mut fluid, device, queue, g);
         subs.extend((0..steps).map(|_| batch));
-        let span = Span::new(device, ctx.timestamps);
+        let mut span = PassTimer::new(device, queue, ctx.timestamps, 2);
         let t0 = Instant::now();
         let mut enc = device.create_command_encoder(&Default::default());
-        span.mark(&mut enc, 0);
+        span.begin();
+        mark(&mut span, &mut enc);
         for _ in 0..steps {
             fluid.encode_substep(&mut enc, &mut quiet);
         }
         quiet.end_pass();
-        span.mark(&mut enc, 1);
+        mark(&mut span, &mut enc);
         span.resolve(&mut enc);
         let commands = enc.finish();
         let recorded = t0.elapsed();
@@ -154,21 +155,21 @@ pub fn run_fluid(
         let wall = per(t0.elapsed());
         let (median, p95) = median_p95(totals);
         let timed_span = median_p95(spans).0;
-        let span_ms_per_substep = span.read(device, queue)? / steps.max(1) as f64;
+        let span_ms_per_substep = span.read_with_span(device, queue)?.1 / steps.max(1) as f64;
         // Then each substep alone again, between two timestamps: the same as the timed
         // substeps, at the state of the flow that the one submission reached.
         let mut alone = Vec::new();
         for _ in 0..steps {
             subs.push(cfl_substep(&mut fluid, device, queue, g));
-            let one = Span::new(device, ctx.timestamps);
             let mut enc = device.create_command_encoder(&Default::default());
-            one.mark(&mut enc, 0);
+            span.begin();
+            mark(&mut span, &mut enc);
             fluid.encode_substep(&mut enc, &mut quiet);
             quiet.end_pass();
-            one.mark(&mut enc, 1);
-            one.resolve(&mut enc);
+            mark(&mut span, &mut enc);
+            span.resolve(&mut enc);
             queue.submit([enc.finish()]);
-            alone.push(one.read(device, queue)?);
+            alone.push(span.read_with_span(device, queue)?.1);
         }
         let sub = median_p95(subs.clone()).0;
         let sub_range =
@@ -388,7 +389,7 @@ pub fn run_live(
 
 pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> =
@@ -423,57 +424,10 @@ pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     s
 }
 
-/// Two timestamps around work recorded between them: [`Self::mark`] 0 before, 1 after (each an
-/// empty compute pass that writes one timestamp), then [`Self::resolve`] and [`Self::read`].
-/// Without timestamp queries every call is a no-op and the span reads 0.
-struct Span {
-    set: Option<(wgpu::QuerySet, wgpu::Buffer)>,
-}
-
-impl Span {
-    fn new(device: &wgpu::Device, enabled: bool) -> Self {
-        let set = enabled.then(|| {
-            let q = device.create_query_set(&wgpu::QuerySetDescriptor {
-                label: Some("metasurf.bench.span"),
-                ty: wgpu::QueryType::Timestamp,
-                count: 2,
-            });
-            let b = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("metasurf.bench.span.resolve"),
-                size: 16,
-                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            (q, b)
-        });
-        Self { set }
-    }
-
-    fn mark(&self, enc: &mut wgpu::CommandEncoder, k: u32) {
-        if let Some((q, _)) = &self.set {
-            let writes = wgpu::ComputePassTimestampWrites {
-                query_set: q,
-                beginning_of_pass_write_index: (k == 0).then_some(0),
-                end_of_pass_write_index: (k == 1).then_some(1),
-            };
-            let desc = wgpu::ComputePassDescriptor {
-                label: Some("metasurf.bench.span"),
-                timestamp_writes: Some(writes),
-            };
-            drop(enc.begin_compute_pass(&desc));
-        }
-    }
-
-    fn resolve(&self, enc: &mut wgpu::CommandEncoder) {
-        if let Some((q, b)) = &self.set {
-            enc.resolve_query_set(q, 0..2, b, 0);
-        }
-    }
-
-    /// The span in ms (after the submission).
-    fn read(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<f64, GpuError> {
-        let Some((_, b)) = &self.set else { return Ok(0.0) };
-        let t: Vec<u64> = crate::device::read_buffer(device, queue, b, 2, "timestamps")?;
-        Ok(t[1].saturating_sub(t[0]) as f64 * f64::from(queue.get_timestamp_period()) * 1e-6)
-    }
+/// A timestamp on `enc` where it stands (an empty timed pass of `span`, a [`PassTimer`] of two
+/// pairs): one before some work and one after give its GPU span
+/// ([`PassTimer::read_with_span`]).
+fn mark(span: &mut PassTimer, enc: &mut wgpu::CommandEncoder) {
+    span.compute_pass(enc, "span");
+    span.end_pass();
 }

@@ -116,7 +116,7 @@ pub enum Pass {
     /// positions, so [`GpuSurfaceParticles::fate`] builds it first).
     Fate,
     /// `move_atoms` over the atoms of the last [`GpuSurfaceParticles::moving_steps`], for the
-    /// uniform's `atom_time` ([`GpuSurfaceParticles::fate_over_moved`]).
+    /// uniform's `atom_time` (each substep of those, and [`GpuSurfaceParticles::fate_over_moved`]).
     MoveAtoms,
 }
 
@@ -454,20 +454,15 @@ impl GpuSurfaceParticles {
         self.submit(enc, started)
     }
 
-    /// Whether [`Self::moving_steps`] can run: over the GPU atom grid (the hashes are built on
-    /// the CPU per substep). Timed, each stage of each substep is a pass with its timestamps
-    /// ([`TIMED_PASSES`] hold the most substeps), summed by name.
-    pub fn can_move_atoms(&self) -> bool {
-        self.atoms.kind == AtomStructure::Grid
-    }
-
     /// The `k` surface substeps of `dt` each of a scene step over atoms that move on linearly,
     /// in one submission with one upload: in substep j the field is that of `atoms` moved on by
     /// their velocities for j·dt seconds (`move_atoms`), as the CPU's substeps place them, then
     /// the atom grid and the step's passes ([`Pass::STEP`]; [`Pass::TRACK`] after the first
     /// where `tracking`). Each substep's uniform is copied from `params_seq` in the encoder, the
     /// live count over it as in [`Self::run`]. Returns false, having done nothing, where it
-    /// cannot run ([`Self::can_move_atoms`]). The step bound is the caller's
+    /// cannot run: over the hash structures, which are built on the CPU per substep. Timed,
+    /// each stage of each substep is a pass with its timestamps ([`TIMED_PASSES`] hold the
+    /// most substeps), summed by name. The step bound is the caller's
     /// ([`Self::set_atom_travel`]), as for [`Self::step`].
     pub fn moving_steps(
         &mut self,
@@ -476,10 +471,6 @@ impl GpuSurfaceParticles {
         dt: f64,
         tracking: bool,
     ) -> Result<bool, GpuError> {
-        if !self.can_move_atoms() {
-            return Ok(false);
-        }
-        self.sim.m = atoms.len() as u32;
         let t = Instant::now();
         let uploaded =
             self.atoms.upload_moving(&self.device, &self.queue, &self.atoms_layout, atoms)?;
@@ -487,6 +478,7 @@ impl GpuSurfaceParticles {
         if !uploaded {
             return Ok(false);
         }
+        self.sim.m = atoms.len() as u32;
         let Some(bufs) = self.atoms.moving_buffers() else { return Ok(false) };
         let built = self.move_atoms.as_ref().is_some_and(|(_, b)| b.iter().eq(bufs));
         if !built {
@@ -526,11 +518,8 @@ impl GpuSurfaceParticles {
         for (j, p) in seq.iter().enumerate() {
             self.pass_timer.end_pass();
             enc.copy_buffer_to_buffer(&self.params_seq, j as u64 * size, &self.params_buf, 0, size);
-            if let Some((pass, _)) = &self.move_atoms {
-                pass.encode(&mut enc, &mut self.pass_timer, None);
-            }
             let passes = if p.tracking == 0 { &Pass::STEP[..] } else { &Pass::TRACK[..] };
-            self.record(&mut enc, passes);
+            self.record(&mut enc, &[&[Pass::MoveAtoms][..], passes].concat());
         }
         self.sim = seq.last().copied().unwrap_or(self.sim);
         self.sim.tracking = 0;
