@@ -5,7 +5,8 @@
 //!
 //! How it works: the atoms live in [`GpuFluid::pos`] and [`GpuFluid::vel`] (vec4). A substep
 //! predicts into `pred`, builds the exact uniform grid over it ([`GridBuild`], cells ≥ h/2),
-//! runs the constraint iterations in the grid's cell order (two position buffers swapping),
+//! runs the constraint iterations in the grid's cell order (λ from `cur` into `packed`, each
+//! slot's position with its λ, and δ from `packed` back into `cur`),
 //! and the update writes the new velocities and positions in that cell order too, keeping the
 //! substep's start in `start` and its displacement velocity in `motion` (what the surface
 //! steps over: `live.rs`). So the atoms are kept sorted by cell, a substep behind, and the
@@ -119,7 +120,7 @@ pub struct GpuFluid {
     pub start: wgpu::Buffer,
     pub motion: wgpu::Buffer,
     pred: wgpu::Buffer,
-    // Held for the bind groups.
+    // Held for the bind group: the iterations' positions, and the same with λ (`pbf.wgsl`).
     _cur: [wgpu::Buffer; 2],
     /// The neighbour lists of the last substep (u32 slots, k-major: slot s's k-th at
     /// k · m + s) and their counts (u32 per slot; the true count, which may pass the room).
@@ -130,8 +131,7 @@ pub struct GpuFluid {
     uniform: wgpu::Buffer,
     grid: GridBuild,
     stages: Vec<wgpu::ComputePipeline>,
-    /// Bind groups with (cur, next) = (cur[0], cur[1]) and swapped.
-    bind: [wgpu::BindGroup; 2],
+    bind: wgpu::BindGroup,
     /// The largest |motion| since it was last taken (`cs_update`, f32 bits), and its way back:
     /// a copy being mapped, and a spare staging buffer ([`Self::request_top_speed`]).
     top_speed: wgpu::Buffer,
@@ -162,8 +162,8 @@ impl GpuFluid {
         let vel = storage_init(device, "metasurf.fluid.vel", &vec4s(&fluid.atoms.vel));
         let pred = storage(device, "metasurf.fluid.pred", n4);
         let cur = [
-            storage(device, "metasurf.fluid.cur0", n4),
-            storage(device, "metasurf.fluid.cur1", n4),
+            storage(device, "metasurf.fluid.cur", n4),
+            storage(device, "metasurf.fluid.packed", n4),
         ];
         let lambda = storage(device, "metasurf.fluid.lambda", m as u64 * 4);
         let start = storage_init(device, "metasurf.fluid.start", &vec4s(&fluid.atoms.pos));
@@ -185,37 +185,34 @@ impl GpuFluid {
         let cap = (8 * m).max(4096);
         let h = fluid.constants.h as f32;
         let grid = GridBuild::new(device, "fluid.grid", &pred, None, m, cap, 0.5 * h)?;
-        let entries = |k: usize| {
-            [
-                Entry::uniform("F", &uniform),
-                Entry::read_write("pos", &pos),
-                Entry::read_write("vel", &vel),
-                Entry::read_write("pred", &pred),
-                Entry::read("grid_info", &grid.info),
-                Entry::read("cells", &grid.cells),
-                Entry::read("sorted_pos", &grid.sorted_pos),
-                Entry::read_write("cur", &cur[k]),
-                Entry::read_write("next", &cur[1 - k]),
-                Entry::read_write("lambda", &lambda),
-                Entry::read_write("density", &density),
-                Entry::read_write("clock", &clock),
-                Entry::read_write("motion", &motion),
-                Entry::read_write("nbr", &nbr),
-                Entry::read_write("nbr_count", &nbr_count),
-                Entry::read_write("start", &start),
-                Entry::read_write("top_speed", &top_speed),
-                Entry::read_write("old_sorted", &old_sorted),
-                Entry::read_write("ids", &ids),
-                Entry::read_write("ids_sorted", &ids_sorted),
-            ]
-        };
+        let entries = [
+            Entry::uniform("F", &uniform),
+            Entry::read_write("pos", &pos),
+            Entry::read_write("vel", &vel),
+            Entry::read_write("pred", &pred),
+            Entry::read("grid_info", &grid.info),
+            Entry::read("cells", &grid.cells),
+            Entry::read("sorted_pos", &grid.sorted_pos),
+            Entry::read_write("cur", &cur[0]),
+            Entry::read_write("packed", &cur[1]),
+            Entry::read_write("lambda", &lambda),
+            Entry::read_write("density", &density),
+            Entry::read_write("clock", &clock),
+            Entry::read_write("motion", &motion),
+            Entry::read_write("nbr", &nbr),
+            Entry::read_write("nbr_count", &nbr_count),
+            Entry::read_write("start", &start),
+            Entry::read_write("top_speed", &top_speed),
+            Entry::read_write("old_sorted", &old_sorted),
+            Entry::read_write("ids", &ids),
+            Entry::read_write("ids_sorted", &ids_sorted),
+        ];
         let module = crate::device::shader::create_module(
             device,
             "pbf",
             metasurf_core::atoms::AtomStructure::Grid,
         )?;
-        let first =
-            ComputeStage::with_module(device, "pbf", &module, STAGES[0], &entries(0), None)?;
+        let first = ComputeStage::with_module(device, "pbf", &module, STAGES[0], &entries, None)?;
         let mut stages = vec![first.pipeline.clone()];
         for e in &STAGES[1..] {
             stages.push(compute_pipeline(
@@ -226,7 +223,7 @@ impl GpuFluid {
                 e,
             )?);
         }
-        let bind = [first.bind(device, &entries(0)), first.bind(device, &entries(1))];
+        let bind = first.bind(device, &entries);
         Ok(Self {
             m,
             slots,
@@ -273,27 +270,26 @@ impl GpuFluid {
     /// Records one substep of the length last set by [`Self::set_substep`].
     pub fn encode_substep(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
         let s = &self.stages;
-        let run =
-            |enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer, name, k: usize, b: usize| {
-                encode_pipeline(enc, timer, name, &s[k], &self.bind[b], None, self.m);
-            };
-        run(enc, timer, "fluid.predict", 0, 0);
+        let run = |enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer, name, k: usize| {
+            encode_pipeline(enc, timer, name, &s[k], &self.bind, None, self.m);
+        };
+        run(enc, timer, "fluid.predict", 0);
         self.grid.encode(enc, timer, "fluid.grid");
-        run(enc, timer, "fluid.init", 1, 0);
+        run(enc, timer, "fluid.init", 1);
         // The lists and the first iteration's λ (at the grid's positions) in one pass.
-        run(enc, timer, "fluid.neighbours_lambda", 6, 0);
-        for it in 0..self.pbf.iterations as usize {
+        run(enc, timer, "fluid.neighbours_lambda", 6);
+        for it in 0..self.pbf.iterations {
             if it > 0 {
-                run(enc, timer, "fluid.lambda", 2, it % 2);
+                run(enc, timer, "fluid.lambda", 2);
             }
-            run(enc, timer, "fluid.delta", 3, it % 2);
+            run(enc, timer, "fluid.delta", 3);
         }
-        run(enc, timer, "fluid.update", 4, self.pbf.iterations as usize % 2);
+        run(enc, timer, "fluid.update", 4);
         let bytes = self.m as u64 * 16;
         timer.end_pass();
         enc.copy_buffer_to_buffer(&self.pred, 0, &self.pos, 0, bytes);
         enc.copy_buffer_to_buffer(&self.ids_sorted, 0, &self.ids, 0, bytes / 4);
-        encode_pipeline(enc, timer, "fluid.tick", &s[5], &self.bind[0], None, 1);
+        encode_pipeline(enc, timer, "fluid.tick", &s[5], &self.bind, None, 1);
     }
 
     /// Sets the substep length (uploads the uniform; takes effect at the next submission).
@@ -402,7 +398,7 @@ impl GpuFluid {
     /// Records `start += motion · dt · advance` (`cs_advance`): the atoms as they will be a
     /// fraction further into the substep just recorded, for a surface substep over them.
     pub fn encode_advance_start(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
-        encode_pipeline(enc, timer, "fluid.advance", &self.stages[7], &self.bind[0], None, self.m);
+        encode_pipeline(enc, timer, "fluid.advance", &self.stages[7], &self.bind, None, self.m);
     }
 
     /// Submits `enc` with the copy of the largest |motion| since the last request behind it and

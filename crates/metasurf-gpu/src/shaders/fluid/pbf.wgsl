@@ -9,8 +9,10 @@
 //               reference's `neighbours` pass), so that the later gathers read ~33 neighbours
 //               each instead of testing the ~84 candidate cells of the rows within h; and the
 //               first iteration's ρ and λ, at those positions, as the search finds them;
-//   iterations × (cs_lambda: ρ and λ per slot, but in the first; cs_delta: the Jacobi
-//               correction, cur → next, the two buffers swapping between iterations);
+//   iterations × (cs_lambda: ρ and λ per slot, but in the first, from cur into packed
+//               (the slot's position with its λ in w); cs_delta: the Jacobi correction, from
+//               packed into cur), so that δ gathers one vec4 per neighbour, not a position and
+//               a λ from two buffers;
 //   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pred (then copied to pos
 //               by the encoder: every thread reads the old x of its neighbours), the
 //               substep's motion (cur − x)/Δt alone and its start x, for the surface
@@ -68,8 +70,10 @@ struct FluidParams {
 @group(0) @binding(4) var<storage, read> grid_info: GridInfo;
 @group(0) @binding(5) var<storage, read> cells: array<u32>;
 @group(0) @binding(6) var<storage, read> sorted_pos: array<vec4f>;
+// The iterations' positions (cs_delta writes them, cs_lambda and cs_update read them), and the
+// same with each slot's λ in w (cs_lambda and cs_neighbours_lambda write it, cs_delta reads it).
 @group(0) @binding(7) var<storage, read_write> cur: array<vec4f>;
-@group(0) @binding(8) var<storage, read_write> next: array<vec4f>;
+@group(0) @binding(8) var<storage, read_write> packed: array<vec4f>;
 @group(0) @binding(9) var<storage, read_write> lambda: array<f32>;
 @group(0) @binding(10) var<storage, read_write> density: array<f32>;
 @group(0) @binding(11) var<storage, read_write> clock: array<f32>;
@@ -310,11 +314,14 @@ fn lambda_add(a: ptr<function, LambdaSum>, d: vec3f) {
     (*a).g2 += dot(g, g);
 }
 
-fn lambda_finish(s: u32, a: LambdaSum) {
+// Writes λ and ρ of slot s at position xi, and the pair (xi, λ) for cs_delta.
+fn lambda_finish(s: u32, xi: vec3f, a: LambdaSum) {
     let rho = F.mass * a.w + F.rest_density * a.wall.phi;
     let violation = max(rho / F.rest_density - 1.0, 0.0);
-    lambda[s] = -violation / (a.g2 + dot(a.own, a.own) + F.epsilon);
+    let l = -violation / (a.g2 + dot(a.own, a.own) + F.epsilon);
+    lambda[s] = l;
     density[s] = rho;
+    packed[s] = vec4f(xi, l);
 }
 
 // The neighbour lists (the reference's `neighbours`) and the first iteration's λ (its first
@@ -338,7 +345,7 @@ fn cs_neighbours_lambda(th: Thread) {
         count += 1u;
     }
     nbr_count[s] = count;
-    lambda_finish(s, a);
+    lambda_finish(s, xi, a);
 }
 
 // λ of the later iterations, over the lists.
@@ -352,27 +359,28 @@ fn cs_lambda(th: Thread) {
     for (var k = 0u; k < count; k++) {
         lambda_add(&a, xi - cur[nbr[k * F.n + s]].xyz);
     }
-    lambda_finish(s, a);
+    lambda_finish(s, xi, a);
 }
 
 @compute @workgroup_size(256)
 fn cs_delta(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
-    let xi = cur[s].xyz;
-    let li = lambda[s];
+    let own = packed[s];
+    let xi = own.xyz;
+    let li = own.w;
     var d = wall_density(xi).grad * li;
     let count = min(nbr_count[s], F.max_neighbours);
     for (var k = 0u; k < count; k++) {
-        let t = nbr[k * F.n + s];
-        let e = xi - cur[t].xyz;
+        let pt = packed[nbr[k * F.n + s]];
+        let e = xi - pt.xyz;
         let q = poly6_r2(dot(e, e)) * F.inv_w_dq;
         var qn = 1.0;
         for (var k = 0; k < F.tensile_n; k++) { qn *= q; }
         let s_corr = -F.tensile * qn;
-        d += spiky_gradient(e) * (F.volume * (li + lambda[t] + s_corr));
+        d += spiky_gradient(e) * (F.volume * (li + pt.w + s_corr));
     }
-    next[s] = vec4f(clamped(xi + d), cur[s].w);
+    cur[s] = vec4f(clamped(xi + d), 0.0);
 }
 
 @compute @workgroup_size(256)
