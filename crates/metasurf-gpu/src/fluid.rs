@@ -110,7 +110,7 @@ pub struct GpuFluid {
     pub density: wgpu::Buffer,
     /// The atom at each position of `pos`, `vel`, `density`, `start` and `motion` (u32).
     pub ids: wgpu::Buffer,
-    ids_sorted: wgpu::Buffer,
+    _ids_sorted: wgpu::Buffer,
     /// λ per grid slot at the last `lambda` pass, the slots then being the atoms' order (`ids`;
     /// for the tests).
     pub lambda: wgpu::Buffer,
@@ -119,7 +119,7 @@ pub struct GpuFluid {
     /// `Simulation::try_step` gives them (the atoms at a substep's start, moving as they will).
     pub start: wgpu::Buffer,
     pub motion: wgpu::Buffer,
-    pred: wgpu::Buffer,
+    _pred: wgpu::Buffer,
     // Held for the bind group: the iterations' positions, and the same with λ (`pbf.wgsl`).
     _cur: [wgpu::Buffer; 2],
     /// The neighbour lists of the last substep (u32 slots, k-major: slot s's k-th at
@@ -231,11 +231,11 @@ impl GpuFluid {
             vel,
             density,
             ids,
-            ids_sorted,
+            _ids_sorted: ids_sorted,
             lambda,
             start,
             motion,
-            pred,
+            _pred: pred,
             _cur: cur,
             nbr,
             nbr_count,
@@ -285,10 +285,6 @@ impl GpuFluid {
             run(enc, timer, "fluid.delta", 3);
         }
         run(enc, timer, "fluid.update", 4);
-        let bytes = self.m as u64 * 16;
-        timer.end_pass();
-        enc.copy_buffer_to_buffer(&self.pred, 0, &self.pos, 0, bytes);
-        enc.copy_buffer_to_buffer(&self.ids_sorted, 0, &self.ids, 0, bytes / 4);
         encode_pipeline(enc, timer, "fluid.tick", &s[5], &self.bind, None, 1);
     }
 

@@ -69,7 +69,8 @@ pub struct BuildParams {
     pub n: u32,
     pub cap: u32,
     pub radius: f32,
-    pub _pad: u32,
+    /// 1 where the build gathers velocities too (`cs_rank` writes `sorted_vel`).
+    pub with_vel: u32,
 }
 const _: () = assert!(size_of::<BuildParams>() == 16);
 

@@ -21,7 +21,6 @@ pub struct GridBuild {
     /// Threads of the per-point stages: the points' capacity (the live count is `B.n`).
     pub n: u32,
     pub cap: u32,
-    with_vel: bool,
     /// BuildParams; its `n` (the first word) is the live point count.
     pub params: wgpu::Buffer,
     /// GridInfo, written by the setup stage.
@@ -38,8 +37,7 @@ pub struct GridBuild {
     pub sorted_vel: wgpu::Buffer,
 }
 
-const ENTRIES: [&str; 7] =
-    ["cs_bounds", "cs_setup", "cs_count", "cs_scatter", "cs_rank", "cs_gather", "cs_gather_vel"];
+const ENTRIES: [&str; 5] = ["cs_bounds", "cs_setup", "cs_count", "cs_scatter", "cs_rank"];
 
 impl GridBuild {
     pub fn new(
@@ -67,7 +65,8 @@ impl GridBuild {
     ) -> Result<Self, GpuError> {
         let (live, n) = (count.0, count.1.max(count.0));
         let module = create_module(device, "grid_build", AtomStructure::Grid)?;
-        let params = uniform(device, label, &BuildParams { n: live, cap, radius, _pad: 0 });
+        let with_vel = u32::from(vel.is_some());
+        let params = uniform(device, label, &BuildParams { n: live, cap, radius, with_vel });
         let info = storage(device, &format!("metasurf.{label}.info"), 48);
         let bounds =
             storage_init(device, "metasurf.grid.bounds", &[u32::MAX, u32::MAX, u32::MAX, 0, 0, 0]);
@@ -114,7 +113,6 @@ impl GridBuild {
             scan,
             n,
             cap,
-            with_vel: vel.is_some(),
             params,
             info,
             cells,
@@ -132,8 +130,6 @@ impl GridBuild {
         timer: &mut PassTimer,
         name: &'static str,
     ) {
-        timer.end_pass();
-        enc.clear_buffer(&self.cells, 0, None);
         let pass = timer.compute_pass(enc, name);
         let s = &self.stages;
         let stage = |pass: &mut wgpu::ComputePass, k: usize, threads: Option<u32>| {
@@ -144,16 +140,17 @@ impl GridBuild {
                 None => pass.dispatch_workgroups(1, 1, 1),
             }
         };
-        stage(pass, 0, Some(self.n));
+        stage(pass, 0, Some(self.bounds_threads()));
         stage(pass, 1, None);
         stage(pass, 2, Some(self.n));
         self.scan.encode(pass);
         stage(pass, 3, Some(self.n));
         stage(pass, 4, Some(self.n));
-        stage(pass, 5, Some(self.n));
-        if self.with_vel {
-            stage(pass, 6, Some(self.n));
-        }
+    }
+
+    /// `cs_bounds` also zeroes the cap + 1 cell counts: its threads are the more of the two.
+    fn bounds_threads(&self) -> u32 {
+        self.n.max(self.cap + 1)
     }
 
     /// Only the bounds and setup stages (the raster neighbour search needs the bounds alone).
@@ -166,7 +163,7 @@ impl GridBuild {
         let pass = timer.compute_pass(enc, name);
         pass.set_bind_group(0, &self.bind, &[]);
         pass.set_pipeline(&self.stages[0]);
-        dispatch(pass, self.n);
+        dispatch(pass, self.bounds_threads());
         pass.set_pipeline(&self.stages[1]);
         pass.dispatch_workgroups(1, 1, 1);
     }

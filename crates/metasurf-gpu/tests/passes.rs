@@ -78,11 +78,19 @@ fn grid_build_matches_a_cpu_counting_sort() {
             })
             .collect();
         let p4 = vec4s(&pts);
+        let v4 = vec4s(&(0..n).map(|_| rng.vec3()).collect::<Vec<_>>());
         let buf = storage_init(&ctx.device, "points", &p4);
-        let grid = GridBuild::new(&ctx.device, "test.grid", &buf, None, n, cap, radius).unwrap();
-        let poison = vec![0xdead_beefu32; 2 * n as usize];
+        let vel = storage_init(&ctx.device, "vel", &v4);
+        let grid =
+            GridBuild::new(&ctx.device, "test.grid", &buf, Some(&vel), n, cap, radius).unwrap();
+        // Every output poisoned, the cell counts too (the build zeroes them itself).
+        let poison = vec![0xdead_beefu32; 4 * (n.max(cap + 1)) as usize];
         ctx.queue.write_buffer(&grid.sorted, 0, bytemuck::cast_slice(&poison[..n as usize]));
-        ctx.queue.write_buffer(&grid.cell_rank, 0, bytemuck::cast_slice(&poison));
+        ctx.queue.write_buffer(&grid.cell_rank, 0, bytemuck::cast_slice(&poison[..2 * n as usize]));
+        ctx.queue.write_buffer(&grid.cells, 0, bytemuck::cast_slice(&poison[..cap as usize + 1]));
+        for out in [&grid.sorted_pos, &grid.sorted_vel] {
+            ctx.queue.write_buffer(out, 0, bytemuck::cast_slice(&poison[..4 * n as usize]));
+        }
         let mut timer = metasurf_gpu::device::PassTimer::new(&ctx.device, &ctx.queue, false, 1);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         grid.encode(&mut enc, &mut timer, "grid");
@@ -149,10 +157,14 @@ fn grid_build_matches_a_cpu_counting_sort() {
         let g_pos: Vec<[f32; 4]> =
             read_buffer(&ctx.device, &ctx.queue, &grid.sorted_pos, n as usize, "sorted_pos")
                 .unwrap();
-        for (k, p) in g_pos.iter().enumerate() {
+        let g_vel: Vec<[f32; 4]> =
+            read_buffer(&ctx.device, &ctx.queue, &grid.sorted_vel, n as usize, "sorted_vel")
+                .unwrap();
+        for (k, (p, v)) in g_pos.iter().zip(&g_vel).enumerate() {
             let j = sorted[k] as usize;
             assert_eq!([p[0], p[1], p[2]], p32[j]);
             assert_eq!(p[3].to_bits(), j as u32);
+            assert_eq!(v, &v4[j], "velocity at slot {k}");
         }
         eprintln!("grid n {n} cap {cap}: {} cells of {:.4}, exact", nc, info.cell);
     }

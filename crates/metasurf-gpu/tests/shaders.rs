@@ -95,7 +95,7 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         &parse("grid_build"),
         "BuildParams",
         size_of::<BuildParams>(),
-        offsets!(BuildParams: n, cap, radius),
+        offsets!(BuildParams: n, cap, radius, with_vel),
     );
     check_layout(&parse("scan"), "LenParams", size_of::<LenParams>(), offsets!(LenParams: n));
     check_layout(

@@ -31,7 +31,7 @@ use metasurf_core::surface::{
     FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
 };
 
-const ENTRIES: [&str; 14] = [
+const ENTRIES: [&str; 16] = [
     "cs_flags",
     "cs_spare",
     "cs_split",
@@ -46,6 +46,8 @@ const ENTRIES: [&str; 14] = [
     "cs_children",
     "cs_seeds",
     "cs_finish",
+    "cs_clear",
+    "cs_clear_table",
 ];
 
 // The rounds alternate between the halves of `cstate`; the last must write the first.
@@ -58,8 +60,9 @@ pub struct FatePass {
     bind: wgpu::BindGroup,
     scan: Scan,
     params: wgpu::Buffer,
-    table: wgpu::Buffer,
-    lists: wgpu::Buffer,
+    // Held for the bind group (cs_clear and cs_clear_table zero them in the pass).
+    _table: wgpu::Buffer,
+    _lists: wgpu::Buffer,
     /// Cumulative [split, seeded, died dense, died trapped, dropped, crowded].
     pub stats: wgpu::Buffer,
     /// Atoms the per-atom buffers hold.
@@ -149,8 +152,8 @@ impl FatePass {
             bind,
             scan,
             params,
-            table,
-            lists,
+            _table: table,
+            _lists: lists,
             stats,
             atom_slots,
             atoms_in: atoms_in.clone(),
@@ -197,11 +200,10 @@ impl FatePass {
         timer: &mut PassTimer,
         atoms: &wgpu::BindGroup,
     ) {
-        timer.end_pass();
-        enc.clear_buffer(&self.table, 0, None);
-        enc.clear_buffer(&self.lists, 0, Some(8));
         let (s, b, a) = (&self.stages, &self.bind, Some(atoms));
         let (cap, slots) = (self.cap, self.atom_slots);
+        let table = probe_table_len(slots as usize) as u32;
+        encode_pipeline(enc, timer, "fate.clear", &s[14], b, a, table.max(2));
         encode_pipeline(enc, timer, "fate.flags", &s[0], b, a, cap);
         encode_pipeline(enc, timer, "fate.spare", &s[1], b, a, cap);
         encode_pipeline(enc, timer, "fate.split", &s[2], b, a, cap);
@@ -210,8 +212,7 @@ impl FatePass {
         }
         encode_pipeline(enc, timer, "fate.room", &s[5], b, a, cap);
         // The children's cell links are done with: the table serves the probes next.
-        timer.end_pass();
-        enc.clear_buffer(&self.table, 0, None);
+        encode_pipeline(enc, timer, "fate.clear", &s[15], b, a, table);
         encode_pipeline(enc, timer, "fate.probe", &s[6], b, a, slots);
         encode_pipeline(enc, timer, "fate.project", &s[7], b, a, slots);
         encode_pipeline(enc, timer, "fate.seed", &s[8], b, a, slots.max(1));

@@ -13,12 +13,12 @@
 //               (the slot's position with its λ in w); cs_delta: the Jacobi correction, from
 //               packed into cur), so that δ gathers one vec4 per neighbour, not a position and
 //               a λ from two buffers;
-//   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pred (then copied to pos
-//               by the encoder: every thread reads the old x of its neighbours), the
-//               substep's motion (cur − x)/Δt alone and its start x, for the surface
-//               (`motion`, `start`), all at the slot: the atoms leave the substep in its cell
-//               order (the encoder copies ids_sorted to ids), so that the next substep's
-//               predict, grid build and update read and write nearly in order;
+//   cs_update   per slot: v = (cur − x)/Δt plus XSPH, written to vel and pos (the old x of the
+//               neighbours comes from old_sorted, so no thread reads pos here), the substep's
+//               motion (cur − x)/Δt alone and its start x, for the surface (`motion`, `start`),
+//               all at the slot, and ids = ids_sorted: the atoms leave the substep in its cell
+//               order, so that the next substep's predict, grid build and update read and
+//               write nearly in order (and no copy ends the substep's compute pass);
 //   cs_tick     one thread: the fluid's clock (the wells move with it).
 // The neighbours of a slot are the slots within h of it at the grid's positions (sorted_pos),
 // fixed for the substep as in the reference (`cs_neighbours_lambda`).
@@ -412,7 +412,8 @@ fn cs_update(th: Thread) {
         vel_speed = length(v);
         motion[s] = vec4f(vi, 0.0);
         start[s] = vec4f(x0, 0.0);
-        pred[s] = vec4f(xi, 0.0);
+        pos[s] = vec4f(xi, 0.0);
+        ids[s] = ids_sorted[s];
         speed = length(vi);
         if (density[s] >= F.dense_density) {
             dense_speed = speed;

@@ -1,16 +1,19 @@
 // Uniform grid built on the GPU by a counting sort (used for atoms, cells ≥ h_a / 2, and for surface
 // particles, cells ≥ h_p). Stages, in order:
 //   cs_bounds   bounding box: a tree reduction per workgroup, then order-preserving integer
-//               atomics across workgroups;
+//               atomics across workgroups; and the cap + 1 cell counts zeroed (its threads are
+//               the more of points and cells), inside the build's compute pass (a clear_buffer
+//               would end the shared pass, a break that costs the GPU ~12 µs);
 //   cs_setup    one thread: origin, cell size (≥ radius, grown until the grid fits `cap` cells),
 //               dims; resets the bounds for the next build;
 //   cs_count    per point: its cell, and its rank in the cell from atomicAdd;
 //   (scan.wgsl: exclusive prefix sum of the counts = cell starts)
 //   cs_scatter  per point: scratch[start + rank] = point (atomic ranks: any order in a cell);
 //   cs_rank     per point: its stable rank = the number of points of its cell with a smaller
-//               index (a scan of the cell's scratch slots), and sorted[start + stable rank] =
-//               point, so the order is deterministic and equals a stable CPU counting sort;
-//   cs_gather   per slot: the point's position (w = its index as bits), cs_gather_vel its velocity.
+//               index (a scan of the cell's scratch slots), and at slot start + stable rank the
+//               point (`sorted`), its position (`sorted_pos`, w = its index as bits) and, where
+//               B.with_vel, its velocity (`sorted_vel`), so the order is deterministic and
+//               equals a stable CPU counting sort.
 #import params
 #import grid
 
@@ -18,7 +21,7 @@ struct BuildParams {
     n: u32,
     cap: u32,
     radius: f32,
-    _pad: u32,
+    with_vel: u32,
 }
 
 @group(0) @binding(0) var<uniform> B: BuildParams;
@@ -47,8 +50,16 @@ fn order_value(k: u32) -> f32 {
 
 @compute @workgroup_size(256)
 fn cs_bounds(th: Thread) {
-    // Tree reduction in workgroup memory, then one global atomic per axis and workgroup.
     let i = thread_id(th);
+    if (i <= B.cap) {
+        atomicStore(&cells[i], 0u);
+    }
+    // The workgroups past the points only clear (a workgroup-uniform test: from its first
+    // thread's index).
+    if (linear_id(th.wid, th.nwg, 0u) >= B.n) {
+        return;
+    }
+    // Tree reduction in workgroup memory, then one global atomic per axis and workgroup.
     var lo = vec3f(3.0e38);
     var hi = vec3f(-3.0e38);
     if (i < B.n) {
@@ -148,20 +159,10 @@ fn cs_rank(th: Thread) {
     for (var k = s; k < e; k++) {
         r += select(0u, 1u, scratch[k] < i);
     }
-    sorted[s + r] = i;
-}
-
-@compute @workgroup_size(256)
-fn cs_gather(th: Thread) {
-    let k = thread_id(th);
-    if (k >= B.n) { return; }
-    let j = sorted[k];
-    sorted_pos[k] = vec4f(points[j].xyz, bitcast<f32>(j));
-}
-
-@compute @workgroup_size(256)
-fn cs_gather_vel(th: Thread) {
-    let k = thread_id(th);
-    if (k >= B.n) { return; }
-    sorted_vel[k] = vel_in[sorted[k]];
+    let slot = s + r;
+    sorted[slot] = i;
+    sorted_pos[slot] = vec4f(points[i].xyz, bitcast<f32>(i));
+    if (B.with_vel != 0u) {
+        sorted_vel[slot] = vel_in[i];
+    }
 }

@@ -102,6 +102,23 @@ fn split_direction(i: u32) -> vec3f {
     return t1 * cos(a) + t2 * sin(a);
 }
 
+// The probe table zeroed, and the work lists' two counts, inside the shared compute pass (a
+// clear_buffer would end it, and each such break costs the GPU about 12 µs: docs/BENCHMARKS.md,
+// "What a dispatch costs the CPU"); cs_clear_table the table alone, between the rooms and the
+// probes.
+@compute @workgroup_size(256)
+fn cs_clear(th: Thread) {
+    let i = thread_id(th);
+    if (i < F.table_len) { atomicStore(&table[i], 0u); }
+    if (i < 2u) { atomicStore(&lists[i], 0u); }
+}
+
+@compute @workgroup_size(256)
+fn cs_clear_table(th: Thread) {
+    let i = thread_id(th);
+    if (i < F.table_len) { atomicStore(&table[i], 0u); }
+}
+
 @compute @workgroup_size(256)
 fn cs_flags(th: Thread) {
     let i = thread_id(th);
