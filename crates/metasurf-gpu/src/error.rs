@@ -50,6 +50,8 @@ pub enum SurfaceError {
     CpuOnlyStructure(&'static str),
     #[error("{0} sizes the particle buffers or grids: it takes a new surface (restart), not a live change")]
     NotLive(&'static str),
+    #[error("a batch of surface steps begun for {0} was given one more")]
+    BatchFull(u32),
 }
 
 /// The GPU fluid (`fluid.rs`).

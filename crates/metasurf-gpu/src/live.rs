@@ -191,24 +191,45 @@ impl LiveScene {
     /// One step of the scene's `dt` (see the module docs): per fluid substep, the substep and
     /// [`Self::surface_substeps`] surface steps over its motion; then the fate pass.
     pub fn step(&mut self) -> Result<(), GpuError> {
-        self.step_with(|_, _| Ok(()))
+        if self.surface.timed() {
+            return self.step_with(|_, _| Ok(()));
+        }
+        // The fluid substeps and the surface steps over them in one submission: one
+        // submission a phase cost the 1M-atom frame ~15 ms of CPU beyond its GPU work.
+        let (k, sub, ks) = self.plan();
+        let (device, queue) = (self.surface.device().clone(), self.surface.queue().clone());
+        let mut quiet = crate::device::timing::PassTimer::new(&device, &queue, false, 0);
+        let mut enc = device.create_command_encoder(&Default::default());
+        let mut batch = self.surface.begin_steps(k * ks);
+        let mut whole = true;
+        for _ in 0..k {
+            self.fluid.encode_step(&queue, &mut enc, &mut quiet, sub);
+            quiet.end_pass();
+            for j in 0..ks {
+                if j > 0 {
+                    self.fluid.encode_advance_start(&mut enc, &mut quiet);
+                    quiet.end_pass();
+                }
+                let w = whole || !self.scene.surface.tracking_substeps;
+                self.surface.record_step(&mut enc, &mut batch, sub / ks as f64, w, 0.0, &[])?;
+                whole = false;
+            }
+        }
+        self.surface.end_steps(batch);
+        self.finish_step(enc, |_, _| Ok(()))
     }
 
-    /// [`Self::step`], calling `after` once each phase is queued, with the phase's name:
-    /// `fluid` and `surface` per substep, then `atom grid` and (area mode) `fate`. A benchmark
-    /// waits there to time the phases one by one.
-    pub fn step_with(
-        &mut self,
-        mut after: impl FnMut(&Self, LivePhase) -> Result<(), GpuError>,
-    ) -> Result<(), GpuError> {
-        let dt = self.scene.dt;
-        let (device, queue) = (self.surface.device().clone(), self.surface.queue().clone());
+    /// The next step's fluid substeps, their length and the surface steps per fluid
+    /// substep, from the speeds read back last; sets the surface's step bound and the fluid's
+    /// advance to match.
+    fn plan(&mut self) -> (u32, f64, u32) {
+        let device = self.surface.device().clone();
         if let Some(v) = self.fluid.top_speed(&device, false) {
             self.speeds = v;
         }
         let k = self.substeps();
         self.last_fluid_substeps = k;
-        let sub = dt / k as f64;
+        let sub = self.scene.dt / k as f64;
         let speed = self.assumed(match self.substep_speed {
             SubstepSpeed::All => self.speeds.all,
             SubstepSpeed::Dense => self.speeds.dense,
@@ -218,8 +239,44 @@ impl LiveScene {
         self.surface.set_atom_travel(travel);
         (self.last_surface_substeps, self.last_atom_travel) = (ks, travel);
         if ks > 1 {
+            let queue = self.surface.queue().clone();
             self.fluid.set_advance(&queue, 1.0 / ks as f64);
         }
+        (k, sub, ks)
+    }
+
+    /// The end of a step, after its substeps recorded into `enc`: the atoms settled at the
+    /// step's end, the speed requested (`enc` submitted with it), the atom grid, the fate
+    /// pass (area mode); `after` as in [`Self::step_with`].
+    fn finish_step(
+        &mut self,
+        mut enc: wgpu::CommandEncoder,
+        mut after: impl FnMut(&Self, LivePhase) -> Result<(), GpuError>,
+    ) -> Result<(), GpuError> {
+        let dt = self.scene.dt;
+        let (device, queue) = (self.surface.device().clone(), self.surface.queue().clone());
+        self.fluid.encode_settle_start(&mut enc);
+        self.fluid.request_top_speed(&device, &queue, enc);
+        self.surface.run(&[Pass::AtomGrid], dt)?;
+        after(self, LivePhase::AtomGrid)?;
+        if self.scene.surface.count_mode == CountMode::Area {
+            self.surface.fate(dt)?;
+            after(self, LivePhase::Fate)?;
+        }
+        self.time += dt;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// [`Self::step`], calling `after` once each phase is queued, with the phase's name:
+    /// `fluid` and `surface` per substep, then `atom grid` and (area mode) `fate`. A benchmark
+    /// waits there to time the phases one by one.
+    pub fn step_with(
+        &mut self,
+        mut after: impl FnMut(&Self, LivePhase) -> Result<(), GpuError>,
+    ) -> Result<(), GpuError> {
+        let (k, sub, ks) = self.plan();
+        let (device, queue) = (self.surface.device().clone(), self.surface.queue().clone());
         let mut quiet = crate::device::timing::PassTimer::new(&device, &queue, false, 0);
         // The step's first surface step is a whole one; with tracking substeps, the others
         // track (as `Simulation::try_step`).
@@ -243,18 +300,8 @@ impl LiveScene {
             }
             after(self, LivePhase::Surface)?;
         }
-        let mut enc = device.create_command_encoder(&Default::default());
-        self.fluid.encode_settle_start(&mut enc);
-        self.fluid.request_top_speed(&device, &queue, enc);
-        self.surface.run(&[Pass::AtomGrid], dt)?;
-        after(self, LivePhase::AtomGrid)?;
-        if self.scene.surface.count_mode == CountMode::Area {
-            self.surface.fate(dt)?;
-            after(self, LivePhase::Fate)?;
-        }
-        self.time += dt;
-        self.steps += 1;
-        Ok(())
+        let enc = device.create_command_encoder(&Default::default());
+        self.finish_step(enc, after)
     }
 
     /// The atoms as they are now (read back: positions and the fluid's own velocities).

@@ -329,7 +329,9 @@ fn pbf_dam_break(count: usize, mode: &str) -> metasurf_core::scene::Scene {
 
 /// The live scene's surface reads the fluid's buffers in place (nothing uploaded) and steps
 /// exactly as a surface over the same atoms uploaded from the CPU does (whole substeps, and
-/// tracking ones in the area mode).
+/// tracking ones in the area mode): `LiveScene::step` records the fluid substeps and the
+/// surface steps in one submission, each surface step over its own uniform
+/// (`GpuSurfaceParticles::begin_steps`), and the other surface takes a submission a step.
 #[test]
 fn a_live_scene_reads_the_fluid_in_place_and_steps_as_the_uploaded_atoms_do() {
     use metasurf_core::source::AtomSource;

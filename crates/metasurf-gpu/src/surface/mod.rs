@@ -491,41 +491,84 @@ impl GpuSurfaceParticles {
             let pass = ComputePass::new(&self.device, "move_atoms", &entries, None, self.sim.m)?;
             self.move_atoms = Some((pass, bufs.map(|b| b.clone())));
         }
-        let mut seq = Vec::with_capacity(k as usize);
-        for j in 0..k {
-            let whole = j == 0 || !tracking;
-            let mut p = self.sim;
-            p.dt = dt as f32;
-            p.step = self.step_index;
-            p.tracking = u32::from(!whole);
-            p.atom_time = (f64::from(j) * dt) as f32;
-            seq.push(p);
-            if whole {
-                self.step_index = self.step_index.wrapping_add(1);
-            }
-        }
-        let size = size_of::<SimParams>() as u64;
-        if self.params_seq.size() < size * u64::from(k) {
-            let bytes = size * u64::from(k.next_power_of_two());
-            self.params_seq = storage(&self.device, "metasurf.params_seq", bytes);
-        }
-        write(&self.queue, &self.params_seq, &seq);
         let started = Instant::now();
         let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("metasurf.moving_steps"),
         });
-        self.pass_timer.begin();
-        for (j, p) in seq.iter().enumerate() {
-            self.pass_timer.end_pass();
-            enc.copy_buffer_to_buffer(&self.params_seq, j as u64 * size, &self.params_buf, 0, size);
-            let passes = if p.tracking == 0 { &Pass::STEP[..] } else { &Pass::TRACK[..] };
-            self.record(&mut enc, &[&[Pass::MoveAtoms][..], passes].concat());
+        let mut batch = self.begin_steps(k);
+        for j in 0..k {
+            let whole = j == 0 || !tracking;
+            let at = f64::from(j) * dt;
+            self.record_step(&mut enc, &mut batch, dt, whole, at, &[Pass::MoveAtoms])?;
         }
-        self.sim = seq.last().copied().unwrap_or(self.sim);
-        self.sim.tracking = 0;
-        self.sim.atom_time = 0.0;
+        self.end_steps(batch);
         self.submit(enc, started)?;
         Ok(true)
+    }
+
+    /// Starts a batch of at most `most` surface steps recorded into one encoder
+    /// ([`Self::record_step`]), each over its own uniform, copied from `params_seq` in the
+    /// encoder (a queue write of the uniform would give every step of the submission the
+    /// last one); [`Self::end_steps`] writes those uniforms before the caller submits.
+    pub fn begin_steps(&mut self, most: u32) -> StepBatch {
+        let size = size_of::<SimParams>() as u64;
+        if self.params_seq.size() < size * u64::from(most) {
+            let bytes = size * u64::from(most.next_power_of_two());
+            self.params_seq = storage(&self.device, "metasurf.params_seq", bytes);
+        }
+        self.pass_timer.begin();
+        StepBatch { seq: Vec::with_capacity(most as usize), most }
+    }
+
+    /// Records into `enc` a step of `dt` of `batch`: a whole one ([`Pass::STEP`], the step
+    /// index moving on) or, `whole` false, a tracking substep ([`Pass::TRACK`]), after the
+    /// passes `before` (e.g. [`Pass::MoveAtoms`], the atoms moved on for `atom_time`
+    /// seconds). Leaves no compute pass open on `enc`, so that other work can be recorded
+    /// between steps. More steps than the batch was begun for are an error.
+    pub fn record_step(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        batch: &mut StepBatch,
+        dt: f64,
+        whole: bool,
+        atom_time: f64,
+        before: &[Pass],
+    ) -> Result<(), GpuError> {
+        let j = batch.seq.len() as u32;
+        if j >= batch.most {
+            return Err(SurfaceError::BatchFull(batch.most).into());
+        }
+        let mut p = self.sim;
+        p.dt = dt as f32;
+        p.step = self.step_index;
+        p.tracking = u32::from(!whole);
+        p.atom_time = atom_time as f32;
+        batch.seq.push(p);
+        if whole {
+            self.step_index = self.step_index.wrapping_add(1);
+        }
+        let size = size_of::<SimParams>() as u64;
+        self.pass_timer.end_pass();
+        enc.copy_buffer_to_buffer(&self.params_seq, u64::from(j) * size, &self.params_buf, 0, size);
+        let passes = if whole { &Pass::STEP[..] } else { &Pass::TRACK[..] };
+        self.record(enc, &[before, passes].concat());
+        self.pass_timer.end_pass();
+        Ok(())
+    }
+
+    /// Ends `batch`: writes its steps' uniforms (queued before the caller's next submission,
+    /// which must hold the batch's encoder), and keeps the last step's constants.
+    pub fn end_steps(&mut self, batch: StepBatch) {
+        self.pass_timer.end_pass();
+        write(&self.queue, &self.params_seq, &batch.seq);
+        self.sim = batch.seq.last().copied().unwrap_or(self.sim);
+        self.sim.tracking = 0;
+        self.sim.atom_time = 0.0;
+    }
+
+    /// Whether the passes are timed (a batch of many steps would pass [`TIMED_PASSES`]).
+    pub fn timed(&self) -> bool {
+        self.pass_timer.enabled()
     }
 
     /// Records `passes` in the order given, over the uniform in `params_buf` with the GPU's
@@ -811,6 +854,14 @@ impl GpuSurfaceParticles {
     pub fn raster_format(&self) -> Option<wgpu::TextureFormat> {
         self.raster.as_ref().map(|r| r.acc_format)
     }
+}
+
+/// Surface steps being recorded into one encoder, each with its own uniform
+/// ([`GpuSurfaceParticles::begin_steps`]).
+#[derive(Debug)]
+pub struct StepBatch {
+    seq: Vec<SimParams>,
+    most: u32,
 }
 
 /// The constants of one step in GPU form: every derived value comes from core's
