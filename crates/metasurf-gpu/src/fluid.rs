@@ -1,6 +1,6 @@
 //! The fluid on the GPU: position-based fluids, the passes of `metasurf_core::source::pbf` by the
 //! same names (`fluid.predict`, `fluid.grid` and `fluid.neighbours` (the reference's
-//! `neighbours`), `fluid.init`, `fluid.lambda`, `fluid.delta`, `fluid.update`), in
+//! `neighbours`, with the slots' start state in cell order), `fluid.lambda`, `fluid.delta`, `fluid.update`), in
 //! `shaders/fluid/pbf.wgsl`.
 //!
 //! How it works: the atoms live in [`GpuFluid::pos`] and [`GpuFluid::vel`] (vec4). A substep
@@ -85,16 +85,8 @@ pub fn neighbour_slots(m: u32, limit: u64) -> Result<u32, FluidError> {
     }
 }
 
-const STAGES: [&str; 8] = [
-    "cs_predict",
-    "cs_init",
-    "cs_lambda",
-    "cs_delta",
-    "cs_update",
-    "cs_tick",
-    "cs_neighbours_lambda",
-    "cs_advance",
-];
+const STAGES: [&str; 6] =
+    ["cs_predict", "cs_lambda", "cs_delta", "cs_update", "cs_neighbours_lambda", "cs_advance"];
 
 /// A PBF fluid on the GPU.
 #[derive(Debug)]
@@ -275,17 +267,17 @@ impl GpuFluid {
         };
         run(enc, timer, "fluid.predict", 0);
         self.grid.encode(enc, timer, "fluid.grid");
-        run(enc, timer, "fluid.init", 1);
-        // The lists and the first iteration's λ (at the grid's positions) in one pass.
-        run(enc, timer, "fluid.neighbours_lambda", 6);
+        // The slots' start state in cell order, the lists and the first iteration's λ (at the
+        // grid's positions) in one pass.
+        run(enc, timer, "fluid.neighbours_lambda", 4);
         for it in 0..self.pbf.iterations {
             if it > 0 {
-                run(enc, timer, "fluid.lambda", 2);
+                run(enc, timer, "fluid.lambda", 1);
             }
-            run(enc, timer, "fluid.delta", 3);
+            run(enc, timer, "fluid.delta", 2);
         }
-        run(enc, timer, "fluid.update", 4);
-        encode_pipeline(enc, timer, "fluid.tick", &s[5], &self.bind, None, 1);
+        // The update moves the clock on too.
+        run(enc, timer, "fluid.update", 3);
     }
 
     /// Sets the substep length (uploads the uniform; takes effect at the next submission).
@@ -394,7 +386,7 @@ impl GpuFluid {
     /// Records `start += motion · dt · advance` (`cs_advance`): the atoms as they will be a
     /// fraction further into the substep just recorded, for a surface substep over them.
     pub fn encode_advance_start(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
-        encode_pipeline(enc, timer, "fluid.advance", &self.stages[7], &self.bind, None, self.m);
+        encode_pipeline(enc, timer, "fluid.advance", &self.stages[5], &self.bind, None, self.m);
     }
 
     /// Submits `enc` with the copy of the largest |motion| since the last request behind it and

@@ -3,9 +3,9 @@
 //   cs_predict  per atom (its own order): v += Δt a (gravity, nearest well), pred = x + Δt v,
 //               clamped into the container;
 //   (grid/build.wgsl over pred, cells ≥ h/2: sorted_pos = pred in cell order, w = the atom)
-//   cs_init     per slot: cur = sorted_pos (the iterations run in cell order), and the slot's
-//               start position and atom id gathered into cell order (old_sorted, ids_sorted);
-//   cs_neighbours_lambda per slot: the slots within h at the grid's positions, listed once (the
+//   cs_neighbours_lambda per slot: cur = sorted_pos (the iterations run in cell order), the
+//               slot's start position and atom id gathered into cell order (old_sorted,
+//               ids_sorted); the slots within h at the grid's positions, listed once (the
 //               reference's `neighbours` pass), so that the later gathers read ~33 neighbours
 //               each instead of testing the ~84 candidate cells of the rows within h; and the
 //               first iteration's ρ and λ, at those positions, as the search finds them;
@@ -18,8 +18,8 @@
 //               motion (cur − x)/Δt alone and its start x, for the surface (`motion`, `start`),
 //               all at the slot, and ids = ids_sorted: the atoms leave the substep in its cell
 //               order, so that the next substep's predict, grid build and update read and
-//               write nearly in order (and no copy ends the substep's compute pass);
-//   cs_tick     one thread: the fluid's clock (the wells move with it).
+//               write nearly in order (and no copy ends the substep's compute pass); its
+//               thread 0 moves the fluid's clock on (the wells move with it).
 // The neighbours of a slot are the slots within h of it at the grid's positions (sorted_pos),
 // fixed for the substep as in the reference (`cs_neighbours_lambda`).
 // Order: pos, vel, pred, start, motion and density hold the atoms in the last substep's cell
@@ -89,10 +89,10 @@ struct FluidParams {
 // live scene's surface substeps (read back a step late, without waiting).
 @group(0) @binding(16) var<storage, read_write> top_speed: array<atomic<u32>>;
 
-// The positions at the substep's start in cell order (cs_init), so that cs_update reads each
+// The positions at the substep's start in cell order (cs_neighbours_lambda), so that cs_update reads each
 // neighbour's from its slot, not scattered over the atoms' order.
 @group(0) @binding(17) var<storage, read_write> old_sorted: array<vec4f>;
-// The atom at each position of pos (the current order), and at each slot (cs_init).
+// The atom at each position of pos (the current order), and at each slot (cs_neighbours_lambda).
 @group(0) @binding(18) var<storage, read_write> ids: array<u32>;
 @group(0) @binding(19) var<storage, read_write> ids_sorted: array<u32>;
 
@@ -213,15 +213,6 @@ fn cs_predict(th: Thread) {
     pred[i] = vec4f(clamped(x + v * F.dt), 0.0);
 }
 
-@compute @workgroup_size(256)
-fn cs_init(th: Thread) {
-    let s = thread_id(th);
-    if (s >= F.n) { return; }
-    cur[s] = sorted_pos[s];
-    let i = bitcast<u32>(sorted_pos[s].w);
-    old_sorted[s] = vec4f(pos[i].xyz, 0.0);
-    ids_sorted[s] = ids[i];
-}
 
 // The neighbours of slot s: a cursor over the cell rows (y, z) of cells around its grid
 // position, yielding each slot t ≠ s within h of it there (`next_neighbour`). A row farther
@@ -325,16 +316,21 @@ fn lambda_finish(s: u32, xi: vec3f, a: LambdaSum) {
 }
 
 // The neighbour lists (the reference's `neighbours`) and the first iteration's λ (its first
-// `lambda`) in one pass: that λ is taken at the grid's positions (cs_init copied them into
-// cur), where the search finds each neighbour, so it sums the same terms in the same order as
+// `lambda`) in one pass: that λ is taken at the grid's positions (copied into cur here, with
+// the slot's start position and atom id), where the search finds each neighbour, so it sums the same terms in the same order as
 // cs_lambda would over the lists, without reading them back (one λ pass of the iterations' 4
 // fewer).
 @compute @workgroup_size(256)
 fn cs_neighbours_lambda(th: Thread) {
     let s = thread_id(th);
     if (s >= F.n) { return; }
+    let own = sorted_pos[s];
+    cur[s] = own;
+    let i = bitcast<u32>(own.w);
+    old_sorted[s] = vec4f(pos[i].xyz, 0.0);
+    ids_sorted[s] = ids[i];
     var c = neighbours_of(s);
-    let xi = sorted_pos[s].xyz;
+    let xi = own.xyz;
     var a = lambda_start(xi);
     var count = 0u;
     while (next_neighbour(&c)) {
@@ -424,6 +420,9 @@ fn cs_update(th: Thread) {
     atomicMax(&wg_dense_speed, bitcast<u32>(dense_speed));
     atomicMax(&wg_vel_speed, bitcast<u32>(vel_speed));
     workgroupBarrier();
+    if (s == 0u) {
+        clock[0] = clock[0] + F.dt;
+    }
     if (th.lid == 0u) {
         atomicMax(&top_speed[0], atomicLoad(&wg_speed));
         atomicMax(&top_speed[1], atomicLoad(&wg_dense_speed));
@@ -440,7 +439,3 @@ fn cs_advance(th: Thread) {
     start[i] = vec4f(start[i].xyz + motion[i].xyz * (F.dt * F.advance), start[i].w);
 }
 
-@compute @workgroup_size(1)
-fn cs_tick() {
-    clock[0] = clock[0] + F.dt;
-}
