@@ -119,13 +119,23 @@ fn cs_clear_table(th: Thread) {
     if (i < F.table_len) { atomicStore(&table[i], 0u); }
 }
 
+// Taken in the particle grid's cell order (fate.grid was built over these positions just
+// before): thread k evaluates the field at the particle of slot k, so that a warp's threads
+// read the same atom cells, as constrain's `order` has them; past the count, thread k is slot
+// k (sorted_pos is a permutation of the live particles).
 @compute @workgroup_size(256)
 fn cs_flags(th: Thread) {
-    let i = thread_id(th);
-    if (i >= F.cap) { return; }
+    let k = thread_id(th);
+    if (k >= F.cap) { return; }
+    var i = k;
+    var x = vec3f(0.0);
+    if (k < P.n) {
+        let q = sorted_pos[k];
+        i = bitcast<u32>(q.w);
+        x = q.xyz;
+    }
     var c = 0u;
-    if (i < P.n) {
-        let x = pos[i].xyz;
+    if (k < P.n) {
         // The distance to the surface of the atoms now (metasurf_core::surface::fate::
         // surface_distance); infinite on a plateau or where x is not finite.
         var d = inf_f32();
