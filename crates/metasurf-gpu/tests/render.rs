@@ -183,8 +183,9 @@ fn adaptive_splat_size_fills_gaps() {
 }
 
 /// The tiled back end at an image size that is not a multiple of its 16-pixel tiles, and with
-/// tile lists far too small at first (the renderer must grow them and draw again): the image
-/// must equal the atomic back end's, pixel for pixel.
+/// tile lists far too small at first: the frame drawn with them (its cut tiles walk every
+/// splat) and the next one (the renderer grew the lists when the first frame's total came
+/// back) must both equal the atomic back end's, pixel for pixel.
 #[test]
 fn tiled_splats_handle_partial_tiles_and_list_overflow() {
     let ctx = GpuContext::new().expect("GPU adapter");
@@ -195,6 +196,8 @@ fn tiled_splats_handle_partial_tiles_and_list_overflow() {
     r.backend = SplatBackend::Tiled;
     r.prepare_splats(&sim.stepper.gpu, Some(16)).unwrap();
     assert_eq!(r.tile_list_capacity(), Some(16));
+    let short = r.render(&sim.stepper.gpu, &cam, Method::Points, RenderFlags::empty()).unwrap();
+    assert!(short == atomic, "tiled (its lists cut short) differs from atomic");
     let tiled = r.render(&sim.stepper.gpu, &cam, Method::Points, RenderFlags::empty()).unwrap();
     let grown = r.tile_list_capacity().unwrap();
     assert!(grown > 16, "the tile lists were not grown ({grown})");

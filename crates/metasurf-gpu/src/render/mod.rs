@@ -8,9 +8,12 @@
 //! passes on first use, records them and reads back an RGBA8 image. Points: `splats_*.rs`
 //! ([`SplatBackend`]). Marching cubes: `mc.rs`. Ray tracing: `raytrace.rs`. The
 //! last two walk the GPU atom grid, which is why the renderer needs the Grid atom structure.
-//! When a frame reports that the tile lists (tiled splats) or the triangle buffer (marching
-//! cubes) were too small, they are rebuilt 25 % larger than needed and the frame is drawn again;
-//! the count is read back every frame for this. The image itself comes back asynchronously where
+//! The tiled splats' list total comes back a frame or more late, without waiting; where it
+//! passed the lists' capacity, they are rebuilt 25 % larger than needed for the next frames,
+//! and the frame that was short drew its cut tiles from every splat (the same picture, only
+//! slower). When a frame reports that the triangle buffer (marching cubes) was too small, it is
+//! rebuilt 25 % larger than needed and the frame is drawn again (the count read back, waiting,
+//! every frame). The image itself comes back asynchronously where
 //! the caller wants it so ([`Renderer::render_pending`], [`Renderer::finish`]): the copy into one
 //! of two reused staging buffers and its map are queued behind the render, and the caller
 //! collects the picture after it has queued the next frame's steps.
@@ -190,6 +193,11 @@ pub struct Renderer {
     pub read_times: bool,
     /// Image-sized staging buffers that finished frames gave back, for the next ones.
     staging: Vec<wgpu::Buffer>,
+    /// The tiled lists' total of a recent frame on its way back, and a spare staging buffer.
+    tile_count: Option<PendingRead>,
+    tile_count_spare: Option<wgpu::Buffer>,
+    /// The lists' capacity to rebuild them with, after a total that passed it.
+    grow_tiles: Option<u32>,
 }
 
 /// A rendered frame whose picture is on its way back ([`PendingRead`] of the image buffer).
@@ -267,6 +275,9 @@ impl Renderer {
             last_triangles: 0,
             read_times: true,
             staging: Vec::new(),
+            tile_count: None,
+            tile_count_spare: None,
+            grow_tiles: None,
         })
     }
 
@@ -323,6 +334,8 @@ impl Renderer {
         if self.staging.len() < 2 {
             self.staging.push(staging);
         }
+        // The lists' total was queued before the image: it is back, and sizes the next frames.
+        self.take_tile_count()?;
         Ok(Image { width: pending.width, height: pending.height, rgba })
     }
 
@@ -398,17 +411,15 @@ impl Renderer {
             self.prepare_mc(surface, res)?;
         }
         if method == Method::Points {
+            self.take_tile_count()?;
             self.prepare_splats(surface, None)?;
         }
         self.encode_and_submit(surface, method, flags)?;
         if let (Method::Points, SplatBackend::Tiled, Some(t)) = (method, self.backend, &self.tiled)
         {
-            let entries = t.entries(&self.device, &self.queue)?;
-            if entries > t.cap {
-                // The tile lists were too small: grow them with a margin and draw again.
-                self.tiled = None;
-                self.prepare_splats(surface, Some(entries.saturating_add(entries / 4)))?;
-                self.encode_and_submit(surface, method, flags)?;
+            if self.tile_count.is_none() {
+                let spare = self.tile_count_spare.take();
+                self.tile_count = Some(t.request_entries(&self.device, &self.queue, spare));
             }
         }
         if let (Method::Mc(res), Some(mc)) = (method, &self.mc) {
@@ -424,6 +435,24 @@ impl Renderer {
         Ok(())
     }
 
+    /// Takes the tiled lists' total of the frame last asked for, if it has come back (never
+    /// waits); where it passed the capacity, the lists are dropped, to be rebuilt 25 % larger
+    /// than it by the next [`Self::prepare_splats`].
+    fn take_tile_count(&mut self) -> Result<(), GpuError> {
+        if !self.tile_count.as_mut().is_some_and(|r| r.ready(&self.device)) {
+            return Ok(());
+        }
+        let Some(read) = self.tile_count.take() else { return Ok(()) };
+        let (bytes, staging) = read.finish(&self.device, "tile lists")?;
+        self.tile_count_spare = Some(staging);
+        let entries = crate::device::cast_vec::<u32>(&bytes).first().copied().unwrap_or(0);
+        if self.tiled.as_ref().is_some_and(|t| entries > t.cap) {
+            self.tiled = None;
+            self.grow_tiles = Some(entries.saturating_add(entries / 4));
+        }
+        Ok(())
+    }
+
     /// Builds the current splat back end unless it is built (render does this itself); `cap`:
     /// the tiled back end's list capacity.
     pub fn prepare_splats(
@@ -431,6 +460,10 @@ impl Renderer {
         s: &GpuSurfaceParticles,
         cap: Option<u32>,
     ) -> Result<(), GpuError> {
+        let grow = match self.backend {
+            SplatBackend::Tiled if self.tiled.is_none() => self.grow_tiles.take(),
+            _ => None,
+        };
         let (d, size, pixels) = (&self.device, (self.width, self.height), self.width * self.height);
         let input = SplatInputs {
             params: &self.params,
@@ -443,7 +476,7 @@ impl Renderer {
         };
         match self.backend {
             SplatBackend::Tiled if self.tiled.is_none() => {
-                let cap = cap.unwrap_or_else(|| initial_list_capacity(s.n));
+                let cap = cap.or(grow).unwrap_or_else(|| initial_list_capacity(s.n));
                 self.tiled = Some(TiledSplats::new(d, input, size, cap)?);
             }
             SplatBackend::Atomic if self.atomic.is_none() => {

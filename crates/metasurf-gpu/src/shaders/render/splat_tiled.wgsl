@@ -5,7 +5,9 @@
 //    sentinel past the last tile becomes the list length)
 //   cs_scatter per splat: its index into each overlapped tile's list;
 //   cs_render  one workgroup per tile: the tile's depth and alpha buffers live in workgroup memory;
-//              the threads take the tile's splats 256 at a time and each blends its splat over the
+//              the threads take the tile's splats 256 at a time (every splat, where the tile's
+//              list passes the lists' capacity: the count grew since the renderer last read it
+//              back, and it grows the lists for the next frames) and each blends its splat over the
 //              pixels of its footprint in the tile, twice: first the front-most disk hit per pixel
 //              (the depth pass), then the weights, normals and curvatures of the disks within one
 //              atom radius behind that depth (the visibility test and alpha pass), in 16.16 fixed
@@ -80,7 +82,7 @@ fn cs_scatter(th: Thread) {
 
 var<workgroup> wg_depth: array<atomic<u32>, 256>;  // front-most hit distance per pixel (bits)
 var<workgroup> wg_acc: array<atomic<i32>, 1280>;   // per pixel: w, w n, w k in 16.16 fixed point
-var<workgroup> wg_range: vec2u;
+var<workgroup> wg_range: vec3u;  // the tile's list (start, end), and 1 where it was cut short
 
 // Splat s over the pixels of its footprint within the tile at `org`: the depth pass keeps the
 // nearest hit per pixel; the alpha pass adds the weights of the hits that pass the visibility
@@ -118,7 +120,8 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
     if (t >= tiles()) { return; }
     if (lid == 0u) {
         let cap = arrayLength(&list);
-        wg_range = vec2u(min(atomicLoad(&tile_start[t]), cap), min(atomicLoad(&tile_start[t + 1u]), cap));
+        let end = atomicLoad(&tile_start[t + 1u]);
+        wg_range = vec3u(min(atomicLoad(&tile_start[t]), cap), min(end, cap), select(0u, 1u, end > cap));
     }
     atomicStore(&wg_depth[lid], 0x7f800000u);
     for (var k = 0u; k < 5u; k++) {
@@ -126,12 +129,25 @@ fn cs_render(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: ve
     }
     let range = workgroupUniformLoad(&wg_range);  // also the barrier after the clears
     let org = vec2i(i32(t % tiles_x()) * TILE, i32(t / tiles_x()) * TILE);
-    for (var e = range.x + lid; e < range.y; e += 256u) {
-        blend(splat(list[e]), org, false);
-    }
-    workgroupBarrier();
-    for (var e = range.x + lid; e < range.y; e += 256u) {
-        blend(splat(list[e]), org, true);
+    if (range.z == 0u) {
+        for (var e = range.x + lid; e < range.y; e += 256u) {
+            blend(splat(list[e]), org, false);
+        }
+        workgroupBarrier();
+        for (var e = range.x + lid; e < range.y; e += 256u) {
+            blend(splat(list[e]), org, true);
+        }
+    } else {
+        // The list was cut short: every splat, through the same blends (a splat whose
+        // footprint misses the tile adds nothing; the sums are integers, so the order does not
+        // matter and the picture is the lists' own).
+        for (var i = lid; i < R.n; i += 256u) {
+            blend(splat(i), org, false);
+        }
+        workgroupBarrier();
+        for (var i = lid; i < R.n; i += 256u) {
+            blend(splat(i), org, true);
+        }
     }
     workgroupBarrier();
     let px = vec2u(org) + lid3.xy;
