@@ -472,6 +472,46 @@ fn a_fast_block_takes_surface_substeps_and_stays_covered() {
     assert!(most >= 2, "5 m/s needs surface substeps (took {most})");
 }
 
+/// `LiveScene::step` records a step's fluid substeps, surface steps and advances in one
+/// submission; `step_with` takes a submission per phase. On a block fast enough for several
+/// surface steps per fluid substep (so the advances between them run too), with whole and with
+/// tracking substeps, the two give the same particles, bit for bit. Each step's speeds are
+/// waited for and given to both, so that both plan the same substeps.
+#[test]
+fn a_live_step_in_one_submission_equals_a_submission_per_phase() {
+    use metasurf_gpu::live::LiveScene;
+    use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
+    let ctx = ctx();
+    let o =
+        GpuOptions { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false };
+    for tracking in [false, true] {
+        let mut scene = block_in_a_long_box("thrown", "area", "velocity = [10.0, 0.0, 0.0]\n");
+        scene.surface.tracking_substeps = tracking;
+        let mut one = LiveScene::new(&ctx, scene.clone(), o).unwrap();
+        let mut per_phase = LiveScene::new(&ctx, scene, o).unwrap();
+        let mut most = 1;
+        for step in 0..5 {
+            one.step().unwrap();
+            per_phase.step_with(|_, _| Ok(())).unwrap();
+            assert_eq!(one.last_fluid_substeps, per_phase.last_fluid_substeps, "step {step}");
+            assert_eq!(one.last_surface_substeps, per_phase.last_surface_substeps, "step {step}");
+            most = most.max(one.last_surface_substeps);
+            let (a, b) = (
+                one.surface.read_positions().unwrap(),
+                per_phase.surface.read_positions().unwrap(),
+            );
+            assert_eq!(a.len(), b.len(), "tracking {tracking}, step {step}: count");
+            assert!(a == b, "tracking {tracking}, step {step}: the positions differ");
+            for live in [&mut one, &mut per_phase] {
+                live.speeds = live.fluid.top_speed(&ctx.device, true).expect("the speed came back");
+            }
+            assert_eq!(one.speeds, per_phase.speeds, "step {step}");
+        }
+        assert!(most >= 2, "the test covers surface steps within a fluid substep (took {most})");
+        eprintln!("tracking {tracking}: 5 steps equal, up to {most} surface steps per substep");
+    }
+}
+
 /// The live scene over 0.5 s of the collapse, measured every 0.1 s: the surface on the fluid.
 #[test]
 fn a_live_dam_break_keeps_its_surface_on_the_fluid() {
