@@ -163,7 +163,8 @@ impl GridBuild {
         let pass = timer.compute_pass(enc, name);
         pass.set_bind_group(0, &self.bind, &[]);
         pass.set_pipeline(&self.stages[0]);
-        dispatch(pass, self.bounds_threads());
+        // Over the points alone: the cell counts that a full build zeroes go unused here.
+        dispatch(pass, self.n);
         pass.set_pipeline(&self.stages[1]);
         pass.dispatch_workgroups(1, 1, 1);
     }

@@ -2,7 +2,7 @@
 
 use super::splats::SplatInputs;
 use crate::device::pipeline::{check_binding, compute_pipeline};
-use crate::device::readback::{read_buffer_at, PendingRead};
+use crate::device::readback::PendingRead;
 use crate::device::resources::storage;
 use crate::device::shader::create_module;
 use crate::device::stage::encode_pipeline;
@@ -92,15 +92,9 @@ impl TiledSplats {
         encode_pipeline(enc, timer, "splats.tiles", &self.render, b, None, self.tiles * 256);
     }
 
-    /// Splat–tile pairs of the last frame (read back, waiting; above `cap`, the tiles whose
-    /// lists were cut walked every splat instead).
-    pub fn entries(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<u32, GpuError> {
-        let at = self.tiles as u64 * 4; // the scan's sentinel: the total
-        Ok(read_buffer_at::<u32>(device, queue, &self.tile_start, at, 1, "tile lists")?[0])
-    }
-
-    /// [`Self::entries`] on its way back without waiting, behind what is queued (a spare
-    /// staging buffer reused where given).
+    /// The splat–tile pairs of the frame last encoded (above `cap`, the tiles whose lists were
+    /// cut walked every splat instead), on their way back without waiting, behind what is
+    /// queued (a spare staging buffer reused where given).
     pub fn request_entries(
         &self,
         device: &wgpu::Device,
@@ -108,7 +102,7 @@ impl TiledSplats {
         spare: Option<wgpu::Buffer>,
     ) -> PendingRead {
         let enc = device.create_command_encoder(&Default::default());
-        let at = self.tiles as u64 * 4;
+        let at = self.tiles as u64 * 4; // the scan's sentinel: the total
         PendingRead::start_with(device, queue, enc, 4, spare, |enc, staging| {
             enc.copy_buffer_to_buffer(&self.tile_start, at, staging, 0, 4)
         })
