@@ -140,6 +140,22 @@ impl<'a> Field<'a> {
         out
     }
 
+    /// The Newton step of [`Self::project`] from a point where F = `f` and ∇F = `g`:
+    /// `−C ∇F / |∇F|²`, shortened to `max_step`; zero where ∇F vanishes.
+    pub fn newton_step(&self, f: f64, g: DVec3, max_step: f64) -> DVec3 {
+        let g2 = g.length_squared();
+        if g2 <= f64::MIN_POSITIVE {
+            return DVec3::ZERO;
+        }
+        let step = g * (-(f - self.params.iso) / g2);
+        let len = step.length();
+        if len > max_step {
+            step * (max_step / len)
+        } else {
+            step
+        }
+    }
+
     /// Moves `x` onto the surface C = 0 by damped Newton steps along ∇F,
     /// `x ← x − C ∇F / |∇F|²`, each step at most `max_step` long. Returns the point and whether it
     /// converged to |C|/|∇F| < `tol`. Where |∇F| vanishes it stops rather than jump.
@@ -161,12 +177,7 @@ impl<'a> Field<'a> {
             if dist < tol {
                 return (x, true);
             }
-            let mut step = g * (-c / g2);
-            let len = step.length();
-            if len > max_step {
-                step *= max_step / len;
-            }
-            x += step;
+            x += self.newton_step(f, g, max_step);
         }
         let (f, g) = self.value_grad(x);
         let ok = g.length() > 0.0 && (f - self.params.iso).abs() / g.length() < tol;

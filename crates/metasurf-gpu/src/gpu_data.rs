@@ -99,7 +99,9 @@ pub struct FateParams {
     pub seed_radius: f32,
     /// A child's distance from its parent (world units, `FATE_CHILD_DISTANCE` · spacing).
     pub child_distance: f32,
-    pub _pad: u32,
+    /// A probe whose first estimate has a surviving particle within this is not projected
+    /// (world units, `FATE_PROBE_ESTIMATE` · `FATE_SEED_RADIUS` · spacing).
+    pub estimate_radius: f32,
 }
 const _: () = assert!(size_of::<FateParams>() == 64);
 

@@ -272,7 +272,11 @@ fn frames_of_changing_counts_play_on_the_gpu() {
 /// h_a and NN CV 0.21–0.22 (0.12 s: 0.0074 h_a, CV 0.162; the whole sequence: 0.0018–0.0061
 /// h_a, CV ≤ 0.077 there). Catch-up steps of a whole scene step instead of a substep did not
 /// help. From 0.16 s: holes 0 (≤ 0.075 % at the NN distance), adherence 0.0030–0.0098 h_a
-/// (the most at 0.28 s), NN CV 0.099–0.140, none off the surface. Before the atom spacing came
+/// (the most at 0.28 s), NN CV 0.099–0.140, none off the surface. On 2026-12-24 (lavapipe,
+/// d4eead1, the probes' first-estimate test): 0.12 s 0.0094 h_a and CV 0.185 (without that
+/// test 0.0090 and 0.178: the code between had already moved it from 0.162); from 0.16 s
+/// holes ≤ 0.005 % (≤ 0.120 % at the NN distance, 0.045 % without the test), adherence
+/// 0.0022–0.0097 h_a, NN CV 0.099–0.136, none off. Before the atom spacing came
 /// from the bulk's density (commit a3071e1) the first frame, a lattice with 14 % of its atoms
 /// missing, got the lattice's spacing (its nearest neighbours are still one spacing apart), so
 /// F about 0.86 in its bulk, and the adherence reached 0.0104 h_a at 0.24 s. With children at

@@ -39,8 +39,11 @@
 //!    this pass covers nothing: counted, it hid the holes its death opened). Two tests at the
 //!    start point, with δ = |C| / |∇F| there, skip the projection: δ > h_a (the surface is out
 //!    of reach: atoms deep inside cost one field evaluation), or a surviving particle within
-//!    that radius − 2δ (the surface point about δ away is surely covered). Of the kept probes in one cell of side h_p (hashed into a table of a power
-//!    of two ≥ the atom count), the one of the highest atom index seeds a particle. So a piece
+//!    that radius − 2δ (the surface point about δ away is surely covered); a third, at the
+//!    projection's first Newton step from it ([`first_estimate`]), skips it where a surviving
+//!    particle is within [`FATE_PROBE_ESTIMATE`] of the seed radius of that estimate. Of the
+//!    kept probes in one cell of side h_p (hashed into a table of a power of two ≥ the atom
+//!    count), the one of the highest atom index seeds a particle. So a piece
 //!    that split off without particles gets some within a few steps, and fission fills it in.
 //! 3. *compaction* in place, by filling the holes from the tail: with D deaths the survivors
 //!    take the first n − D slots; the survivors at or past n − D move, in index order, into
@@ -56,8 +59,8 @@ use super::constrain::surface_distance_from;
 use super::disperse::project;
 use super::{
     StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE, FATE_CHILD_ROUNDS,
-    FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS,
-    FATE_SPLIT_BELOW,
+    FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_ESTIMATE, FATE_PROBE_EVERY, FATE_RATE,
+    FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -195,10 +198,26 @@ pub fn probe(
     {
         return None;
     }
+    if any_within(
+        grid,
+        living,
+        usize::MAX,
+        first_estimate(field, k, x0, f, g),
+        FATE_PROBE_ESTIMATE * radius,
+    ) {
+        return None;
+    }
     let (x, ok) = project(field, k, x0);
     let reach = (FATE_SEED_RADIUS + CHILD_REACH) * spacing;
     let uncovered = !seed_covered(grid, living, children, x, radius, reach);
     (ok && x.is_finite() && (x - atom).length() <= k.h_a && uncovered).then_some(x)
+}
+
+/// The first Newton step of the projection from `x` (where F = `f`, ∇F = `g`,
+/// [`Field::newton_step`]): the probe's first estimate of its surface point
+/// ([`FATE_PROBE_ESTIMATE`]).
+pub fn first_estimate(field: &Field, k: &StepConstants, x: DVec3, f: f64, g: DVec3) -> DVec3 {
+    x + field.newton_step(f, g, k.project_max_step)
 }
 
 /// Which of the children `spots` (parent index, position; in parent order) to place so that no
@@ -524,6 +543,40 @@ mod tests {
             let grid = PointGrid::build(&two, 2.0);
             assert_eq!(spared(&grid, &[true; 2], two[0], 0, 1.0), want, "{d} apart");
         }
+    }
+
+    /// Against one atom, whose surface is the sphere of `single_atom_radius`: from points up to
+    /// 0.4 h_a off it on either side (all within the atom's reach), the first estimate is the
+    /// projection's first clamped step exactly, stays on the point's ray, lands nearer the
+    /// sphere than it started, and moves at most the projection's step bound (which clamps
+    /// about half of them); a point where ∇F = 0 stays where it is.
+    #[test]
+    fn the_first_estimate_moves_towards_the_surface_along_the_gradient() {
+        use crate::atoms::{AtomIndex, AtomStructure};
+        use crate::field::FieldParams;
+        let fp = FieldParams { h_a: 1.0, s_a: 1.0, iso: 0.5 };
+        let atoms = Atoms { pos: vec![DVec3::ZERO], vel: vec![DVec3::ZERO] };
+        let index = AtomIndex::build(&atoms, fp.h_a, AtomStructure::BruteForce);
+        let field = Field::new(fp, &index);
+        let k = StepConstants::new(&super::super::SurfaceParams::new(100, 0.1), &fp);
+        let r = fp.single_atom_radius().expect("one atom reaches iso");
+        let mut rng = Rng::new(11);
+        let mut clamped = 0;
+        for _ in 0..200 {
+            let dir = unit_vector(rng.next_f64(), rng.next_f64());
+            let off = (rng.next_f64() - 0.5) * 0.8 * fp.h_a;
+            let x = dir * (r + off);
+            let (f, g) = field.value_grad(x);
+            let y = first_estimate(&field, &k, x, f, g);
+            assert_eq!(y, field.project(x, k.project_max_step, 0.0, 1).0, "{x}");
+            clamped += usize::from((y - x).length() >= k.project_max_step * (1.0 - 1e-12));
+            assert!((y - x).length() <= k.project_max_step * (1.0 + 1e-12), "{x} → {y}");
+            assert!(y.normalize().dot(dir) > 1.0 - 1e-9, "{x} → {y}: off its ray");
+            assert!((y.length() - r).abs() < off.abs().max(1e-12), "{off}: {x} → {y}");
+        }
+        assert!((20..=180).contains(&clamped), "{clamped} of 200 clamped: the bound is not tested");
+        let (f, g) = field.value_grad(DVec3::ZERO);
+        assert_eq!(first_estimate(&field, &k, DVec3::ZERO, f, g), DVec3::ZERO);
     }
 
     /// Against a greedy pass in parent order: the placed children are a subset of the greedy

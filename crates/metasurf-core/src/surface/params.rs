@@ -239,6 +239,21 @@ pub const FATE_RATE: f64 = 800.0;
 /// cost: fewer probes are skipped as surely covered, so more are projected.
 pub const FATE_SEED_RADIUS: f64 = 1.0;
 
+/// A probe whose first estimate of its surface point (the projection's first Newton step from
+/// its start, `x0 − C ∇F / |∇F|²` clamped as the projection clamps it,
+/// [`super::fate::first_estimate`]) has a surviving particle within this fraction of the seed
+/// radius is taken as covered and not projected: where the estimate is off by less than the
+/// rest of the radius, the projected point is covered too, and where it is off by more, the
+/// probes of the next passes (fresh directions) try again. Each projection costs up to
+/// [`super::StepConstants::project_iterations`] field evaluations. Counted over every fate pass
+/// of two sequences (CPU reference, 2026-12-24; the r0.02 dam break at 32,768 particles, the
+/// drop at 16,384, frames every 0.04 s, 400,000 probes that passed the start's tests each):
+/// 0.5 skips 52 % and 57 % of the projections, 0.75 83 % and 90 %, 1.0 93 % and 99 %; of the
+/// skipped, none would have seeded at 0.5 and 0.75, 2 and 1 (of 1,144 and 119 seeds) at 1.0.
+/// With 0.5, `simulate --gpu` of the r0.02 dam break gave every metric of every frame as before
+/// to the digit.
+pub const FATE_PROBE_ESTIMATE: f64 = 0.75;
+
 /// Each fate pass probes from one atom in this many, in turn (atom a when
 /// `(a + fate pass index) % FATE_PROBE_EVERY == 0`). 1: every atom, every step. Fewer probes
 /// slow the seeding of new surface: a ball that appears bare was still 0.52 % uncovered after

@@ -7,7 +7,7 @@
 //! candidates; `cs_spare` keeps the dense particles whose death would open a hole; `cs_split`
 //! projects the candidates' children (and drops those with a surviving particle other than the
 //! parent within the clearance); `cs_probe` lists the probing atoms whose probe
-//! may seed, `cs_project` projects those and `cs_seed` picks one per cell, against the
+//! may seed (after the cheap tests at its start and at its first estimate, `fate::first_estimate`), `cs_project` projects those and `cs_seed` picks one per cell, against the
 //! survivors and the children (the lists keep the few projections off the threads that have none to do); the prefix sum of the flags ranks the
 //! deaths, children and seeds, `cs_holes` and `cs_move` compact the survivors in place (the
 //! survivors past n − D fill the dead slots below it), `cs_children` and `cs_seeds` append the
@@ -28,7 +28,7 @@ use metasurf_core::atoms::AtomStructure;
 use metasurf_core::surface::fate::{probe_table_len, CHILD_REACH};
 use metasurf_core::surface::{
     FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE, FATE_OFF_SURFACE,
-    FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
+    FATE_PROBE_ESTIMATE, FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
 };
 
 const ENTRIES: [&str; 16] = [
@@ -188,7 +188,7 @@ impl FatePass {
             clearance: (FATE_CHILD_CLEARANCE * spacing) as f32,
             seed_radius: (FATE_SEED_RADIUS * spacing) as f32,
             child_distance: (FATE_CHILD_DISTANCE * spacing) as f32,
-            _pad: 0,
+            estimate_radius: (FATE_PROBE_ESTIMATE * (FATE_SEED_RADIUS * spacing)) as f32,
         };
         write(queue, &self.params, &[p]);
     }

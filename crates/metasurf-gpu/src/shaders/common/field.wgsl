@@ -106,6 +106,21 @@ fn field_value(x: vec3f) -> f32 {
     return P.fa * f;
 }
 
+// Field::newton_step: project's step from a point where (F, ∇F) = fg, −C ∇F / |∇F|² shortened
+// to max_step; zero where ∇F vanishes.
+fn newton_step(fg: vec4f, max_step: f32) -> vec3f {
+    let g2 = dot(fg.yzw, fg.yzw);
+    if (!(g2 > 1e-30)) {
+        return vec3f(0.0);
+    }
+    var s = fg.yzw * (-(fg.x - P.iso) / g2);
+    let len = length(s);
+    if (len > max_step) {
+        s *= max_step / len;
+    }
+    return s;
+}
+
 // Field::project: damped Newton steps onto C = 0 (P.proj_iterations of them at most); returns
 // (x, converged ? 1 : 0).
 fn project(x0: vec3f, max_step: f32, tol: f32) -> vec4f {
@@ -120,12 +135,7 @@ fn project(x0: vec3f, max_step: f32, tol: f32) -> vec4f {
         if (abs(c) / sqrt(g2) < tol) {
             return vec4f(x, 1.0);
         }
-        var s = fg.yzw * (-c / g2);
-        let len = length(s);
-        if (len > max_step) {
-            s *= max_step / len;
-        }
-        x += s;
+        x += newton_step(fg, max_step);
     }
     let fg = field_value_grad(x);
     let g = length(fg.yzw);

@@ -34,7 +34,7 @@ struct FateParams {
     clearance: f32,   // FATE_CHILD_CLEARANCE · spacing: a child's room
     seed_radius: f32, // FATE_SEED_RADIUS · spacing: a probe seeds where no particle is nearer
     child_distance: f32, // FATE_CHILD_DISTANCE · spacing: a child's distance from its parent
-    _pad2: u32,
+    estimate_radius: f32, // FATE_PROBE_ESTIMATE · seed radius: a probe's first estimate covered
 }
 
 @group(0) @binding(0) var<uniform> P: SimParams;
@@ -351,6 +351,10 @@ fn cs_probe(th: Thread) {
     // is within r of the surface point about δ away).
     let r = F.seed_radius;
     if (!(delta <= P.h_a) || (2.0 * delta < r && covered(x0, r - 2.0 * delta))) {
+        return;
+    }
+    // Covered near the first estimate of its surface point (fate::first_estimate).
+    if (covered(x0 + newton_step(fg, P.proj_max_step), F.estimate_radius)) {
         return;
     }
     let j = atomicAdd(&lists[1], 1u);
