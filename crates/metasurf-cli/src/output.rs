@@ -7,6 +7,7 @@
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use metasurf_gpu::render::Frame;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -76,6 +77,14 @@ pub fn save_png(img: &metasurf_gpu::compare::Image, path: &Path) -> Result<()> {
     img.save_png(path).with_context(|| format!("writing {}", path.display()))
 }
 
+/// Saves a rendered frame as PNG, from its mapped staging buffer where it is still there.
+pub fn save_frame_png(frame: &Frame, path: &Path) -> Result<()> {
+    frame
+        .save_png(path)
+        .map_err(|e| anyhow::anyhow!(e))
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// PNG frames encoded and written on worker threads while the GPU renders the next ones: the
 /// frame loop hands an image over and goes on (it waits only when [`PngWriter::QUEUE`] images
 /// per worker are already waiting, which bounds the memory). A write that fails is reported
@@ -85,7 +94,7 @@ pub fn save_png(img: &metasurf_gpu::compare::Image, path: &Path) -> Result<()> {
 /// `std::thread` and a bounded channel: the loop needs back pressure and one error, not a task
 /// system.
 pub struct PngWriter {
-    sender: Option<std::sync::mpsc::SyncSender<(metasurf_gpu::compare::Image, PathBuf)>>,
+    sender: Option<std::sync::mpsc::SyncSender<(Frame, PathBuf)>>,
     workers: Vec<std::thread::JoinHandle<()>>,
     error: std::sync::Arc<std::sync::Mutex<Option<anyhow::Error>>>,
     /// Set by the first failed write and never cleared: the workers write nothing after it.
@@ -99,10 +108,8 @@ impl PngWriter {
     /// A writer with `workers` threads; 0: each frame is written by [`Self::write`] itself, on the
     /// caller's thread (the loop waits for it).
     pub fn new(workers: usize) -> Self {
-        let (sender, receiver) = std::sync::mpsc::sync_channel::<(
-            metasurf_gpu::compare::Image,
-            PathBuf,
-        )>(workers.max(1) * Self::QUEUE);
+        let (sender, receiver) =
+            std::sync::mpsc::sync_channel::<(Frame, PathBuf)>(workers.max(1) * Self::QUEUE);
         let receiver = std::sync::Arc::new(std::sync::Mutex::new(receiver));
         let error = std::sync::Arc::new(std::sync::Mutex::new(None));
         let failed = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -118,7 +125,7 @@ impl PngWriter {
                     if failed.load(std::sync::atomic::Ordering::Acquire) {
                         continue;
                     }
-                    if let Err(e) = save_png(&img, &path) {
+                    if let Err(e) = save_frame_png(&img, &path) {
                         failed.store(true, std::sync::atomic::Ordering::Release);
                         if let Ok(mut slot) = error.lock() {
                             slot.get_or_insert(e);
@@ -144,13 +151,13 @@ impl PngWriter {
     }
 
     /// Queues `img` for `path`; fails with the error of an earlier write, if one failed.
-    pub fn write(&self, img: metasurf_gpu::compare::Image, path: PathBuf) -> Result<()> {
+    pub fn write(&self, img: Frame, path: PathBuf) -> Result<()> {
         self.take_error()?;
         if self.failed.load(std::sync::atomic::Ordering::Acquire) {
             anyhow::bail!("an earlier PNG write failed");
         }
         if self.workers.is_empty() {
-            return save_png(&img, &path).inspect_err(|_| {
+            return save_frame_png(&img, &path).inspect_err(|_| {
                 self.failed.store(true, std::sync::atomic::Ordering::Release);
             });
         }
@@ -202,7 +209,8 @@ mod tests {
         for workers in [0, 1, 3] {
             let w = PngWriter::new(workers);
             for k in 0..12u8 {
-                w.write(image(k), dir.join(format!("{workers}-{k}.png"))).expect("queued");
+                w.write(Frame::Copied(image(k)), dir.join(format!("{workers}-{k}.png")))
+                    .expect("queued");
             }
             w.finish().expect("written");
             for k in 0..12u8 {
@@ -212,21 +220,22 @@ mod tests {
             }
         }
         let w = PngWriter::new(2);
-        w.write(image(1), dir.join("no-such-folder").join("x.png")).expect("queued");
+        w.write(Frame::Copied(image(1)), dir.join("no-such-folder").join("x.png")).expect("queued");
         let e = w.finish().expect_err("the folder is missing").to_string();
         assert!(e.contains("no-such-folder"), "{e}");
         // After a failure nothing more is written: one worker, the failing frame first.
         let w = PngWriter::new(1);
-        w.write(image(1), dir.join("no-such-folder").join("y.png")).expect("queued");
+        w.write(Frame::Copied(image(1)), dir.join("no-such-folder").join("y.png")).expect("queued");
         std::thread::sleep(std::time::Duration::from_millis(200));
-        let later = (0..3).map(|k| w.write(image(k), dir.join(format!("after-{k}.png"))));
+        let later =
+            (0..3).map(|k| w.write(Frame::Copied(image(k)), dir.join(format!("after-{k}.png"))));
         assert!(later.into_iter().any(|r| r.is_err()), "the failure is reported");
         // The error was reported by write; finish has nothing more to say.
         w.finish().expect("the error was reported once, by write");
         assert!((0..3).all(|k| !dir.join(format!("after-{k}.png")).exists()), "written after it");
         // Dropped without finish: the frames taken are written in full, none is left half done.
         let w = PngWriter::new(2);
-        w.write(image(2), dir.join("dropped.png")).expect("queued");
+        w.write(Frame::Copied(image(2)), dir.join("dropped.png")).expect("queued");
         drop(w);
         assert_eq!(
             image::open(dir.join("dropped.png")).expect("a PNG").to_rgba8().into_raw(),

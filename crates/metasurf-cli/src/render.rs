@@ -176,7 +176,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
             spent[1] += since(t);
             if let Some((frame, path)) = last {
                 let t = std::time::Instant::now();
-                let img = renderer.finish(frame)?;
+                let img = renderer.finish_frame(frame)?;
                 spent[1] += since(t);
                 let t = std::time::Instant::now();
                 writer.write(img, path)?;
@@ -188,7 +188,7 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
     }
     let t = std::time::Instant::now();
     if let Some((frame, path)) = pending.take() {
-        writer.write(renderer.finish(frame)?, path)?;
+        writer.write(renderer.finish_frame(frame)?, path)?;
     }
     writer.finish()?;
     let finish = since(t);

@@ -235,6 +235,56 @@ fn a_pending_frame_is_the_picture_of_its_own_step() {
     }
 }
 
+/// A frame left in its mapped staging buffer (`finish_frame`, as `render` hands frames to the
+/// PNG workers) holds the bytes of the blocking `render` of the same state; past
+/// `Renderer::MAX_MAPPED` frames held at once the next ones come copied; once the mapped ones
+/// are dropped (one of them read and dropped on another thread, as the PNG workers do), all
+/// their buffers come back: as many frames are mapped again at once, still right; and a frame
+/// that outlives its renderer can still be read and dropped.
+#[test]
+fn a_mapped_frame_holds_the_picture_and_gives_its_buffer_back() {
+    use metasurf_gpu::render::Frame;
+    let ctx = GpuContext::new().expect("GPU adapter");
+    let (mut sim, cam) = settled(&ctx, Scene::load("droplets").unwrap(), 0.1);
+    let mut r = Renderer::new(&ctx, &sim.stepper.gpu, 32, 24).unwrap();
+    let shoot = |sim: &mut GpuSimulation, r: &mut Renderer| {
+        sim.try_step().unwrap();
+        sim.prepare_render().unwrap();
+        let g = &sim.stepper.gpu;
+        let blocking = r.render(g, &cam, Method::Points, RenderFlags::empty()).unwrap();
+        let pending = r.render_pending(g, &cam, Method::Points, RenderFlags::empty()).unwrap();
+        (blocking, r.finish_frame(pending).unwrap())
+    };
+    let check = |k: usize, blocking: &Image, frame: &Frame| {
+        assert_eq!(frame.size(), (blocking.width, blocking.height), "frame {k}");
+        let same = frame.with_rgba(|b| b == blocking.rgba.as_slice()).unwrap();
+        assert!(same, "frame {k}: not the picture of its own step");
+    };
+    let held: Vec<(Image, Frame)> =
+        (0..Renderer::MAX_MAPPED + 2).map(|_| shoot(&mut sim, &mut r)).collect();
+    for (k, (blocking, frame)) in held.iter().enumerate() {
+        check(k, blocking, frame);
+        let mapped = matches!(frame, Frame::Mapped(_));
+        assert_eq!(mapped, k < Renderer::MAX_MAPPED, "frame {k}: mapped {mapped}");
+    }
+    assert!(held.windows(2).any(|w| w[0].0 != w[1].0), "the frames differ: the surface moved");
+    let mut held = held.into_iter();
+    let (blocking, frame) = held.next().unwrap();
+    std::thread::spawn(move || check(0, &blocking, &frame)).join().expect("read on a thread");
+    drop(held);
+    let again: Vec<(Image, Frame)> =
+        (0..Renderer::MAX_MAPPED).map(|_| shoot(&mut sim, &mut r)).collect();
+    for (k, (blocking, frame)) in again.iter().enumerate() {
+        check(k, blocking, frame);
+        assert!(matches!(frame, Frame::Mapped(_)), "after the drop, frame {k} is copied");
+    }
+    drop(r);
+    for (k, (blocking, frame)) in again.iter().enumerate() {
+        check(k, blocking, frame);
+    }
+    drop(again);
+}
+
 /// Field-normal shading of the tiled points (`field_shade.wgsl`): the coverage (mask) is the
 /// splats' own, pixel for pixel; every covered pixel may change and no uncovered one does; and
 /// the picture comes nearer the ray-traced truth than the splats' blended normals, by at least

@@ -4,7 +4,8 @@
 //! submission and maps it once, so reading a whole particle state costs one round trip;
 //! [`read_buffer`] and [`read_buffer_at`] read one range. [`PendingRead`] reads one range
 //! without blocking the caller: the copy and the map are queued, and the bytes are collected
-//! later (waiting then only for that submission), its staging buffer given back for reuse.
+//! later (waiting then only for that submission), its staging buffer given back for reuse,
+//! or left mapped for another thread to read ([`MappedRead`]).
 
 use crate::error::GpuError;
 use bytemuck::Pod;
@@ -190,21 +191,70 @@ impl PendingRead {
         device: &wgpu::Device,
         what: &str,
     ) -> Result<(Vec<u8>, wgpu::Buffer), GpuError> {
-        let result = match self.done.take().or_else(|| self.mapped.try_recv().ok()) {
-            Some(r) => r,
-            None => {
-                let wait =
-                    wgpu::PollType::Wait { submission_index: Some(self.submission), timeout: None };
-                wait_for(device, wait).map_err(|e| GpuError::readback(what, e))?;
-                self.mapped.recv().map_err(|e| GpuError::readback(what, e))?
-            }
-        };
-        result.map_err(|e| GpuError::readback(what, e))?;
+        self.wait(device, what)?;
         let view =
             self.staging.get_mapped_range(..self.bytes).map_err(|e| GpuError::readback(what, e))?;
         let out = view.to_vec();
         drop(view);
         self.staging.unmap();
         Ok((out, self.staging))
+    }
+
+    /// [`Self::finish`] without the copy: the staging buffer stays mapped, its bytes readable
+    /// on any thread ([`MappedRead::with_bytes`]), and once the [`MappedRead`] is dropped it is
+    /// unmapped and sent on `back` for the next reads.
+    pub fn finish_mapped(
+        mut self,
+        device: &wgpu::Device,
+        what: &str,
+        back: std::sync::mpsc::Sender<wgpu::Buffer>,
+    ) -> Result<MappedRead, GpuError> {
+        self.wait(device, what)?;
+        Ok(MappedRead { staging: self.staging, bytes: self.bytes, back })
+    }
+
+    /// Waits for the map (only for the copy's submission) unless it has arrived.
+    fn wait(&mut self, device: &wgpu::Device, what: &str) -> Result<(), GpuError> {
+        let result = match self.done.take().or_else(|| self.mapped.try_recv().ok()) {
+            Some(r) => r,
+            None => {
+                let wait = wgpu::PollType::Wait {
+                    submission_index: Some(self.submission.clone()),
+                    timeout: None,
+                };
+                wait_for(device, wait).map_err(|e| GpuError::readback(what, e))?;
+                self.mapped.recv().map_err(|e| GpuError::readback(what, e))?
+            }
+        };
+        result.map_err(|e| GpuError::readback(what, e))
+    }
+}
+
+/// A read's staging buffer, still mapped ([`PendingRead::finish_mapped`]): a worker thread can
+/// read (encode, write) the bytes where they arrived instead of the caller copying them out
+/// first. Dropped, it unmaps the buffer and sends it back for reuse.
+#[derive(Debug)]
+pub struct MappedRead {
+    staging: wgpu::Buffer,
+    bytes: u64,
+    back: std::sync::mpsc::Sender<wgpu::Buffer>,
+}
+
+impl MappedRead {
+    /// `f` of the bytes read.
+    pub fn with_bytes<R>(&self, f: impl FnOnce(&[u8]) -> R) -> Result<R, GpuError> {
+        let view = self
+            .staging
+            .get_mapped_range(..self.bytes)
+            .map_err(|e| GpuError::readback("a mapped read", e))?;
+        Ok(f(&view))
+    }
+}
+
+impl Drop for MappedRead {
+    fn drop(&mut self) {
+        self.staging.unmap();
+        // The owner may be gone (the renderer dropped first): the buffer is then freed.
+        let _ = self.back.send(self.staging.clone());
     }
 }

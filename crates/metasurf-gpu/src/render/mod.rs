@@ -16,7 +16,8 @@
 //! every frame). The image itself comes back asynchronously where
 //! the caller wants it so ([`Renderer::render_pending`], [`Renderer::finish`]): the copy into one
 //! of two reused staging buffers and its map are queued behind the render, and the caller
-//! collects the picture after it has queued the next frame's steps.
+//! collects the picture after it has queued the next frame's steps, copied out or left mapped
+//! for a worker thread to encode ([`Renderer::finish_frame`]).
 
 pub mod camera;
 pub mod mc;
@@ -30,7 +31,7 @@ use crate::compare::Image;
 use crate::device::context::GpuContext;
 use crate::device::timing::PassTimer;
 use crate::device::ComputePass;
-use crate::device::{check_binding, storage, uniform, write, PendingRead};
+use crate::device::{check_binding, storage, uniform, write, MappedRead, PendingRead};
 use crate::error::{GpuError, RenderError};
 use crate::gpu_data::RenderParams;
 use crate::render::mc::{initial_triangle_capacity, MarchingCubes};
@@ -193,11 +194,59 @@ pub struct Renderer {
     pub read_times: bool,
     /// Image-sized staging buffers that finished frames gave back, for the next ones.
     staging: Vec<wgpu::Buffer>,
+    /// Where mapped frames ([`Frame::Mapped`]) send their staging buffers back once read, and
+    /// how many are out.
+    staging_back: (std::sync::mpsc::Sender<wgpu::Buffer>, std::sync::mpsc::Receiver<wgpu::Buffer>),
+    mapped_out: usize,
     /// The tiled lists' total of a recent frame on its way back, and a spare staging buffer.
     tile_count: Option<PendingRead>,
     tile_count_spare: Option<wgpu::Buffer>,
     /// The lists' capacity to rebuild them with, after a total that passed it.
     grow_tiles: Option<u32>,
+}
+
+/// A finished frame's picture ([`Renderer::finish_frame`]): copied out, or still in its mapped
+/// staging buffer.
+#[derive(Debug)]
+pub enum Frame {
+    Copied(Image),
+    Mapped(MappedImage),
+}
+
+/// An RGBA8 picture in a mapped staging buffer, readable on any thread; dropped, the buffer goes
+/// back to its renderer.
+#[derive(Debug)]
+pub struct MappedImage {
+    read: MappedRead,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Frame {
+    pub fn size(&self) -> (u32, u32) {
+        match self {
+            Frame::Copied(i) => (i.width, i.height),
+            Frame::Mapped(m) => (m.width, m.height),
+        }
+    }
+
+    /// Writes the picture as an RGBA8 PNG.
+    pub fn save_png(
+        &self,
+        path: &std::path::Path,
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        let (w, h) = self.size();
+        self.with_rgba(|rgba| image::save_buffer(path, rgba, w, h, image::ColorType::Rgba8))??;
+        Ok(())
+    }
+
+    /// `f` of the RGBA8 bytes, rows top to bottom.
+    pub fn with_rgba<R>(&self, f: impl FnOnce(&[u8]) -> R) -> Result<R, GpuError> {
+        match self {
+            Frame::Copied(i) => Ok(f(&i.rgba)),
+            Frame::Mapped(m) => m.read.with_bytes(f),
+        }
+    }
 }
 
 /// A rendered frame whose picture is on its way back ([`PendingRead`] of the image buffer).
@@ -275,6 +324,8 @@ impl Renderer {
             last_triangles: 0,
             read_times: true,
             staging: Vec::new(),
+            staging_back: std::sync::mpsc::channel(),
+            mapped_out: 0,
             tile_count: None,
             tile_count_spare: None,
             grow_tiles: None,
@@ -339,10 +390,46 @@ impl Renderer {
         Ok(Image { width: pending.width, height: pending.height, rgba })
     }
 
+    /// [`Self::finish`] without copying the picture out of its staging buffer, which stays
+    /// mapped until the [`Frame`] is dropped: a worker thread encodes it from there (the copy
+    /// of a 1080p frame is 8 MB of the caller's time). At most [`Self::MAX_MAPPED`] frames, and
+    /// [`Self::MAPPED_BYTES`] of them (but always one), are out so at once (their staging
+    /// buffers are memory the GPU maps); past that the frame is copied as [`Self::finish`] does.
+    pub fn finish_frame(&mut self, pending: PendingImage) -> Result<Frame, GpuError> {
+        self.collect_staging();
+        let bytes = 4 * pending.width as u64 * pending.height as u64;
+        let most = (Self::MAPPED_BYTES / bytes.max(1)).clamp(1, Self::MAX_MAPPED as u64) as usize;
+        if self.mapped_out >= most {
+            return Ok(Frame::Copied(self.finish(pending)?));
+        }
+        let back = self.staging_back.0.clone();
+        let read = pending.read.finish_mapped(&self.device, "image", back)?;
+        self.mapped_out += 1;
+        self.take_tile_count()?;
+        Ok(Frame::Mapped(MappedImage { read, width: pending.width, height: pending.height }))
+    }
+
+    /// Frames mapped for reading at once, at most ([`Self::finish_frame`]).
+    pub const MAX_MAPPED: usize = 8;
+    /// Their bytes at most, but for one frame: 8 frames of 1080p, 2 of 4K (3840 × 2160).
+    pub const MAPPED_BYTES: u64 = 80 << 20;
+
+    /// The staging buffers that mapped frames have sent back since.
+    fn collect_staging(&mut self) {
+        while let Ok(b) = self.staging_back.1.try_recv() {
+            debug_assert!(self.mapped_out > 0, "a staging buffer came back that was not out");
+            self.mapped_out = self.mapped_out.saturating_sub(1);
+            if self.staging.len() < 2 {
+                self.staging.push(b);
+            }
+        }
+    }
+
     /// Queues the image's copy into a staging buffer (reused where one is free) and its map.
     fn read_image_async(&mut self) -> PendingImage {
         let bytes = 4 * self.width as u64 * self.height as u64;
         let enc = self.device.create_command_encoder(&Default::default());
+        self.collect_staging();
         let spare = self.staging.pop();
         let read = PendingRead::start(&self.device, &self.queue, enc, &self.image, bytes, spare);
         PendingImage { read, width: self.width, height: self.height }
