@@ -559,3 +559,62 @@ fn a_sequence_of_replaced_particles_plays_as_the_particles_move() {
     let at: Vec<usize> = (0..sets.len()).filter(|&i| sets[i]).map(|i| i + 1).collect();
     assert_eq!(at, [8, 12, 16, 20], "the steps that change the set");
 }
+
+/// The same sequence in other units (positions and velocities × 1000, as millimetres, and
+/// × 1/100) gives the same surface: every length the surface uses comes from the files' atom
+/// spacing, none is absolute. Frames 1–6 of the r0.02 dam break (0.2 s, its fastest atoms
+/// already past 1.5 m/s), CPU reference, area mode: the counts agree exactly and the metrics
+/// (in units of h_a or relative) to 1e-3 of the bars.
+#[test]
+fn a_sequence_in_other_units_gives_the_same_surface() {
+    let src = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let frames: Vec<_> = (1..=6)
+        .map(|k| {
+            read_particles(&src.join(format!("ParticleData_Fluid_{k}.bgeo")))
+                .unwrap_or_else(|e| panic!("{e}"))
+        })
+        .collect();
+    let dir = std::env::temp_dir().join(format!("metasurf-units-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let run = |scale: f64| {
+        let paths: Vec<PathBuf> = frames
+            .iter()
+            .enumerate()
+            .map(|(k, f)| {
+                let pos: Vec<_> = f.positions.iter().map(|p| *p * scale).collect();
+                let vel: Vec<_> = f.velocities().unwrap().iter().map(|v| *v * scale).collect();
+                let path = dir.join(format!("s{scale}_{k}.vtk"));
+                write_vtk_ascii(&path, &pos, Some(&vel)).expect("write");
+                path
+            })
+            .collect();
+        let scene = Scene::from_files(paths, 25.0, 1024, 2.0).unwrap_or_else(|e| panic!("{e}"));
+        let h_a = scene.field.h_a;
+        let mut sim = Simulation::new(scene).expect("builds");
+        let mut out = Vec::new();
+        for k in 1..=5 {
+            while sim.time < 0.04 * k as f64 - 1e-9 {
+                sim.step().unwrap();
+            }
+            out.push((sim.last_substeps, sim.metrics()));
+        }
+        (h_a / scale, out)
+    };
+    let (h1, base) = run(1.0);
+    for scale in [1000.0, 0.01] {
+        let (h, other) = run(scale);
+        assert!((h - h1).abs() < 1e-5 * h1, "× {scale}: h_a {h} against {h1} (in metres)");
+        for (k, ((s0, a), (s1, b))) in base.iter().zip(&other).enumerate() {
+            eprintln!("× {scale}, frame {k}: {b:?}");
+            assert_eq!(s0, s1, "× {scale}, frame {k}: substeps");
+            assert_eq!(a.count, b.count, "× {scale}, frame {k}");
+            assert_eq!(a.off_surface, b.off_surface, "× {scale}, frame {k}");
+            let close = |x: f64, y: f64, bar: f64| (x - y).abs() <= 1e-3 * bar;
+            assert!(close(a.adherence_rms, b.adherence_rms, 0.01), "× {scale}, {k}: {a:?} {b:?}");
+            assert!(close(a.hole_fraction, b.hole_fraction, 0.005), "× {scale}, {k}: {a:?} {b:?}");
+            assert!(close(a.uniformity_cv, b.uniformity_cv, 0.15), "× {scale}, {k}: {a:?} {b:?}");
+            assert!(close(a.area, b.area / (scale * scale), a.area), "× {scale}, {k}: area");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
