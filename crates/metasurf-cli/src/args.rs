@@ -82,8 +82,13 @@ impl SourceArgs {
             }
             let mut paths = self.input.clone();
             paths.sort_by_key(|p| natural_key(p));
-            Scene::from_files(paths, self.fps, particles.unwrap_or(8192), self.smoothing)
-                .context("reading the input files")?
+            let scene =
+                Scene::from_files(paths, self.fps, particles.unwrap_or(8192), self.smoothing)
+                    .context("reading the input files")?;
+            if !scene.units().is_identity() {
+                eprintln!("{}", units_line(scene.units()));
+            }
+            scene
         };
         if let Some(atoms) = self.fluid_atoms {
             if scene.sph.is_none() {
@@ -264,4 +269,12 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
         return Err(format!("'{s}': sizes must be 1..8192"));
     }
     Ok((w, h))
+}
+
+/// What a run says where the files' coordinates are mapped (`Units`, not the identity).
+pub fn units_line(u: metasurf_core::scene::Units) -> String {
+    format!(
+        "the files' coordinates enter the scene as (x - origin) * scale, origin {:?}, scale {} (so that the GPU's f32 holds them); what the run reports and writes is in the files' units",
+        u.origin, u.scale
+    )
 }

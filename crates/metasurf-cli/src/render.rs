@@ -155,11 +155,13 @@ pub fn run(args: RenderArgs, quiet: bool) -> Result<()> {
                 cpu_before = sim.cpu_spent();
             }
             let mut cam = sim.camera((w, h));
+            // --eye and --target are in the files' units (`Units`).
+            let units = sim.scene().units();
             if let Some(e) = args.eye {
-                cam.eye = glam::DVec3::from_array(e);
+                cam.eye = units.point(glam::DVec3::from_array(e));
             }
             if let Some(t) = args.target {
-                cam.target = glam::DVec3::from_array(t);
+                cam.target = units.point(glam::DVec3::from_array(t));
             }
             if !((cam.eye - cam.target).length() > 1e-9 * cam.eye.length().max(1.0)) {
                 bail!("--eye and --target coincide at {}: the camera looks nowhere", cam.eye);

@@ -17,7 +17,7 @@ use metasurf_core::atoms::AtomStructure;
 use metasurf_core::atoms::Atoms;
 use metasurf_core::formats::ply::{rows_vec2, write_ply};
 use metasurf_core::quality::metrics::Metrics;
-use metasurf_core::scene::Scene;
+use metasurf_core::scene::{Scene, Units};
 use metasurf_core::sim::{Simulation, StepTotals, SurfaceStepper};
 use metasurf_core::surface::{FateStats, SurfaceParticles};
 use metasurf_gpu::live::LiveScene;
@@ -202,7 +202,11 @@ impl Run<'_> {
 
     /// Measures the current particles into a frame (and exports them with `--export`).
     fn record<D: Driven>(&self, sim: &mut D, frames: &mut Vec<Frame>) -> Result<()> {
-        let metrics = sim.try_metrics()?;
+        let mut metrics = sim.try_metrics()?;
+        // Reported in the files' units (the rest are in units of h_a, or relative).
+        let units = sim.scene().units();
+        metrics.area = units.file_measure(metrics.area, 2);
+        metrics.nn_mean = units.file_measure(metrics.nn_mean, 1);
         let totals = sim.totals()?;
         let hash = sim.last_hash();
         let sigma_even = sim.scene().surface.even_sigma();
@@ -227,7 +231,7 @@ impl Run<'_> {
             hash_mean_bucket: hash.map(|h| h.mean_bucket_len),
         };
         if let (Some(dir), Some(atoms)) = (&self.args.export, &atoms) {
-            export_frame(dir, frames.len(), particles, atoms)?;
+            export_frame(dir, frames.len(), particles, atoms, units)?;
         }
         frames.push(frame);
         Ok(())
@@ -352,15 +356,18 @@ struct Params<'a> {
 impl<'a> Params<'a> {
     fn of(scene: &'a Scene) -> Self {
         let s = &scene.surface;
+        // In the files' units: σ (the exported density) and its threshold have the dimension
+        // of s_p / h_p³, a length squared (see `Units`).
+        let u = scene.units();
         Self {
             scene,
-            h_a: scene.field.h_a,
-            s_a: scene.field.s_a,
+            h_a: u.file_measure(scene.field.h_a, 1),
+            s_a: u.file_measure(scene.field.s_a, 3),
             iso: scene.field.iso,
-            h_p: s.h_p(),
-            s_p: s.s_p(),
-            splat_radius: s.splat_radius(),
-            dispersion_threshold: s.dispersion_threshold(),
+            h_p: u.file_measure(s.h_p(), 1),
+            s_p: u.file_measure(s.s_p(), 5),
+            splat_radius: u.file_measure(s.splat_radius(), 1),
+            dispersion_threshold: u.file_measure(s.dispersion_threshold(), 2),
             dt: scene.dt,
             kernel_atoms: "poly6: F = s_a * sum 315/(64 pi h_a^9) (h_a^2 - r^2)^3",
             kernel_particles: "spiky: sigma = s_p * sum 15/(pi h_p^6) (h_p - r)^3",
@@ -428,17 +435,21 @@ fn print_table(
     last_hash: Option<BuildStats>,
     frames: &[Frame],
 ) -> Result<()> {
+    let u = s.units();
     writeln!(
         out,
-        "scene {}: {} atoms, {} surface particles, h_a {}, h_p {:.4}, splat radius {:.4}, dispersion {}",
+        "scene {}: {} atoms, {} surface particles, h_a {}, h_p {}, splat radius {}, dispersion {}",
         s.name,
         atoms,
         s.surface.count,
-        s.field.h_a,
-        s.surface.h_p(),
-        s.surface.splat_radius(),
+        u.file_measure(s.field.h_a, 1),
+        short(u.file_measure(s.surface.h_p(), 1)),
+        short(u.file_measure(s.surface.splat_radius(), 1)),
         if s.surface.dispersion { "on" } else { "off" }
     )?;
+    if !u.is_identity() {
+        writeln!(out, "{}", crate::args::units_line(u))?;
+    }
     writeln!(
         out,
         "{:>7} {:>7} {:>13} {:>13} {:>9} {:>18} {:>9} {:>8} {:>11} {:>10} {:>9} {:>9}",
@@ -459,7 +470,7 @@ fn print_table(
         let m = &f.metrics;
         writeln!(
             out,
-            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>18} {:>9.3} {:>8.4} {:>11} {:>10} {:>9} {:>9.4}",
+            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>18} {:>9.3} {:>8.4} {:>11} {:>10} {:>9} {:>9}",
             f.t,
             m.count,
             m.adherence_rms,
@@ -476,7 +487,7 @@ fn print_table(
             format!("{} ({}/{})", m.off_surface, m.off_inside, m.off_outside),
             f.dispersed,
             f.rescued,
-            m.area
+            short(m.area)
         )?;
     }
     if let Some(h) = last_hash {
@@ -492,11 +503,24 @@ fn print_table(
     Ok(())
 }
 
-fn export_frame(dir: &Path, k: usize, surf: &SurfaceParticles, atoms: &Atoms) -> Result<()> {
-    let rows = rows_vec2(&surf.pos, &surf.normal, Some(&surf.sigma));
+/// Writes frame `k`'s particles and atoms, in the files' units (`params.json` gives the
+/// field's and the particles' constants in the same).
+fn export_frame(
+    dir: &Path,
+    k: usize,
+    surf: &SurfaceParticles,
+    atoms: &Atoms,
+    u: Units,
+) -> Result<()> {
+    let points =
+        |p: &[glam::DVec3]| -> Vec<glam::DVec3> { p.iter().map(|&x| u.file_point(x)).collect() };
+    let vectors =
+        |v: &[glam::DVec3]| -> Vec<glam::DVec3> { v.iter().map(|&x| x / u.scale).collect() };
+    let sigma: Vec<f64> = surf.sigma.iter().map(|&s| u.file_measure(s, 2)).collect();
+    let rows = rows_vec2(&points(&surf.pos), &surf.normal, Some(&sigma));
     let names = ["x", "y", "z", "nx", "ny", "nz", "density"];
     write_ply_file(&dir.join(format!("surface_{k:04}.ply")), &names, &rows)?;
-    let rows = rows_vec2(&atoms.pos, &atoms.vel, None);
+    let rows = rows_vec2(&points(&atoms.pos), &vectors(&atoms.vel), None);
     let names = ["x", "y", "z", "vx", "vy", "vz"];
     write_ply_file(&dir.join(format!("atoms_{k:04}.ply")), &names, &rows)
 }
@@ -507,4 +531,13 @@ fn write_ply_file(path: &Path, names: &[&str], rows: &[Vec<f64>]) -> Result<()> 
         std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     write_ply(std::io::BufWriter::new(file), names, rows)
         .with_context(|| format!("writing {}", path.display()))
+}
+
+/// A length for the table: 4 decimals where that shows 3 digits or more, else 4 significant.
+fn short(x: f64) -> String {
+    if (0.01..1e6).contains(&x.abs()) {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
 }

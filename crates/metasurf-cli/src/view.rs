@@ -107,8 +107,9 @@ pub fn run(args: ViewArgs) -> Result<()> {
         field_normals: !args.look.splat_normals,
         timing: true,
         out_dir: args.out_dir,
-        eye: args.eye.map(glam::DVec3::from_array),
-        target: args.target.map(glam::DVec3::from_array),
+        // In the files' units (`Units`), as `render` reads them.
+        eye: args.eye.map(|e| scene.units().point(glam::DVec3::from_array(e))),
+        target: args.target.map(|t| scene.units().point(glam::DVec3::from_array(t))),
     };
     let options = WindowOptions { viewer, frames: args.frames, screenshot: args.screenshot };
     let gpu = metasurf_gpu::GpuOptions { timing: true, ..Default::default() };

@@ -230,6 +230,83 @@ pub struct FilesSpec {
     pub paths: Vec<PathBuf>,
     /// Frames per second of the sequence.
     pub fps: f64,
+    /// How the files' coordinates map to the scene's ([`Units::for_frame`] chooses it).
+    #[serde(default)]
+    pub units: Units,
+}
+
+/// How a sequence's coordinates map to the scene's: `x = (x_file − origin) · scale`, velocities
+/// `v = v_file · scale`. The identity for data within 2¹² atom spacings of the origin whose
+/// spacing is between 2⁻¹² and 2⁵ (all the repository's sequences); otherwise the first frame's
+/// bounding-box centre is taken as the origin and `scale` is the power of two that brings the
+/// spacing near 1/32, so that the GPU path's f32 positions and kernel constants hold the data as
+/// they hold those sequences. Before this map (2026-12-24, lavapipe) a 20 × 20 × 20 block at
+/// spacing 2·10⁻⁸ or 2·10⁴ lost every particle on the GPU path, 0.4 m of fluid 10⁶ m from the
+/// origin was 99.96 % bare, and the CPU reference lost 98 % of its particles at spacing 2·10⁻¹⁷.
+/// A power of two scales exactly: the metrics, which are in units of h_a or relative, do not
+/// move. What the run reports or writes (h_a, the area, exported points) is in the files' units;
+/// `--eye`/`--target` are read in them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Units {
+    pub origin: [f64; 3],
+    pub scale: f64,
+}
+
+impl Default for Units {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+impl Units {
+    pub const IDENTITY: Self = Self { origin: [0.0; 3], scale: 1.0 };
+
+    /// The map for a sequence whose first frame holds `pos` with atom spacing `spacing` (in the
+    /// files' units; see the type's docs).
+    pub fn for_frame(pos: &[DVec3], spacing: f64) -> Self {
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for p in pos {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        let centre = 0.5 * (lo + hi);
+        let origin = if centre.is_finite() && centre.abs().max_element() > 4096.0 * spacing {
+            centre.to_array()
+        } else {
+            [0.0; 3]
+        };
+        let scale = if (2f64.powi(-12)..=32.0).contains(&spacing) || !(spacing > 0.0) {
+            1.0
+        } else {
+            2f64.powi(-(spacing.log2().round() as i32) - 5)
+        };
+        Self { origin, scale }
+    }
+
+    pub fn is_identity(&self) -> bool {
+        *self == Self::IDENTITY
+    }
+
+    /// A point of the files in the scene's coordinates.
+    pub fn point(&self, x: DVec3) -> DVec3 {
+        (x - DVec3::from_array(self.origin)) * self.scale
+    }
+
+    /// A velocity (or any difference of points) of the files in the scene's units.
+    pub fn vector(&self, v: DVec3) -> DVec3 {
+        v * self.scale
+    }
+
+    /// A point of the scene in the files' coordinates.
+    pub fn file_point(&self, x: DVec3) -> DVec3 {
+        x / self.scale + DVec3::from_array(self.origin)
+    }
+
+    /// A quantity of the scene with the dimension length^`power`, in the files' units.
+    pub fn file_measure(&self, q: f64, power: i32) -> f64 {
+        q / self.scale.powi(power)
+    }
 }
 
 fn default_dt() -> f64 {
@@ -350,6 +427,11 @@ impl Scene {
         Ok(scene)
     }
 
+    /// How the files' coordinates map to this scene's (the identity for a scene without files).
+    pub fn units(&self) -> Units {
+        self.files.as_ref().map_or(Units::IDENTITY, |f| f.units)
+    }
+
     /// A scene over particle files with settings derived from the data: the atom spacing d_a of
     /// the first frame ([`atom_spacing`]: its median nearest-neighbour distance, or the spacing
     /// of its bulk's number density where that is larger, as in any frame but a lattice);
@@ -374,20 +456,29 @@ impl Scene {
         if frame.positions.len() < 2 {
             return Err(invalid("the first frame has fewer than two particles".into()));
         }
-        let d_a = atom_spacing(&frame.positions);
-        if !(d_a > 0.0) {
+        let d_file = atom_spacing(&frame.positions);
+        if !(d_file > 0.0) {
             return Err(invalid("particles coincide: the median neighbour distance is 0".into()));
         }
+        let units = Units::for_frame(&frame.positions, d_file);
+        let d_a = d_file * units.scale;
+        let in_scene = |pos: Vec<DVec3>| -> Vec<DVec3> {
+            if units.is_identity() {
+                pos
+            } else {
+                pos.into_iter().map(|p| units.point(p)).collect()
+            }
+        };
         let field = FieldParams { h_a: smoothing * d_a, s_a: d_a.powi(3), iso: 0.5 };
         let samples = paths.len().min(8);
         let mut area: f64 = 0.0;
         let mut first_positions = Some(frame.positions);
         for k in 0..samples {
             let path = &paths[k * (paths.len() - 1) / (samples - 1).max(1)];
-            let pos = match first_positions.take() {
+            let pos = in_scene(match first_positions.take() {
                 Some(p) => p,
                 None => crate::formats::read(path)?.positions,
-            };
+            });
             let atoms = Atoms { vel: vec![DVec3::ZERO; pos.len()], pos };
             let cell = 0.25 * field.h_a;
             let nodes = crate::quality::isosurface::grid_nodes(&atoms, field, cell);
@@ -425,7 +516,7 @@ impl Scene {
             glass: None,
             sph: None,
             metaballs: None,
-            files: Some(FilesSpec { paths, fps }),
+            files: Some(FilesSpec { paths, fps, units }),
         };
         // h_a, s_a, iso and the spacing come from the data, in its units: no absolute range.
         scene.validate_except(DERIVED).map_err(invalid)?;
@@ -689,6 +780,10 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("metaballs.period_min", 1e-3, 1e6),
     ("metaballs.period_max", 1e-3, 1e6),
     ("files.fps", 1e-3, 1e6),
+    // `Units`: an origin where the readers take coordinates (±1e9), a scale for spacings from
+    // far below to far above any data's.
+    ("files.units.origin[]", -1e9, 1e9),
+    ("files.units.scale", 1e-40, 1e40),
 ];
 
 /// The first number in `v` (at `key`; `generic` is the same path with `[]` for indices) that is
@@ -1027,5 +1122,49 @@ spin = [0.0, 1.0, 0.0]
     fn unknown_scene_is_a_clear_error() {
         let e = Scene::load("no-such-scene").expect_err("must fail").to_string();
         assert!(e.contains("no-such-scene") && e.contains("glass"), "{e}");
+    }
+
+    /// `Units::for_frame`: the identity for data like the repository's (spacings 0.04–0.06 m,
+    /// within a few metres of the origin) and for millimetre-scale spacings; otherwise an exact
+    /// power of two that brings the spacing to within a factor √2 of 1/32, and the box's centre
+    /// as the origin once the data lies more than 4,096 spacings out; points and vectors go
+    /// there and back.
+    #[test]
+    fn units_are_the_identity_for_ordinary_data_and_powers_of_two_otherwise() {
+        let cube = |spacing: f64, at: DVec3| -> Vec<DVec3> {
+            (0..512)
+                .map(|k| {
+                    at + DVec3::new((k % 8) as f64, (k / 8 % 8) as f64, (k / 64) as f64) * spacing
+                })
+                .collect()
+        };
+        for (spacing, at) in [
+            (0.04, DVec3::new(-1.5, 0.05, 0.0)),
+            (0.06, DVec3::ZERO),
+            (0.001, DVec3::ONE),
+            (30.0, DVec3::ZERO),
+        ] {
+            let u = Units::for_frame(&cube(spacing, at), spacing);
+            assert!(u.is_identity(), "spacing {spacing}: {u:?}");
+        }
+        for spacing in [2e-8, 1e-30, 2e4, 1e8] {
+            let u = Units::for_frame(&cube(spacing, DVec3::ZERO), spacing);
+            assert_eq!(u.origin, [0.0; 3], "spacing {spacing}");
+            let (m, e) = (u.scale.log2().fract(), spacing * u.scale);
+            assert!(m == 0.0 && (e / (1.0 / 32.0)).log2().abs() <= 0.5, "spacing {spacing}: {u:?}");
+        }
+        let far = cube(0.02, DVec3::new(1e4, -3.0, 5.0));
+        let u = Units::for_frame(&far, 0.02);
+        assert_eq!(u.scale, 1.0);
+        assert!(
+            (DVec3::from_array(u.origin) - DVec3::new(1e4 + 0.07, -2.93, 5.07)).length() < 1e-9,
+            "{u:?}"
+        );
+        let u = Units { origin: [1e4, -3.0, 5.0], scale: 0.25 };
+        let x = DVec3::new(1e4 + 1.0, 1.0, 2.0);
+        assert_eq!(u.point(x), DVec3::new(0.25, 1.0, -0.75));
+        assert_eq!(u.file_point(u.point(x)), x);
+        assert_eq!(u.vector(DVec3::X), DVec3::new(0.25, 0.0, 0.0));
+        assert_eq!(u.file_measure(1.0, 2), 16.0);
     }
 }

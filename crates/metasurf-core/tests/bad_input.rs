@@ -136,7 +136,8 @@ fn a_run_that_needs_more_memory_than_there_is_is_refused_before_it_allocates() {
 
 /// Files in any unit load: the field's h_a, s_a, iso and the spacing are derived from the data,
 /// so the scene ranges (written for metres) do not apply to them. A lattice at 3 Å spacing given
-/// in metres (molecular dynamics in SI) and one at 30 km both make a valid scene.
+/// in metres (molecular dynamics in SI) and one at 30 km both make a valid scene, mapped into
+/// the scene's coordinates by a power of two that brings the spacing near 1/32.
 #[test]
 fn files_in_any_unit_make_a_scene() {
     let dir = std::env::temp_dir().join(format!("metasurf-units-{}", std::process::id()));
@@ -150,8 +151,12 @@ fn files_in_any_unit_make_a_scene() {
         metasurf_core::formats::vtk::write_vtk_ascii(&path, &pts, None).unwrap();
         let scene = Scene::from_files(vec![path], 25.0, 100_000, 2.0)
             .unwrap_or_else(|e| panic!("{name}: {e}"));
-        let h = scene.field.h_a / spacing;
+        // In the files' units; the scene's own are mapped by a power of two (`Units`).
+        let units = scene.units();
+        let h = units.file_measure(scene.field.h_a, 1) / spacing;
         assert!((1.5..2.5).contains(&h), "{name}: h_a = {} ({h} spacings)", scene.field.h_a);
+        assert!(!units.is_identity() && units.scale.log2().fract() == 0.0, "{name}: {units:?}");
+        assert!((0.02..0.05).contains(&(scene.field.h_a / 2.0)), "{name}: {units:?}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -3,7 +3,7 @@
 
 use metasurf_core::formats::read as read_particles;
 use metasurf_core::formats::vtk::write_vtk_ascii;
-use metasurf_core::scene::{Fill, Scene};
+use metasurf_core::scene::{Fill, Scene, Units};
 use metasurf_core::sim::Simulation;
 use std::path::PathBuf;
 
@@ -344,14 +344,17 @@ fn a_sequence_too_large_for_memory_is_refused_naming_the_file() {
         (1..=6).map(|k| dir.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
     let per_frame = 13_824 * BYTES_PER_FRAME_ATOM;
     // Room for three and a half frames: the fourth passes it (six are held at the start).
-    let e = FrameSequence::read_within(&paths, 25.0, Some(per_frame * 7 / 2), None)
-        .expect_err("six frames do not fit")
-        .to_string();
+    let e =
+        FrameSequence::read_within(&paths, 25.0, Units::IDENTITY, Some(per_frame * 7 / 2), None)
+            .expect_err("six frames do not fit")
+            .to_string();
     assert!(e.contains("ParticleData_Fluid_4.bgeo") && e.contains("frame 4 of 6"), "{e}");
     assert!(e.contains("GiB") && e.contains("fewer particles"), "{e}");
     let mut all =
-        FrameSequence::read_within(&paths, 25.0, Some(per_frame * 6), None).expect("they fit");
-    let mut free = FrameSequence::read_within(&paths, 25.0, None, None).expect("no limit");
+        FrameSequence::read_within(&paths, 25.0, Units::IDENTITY, Some(per_frame * 6), None)
+            .expect("they fit");
+    let mut free =
+        FrameSequence::read_within(&paths, 25.0, Units::IDENTITY, None, None).expect("no limit");
     assert_eq!((all.len(), all.held()), (6, 6));
     for k in 0..6 {
         let (a, b) = (all.frame(k).unwrap(), free.frame(k).unwrap());
@@ -378,10 +381,10 @@ fn frames_stream_within_a_window_and_a_bad_file_stops_playback_naming_it() {
             to
         })
         .collect();
-    let mut seq = FrameSequence::read_within(&paths, 25.0, None, None).unwrap();
+    let mut seq = FrameSequence::read_within(&paths, 25.0, Units::IDENTITY, None, None).unwrap();
     let frames: Vec<_> = (0..40).map(|k| seq.frame(k).unwrap()).collect();
     let mut held = FrameSequence::from_frames(frames, 25.0, seq.file_velocities());
-    let mut seq = FrameSequence::read_within(&paths, 25.0, None, None).unwrap();
+    let mut seq = FrameSequence::read_within(&paths, 25.0, Units::IDENTITY, None, None).unwrap();
     let mut most = 0;
     for s in 0..=160 {
         let t = s as f64 * 0.01;
@@ -395,7 +398,7 @@ fn frames_stream_within_a_window_and_a_bad_file_stops_playback_naming_it() {
     // Index 13 cut short.
     let bytes = std::fs::read(&paths[13]).unwrap();
     std::fs::write(&paths[13], &bytes[..bytes.len() / 2]).unwrap();
-    let mut seq = FrameSequence::read_within(&paths, 25.0, None, None)
+    let mut seq = FrameSequence::read_within(&paths, 25.0, Units::IDENTITY, None, None)
         .expect("the opening sample does not read index 13");
     seq.set_time(10.5 / 25.0).expect("frames 9-12 are good");
     let e = seq.set_time(11.5 / 25.0).expect_err("frame 13 is needed").to_string();
@@ -560,11 +563,17 @@ fn a_sequence_of_replaced_particles_plays_as_the_particles_move() {
     assert_eq!(at, [8, 12, 16, 20], "the steps that change the set");
 }
 
-/// The same sequence in other units (positions and velocities × 1000, as millimetres, and
-/// × 1/100) gives the same surface: every length the surface uses comes from the files' atom
-/// spacing, none is absolute. Frames 1–6 of the r0.02 dam break (0.2 s, its fastest atoms
-/// already past 1.5 m/s), CPU reference, area mode: the counts agree exactly and the metrics
-/// (in units of h_a or relative) to 1e-3 of the bars.
+/// The same sequence in other units gives the same surface: every length the surface uses
+/// comes from the files' atom spacing, none is absolute. Frames 1–6 of the r0.02 dam break
+/// (0.2 s, its fastest atoms already past 1.5 m/s), CPU reference, area mode. × 1/100 stays
+/// in the range where the files' coordinates are the scene's (`Units`), × 1000 (as millimetres)
+/// is mapped by a power of two: the counts agree exactly and the metrics (in units of h_a or
+/// relative) to 1e-3 of the bars. × 10⁻⁹ (the files' spacing 4·10⁻¹¹: before `Units` the CPU reference lost 98 % of
+/// the particles of a lattice at spacing 2·10⁻¹⁷) and the fluid moved 10⁴ away (2.5·10⁵ spacings) are mapped: their
+/// scenes differ in the rounding of the files' f32 coordinates and (the shift) in where the
+/// grids of the placement and of the atom lookup lie, so they are other samplings of the same
+/// surface, as with another seed: the counts agree within 1 %, the metrics within a quarter of
+/// the bars, and the area comes back in the files' units.
 #[test]
 fn a_sequence_in_other_units_gives_the_same_surface() {
     let src = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
@@ -576,44 +585,68 @@ fn a_sequence_in_other_units_gives_the_same_surface() {
         .collect();
     let dir = std::env::temp_dir().join(format!("metasurf-units-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let run = |scale: f64| {
+    let run = |scale: f64, shift: f64| {
         let paths: Vec<PathBuf> = frames
             .iter()
             .enumerate()
             .map(|(k, f)| {
-                let pos: Vec<_> = f.positions.iter().map(|p| *p * scale).collect();
-                let vel: Vec<_> = f.velocities().unwrap().iter().map(|v| *v * scale).collect();
+                let pos: Vec<_> =
+                    f.positions.iter().map(|p| *p * scale + glam::DVec3::splat(shift)).collect();
+                let vel: Vec<_> =
+                    f.velocities().expect("velocities").iter().map(|v| *v * scale).collect();
                 let path = dir.join(format!("s{scale}_{k}.vtk"));
                 write_vtk_ascii(&path, &pos, Some(&vel)).expect("write");
                 path
             })
             .collect();
         let scene = Scene::from_files(paths, 25.0, 1024, 2.0).unwrap_or_else(|e| panic!("{e}"));
-        let h_a = scene.field.h_a;
+        let units = scene.units();
+        let h_a = units.file_measure(scene.field.h_a, 1);
         let mut sim = Simulation::new(scene).expect("builds");
         let mut out = Vec::new();
         for k in 1..=5 {
             while sim.time < 0.04 * k as f64 - 1e-9 {
-                sim.step().unwrap();
+                sim.step().expect("step");
             }
-            out.push((sim.last_substeps, sim.metrics()));
+            let mut m = sim.metrics();
+            m.area = units.file_measure(m.area, 2);
+            out.push((sim.last_substeps, m));
         }
-        (h_a / scale, out)
+        (units, h_a / scale, out)
     };
-    let (h1, base) = run(1.0);
-    for scale in [1000.0, 0.01] {
-        let (h, other) = run(scale);
-        assert!((h - h1).abs() < 1e-5 * h1, "× {scale}: h_a {h} against {h1} (in metres)");
+    let (units, h1, base) = run(1.0, 0.0);
+    assert!(units.is_identity());
+    // (scale, shift, the map is the identity, the scene is the same up to a power of two)
+    let cases = [
+        (1000.0, 0.0, false, true),
+        (0.01, 0.0, true, true),
+        (1e-9, 0.0, false, false),
+        (1.0, 1e4, false, false),
+    ];
+    for (scale, shift, identity, exact) in cases {
+        let (units, h, other) = run(scale, shift);
+        let case = format!("× {scale} + {shift}");
+        assert_eq!(units.is_identity(), identity, "{case}: {units:?}");
+        assert!((h - h1).abs() < 1e-5 * h1, "{case}: h_a {h} against {h1} (in metres)");
+        // Within 1e-3 of the bars where the scene is the same, a quarter where it is another
+        // sampling of the same surface.
+        let tol = if exact { 1e-3 } else { 0.25 };
         for (k, ((s0, a), (s1, b))) in base.iter().zip(&other).enumerate() {
-            eprintln!("× {scale}, frame {k}: {b:?}");
-            assert_eq!(s0, s1, "× {scale}, frame {k}: substeps");
-            assert_eq!(a.count, b.count, "× {scale}, frame {k}");
-            assert_eq!(a.off_surface, b.off_surface, "× {scale}, frame {k}");
-            let close = |x: f64, y: f64, bar: f64| (x - y).abs() <= 1e-3 * bar;
-            assert!(close(a.adherence_rms, b.adherence_rms, 0.01), "× {scale}, {k}: {a:?} {b:?}");
-            assert!(close(a.hole_fraction, b.hole_fraction, 0.005), "× {scale}, {k}: {a:?} {b:?}");
-            assert!(close(a.uniformity_cv, b.uniformity_cv, 0.15), "× {scale}, {k}: {a:?} {b:?}");
-            assert!(close(a.area, b.area / (scale * scale), a.area), "× {scale}, {k}: area");
+            eprintln!("{case}, frame {k}: {b:?}");
+            assert_eq!(s0, s1, "{case}, frame {k}: substeps");
+            if exact {
+                assert_eq!(a.count, b.count, "{case}, frame {k}");
+                assert_eq!(a.off_surface, b.off_surface, "{case}, frame {k}");
+            } else {
+                assert!(a.count.abs_diff(b.count) * 100 <= a.count, "{case}, {k}: {a:?} {b:?}");
+                assert!(b.off_surface * 1000 <= b.count, "{case}, {k}: {b:?}");
+            }
+            let close = |x: f64, y: f64, bar: f64| (x - y).abs() <= tol * bar;
+            assert!(close(a.adherence_rms, b.adherence_rms, 0.01), "{case}, {k}: {a:?} {b:?}");
+            assert!(close(a.hole_fraction, b.hole_fraction, 0.005), "{case}, {k}: {a:?} {b:?}");
+            assert!(close(a.uniformity_cv, b.uniformity_cv, 0.15), "{case}, {k}: {a:?} {b:?}");
+            let area = b.area / (scale * scale);
+            assert!((a.area - area).abs() <= 1e-3 * a.area, "{case}, {k}: area {area}");
         }
     }
     let _ = std::fs::remove_dir_all(&dir);

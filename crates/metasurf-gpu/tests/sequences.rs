@@ -7,7 +7,7 @@
 
 use metasurf_core::formats::vtk::{write_vtk_ascii, write_vtk_ascii_with_ids};
 use metasurf_core::quality::metrics::Metrics;
-use metasurf_core::scene::{Fill, Scene};
+use metasurf_core::scene::{Fill, Scene, Units};
 use metasurf_core::surface::CountMode;
 use metasurf_gpu::sim::{gpu_simulation, GpuSimulation};
 use metasurf_gpu::{GpuContext, GpuOptions};
@@ -179,7 +179,8 @@ fn the_input_camera_shows_the_fluid_large() {
         let d = data().join(dir);
         let paths: Vec<PathBuf> =
             (1..=frames).map(|k| d.join(format!("ParticleData_Fluid_{k}.bgeo"))).collect();
-        let mut seq = FrameSequence::read(&paths, 25.0, None).unwrap_or_else(|e| panic!("{e}"));
+        let mut seq = FrameSequence::read(&paths, 25.0, Units::IDENTITY, None)
+            .unwrap_or_else(|e| panic!("{e}"));
         let (lo, hi) = seq.view_bounds().expect("atoms");
         let cam = Camera::fitting(lo, hi, 1920, 1080);
         for k in [0, frames / 2, frames - 1] {
@@ -338,4 +339,60 @@ fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
     }
     let _ = std::fs::remove_dir_all(&dir);
     assert!(counts.windows(2).all(|w| w[1] > w[0]), "the count grows at every frame: {counts:?}");
+}
+
+/// A sequence in micrometres, or far from the origin, plays on the GPU path as in metres near
+/// it (`scene::Units`): frames 1–4 of the r0.02 dam break × 10⁻⁶ (spacing 4·10⁻⁸) and moved by
+/// 10⁴ (2.5·10⁵ spacings), 1,024 particles, against the frames as they are, at 0.08 and 0.12 s:
+/// the counts within 2 %, the metrics within a quarter of issue 10's bars (other samplings of
+/// the same surface), none off the surface. Before the map (2026-12-24, lavapipe, `simulate
+/// --gpu`) a block at spacing 2·10⁻⁸ lost every particle (f32 kernel constants of h_a⁻⁹), and one
+/// 10⁶ from the origin was 99.96 % bare (f32 positions one ulp apart by 3 spacings).
+#[test]
+fn a_sequence_in_micrometres_or_far_from_the_origin_plays_on_the_gpu() {
+    let ctx = ctx();
+    let src = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
+    let frames: Vec<_> = (1..=4)
+        .map(|k| {
+            metasurf_core::formats::read(&src.join(format!("ParticleData_Fluid_{k}.bgeo")))
+                .expect("frame")
+        })
+        .collect();
+    let dir = std::env::temp_dir().join(format!("metasurf-gpu-units-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let run = |scale: f64, shift: f64| -> (bool, Vec<Metrics>) {
+        let paths: Vec<PathBuf> = frames
+            .iter()
+            .enumerate()
+            .map(|(k, f)| {
+                let pos: Vec<_> =
+                    f.positions.iter().map(|p| *p * scale + glam::DVec3::splat(shift)).collect();
+                let vel: Vec<_> =
+                    f.velocities().expect("velocities").iter().map(|v| *v * scale).collect();
+                let path = dir.join(format!("s{scale}_{shift}_{k}.vtk"));
+                write_vtk_ascii(&path, &pos, Some(&vel)).expect("write");
+                path
+            })
+            .collect();
+        let scene = Scene::from_files(paths, 25.0, 1024, 2.0).unwrap_or_else(|e| panic!("{e}"));
+        let identity = scene.units().is_identity();
+        let mut sim = gpu_simulation(scene, &ctx, GpuOptions::default()).expect("GPU scene");
+        (identity, [0.08, 0.12].iter().map(|&t| at(&mut sim, t)).collect())
+    };
+    let (identity, base) = run(1.0, 0.0);
+    assert!(identity);
+    for (scale, shift) in [(1e-6, 0.0), (1.0, 1e4)] {
+        let (identity, other) = run(scale, shift);
+        assert!(!identity, "× {scale} + {shift}: the files are mapped");
+        for (a, b) in base.iter().zip(&other) {
+            let case = format!("× {scale} + {shift}: {a:?} against {b:?}");
+            assert!(a.count.abs_diff(b.count) * 50 <= a.count, "{case}");
+            assert_eq!(b.off_surface, 0, "{case}");
+            assert!((a.adherence_rms - b.adherence_rms).abs() <= 0.25 * 0.01, "{case}");
+            assert!((a.hole_fraction - b.hole_fraction).abs() <= 0.25 * 0.005, "{case}");
+            assert!((a.hole_fraction_nn - b.hole_fraction_nn).abs() <= 0.25 * 0.01, "{case}");
+            assert!((a.uniformity_cv - b.uniformity_cv).abs() <= 0.25 * 0.15, "{case}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -12,7 +12,7 @@
 //! of different particles it holds the earlier frame.
 
 use crate::atoms::Atoms;
-use crate::scene::SceneError;
+use crate::scene::{SceneError, Units};
 use glam::DVec3;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -40,6 +40,8 @@ type Decoded = (usize, Result<Frame, SceneError>);
 /// of them at most are held at once.
 pub struct FrameSequence {
     paths: Arc<Vec<PathBuf>>,
+    /// The files' coordinates in the scene's (applied as each frame is decoded).
+    units: Units,
     pub frame_dt: f64,
     /// Whether the files' velocities are the tangents (where a frame has them).
     file_velocities: bool,
@@ -92,6 +94,7 @@ impl Clone for FrameSequence {
     fn clone(&self) -> Self {
         Self {
             paths: self.paths.clone(),
+            units: self.units,
             frame_dt: self.frame_dt,
             file_velocities: self.file_velocities,
             check: self.check.clone(),
@@ -116,10 +119,11 @@ impl FrameSequence {
     pub fn read(
         paths: &[PathBuf],
         fps: f64,
+        units: Units,
         check: Option<FrameCheck>,
     ) -> Result<Self, SceneError> {
         let budget = crate::sim::available_memory().map(|a| a / 10 * 8);
-        Self::read_within(paths, fps, budget, check)
+        Self::read_within(paths, fps, units, budget, check)
     }
 
     /// Opens `paths`: decodes the first [`Self::window`] frames and a sample of the others
@@ -134,6 +138,7 @@ impl FrameSequence {
     pub fn read_within(
         paths: &[PathBuf],
         fps: f64,
+        units: Units,
         budget: Option<u64>,
         check: Option<FrameCheck>,
     ) -> Result<Self, SceneError> {
@@ -147,6 +152,7 @@ impl FrameSequence {
         let m = paths.len();
         let mut seq = Self {
             paths: Arc::new(paths.to_vec()),
+            units,
             frame_dt: 1.0 / fps,
             file_velocities: false,
             check,
@@ -168,7 +174,7 @@ impl FrameSequence {
         let frame = |k: usize| -> Result<Arc<Frame>, SceneError> {
             match seq.cache.get(&k) {
                 Some(f) => Ok(f.clone()),
-                None => read_frame(&seq.paths[k], seq.check.as_ref()).map(Arc::new),
+                None => read_frame(&seq.paths[k], seq.units, seq.check.as_ref()).map(Arc::new),
             }
         };
         // The framing box from a sample of frames (up to 20,000 atoms of each).
@@ -247,6 +253,7 @@ impl FrameSequence {
         let cache = frames.into_iter().enumerate().map(|(k, f)| (k, Arc::new(f))).collect();
         let mut seq = Self {
             paths: Arc::new(paths),
+            units: Units::IDENTITY,
             frame_dt: 1.0 / fps,
             file_velocities,
             check: None,
@@ -328,9 +335,9 @@ impl FrameSequence {
         if let Some(e) = ks.iter().find_map(|k| self.failed.remove(k)) {
             return Err(e);
         }
-        let check = self.check.as_ref();
+        let (check, units) = (self.check.as_ref(), self.units);
         let read: Vec<(usize, Result<Frame, SceneError>)> =
-            ks.par_iter().map(|&k| (k, read_frame(&self.paths[k], check))).collect();
+            ks.par_iter().map(|&k| (k, read_frame(&self.paths[k], units, check))).collect();
         for (k, f) in read {
             self.hold(k, f?)?;
         }
@@ -399,11 +406,12 @@ impl FrameSequence {
         }
         let (tx, rx) = mpsc::channel();
         let (paths, check, list) = (self.paths.clone(), self.check.clone(), todo.clone());
+        let units = self.units;
         std::thread::spawn(move || {
             use rayon::prelude::*;
             list.par_iter().for_each_with(tx, |tx, &j| {
                 // The receiver may be gone (the sequence dropped or moved on): nothing to do.
-                let _ = tx.send((j, read_frame(&paths[j], check.as_ref())));
+                let _ = tx.send((j, read_frame(&paths[j], units, check.as_ref())));
             });
         });
         self.ahead = Some((todo, rx));
@@ -641,9 +649,10 @@ impl Frame {
     }
 }
 
-/// Reads one frame: refuses an empty one and non-finite velocities, sorts by id so that
-/// particle k is the same particle in every frame, and runs `check`.
-fn read_frame(p: &Path, check: Option<&FrameCheck>) -> Result<Frame, SceneError> {
+/// Reads one frame: refuses an empty one and non-finite velocities, maps it into the scene's
+/// coordinates (`units`), sorts by id so that particle k is the same particle in every frame,
+/// and runs `check`.
+fn read_frame(p: &Path, units: Units, check: Option<&FrameCheck>) -> Result<Frame, SceneError> {
     let f = crate::formats::read(p)?;
     let invalid =
         |message: String| SceneError::Invalid { origin: p.display().to_string(), message };
@@ -657,6 +666,10 @@ fn read_frame(p: &Path, check: Option<&FrameCheck>) -> Result<Frame, SceneError>
     let file_velocities = f.velocities().is_some();
     let vel = f.velocities().unwrap_or_else(|| vec![DVec3::ZERO; f.positions.len()]);
     let mut atoms = Atoms { pos: f.positions.clone(), vel };
+    if !units.is_identity() {
+        atoms.pos.iter_mut().for_each(|p| *p = units.point(*p));
+        atoms.vel.iter_mut().for_each(|v| *v = units.vector(*v));
+    }
     let ids = f.ids().map(|id| {
         let mut order: Vec<usize> = (0..id.len()).collect();
         order.sort_by_key(|&k| id[k]);

@@ -60,7 +60,7 @@ impl AtomSource {
                 }
                 Ok(())
             });
-            let seq = FrameSequence::read(&f.paths, f.fps, Some(check))?;
+            let seq = FrameSequence::read(&f.paths, f.fps, f.units, Some(check))?;
             Ok(Self::Frames(seq))
         } else {
             Err(SceneError::Invalid {
