@@ -483,7 +483,7 @@ impl Scene {
             let cell = 0.25 * field.h_a;
             let nodes = crate::quality::isosurface::grid_nodes(&atoms, field, cell);
             if !(nodes <= crate::quality::isosurface::MAX_GRID_NODES) {
-                return Err(spread_error(path, &atoms.pos, d_a, nodes));
+                return Err(spread_error(path, &atoms.pos, d_a, nodes, units));
             }
             area = area.max(crate::quality::isosurface::area(&atoms, field, cell));
         }
@@ -665,7 +665,15 @@ impl Scene {
 
 /// The error for a frame whose particles spread too far to sample: it names the point farthest
 /// from the median position (usually a corrupted coordinate, or a particle that flew off).
-pub(crate) fn spread_error(path: &Path, pos: &[DVec3], spacing: f64, nodes: f64) -> SceneError {
+/// `pos` and `spacing` in the scene's coordinates; the message gives the distance in the
+/// files' (`units`).
+pub(crate) fn spread_error(
+    path: &Path,
+    pos: &[DVec3],
+    spacing: f64,
+    nodes: f64,
+    units: Units,
+) -> SceneError {
     let median = |axis: usize| {
         let mut v: Vec<f64> = pos.iter().map(|p| p[axis]).collect();
         v.sort_by(f64::total_cmp);
@@ -682,8 +690,9 @@ pub(crate) fn spread_error(path: &Path, pos: &[DVec3], spacing: f64, nodes: f64)
         origin: path.display().to_string(),
         message: format!(
             "the particles spread over {nodes:.3e} cells of a quarter smoothing length (at most \
-             {:.0e}): point {k} lies {far:.4e} from the median position, {:.1e} particle spacings",
+             {:.0e}): point {k} lies {:.4e} from the median position, {:.1e} particle spacings",
             crate::quality::isosurface::MAX_GRID_NODES,
+            units.file_measure(far, 1),
             far / spacing
         ),
     }

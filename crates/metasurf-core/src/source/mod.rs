@@ -51,12 +51,14 @@ impl AtomSource {
             // Every frame as it is decoded, not only those that `Scene::from_files` sampled: one
             // point flown off in any frame would ask the metrics for a huge grid, and make the
             // fastest atom (and so the substeps and the step bound) that one point's.
-            let (field, cell) = (scene.field, 0.25 * scene.field.h_a);
+            let (field, cell, units) = (scene.field, 0.25 * scene.field.h_a, f.units);
             let check: frames::FrameCheck = std::sync::Arc::new(move |path, frame| {
                 let nodes = crate::quality::isosurface::grid_nodes(frame, field, cell);
                 if !(nodes <= crate::quality::isosurface::MAX_GRID_NODES) {
                     let spacing = field.s_a.cbrt();
-                    return Err(crate::scene::spread_error(path, &frame.pos, spacing, nodes));
+                    return Err(crate::scene::spread_error(
+                        path, &frame.pos, spacing, nodes, units,
+                    ));
                 }
                 Ok(())
             });
