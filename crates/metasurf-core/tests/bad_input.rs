@@ -22,6 +22,28 @@ fn a_bgeo_attribute_count_reserves_nothing_the_file_cannot_hold() {
     assert!(e.starts_with("b.bgeo: byte 41:") && e.contains("points"), "{e}");
 }
 
+/// Houdini's own geometry (JSON since Houdini 12: binary in `.bgeo`, text in `.geo`, compressed
+/// in `.bgeo.sc`) is named as what it is, with the ways out, not as a broken classic BGEO.
+#[test]
+fn houdini_json_geometry_is_named_as_such() {
+    let binary = b"\x7fNSJb[\x27\x0bfileversion".to_vec();
+    let text = b"  [\"fileversion\",\"19.5.303\",\"pointcount\",3]".to_vec();
+    for (bytes, kind) in [(binary, "binary JSON"), (text, "JSON text")] {
+        let e = parse_bgeo(&bytes, "h.bgeo").unwrap_err().to_string();
+        assert!(e.starts_with("h.bgeo: byte 0: Houdini's") && e.contains(kind), "{e}");
+        assert!(e.contains("VTK") && e.contains("partio"), "{e}");
+    }
+    let e = parse_bgeo(b"PK\x03\x04\x14\x00\x00\x00", "z.bgeo").unwrap_err().to_string();
+    assert!(e.contains("no 'BgeoV' magic"), "{e}");
+    let dir = std::env::temp_dir().join(format!("metasurf-sc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("fluid.0001.bgeo.sc");
+    std::fs::write(&path, b"bloscbytes").expect("write");
+    let e = metasurf_core::formats::read(&path).unwrap_err().to_string();
+    assert!(e.contains("fluid.0001.bgeo.sc: name:") && e.contains(".bgeo.sc"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn coordinates_beyond_the_limit_or_not_finite_are_refused_with_the_point() {
     for (v, what) in [(1e154, "huge"), (f64::NAN, "nan"), (3e9, "past 1e9")] {

@@ -7,7 +7,9 @@
 //! a string table, 5 vector) and default values; then each point is stored as x y z w (f32)
 //! followed by its attribute values (4 bytes each). We read the points and their attributes and
 //! reject files whose counts do not fit the bytes. Primitives and groups are not read: a file that
-//! declares any is an error rather than half-read. Hand-written because no maintained Rust crate
+//! declares any is an error rather than half-read. Houdini's own geometry since Houdini 12 is
+//! JSON (binary, magic `\x7fNSJb`, in `.bgeo`; text in `.geo`), another format: it is named as
+//! such in the error ([`not_classic`]), not read. Hand-written because no maintained Rust crate
 //! reads BGEO; gzip goes through `flate2`.
 
 use super::{FormatError, ParticleFrame};
@@ -110,6 +112,28 @@ impl Reader<'_> {
     }
 }
 
+/// Why a file without the classic magic is not read: Houdini's own geometry since Houdini 12
+/// is JSON (binary in `.bgeo`, text in `.geo`), not the classic layout that partio and
+/// SPlisHSPlasH write, and is named as such with the ways out.
+fn not_classic(bytes: &[u8]) -> String {
+    let first = bytes.iter().copied().find(|b| !b.is_ascii_whitespace());
+    let json = if bytes.starts_with(b"\x7fNSJb") {
+        Some("binary JSON")
+    } else if first == Some(b'[') || first == Some(b'{') {
+        Some("JSON text")
+    } else {
+        None
+    };
+    match json {
+        Some(kind) => format!(
+            "Houdini's {kind} geometry (the format Houdini writes since version 12) is not read, \
+             only the classic BGEO V5 of partio and SPlisHSPlasH: write the particles from \
+             Houdini as VTK or through partio, or convert them (e.g. with partio's partconv)"
+        ),
+        None => "not a BGEO file (no 'BgeoV' magic)".into(),
+    }
+}
+
 /// The point count and the per-point width in words (position included).
 fn header(r: &mut Reader) -> Result<(usize, usize), FormatError> {
     let (points, defs) = header_defs(r)?;
@@ -121,7 +145,7 @@ fn header(r: &mut Reader) -> Result<(usize, usize), FormatError> {
 fn header_defs(r: &mut Reader) -> Result<(usize, Vec<(String, usize, bool)>), FormatError> {
     if r.take(5, "the header")? != b"BgeoV" {
         r.at = 0;
-        return Err(r.err("not a BGEO file (no 'BgeoV' magic)"));
+        return Err(r.err(not_classic(r.b)));
     }
     let version = r.i32("the version")?;
     if version != 5 {

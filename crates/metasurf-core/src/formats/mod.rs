@@ -86,6 +86,16 @@ pub fn read(path: &Path) -> Result<ParticleFrame, FormatError> {
         vtu::read_vtu(path)
     } else if name.ends_with(".bgeo") || name.ends_with(".bgeo.gz") || name.ends_with(".geo") {
         bgeo::read_bgeo(path)
+    } else if name.ends_with(".bgeo.sc") || name.ends_with(".bgeo.lzma") {
+        // Houdini's own compressed geometry: JSON inside (see `bgeo`), not the classic layout.
+        Err(FormatError {
+            path: path.display().to_string(),
+            place: "name".into(),
+            message: "Houdini's compressed geometry (.bgeo.sc, .bgeo.lzma: JSON geometry, the \
+                      format Houdini writes since version 12) is not read: write the particles \
+                      as VTK or classic BGEO (partio)"
+                .into(),
+        })
     } else {
         Err(FormatError {
             path: path.display().to_string(),
