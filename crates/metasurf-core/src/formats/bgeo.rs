@@ -9,7 +9,7 @@
 //! reject files whose counts do not fit the bytes. Primitives and groups are not read: a file that
 //! declares any is an error rather than half-read. Houdini's own geometry since Houdini 12 is
 //! JSON (binary, magic `\x7fNSJb`, in `.bgeo`; text in `.geo`), another format: it is named as
-//! such in the error ([`not_classic`]), not read. Hand-written because no maintained Rust crate
+//! such in the error (`not_classic`), not read. Hand-written because no maintained Rust crate
 //! reads BGEO; gzip goes through `flate2`.
 
 use super::{FormatError, ParticleFrame};
