@@ -23,22 +23,39 @@ pub struct ParticleFrame {
 }
 
 impl ParticleFrame {
-    /// A three-component array called `velocity`, `vel` or `v`, if present.
+    /// The first three-component array among [`VELOCITY_NAMES`] (any case), if present.
     pub fn velocities(&self) -> Option<Vec<DVec3>> {
-        ["velocity", "vel", "v"].iter().find_map(|n| self.vectors(n))
+        let (_, v) = self.named(&VELOCITY_NAMES, 3)?;
+        Some(v.chunks_exact(3).map(|a| DVec3::new(a[0], a[1], a[2])).collect())
     }
 
-    /// The one-component array `id`, if present, as integers.
+    /// The first one-component array among [`ID_NAMES`] (any case) whose values are all
+    /// whole numbers from 0 to 2⁵³, as integers: none otherwise (a solver's other `id`-like
+    /// array, a float field, is not taken for ids).
     pub fn ids(&self) -> Option<Vec<u64>> {
-        let (c, v) = self.attributes.get("id")?;
-        (*c == 1).then(|| v.iter().map(|&x| x as u64).collect())
+        let (_, v) = self.named(&ID_NAMES, 1)?;
+        let whole = |x: f64| x >= 0.0 && x <= 9.007_199_254_740_992e15 && x.fract() == 0.0;
+        v.iter().all(|&x| whole(x)).then(|| v.iter().map(|&x| x as u64).collect())
     }
 
-    fn vectors(&self, name: &str) -> Option<Vec<DVec3>> {
-        let (c, v) = self.attributes.get(name)?;
-        (*c == 3).then(|| v.chunks_exact(3).map(|a| DVec3::new(a[0], a[1], a[2])).collect())
+    /// The array of `components` whose name is the first of `names` present, ignoring case.
+    fn named(&self, names: &[&str], components: usize) -> Option<(&str, &Vec<f64>)> {
+        names.iter().find_map(|want| {
+            self.attributes
+                .iter()
+                .find(|(name, (c, _))| *c == components && name.eq_ignore_ascii_case(want))
+                .map(|(name, (_, v))| (name.as_str(), v))
+        })
     }
 }
+
+/// The names a particle velocity array goes by, in the order they are tried (any case):
+/// SPlisHSPlasH and partio `velocity`, Houdini `v`, DualSPHysics `Vel`.
+pub const VELOCITY_NAMES: [&str; 4] = ["velocity", "velocities", "vel", "v"];
+
+/// The names a particle id array goes by, in order (any case): SPlisHSPlasH, partio and Houdini
+/// `id`, DualSPHysics `Idp`.
+pub const ID_NAMES: [&str; 5] = ["id", "ids", "idp", "particle_id", "particleid"];
 
 /// A reading error: the file, where in it, and what is wrong.
 #[derive(Debug, thiserror::Error)]
@@ -102,5 +119,29 @@ pub fn read(path: &Path) -> Result<ParticleFrame, FormatError> {
             place: "name".into(),
             message: "unknown particle format (expected .vtk, .vtu, .bgeo or .bgeo.gz)".into(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::vtk::parse_vtk;
+
+    /// A DualSPHysics-style export (`Vel`, `Idp`) gives velocities and ids as SPlisHSPlasH's
+    /// names do; an `ID` array of fractions is not taken for ids, nor a velocity of 2 components.
+    #[test]
+    fn other_solvers_names_for_velocity_and_id_are_read() {
+        let src = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 0 0\n\
+                   POINT_DATA 2\nVECTORS Vel float\n1 2 3 4 5 6\nSCALARS Idp int 1\nLOOKUP_TABLE default\n7 3\n";
+        let f = parse_vtk(src.as_bytes(), "dual.vtk").expect("reads");
+        let v = f.velocities().expect("Vel");
+        assert_eq!((v[0].x, v[1].z), (1.0, 6.0));
+        assert_eq!(f.ids(), Some(vec![7, 3]));
+        let src =
+            "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 0 0\n\
+                   POINT_DATA 2\nSCALARS ID float 1\nLOOKUP_TABLE default\n0.5 1\n\
+                   FIELD f 1\nvelocity 2 2 float\n1 2 3 4\n";
+        let f = parse_vtk(src.as_bytes(), "odd.vtk").expect("reads");
+        assert_eq!(f.ids(), None, "fractions are no ids");
+        assert!(f.velocities().is_none(), "two components are no velocity");
     }
 }
