@@ -2,7 +2,7 @@
 //! them and running the surface particles on them.
 
 use metasurf_core::formats::read as read_particles;
-use metasurf_core::formats::vtk::write_vtk_ascii;
+use metasurf_core::formats::vtk::{write_frames_in_units, write_vtk_ascii};
 use metasurf_core::scene::{Fill, Scene, Units};
 use metasurf_core::sim::Simulation;
 use std::path::PathBuf;
@@ -572,8 +572,10 @@ fn a_sequence_of_replaced_particles_plays_as_the_particles_move() {
 /// the particles of a lattice at spacing 2·10⁻¹⁷) and the fluid moved 10⁴ away (2.5·10⁵ spacings) are mapped: their
 /// scenes differ in the rounding of the files' f32 coordinates and (the shift) in where the
 /// grids of the placement and of the atom lookup lie, so they are other samplings of the same
-/// surface, as with another seed: the counts agree within 1 %, the metrics within a quarter of
-/// the bars, and the area comes back in the files' units.
+/// surface, as with another seed (and +10⁴ rounds the atoms to 10⁻³, 1/80 h_a, in the files'
+/// f32): the counts agree within 1 %, the metrics within half the bars, issue 10's bars are met
+/// after the first 0.1 s, and the area comes back in the files' units. The frames are written
+/// with their ids, so they play matched by id as the originals do.
 #[test]
 fn a_sequence_in_other_units_gives_the_same_surface() {
     let src = data().join("splishsplash-dambreak-r0.02-25fps/bgeo");
@@ -586,19 +588,8 @@ fn a_sequence_in_other_units_gives_the_same_surface() {
     let dir = std::env::temp_dir().join(format!("metasurf-units-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let run = |scale: f64, shift: f64| {
-        let paths: Vec<PathBuf> = frames
-            .iter()
-            .enumerate()
-            .map(|(k, f)| {
-                let pos: Vec<_> =
-                    f.positions.iter().map(|p| *p * scale + glam::DVec3::splat(shift)).collect();
-                let vel: Vec<_> =
-                    f.velocities().expect("velocities").iter().map(|v| *v * scale).collect();
-                let path = dir.join(format!("s{scale}_{k}.vtk"));
-                write_vtk_ascii(&path, &pos, Some(&vel)).expect("write");
-                path
-            })
-            .collect();
+        let (prefix, offset) = (format!("s{scale}_{shift}"), glam::DVec3::splat(shift));
+        let paths = write_frames_in_units(&dir, &prefix, &frames, scale, offset).expect("write");
         let scene = Scene::from_files(paths, 25.0, 1024, 2.0).unwrap_or_else(|e| panic!("{e}"));
         let units = scene.units();
         let h_a = units.file_measure(scene.field.h_a, 1);
@@ -628,9 +619,9 @@ fn a_sequence_in_other_units_gives_the_same_surface() {
         let case = format!("× {scale} + {shift}");
         assert_eq!(units.is_identity(), identity, "{case}: {units:?}");
         assert!((h - h1).abs() < 1e-5 * h1, "{case}: h_a {h} against {h1} (in metres)");
-        // Within 1e-3 of the bars where the scene is the same, a quarter where it is another
-        // sampling of the same surface.
-        let tol = if exact { 1e-3 } else { 0.25 };
+        // Within 1e-3 of the bars where the scene is the same, half where it is another
+        // sampling of the same surface (and of atoms rounded otherwise by the files' f32).
+        let tol = if exact { 1e-3 } else { 0.5 };
         for (k, ((s0, a), (s1, b))) in base.iter().zip(&other).enumerate() {
             eprintln!("{case}, frame {k}: {b:?}");
             assert_eq!(s0, s1, "{case}, frame {k}: substeps");
@@ -640,6 +631,11 @@ fn a_sequence_in_other_units_gives_the_same_surface() {
             } else {
                 assert!(a.count.abs_diff(b.count) * 100 <= a.count, "{case}, {k}: {a:?} {b:?}");
                 assert!(b.off_surface * 1000 <= b.count, "{case}, {k}: {b:?}");
+            }
+            if k >= 2 {
+                // After the first 0.1 s: issue 10's bars.
+                let bars = b.adherence_rms <= 0.01 && b.hole_fraction <= 0.005;
+                assert!(bars && b.uniformity_cv <= 0.15, "{case}, {k}: {b:?}");
             }
             let close = |x: f64, y: f64, bar: f64| (x - y).abs() <= tol * bar;
             assert!(close(a.adherence_rms, b.adherence_rms, 0.01), "{case}, {k}: {a:?} {b:?}");

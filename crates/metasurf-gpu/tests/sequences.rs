@@ -5,7 +5,9 @@
 
 #![allow(clippy::unwrap_used)] // tests: a failed call is a failed test
 
-use metasurf_core::formats::vtk::{write_vtk_ascii, write_vtk_ascii_with_ids};
+use metasurf_core::formats::vtk::{
+    write_frames_in_units, write_vtk_ascii, write_vtk_ascii_with_ids,
+};
 use metasurf_core::quality::metrics::Metrics;
 use metasurf_core::scene::{Fill, Scene, Units};
 use metasurf_core::surface::CountMode;
@@ -361,19 +363,8 @@ fn a_sequence_in_micrometres_or_far_from_the_origin_plays_on_the_gpu() {
     let dir = std::env::temp_dir().join(format!("metasurf-gpu-units-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let run = |scale: f64, shift: f64| -> (bool, Vec<Metrics>) {
-        let paths: Vec<PathBuf> = frames
-            .iter()
-            .enumerate()
-            .map(|(k, f)| {
-                let pos: Vec<_> =
-                    f.positions.iter().map(|p| *p * scale + glam::DVec3::splat(shift)).collect();
-                let vel: Vec<_> =
-                    f.velocities().expect("velocities").iter().map(|v| *v * scale).collect();
-                let path = dir.join(format!("s{scale}_{shift}_{k}.vtk"));
-                write_vtk_ascii(&path, &pos, Some(&vel)).expect("write");
-                path
-            })
-            .collect();
+        let (prefix, offset) = (format!("s{scale}_{shift}"), glam::DVec3::splat(shift));
+        let paths = write_frames_in_units(&dir, &prefix, &frames, scale, offset).expect("write");
         let scene = Scene::from_files(paths, 25.0, 1024, 2.0).unwrap_or_else(|e| panic!("{e}"));
         let identity = scene.units().is_identity();
         let mut sim = gpu_simulation(scene, &ctx, GpuOptions::default()).expect("GPU scene");

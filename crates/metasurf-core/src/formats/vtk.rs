@@ -56,6 +56,27 @@ pub fn write_vtk_ascii_with_ids(
     std::fs::write(path, s)
 }
 
+/// Writes `frames` in other units, positions `x · scale + shift` and velocities `v · scale` (ids
+/// kept), as ASCII VTK files `dir/{prefix}_{k}.vtk`: the same sequence as a program working in
+/// millimetres or far from the origin would have written it, for tests and tools.
+pub fn write_frames_in_units(
+    dir: &Path,
+    prefix: &str,
+    frames: &[ParticleFrame],
+    scale: f64,
+    shift: DVec3,
+) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let mut paths = Vec::with_capacity(frames.len());
+    for (k, f) in frames.iter().enumerate() {
+        let pos: Vec<DVec3> = f.positions.iter().map(|p| *p * scale + shift).collect();
+        let vel = f.velocities().map(|v| v.iter().map(|v| *v * scale).collect::<Vec<_>>());
+        let path = dir.join(format!("{prefix}_{k}.vtk"));
+        write_vtk_ascii_with_ids(&path, &pos, vel.as_deref(), f.ids().as_deref())?;
+        paths.push(path);
+    }
+    Ok(paths)
+}
+
 /// Reads a legacy VTK file.
 pub fn read_vtk(path: &Path) -> Result<ParticleFrame, VtkError> {
     let bytes = std::fs::read(path).map_err(|e| VtkError {
