@@ -237,7 +237,10 @@ fn a_point_far_from_the_rest_in_any_frame_is_named() {
         if k == 11 {
             let mut p = pts.to_vec();
             p[300] = glam::DVec3::new(0.0, 9e8, 0.0);
-            metasurf_core::formats::vtk::write_vtk_ascii(path, &p, None).unwrap();
+            // Ids in reverse: the error still names the file's point 300, not the id order's.
+            let ids: Vec<u64> = (0..p.len() as u64).rev().collect();
+            metasurf_core::formats::vtk::write_vtk_ascii_with_ids(path, &p, None, Some(&ids))
+                .unwrap();
         }
         k == 11
     });

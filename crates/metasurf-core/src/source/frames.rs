@@ -650,8 +650,8 @@ impl Frame {
 }
 
 /// Reads one frame: refuses an empty one and non-finite velocities, maps it into the scene's
-/// coordinates (`units`), sorts by id so that particle k is the same particle in every frame,
-/// and runs `check`.
+/// coordinates (`units`), runs `check`, and sorts by id so that particle k is the same particle
+/// in every frame.
 fn read_frame(p: &Path, units: Units, check: Option<&FrameCheck>) -> Result<Frame, SceneError> {
     let f = crate::formats::read(p)?;
     let invalid =
@@ -670,6 +670,10 @@ fn read_frame(p: &Path, units: Units, check: Option<&FrameCheck>) -> Result<Fram
         atoms.pos.iter_mut().for_each(|p| *p = units.point(*p));
         atoms.vel.iter_mut().for_each(|v| *v = units.vector(*v));
     }
+    // Checked in the file's order, so that an error's point k is the file's.
+    if let Some(check) = check {
+        check(p, &atoms)?;
+    }
     let ids = f.ids().map(|id| {
         let mut order: Vec<usize> = (0..id.len()).collect();
         order.sort_by_key(|&k| id[k]);
@@ -679,9 +683,6 @@ fn read_frame(p: &Path, units: Units, check: Option<&FrameCheck>) -> Result<Fram
         sorted.dedup();
         sorted
     });
-    if let Some(check) = check {
-        check(p, &atoms)?;
-    }
     Ok(Frame { atoms, ids, file_velocities })
 }
 
