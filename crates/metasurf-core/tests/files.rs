@@ -647,3 +647,35 @@ fn a_sequence_in_other_units_gives_the_same_surface() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A shallow surface is surface: a block of atoms at the files' spacing beside one at 1.27×
+/// it (half the number density, as in the sheets that splashing fluid throws up), whose field
+/// only just passes the iso level, so that |∇F| h_a / iso on its surface is far below a settled
+/// surface's 1.5–2.5. The area mode covers it (CPU reference, 0.2 s): with
+/// `FATE_MIN_GRADIENT` 0.5 (until 2026-12-24) it took that field for a plateau, removed the
+/// particles there and seeded none, and 18 % of the surface was bare; at 0.2, none.
+#[test]
+fn a_shallow_surface_is_covered() {
+    let dense = (0..8000)
+        .map(|k| glam::DVec3::new((k % 20) as f64, (k / 20 % 20) as f64, (k / 400) as f64) * 0.02);
+    let sparse = (0..1728).map(|k| {
+        glam::DVec3::new(0.8, 0.0, 0.0)
+            + glam::DVec3::new((k % 12) as f64, (k / 12 % 12) as f64, (k / 144) as f64) * 0.0254
+    });
+    let pts: Vec<glam::DVec3> = dense.chain(sparse).collect();
+    let dir = std::env::temp_dir().join(format!("metasurf-shallow-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("shallow.vtk");
+    write_vtk_ascii(&path, &pts, None).expect("write");
+    let scene = Scene::from_files(vec![path], 25.0, 8192, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = Simulation::new(scene).expect("builds");
+    while sim.time < 0.2 - 1e-9 {
+        sim.step().expect("step");
+    }
+    let m = sim.metrics();
+    std::fs::remove_dir_all(&dir).ok();
+    eprintln!("{m:?}");
+    assert!(m.hole_fraction <= 0.005 && m.off_surface == 0, "{m:?}");
+    assert!(m.adherence_rms.is_finite() && m.adherence_rms <= 0.02, "{m:?}");
+    assert!(m.uniformity_cv <= 0.15, "{m:?}");
+}

@@ -1,0 +1,114 @@
+//! Where a live scene's surface is bare: steps a `pbf` scene to each requested time on the GPU
+//! and prints, beside the metrics, what sets the uncovered reference points apart from the
+//! covered ones: the atoms within h_a, |∇F| h_a / iso, the nearest particle (in spacings), the
+//! particles within h_p and their σ against the even sampling's, the height. A diagnostic for the
+//! holes of the scenes at scale.
+//!
+//!     cargo run --release -p metasurf-gpu --example hole_map -- SCENE ATOMS T1,T2,...
+use glam::DVec3;
+use metasurf_core::atoms::AtomIndex;
+use metasurf_core::field::Field;
+use metasurf_core::quality::isosurface::reference_samples;
+use metasurf_core::quality::metrics::{measure, uncovered, MetricSettings};
+use metasurf_core::scene::Scene;
+use metasurf_core::surface::SurfaceParticles;
+use metasurf_gpu::live::LiveScene;
+use metasurf_gpu::{GpuContext, GpuOptions};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let mut scene = Scene::load(args.get(1).map_or("double-dam-break", |s| s))?;
+    let atoms: f64 = args.get(2).map_or(Ok(50_000.0), |s| s.parse())?;
+    if atoms > 0.0 {
+        scene = scene.coarsened(atoms).0;
+    }
+    let times: Vec<f64> = args
+        .get(3)
+        .map_or("0.5,0.8", |s| s)
+        .split(',')
+        .map(|t| t.parse())
+        .collect::<Result<_, _>>()?;
+    let ctx = GpuContext::new()?;
+    let mut live = LiveScene::new(&ctx, scene, GpuOptions::default())?;
+    let (h_a, spacing) = (live.scene.field.h_a, live.scene.surface.spacing);
+    let h_p = live.scene.surface.h_p();
+    println!("h_a {h_a:.4}, spacing {spacing:.4}, h_p {h_p:.4}");
+    for t in times {
+        while live.time < t - 1e-9 {
+            live.step()?;
+        }
+        let a = live.atoms()?;
+        let mut s = SurfaceParticles::from_positions(live.scene.surface.clone(), Vec::new(), 0);
+        live.surface.read_state(&mut s)?;
+        let index = AtomIndex::build(&a, h_a, live.scene.lookup);
+        let field = Field::new(live.scene.field, &index);
+        let settings = MetricSettings::for_scene(&live.scene, 1);
+        let m = measure(&field, &a, &s.pos, &settings);
+        let refs = reference_samples(&field, &a, 0.25 * h_a, 20_000, 7);
+        let bare = uncovered(&refs.points, &s.pos, live.scene.surface.splat_radius());
+        let sigma_even = live.scene.surface.even_sigma();
+        let describe = |x: DVec3| -> [f64; 6] {
+            let near_atoms = a.pos.iter().filter(|p| (**p - x).length() < h_a).count() as f64;
+            let (_, g) = field.value_grad(x);
+            let mut nearest = f64::INFINITY;
+            let (mut within, mut sig) = (0.0, 0.0);
+            for (p, sg) in s.pos.iter().zip(&s.sigma) {
+                let d = (*p - x).length();
+                nearest = nearest.min(d);
+                if d < h_p {
+                    within += 1.0;
+                    sig += sg / sigma_even;
+                }
+            }
+            let sig = if within > 0.0 { sig / within } else { f64::NAN };
+            [
+                near_atoms,
+                g.length() * h_a / live.scene.field.iso,
+                nearest / spacing,
+                within,
+                sig,
+                x.y,
+            ]
+        };
+        let stats = |pts: &[DVec3]| -> Vec<[f64; 3]> {
+            let step = (pts.len() / 400).max(1);
+            let rows: Vec<[f64; 6]> = pts.iter().step_by(step).map(|&x| describe(x)).collect();
+            (0..6)
+                .map(|k| {
+                    let mut v: Vec<f64> =
+                        rows.iter().map(|r| r[k]).filter(|v| v.is_finite()).collect();
+                    v.sort_by(f64::total_cmp);
+                    let q = |f: f64| {
+                        v.get(((v.len() as f64 - 1.0) * f) as usize).copied().unwrap_or(f64::NAN)
+                    };
+                    [q(0.1), q(0.5), q(0.9)]
+                })
+                .collect()
+        };
+        println!(
+            "t {t:.2}: {} particles, holes {:.3} % (thin {:.3} %), area {:.3}, {} bare of {} references",
+            m.count,
+            100.0 * m.hole_fraction,
+            100.0 * m.holes_thin,
+            m.area,
+            bare.len(),
+            refs.points.len()
+        );
+        let names = [
+            "atoms within h_a",
+            "|grad F| h_a / iso",
+            "nearest particle [spacings]",
+            "particles within h_p",
+            "their sigma / even",
+            "y",
+        ];
+        let (sb, sa) = (stats(&bare), stats(&refs.points));
+        for k in 0..6 {
+            println!(
+                "  {:<28} bare 10/50/90 % {:>8.3} {:>8.3} {:>8.3}   all {:>8.3} {:>8.3} {:>8.3}",
+                names[k], sb[k][0], sb[k][1], sb[k][2], sa[k][0], sa[k][1], sa[k][2]
+            );
+        }
+    }
+    Ok(())
+}
