@@ -387,3 +387,36 @@ fn a_sequence_in_micrometres_or_far_from_the_origin_plays_on_the_gpu() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The GPU path covers a shallow surface as the CPU reference does
+/// (`files::a_shallow_surface_is_covered`): a lattice block at the files' spacing and one at
+/// half its number density beside it, 0.2 s. With `FATE_MIN_GRADIENT` 0.5 (until 2026-12-24)
+/// 18.8 % of the surface was bare on this path (lavapipe); at 0.2, 0.005 %.
+#[test]
+fn a_shallow_surface_is_covered_on_the_gpu() {
+    let ctx = ctx();
+    let lattice = |n: usize, step: f64, at: f64| -> Vec<glam::DVec3> {
+        (0..n * n * n)
+            .map(|k| {
+                glam::DVec3::new(
+                    at + (k % n) as f64 * step,
+                    (k / n % n) as f64 * step,
+                    (k / (n * n)) as f64 * step,
+                )
+            })
+            .collect()
+    };
+    let mut pts = lattice(20, 0.02, 0.0);
+    pts.extend(lattice(12, 0.0254, 0.8));
+    let dir = std::env::temp_dir().join(format!("metasurf-gpu-shallow-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("shallow.vtk");
+    write_vtk_ascii(&path, &pts, None).expect("write");
+    let scene = Scene::from_files(vec![path], 25.0, 8192, 2.0).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = gpu_simulation(scene, &ctx, GpuOptions::default()).expect("GPU scene");
+    let m = at(&mut sim, 0.2);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(m.hole_fraction <= 0.005 && m.off_surface == 0, "{m:?}");
+    assert!(m.adherence_rms.is_finite() && m.adherence_rms <= 0.02, "{m:?}");
+    assert!(m.uniformity_cv <= 0.15, "{m:?}");
+}
