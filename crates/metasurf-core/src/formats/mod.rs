@@ -126,22 +126,30 @@ pub fn read(path: &Path) -> Result<ParticleFrame, FormatError> {
 mod tests {
     use super::vtk::parse_vtk;
 
-    /// A DualSPHysics-style export (`Vel`, `Idp`) gives velocities and ids as SPlisHSPlasH's
-    /// names do; an `ID` array of fractions is not taken for ids, nor a velocity of 2 components.
+    /// Two points with a `comps`-component array named `vel` and a 1-component array `id`.
+    fn frame(vel: &str, comps: usize, id: &str, ids: &str) -> super::ParticleFrame {
+        let values: Vec<String> = (1..=2 * comps).map(|k| k.to_string()).collect();
+        let values = values.join(" ");
+        let src = format!(
+            "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 0 0\n\
+             POINT_DATA 2\nFIELD f 2\n{vel} {comps} 2 float\n{values}\n{id} 1 2 float\n{ids}\n"
+        );
+        parse_vtk(src.as_bytes(), "f.vtk").expect("reads")
+    }
+
+    /// Other solvers' names (DualSPHysics `Vel` and `Idp`, Houdini `v`, any case) give velocities
+    /// and ids as SPlisHSPlasH's do; an id array of fractions is no ids, nor a velocity of 2
+    /// components a velocity.
     #[test]
     fn other_solvers_names_for_velocity_and_id_are_read() {
-        let src = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 0 0\n\
-                   POINT_DATA 2\nVECTORS Vel float\n1 2 3 4 5 6\nSCALARS Idp int 1\nLOOKUP_TABLE default\n7 3\n";
-        let f = parse_vtk(src.as_bytes(), "dual.vtk").expect("reads");
-        let v = f.velocities().expect("Vel");
-        assert_eq!((v[0].x, v[1].z), (1.0, 6.0));
-        assert_eq!(f.ids(), Some(vec![7, 3]));
-        let src =
-            "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 0 0\n\
-                   POINT_DATA 2\nSCALARS ID float 1\nLOOKUP_TABLE default\n0.5 1\n\
-                   FIELD f 1\nvelocity 2 2 float\n1 2 3 4\n";
-        let f = parse_vtk(src.as_bytes(), "odd.vtk").expect("reads");
-        assert_eq!(f.ids(), None, "fractions are no ids");
+        for (vel, id) in [("Vel", "Idp"), ("v", "ID"), ("VELOCITY", "particle_id")] {
+            let f = frame(vel, 3, id, "7 3");
+            let v = f.velocities().unwrap_or_else(|| panic!("{vel}"));
+            assert_eq!((v[0].x, v[1].z), (1.0, 6.0), "{vel}");
+            assert_eq!(f.ids(), Some(vec![7, 3]), "{id}");
+        }
+        assert_eq!(frame("velocity", 3, "id", "0.5 1").ids(), None, "fractions are no ids");
+        let f = frame("velocity", 2, "id", "1 2");
         assert!(f.velocities().is_none(), "two components are no velocity");
     }
 }
