@@ -653,7 +653,7 @@ fn a_sequence_in_other_units_gives_the_same_surface() {
 /// only just passes the iso level, so that |∇F| h_a / iso on its surface is far below a settled
 /// surface's 1.5–2.5. The area mode covers it (CPU reference, 0.2 s): with
 /// `FATE_MIN_GRADIENT` 0.5 (until 2026-12-24) it took that field for a plateau, removed the
-/// particles there and seeded none, and 18 % of the surface was bare; at 0.2, none.
+/// particles there and seeded none, and 18.3 % of the surface was bare; at 0.3, 0.25 %.
 #[test]
 fn a_shallow_surface_is_covered() {
     let dense = (0..8000)

@@ -279,7 +279,10 @@ fn frames_of_changing_counts_play_on_the_gpu() {
 /// d4eead1, the probes' first-estimate test): 0.12 s 0.0094 h_a and CV 0.185 (without that
 /// test 0.0090 and 0.178: the code between had already moved it from 0.162); from 0.16 s
 /// holes ≤ 0.005 % (≤ 0.120 % at the NN distance, 0.045 % without the test), adherence
-/// 0.0022–0.0097 h_a, NN CV 0.099–0.136, none off. Before the atom spacing came
+/// 0.0022–0.0097 h_a, NN CV 0.099–0.136, none off. With `FATE_MIN_GRADIENT` 0.3 (was 0.5;
+/// the same day): 0.12 s 0.0157 h_a and CV 0.211 (particles now live on the bumpy field's shallow
+/// parts); from 0.16 s holes ≤ 0.015 % (≤ 0.095 % at the NN distance), adherence 0.0029–0.0098
+/// h_a, NN CV 0.101–0.135, none off (at 0.2: 0.009987 h_a at 0.28 s). Before the atom spacing came
 /// from the bulk's density (commit a3071e1) the first frame, a lattice with 14 % of its atoms
 /// missing, got the lattice's spacing (its nearest neighbours are still one spacing apart), so
 /// F about 0.86 in its bulk, and the adherence reached 0.0104 h_a at 0.24 s. With children at
@@ -391,7 +394,7 @@ fn a_sequence_in_micrometres_or_far_from_the_origin_plays_on_the_gpu() {
 /// The GPU path covers a shallow surface as the CPU reference does
 /// (`files::a_shallow_surface_is_covered`): a lattice block at the files' spacing and one at
 /// half its number density beside it, 0.2 s. With `FATE_MIN_GRADIENT` 0.5 (until 2026-12-24)
-/// 18.8 % of the surface was bare on this path (lavapipe); at 0.2, 0.005 %.
+/// 18.8 % of the surface was bare on this path (lavapipe); at 0.3, 0.275 % (0.005 % at 0.2).
 #[test]
 fn a_shallow_surface_is_covered_on_the_gpu() {
     let ctx = ctx();

@@ -203,17 +203,19 @@ pub const FATE_CHILD_ROUNDS: u32 = 4;
 /// removes it): F is a plateau at the iso level there (a piece about to
 /// vanish, too few atoms to hold a surface), where no surface point is near and the first-order
 /// distance |C| / |∇F| is ill-conditioned. On a settled surface |∇F| h_a / iso is 1.5–2.5.
-/// Nor may probes seed there. 0.2 since 2026-12-24 (was 0.5): the sheets that splashing fluid
+/// Nor may probes seed there. 0.3 since 2026-12-24 (was 0.5): the sheets that splashing fluid
 /// throws up are real surface with |∇F| h_a / iso of 0.2–0.5 over many atoms (14–19 within h_a),
 /// and 0.5 left them bare: `double-dam-break` at 46,620 atoms (GPU path, lavapipe, every 0.1 s
-/// to 0.8 s) had holes up to 1.8 % (mean 0.60 %), all "thin", and 0.24 % (mean 0.10 %) at 0.2
-/// (`examples/hole_map.rs` found the bare points' median |∇F| h_a / iso at 0.36 against 2.2
-/// over the whole surface). On the sequences, every 0.04 s after 0.1 s, 0.5 → 0.2: the r0.02
-/// dam break (32,768) worst holes 0.165 → 0.105 %, worst adherence RMS 0.0031 → 0.0043 h_a,
-/// NN CV 0.126 → 0.129; the emitter jet 0.130 → 0.045 % (0.0040 → 0.0056 h_a); the double dam
-/// break of `scripts/sequences` 0.040 → 0.020 % (0.0060 → 0.0077 h_a, NN CV 0.138 → 0.146);
-/// the drop unchanged. 0.3 was between the two on each.
-pub const FATE_MIN_GRADIENT: f64 = 0.2;
+/// to 0.8 s) had holes up to 1.8 % (mean 0.60 %), all "thin" (`examples/hole_map.rs` found the
+/// bare points' median |∇F| h_a / iso at 0.36 against 2.2 over the whole surface); 0.3 leaves
+/// 0.33 % (mean 0.15 %), 0.2 0.24 % (mean 0.10 %). The particles on the shallow parts follow
+/// the surface less closely: on the sequences (every 0.04 s after 0.1 s) 0.5 → 0.3 → 0.2 took
+/// the emitter jet's worst holes 0.130 → 0.075 → 0.045 % and its worst adherence RMS 0.0040 →
+/// 0.0049 → 0.0056 h_a, the double dam break of `scripts/sequences` 0.040 → 0.045 → 0.020 % and
+/// 0.0060 → 0.0070 → 0.0077 h_a (NN CV 0.138 → 0.144 → 0.146), and 0.2 put the adherence of the
+/// sequence whose particles appear by id (`tests/sequences.rs`) at 0.28 s within 0.2 % of
+/// issue 10's bar (0.009987 h_a; 0.0098 at 0.3, 0.0097 at 0.5).
+pub const FATE_MIN_GRADIENT: f64 = 0.3;
 
 /// The fate pass removes a particle farther than this from the surface (units of h_a, by
 /// |C| / |∇F| over the atoms at the step's end, [`super::fate::surface_distance`]): it has lost its surface (a piece that vanished or merged),
