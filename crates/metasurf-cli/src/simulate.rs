@@ -515,7 +515,7 @@ fn export_frame(
     let points =
         |p: &[glam::DVec3]| -> Vec<glam::DVec3> { p.iter().map(|&x| u.file_point(x)).collect() };
     let vectors =
-        |v: &[glam::DVec3]| -> Vec<glam::DVec3> { v.iter().map(|&x| x / u.scale).collect() };
+        |v: &[glam::DVec3]| -> Vec<glam::DVec3> { v.iter().map(|&x| u.file_vector(x)).collect() };
     let sigma: Vec<f64> = surf.sigma.iter().map(|&s| u.file_measure(s, 2)).collect();
     let rows = rows_vec2(&points(&surf.pos), &surf.normal, Some(&sigma));
     let names = ["x", "y", "z", "nx", "ny", "nz", "density"];

@@ -298,6 +298,20 @@ impl Units {
         v * self.scale
     }
 
+    /// Points and velocities of the files, in place, in the scene's coordinates (nothing to do
+    /// for the identity).
+    pub fn to_scene(&self, points: &mut [DVec3], velocities: &mut [DVec3]) {
+        if !self.is_identity() {
+            points.iter_mut().for_each(|p| *p = self.point(*p));
+            velocities.iter_mut().for_each(|v| *v = self.vector(*v));
+        }
+    }
+
+    /// A velocity (or any difference of points) of the scene in the files' units.
+    pub fn file_vector(&self, v: DVec3) -> DVec3 {
+        v / self.scale
+    }
+
     /// A point of the scene in the files' coordinates.
     pub fn file_point(&self, x: DVec3) -> DVec3 {
         x / self.scale + DVec3::from_array(self.origin)
@@ -462,23 +476,17 @@ impl Scene {
         }
         let units = Units::for_frame(&frame.positions, d_file);
         let d_a = d_file * units.scale;
-        let in_scene = |pos: Vec<DVec3>| -> Vec<DVec3> {
-            if units.is_identity() {
-                pos
-            } else {
-                pos.into_iter().map(|p| units.point(p)).collect()
-            }
-        };
         let field = FieldParams { h_a: smoothing * d_a, s_a: d_a.powi(3), iso: 0.5 };
         let samples = paths.len().min(8);
         let mut area: f64 = 0.0;
         let mut first_positions = Some(frame.positions);
         for k in 0..samples {
             let path = &paths[k * (paths.len() - 1) / (samples - 1).max(1)];
-            let pos = in_scene(match first_positions.take() {
+            let mut pos = match first_positions.take() {
                 Some(p) => p,
                 None => crate::formats::read(path)?.positions,
-            });
+            };
+            units.to_scene(&mut pos, &mut []);
             let atoms = Atoms { vel: vec![DVec3::ZERO; pos.len()], pos };
             let cell = 0.25 * field.h_a;
             let nodes = crate::quality::isosurface::grid_nodes(&atoms, field, cell);
@@ -1174,6 +1182,10 @@ spin = [0.0, 1.0, 0.0]
         assert_eq!(u.point(x), DVec3::new(0.25, 1.0, -0.75));
         assert_eq!(u.file_point(u.point(x)), x);
         assert_eq!(u.vector(DVec3::X), DVec3::new(0.25, 0.0, 0.0));
+        assert_eq!(u.file_vector(u.vector(DVec3::X)), DVec3::X);
+        let (mut p, mut v) = (vec![x], vec![DVec3::X]);
+        u.to_scene(&mut p, &mut v);
+        assert_eq!((p[0], v[0]), (u.point(x), u.vector(DVec3::X)));
         assert_eq!(u.file_measure(1.0, 2), 16.0);
     }
 }

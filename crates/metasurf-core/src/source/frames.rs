@@ -660,21 +660,22 @@ fn read_frame(p: &Path, units: Units, check: Option<&FrameCheck>) -> Result<Fram
         // The surface would lose every particle for good: refused, not played.
         return Err(invalid("the frame holds no particles".into()));
     }
-    if let Some(k) = f.velocities().and_then(|v| v.iter().position(|v| !v.is_finite())) {
+    // The velocity array is looked up (and copied) once.
+    let file_vel = f.velocities();
+    if let Some(k) = file_vel.as_ref().and_then(|v| v.iter().position(|v| !v.is_finite())) {
         return Err(invalid(format!("point {k}: the velocity is not finite")));
     }
-    let file_velocities = f.velocities().is_some();
-    let vel = f.velocities().unwrap_or_else(|| vec![DVec3::ZERO; f.positions.len()]);
-    let mut atoms = Atoms { pos: f.positions.clone(), vel };
-    if !units.is_identity() {
-        atoms.pos.iter_mut().for_each(|p| *p = units.point(*p));
-        atoms.vel.iter_mut().for_each(|v| *v = units.vector(*v));
-    }
+    let file_velocities = file_vel.is_some();
+    let ids = f.ids();
+    let n = f.positions.len();
+    let mut atoms =
+        Atoms { pos: f.positions, vel: file_vel.unwrap_or_else(|| vec![DVec3::ZERO; n]) };
+    units.to_scene(&mut atoms.pos, &mut atoms.vel);
     // Checked in the file's order, so that an error's point k is the file's.
     if let Some(check) = check {
         check(p, &atoms)?;
     }
-    let ids = f.ids().map(|id| {
+    let ids = ids.map(|id| {
         let mut order: Vec<usize> = (0..id.len()).collect();
         order.sort_by_key(|&k| id[k]);
         atoms.pos = order.iter().map(|&k| atoms.pos[k]).collect();
