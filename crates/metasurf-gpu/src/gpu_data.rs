@@ -102,8 +102,12 @@ pub struct FateParams {
     /// A probe whose first estimate has a surviving particle within this is not projected
     /// (world units, `FATE_PROBE_ESTIMATE` · `FATE_SEED_RADIUS` · spacing).
     pub estimate_radius: f32,
+    /// The side of the probe table's cells: at most one seed a cell a pass (world units,
+    /// `fate::seed_cell`).
+    pub seed_cell: f32,
+    pub _pad: [u32; 3],
 }
-const _: () = assert!(size_of::<FateParams>() == 64);
+const _: () = assert!(size_of::<FateParams>() == 80);
 
 /// `LenParams` of common/params.wgsl (the scan's and the copy kernel's uniform): one length.
 #[repr(C)]

@@ -861,7 +861,7 @@ fn fate_matches_the_cpu_reference() {
             let boundary = |x: DVec3| {
                 let mut nearest = f64::INFINITY;
                 before.for_each_within(x, 2.0 * r, |_, _, d2| nearest = nearest.min(d2.sqrt()));
-                let c = x / k.h_p;
+                let c = x / surface::fate::seed_cell(p.spacing);
                 let face = (c - c.floor()).min_element().min((c.ceil() - c).min_element());
                 (nearest - r).abs() <= 1e-4 * r || face <= 1e-4
             };
@@ -877,7 +877,8 @@ fn fate_matches_the_cpu_reference() {
             );
             assert!(g_only.len() + c_only.len() <= slack, "unmatched seeds {g_only:?} {c_only:?}");
             let len = surface::fate::probe_table_len(atoms.len());
-            let slot = |x: DVec3| surface::fate::probe_slot(x, k.h_p, len);
+            let slot =
+                |x: DVec3| surface::fate::probe_slot(x, surface::fate::seed_cell(p.spacing), len);
             // Every boundary seed of either side, matched or not: one on a cell face may hash
             // into another slot on the other side, and leave a seed of the slot it left there
             // (seed 650005443: atom 1423's seed 4.5e-6 cells from a face is on both sides, and

@@ -104,7 +104,7 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         size_of::<FateParams>(),
         offsets!(FateParams: cap, m, table_len, slots, sigma_even, rate_dt, split_below, seed_reach,
             fate_index, die_above, off_surface, probe_every, clearance, seed_radius, child_distance,
-            estimate_radius),
+            estimate_radius, seed_cell),
     );
     check_layout(
         &parse("pbf"),

@@ -27,8 +27,10 @@
 //!    - it *splits* where the sampling is thin: on the surface (within the rescue distance), r < [`FATE_SPLIT_BELOW`] and
 //!      u < rate Δt (that − r); the child lands [`FATE_CHILD_DISTANCE`] spacings away along the tangential part of
 //!      the particle's repulsion force (away from its neighbours, into the gap), projected onto
-//!      F = iso (no child where the projection fails, nor where a surviving particle other than
-//!      the parent is within [`FATE_CHILD_CLEARANCE`] spacings of it: the gap was smaller
+//!      F = iso (no child where a surviving particle other than the parent is within
+//!      [`FATE_CHILD_CLEARANCE`] spacings of that start, which is then not projected
+//!      ([`child_of`]), nor where the projection fails, nor where such a particle is within
+//!      the clearance of the projected point: the gap was smaller
 //!      than it looked; nor where the child of a lower parent index that is placed is that
 //!      near: neighbours split into the same gap, see [`apart`]. Without these tests a step's fresh children sat in close pairs, and they
 //!      held the dam break's NN CV at up to 0.19; with them 0.154).
@@ -42,8 +44,9 @@
 //!    that radius − 2δ (the surface point about δ away is surely covered); a third, at the
 //!    projection's first Newton step from it ([`first_estimate`]), skips it where a surviving
 //!    particle is within [`FATE_PROBE_ESTIMATE`] of the seed radius of that estimate. Of the
-//!    kept probes in one cell of side h_p (hashed into a table of a power of two ≥ the atom
-//!    count), the one of the highest atom index seeds a particle. So a piece
+//!    kept probes in one cell of side [`FATE_SEED_CELL`] spacings ([`seed_cell`], hashed into a
+//!    table of a power of two ≥ the atom count), the one of the highest atom index seeds a
+//!    particle. So a piece
 //!    that split off without particles gets some within a few steps, and fission fills it in.
 //! 3. *compaction* in place, by filling the holes from the tail: with D deaths the survivors
 //!    take the first n − D slots; the survivors at or past n − D move, in index order, into
@@ -60,7 +63,7 @@ use super::disperse::project;
 use super::{
     StepConstants, SurfaceParticles, FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE, FATE_CHILD_ROUNDS,
     FATE_DIE_ABOVE, FATE_OFF_SURFACE, FATE_PROBE_ESTIMATE, FATE_PROBE_EVERY, FATE_RATE,
-    FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
+    FATE_SEED_CELL, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
 };
 use crate::atoms::Atoms;
 use crate::field::{tangent_frame, Field};
@@ -100,7 +103,8 @@ pub struct FateStats {
     pub count: usize,
 }
 
-/// One particle's fate: stays, dies, or stays and gets a child at the position given.
+/// One particle's fate: stays, dies, or stays and is a split candidate whose child starts at the
+/// position given (unprojected: [`child_of`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Fate {
     Stay,
@@ -130,14 +134,34 @@ pub fn particle_fate(
         return Fate::DieDense;
     }
     if d <= k.rescue_distance && r < FATE_SPLIT_BELOW && u < rate * (FATE_SPLIT_BELOW - r) {
-        let (c, ok) =
-            project(field, k, x + split_direction(p, i) * (FATE_CHILD_DISTANCE * p.params.spacing));
-        if ok && c.is_finite() {
-            return Fate::Split(c);
-        }
+        return Fate::Split(x + split_direction(p, i) * (FATE_CHILD_DISTANCE * p.params.spacing));
     }
     Fate::Stay
 }
+
+/// A split candidate's child from its start `s` (where [`particle_fate`] put it): `None`
+/// where a surviving particle but its parent `i` is within the clearance of `s` (crowded: not
+/// projected, which most children of a settled sampling are; the pass's costliest stage was
+/// these projections) or where the projection does not converge, else the projected point.
+pub fn child_of(
+    field: &Field,
+    k: &StepConstants,
+    grid: &PointGrid,
+    living: &[bool],
+    i: usize,
+    s: DVec3,
+    clearance: f64,
+) -> Result<Option<DVec3>, Crowded> {
+    if any_within(grid, living, i, s, clearance) {
+        return Err(Crowded);
+    }
+    let (c, ok) = project(field, k, s);
+    Ok((ok && c.is_finite()).then_some(c))
+}
+
+/// A child not placed for want of room ([`child_of`], [`apart`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Crowded;
 
 /// The distance from `x` to the surface of `field` ([`surface_distance_from`], as the
 /// constrain pass measures it).
@@ -320,6 +344,11 @@ pub fn probe_slot(x: DVec3, cell: f64, len: usize) -> usize {
     (pcg_hash(i ^ pcg_hash(j ^ pcg_hash(l))) as usize) & (len - 1)
 }
 
+/// The side of the probe table's cells ([`FATE_SEED_CELL`] spacings; world units).
+pub fn seed_cell(spacing: f64) -> f64 {
+    FATE_SEED_CELL * spacing
+}
+
 /// The probe table's length for `m` atoms.
 pub fn probe_table_len(m: usize) -> usize {
     m.max(1).next_power_of_two()
@@ -362,12 +391,18 @@ impl SurfaceParticles {
         // their parent's normal, curvature and σ (read before the compaction).
         let clearance = FATE_CHILD_CLEARANCE * spacing;
         let room = |i: usize, c: DVec3| !any_within(&grid, &living, i, c, clearance);
-        let split: Vec<(usize, DVec3)> = (fates.iter().enumerate())
+        let candidates: Vec<(usize, DVec3)> = (fates.iter().enumerate())
             .filter_map(|(i, f)| match f {
-                Fate::Split(c) => Some((i, *c)),
+                Fate::Split(s) => Some((i, *s)),
                 _ => None,
             })
             .collect();
+        let tried: Vec<(usize, Result<Option<DVec3>, Crowded>)> = candidates
+            .par_iter()
+            .map(|&(i, s)| (i, child_of(field, k, &grid, &living, i, s, clearance)))
+            .collect();
+        let split: Vec<(usize, DVec3)> =
+            tried.iter().filter_map(|&(i, c)| c.ok().flatten().map(|c| (i, c))).collect();
         let spots: Vec<(usize, DVec3)> =
             split.iter().copied().filter(|&(i, c)| room(i, c)).collect();
         let keep = apart(&spots, clearance);
@@ -394,7 +429,7 @@ impl SurfaceParticles {
         let mut table = vec![0u32; len];
         for (a, x) in probes.iter().enumerate() {
             if let Some(x) = x {
-                let s = probe_slot(*x, k.h_p, len);
+                let s = probe_slot(*x, seed_cell(spacing), len);
                 table[s] = table[s].max(a as u32 + 1);
             }
         }
@@ -402,11 +437,13 @@ impl SurfaceParticles {
             .iter()
             .enumerate()
             .filter_map(|(a, x)| {
-                x.filter(|x| table[probe_slot(*x, k.h_p, len)] == a as u32 + 1).map(|x| (a, x))
+                x.filter(|x| table[probe_slot(*x, seed_cell(spacing), len)] == a as u32 + 1)
+                    .map(|x| (a, x))
             })
             .collect();
         // Compaction in place: the survivors past n − D fill the dead slots below it.
-        stats.crowded = split.len() - children.len();
+        stats.crowded =
+            tried.iter().filter(|(_, c)| c.is_err()).count() + split.len() - children.len();
         for f in &fates {
             match f {
                 Fate::DieDense => stats.died_dense += 1,

@@ -272,6 +272,15 @@ pub const FATE_PROBE_ESTIMATE: f64 = 0.75;
 /// 0.1 s at 2 and 1.2 % at 4 (tests/files.rs, CPU; bar 0.5 %), against 0.0 % at 1.
 pub const FATE_PROBE_EVERY: u32 = 1;
 
+/// The side of the probe table's cells, in spacings: a fate pass seeds at most one particle a
+/// cell ([`super::fate::seed_cell`]), so this bounds how fast bare surface is covered (a plane
+/// cuts 1/c² to √3/c² cells a spacing²: at 2, a bare patch gets about a quarter of the even
+/// sampling in one pass). 2 = h_p at the default `h_p_factor`, which it was tied to until
+/// 2026-12-24. Smaller cells seeded faster but not much: full-size `dam-break-large` at 0.3 s,
+/// whose holes were then mostly on cavities inside the fluid (lavapipe; README, "Scenes at
+/// scale"), had holes of 8.65 % at 2, 8.07 % at 1.5 and 7.70 % at 1.
+pub const FATE_SEED_CELL: f64 = 2.0;
+
 impl SurfaceParams {
     /// `count` particles of spacing `spacing`, every other setting at its default.
     pub fn new(count: usize, spacing: f64) -> Self {

@@ -5,8 +5,9 @@
 //! `cs_flags` decides each particle's fate from what the step measured (the last
 //! constrain pass's distance, the last repulsion pass's σ and force) and lists the split
 //! candidates; `cs_spare` keeps the dense particles whose death would open a hole; `cs_split`
-//! projects the candidates' children (and drops those with a surviving particle other than the
-//! parent within the clearance); `cs_probe` lists the probing atoms whose probe
+//! projects the candidates' children where their start has room (`fate::child_of`), and drops
+//! those with a surviving particle other than the parent within the clearance, before or after
+//! the projection; `cs_probe` lists the probing atoms whose probe
 //! may seed (after the cheap tests at its start and at its first estimate, `fate::first_estimate`), `cs_project` projects those and `cs_seed` picks one per cell, against the
 //! survivors and the children (the lists keep the few projections off the threads that have none to do); the prefix sum of the flags ranks the
 //! deaths, children and seeds, `cs_holes` and `cs_move` compact the survivors in place (the
@@ -25,7 +26,7 @@ use crate::error::GpuError;
 use crate::gpu_data::FateParams;
 use crate::scan::Scan;
 use metasurf_core::atoms::AtomStructure;
-use metasurf_core::surface::fate::{probe_table_len, CHILD_REACH};
+use metasurf_core::surface::fate::{probe_table_len, seed_cell, CHILD_REACH};
 use metasurf_core::surface::{
     FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE, FATE_CHILD_ROUNDS, FATE_DIE_ABOVE, FATE_OFF_SURFACE,
     FATE_PROBE_ESTIMATE, FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
@@ -189,6 +190,8 @@ impl FatePass {
             seed_radius: (FATE_SEED_RADIUS * spacing) as f32,
             child_distance: (FATE_CHILD_DISTANCE * spacing) as f32,
             estimate_radius: (FATE_PROBE_ESTIMATE * (FATE_SEED_RADIUS * spacing)) as f32,
+            seed_cell: seed_cell(spacing) as f32,
+            _pad: [0; 3],
         };
         write(queue, &self.params, &[p]);
     }

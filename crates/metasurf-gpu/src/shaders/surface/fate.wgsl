@@ -35,6 +35,10 @@ struct FateParams {
     seed_radius: f32, // FATE_SEED_RADIUS · spacing: a probe seeds where no particle is nearer
     child_distance: f32, // FATE_CHILD_DISTANCE · spacing: a child's distance from its parent
     estimate_radius: f32, // FATE_PROBE_ESTIMATE · seed radius: a probe's first estimate covered
+    seed_cell: f32,   // fate::seed_cell: the probe table's cells, one seed each a pass
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: SimParams;
@@ -227,13 +231,20 @@ fn cs_spare(th: Thread) {
 }
 
 // The split candidates' children, projected over the compacted list (so no thread waits on a
-// neighbour's projection): a child where the projection converged and it has room.
+// neighbour's projection) where their start has room: a child where the projection converged
+// and it still has room.
 @compute @workgroup_size(256)
 fn cs_split(th: Thread) {
     let j = spread_id(th);
     if (j >= atomicLoad(&lists[0])) { return; }
     let i = atomicLoad(&lists[2u + j]);
-    let y = project(pos[i].xyz + split_direction(i) * F.child_distance, P.proj_max_step, P.proj_tol);
+    // Crowded at its start: not projected (fate::child_of).
+    let s = pos[i].xyz + split_direction(i) * F.child_distance;
+    if (crowded(i, s)) {
+        atomicAdd(&fstats[5], 1u);
+        return;
+    }
+    let y = project(s, P.proj_max_step, P.proj_tol);
     if (y.w > 0.0 && is_finite3(y.xyz)) {
         if (crowded(i, y.xyz)) {
             atomicAdd(&fstats[5], 1u);
@@ -315,9 +326,19 @@ fn cs_room_done(th: Thread) {
     }
 }
 
-fn slot_of(x: vec3f) -> u32 {
-    let c = vec3u(vec3i(floor(x / P.h_p)));
+fn slot_in(x: vec3f, cell: f32) -> u32 {
+    let c = vec3u(vec3i(floor(x / cell)));
     return pcg_hash(c.x ^ pcg_hash(c.y ^ pcg_hash(c.z))) & (F.table_len - 1u);
+}
+
+// The children's cell links (cells of h_p, which room_round walks).
+fn slot_of(x: vec3f) -> u32 {
+    return slot_in(x, P.h_p);
+}
+
+// The probes' table: one seed a cell of F.seed_cell (fate::probe_slot with fate::seed_cell).
+fn seed_slot(x: vec3f) -> u32 {
+    return slot_in(x, F.seed_cell);
 }
 
 fn covered(x: vec3f, h: f32) -> bool {
@@ -371,7 +392,7 @@ fn cs_project(th: Thread) {
     let d = y.xyz - atoms_in[a].xyz;
     if (y.w > 0.0 && is_finite3(y.xyz) && dot(d, d) <= P.h_a * P.h_a && !seed_covered(y.xyz)) {
         probe[a] = vec4f(y.xyz, 1.0);
-        atomicMax(&table[slot_of(y.xyz)], a + 1u);
+        atomicMax(&table[seed_slot(y.xyz)], a + 1u);
     }
 }
 
@@ -381,7 +402,7 @@ fn cs_seed(th: Thread) {
     let base = 2u * F.cap;
     if (base + a >= F.slots) { return; }
     var seed = 0u;
-    if (a < F.m && probe[a].w > 0.0 && atomicLoad(&table[slot_of(probe[a].xyz)]) == a + 1u) {
+    if (a < F.m && probe[a].w > 0.0 && atomicLoad(&table[seed_slot(probe[a].xyz)]) == a + 1u) {
         seed = 1u;
     }
     offsets[base + a] = seed;
