@@ -1,8 +1,12 @@
 //! Where a live scene's surface is bare: steps a `pbf` scene to each requested time on the GPU
 //! and prints, beside the metrics, what sets the uncovered reference points apart from the
 //! covered ones: the atoms within h_a, |∇F| h_a / iso, the nearest particle (in spacings), the
-//! particles within h_p and their σ against the even sampling's, the height. A diagnostic for the
-//! holes of the scenes at scale.
+//! particles within h_p, their σ against the even sampling's and those facing away (the far
+//! side of a thin sheet), whether the point lies on a cavity inside the fluid (along its
+//! outward normal the field rises above iso again within a metre: invisible from outside), the
+//! height; and the fluid's density percentiles. A diagnostic for the holes of the scenes at
+//! scale: at full size `dam-break-large` at 0.3 s (lavapipe, 2026-12-24) had 95 % of its bare
+//! points on such cavities, 37 % of its whole isosurface.
 //!
 //!     cargo run --release -p metasurf-gpu --example hole_map -- SCENE ATOMS T1,T2,...
 use glam::DVec3;
@@ -38,6 +42,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             live.step()?;
         }
         let a = live.atoms()?;
+        let (dev, q) = (live.surface.device().clone(), live.surface.queue().clone());
+        let (_, mut rho) = live.fluid.read(&dev, &q)?;
+        rho.sort_by(f64::total_cmp);
+        let r0 = live.scene.sph.as_ref().map_or(1000.0, |s| s.fluid.rest_density);
+        let pct = |f: f64| rho[((rho.len() - 1) as f64 * f) as usize] / r0;
+        println!(
+            "t {t:.2}: density / rest 1/10/50/90/99 % {:.3} {:.3} {:.3} {:.3} {:.3}, max {:.3}",
+            pct(0.01),
+            pct(0.1),
+            pct(0.5),
+            pct(0.9),
+            pct(0.99),
+            pct(1.0)
+        );
         let mut s = SurfaceParticles::from_positions(live.scene.surface.clone(), Vec::new(), 0);
         live.surface.read_state(&mut s)?;
         let index = AtomIndex::build(&a, h_a, live.scene.lookup);
@@ -47,17 +65,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let refs = reference_samples(&field, &a, 0.25 * h_a, 20_000, 7);
         let bare = uncovered(&refs.points, &s.pos, live.scene.surface.splat_radius());
         let sigma_even = live.scene.surface.even_sigma();
-        let describe = |x: DVec3| -> [f64; 6] {
+        // Whether x lies on a cavity inside the fluid: from it along its outward normal, F rises
+        // above iso again within a metre (marched in steps of h_a / 4 after the first h_a).
+        let enclosed = |x: DVec3| -> f64 {
+            let (_, g) = field.value_grad(x);
+            let n = -g.normalize_or_zero();
+            let iso = live.scene.field.iso;
+            let mut t = h_a;
+            while t < 1.0 {
+                if field.value_grad(x + n * t).0 > iso {
+                    return 1.0;
+                }
+                t += 0.25 * h_a;
+            }
+            0.0
+        };
+        let describe = |x: DVec3| -> [f64; 8] {
             let near_atoms = a.pos.iter().filter(|p| (**p - x).length() < h_a).count() as f64;
             let (_, g) = field.value_grad(x);
+            // The outward normal here, against the particles': those within h_p facing the
+            // other way lie on the far side of a sheet thinner than h_p, and σ counts them.
+            let n_here = -g.normalize_or_zero();
             let mut nearest = f64::INFINITY;
-            let (mut within, mut sig) = (0.0, 0.0);
-            for (p, sg) in s.pos.iter().zip(&s.sigma) {
+            let (mut within, mut sig, mut facing_away) = (0.0, 0.0, 0.0);
+            for ((p, sg), n) in s.pos.iter().zip(&s.sigma).zip(&s.normal) {
                 let d = (*p - x).length();
                 nearest = nearest.min(d);
                 if d < h_p {
                     within += 1.0;
                     sig += sg / sigma_even;
+                    if n.dot(n_here) < 0.0 {
+                        facing_away += 1.0;
+                    }
                 }
             }
             let sig = if within > 0.0 { sig / within } else { f64::NAN };
@@ -67,13 +106,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 nearest / spacing,
                 within,
                 sig,
+                facing_away,
+                enclosed(x),
                 x.y,
             ]
         };
         let stats = |pts: &[DVec3]| -> Vec<[f64; 3]> {
             let step = (pts.len() / 400).max(1);
-            let rows: Vec<[f64; 6]> = pts.iter().step_by(step).map(|&x| describe(x)).collect();
-            (0..6)
+            let rows: Vec<[f64; 8]> = pts.iter().step_by(step).map(|&x| describe(x)).collect();
+            (0..8)
                 .map(|k| {
                     let mut v: Vec<f64> =
                         rows.iter().map(|r| r[k]).filter(|v| v.is_finite()).collect();
@@ -100,10 +141,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "nearest particle [spacings]",
             "particles within h_p",
             "their sigma / even",
+            "of them facing away",
+            "enclosed (1: a cavity)",
             "y",
         ];
         let (sb, sa) = (stats(&bare), stats(&refs.points));
-        for k in 0..6 {
+        let share = |pts: &[DVec3]| {
+            let step = (pts.len() / 400).max(1);
+            let v: Vec<f64> = pts.iter().step_by(step).map(|&x| enclosed(x)).collect();
+            100.0 * v.iter().sum::<f64>() / v.len().max(1) as f64
+        };
+        println!(
+            "  on a cavity inside the fluid: {:.1} % of the bare points, {:.1} % of all",
+            share(&bare),
+            share(&refs.points)
+        );
+        for k in 0..8 {
             println!(
                 "  {:<28} bare 10/50/90 % {:>8.3} {:>8.3} {:>8.3}   all {:>8.3} {:>8.3} {:>8.3}",
                 names[k], sb[k][0], sb[k][1], sb[k][2], sa[k][0], sa[k][1], sa[k][2]
