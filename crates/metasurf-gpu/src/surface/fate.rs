@@ -8,7 +8,7 @@
 //! projects the candidates' children where their start has room (`fate::child_of`), and drops
 //! those with a surviving particle other than the parent within the clearance, before or after
 //! the projection; `cs_probe` lists the probing atoms whose probe
-//! may seed (after the cheap tests at its start and at its first estimate, `fate::first_estimate`), `cs_project` projects those and `cs_seed` picks one per cell, against the
+//! may seed (after the cheap tests at its start and at its first estimate, `fate::first_estimate`), `cs_project` projects those and `cs_seed` picks one per cell of `fate::seed_cell`, against the
 //! survivors and the children (the lists keep the few projections off the threads that have none to do); the prefix sum of the flags ranks the
 //! deaths, children and seeds, `cs_holes` and `cs_move` compact the survivors in place (the
 //! survivors past n − D fill the dead slots below it), `cs_children` and `cs_seeds` append the
