@@ -111,10 +111,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 x.y,
             ]
         };
-        let stats = |pts: &[DVec3]| -> Vec<[f64; 3]> {
+        // The 10/50/90 % quantiles of each column over a sample of `pts`, and the share of the
+        // sample on a cavity (the `enclosed` column's mean), in %.
+        let stats = |pts: &[DVec3]| -> (Vec<[f64; 3]>, f64) {
             let step = (pts.len() / 400).max(1);
             let rows: Vec<[f64; 8]> = pts.iter().step_by(step).map(|&x| describe(x)).collect();
-            (0..8)
+            let enclosed_share =
+                100.0 * rows.iter().map(|r| r[6]).sum::<f64>() / rows.len().max(1) as f64;
+            let quantiles = (0..8)
                 .map(|k| {
                     let mut v: Vec<f64> =
                         rows.iter().map(|r| r[k]).filter(|v| v.is_finite()).collect();
@@ -124,7 +128,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     };
                     [q(0.1), q(0.5), q(0.9)]
                 })
-                .collect()
+                .collect();
+            (quantiles, enclosed_share)
         };
         println!(
             "t {t:.2}: {} particles, holes {:.3} % (thin {:.3} %), area {:.3}, {} bare of {} references",
@@ -145,17 +150,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "enclosed (1: a cavity)",
             "y",
         ];
-        let (sb, sa) = (stats(&bare), stats(&refs.points));
-        let share = |pts: &[DVec3]| {
-            let step = (pts.len() / 400).max(1);
-            let v: Vec<f64> = pts.iter().step_by(step).map(|&x| enclosed(x)).collect();
-            100.0 * v.iter().sum::<f64>() / v.len().max(1) as f64
-        };
-        println!(
-            "  on a cavity inside the fluid: {:.1} % of the bare points, {:.1} % of all",
-            share(&bare),
-            share(&refs.points)
-        );
+        let ((sb, eb), (sa, ea)) = (stats(&bare), stats(&refs.points));
+        println!("  on a cavity inside the fluid: {eb:.1} % of the bare points, {ea:.1} % of all");
         for k in 0..8 {
             println!(
                 "  {:<28} bare 10/50/90 % {:>8.3} {:>8.3} {:>8.3}   all {:>8.3} {:>8.3} {:>8.3}",

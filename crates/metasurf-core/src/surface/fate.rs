@@ -139,29 +139,30 @@ pub fn particle_fate(
     Fate::Stay
 }
 
-/// A split candidate's child from its start `s` (where [`particle_fate`] put it): `None`
-/// where a surviving particle but its parent `i` is within the clearance of `s` (crowded: not
-/// projected, which most children of a settled sampling are; the pass's costliest stage was
-/// these projections) or where the projection does not converge, else the projected point.
-pub fn child_of(
-    field: &Field,
-    k: &StepConstants,
-    grid: &PointGrid,
-    living: &[bool],
-    i: usize,
-    s: DVec3,
-    clearance: f64,
-) -> Result<Option<DVec3>, Crowded> {
-    if any_within(grid, living, i, s, clearance) {
-        return Err(Crowded);
-    }
-    let (c, ok) = project(field, k, s);
-    Ok((ok && c.is_finite()).then_some(c))
+/// What became of a split candidate's child ([`child_of`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Child {
+    /// A surviving particle but its parent is within the clearance of its start: not projected.
+    Crowded,
+    /// Its projection did not converge.
+    Failed,
+    /// Projected onto F = iso here (its room is tested again there).
+    At(DVec3),
 }
 
-/// A child not placed for want of room ([`child_of`], [`apart`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Crowded;
+/// The child of a split candidate from its start `s` (where [`particle_fate`] put it), where
+/// `room` says no surviving particle but its parent is within the clearance of a point. A
+/// child crowded at its start is not projected: most children of a settled sampling are, and
+/// their projections were the pass's costliest stage.
+pub fn child_of(field: &Field, k: &StepConstants, s: DVec3, room: impl Fn(DVec3) -> bool) -> Child {
+    if !room(s) {
+        return Child::Crowded;
+    }
+    match project(field, k, s) {
+        (c, true) if c.is_finite() => Child::At(c),
+        _ => Child::Failed,
+    }
+}
 
 /// The distance from `x` to the surface of `field` ([`surface_distance_from`], as the
 /// constrain pass measures it).
@@ -397,12 +398,16 @@ impl SurfaceParticles {
                 _ => None,
             })
             .collect();
-        let tried: Vec<(usize, Result<Option<DVec3>, Crowded>)> = candidates
+        let tried: Vec<(usize, Child)> = candidates
             .par_iter()
-            .map(|&(i, s)| (i, child_of(field, k, &grid, &living, i, s, clearance)))
+            .map(|&(i, s)| (i, child_of(field, k, s, |x| room(i, x))))
             .collect();
-        let split: Vec<(usize, DVec3)> =
-            tried.iter().filter_map(|&(i, c)| c.ok().flatten().map(|c| (i, c))).collect();
+        let split: Vec<(usize, DVec3)> = (tried.iter())
+            .filter_map(|&(i, c)| match c {
+                Child::At(c) => Some((i, c)),
+                _ => None,
+            })
+            .collect();
         let spots: Vec<(usize, DVec3)> =
             split.iter().copied().filter(|&(i, c)| room(i, c)).collect();
         let keep = apart(&spots, clearance);
@@ -425,11 +430,11 @@ impl SurfaceParticles {
                 })?
             })
             .collect();
-        let len = probe_table_len(atoms.len());
+        let (len, cell) = (probe_table_len(atoms.len()), seed_cell(spacing));
         let mut table = vec![0u32; len];
         for (a, x) in probes.iter().enumerate() {
             if let Some(x) = x {
-                let s = probe_slot(*x, seed_cell(spacing), len);
+                let s = probe_slot(*x, cell, len);
                 table[s] = table[s].max(a as u32 + 1);
             }
         }
@@ -437,13 +442,12 @@ impl SurfaceParticles {
             .iter()
             .enumerate()
             .filter_map(|(a, x)| {
-                x.filter(|x| table[probe_slot(*x, seed_cell(spacing), len)] == a as u32 + 1)
-                    .map(|x| (a, x))
+                x.filter(|x| table[probe_slot(*x, cell, len)] == a as u32 + 1).map(|x| (a, x))
             })
             .collect();
         // Compaction in place: the survivors past n − D fill the dead slots below it.
-        stats.crowded =
-            tried.iter().filter(|(_, c)| c.is_err()).count() + split.len() - children.len();
+        stats.crowded = tried.iter().filter(|(_, c)| *c == Child::Crowded).count() + split.len()
+            - children.len();
         for f in &fates {
             match f {
                 Fate::DieDense => stats.died_dense += 1,
