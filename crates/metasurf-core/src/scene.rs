@@ -772,6 +772,7 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("sph.pbf.iterations", 1.0, 100.0),
     ("sph.pbf.substep", 1e-6, 1.0),
     ("sph.pbf.cfl", 0.01, 10.0),
+    ("sph.pbf.depth_cfl", 0.0, 10.0),
     ("sph.pbf.relaxation", 1e-9, 1e3),
     ("sph.pbf.xsph", 0.0, 1.0),
     ("sph.pbf.tensile_k", 0.0, 10.0),

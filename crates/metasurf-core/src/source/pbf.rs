@@ -66,6 +66,19 @@ pub struct PbfParams {
     /// 1.67 ρ0 and 7 m/s (GPU fluid on an H100, 2026-12-23).
     #[serde(default = "default_cfl")]
     pub cfl: f64,
+    /// The depth number: the substep is also at most `depth_cfl · spacing / √(g H)`, where H is
+    /// the fluid's depth at the start ([`fluid_depth`]) and √(g H) the speed of its gravity
+    /// waves; [`PbfFluid::new`] shortens `substep` to it (0 turns it off). A resting column N
+    /// atoms deep, held by 4 Jacobi iterations, erupts past about 1.16 (`examples/column_depth.rs`,
+    /// CPU reference, 6 × N × 6 atoms in a box, 0.4 s: spacing 0.01 m, N = 40–180; spacing
+    /// 0.006 m, N = 87 and 133; 8 or 16 iterations moved it little): the compression that the
+    /// iterations leave at its foot grows with the depth and comes back as speed; it held at
+    /// 0.93–1.10 and erupted at 1.17–1.40. The scenes at scale agree (`simulate`, 0.01 s steps,
+    /// full size): `dam-break-large` (87 atoms deep) opened cavities inside its fluid with
+    /// substeps of 0.005 s (1.6) and none with 1/300 s (1.1); `dam-break-1m` (133 deep) tore at
+    /// 0.3 s with 1/300 s (1.6; holes 7.2 %, H200). 1.0 keeps a margin below 1.16.
+    #[serde(default = "default_depth_cfl")]
+    pub depth_cfl: f64,
     /// ε of λ as a fraction of `Σ|∇C|²` of an atom in the rest lattice (the paper's CFM term).
     #[serde(default = "default_relaxation")]
     pub relaxation: f64,
@@ -97,6 +110,9 @@ fn default_substep() -> f64 {
 fn default_cfl() -> f64 {
     0.8
 }
+fn default_depth_cfl() -> f64 {
+    1.0
+}
 fn default_relaxation() -> f64 {
     0.01
 }
@@ -117,6 +133,21 @@ fn default_tensile_n() -> i32 {
 pub const MAX_SUBSTEPS: u32 = 64;
 
 impl PbfParams {
+    /// The longest substep for fluid `depth` m deep at `spacing` under gravity of magnitude `g`:
+    /// `substep`, or `depth_cfl · spacing / √(g · depth)` where that is shorter (see
+    /// [`Self::depth_cfl`]; no depth, no gravity or a depth number of 0 leave `substep`), but
+    /// never below `substep /` [`MAX_SUBSTEPS`], so that a step of `substep` still takes at most
+    /// that many.
+    pub fn depth_substep(&self, depth: f64, spacing: f64, g: f64) -> f64 {
+        let wave = (g * depth).sqrt();
+        if self.depth_cfl > 0.0 && wave > 0.0 && wave.is_finite() {
+            let least = self.substep / f64::from(MAX_SUBSTEPS);
+            self.substep.min(self.depth_cfl * spacing / wave).max(least)
+        } else {
+            self.substep
+        }
+    }
+
     /// The fewest equal substeps of a step of `dt`: `ceil(dt / substep)`, at least 1.
     pub fn substeps_of(&self, dt: f64) -> u32 {
         ((dt / self.substep) * (1.0 - 1e-9)).ceil().max(1.0) as u32
@@ -142,6 +173,7 @@ impl Default for PbfParams {
             iterations: default_iterations(),
             substep: default_substep(),
             cfl: default_cfl(),
+            depth_cfl: default_depth_cfl(),
             relaxation: default_relaxation(),
             xsph: default_xsph(),
             tensile_k: default_tensile_k(),
@@ -149,6 +181,36 @@ impl Default for PbfParams {
             tensile_n: default_tensile_n(),
         }
     }
+}
+
+/// The depth of the fluid of atoms at `pos` (`spacing` apart) along `gravity`, in metres: the
+/// most fluid stacked without a gap over one patch of the plane across gravity, each atom taken
+/// as `spacing³` of fluid and the patches `2 spacing` square (a lattice column N atoms high is N
+/// spacings deep). Atoms more than 2 spacings above the next one below start a new stack: a drop
+/// falling onto a pool does not weigh on it yet. 0 without gravity or atoms.
+pub fn fluid_depth(pos: &[DVec3], gravity: DVec3, spacing: f64) -> f64 {
+    let Some(down) = gravity.try_normalize() else { return 0.0 };
+    if !(spacing > 0.0) {
+        return 0.0;
+    }
+    let (u, v) = down.any_orthonormal_pair();
+    let side = 2.0 * spacing;
+    let mut columns: std::collections::HashMap<(i64, i64), Vec<f64>> = Default::default();
+    for p in pos.iter().filter(|p| p.is_finite()) {
+        let key = ((p.dot(u) / side).floor() as i64, (p.dot(v) / side).floor() as i64);
+        columns.entry(key).or_default().push(-p.dot(down));
+    }
+    let mut most = 0usize;
+    for heights in columns.values_mut() {
+        heights.sort_unstable_by(f64::total_cmp);
+        let mut run = 1;
+        for w in heights.windows(2) {
+            run = if w[1] - w[0] > 2.0 * spacing { 1 } else { run + 1 };
+            most = most.max(run);
+        }
+        most = most.max(run);
+    }
+    most as f64 * spacing.powi(3) / (side * side)
 }
 
 /// The fraction of the poly6 kernel's mass (radius h) beyond a plane at distance `s` from its
@@ -279,7 +341,12 @@ pub struct PbfFluid {
 }
 
 impl PbfFluid {
-    pub fn new(params: SphParams, pbf: PbfParams, container: Container, atoms: Atoms) -> Self {
+    /// The fluid of `atoms`, its `pbf.substep` shortened for their depth
+    /// ([`PbfParams::depth_substep`] over [`fluid_depth`]; the GPU fluid copies it).
+    pub fn new(params: SphParams, mut pbf: PbfParams, container: Container, atoms: Atoms) -> Self {
+        let g = DVec3::from(params.gravity);
+        let depth = fluid_depth(&atoms.pos, g, params.spacing);
+        pbf.substep = pbf.depth_substep(depth, params.spacing, g.length());
         let constants = PbfConstants::new(&params, &pbf);
         let density = vec![params.rest_density; atoms.len()];
         Self { params, pbf, container, atoms, density, constants, time: 0.0, substeps: 0 }
@@ -560,5 +627,78 @@ mod tests {
         eprintln!("v_rms {vrms:.4} compression mean {mean:.4} max {max:.4} centre y {y:.4}");
         assert!(vrms <= 0.01, "v_rms {vrms}");
         assert!(mean <= 0.01, "mean compression {mean}");
+    }
+
+    #[test]
+    fn the_depth_is_the_fluid_stacked_over_a_patch() {
+        let g = DVec3::new(0.0, -9.81, 0.0);
+        // A lattice column 6 × 40 × 6 at 0.01 m: 40 spacings deep, whatever its width.
+        let column = block([6, 40, 6], 0.01);
+        assert!((fluid_depth(&column.pos, g, 0.01) - 0.40).abs() < 1e-12);
+        // Sideways gravity measures across it.
+        assert!((fluid_depth(&column.pos, DVec3::new(9.81, 0.0, 0.0), 0.01) - 0.06).abs() < 1e-12);
+        // A block of 14 layers above a pool of 10, 20 spacings apart: the block's 14; resting
+        // on it (one spacing apart, as in the lattice), 24.
+        for (gap, depth) in [(0.3, 0.14), (0.1, 0.24)] {
+            let mut stacked = block([8, 10, 8], 0.01);
+            for p in block([8, 14, 8], 0.01).pos {
+                stacked.pos.push(p + DVec3::new(0.0, gap, 0.0));
+            }
+            assert!((fluid_depth(&stacked.pos, g, 0.01) - depth).abs() < 1e-12, "{gap}");
+        }
+        assert_eq!(fluid_depth(&column.pos, DVec3::ZERO, 0.01), 0.0);
+        assert_eq!(fluid_depth(&[], g, 0.01), 0.0);
+    }
+
+    #[test]
+    fn deep_fluid_takes_shorter_substeps() {
+        let p = PbfParams::default();
+        // dam-break-1m: 0.8 m at 0.006 m, √(g H) = 2.80 m/s: 0.006 / 2.80 = 1/467 s.
+        let s = p.depth_substep(0.8, 0.006, 9.81);
+        assert!((s - 0.006 / (9.81f64 * 0.8).sqrt()).abs() < 1e-15 && s < 1.0 / 400.0, "{s}");
+        // Shallow fluid keeps the longest substep; no gravity or a depth number of 0 too.
+        assert_eq!(p.depth_substep(0.05, 0.05, 9.81), p.substep);
+        assert_eq!(p.depth_substep(0.8, 0.006, 0.0), p.substep);
+        let off = PbfParams { depth_cfl: 0.0, ..PbfParams::default() };
+        assert_eq!(off.depth_substep(0.8, 0.006, 9.81), off.substep);
+        // An ocean at a micrometre: at most MAX_SUBSTEPS to the longest substep.
+        assert_eq!(p.depth_substep(1e4, 1e-6, 9.81), p.substep / f64::from(MAX_SUBSTEPS));
+        // The fluid takes it at its start.
+        let f = PbfFluid::new(
+            SphParams::water(0.01),
+            p.clone(),
+            Container::Open,
+            block([6, 87, 6], 0.01),
+        );
+        assert!(
+            (f.pbf.substep - 0.01 / (9.81f64 * 0.87).sqrt()).abs() < 1e-12,
+            "{}",
+            f.pbf.substep
+        );
+    }
+
+    /// A column 87 atoms deep at rest in a box, 0.4 s: with the depth number its top stays
+    /// within a spacing of where it started; with 1/120 s substeps (2 of 0.005 s a step, a depth
+    /// number of 1.46) it erupts, atoms thrown up by tens of spacings (CPU, 2026-12-24).
+    #[test]
+    fn a_deep_resting_column_does_not_erupt_at_the_depth_substep() {
+        let rise = |pbf: PbfParams| {
+            let (dx, n) = (0.01, 87);
+            let b = Container::Box { min: [0.0; 3], max: [0.06, 2.0 * n as f64 * dx, 0.06] };
+            let mut f = PbfFluid::new(SphParams::water(dx), pbf, b, block([6, n, 6], dx));
+            let mut top: f64 = 0.0;
+            for _ in 0..40 {
+                f.step(0.01);
+                top = top.max(f.atoms.pos.iter().map(|p| p.y).fold(0.0, f64::max));
+            }
+            (top - (n as f64 - 0.5) * dx) / dx
+        };
+        let with = rise(PbfParams::default());
+        let without = rise(PbfParams { depth_cfl: 0.0, ..PbfParams::default() });
+        eprintln!(
+            "rise of the top: {with:.2} spacings with the depth number, {without:.2} without"
+        );
+        assert!(with < 1.0, "{with}");
+        assert!(without > 10.0, "{without}");
     }
 }
