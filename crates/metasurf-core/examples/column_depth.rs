@@ -25,7 +25,7 @@ fn main() {
     for n in depths {
         let mut last = 0;
         for per_second in [120.0, 240.0, 360.0, 480.0, 600.0] {
-            let k = (dt * per_second as f64).ceil() as usize;
+            let k = (dt * per_second).ceil() as usize;
             if k == last {
                 continue;
             }

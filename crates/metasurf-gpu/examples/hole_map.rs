@@ -6,15 +6,19 @@
 //! outward normal the field rises above iso again within a metre: invisible from outside), the
 //! height; and the fluid's density percentiles. A diagnostic for the holes of the scenes at
 //! scale: at full size `dam-break-large` at 0.3 s (lavapipe, 2026-12-24) had 95 % of its bare
-//! points on such cavities, 37 % of its whole isosurface.
+//! points on such cavities, 37 % of its whole isosurface. It also tallies what the CPU fate pass
+//! would do with the particles within h_p of a bare point, against all of them.
 //!
 //!     cargo run --release -p metasurf-gpu --example hole_map -- SCENE ATOMS T1,T2,...
 use glam::DVec3;
 use metasurf_core::atoms::AtomIndex;
 use metasurf_core::field::Field;
+use metasurf_core::grid::PointGrid;
 use metasurf_core::quality::isosurface::reference_samples;
 use metasurf_core::quality::metrics::{measure, uncovered, MetricSettings};
 use metasurf_core::scene::Scene;
+use metasurf_core::surface::fate::{child_of, particle_fate, Child, Fate};
+use metasurf_core::surface::params::{StepConstants, FATE_CHILD_CLEARANCE};
 use metasurf_core::surface::SurfaceParticles;
 use metasurf_gpu::live::LiveScene;
 use metasurf_gpu::{GpuContext, GpuOptions};
@@ -150,6 +154,53 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "enclosed (1: a cavity)",
             "y",
         ];
+        // What the CPU fate pass would make of the particles within h_p of a bare point, against
+        // all: stays, dies (dense, trapped), or splits, and then whether the child is crowded at
+        // its start, fails its projection or is placed.
+        let k = StepConstants::new(&s.params, &live.scene.field);
+        let grid = PointGrid::build(&s.pos, h_p);
+        let bare_grid = PointGrid::build(&bare, h_p);
+        let dt = live.scene.dt;
+        let fates: Vec<Fate> =
+            (0..s.len()).map(|i| particle_fate(&s, &field, &k, sigma_even, i, dt)).collect();
+        let living: Vec<bool> =
+            fates.iter().map(|f| !matches!(f, Fate::DieDense | Fate::DieTrapped)).collect();
+        let clearance = FATE_CHILD_CLEARANCE * spacing;
+        let room = |i: usize, x: DVec3| {
+            let mut any = false;
+            grid.for_each_within(x, clearance, |j, _, _| any |= j != i && living[j]);
+            !any
+        };
+        let tally = |near: bool| -> [usize; 7] {
+            let mut t = [0usize; 7];
+            for (i, f) in fates.iter().enumerate() {
+                let mut close = false;
+                bare_grid.for_each_within(s.pos[i], h_p, |_, _, _| close = true);
+                if near && !close {
+                    continue;
+                }
+                t[0] += 1;
+                match f {
+                    Fate::Stay => t[1] += 1,
+                    Fate::DieDense => t[2] += 1,
+                    Fate::DieTrapped => t[3] += 1,
+                    Fate::Split(c) => match child_of(&field, &k, *c, |x| room(i, x)) {
+                        Child::Crowded => t[4] += 1,
+                        Child::Failed => t[5] += 1,
+                        Child::At(x) if room(i, x) => t[6] += 1,
+                        Child::At(_) => t[4] += 1,
+                    },
+                }
+            }
+            t
+        };
+        for (name, t) in [("near bare points", tally(true)), ("all", tally(false))] {
+            let pc = |v: usize| 100.0 * v as f64 / t[0].max(1) as f64;
+            println!(
+                "  fate of the particles {name} ({}): stay {:.1} %, die dense {:.1} %, trapped {:.1} %, split: crowded {:.1} %, failed {:.1} %, placed {:.1} %",
+                t[0], pc(t[1]), pc(t[2]), pc(t[3]), pc(t[4]), pc(t[5]), pc(t[6])
+            );
+        }
         let ((sb, eb), (sa, ea)) = (stats(&bare), stats(&refs.points));
         println!("  on a cavity inside the fluid: {eb:.1} % of the bare points, {ea:.1} % of all");
         for k in 0..8 {
