@@ -24,7 +24,7 @@ fn main() {
     println!("| N | substep | depth number | rise of the top (spacings) |\n|---|---|---|---|");
     for n in depths {
         let mut last = 0;
-        for per_second in [120.0, 240.0, 360.0, 480.0, 600.0] {
+        for per_second in [120.0f64, 240.0, 360.0, 480.0, 600.0] {
             let k = (dt * per_second).ceil() as usize;
             if k == last {
                 continue;

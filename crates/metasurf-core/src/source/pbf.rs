@@ -71,12 +71,13 @@ pub struct PbfParams {
     /// waves; [`PbfFluid::new`] shortens `substep` to it (0 turns it off). A resting column N
     /// atoms deep, held by 4 Jacobi iterations, erupts past about 1.16 (`examples/column_depth.rs`,
     /// CPU reference, 6 × N × 6 atoms in a box, 0.4 s: spacing 0.01 m, N = 40–180; spacing
-    /// 0.006 m, N = 87 and 133; 8 or 16 iterations moved it little): the compression that the
-    /// iterations leave at its foot grows with the depth and comes back as speed; it held at
-    /// 0.93–1.10 and erupted at 1.17–1.40. The scenes at scale agree (`simulate`, 0.01 s steps,
-    /// full size): `dam-break-large` (87 atoms deep) opened cavities inside its fluid with
-    /// substeps of 0.005 s (1.6) and none with 1/300 s (1.1); `dam-break-1m` (133 deep) tore at
-    /// 0.3 s with 1/300 s (1.6; holes 7.2 %, H200). 1.0 keeps a margin below 1.16.
+    /// 0.006 m, N = 87 and 133): it stood at 0.93–1.10 and erupted at 1.17–1.64 (one stood at
+    /// 2.10: chaotic past the edge); the compression that the iterations leave at its foot grows
+    /// with the depth and comes back as speed. 8 and 16 iterations move the edge to about
+    /// 1.2–1.5 and 1.5–1.8, dearer than shorter substeps. The scenes at scale agree (`simulate`,
+    /// 0.01 s steps, full size): `dam-break-large` (87 atoms deep) opened cavities inside its
+    /// fluid with substeps of 0.005 s (1.6) and none with 1/300 s (1.1); `dam-break-1m` (133
+    /// deep) tore at 0.3 s with 1/300 s (1.6; holes 7.2 %, H200). 1.0 keeps a margin below 1.16.
     #[serde(default = "default_depth_cfl")]
     pub depth_cfl: f64,
     /// ε of λ as a fraction of `Σ|∇C|²` of an atom in the rest lattice (the paper's CFM term).
