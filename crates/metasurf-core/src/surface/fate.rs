@@ -14,10 +14,11 @@
 //!    σ_e ([`super::SurfaceParams::even_sigma`]), with r = σ_i / σ_e and one uniform u per
 //!    (particle, step):
 //!    - it dies if it is *trapped*: not finite, or off the surface of the atoms at the new time
-//!      ([`surface_distance`]: farther than [`FATE_OFF_SURFACE`] h_a by |C| / |∇F|, or
+//!      ([`fate_distance`]: farther than [`FATE_OFF_SURFACE`] h_a by |C| / |∇F|, or
 //!      infinitely far where F is a plateau at the iso level, |∇F| <
-//!      [`super::FATE_MIN_GRADIENT`] iso / h_a), e.g. inside the fluid, on a piece that vanished
-//!      or is about to. Measured here, not taken from the step's last constrain pass: that one
+//!      [`super::FATE_MIN_GRADIENT`] iso / h_a, and then by its Newton projection onto the
+//!      surface too, or where that does not converge), e.g. inside the fluid, on a piece that
+//!      vanished or is about to. Measured here, not taken from the step's last constrain pass: that one
 //!      saw the atoms of the last substep's start, and where a drop merges into the pool within
 //!      that substep, the particles between them are suddenly inside (up to 0.49 h_a in a
 //!      frame of the drop sequence, which held its adherence RMS at 0.011 h_a);
@@ -123,7 +124,7 @@ pub fn particle_fate(
     dt: f64,
 ) -> Fate {
     let x = p.pos[i];
-    let d = if x.is_finite() { surface_distance(field, k, x) } else { f64::INFINITY };
+    let d = fate_distance(field, k, x);
     if !(d <= FATE_OFF_SURFACE * k.h_a) {
         return Fate::DieTrapped;
     }
@@ -169,6 +170,28 @@ pub fn child_of(field: &Field, k: &StepConstants, s: DVec3, room: impl Fn(DVec3)
 pub fn surface_distance(field: &Field, k: &StepConstants, x: DVec3) -> f64 {
     let (f, g) = field.value_grad(x);
     surface_distance_from(f - k.iso, g.length(), k)
+}
+
+/// The distance by which the fate pass judges a particle at `x` trapped: [`surface_distance`];
+/// where that is past [`FATE_OFF_SURFACE`] h_a (or infinite), the length of the particle's
+/// Newton projection onto F = iso instead, if the projection converges (infinite where `x` is
+/// not finite). The first-order |C| / |∇F| overstates the distance where |∇F| is small: on the
+/// crest of a thinning sheet (`double-dam-break` at full size, 0.5–0.8 s) the bare reference
+/// points had a median |∇F| h_a / iso of 0.29–0.46 against 2.2 over the surface, and 7–11 % of
+/// the particles near them died as trapped in a pass, against 0.2–0.7 % over the surface
+/// (`examples/hole_map.rs`, lavapipe, 2026-12-24).
+pub fn fate_distance(field: &Field, k: &StepConstants, x: DVec3) -> f64 {
+    if !x.is_finite() {
+        return f64::INFINITY;
+    }
+    let d = surface_distance(field, k, x);
+    if d <= FATE_OFF_SURFACE * k.h_a {
+        return d;
+    }
+    match project(field, k, x) {
+        (y, true) if y.is_finite() => (y - x).length(),
+        _ => d,
+    }
 }
 
 /// Where particle i's child goes: along the tangential part of its repulsion force, which points
@@ -618,6 +641,42 @@ mod tests {
         assert!((20..=180).contains(&clamped), "{clamped} of 200 clamped: the bound is not tested");
         let (f, g) = field.value_grad(DVec3::ZERO);
         assert_eq!(first_estimate(&field, &k, DVec3::ZERO, f, g), DVec3::ZERO);
+    }
+
+    /// One atom whose iso level is 0.995 of its peak: its surface is a sphere of about 0.041
+    /// h_a, where |∇F| h_a / iso is about 0.25, under `FATE_MIN_GRADIENT`. A particle 0.02 h_a
+    /// from the centre (0.021 h_a inside the surface) has an infinite first-order distance but
+    /// a projection that converges there: not trapped. At the centre ∇F vanishes and nothing
+    /// converges; 0.3 h_a out the first-order distance is finite but past the limit, and so is
+    /// the projection's (the surface is 0.26 h_a back): trapped by both.
+    #[test]
+    fn a_shallow_surface_does_not_trap_the_particles_near_it() {
+        use crate::atoms::{AtomIndex, AtomStructure};
+        use crate::field::FieldParams;
+        use crate::surface::params::CountMode;
+        let atoms = Atoms { pos: vec![DVec3::ZERO], vel: vec![DVec3::ZERO] };
+        let index = AtomIndex::build(&atoms, 1.0, AtomStructure::BruteForce);
+        let unit = FieldParams { h_a: 1.0, s_a: 1.0, iso: 0.5 };
+        let peak = Field::new(unit, &index).value_grad(DVec3::ZERO).0;
+        let fp = FieldParams { iso: 0.995 * peak, ..unit };
+        let field = Field::new(fp, &index);
+        let p = super::super::SurfaceParams {
+            count_mode: CountMode::Area,
+            ..super::super::SurfaceParams::new(100, 0.1)
+        };
+        let k = StepConstants::new(&p, &fp);
+        let r = fp.single_atom_radius().expect("one atom reaches iso");
+        assert!((r - 0.0409).abs() < 1e-3, "{r}");
+        let limit = FATE_OFF_SURFACE * fp.h_a;
+        let near = DVec3::new(0.02, 0.0, 0.0);
+        assert_eq!(surface_distance(&field, &k, near), f64::INFINITY);
+        let d = fate_distance(&field, &k, near);
+        assert!((d - (r - 0.02)).abs() < 1e-3 && d <= limit, "{d}");
+        assert_eq!(fate_distance(&field, &k, DVec3::ZERO), f64::INFINITY);
+        let far = DVec3::new(0.0, 0.3, 0.0);
+        assert!(surface_distance(&field, &k, far) > limit);
+        assert!(fate_distance(&field, &k, far) > limit, "{}", fate_distance(&field, &k, far));
+        assert_eq!(fate_distance(&field, &k, DVec3::NAN), f64::INFINITY);
     }
 
     /// Against a greedy pass in parent order: the placed children are a subset of the greedy

@@ -218,7 +218,8 @@ pub const FATE_CHILD_ROUNDS: u32 = 4;
 pub const FATE_MIN_GRADIENT: f64 = 0.3;
 
 /// The fate pass removes a particle farther than this from the surface (units of h_a, by
-/// |C| / |∇F| over the atoms at the step's end, [`super::fate::surface_distance`]): it has lost its surface (a piece that vanished or merged),
+/// |C| / |∇F| over the atoms at the step's end, and then by the particle's projection onto the
+/// surface, [`super::fate::fate_distance`]): it has lost its surface (a piece that vanished or merged),
 /// and children and seeds replace it where there is surface. Nearer ones are rescued by the next
 /// step's projection. 0.15 rather than 0.25 (CPU, 8,192 particles to start, every 0.04 s): on
 /// the drop, where a droplet merging at 1.08 s left particles 0.4–0.5 h_a off the surface, the

@@ -141,11 +141,18 @@ fn cs_flags(th: Thread) {
     var c = 0u;
     if (k < P.n) {
         // The distance to the surface of the atoms now (metasurf_core::surface::fate::
-        // surface_distance); infinite on a plateau or where x is not finite.
+        // fate_distance): first-order, or past the limit the projection's length where it
+        // converges; infinite on a plateau the projection leaves or where x is not finite.
         var d = inf_f32();
         if (is_finite3(x)) {
             let fg = field_value_grad(x);
             d = surface_distance_from(fg.x - P.iso, length(fg.yzw));
+            if (!(d <= F.off_surface * P.h_a)) {
+                let y = project(x, P.proj_max_step, P.proj_tol);
+                if (y.w > 0.5 && is_finite3(y.xyz)) {
+                    d = length(y.xyz - x);
+                }
+            }
         }
         if (!(d <= F.off_surface * P.h_a)) {
             c = 2u;
