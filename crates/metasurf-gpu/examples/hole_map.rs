@@ -171,26 +171,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             grid.for_each_within(x, clearance, |j, _, _| any |= j != i && living[j]);
             !any
         };
-        let tally = |near: bool| -> [usize; 7] {
-            let mut t = [0usize; 7];
-            for (i, f) in fates.iter().enumerate() {
+        // Each particle's outcome (1 stay, 2 die dense, 3 trapped, split: 4 crowded, 5 failed,
+        // 6 placed) once, and whether it is within h_p of a bare point.
+        let outcome: Vec<(usize, bool)> = (fates.iter().enumerate())
+            .map(|(i, f)| {
+                let o = match f {
+                    Fate::Stay => 1,
+                    Fate::DieDense => 2,
+                    Fate::DieTrapped => 3,
+                    Fate::Split(c) => match child_of(&field, &k, *c, |x| room(i, x)) {
+                        Child::Crowded => 4,
+                        Child::Failed => 5,
+                        Child::At(x) if room(i, x) => 6,
+                        Child::At(_) => 4,
+                    },
+                };
                 let mut close = false;
                 bare_grid.for_each_within(s.pos[i], h_p, |_, _, _| close = true);
-                if near && !close {
-                    continue;
-                }
+                (o, close)
+            })
+            .collect();
+        let tally = |near: bool| -> [usize; 7] {
+            let mut t = [0usize; 7];
+            for &(o, _) in outcome.iter().filter(|(_, close)| *close || !near) {
                 t[0] += 1;
-                match f {
-                    Fate::Stay => t[1] += 1,
-                    Fate::DieDense => t[2] += 1,
-                    Fate::DieTrapped => t[3] += 1,
-                    Fate::Split(c) => match child_of(&field, &k, *c, |x| room(i, x)) {
-                        Child::Crowded => t[4] += 1,
-                        Child::Failed => t[5] += 1,
-                        Child::At(x) if room(i, x) => t[6] += 1,
-                        Child::At(_) => t[4] += 1,
-                    },
-                }
+                t[o] += 1;
             }
             t
         };

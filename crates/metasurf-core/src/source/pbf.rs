@@ -204,12 +204,12 @@ pub fn fluid_depth(pos: &[DVec3], gravity: DVec3, spacing: f64) -> f64 {
     let mut most = 0usize;
     for heights in columns.values_mut() {
         heights.sort_unstable_by(f64::total_cmp);
-        let mut run = 1;
-        for w in heights.windows(2) {
-            run = if w[1] - w[0] > 2.0 * spacing { 1 } else { run + 1 };
+        let (mut run, mut below) = (0, f64::NEG_INFINITY);
+        for &y in heights.iter() {
+            run = if y - below > 2.0 * spacing { 1 } else { run + 1 };
+            below = y;
             most = most.max(run);
         }
-        most = most.max(run);
     }
     most as f64 * spacing.powi(3) / (side * side)
 }

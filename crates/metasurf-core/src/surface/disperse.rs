@@ -79,7 +79,10 @@ impl SurfaceParticles {
                 let angle = uniform(seed ^ stream::ANGLE, i as u32, step);
                 if !this.on_surface(i, k) {
                     // In the area mode a particle at ∇F ≈ 0 (a plateau of F, an infinite
-                    // distance) is not rescued: the fate pass removes it.
+                    // distance) is not rescued: the fate pass removes it unless its projection
+                    // converges near (`fate::fate_distance`). Rescuing those by that projection
+                    // here too took the appear-by-id test sequence's adherence at 0.28 s to
+                    // 0.0103 h_a, past issue 10's bar (lavapipe, 2026-12-24).
                     if p.count_mode == CountMode::Area && this.distance[i].is_infinite() {
                         return (Move::Stay, timer);
                     }

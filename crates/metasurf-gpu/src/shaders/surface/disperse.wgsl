@@ -57,7 +57,8 @@ fn decide(i: u32, fire: bool) -> Move {
     let angle = rng_uniform(P.seed ^ STREAM_ANGLE, i, P.step);
     if (!on_surface(i)) {
         // In the area mode a particle at ∇F ≈ 0 (a plateau of F, an infinite distance) is not
-        // rescued: the fate pass removes it.
+        // rescued: the fate pass removes it unless its projection converges near
+        // (metasurf_core::surface::disperse).
         if (P.count_mode != 0u && !(distance[i] < inf_f32())) {
             return Move(0u, vec4f(0.0));
         }
