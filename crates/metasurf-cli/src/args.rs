@@ -56,6 +56,11 @@ pub struct SourceArgs {
     /// `tracking_substeps` (off), every substep a whole step.
     #[arg(long)]
     pub tracking_substeps: bool,
+    /// The area mode's fate pass (splits, deaths, seeds) after a scene step only once this
+    /// many seconds have passed since the last (default: the scene's `fate_interval`, 0:
+    /// after every step). Cheaper at 1M particles; new surface waits up to this long.
+    #[arg(long, value_name = "SECONDS")]
+    pub fate_interval: Option<f64>,
 }
 
 impl SourceArgs {
@@ -115,6 +120,12 @@ impl SourceArgs {
         }
         if self.tracking_substeps {
             scene.surface.tracking_substeps = true;
+        }
+        if let Some(t) = self.fate_interval {
+            if !(0.0..=10.0).contains(&t) {
+                bail!("--fate-interval must be within 0..10 seconds, got {t:?}");
+            }
+            scene.surface.fate_interval = t;
         }
         Ok(scene)
     }

@@ -33,6 +33,10 @@ pub struct BenchArgs {
     /// every step, with a budget of 1.5 × N.
     #[arg(long, value_enum, value_delimiter = ',')]
     count_mode: Option<Vec<metasurf_core::surface::CountMode>>,
+    /// The area mode's fate pass before every k-th step of 1/60 s, one row per k (default 1;
+    /// a scene's `surface.fate_interval` of k/60 s). Give `--steps` several times the largest.
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..=1000))]
+    fate_every: Option<Vec<u32>>,
     /// Timed steps per configuration.
     #[arg(long)]
     steps: Option<u32>,
@@ -81,6 +85,9 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
     }
     if let Some(m) = args.count_mode.clone() {
         cfg.count_modes = m;
+    }
+    if let Some(k) = args.fate_every.clone() {
+        cfg.fate_every = k;
     }
     if let Some(s) = args.steps {
         cfg.steps = s.max(1);

@@ -747,6 +747,7 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("surface.fill_interval", 0.0, 1e6),
     ("surface.settle", 0.0, 10.0),
     ("surface.catch_up", 0.0, 64.0),
+    ("surface.fate_interval", 0.0, 10.0),
     ("camera.eye[]", -COORD, COORD),
     ("camera.target[]", -COORD, COORD),
     ("camera.fov_y_degrees", 1.0, 179.0),
@@ -929,6 +930,7 @@ rescue_distance = 0.5
 atom_travel = 0.25
 fill_interval = 0.5
 settle = 0.1
+fate_interval = 0.02
 [camera]
 eye = [1.0, 1.0, 1.0]
 target = [0.0, 0.0, 0.0]

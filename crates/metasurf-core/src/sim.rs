@@ -195,6 +195,8 @@ pub struct Simulation<S = CpuStepper> {
     /// Wall seconds spent advancing the atom source (a file sequence's interpolation and the
     /// wait for frames still being decoded), summed over all steps.
     pub source_seconds: f64,
+    /// Seconds since the last fate pass ([`crate::surface::SurfaceParams::fate_interval`]).
+    pub fate_elapsed: f64,
 }
 
 impl Simulation<CpuStepper> {
@@ -272,6 +274,7 @@ impl<S: SurfaceStepper> Simulation<S> {
             last_substeps: 1,
             fill_seconds: 0.0,
             source_seconds: 0.0,
+            fate_elapsed: 0.0,
         })
     }
 
@@ -435,7 +438,11 @@ impl<S: SurfaceStepper> Simulation<S> {
             self.fill_seconds += t.elapsed().as_secs_f64();
         }
         if self.scene.surface.count_mode == CountMode::Area {
-            self.stepper.fate(self.source.atoms(), dt)?;
+            self.fate_elapsed += dt;
+            if self.scene.surface.fate_due(self.fate_elapsed) {
+                self.stepper.fate(self.source.atoms(), self.fate_elapsed)?;
+                self.fate_elapsed = 0.0;
+            }
         }
         self.time += dt;
         self.steps += 1;

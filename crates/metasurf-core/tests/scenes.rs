@@ -1,7 +1,7 @@
 //! Every built-in scene against the quality bars, long runs for robustness, and Fig. 7-9.
 
 use metasurf_core::scene::Scene;
-use metasurf_core::sim::Simulation;
+use metasurf_core::sim::{Simulation, SurfaceStepper};
 
 fn frames(
     name: &str,
@@ -97,5 +97,45 @@ fn three_thousand_steps_on_every_scene_lose_nothing() {
         eprintln!("{name}: after 3k steps {m:?}, rescued {}", sim.stepper.totals.rescued);
         assert_eq!(m.count, n);
         assert_eq!(m.off_surface, 0, "{name}: particles off the surface after 3k steps");
+    }
+}
+
+/// `surface.fate_interval`: the fate pass runs after the step that completes each interval,
+/// over the time since the last pass, and not between; 0 runs it after every step.
+#[test]
+fn the_fate_pass_runs_once_per_fate_interval() {
+    use metasurf_core::surface::CountMode;
+    for (interval, every) in [(0.0, 1), (0.03, 3)] {
+        let mut scene = Scene::load("droplets").expect("built-in scene");
+        scene.surface.count_mode = CountMode::Area;
+        scene.surface.count = scene.surface.count.min(600);
+        scene.surface.fate_interval = interval;
+        let dt = scene.dt;
+        assert!((dt - 0.01).abs() < 1e-12, "the test assumes steps of 0.01 s, got {dt}");
+        let mut sim = Simulation::new(scene).expect("scene builds");
+        let totals = |sim: &mut Simulation| {
+            let f = sim.stepper.fate_totals().unwrap();
+            (f.split, f.seeded, f.died_dense, f.died_trapped, f.crowded, f.spared)
+        };
+        let mut last = totals(&mut sim);
+        let mut passes_that_did_something = 0;
+        for step in 1..=12u32 {
+            sim.step().unwrap();
+            let due = step % every == 0;
+            let want = if due { 0.0 } else { (step % every) as f64 * dt };
+            assert!(
+                (sim.fate_elapsed - want).abs() < 1e-9,
+                "interval {interval}, step {step}: {} s since the last pass, want {want}",
+                sim.fate_elapsed
+            );
+            let now = totals(&mut sim);
+            if !due {
+                assert_eq!(now, last, "interval {interval}, step {step}: a pass ran between");
+            } else if now != last {
+                passes_that_did_something += 1;
+            }
+            last = now;
+        }
+        assert!(passes_that_did_something > 0, "interval {interval}: no pass did anything");
     }
 }

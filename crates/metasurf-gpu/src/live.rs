@@ -102,6 +102,8 @@ pub struct LiveScene {
     /// assumed to move in each (the step bound).
     pub last_surface_substeps: u32,
     pub last_atom_travel: f64,
+    /// Seconds since the last fate pass (`surface.fate_interval`).
+    pub fate_elapsed: f64,
 }
 
 impl LiveScene {
@@ -145,6 +147,7 @@ impl LiveScene {
             gravity,
             last_surface_substeps: 1,
             last_atom_travel: 0.0,
+            fate_elapsed: 0.0,
         };
         live.settle()?;
         Ok(live)
@@ -260,8 +263,12 @@ impl LiveScene {
         self.surface.run(&[Pass::AtomGrid], dt)?;
         after(self, LivePhase::AtomGrid)?;
         if self.scene.surface.count_mode == CountMode::Area {
-            self.surface.fate(dt)?;
-            after(self, LivePhase::Fate)?;
+            self.fate_elapsed += dt;
+            if self.scene.surface.fate_due(self.fate_elapsed) {
+                self.surface.fate(self.fate_elapsed)?;
+                self.fate_elapsed = 0.0;
+                after(self, LivePhase::Fate)?;
+            }
         }
         self.time += dt;
         self.steps += 1;

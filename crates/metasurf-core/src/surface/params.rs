@@ -95,6 +95,15 @@ pub struct SurfaceParams {
     /// Sequences of constant count never take them.
     #[serde(default = "defaults::catch_up")]
     pub catch_up: u32,
+    /// The area mode's fate pass runs at the end of a scene step once at least
+    /// `fate_interval` seconds have passed since the last one (0, the default: after every
+    /// scene step; not in the chapter). Its rates are per second, so a pass after a longer
+    /// wait splits and retires as much as the passes it stands for. The settling and
+    /// catch-up steps keep a pass each. At 1M particles one pass costs about twice a surface
+    /// step; a frame loop that can wait a few steps for new surface to be covered trades that
+    /// here (see the README, "The fate pass's cadence").
+    #[serde(default)]
+    pub fate_interval: f64,
 }
 
 /// How the number of surface particles is set (see [`SurfaceParams::count_mode`]).
@@ -283,6 +292,12 @@ pub const FATE_PROBE_EVERY: u32 = 1;
 pub const FATE_SEED_CELL: f64 = 2.0;
 
 impl SurfaceParams {
+    /// Whether the fate pass runs after a scene step, `since` seconds (that step's included)
+    /// after the last pass ([`Self::fate_interval`]).
+    pub fn fate_due(&self, since: f64) -> bool {
+        since >= self.fate_interval * (1.0 - 1e-9)
+    }
+
     /// `count` particles of spacing `spacing`, every other setting at its default.
     pub fn new(count: usize, spacing: f64) -> Self {
         Self {
@@ -305,6 +320,7 @@ impl SurfaceParams {
             budget: 0,
             settle: 0.0,
             catch_up: defaults::catch_up(),
+            fate_interval: 0.0,
         }
     }
 

@@ -40,6 +40,9 @@ pub struct BenchConfig {
     pub searches: Vec<NeighbourSearch>,
     /// Count modes: `area` adds the fate pass (births and deaths) before every step.
     pub count_modes: Vec<CountMode>,
+    /// Area mode: the fate pass before every `k`-th step, one row per `k` (the scene setting
+    /// `surface.fate_interval` at k steps of 1/60 s).
+    pub fate_every: Vec<u32>,
     /// Viewport sizes at which the raster search's loss is measured (once per N and M).
     pub loss_sizes: Vec<u32>,
     pub warmup: u32,
@@ -57,6 +60,7 @@ impl BenchConfig {
             structures: AtomStructure::GPU.to_vec(),
             searches: vec![NeighbourSearch::Grid, NeighbourSearch::Raster { size: 2048 }],
             count_modes: vec![CountMode::Fixed],
+            fate_every: vec![1],
             loss_sizes: vec![512, 1024, 2048, 4096],
             warmup: 10,
             steps: 30,
@@ -72,6 +76,7 @@ impl BenchConfig {
             structures: AtomStructure::GPU.to_vec(),
             searches: vec![NeighbourSearch::Grid, NeighbourSearch::Raster { size: 1024 }],
             count_modes: vec![CountMode::Fixed],
+            fate_every: vec![1],
             loss_sizes: vec![512, 1024],
             warmup: 3,
             steps: 5,
@@ -99,7 +104,10 @@ pub struct BenchRow {
     pub search: String,
     /// `fixed`, or `area` (the fate pass's stages, `fate.*`, are among the passes).
     pub count_mode: String,
-    /// The fate pass's share of the step (sum of its stages' medians over the step's).
+    /// Area mode: the fate pass ran before every `fate_every`-th step (1 in the fixed mode).
+    pub fate_every: u32,
+    /// The fate pass's share of the step (sum of its stages' medians, over `fate_every`,
+    /// over the step's sum so).
     pub fate_fraction: f64,
     /// Particles at the end of the timed steps.
     pub final_count: u32,
@@ -149,9 +157,14 @@ pub fn run(
         for &n in &cfg.particles {
             let (pos, fixed) = sphere_particles(&atoms, &field, n);
             for &structure in &cfg.structures {
-                for (&search, &mode) in
-                    cfg.searches.iter().flat_map(|s| cfg.count_modes.iter().map(move |m| (s, m)))
-                {
+                let variants = cfg.searches.iter().flat_map(|&s| {
+                    cfg.count_modes.iter().flat_map(move |&m| {
+                        let every: &[u32] =
+                            if m == CountMode::Area { &cfg.fate_every } else { &[1] };
+                        every.iter().map(move |&k| (s, m, k.max(1)))
+                    })
+                });
+                for (search, mode, every) in variants {
                     let mut params = fixed.clone();
                     params.count_mode = mode;
                     params.budget = n.saturating_add(n / 2) as usize;
@@ -169,8 +182,8 @@ pub fn run(
                     let mut k = 0;
                     let area = mode == CountMode::Area;
                     while k < cfg.warmup || warm.elapsed().as_secs_f64() < 0.5 {
-                        if area {
-                            gpu.fate(dt)?;
+                        if area && k % every == 0 {
+                            gpu.fate(dt * every as f64)?;
                         }
                         gpu.step(dt)?;
                         k += 1;
@@ -178,7 +191,7 @@ pub fn run(
                     let mut per_pass: Vec<(&'static str, Vec<f64>)> = Vec::new();
                     let mut totals = Vec::new();
                     let mut lost = 0u64;
-                    for _ in 0..cfg.steps {
+                    for step in 0..cfg.steps {
                         let mut sum = 0.0;
                         let mut collect = |times: &[(&'static str, f64)]| {
                             for &(name, ms) in times {
@@ -189,8 +202,8 @@ pub fn run(
                                 }
                             }
                         };
-                        if area {
-                            gpu.fate(dt)?;
+                        if area && step % every == 0 {
+                            gpu.fate(dt * every as f64)?;
                             collect(&gpu.last_times);
                         }
                         gpu.step(dt)?;
@@ -221,18 +234,26 @@ pub fn run(
                         .collect();
                     let (step_median_ms, step_p95_ms) = median_p95(totals);
                     let hashed = structure != AtomStructure::Grid;
-                    let step_sum: f64 = passes.iter().map(|p| p.median_ms).sum();
+                    // The fate pass's stages once per `every` steps: their share of a step.
                     let fate_sum: f64 = passes
                         .iter()
                         .filter(|p| p.pass.starts_with("fate."))
                         .map(|p| p.median_ms)
-                        .fold(0.0, |a, b| a + b);
+                        .fold(0.0, |a, b| a + b)
+                        / every as f64;
+                    let step_sum: f64 = passes
+                        .iter()
+                        .filter(|p| !p.pass.starts_with("fate."))
+                        .map(|p| p.median_ms)
+                        .sum::<f64>()
+                        + fate_sum;
                     let row = BenchRow {
                         particles: n,
                         atoms: atoms.len() as u32,
                         structure: structure.name().into(),
                         search: search.name(),
                         count_mode: format!("{mode:?}").to_lowercase(),
+                        fate_every: every,
                         fate_fraction: if step_sum > 0.0 { fate_sum / step_sum } else { 0.0 },
                         final_count: gpu.count()?,
                         step_median_ms: step_sum,
@@ -248,7 +269,7 @@ pub fn run(
                             .then(|| lost as f64 / (cfg.steps.max(1) as f64 * n as f64)),
                     };
                     progress(&format!(
-                        "N {n:>8} M {:>7} {:<17} {:<12} {:<6} step {:8.3} ms, fate {:.1} % (upload {upload_ms:.1} ms)",
+                        "N {n:>8} M {:>7} {:<17} {:<12} {:<6} (fate every {every}) step {:8.3} ms, fate {:.1} % (upload {upload_ms:.1} ms)",
                         row.atoms,
                         row.structure,
                         row.search,

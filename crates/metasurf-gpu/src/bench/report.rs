@@ -3,6 +3,15 @@
 use super::render::RenderRow;
 use super::BenchReport;
 
+/// The count mode of a row, with the fate pass's cadence where it is not every step.
+fn count_label(row: &super::BenchRow) -> String {
+    if row.fate_every > 1 {
+        format!("{}, fate every {} steps", row.count_mode, row.fate_every)
+    } else {
+        row.count_mode.clone()
+    }
+}
+
 /// The report as Markdown tables (what `metasurf bench` prints).
 pub fn markdown(r: &BenchReport) -> String {
     let mut s = format!(
@@ -21,7 +30,7 @@ pub fn markdown(r: &BenchReport) -> String {
             row.atoms,
             row.structure,
             row.search,
-            row.count_mode,
+            count_label(row),
             row.step_median_ms,
             100.0 * row.fate_fraction,
             row.step_p95_ms,
@@ -30,15 +39,16 @@ pub fn markdown(r: &BenchReport) -> String {
             row.lost_fraction.map_or("–".into(), |v| format!("{:.2}", 100.0 * v)),
         ));
     }
-    s.push_str("\nPer pass (median / p95 ms, minimum bytes per particle, GB/s, fraction of copy bandwidth):\n\n| N | M | atoms | search | pass | median ms | p95 ms | B/particle | GB/s | of copy |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("\nPer pass (median / p95 ms, minimum bytes per particle, GB/s, fraction of copy bandwidth):\n\n| N | M | atoms | search | count | pass | median ms | p95 ms | B/particle | GB/s | of copy |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for row in &r.rows {
         for p in &row.passes {
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {:.4} | {:.4} | {:.0} | {:.1} | {:.1} % |\n",
+                "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:.0} | {:.1} | {:.1} % |\n",
                 row.particles,
                 row.atoms,
                 row.structure,
                 row.search,
+                count_label(row),
                 p.pass,
                 p.median_ms,
                 p.p95_ms,
