@@ -37,6 +37,12 @@ pub struct BenchArgs {
     /// a scene's `surface.fate_interval` of k/60 s). Give `--steps` several times the largest.
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..=1000))]
     fate_every: Option<Vec<u32>>,
+    /// Atom structures to time (default all three).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    structures: Option<Vec<metasurf_core::atoms::AtomStructure>>,
+    /// Only the exact grid neighbour search (default: also the raster search at 2048²).
+    #[arg(long)]
+    grid_search_only: bool,
     /// Timed steps per configuration.
     #[arg(long)]
     steps: Option<u32>,
@@ -88,6 +94,12 @@ pub fn run(args: BenchArgs, quiet: bool) -> Result<()> {
     }
     if let Some(k) = args.fate_every.clone() {
         cfg.fate_every = k;
+    }
+    if let Some(a) = args.structures.clone() {
+        cfg.structures = a;
+    }
+    if args.grid_search_only {
+        cfg.searches.retain(|s| *s == metasurf_gpu::surface::NeighbourSearch::Grid);
     }
     if let Some(s) = args.steps {
         cfg.steps = s.max(1);

@@ -354,6 +354,8 @@ impl<S: SurfaceStepper> Simulation<S> {
         let start = self.source.atoms().clone();
         let (continuous, set) = (self.source.continuous(), self.source.particle_set());
         let tracking = self.scene.surface.tracking_substeps;
+        // Where the step ends on a frame of other particles, where the current ones go.
+        let ahead = self.source.current_set_at(self.time + dt);
         let t = std::time::Instant::now();
         self.source.step(dt)?;
         self.source_seconds += t.elapsed().as_secs_f64();
@@ -365,14 +367,10 @@ impl<S: SurfaceStepper> Simulation<S> {
         // particles do not drift off it (the files' velocities only set the substeps, for the
         // jump). With the velocities the particles drifted: adherence RMS 0.064 h_a at the end
         // of a hold on the r0.02 dam break, 5e-5 at rest (GPU path, lavapipe, 2026-12-18).
-        if k == 1 {
-            if continuous {
-                self.stepper.step(&start, dt)?;
-            } else {
-                // Not the atoms with velocities that the last fate pass may have uploaded.
-                self.stepper.atoms_changed();
-                self.stepper.step(&at_rest(&start), dt)?;
-            }
+        if k == 1 && !continuous {
+            // Not the atoms with velocities that the last fate pass may have uploaded.
+            self.stepper.atoms_changed();
+            self.stepper.step(&at_rest(&start), dt)?;
             self.stepper.atoms_changed();
         } else if changed && !continuous {
             // A held frame jumps to one of other particles (no ids to match them by): the
@@ -387,12 +385,19 @@ impl<S: SurfaceStepper> Simulation<S> {
         } else if changed {
             // Frames of other particles matched by id: the particles in both move on
             // continuously, only the new ones appear (and the vanished go) at t + dt. The
-            // substeps run over the atoms of t moved on at their own velocities (as one step
-            // over them would predict); the new set is the next step's. Over the new atoms held
+            // substeps run over the atoms of t moved on towards where their curves end at
+            // t + dt (`AtomSource::current_set_at`: the new frame's positions for those in
+            // it); the new set is the next step's. Over the new atoms held
             // at t + dt instead, the particles moved on at the atoms' velocities over a field
             // that stood still: on an emitter jet, adherence RMS 0.011–0.017 h_a at the frames,
             // against 0.0051–0.0066 so (2026-12-18).
+            // They move as far as their curves take them by t + dt, not on at their velocity
+            // at t (the same on a straight path; see the last branch).
             let sub = dt / k as f64;
+            let mut start = start;
+            if let Some(end) = ahead.filter(|e| e.len() == start.len()) {
+                start.vel = start.pos.iter().zip(&end).map(|(a, b)| (*b - *a) / dt).collect();
+            }
             let mut atoms = start.clone();
             self.stepper.atoms_changed();
             let batched = self.stepper.moving_substeps(&start, k, sub, tracking)?;
@@ -410,7 +415,12 @@ impl<S: SurfaceStepper> Simulation<S> {
             let vel = start.pos.iter().zip(&end.pos).map(|(a, b)| (*b - *a) / dt).collect();
             let mut atoms = Atoms { pos: start.pos.clone(), vel };
             // The first substep's atoms are those at t, but with the velocity of the motion to
-            // t + dt, not the source's at t (which a GPU stepper may hold already).
+            // t + dt, not the source's at t (which a GPU stepper may hold already). One substep
+            // too: Eq. 2 then carries the particles onto the surface of t + dt, where they are
+            // measured and drawn. Over the source's velocities at t (a sequence's Hermite
+            // tangents, which follow the files' velocities) the r0.02 dam break's slow first
+            // 0.1 s had adherence RMS up to 0.0153 h_a, against 0.0001–0.0005 so (GPU path,
+            // lavapipe, 2026-12-24).
             self.stepper.atoms_changed();
             // Substep j's atoms, start + (end − start)·j/k, are those at t moved on at that
             // velocity for j·sub seconds: a stepper that batches the substeps does so.

@@ -287,7 +287,10 @@ fn frames_of_changing_counts_play_on_the_gpu() {
 /// missing, got the lattice's spacing (its nearest neighbours are still one spacing apart), so
 /// F about 0.86 in its bulk, and the adherence reached 0.0104 h_a at 0.24 s. With children at
 /// one spacing the last frame's NN CV was 0.137; with seeds at one spacing and the former
-/// clearance of 0.5, 0.158; with seeds at h_p, 0.143.
+/// clearance of 0.5, 0.158; with seeds at h_p, 0.143. Since the steps move the particles
+/// over the motion to t + dt (its secant; onto a new frame, to where the curves end,
+/// 2026-12-24): adherence 0.0061 h_a at 0.28 s and 0.0060 at 0.24 (0.0062–0.0063 and
+/// 0.0062–0.0065 with seeds 7 and 11), against 0.0097–0.0104 and 0.0085–0.0092 before.
 #[test]
 fn frames_whose_particles_appear_by_id_meet_the_bars_on_the_gpu() {
     let ctx = ctx();

@@ -470,6 +470,22 @@ impl FrameSequence {
         matches!(self.segment, Some((_, Some(_))))
     }
 
+    /// Where the atoms of the current segment's particles are at `t_end`, a time past the
+    /// segment's end frame: the frame they move onto, matched by id, for those
+    /// in both; the vanished on at their velocity. None where the segment is held, or where
+    /// `t_end` is still within it (the atoms there are the same particles, [`Self::set_time`]
+    /// gives them) or past the next frame. A step onto a frame of other particles moves the particles by this, as
+    /// far as the atoms at t move, not by their velocity at t.
+    pub fn current_set_at(&self, t_end: f64) -> Option<Vec<DVec3>> {
+        let (k, Some(c)) = self.segment.as_ref()? else {
+            return None;
+        };
+        let x = t_end / self.frame_dt;
+        // Past the next frame too (a step longer than a frame): not known here.
+        let end = (*k + 1) as f64;
+        (x + 1e-9 >= end && x <= end + 1e-6).then(|| c.p1.clone())
+    }
+
     /// The curves of segment `k` (its frames around held); None where frame k is held: the
     /// last frame, or a next frame of other particles without ids on both sides.
     fn curves(&self, k: usize) -> Option<Curves> {

@@ -10,6 +10,7 @@ pub mod pbf;
 pub mod sph;
 
 use crate::atoms::Atoms;
+use glam::DVec3;
 use crate::scene::{Scene, SceneError, Solver};
 pub use frames::FrameSequence;
 use metaballs::Metaballs;
@@ -96,6 +97,15 @@ impl AtomSource {
         match self {
             Self::Frames(f) => f.interpolated(),
             _ => true,
+        }
+    }
+
+    /// The current atoms' positions at `t_end`, where a frame sequence moves past the end of
+    /// its segment by then ([`FrameSequence::current_set_at`]); None otherwise.
+    pub fn current_set_at(&self, t_end: f64) -> Option<Vec<DVec3>> {
+        match self {
+            Self::Frames(f) => f.current_set_at(t_end),
+            _ => None,
         }
     }
 
