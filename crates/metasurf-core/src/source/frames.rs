@@ -797,6 +797,19 @@ mod tests {
         check(&mut FrameSequence::from_frames(frames(true, true), 25.0, true), true);
     }
 
+    /// Where a step ends on the next frame, the current atoms' positions there are that frame's
+    /// (the end of their curves); within a segment, or past the next frame, none are given.
+    #[test]
+    fn the_current_set_at_the_next_frame_is_where_the_curves_end() {
+        let f = frames(true, true);
+        let mut seq = FrameSequence::from_frames(f.clone(), 25.0, true);
+        seq.set_time(0.05).expect("held");
+        let end = seq.current_set_at(0.08).expect("the step ends on frame 2");
+        assert!(end.iter().zip(&f[2].pos).all(|(a, b)| (*a - *b).length() < 1e-12), "{end:?}");
+        assert!(seq.current_set_at(0.07).is_none(), "within the segment");
+        assert!(seq.current_set_at(0.09).is_none(), "past the next frame");
+    }
+
     /// Without velocities, the difference tangents are exact for parabolas (a falling atom).
     #[test]
     fn hermite_frames_without_velocities_follow_a_parabola_exactly() {
