@@ -333,16 +333,16 @@ impl<S: SurfaceStepper> Simulation<S> {
         Ok(true)
     }
 
-    /// One step from t to t + dt. The surface particles are stepped first, on the field and atom
-    /// velocities at t (Eq. 2's F^q·q̇ and D_env predict how the surface moves over dt); then the
-    /// atoms advance to t + dt. Stepping the atoms first would leave the particles one step of
+    /// One step from t to t + dt. The surface particles are stepped on the field at t and the
+    /// atoms' velocities over the step (Eq. 2's F^q·q̇ and D_env predict how the surface moves
+    /// over dt), the atoms then standing at t + dt. Stepping the atoms first would leave the particles one step of
     /// surface motion ahead of the field they are measured against.
     ///
     /// The atoms advance first, by the whole step as always (so the source's own physics does not
     /// depend on the substeps), and the step takes [`Self::substeps`] of their motion from t to
-    /// t + dt. With one, the surface steps over the atoms at t, as above. Where the atoms are
-    /// fast (more than one), the surface takes its k substeps over atoms interpolated linearly
-    /// from t to t + dt, with the velocity of that motion; with
+    /// t + dt: k substeps (one where the atoms are slow) over atoms interpolated linearly from t
+    /// to t + dt, with the velocity of that motion (with one, the atoms at t with it), so that
+    /// Eq. 2 carries the particles onto the surface of t + dt; with
     /// [`crate::surface::SurfaceParams::tracking_substeps`] (off by default) all but the first are tracking
     /// substeps. Hole filling, when due, runs after
     /// the surface step.
