@@ -75,6 +75,10 @@ pub struct Metrics {
     pub holes_bare: f64,
     pub holes_lagging: f64,
     pub holes_thin: f64,
+    /// Of the holes at the splat radius, those on the walls of cavities closed inside the fluid
+    /// (see [`enclosed`]): surface no camera outside the fluid sees, counted in the hole
+    /// fraction all the same (a fraction of all reference points, like the causes).
+    pub holes_enclosed: f64,
     /// Holes at the mean nearest-neighbour distance.
     pub hole_fraction_nn: f64,
     /// Over the particles that are not isolated.
@@ -175,6 +179,39 @@ pub fn hole_causes(refs: &[DVec3], pos: &[DVec3], adh: &[f64], r: f64) -> [f64; 
     counts.map(|c| c as f64 / refs.len() as f64)
 }
 
+/// Whether the surface point `x` is on the wall of a cavity closed inside the fluid: from it
+/// along its outward normal (−∇F) the field rises above iso again within `reach` (marched from
+/// h_a in steps of h_a / 4). An air pocket's wall, or the inner side of a fluid shell; a point
+/// of the outer surface looks out into the open. A point under an overhang, facing other fluid
+/// across a gap, counts too (one ray, not every direction). Points with no gradient count as
+/// open.
+pub fn enclosed(field: &Field, x: DVec3, reach: f64) -> bool {
+    let (h_a, iso) = (field.params.h_a, field.params.iso);
+    let (_, g) = field.value_grad(x);
+    let Some(n) = (-g).try_normalize() else { return false };
+    let mut t = h_a;
+    while t <= reach {
+        if field.value_grad(x + n * t).0 > iso {
+            return true;
+        }
+        t += 0.25 * h_a;
+    }
+    false
+}
+
+/// The fraction of `refs` with no particle within `r` that are [`enclosed`], marching at most
+/// the diagonal of the atoms' bounds.
+pub fn enclosed_holes(field: &Field, atoms: &Atoms, refs: &[DVec3], pos: &[DVec3], r: f64) -> f64 {
+    let Some((lo, hi)) = atoms.bounds() else { return 0.0 };
+    if refs.is_empty() {
+        return 0.0;
+    }
+    let reach = (hi - lo).length();
+    let bare = uncovered(refs, pos, r);
+    let n = bare.par_iter().filter(|&&x| enclosed(field, x, reach)).count();
+    n as f64 / refs.len() as f64
+}
+
 /// Fraction of `refs` with no particle within `radius`.
 pub fn hole_fraction(refs: &[DVec3], pos: &[DVec3], radius: f64) -> f64 {
     if refs.is_empty() {
@@ -248,6 +285,7 @@ pub fn measure(field: &Field, atoms: &Atoms, pos: &[DVec3], s: &MetricSettings) 
         holes_bare,
         holes_lagging,
         holes_thin,
+        holes_enclosed: enclosed_holes(field, atoms, &refs.points, &finite, s.splat_radius),
         hole_fraction_nn: if nn_mean > 0.0 {
             hole_fraction(&refs.points, &finite, nn_mean)
         } else {
@@ -269,6 +307,40 @@ mod tests {
     use super::*;
     use crate::atoms::{AtomIndex, AtomStructure};
     use crate::field::FieldParams;
+
+    /// A shell of fluid (atoms on a lattice between radii 0.5 and 0.8): the points of its inner
+    /// surface are enclosed, those of its outer surface open; with particles on the outer
+    /// surface alone, the holes are the inner surface's, and all of them enclosed.
+    #[test]
+    fn the_holes_on_a_closed_cavity_are_counted_as_enclosed() {
+        let fp = FieldParams { h_a: 0.1, s_a: 0.05f64.powi(3), iso: 0.5 };
+        let mut pos = Vec::new();
+        for i in -18..=18 {
+            for j in -18..=18 {
+                for k in -18..=18 {
+                    let p = DVec3::new(i as f64, j as f64, k as f64) * 0.05;
+                    if (0.5..=0.8).contains(&p.length()) {
+                        pos.push(p);
+                    }
+                }
+            }
+        }
+        let atoms = Atoms { vel: vec![DVec3::ZERO; pos.len()], pos };
+        let index = AtomIndex::build(&atoms, fp.h_a, AtomStructure::Grid);
+        let field = Field::new(fp, &index);
+        let refs = reference_samples(&field, &atoms, 0.025, 4000, 5).points;
+        let reach = 3.0;
+        let (inner, outer): (Vec<DVec3>, Vec<DVec3>) =
+            refs.iter().partition(|x| x.length() < 0.65);
+        assert!(inner.len() > 200 && outer.len() > 200, "{} / {}", inner.len(), outer.len());
+        assert!(inner.iter().all(|&x| enclosed(&field, x, reach)), "an inner point looks out");
+        assert!(outer.iter().all(|&x| !enclosed(&field, x, reach)), "an outer point is enclosed");
+        // Particles on the outer surface only: every hole is on the inner, enclosed surface.
+        let h = enclosed_holes(&field, &atoms, &refs, &outer, 0.05);
+        let want = inner.len() as f64 / refs.len() as f64;
+        assert!((h - want).abs() < 1e-12, "enclosed holes {h} against the inner share {want}");
+        assert_eq!(enclosed_holes(&field, &atoms, &refs, &refs, 0.05), 0.0);
+    }
 
     /// One atom: a particle at its centre (∇F = 0, F > iso: trapped inside), one far away
     /// (∇F = 0, F = 0: left outside) and a ring on the sphere F = iso. Adherence is that of the
