@@ -419,6 +419,36 @@ fn block_in_a_long_box(name: &str, mode: &str, more: &str) -> metasurf_core::sce
     metasurf_core::scene::Scene::parse(&toml, &format!("{name}.toml")).unwrap()
 }
 
+/// `surface.fate_interval` in a live scene: the fate pass runs after the step that completes
+/// each interval (the count changes there and only there), over the time since the last.
+#[test]
+fn a_live_scene_runs_the_fate_pass_once_per_fate_interval() {
+    use metasurf_gpu::live::LiveScene;
+    use metasurf_gpu::{AtomStructure, GpuOptions, NeighbourSearch};
+    let ctx = ctx();
+    let mut scene = block_in_a_long_box("falling", "area", "");
+    scene.surface.fate_interval = 0.03;
+    let o =
+        GpuOptions { atoms: AtomStructure::Grid, neighbours: NeighbourSearch::Grid, timing: false };
+    let mut live = LiveScene::new(&ctx, scene, o).unwrap();
+    let mut last = live.surface.count().unwrap();
+    let mut changed_at_passes = 0;
+    for step in 1..=9u32 {
+        live.step().unwrap();
+        let due = step % 3 == 0;
+        let want = if due { 0.0 } else { f64::from(step % 3) * 0.01 };
+        assert!((live.fate_elapsed - want).abs() < 1e-9, "step {step}: {}", live.fate_elapsed);
+        let n = live.surface.count().unwrap();
+        if !due {
+            assert_eq!(n, last, "step {step}: the count changed without a fate pass");
+        } else if n != last {
+            changed_at_passes += 1;
+        }
+        last = n;
+    }
+    assert!(changed_at_passes > 0, "no fate pass changed the count");
+}
+
 /// A block of fluid thrown sideways at 10 m/s (1 h_a per fluid substep, as at the scenes' full
 /// size): the fluid's largest speed comes back from the GPU (at least the largest |motion| read
 /// back), the live scene takes several surface steps per fluid substep (`atom_travel` 0.25),
