@@ -452,13 +452,14 @@ fn print_table(
     }
     writeln!(
         out,
-        "{:>7} {:>7} {:>13} {:>13} {:>9} {:>18} {:>9} {:>8} {:>11} {:>10} {:>9} {:>9}",
+        "{:>7} {:>7} {:>13} {:>13} {:>9} {:>18} {:>10} {:>9} {:>8} {:>11} {:>10} {:>9} {:>9}",
         "t [s]",
         "count",
         "adh rms [ha]",
         "adh max [ha]",
         "holes %",
         "bare/lag/thin %",
+        "enclosed %",
         "holes@nn %",
         "nn cv",
         "off (in/out)",
@@ -470,7 +471,7 @@ fn print_table(
         let m = &f.metrics;
         writeln!(
             out,
-            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>18} {:>9.3} {:>8.4} {:>11} {:>10} {:>9} {:>9}",
+            "{:>7.2} {:>7} {:>13.5} {:>13.5} {:>9.3} {:>18} {:>10.3} {:>9.3} {:>8.4} {:>11} {:>10} {:>9} {:>9}",
             f.t,
             m.count,
             m.adherence_rms,
@@ -482,6 +483,7 @@ fn print_table(
                 100.0 * m.holes_lagging,
                 100.0 * m.holes_thin
             ),
+            100.0 * m.holes_enclosed,
             100.0 * m.hole_fraction_nn,
             m.uniformity_cv,
             format!("{} ({}/{})", m.off_surface, m.off_inside, m.off_outside),

@@ -57,9 +57,15 @@ fn simulate_json_has_the_documented_shape() {
     let frames = v["frames"].as_array().expect("frames");
     assert_eq!(frames.len(), 3, "t = 0, 0.1, 0.2");
     for f in frames {
-        for key in
-            ["t", "count", "adherence_rms", "adherence_max", "hole_fraction", "uniformity_cv"]
-        {
+        for key in [
+            "t",
+            "count",
+            "adherence_rms",
+            "adherence_max",
+            "hole_fraction",
+            "holes_enclosed",
+            "uniformity_cv",
+        ] {
             assert!(f[key].is_number(), "frame lacks {key}: {f}");
         }
         assert_eq!(f["count"], 512);
@@ -244,6 +250,9 @@ fn nonsense_flags_are_refused_before_any_work() {
         (vec!["render", "--eye=-1,2", "-o", "x.png"], "give three numbers"),
         (vec!["render", "--scene", "lava", "--fluid-atoms", "1000"], "no [sph] fluid"),
         (vec!["simulate", "--scene", "drop-pool", "--fluid-atoms", "10"], "--fluid-atoms must be"),
+        (vec!["simulate", "--fate-interval=-1"], "--fate-interval must be within"),
+        (vec!["simulate", "--fate-interval", "nan"], "--fate-interval must be within"),
+        (vec!["bench", "--fate-every", "0"], "--fate-every"),
     ] {
         let out = metasurf(&args);
         let err = String::from_utf8_lossy(&out.stderr);

@@ -330,8 +330,7 @@ mod tests {
         let field = Field::new(fp, &index);
         let refs = reference_samples(&field, &atoms, 0.025, 4000, 5).points;
         let reach = 3.0;
-        let (inner, outer): (Vec<DVec3>, Vec<DVec3>) =
-            refs.iter().partition(|x| x.length() < 0.65);
+        let (inner, outer): (Vec<DVec3>, Vec<DVec3>) = refs.iter().partition(|x| x.length() < 0.65);
         assert!(inner.len() > 200 && outer.len() > 200, "{} / {}", inner.len(), outer.len());
         assert!(inner.iter().all(|&x| enclosed(&field, x, reach)), "an inner point looks out");
         assert!(outer.iter().all(|&x| !enclosed(&field, x, reach)), "an outer point is enclosed");

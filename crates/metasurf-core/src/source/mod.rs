@@ -10,9 +10,9 @@ pub mod pbf;
 pub mod sph;
 
 use crate::atoms::Atoms;
-use glam::DVec3;
 use crate::scene::{Scene, SceneError, Solver};
 pub use frames::FrameSequence;
+use glam::DVec3;
 use metaballs::Metaballs;
 use pbf::PbfFluid;
 use sph::SphFluid;
