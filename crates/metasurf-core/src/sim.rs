@@ -13,7 +13,7 @@ use crate::field::{Field, FieldParams};
 use crate::quality::metrics::{measure, uncovered, MetricSettings, Metrics};
 use crate::scene::{Scene, SceneError};
 use crate::source::AtomSource;
-use crate::surface::{CountMode, FateStats, StepConstants, SurfaceParticles};
+use crate::surface::{CountMode, FateClock, FateStats, StepConstants, SurfaceParticles};
 use glam::DVec3;
 use serde::Serialize;
 
@@ -195,8 +195,8 @@ pub struct Simulation<S = CpuStepper> {
     /// Wall seconds spent advancing the atom source (a file sequence's interpolation and the
     /// wait for frames still being decoded), summed over all steps.
     pub source_seconds: f64,
-    /// Seconds since the last fate pass ([`crate::surface::SurfaceParams::fate_interval`]).
-    pub fate_elapsed: f64,
+    /// The time since the last fate pass ([`crate::surface::SurfaceParams::fate_interval`]).
+    pub fate_clock: FateClock,
 }
 
 impl Simulation<CpuStepper> {
@@ -274,7 +274,7 @@ impl<S: SurfaceStepper> Simulation<S> {
             last_substeps: 1,
             fill_seconds: 0.0,
             source_seconds: 0.0,
-            fate_elapsed: 0.0,
+            fate_clock: FateClock::default(),
         })
     }
 
@@ -448,10 +448,8 @@ impl<S: SurfaceStepper> Simulation<S> {
             self.fill_seconds += t.elapsed().as_secs_f64();
         }
         if self.scene.surface.count_mode == CountMode::Area {
-            self.fate_elapsed += dt;
-            if self.scene.surface.fate_due(self.fate_elapsed) {
-                self.stepper.fate(self.source.atoms(), self.fate_elapsed)?;
-                self.fate_elapsed = 0.0;
+            if let Some(since) = self.fate_clock.tick(dt, self.scene.surface.fate_interval) {
+                self.stepper.fate(self.source.atoms(), since)?;
             }
         }
         self.time += dt;

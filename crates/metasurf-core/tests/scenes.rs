@@ -124,9 +124,9 @@ fn the_fate_pass_runs_once_per_fate_interval() {
             let due = step % every == 0;
             let want = if due { 0.0 } else { (step % every) as f64 * dt };
             assert!(
-                (sim.fate_elapsed - want).abs() < 1e-9,
+                (sim.fate_clock.elapsed - want).abs() < 1e-9,
                 "interval {interval}, step {step}: {} s since the last pass, want {want}",
-                sim.fate_elapsed
+                sim.fate_clock.elapsed
             );
             let now = totals(&mut sim);
             if !due {

@@ -15,7 +15,7 @@ use metasurf_core::atoms::AtomIndex;
 use metasurf_core::field::Field;
 use metasurf_core::grid::PointGrid;
 use metasurf_core::quality::isosurface::reference_samples;
-use metasurf_core::quality::metrics::{measure, uncovered, MetricSettings};
+use metasurf_core::quality::metrics::{enclosed, measure, uncovered, MetricSettings};
 use metasurf_core::scene::Scene;
 use metasurf_core::surface::fate::{child_of, particle_fate, Child, Fate};
 use metasurf_core::surface::params::{StepConstants, FATE_CHILD_CLEARANCE};
@@ -69,21 +69,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let refs = reference_samples(&field, &a, 0.25 * h_a, 20_000, 7);
         let bare = uncovered(&refs.points, &s.pos, live.scene.surface.splat_radius());
         let sigma_even = live.scene.surface.even_sigma();
-        // Whether x lies on a cavity inside the fluid: from it along its outward normal, F rises
-        // above iso again within a metre (marched in steps of h_a / 4 after the first h_a).
-        let enclosed = |x: DVec3| -> f64 {
-            let (_, g) = field.value_grad(x);
-            let n = -g.normalize_or_zero();
-            let iso = live.scene.field.iso;
-            let mut t = h_a;
-            while t < 1.0 {
-                if field.value_grad(x + n * t).0 > iso {
-                    return 1.0;
-                }
-                t += 0.25 * h_a;
-            }
-            0.0
-        };
+        // Whether x lies on a cavity inside the fluid (`metrics::enclosed` within a metre).
+        let enclosed = |x: DVec3| f64::from(u8::from(enclosed(&field, x, 1.0)));
         let describe = |x: DVec3| -> [f64; 8] {
             let near_atoms = a.pos.iter().filter(|p| (**p - x).length() < h_a).count() as f64;
             let (_, g) = field.value_grad(x);

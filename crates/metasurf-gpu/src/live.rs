@@ -39,7 +39,7 @@ use metasurf_core::field::Field;
 use metasurf_core::quality::metrics::{measure, MetricSettings, Metrics};
 use metasurf_core::scene::Scene;
 use metasurf_core::source::AtomSource;
-use metasurf_core::surface::{CountMode, SurfaceParticles};
+use metasurf_core::surface::{CountMode, FateClock, SurfaceParticles};
 
 /// The phases of a live step, in order ([`LiveScene::step_with`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,8 +102,8 @@ pub struct LiveScene {
     /// assumed to move in each (the step bound).
     pub last_surface_substeps: u32,
     pub last_atom_travel: f64,
-    /// Seconds since the last fate pass (`surface.fate_interval`).
-    pub fate_elapsed: f64,
+    /// The time since the last fate pass (`surface.fate_interval`).
+    pub fate_clock: FateClock,
 }
 
 impl LiveScene {
@@ -147,7 +147,7 @@ impl LiveScene {
             gravity,
             last_surface_substeps: 1,
             last_atom_travel: 0.0,
-            fate_elapsed: 0.0,
+            fate_clock: FateClock::default(),
         };
         live.settle()?;
         Ok(live)
@@ -263,10 +263,8 @@ impl LiveScene {
         self.surface.run(&[Pass::AtomGrid], dt)?;
         after(self, LivePhase::AtomGrid)?;
         if self.scene.surface.count_mode == CountMode::Area {
-            self.fate_elapsed += dt;
-            if self.scene.surface.fate_due(self.fate_elapsed) {
-                self.surface.fate(self.fate_elapsed)?;
-                self.fate_elapsed = 0.0;
+            if let Some(since) = self.fate_clock.tick(dt, self.scene.surface.fate_interval) {
+                self.surface.fate(since)?;
                 after(self, LivePhase::Fate)?;
             }
         }

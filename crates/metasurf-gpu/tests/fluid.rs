@@ -437,7 +437,11 @@ fn a_live_scene_runs_the_fate_pass_once_per_fate_interval() {
         live.step().unwrap();
         let due = step % 3 == 0;
         let want = if due { 0.0 } else { f64::from(step % 3) * 0.01 };
-        assert!((live.fate_elapsed - want).abs() < 1e-9, "step {step}: {}", live.fate_elapsed);
+        assert!(
+            (live.fate_clock.elapsed - want).abs() < 1e-9,
+            "step {step}: {}",
+            live.fate_clock.elapsed
+        );
         let n = live.surface.count().unwrap();
         if !due {
             assert_eq!(n, last, "step {step}: the count changed without a fate pass");

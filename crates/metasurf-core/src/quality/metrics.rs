@@ -149,18 +149,19 @@ pub fn uncovered(refs: &[DVec3], pos: &[DVec3], radius: f64) -> Vec<DVec3> {
 /// the split of the holes by cause.
 pub const LAG_DISTANCE: f64 = 0.05;
 
-/// The holes at the splat radius `r` split by cause, as fractions of all reference points (they
-/// sum to the hole fraction): *bare*, no particle within 3 r (new surface that none has reached,
-/// e.g. a split-off drop); *lagging*, the nearest particle is within 3 r but farther than
-/// [`LAG_DISTANCE`] from the surface (the particles there have not kept up); *thin*, the nearest
-/// is on the surface (the sampling is too sparse there). `adh[i]`: particle i's adherence.
-pub fn hole_causes(refs: &[DVec3], pos: &[DVec3], adh: &[f64], r: f64) -> [f64; 3] {
-    if refs.is_empty() {
-        return [0.0; 3];
-    }
+/// Why a reference point is a hole ([`hole_cause`]); None where it is covered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HoleCause {
+    Bare,
+    Lagging,
+    Thin,
+}
+
+/// The cause of each reference point's hole at the splat radius `r` (None: covered), as
+/// [`hole_causes`] counts them.
+pub fn hole_cause(refs: &[DVec3], pos: &[DVec3], adh: &[f64], r: f64) -> Vec<Option<HoleCause>> {
     let grid = PointGrid::build(pos, r);
-    let counts = refs
-        .par_iter()
+    refs.par_iter()
         .map(|&x| {
             let mut best: Option<(usize, f64)> = None;
             grid.for_each_within(x, 3.0 * r, |j, _, d2| {
@@ -169,14 +170,33 @@ pub fn hole_causes(refs: &[DVec3], pos: &[DVec3], adh: &[f64], r: f64) -> [f64; 
                 }
             });
             match best {
-                Some((_, d2)) if d2 < r * r => [0, 0, 0],
-                None => [1, 0, 0],
-                Some((j, _)) if !(adh[j] <= LAG_DISTANCE) => [0, 1, 0],
-                Some(_) => [0, 0, 1],
+                Some((_, d2)) if d2 < r * r => None,
+                None => Some(HoleCause::Bare),
+                Some((j, _)) if !(adh[j] <= LAG_DISTANCE) => Some(HoleCause::Lagging),
+                Some(_) => Some(HoleCause::Thin),
             }
         })
-        .reduce(|| [0usize; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]]);
-    counts.map(|c| c as f64 / refs.len() as f64)
+        .collect()
+}
+
+/// The holes at the splat radius `r` split by cause, as fractions of all reference points (they
+/// sum to the hole fraction): *bare*, no particle within 3 r (new surface that none has reached,
+/// e.g. a split-off drop); *lagging*, the nearest particle is within 3 r but farther than
+/// [`LAG_DISTANCE`] from the surface (the particles there have not kept up); *thin*, the nearest
+/// is on the surface (the sampling is too sparse there). `adh[i]`: particle i's adherence.
+pub fn hole_causes(refs: &[DVec3], pos: &[DVec3], adh: &[f64], r: f64) -> [f64; 3] {
+    cause_fractions(&hole_cause(refs, pos, adh, r))
+}
+
+/// The fractions of bare, lagging and thin among `causes` (of all of them).
+fn cause_fractions(causes: &[Option<HoleCause>]) -> [f64; 3] {
+    if causes.is_empty() {
+        return [0.0; 3];
+    }
+    let share = |c: HoleCause| {
+        causes.iter().filter(|&&x| x == Some(c)).count() as f64 / causes.len() as f64
+    };
+    [share(HoleCause::Bare), share(HoleCause::Lagging), share(HoleCause::Thin)]
 }
 
 /// Whether the surface point `x` is on the wall of a cavity closed inside the fluid: from it
@@ -199,17 +219,16 @@ pub fn enclosed(field: &Field, x: DVec3, reach: f64) -> bool {
     false
 }
 
-/// The fraction of `refs` with no particle within `r` that are [`enclosed`], marching at most
-/// the diagonal of the atoms' bounds.
-pub fn enclosed_holes(field: &Field, atoms: &Atoms, refs: &[DVec3], pos: &[DVec3], r: f64) -> f64 {
+/// The fraction, of `total` reference points, of the holes `bare` that are [`enclosed`],
+/// marching at most the diagonal of the atoms' bounds.
+pub fn enclosed_holes(field: &Field, atoms: &Atoms, bare: &[DVec3], total: usize) -> f64 {
     let Some((lo, hi)) = atoms.bounds() else { return 0.0 };
-    if refs.is_empty() {
+    if total == 0 {
         return 0.0;
     }
     let reach = (hi - lo).length();
-    let bare = uncovered(refs, pos, r);
     let n = bare.par_iter().filter(|&&x| enclosed(field, x, reach)).count();
-    n as f64 / refs.len() as f64
+    n as f64 / total as f64
 }
 
 /// Fraction of `refs` with no particle within `radius`.
@@ -270,8 +289,10 @@ pub fn measure(field: &Field, atoms: &Atoms, pos: &[DVec3], s: &MetricSettings) 
     let finite: Vec<DVec3> = pos.iter().copied().filter(|p| p.is_finite()).collect();
     let finite_adh: Vec<f64> =
         pos.iter().zip(&adh).filter(|(p, _)| p.is_finite()).map(|(_, a)| *a).collect();
-    let [holes_bare, holes_lagging, holes_thin] =
-        hole_causes(&refs.points, &finite, &finite_adh, s.splat_radius);
+    let causes = hole_cause(&refs.points, &finite, &finite_adh, s.splat_radius);
+    let [holes_bare, holes_lagging, holes_thin] = cause_fractions(&causes);
+    let bare: Vec<DVec3> =
+        refs.points.iter().zip(&causes).filter(|(_, c)| c.is_some()).map(|(x, _)| *x).collect();
     let nn = nearest_neighbour_stats(&finite, s.splat_radius);
     let (nn_mean, uniformity_cv) = (nn.mean, nn.cv);
     let off: Vec<usize> = (0..pos.len()).filter(|&i| !(adh[i] <= s.off_surface_distance)).collect();
@@ -285,7 +306,7 @@ pub fn measure(field: &Field, atoms: &Atoms, pos: &[DVec3], s: &MetricSettings) 
         holes_bare,
         holes_lagging,
         holes_thin,
-        holes_enclosed: enclosed_holes(field, atoms, &refs.points, &finite, s.splat_radius),
+        holes_enclosed: enclosed_holes(field, atoms, &bare, refs.points.len()),
         hole_fraction_nn: if nn_mean > 0.0 {
             hole_fraction(&refs.points, &finite, nn_mean)
         } else {
@@ -335,10 +356,23 @@ mod tests {
         assert!(inner.iter().all(|&x| enclosed(&field, x, reach)), "an inner point looks out");
         assert!(outer.iter().all(|&x| !enclosed(&field, x, reach)), "an outer point is enclosed");
         // Particles on the outer surface only: every hole is on the inner, enclosed surface.
-        let h = enclosed_holes(&field, &atoms, &refs, &outer, 0.05);
+        let bare = uncovered(&refs, &outer, 0.05);
+        let h = enclosed_holes(&field, &atoms, &bare, refs.len());
         let want = inner.len() as f64 / refs.len() as f64;
         assert!((h - want).abs() < 1e-12, "enclosed holes {h} against the inner share {want}");
-        assert_eq!(enclosed_holes(&field, &atoms, &refs, &refs, 0.05), 0.0);
+        let none = uncovered(&refs, &refs, 0.05);
+        assert_eq!(enclosed_holes(&field, &atoms, &none, refs.len()), 0.0);
+        // The same through the metrics: every hole enclosed, and as many as there are.
+        let settings = MetricSettings {
+            splat_radius: 0.05,
+            mesh_cell: 0.25,
+            reference_points: 4000,
+            off_surface_distance: 0.5,
+            seed: 5,
+        };
+        let m = measure(&field, &atoms, &outer, &settings);
+        assert!(m.hole_fraction > 0.2, "{m:?}");
+        assert!((m.holes_enclosed - m.hole_fraction).abs() < 1e-12, "{m:?}");
     }
 
     /// One atom: a particle at its centre (∇F = 0, F > iso: trapped inside), one far away

@@ -470,20 +470,21 @@ impl FrameSequence {
         matches!(self.segment, Some((_, Some(_))))
     }
 
-    /// Where the atoms of the current segment's particles are at `t_end`, a time past the
-    /// segment's end frame: the frame they move onto, matched by id, for those
-    /// in both; the vanished on at their velocity. None where the segment is held, or where
-    /// `t_end` is still within it (the atoms there are the same particles, [`Self::set_time`]
-    /// gives them) or past the next frame. A step onto a frame of other particles moves the particles by this, as
-    /// far as the atoms at t move, not by their velocity at t.
+    /// Where the current atoms are at `t_end`, where the step to it ends on the next frame and
+    /// that frame holds other particles (matched by id): the end of their curves, that frame's
+    /// positions for those in both, the vanished on at their velocity. A step onto such a
+    /// frame moves the particles by this, as far as the atoms at t move, not by their velocity
+    /// at t. None otherwise: within the segment (or the next frame of the same particles)
+    /// [`Self::set_time`] gives the atoms at `t_end` themselves; a held segment, or `t_end`
+    /// past the next frame, is not known here.
     pub fn current_set_at(&self, t_end: f64) -> Option<Vec<DVec3>> {
         let (k, Some(c)) = self.segment.as_ref()? else {
             return None;
         };
         let x = t_end / self.frame_dt;
-        // Past the next frame too (a step longer than a frame): not known here.
         let end = (*k + 1) as f64;
-        (x + 1e-9 >= end && x <= end + 1e-6).then(|| c.p1.clone())
+        let other = !self.cache.get(&(k + 1))?.same_particles(&self.cache[k]);
+        (other && x + 1e-9 >= end && x <= end + 1e-6).then(|| c.p1.clone())
     }
 
     /// The curves of segment `k` (its frames around held); None where frame k is held: the
@@ -797,15 +798,29 @@ mod tests {
         check(&mut FrameSequence::from_frames(frames(true, true), 25.0, true), true);
     }
 
-    /// Where a step ends on the next frame, the current atoms' positions there are that frame's
-    /// (the end of their curves); within a segment, or past the next frame, none are given.
+    /// Where a step ends on the next frame and it holds other particles (by id), the current
+    /// atoms' positions there are the end of their curves: that frame's for those in it, the
+    /// vanished one moved on at its velocity; within a segment, past the next frame, or onto
+    /// a frame of the same particles, none are given.
     #[test]
     fn the_current_set_at_the_next_frame_is_where_the_curves_end() {
         let f = frames(true, true);
-        let mut seq = FrameSequence::from_frames(f.clone(), 25.0, true);
+        let framed = |k: usize, keep: usize| Frame {
+            atoms: Atoms { pos: f[k].pos[..keep].to_vec(), vel: f[k].vel[..keep].to_vec() },
+            ids: Some((0..keep as u64).collect()),
+            file_velocities: true,
+        };
+        // Frames 0–1 of the three particles, frame 2 without the last.
+        let mut seq =
+            FrameSequence::from_decoded(vec![framed(0, 3), framed(1, 3), framed(2, 2)], 25.0, true);
+        seq.set_time(0.01).expect("held");
+        assert!(seq.current_set_at(0.04).is_none(), "onto frame 1, the same particles");
         seq.set_time(0.05).expect("held");
-        let end = seq.current_set_at(0.08).expect("the step ends on frame 2");
-        assert!(end.iter().zip(&f[2].pos).all(|(a, b)| (*a - *b).length() < 1e-12), "{end:?}");
+        let end = seq.current_set_at(0.08).expect("the step ends on frame 2, other particles");
+        assert_eq!(end.len(), 3);
+        assert!(end[..2].iter().zip(&f[2].pos).all(|(a, b)| (*a - *b).length() < 1e-12));
+        let gone = f[1].pos[2] + f[1].vel[2] * 0.04;
+        assert!((end[2] - gone).length() < 1e-12, "{} against {gone}", end[2]);
         assert!(seq.current_set_at(0.07).is_none(), "within the segment");
         assert!(seq.current_set_at(0.09).is_none(), "past the next frame");
     }

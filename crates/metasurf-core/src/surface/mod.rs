@@ -51,7 +51,7 @@ pub use disperse::{border_point, stream};
 pub use fate::FateStats;
 pub use integrate::integrate;
 pub use params::{
-    CountMode, StepConstants, SurfaceParams, FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE,
+    CountMode, FateClock, StepConstants, SurfaceParams, FATE_CHILD_CLEARANCE, FATE_CHILD_DISTANCE,
     FATE_CHILD_ROUNDS, FATE_DIE_ABOVE, FATE_MIN_GRADIENT, FATE_OFF_SURFACE, FATE_PROBE_ESTIMATE,
     FATE_PROBE_EVERY, FATE_RATE, FATE_SEED_CELL, FATE_SEED_RADIUS, FATE_SPLIT_BELOW,
     FILL_MAX_FRACTION, MAX_SUBSTEPS, PROJECT_ITERATIONS, PROJECT_MAX_STEP, PROJECT_TOL,

@@ -106,6 +106,23 @@ pub struct SurfaceParams {
     pub fate_interval: f64,
 }
 
+/// The time since the area mode's last fate pass ([`SurfaceParams::fate_interval`]), kept by
+/// the frame loops (`Simulation`, the GPU's `LiveScene`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FateClock {
+    /// Seconds since the last pass.
+    pub elapsed: f64,
+}
+
+impl FateClock {
+    /// A scene step of `dt` has passed: Some(the seconds since the last pass, this step's
+    /// included) where the pass is due after it (the clock starts again), None where not yet.
+    pub fn tick(&mut self, dt: f64, interval: f64) -> Option<f64> {
+        self.elapsed += dt;
+        (self.elapsed >= interval * (1.0 - 1e-9)).then(|| std::mem::take(&mut self.elapsed))
+    }
+}
+
 /// How the number of surface particles is set (see [`SurfaceParams::count_mode`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -292,12 +309,6 @@ pub const FATE_PROBE_EVERY: u32 = 1;
 pub const FATE_SEED_CELL: f64 = 2.0;
 
 impl SurfaceParams {
-    /// Whether the fate pass runs after a scene step, `since` seconds (that step's included)
-    /// after the last pass ([`Self::fate_interval`]).
-    pub fn fate_due(&self, since: f64) -> bool {
-        since >= self.fate_interval * (1.0 - 1e-9)
-    }
-
     /// `count` particles of spacing `spacing`, every other setting at its default.
     pub fn new(count: usize, spacing: f64) -> Self {
         Self {
