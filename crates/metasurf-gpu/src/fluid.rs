@@ -66,6 +66,10 @@ pub struct TopSpeed {
     /// the substeps shorten themselves (13 substeps of a 0.01 s step at 0.1 s of the
     /// 1.33M-atom dam break, H200, 2026-12-23).
     pub velocity: f64,
+    /// The deepest fluid (m) that `fluid.depth` measured since the last request
+    /// ([`GpuFluid::encode_depth`]; 0 where none ran): the substep follows it
+    /// ([`GpuFluid::follow_depth`]).
+    pub depth: f64,
 }
 
 /// The fewest neighbour slots a GPU fluid runs with: at rest an atom has ~33 neighbours, and
@@ -85,8 +89,15 @@ pub fn neighbour_slots(m: u32, limit: u64) -> Result<u32, FluidError> {
     }
 }
 
-const STAGES: [&str; 6] =
-    ["cs_predict", "cs_lambda", "cs_delta", "cs_update", "cs_neighbours_lambda", "cs_advance"];
+const STAGES: [&str; 7] = [
+    "cs_predict",
+    "cs_lambda",
+    "cs_delta",
+    "cs_update",
+    "cs_neighbours_lambda",
+    "cs_advance",
+    "cs_depth",
+];
 
 /// A PBF fluid on the GPU.
 #[derive(Debug)]
@@ -132,6 +143,14 @@ pub struct GpuFluid {
     speed_spare: Option<wgpu::Buffer>,
     /// The solver's parameters (iterations, substep length, …) as the CPU twin has them.
     pub pbf: PbfParams,
+    /// The longest substep asked for (`PbfFluid::longest_substep`), which
+    /// [`Self::follow_depth`] shortens to the fluid's depth in `pbf.substep`.
+    pub longest_substep: f64,
+    /// The depth that `pbf.substep` was set for (`PbfFluid::depth_used`).
+    pub depth_used: f64,
+    /// The fluid's spacing and |gravity| (for [`Self::follow_depth`]).
+    spacing: f64,
+    gravity: f64,
     pub time: f64,
     pub substeps: u64,
 }
@@ -242,6 +261,10 @@ impl GpuFluid {
             speed_pending: None,
             speed_spare: None,
             pbf: fluid.pbf.clone(),
+            longest_substep: fluid.longest_substep,
+            depth_used: fluid.depth_used,
+            spacing: fluid.params.spacing,
+            gravity: glam::DVec3::from(fluid.params.gravity).length(),
             time: fluid.time,
             substeps: fluid.substeps,
         })
@@ -278,6 +301,43 @@ impl GpuFluid {
         }
         // The update moves the clock on too.
         run(enc, timer, "fluid.update", 3);
+    }
+
+    /// Records `fluid.depth` over the grid of the substep just recorded: the fluid's depth
+    /// into the top speeds' request ([`TopSpeed::depth`]). The live scene records it after the
+    /// first substep of each step.
+    pub fn encode_depth(&self, enc: &mut wgpu::CommandEncoder, timer: &mut PassTimer) {
+        encode_pipeline(enc, timer, "fluid.depth", &self.stages[6], &self.bind, None, self.m);
+    }
+
+    /// Sets `pbf.substep` to [`Self::longest_substep`] shortened for fluid `depth` m deep where
+    /// the depth has moved past `DEPTH_BAND` of the one it was set for, as
+    /// `PbfFluid::follow_depth` does (`PbfParams::follow_depth`; 0, none measured, counts as
+    /// a depth of 0).
+    pub fn follow_depth(&mut self, depth: f64) {
+        let (g, spacing) = (self.gravity, self.spacing);
+        if let Some(s) =
+            self.pbf.follow_depth(self.longest_substep, self.depth_used, depth, spacing, g)
+        {
+            (self.pbf.substep, self.depth_used) = (s, depth);
+        }
+    }
+
+    /// The grid of the last substep as the GPU built it: each cell's first slot and the end
+    /// (`cells`, its first `ncells + 1` entries), the grid's dims and its cell (tests).
+    pub fn read_grid(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<(Vec<u32>, [u32; 3], f64), GpuError> {
+        let info: Vec<u32> =
+            crate::device::read_buffer(device, queue, &self.grid.info, 12, "fluid grid info")?;
+        let dims = [info[4], info[5], info[6]];
+        let cell = f64::from(f32::from_bits(info[3]));
+        let n = dims.iter().map(|&d| d as usize).product::<usize>() + 1;
+        let starts: Vec<u32> =
+            crate::device::read_buffer(device, queue, &self.grid.cells, n, "fluid grid cells")?;
+        Ok((starts, dims, cell))
     }
 
     /// Sets the substep length (uploads the uniform; takes effect at the next submission).
@@ -425,7 +485,7 @@ impl GpuFluid {
             let bits = u32::from_le_bytes(bytes.get(4 * k..4 * k + 4)?.try_into().ok()?);
             Some(f32::from_bits(bits) as f64).filter(|v| v.is_finite())
         };
-        Some(TopSpeed { all: at(0)?, dense: at(1)?, velocity: at(2)? })
+        Some(TopSpeed { all: at(0)?, dense: at(1)?, velocity: at(2)?, depth: at(3)? })
     }
 
     /// The most neighbours any atom had at the last substep (more than [`Self::slots`] would

@@ -141,7 +141,7 @@ impl LiveScene {
             time: 0.0,
             steps: 0,
             start_bounds,
-            speeds: TopSpeed { all: fill, dense: fill, velocity: fill },
+            speeds: TopSpeed { all: fill, dense: fill, velocity: fill, depth: cpu.depth() },
             substep_speed: SubstepSpeed::default(),
             last_fluid_substeps: 0,
             gravity,
@@ -205,8 +205,11 @@ impl LiveScene {
         let mut enc = device.create_command_encoder(&Default::default());
         let mut batch = self.surface.begin_steps(k * ks);
         let mut whole = true;
-        for _ in 0..k {
+        for i in 0..k {
             self.fluid.encode_step(&queue, &mut enc, &mut quiet, sub);
+            if i == 0 {
+                self.fluid.encode_depth(&mut enc, &mut quiet);
+            }
             quiet.end_pass();
             for j in 0..ks {
                 if j > 0 {
@@ -229,6 +232,8 @@ impl LiveScene {
         let device = self.surface.device().clone();
         if let Some(v) = self.fluid.top_speed(&device, false) {
             self.speeds = v;
+            // The substeps follow the fluid's depth as it plays, as `PbfFluid::step` does.
+            self.fluid.follow_depth(v.depth);
         }
         let k = self.substeps();
         self.last_fluid_substeps = k;
@@ -286,8 +291,14 @@ impl LiveScene {
         // The step's first surface step is a whole one; with tracking substeps, the others
         // track (as `Simulation::try_step`).
         let mut whole = true;
-        for _ in 0..k {
+        for i in 0..k {
             self.fluid.step(&device, &queue, sub);
+            if i == 0 {
+                let mut enc = device.create_command_encoder(&Default::default());
+                self.fluid.encode_depth(&mut enc, &mut quiet);
+                quiet.end_pass();
+                queue.submit([enc.finish()]);
+            }
             after(self, LivePhase::Fluid)?;
             for j in 0..ks {
                 if j > 0 {

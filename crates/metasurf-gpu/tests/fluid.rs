@@ -12,7 +12,9 @@
 use glam::DVec3;
 use metasurf_core::atoms::Atoms;
 use metasurf_core::rng::Rng;
-use metasurf_core::source::pbf::{compression, neighbours, PbfFluid, PbfParams};
+use metasurf_core::source::pbf::{
+    compression, fluid_depth, fluid_depth_in_cells, neighbours, PbfFluid, PbfParams,
+};
 use metasurf_core::source::sph::{Attractor, Container, SphParams};
 use metasurf_gpu::device::write;
 use metasurf_gpu::fluid::{GpuFluid, MAX_NEIGHBOURS};
@@ -281,6 +283,113 @@ fn a_resting_pool_comes_to_rest_on_the_gpu() {
     assert!(atoms.pos.iter().all(|&p| inside(p, DVec3::ZERO, DVec3::new(0.6, 1.0, 0.6))));
     assert!(vrms <= 0.01, "v_rms {vrms}");
     assert!(mean <= 0.01, "mean compression {mean}");
+}
+
+/// `fluid.depth` over the grid of a substep: the deepest fluid that the live scene's substep
+/// follows. `depth` runs it after one substep of `cpu` on the GPU and returns the GPU's depth,
+/// the CPU twin's over the GPU's own grid (`fluid_depth_in_cells`) and the reference's
+/// `fluid_depth` over the GPU's atoms.
+fn gpu_depth(ctx: &GpuContext, cpu: &PbfFluid, dt: f64) -> (f64, f64, f64) {
+    let mut gpu = GpuFluid::new(&ctx.device, cpu).unwrap();
+    gpu.step(&ctx.device, &ctx.queue, dt);
+    let mut timer = metasurf_gpu::device::timing::PassTimer::new(&ctx.device, &ctx.queue, false, 0);
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    gpu.encode_depth(&mut enc, &mut timer);
+    timer.end_pass();
+    gpu.request_top_speed(&ctx.device, &ctx.queue, enc);
+    let depth = gpu.top_speed(&ctx.device, true).unwrap().depth;
+    let (starts, dims, cell) = gpu.read_grid(&ctx.device, &ctx.queue).unwrap();
+    let g = DVec3::from(cpu.params.gravity);
+    let twin = fluid_depth_in_cells(&starts, dims, cell, g);
+    let (atoms, _) = gpu.read(&ctx.device, &ctx.queue).unwrap();
+    (depth, twin, fluid_depth(&atoms.pos, g, cpu.params.spacing))
+}
+
+/// The GPU's depth equals its CPU twin's over the same grid (to f32 rounding) on fresh random
+/// atoms, under gravity along each axis and with none; and on lattice columns of N atoms it
+/// reads N spacings deep, as `fluid_depth` does, to within a cell less or two more.
+#[test]
+fn the_gpu_depth_matches_its_cpu_twin_and_the_columns_depth() {
+    let ctx = ctx();
+    let s = seed();
+    for (k, g) in
+        [[0.0, -9.81, 0.0], [9.81, 0.0, 0.0], [0.0, 3.0, -9.81], [0.0; 3]].iter().enumerate()
+    {
+        let mut cpu = random_fluid(s.wrapping_add(k as u32), 3000, Container::Open, 2);
+        cpu.params.gravity = *g;
+        cpu.params.attractors.clear();
+        let (gpu, twin, _) = gpu_depth(&ctx, &cpu, 1.0 / 240.0);
+        eprintln!("seed {s}, gravity {g:?}: depth GPU {gpu:.5} m, CPU twin {twin:.5} m");
+        assert!((gpu - twin).abs() <= 1e-5 * twin.max(1e-3), "gravity {g:?}: {gpu} vs {twin}");
+        assert_eq!(gpu > 0.0, g != &[0.0; 3], "gravity {g:?}: {gpu}");
+    }
+    for n in [6usize, 20, 40] {
+        let dx = 0.05;
+        let b = Container::Box { min: [0.0; 3], max: [0.6, 2.5 * n as f64 * dx, 0.6] };
+        let cpu =
+            PbfFluid::new(fluid_params(), PbfParams::default(), b, Atoms::lattice([10, n, 10], dx));
+        let (gpu, twin, reference) = gpu_depth(&ctx, &cpu, 1.0 / 240.0);
+        eprintln!("column {n}: depth GPU {gpu:.4} m, twin {twin:.4}, fluid_depth {reference:.4}, N spacings {:.4}", n as f64 * dx);
+        assert!((gpu - twin).abs() <= 1e-5 * twin, "column {n}: {gpu} vs {twin}");
+        let cell = 0.5 * cpu.constants.h;
+        let within = gpu >= reference - cell - 1e-6 && gpu <= reference + 2.0 * cell + 1e-6;
+        assert!(within, "column {n}: {gpu} vs {reference}");
+    }
+}
+
+/// A column released in a long box spreads: the substep that its depth asked for at the start
+/// grows as the depth falls, on the CPU reference (`PbfFluid::step`) and in the live scene on
+/// the GPU (`fluid.depth`, read back with the top speeds).
+#[test]
+fn the_substep_follows_the_depth_as_the_fluid_spreads() {
+    let dx = 0.01;
+    let b = Container::Box { min: [0.0; 3], max: [1.2, 0.8, 0.06] };
+    let mut cpu = PbfFluid::new(
+        SphParams::water(dx),
+        PbfParams::default(),
+        b,
+        Atoms::lattice([12, 40, 6], dx),
+    );
+    let start = cpu.pbf.substep;
+    let depth = cpu.depth();
+    for _ in 0..40 {
+        cpu.step(0.01);
+    }
+    eprintln!(
+        "CPU: depth {depth:.3} -> {:.3} m, substep 1/{:.0} -> 1/{:.0} s",
+        cpu.depth(),
+        1.0 / start,
+        1.0 / cpu.pbf.substep
+    );
+    assert!(start < cpu.longest_substep, "the start's depth must bind: 1/{}", 1.0 / start);
+    assert!(cpu.pbf.substep > 1.2 * start, "1/{} -> 1/{}", 1.0 / start, 1.0 / cpu.pbf.substep);
+
+    let src = "name = \"column\"\ndt = 0.01\nseed = 3\n[field]\nh_a = 0.02\ns_a = 2.5e-6\niso = 0.5\n\
+         [surface]\ncount = 512\nspacing = 0.005\n[sph]\nsolver = \"pbf\"\n[sph.fluid]\nspacing = 0.01\n\
+         gravity = [0.0, -9.81, 0.0]\n[sph.container]\nkind = \"box\"\nmin = [0.0, 0.0, 0.0]\n\
+         max = [1.2, 0.8, 0.06]\n[[sph.fill]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\n\
+         max = [0.12, 0.4, 0.06]\n";
+    let scene = metasurf_core::scene::Scene::parse(src, "column.toml").unwrap();
+    let ctx = ctx();
+    let mut live =
+        metasurf_gpu::live::LiveScene::new(&ctx, scene, metasurf_gpu::GpuOptions::default())
+            .unwrap();
+    let start = live.fluid.pbf.substep;
+    let depth = live.speeds.depth;
+    for _ in 0..40 {
+        live.step().unwrap();
+    }
+    live.surface.wait().unwrap();
+    eprintln!(
+        "GPU: depth {depth:.3} -> {:.3} m, substep 1/{:.0} -> 1/{:.0} s",
+        live.speeds.depth,
+        1.0 / start,
+        1.0 / live.fluid.pbf.substep
+    );
+    assert!(start < live.fluid.longest_substep, "the start's depth must bind: 1/{}", 1.0 / start);
+    assert!(live.speeds.depth > 0.0 && live.speeds.depth < 0.8 * depth, "{}", live.speeds.depth);
+    let sub = live.fluid.pbf.substep;
+    assert!(sub > 1.2 * start, "1/{} -> 1/{}", 1.0 / start, 1.0 / sub);
 }
 
 /// A dam break (8 × 8 × 5 atoms released at one end of a box) for 10⁴ substeps of 1/120 s:

@@ -67,8 +67,9 @@ pub struct PbfParams {
     #[serde(default = "default_cfl")]
     pub cfl: f64,
     /// The depth number: the substep is also at most `depth_cfl · spacing / √(g H)`, where H is
-    /// the fluid's depth at the start ([`fluid_depth`]) and √(g H) the speed of its gravity
-    /// waves; [`PbfFluid::new`] shortens `substep` to it (0 turns it off). A resting column N
+    /// the fluid's depth ([`fluid_depth`]; on the GPU `fluid.depth`, [`fluid_depth_in_cells`])
+    /// and √(g H) the speed of its gravity waves; the fluid shortens `substep` to it at the
+    /// start and at every step ([`PbfFluid::follow_depth`]; 0 turns it off). A resting column N
     /// atoms deep, held by 4 Jacobi iterations, erupts past about 1.16 (`examples/column_depth.rs`,
     /// CPU reference, 6 × N × 6 atoms in a box, 0.4 s: spacing 0.01 m, N = 40–180; spacing
     /// 0.006 m, N = 87 and 133): it stood at 0.93–1.10 and erupted at 1.17–1.64 (one stood at
@@ -130,6 +131,10 @@ fn default_tensile_n() -> i32 {
     4
 }
 
+/// How far the fluid's depth may move from the one its substep was set for before the substep
+/// follows it, as a ratio either way ([`PbfParams::follow_depth`]).
+pub const DEPTH_BAND: f64 = 1.25;
+
 /// The most substeps a PBF step takes ([`PbfParams::substeps_for`]).
 pub const MAX_SUBSTEPS: u32 = 64;
 
@@ -147,6 +152,33 @@ impl PbfParams {
         } else {
             self.substep
         }
+    }
+
+    /// The substep for fluid `depth` m deep as it plays: [`Self::depth_substep`] of a
+    /// `longest` substep; None where the depth is not finite or negative, or
+    /// within [`DEPTH_BAND`] of `used`, the depth the substep now in place was set for (0:
+    /// none yet). The band keeps the substep from following the measure's noise: a resting
+    /// column 87 atoms deep (`a_deep_resting_column_does_not_erupt_at_the_depth_substep`)
+    /// read 0.87–1.05 m as its atoms shuffled between [`fluid_depth`]'s patches, and a substep
+    /// that followed it, going from 3 to 4 a step and back, pumped its sloshing from under a
+    /// spacing to 4.6 spacings over the top. Within the band the depth number stays under
+    /// `depth_cfl · √1.25` (1.12 at the default, under the 1.16 where columns erupted).
+    pub fn follow_depth(
+        &self,
+        longest: f64,
+        used: f64,
+        depth: f64,
+        spacing: f64,
+        g: f64,
+    ) -> Option<f64> {
+        if !depth.is_finite() || depth < 0.0 {
+            return None;
+        }
+        let within = used > 0.0 && depth <= DEPTH_BAND * used && depth * DEPTH_BAND >= used;
+        if within {
+            return None;
+        }
+        Some(PbfParams { substep: longest, ..self.clone() }.depth_substep(depth, spacing, g))
     }
 
     /// The fewest equal substeps of a step of `dt`: `ceil(dt / substep)`, at least 1.
@@ -212,6 +244,61 @@ pub fn fluid_depth(pos: &[DVec3], gravity: DVec3, spacing: f64) -> f64 {
         }
     }
     most as f64 * spacing.powi(3) / (side * side)
+}
+
+/// The fluid's depth from the counts of a uniform grid over its atoms (the CPU twin of the GPU
+/// fluid's `fluid.depth`, which reads its neighbour grid so): along the grid axis nearest to
+/// `gravity`, the tallest run of cells with atoms in one column of the grid, in cells, times the
+/// `cell`; two empty cells in a row end a run (a gap of two cells, two spacings at the grid's
+/// least cell of h/2 and the default smoothing of 2), one does not. `starts` holds each cell's
+/// first atom in cell order (x fastest, then y, then z), and one more entry, the end. 0 without
+/// gravity.
+///
+/// Against [`fluid_depth`], which stacks each atom's spacing³ over patches 2 spacings square: a
+/// run's height does not depend on how the atoms sit in the cells (a lattice whose rows lie on
+/// the cells' faces fills some cells twice and leaves others empty; counted per patch it read
+/// up to 1.56× deep), a cell counts as full however few atoms it holds, and the top cell's
+/// fraction counts whole: so the depth reads a cell or two deeper, or more where a loose spray
+/// stands over the fluid without a gap of two cells (the GPU tests measure it).
+pub fn fluid_depth_in_cells(starts: &[u32], dims: [u32; 3], cell: f64, gravity: DVec3) -> f64 {
+    let g = gravity.abs();
+    if !(g.max_element() > 0.0 && g.max_element().is_finite()) {
+        return 0.0;
+    }
+    let a = if g.x >= g.y && g.x >= g.z {
+        0
+    } else if g.z > g.y {
+        2
+    } else {
+        1
+    };
+    let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+    let full = |k: [u32; 3]| {
+        let i = (k[0] + dims[0] * (k[1] + dims[1] * k[2])) as usize;
+        matches!((starts.get(i), starts.get(i + 1)), (Some(&s), Some(&e)) if e > s)
+    };
+    let mut best = 0u32;
+    for p in 0..dims[b] * dims[c] {
+        let (mut run, mut empty) = (0u32, 0u32);
+        for l in 0..dims[a] {
+            let mut q = [0u32; 3];
+            q[a] = l;
+            q[b] = p % dims[b];
+            q[c] = p / dims[b];
+            if full(q) {
+                // The empty cell just passed (if one) stays in the run.
+                run = if run > 0 { run + empty + 1 } else { 1 };
+                empty = 0;
+            } else {
+                empty += 1;
+                if empty >= 2 {
+                    run = 0;
+                }
+            }
+            best = best.max(run);
+        }
+    }
+    f64::from(best) * cell
 }
 
 /// The fraction of the poly6 kernel's mass (radius h) beyond a plane at distance `s` from its
@@ -339,18 +426,52 @@ pub struct PbfFluid {
     pub constants: PbfConstants,
     pub time: f64,
     pub substeps: u64,
+    /// The longest substep asked for (the scene's `substep`), which [`Self::follow_depth`]
+    /// shortens to the fluid's depth in `pbf.substep`.
+    pub longest_substep: f64,
+    /// The depth that `pbf.substep` was set for (0 before the first).
+    pub depth_used: f64,
 }
 
 impl PbfFluid {
     /// The fluid of `atoms`, its `pbf.substep` shortened for their depth
     /// ([`PbfParams::depth_substep`] over [`fluid_depth`]; the GPU fluid copies it).
-    pub fn new(params: SphParams, mut pbf: PbfParams, container: Container, atoms: Atoms) -> Self {
-        let g = DVec3::from(params.gravity);
-        let depth = fluid_depth(&atoms.pos, g, params.spacing);
-        pbf.substep = pbf.depth_substep(depth, params.spacing, g.length());
+    pub fn new(params: SphParams, pbf: PbfParams, container: Container, atoms: Atoms) -> Self {
         let constants = PbfConstants::new(&params, &pbf);
         let density = vec![params.rest_density; atoms.len()];
-        Self { params, pbf, container, atoms, density, constants, time: 0.0, substeps: 0 }
+        let longest_substep = pbf.substep;
+        let mut f = Self {
+            params,
+            pbf,
+            container,
+            atoms,
+            density,
+            constants,
+            time: 0.0,
+            substeps: 0,
+            longest_substep,
+            depth_used: 0.0,
+        };
+        f.follow_depth(f.depth());
+        f
+    }
+
+    /// The fluid's depth now ([`fluid_depth`] of its atoms along its gravity).
+    pub fn depth(&self) -> f64 {
+        fluid_depth(&self.atoms.pos, DVec3::from(self.params.gravity), self.params.spacing)
+    }
+
+    /// Sets `pbf.substep` to [`Self::longest_substep`] shortened for fluid `depth` m deep
+    /// ([`PbfParams::follow_depth`]: only where the depth has moved past [`DEPTH_BAND`] of the
+    /// one the substep was set for).
+    pub fn follow_depth(&mut self, depth: f64) {
+        let g = DVec3::from(self.params.gravity).length();
+        let spacing = self.params.spacing;
+        if let Some(s) =
+            self.pbf.follow_depth(self.longest_substep, self.depth_used, depth, spacing, g)
+        {
+            (self.pbf.substep, self.depth_used) = (s, depth);
+        }
     }
 
     /// The substeps that a step of `dt` takes now ([`PbfParams::substeps_for`] at the atoms'
@@ -359,8 +480,11 @@ impl PbfFluid {
         self.pbf.substeps_for(dt, self.atoms.max_speed(), self.constants.h)
     }
 
-    /// Advances by `dt` in [`Self::substeps_of`] equal substeps.
+    /// Advances by `dt` in [`Self::substeps_of`] equal substeps, their longest first set for
+    /// the fluid's depth now ([`Self::follow_depth`]): a fluid that piles up takes shorter
+    /// substeps as it does, one that spreads longer ones.
     pub fn step(&mut self, dt: f64) {
+        self.follow_depth(self.depth());
         let n = self.substeps_of(dt);
         for _ in 0..n {
             self.substep(dt / n as f64);

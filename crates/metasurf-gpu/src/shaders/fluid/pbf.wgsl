@@ -86,7 +86,8 @@ struct FluidParams {
 // The atoms at a substep's start (atoms' order), which the surface steps over.
 @group(0) @binding(15) var<storage, read_write> start: array<vec4f>;
 // The largest |motion| of the step so far (f32 bits; positive floats order as u32), for the
-// live scene's surface substeps (read back a step late, without waiting).
+// live scene's surface substeps (read back a step late, without waiting): [0] the motion's,
+// [1] the dense atoms', [2] the velocity's; [3] the deepest fluid (m, cs_depth).
 @group(0) @binding(16) var<storage, read_write> top_speed: array<atomic<u32>>;
 
 // The positions at the substep's start in cell order (cs_neighbours_lambda), so that cs_update reads each
@@ -439,3 +440,47 @@ fn cs_advance(th: Thread) {
     start[i] = vec4f(start[i].xyz + motion[i].xyz * (F.dt * F.advance), start[i].w);
 }
 
+
+// The fluid's depth (metres) for the live scene's substep (metasurf_core::source::pbf::
+// fluid_depth_in_cells, the CPU twin): over the grid just built, along the grid axis nearest to
+// gravity, the tallest run of cells with atoms in one column (two empty cells in a row end a
+// run), times the cell; the deepest into top_speed[3]. Threads take the columns in turn (their
+// count is the grid's, which only the GPU knows).
+@compute @workgroup_size(256)
+fn cs_depth(th: Thread) {
+    let g = abs(vec3f(F.gx, F.gy, F.gz));
+    if (!(max(g.x, max(g.y, g.z)) > 0.0)) { return; }
+    var a = 1u;
+    if (g.x >= g.y && g.x >= g.z) {
+        a = 0u;
+    } else if (g.z > g.y) {
+        a = 2u;
+    }
+    let b = (a + 1u) % 3u;
+    let c = (a + 2u) % 3u;
+    let dims = grid_info.dims;
+    let threads = th.nwg.x * th.nwg.y * th.nwg.z * 256u;
+    var best = 0u;
+    for (var p = thread_id(th); p < dims[b] * dims[c]; p += threads) {
+        var run = 0u;
+        var empty = 0u;
+        for (var l = 0u; l < dims[a]; l++) {
+            var q = vec3u(0u);
+            q[a] = l;
+            q[b] = p % dims[b];
+            q[c] = p / dims[b];
+            let i = q.x + dims.x * (q.y + dims.y * q.z);
+            if (cells[i + 1u] > cells[i]) {
+                run = select(1u, run + empty + 1u, run > 0u);
+                empty = 0u;
+            } else {
+                empty += 1u;
+                if (empty >= 2u) { run = 0u; }
+            }
+            best = max(best, run);
+        }
+    }
+    if (best > 0u) {
+        atomicMax(&top_speed[3], bitcast<u32>(f32(best) * grid_info.cell));
+    }
+}
