@@ -1,9 +1,9 @@
 //! How deep a live `pbf` scene's fluid is as it plays: steps the scene on the GPU and prints,
 //! every `EVERY` seconds, `pbf::fluid_depth` of its atoms and the depth number
-//! `substep · √(g H) / spacing` of the substep that the start's depth gave (a resting column
-//! held by four Jacobi iterations erupts past about 1.16: `examples/column_depth.rs` of
-//! metasurf-core). The depth rule (`sph.pbf.depth_cfl`) measures H at the start only; this
-//! shows where a fluid deepens later.
+//! `substep · √(g H) / spacing` of the substep in place (a resting column held by four Jacobi
+//! iterations erupts past about 1.16: `examples/column_depth.rs` of metasurf-core), with the
+//! depth that the GPU measured (`fluid.depth`, which the substep follows once it leaves
+//! `pbf::DEPTH_BAND` of the one it was set for).
 //!
 //!     cargo run --release -p metasurf-gpu --example depth_track -- SCENE ATOMS SECONDS EVERY
 use metasurf_core::scene::Scene;
@@ -24,16 +24,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (spacing, g) = (sph.fluid.spacing, glam::DVec3::from(sph.fluid.gravity));
     let ctx = GpuContext::new()?;
     let mut live = LiveScene::new(&ctx, scene, GpuOptions::default())?;
-    let substep = live.fluid.pbf.substep;
-    println!("spacing {spacing:.4} m, substep 1/{:.0} s", 1.0 / substep);
+    println!("spacing {spacing:.4} m, substep 1/{:.0} s", 1.0 / live.fluid.pbf.substep);
     let mut t = 0.0;
     while t <= seconds + 1e-9 {
         while live.time < t - 1e-9 {
             live.step()?;
         }
         let h = fluid_depth(&live.atoms()?.pos, g, spacing);
+        let substep = live.fluid.pbf.substep;
         let number = substep * (g.length() * h).sqrt() / spacing;
-        println!("t {t:.2}: depth {h:.3} m, depth number {number:.2}");
+        println!(
+            "t {t:.2}: depth {h:.3} m (GPU {:.3}), substep 1/{:.0} s, depth number {number:.2}",
+            live.speeds.depth,
+            1.0 / substep
+        );
         t += every;
     }
     Ok(())
