@@ -249,3 +249,340 @@ fn a_point_far_from_the_rest_in_any_frame_is_named() {
     std::fs::remove_dir_all(&dir).ok();
     assert!(e.contains("frame_11.vtk") && e.contains("point 300 lies"), "{e}");
 }
+
+/// A fresh temporary folder for one test.
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("metasurf-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A VTU of `n` points: `points` (the `<Points>` DataArray tag), `data` (the `<PointData>`
+/// tags) and, where given, appended data of the encoding given.
+fn vtu(n: usize, head: &str, points: &str, data: &str, appended: Option<(&str, &[u8])>) -> Vec<u8> {
+    let mut b = format!(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" \
+         byte_order=\"LittleEndian\"{head}>\n<UnstructuredGrid><Piece NumberOfPoints=\"{n}\" \
+         NumberOfCells=\"0\">\n<Points>\n{points}\n</Points>\n<PointData>\n{data}\n</PointData>\n\
+         </Piece></UnstructuredGrid>\n"
+    )
+    .into_bytes();
+    if let Some((encoding, bytes)) = appended {
+        b.extend(format!("<AppendedData encoding=\"{encoding}\">\n_").as_bytes());
+        b.extend(bytes);
+        b.extend(b"\n</AppendedData>\n");
+    }
+    b.extend(b"</VTKFile>\n");
+    b
+}
+
+fn appended_tag(ty: &str, name: &str, comps: usize, offset: usize) -> String {
+    format!(
+        "<DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" \
+         format=\"appended\" offset=\"{offset}\"/>"
+    )
+}
+
+/// Appended arrays whose blocks share bytes (many tags at one offset once decoded a 515 KB file
+/// to 5.5 GiB) are refused naming both arrays, raw or base64; so are arrays that together would
+/// decode to far more values than the file's bytes could hold.
+#[test]
+fn vtu_appended_arrays_that_share_bytes_or_outgrow_the_file_are_refused() {
+    use base64::Engine as _;
+    // Two points: Float32 × 3 (24 bytes) and UInt8 × 12 (24 bytes) blocks, each with a UInt32
+    // byte count; `b` points at `a`'s block.
+    let block = |len: u32| [len.to_le_bytes().to_vec(), vec![0u8; len as usize]].concat();
+    let raw = [block(24), block(24)].concat();
+    let points = appended_tag("Float32", "Points", 3, 0);
+    let shared = [appended_tag("UInt8", "a", 12, 28), appended_tag("UInt8", "b", 12, 28)];
+    let src = vtu(2, "", &points, &shared[0], Some(("raw", &raw)));
+    parse_vtu(&src, "ok.vtu").expect("arrays apart read");
+    let src = vtu(2, "", &points, &shared.join("\n"), Some(("raw", &raw)));
+    let e = parse_vtu(&src, "j.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("j.vtu: byte ") && e.contains("DataArray 'b' at offset 28"), "{e}");
+    assert!(e.contains("overlap those of DataArray 'a'"), "{e}");
+    // Base64: an array at the points' offset.
+    let text = base64::engine::general_purpose::STANDARD.encode(block(24));
+    let tags = appended_tag("UInt8", "a", 12, 0);
+    let src = vtu(2, "", &points, &tags, Some(("base64", text.as_bytes())));
+    let e = parse_vtu(&src, "k.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("k.vtu: byte ") && e.contains("DataArray 'a' at offset 0"), "{e}");
+    assert!(e.contains("overlap those of DataArray 'Points'"), "{e}");
+    // 300 million values declared by a file of a few hundred bytes: refused before decoding.
+    let src = vtu(100_000_000, "", &points, "", Some(("raw", &raw)));
+    let e = parse_vtu(&src, "l.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("l.vtu: byte ") && e.contains("DataArray 'Points'"), "{e}");
+    assert!(e.contains("300000000 values") && e.contains("per byte of the file"), "{e}");
+}
+
+/// A `CELLS` line's look-ahead for a version 5 `OFFSETS` line restores the line count's memo
+/// too: 60,000 empty `CELLS` sections read in linear time (13 s for 90,000 when quadratic), and
+/// a later error still names its line.
+#[test]
+fn vtk_cells_look_ahead_keeps_line_counting_linear() {
+    let mut src = String::from(
+        "# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 1 float\n0 0 0\n",
+    );
+    for _ in 0..60_000 {
+        src += "CELLS 0 0\n\n";
+    }
+    src += "BOGUS 1\n";
+    let start = std::time::Instant::now();
+    let e = parse_vtk(src.as_bytes(), "m.vtk").unwrap_err().to_string();
+    let took = start.elapsed();
+    assert!(e.starts_with("m.vtk: line 120007: unknown keyword 'BOGUS'"), "{e}");
+    assert!(took.as_secs_f64() < 3.0, "60,000 CELLS lines took {took:?}");
+}
+
+/// A point count whose byte size passes `isize::MAX` (3 × 6148914691236517205 UInt8 values:
+/// `usize::MAX` bytes, where the zlib reader's `want + 1` overflowed) is refused as such.
+#[test]
+fn a_vtu_array_larger_than_memory_can_address_is_refused() {
+    let head = " header_type=\"UInt32\" compressor=\"vtkZLibDataCompressor\"";
+    let words: Vec<u8> = [1u32, 12, 12, 11].iter().flat_map(|w| w.to_le_bytes()).collect();
+    let points = appended_tag("UInt8", "Points", 3, 0);
+    let src = vtu(6148914691236517205, head, &points, "", Some(("raw", &words)));
+    let e = parse_vtu(&src, "n.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("n.vtu: byte ") && e.contains("DataArray 'Points'"), "{e}");
+    assert!(e.contains("overflow") && e.contains(&isize::MAX.to_string()), "{e}");
+}
+
+/// A BGEO point of 4 words (x y z w) at `x`.
+fn bgeo_point(b: &mut Vec<u8>, x: f32) {
+    for v in [x, 0.0, 0.0, 1.0] {
+        b.extend(v.to_be_bytes());
+    }
+}
+
+/// Data after the declared points (a point count one short) are refused with how many bytes
+/// follow, not left unread; partio's end marker `00 ff` (or nothing) may follow, and so may the
+/// detail attributes partio writes after the points.
+#[test]
+fn bgeo_bytes_after_the_declared_points_are_refused() {
+    let file = |declared: i32, stored: usize, tail: &[u8]| {
+        let mut b = bgeo_header(declared, 0);
+        (0..stored).for_each(|k| bgeo_point(&mut b, k as f32));
+        b.extend(tail);
+        b
+    };
+    for tail in [&[][..], &[0x00, 0xff]] {
+        let f = parse_bgeo(&file(3, 3, tail), "ok.bgeo").expect("3 points and the end marker");
+        assert_eq!(f.positions.len(), 3);
+    }
+    let e = parse_bgeo(&file(3, 4, &[0x00, 0xff]), "o.bgeo").unwrap_err().to_string();
+    assert!(e.starts_with("o.bgeo: byte 89: 18 bytes follow the 3 points"), "{e}");
+    assert!(e.contains("only partio's 2-byte end marker 00 ff may"), "{e}");
+    let e = parse_bgeo(&file(3, 3, &[0x00, 0xff, 0x00]), "p.bgeo").unwrap_err().to_string();
+    assert!(e.starts_with("p.bgeo: byte 89: 3 bytes follow"), "{e}");
+    // A detail attribute (partio's fixed attribute) after the points: read past, not refused.
+    let mut b = b"BgeoV".to_vec();
+    for v in [5, 2, 0, 0, 0, 0, 0, 0, 1] {
+        b.extend(i32::to_be_bytes(v));
+    }
+    (0..2).for_each(|k| bgeo_point(&mut b, k as f32));
+    b.extend(5u16.to_be_bytes());
+    b.extend(b"frame");
+    b.extend(1u16.to_be_bytes());
+    b.extend(1i32.to_be_bytes()); // int
+    b.extend(0i32.to_be_bytes()); // default
+    b.extend(7i32.to_be_bytes()); // value
+    b.extend([0x00, 0xff]);
+    let f = parse_bgeo(&b, "q.bgeo").expect("a detail attribute after the points");
+    assert_eq!(f.positions.len(), 2);
+    b.pop();
+    b.extend([0x00, 0x00, 0x00, 0x00]);
+    let e = parse_bgeo(&b, "r.bgeo").unwrap_err().to_string();
+    assert!(e.starts_with("r.bgeo: byte 94: 5 bytes follow the 2 points"), "{e}");
+    assert!(e.contains("and their 1 detail attributes"), "{e}");
+}
+
+/// An id given twice in one frame would match particles to the wrong partners across frames:
+/// the frame is refused, naming the file and the point that repeats an earlier point's id.
+#[test]
+fn an_id_repeated_within_a_frame_is_refused_naming_the_point() {
+    use metasurf_core::scene::Units;
+    use metasurf_core::source::frames::FrameSequence;
+    let dir = temp_dir("repeated-id");
+    let pts: Vec<glam::DVec3> = (0..64)
+        .map(|k| glam::DVec3::new((k % 4) as f64, ((k / 4) % 4) as f64, (k / 16) as f64) * 0.02)
+        .collect();
+    let mut paths = Vec::new();
+    for k in 0..3 {
+        let mut ids: Vec<u64> = (0..64).collect();
+        if k == 1 {
+            ids[40] = 17;
+            ids[50] = 17;
+        }
+        let path = dir.join(format!("rep_{k}.vtk"));
+        metasurf_core::formats::vtk::write_vtk_ascii_with_ids(&path, &pts, None, Some(&ids))
+            .unwrap();
+        paths.push(path);
+    }
+    let r = FrameSequence::read_within(&paths, 25.0, Units::IDENTITY, None, None);
+    let e = r.err().expect("frame 1 repeats an id").to_string();
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(e.contains("rep_1.vtk: point 40: id 17 repeats that of point 17"), "{e}");
+}
+
+/// A second array of one name (which replaced the first) is refused in every reader, naming
+/// the place of the second; the VTU reader's `index` → `id` alias still gives way to a real `id`.
+#[test]
+fn an_attribute_name_given_twice_is_refused_in_every_reader() {
+    let head =
+        "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 0 0\n\
+                POINT_DATA 2\nSCALARS id int 1\nLOOKUP_TABLE default\n0 1\n";
+    for (more, line) in [
+        ("SCALARS id int 1\nLOOKUP_TABLE default\n5 5\n", 11),
+        ("FIELD f 1\nid 1 2 float\n5 5\n", 12),
+    ] {
+        let src = format!("{head}{more}");
+        let e = parse_vtk(src.as_bytes(), "s.vtk").unwrap_err().to_string();
+        assert!(e.starts_with(&format!("s.vtk: line {line}: attribute 'id' appears twice")), "{e}");
+    }
+    // Cell data of the same name are not point data: no clash.
+    let src = format!("{head}CELL_DATA 0\nSCALARS id int 1\nLOOKUP_TABLE default\n");
+    parse_vtk(src.as_bytes(), "cells.vtk").expect("cell data apart");
+    let ascii = |name: &str, values: &str| {
+        format!("<DataArray type=\"Int32\" Name=\"{name}\" format=\"ascii\">{values}</DataArray>")
+    };
+    let points = "<DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"ascii\">0 0 0 1 0 0</DataArray>";
+    let src = vtu(2, "", points, &[ascii("v", "0 1"), ascii("v", "5 5")].join("\n"), None);
+    let e = parse_vtu(&src, "t.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("t.vtu: byte ") && e.contains("attribute 'v' appears twice"), "{e}");
+    let src = vtu(2, "", points, &[ascii("index", "0 1"), ascii("id", "7 8")].join("\n"), None);
+    let f = parse_vtu(&src, "alias.vtu").expect("index, then a real id");
+    assert_eq!(f.ids(), Some(vec![7, 8]));
+    let src = vtu(2, "", points, &ascii("index", "3 4"), None);
+    assert_eq!(parse_vtu(&src, "alias.vtu").expect("index alone").ids(), Some(vec![3, 4]));
+    let mut b = bgeo_header(1, 2);
+    for _ in 0..2 {
+        b.extend(2u16.to_be_bytes());
+        b.extend(b"id");
+        b.extend(1u16.to_be_bytes());
+        b.extend(1i32.to_be_bytes());
+        b.extend(0i32.to_be_bytes());
+    }
+    bgeo_point(&mut b, 0.0);
+    b.extend([0u8; 8]);
+    let e = parse_bgeo(&b, "u.bgeo").unwrap_err().to_string();
+    assert!(e.starts_with("u.bgeo: byte 55: point attribute 'id' appears twice"), "{e}");
+}
+
+/// A VTU cut off (at `<PointDa`, inside an ascii DataArray) or with a section or DataArray that
+/// never closes is refused: its arrays are not silently lost.
+#[test]
+fn a_cut_off_vtu_is_refused() {
+    let points = "<DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"ascii\">0 0 0 1 0 0</DataArray>";
+    let id = "<DataArray type=\"Int32\" Name=\"id\" format=\"ascii\">0 1</DataArray>";
+    let full = String::from_utf8(vtu(2, "", points, id, None)).unwrap();
+    parse_vtu(full.as_bytes(), "ok.vtu").expect("whole");
+    for cut in ["<PointDa", ">0 1"] {
+        let src = &full[..full.find(cut).unwrap() + cut.len()];
+        let e = parse_vtu(src.as_bytes(), "v.vtu").unwrap_err().to_string();
+        let end = format!("v.vtu: byte {}: the file ends without </VTKFile>", src.len());
+        assert!(e.starts_with(&end), "{cut}: {e}");
+    }
+    let src = full.replacen("</PointData>", "", 1);
+    let e = parse_vtu(src.as_bytes(), "w.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("w.vtu: byte ") && e.contains("<PointData> has no closing"), "{e}");
+    let src = full.replacen("0 1</DataArray>", "0 1", 1);
+    let e = parse_vtu(src.as_bytes(), "x.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("x.vtu: byte ") && e.contains("'id' has no closing </DataArray>"), "{e}");
+    // An empty section written as one tag is no cut.
+    let src = full.replacen(&format!("<PointData>\n{id}\n</PointData>"), "<PointData/>", 1);
+    parse_vtu(src.as_bytes(), "empty.vtu").expect("<PointData/>");
+}
+
+/// Base64 data past the block the header declares are refused, not dropped: characters after
+/// an inline uncompressed block, bytes after a zlib block's stream, a zlib block that inflates
+/// to other than its declared size.
+#[test]
+fn vtu_base64_data_past_the_declared_block_are_refused() {
+    use base64::Engine as _;
+    use std::io::Write as _;
+    let b64 = |b: &[u8]| base64::engine::general_purpose::STANDARD.encode(b);
+    let inline = |text: &str| {
+        format!(
+            "<DataArray type=\"Float32\" Name=\"Points\" NumberOfComponents=\"3\" \
+             format=\"binary\">{text}</DataArray>"
+        )
+    };
+    let coords: Vec<u8> = [0f32, 0., 0., 1., 0., 0.].iter().flat_map(|x| x.to_le_bytes()).collect();
+    // Uncompressed: a byte count of 24, then 24 bytes; 12 bytes more were dropped.
+    let block = [24u32.to_le_bytes().to_vec(), coords.clone()].concat();
+    parse_vtu(&vtu(2, "", &inline(&b64(&block)), "", None), "ok.vtu").expect("exact");
+    let more = [block.clone(), vec![0u8; 12]].concat();
+    let e = parse_vtu(&vtu(2, "", &inline(&b64(&more)), "", None), "y.vtu").unwrap_err();
+    let e = e.to_string();
+    assert!(e.starts_with("y.vtu: byte ") && e.contains("DataArray 'Points'"), "{e}");
+    assert!(e.contains("base64"), "{e}");
+    let text = format!("{}{}", b64(&block), b64(&[0u8; 12]));
+    let e = parse_vtu(&vtu(2, "", &inline(&text), "", None), "z.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("z.vtu: byte ") && e.contains("16 base64 characters follow"), "{e}");
+    // zlib: one block of 24 bytes; junk after the stream; sizes that lie.
+    let zhead = " header_type=\"UInt32\" compressor=\"vtkZLibDataCompressor\"";
+    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+    z.write_all(&coords).unwrap();
+    let packed = z.finish().unwrap();
+    let zfile = |sizes: [u32; 3], data: &[u8], name: &str| {
+        let head: Vec<u8> = [1, sizes[0], sizes[1], data.len() as u32]
+            .iter()
+            .flat_map(|w| w.to_le_bytes())
+            .collect();
+        let _ = sizes[2];
+        let text = format!("{}{}", b64(&head), b64(data));
+        parse_vtu(&vtu(2, zhead, &inline(&text), "", None), name).map_err(|e| e.to_string())
+    };
+    zfile([24, 24, 0], &packed, "ok.vtu").expect("exact zlib");
+    let junk = [packed.clone(), b"JUNKJUNK".to_vec()].concat();
+    let e = zfile([24, 24, 0], &junk, "za.vtu").unwrap_err();
+    assert!(e.starts_with("za.vtu: byte ") && e.contains("8 of its"), "{e}");
+    assert!(e.contains("follow the end of its compressed stream"), "{e}");
+    let e = zfile([0, 0, 0], &packed, "zb.vtu").unwrap_err();
+    assert!(e.starts_with("zb.vtu: byte ") && e.contains("inflates past the 0 bytes"), "{e}");
+}
+
+/// A path that is not a regular file (a symlink to `/dev/zero` allocated until memory ran out,
+/// a FIFO waited forever, a directory) is refused at `open`, naming what it is.
+#[cfg(unix)]
+#[test]
+fn a_path_that_is_not_a_regular_file_is_refused() {
+    let dir = temp_dir("not-regular");
+    let zero = dir.join("zero.vtk");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let fifo = dir.join("pipe.vtu");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+    let folder = dir.join("folder.bgeo");
+    std::fs::create_dir(&folder).unwrap();
+    let mut cases = vec![(zero, "a device"), (folder, "a directory")];
+    if made.is_ok_and(|s| s.success()) {
+        cases.push((fifo, "a FIFO"));
+    }
+    for (path, kind) in cases {
+        let e = metasurf_core::formats::read(&path).unwrap_err().to_string();
+        let name = path.display().to_string();
+        assert!(e.starts_with(&format!("{name}: open: the path is {kind}")), "{e}");
+        assert!(e.contains("not a regular file"), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A UTF-8 byte-order mark before `# vtk DataFile` is passed over; a fraction or NaN in an
+/// integer array (where ids were dropped silently) is an error naming the line, VTK and VTU.
+#[test]
+fn a_vtk_bom_is_read_and_fractions_in_integer_arrays_are_refused() {
+    let src = "\u{feff}# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n\
+               0 0 0 1 0 0\nPOINT_DATA 2\nSCALARS id int 1\nLOOKUP_TABLE default\n4 5\n";
+    let f = parse_vtk(src.as_bytes(), "bom.vtk").expect("a BOM");
+    assert_eq!(f.ids(), Some(vec![4, 5]));
+    for bad in ["1.5", "nan"] {
+        let src = src.replace("4 5", &format!("4 {bad}"));
+        let e = parse_vtk(src.as_bytes(), "aa.vtk").unwrap_err().to_string();
+        assert!(e.starts_with(&format!("aa.vtk: line 10: '{bad}' is not an integer (int)")), "{e}");
+    }
+    let points = "<DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"ascii\">0 0 0 1 0 0</DataArray>";
+    let id = "<DataArray type=\"Int64\" Name=\"id\" format=\"ascii\">0 1.5</DataArray>";
+    let e = parse_vtu(&vtu(2, "", points, id, None), "ab.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("ab.vtu: byte ") && e.contains("'1.5' is not an integer"), "{e}");
+}

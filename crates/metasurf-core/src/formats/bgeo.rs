@@ -19,7 +19,7 @@ use std::path::Path;
 
 /// Reads a `.bgeo` or `.bgeo.gz` file.
 pub fn read_bgeo(path: &Path) -> Result<ParticleFrame, FormatError> {
-    let raw = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+    let raw = super::read_file(path)?;
     let name = path.display().to_string();
     let bytes = if raw.starts_with(&[0x1f, 0x8b]) {
         // Inflated in two steps, so a bomb stops early: the header first, then no more than
@@ -55,6 +55,8 @@ pub fn read_bgeo(path: &Path) -> Result<ParticleFrame, FormatError> {
 
 /// The inflated bytes read before the header is parsed (it holds the attribute definitions).
 const HEADER_READ: u64 = 1 << 20;
+/// The end marker that partio writes after the data.
+const END_MARKER: [u8; 2] = [0x00, 0xff];
 /// What may follow the point data (partio writes a few bytes of end marker).
 const TRAILER: u64 = 1 << 16;
 
@@ -136,13 +138,15 @@ fn not_classic(bytes: &[u8]) -> String {
 
 /// The point count and the per-point width in words (position included).
 fn header(r: &mut Reader) -> Result<(usize, usize), FormatError> {
-    let (points, defs) = header_defs(r)?;
+    let (points, defs, _) = header_defs(r)?;
     Ok((points, 4 + defs.iter().map(|d| d.1).sum::<usize>()))
 }
 
-/// The point count and the attributes' (name, size, integer) definitions.
-#[allow(clippy::type_complexity)]
-fn header_defs(r: &mut Reader) -> Result<(usize, Vec<(String, usize, bool)>), FormatError> {
+/// An attribute's name, component count, and whether its values are integers.
+type AttributeDef = (String, usize, bool);
+
+/// The point count, the point attributes' definitions, and the detail attribute count.
+fn header_defs(r: &mut Reader) -> Result<(usize, Vec<AttributeDef>, usize), FormatError> {
     if r.take(5, "the header")? != b"BgeoV" {
         r.at = 0;
         return Err(r.err(not_classic(r.b)));
@@ -159,21 +163,40 @@ fn header_defs(r: &mut Reader) -> Result<(usize, Vec<(String, usize, bool)>), Fo
         other[k] = r.count(what)?;
     }
     let attribs = r.count("the point attribute count")?;
-    for what in ["vertex attribute count", "primitive attribute count", "detail attribute count"] {
+    for what in ["vertex attribute count", "primitive attribute count"] {
         r.count(what)?;
     }
+    let detail = r.count("the detail attribute count")?;
     if other.iter().any(|&c| c > 0) {
         return Err(r.err(format!(
             "{} primitives, {} point groups, {} primitive groups: only plain particle files are supported",
             other[0], other[1], other[2]
         )));
     }
-    // (name, components, is_int)
+    Ok((points, attribute_defs(r, attribs, "point")?, detail))
+}
+
+/// `count` attribute definitions (name, size, type, defaults or string table), as partio writes
+/// them for the point attributes and, after the points, for the detail ones. A name given twice
+/// is refused (the second would replace the first).
+fn attribute_defs(
+    r: &mut Reader,
+    count: usize,
+    kind: &str,
+) -> Result<Vec<AttributeDef>, FormatError> {
     // Each definition takes at least 8 bytes: the count reserves no more than the file holds.
-    let mut defs: Vec<(String, usize, bool)> = Vec::with_capacity(attribs.min(r.b.len() / 8));
-    for _ in 0..attribs {
+    let mut defs: Vec<AttributeDef> = Vec::with_capacity(count.min(r.b.len() / 8));
+    for _ in 0..count {
+        let start = r.at;
         let len = r.u16("an attribute name length")? as usize;
         let attr = String::from_utf8_lossy(r.take(len, "an attribute name")?).into_owned();
+        if defs.iter().any(|d| d.0 == attr) {
+            return Err(FormatError {
+                path: r.name.into(),
+                place: format!("byte {start}"),
+                message: format!("{kind} attribute '{attr}' appears twice"),
+            });
+        }
         let size = r.u16("an attribute size")? as usize;
         let ty = r.i32("an attribute type")?;
         match ty {
@@ -196,16 +219,37 @@ fn header_defs(r: &mut Reader) -> Result<(usize, Vec<(String, usize, bool)>), Fo
             _ => return Err(r.err(format!("attribute '{attr}' has unsupported type {ty}"))),
         }
     }
-    Ok((points, defs))
+    Ok(defs)
 }
 
 /// Parses the (decompressed) bytes of a BGEO file; `name` is used in errors.
 pub fn parse_bgeo(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError> {
     let mut r = Reader { b: bytes, at: 0, name };
-    let (points, defs) = header_defs(&mut r)?;
+    let (points, defs, detail) = header_defs(&mut r)?;
     let width: usize = 4 + defs.iter().map(|d| d.1).sum::<usize>();
     let need = points.checked_mul(width * 4).ok_or_else(|| r.err("point data size overflows"))?;
-    let data = r.take(need, &format!("{points} points of {} bytes", width * 4))?;
+    let data_at = r.at;
+    r.take(need, &format!("{points} points of {} bytes", width * 4))?;
+    let data = &bytes[data_at..data_at + need];
+    // After the points partio writes the detail attributes (definitions, then one value each)
+    // and a 2-byte end marker, 00 ff: anything more is points or data that the header does
+    // not declare (a point count too small), refused rather than left unread.
+    let detail_defs = attribute_defs(&mut r, detail, "detail")?;
+    let detail_words = detail_defs.iter().map(|d| d.1).sum::<usize>();
+    r.take(detail_words.saturating_mul(4), "the detail attribute values")?;
+    let rest = &r.b[r.at..];
+    if !(rest.is_empty() || rest == END_MARKER) {
+        return Err(r.err(format!(
+            "{} bytes follow the {points} points the header declares{}, where only partio's \
+             2-byte end marker 00 ff may: a point count too small?",
+            rest.len(),
+            if detail > 0 {
+                format!(" and their {detail} detail attributes")
+            } else {
+                String::new()
+            },
+        )));
+    }
     let word = |k: usize| [data[4 * k], data[4 * k + 1], data[4 * k + 2], data[4 * k + 3]];
     let f = |k: usize| f32::from_be_bytes(word(k)) as f64;
     let positions =

@@ -73,6 +73,45 @@ impl FormatError {
     }
 }
 
+/// The bytes of the particle file at `path`, which must be a regular file (after symlinks): a
+/// device (`/dev/zero` would be read until memory runs out), a FIFO (the read would wait for a
+/// writer forever), a socket or a directory is refused with the kind named.
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, FormatError> {
+    let meta = std::fs::metadata(path).map_err(|e| FormatError::io(path, e))?;
+    if !meta.is_file() {
+        let t = meta.file_type();
+        let kind = if t.is_dir() {
+            "a directory"
+        } else {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::FileTypeExt as _;
+                if t.is_fifo() {
+                    "a FIFO (named pipe)"
+                } else if t.is_char_device() || t.is_block_device() {
+                    "a device"
+                } else if t.is_socket() {
+                    "a socket"
+                } else {
+                    "a special file"
+                }
+            }
+            #[cfg(not(unix))]
+            {
+                "a special file"
+            }
+        };
+        return Err(FormatError {
+            path: path.display().to_string(),
+            place: "open".into(),
+            message: format!(
+                "the path is {kind}, not a regular file (particle files are read whole)"
+            ),
+        });
+    }
+    std::fs::read(path).map_err(|e| FormatError::io(path, e))
+}
+
 /// The largest coordinate magnitude a particle file may hold (its own units): beyond it the
 /// squared distances of the GPU's f32 arithmetic and the grids' cell counts lose all meaning,
 /// and such a value is a corrupted file (a flipped exponent bit), not a fluid.

@@ -79,11 +79,7 @@ pub fn write_frames_in_units(
 
 /// Reads a legacy VTK file.
 pub fn read_vtk(path: &Path) -> Result<ParticleFrame, VtkError> {
-    let bytes = std::fs::read(path).map_err(|e| VtkError {
-        path: path.display().to_string(),
-        place: "open".into(),
-        message: e.to_string(),
-    })?;
+    let bytes = super::read_file(path)?;
     parse_vtk(&bytes, &path.display().to_string())
 }
 
@@ -171,6 +167,9 @@ impl<'a> Cursor<'a> {
             // Each value takes at least two bytes (a digit and a separator): a declared count
             // reserves no more than the rest of the file can hold.
             let mut out = Vec::with_capacity(n.min((self.b.len() - self.at) / 2 + 1));
+            // Integer arrays (ids above all) hold whole numbers: a fraction or NaN is refused
+            // here, not left for the id lookup to drop the ids over.
+            let whole = !matches!(ty, "float" | "double");
             for k in 0..n {
                 let tok = self.ascii_token().ok_or_else(|| {
                     self.err_text(self.at, format!("expected {n} values, file ends after {k}"))
@@ -180,6 +179,9 @@ impl<'a> Cursor<'a> {
                 let v = text
                     .parse::<f64>()
                     .map_err(|_| self.err_text(start, format!("'{text}' is not a number")))?;
+                if whole && !(v.is_finite() && v.fract() == 0.0) {
+                    return Err(self.err_text(start, format!("'{text}' is not an integer ({ty})")));
+                }
                 out.push(v);
             }
             return Ok(out);
@@ -244,7 +246,10 @@ fn word<'w>(c: &Cursor, words: &[&'w str], k: usize) -> Result<&'w str, VtkError
 
 /// Parses the bytes of a legacy VTK file; `name` is used in errors.
 pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
-    let mut c = Cursor { b: bytes, at: 0, line: 0, name, binary: false, counted: (0, 0) };
+    // A UTF-8 byte-order mark (some Windows editors write one) is passed over; byte offsets in
+    // errors stay the file's.
+    let bom = if bytes.starts_with(b"\xEF\xBB\xBF") { 3 } else { 0 };
+    let mut c = Cursor { b: bytes, at: bom, line: 0, name, binary: false, counted: (0, 0) };
     let magic = c.line().unwrap_or_default();
     if !magic.starts_with("# vtk DataFile") {
         return Err(c.err("not a legacy VTK file (no '# vtk DataFile' header)"));
@@ -280,7 +285,9 @@ pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
             "CELLS" | "VERTICES" | "LINES" | "POLYGONS" => {
                 let (n, size) = (number(&c, &words, 1)?, number(&c, &words, 2)?);
                 // Version 5.x: OFFSETS and CONNECTIVITY arrays follow; 4.x: `size` ints.
-                let save = (c.at, c.line);
+                // The line count's memo goes back too (kept, it would have passed `c.at`, and
+                // every later line would be counted from the start: quadratic time).
+                let save = (c.at, c.line, c.counted);
                 match c.line() {
                     Some(l) if l.starts_with("OFFSETS") => {
                         let ty = l.split_whitespace().nth(1).unwrap_or("vtktypeint64").to_string();
@@ -294,7 +301,7 @@ pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
                         c.values(size, &ty2)?;
                     }
                     _ => {
-                        (c.at, c.line) = save;
+                        (c.at, c.line, c.counted) = save;
                         c.values(size, "int")?;
                     }
                 }
@@ -313,6 +320,9 @@ pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
             "SCALARS" | "VECTORS" | "NORMALS" => {
                 let name = word(&c, &words, 1)?.to_string();
                 let ty = word(&c, &words, 2)?.to_string();
+                if section_points && frame.attributes.contains_key(&name) {
+                    return Err(c.err(format!("attribute '{name}' appears twice")));
+                }
                 let comps = if words[0] == "SCALARS" {
                     words.get(3).and_then(|w| w.parse().ok()).unwrap_or(1)
                 } else {
@@ -337,6 +347,9 @@ pub fn parse_vtk(bytes: &[u8], name: &str) -> Result<ParticleFrame, VtkError> {
                     let l = c.line().ok_or_else(|| c.err("file ends inside FIELD"))?;
                     let w: Vec<&str> = l.split_whitespace().collect();
                     let (comps, tuples) = (number(&c, &w, 1)?, number(&c, &w, 2)?);
+                    if section_points && frame.attributes.contains_key(w[0]) {
+                        return Err(c.err(format!("attribute '{}' appears twice", w[0])));
+                    }
                     let v = c.values(product(&c, comps, tuples)?, word(&c, &w, 3)?)?;
                     if section_points {
                         if tuples != section_len {

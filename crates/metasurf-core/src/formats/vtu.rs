@@ -18,7 +18,7 @@ use std::path::Path;
 
 /// Reads a `.vtu` file.
 pub fn read_vtu(path: &Path) -> Result<ParticleFrame, FormatError> {
-    let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+    let bytes = super::read_file(path)?;
     parse_vtu(&bytes, &path.display().to_string())
 }
 
@@ -49,6 +49,23 @@ fn attributes(tag: &str) -> Vec<(String, String)> {
     out
 }
 
+/// The values that the arrays of a file may decode to in all, beyond [`VALUES_PER_BYTE`] per
+/// byte of the file: room for small files whose zlib arrays are constant.
+const VALUES_SLACK: usize = 1 << 20;
+/// The values per byte of the file that its arrays may decode to in all (f64 each in memory).
+/// Raw and base64 data take at least one byte a value and ascii two; only zlib data of very
+/// repetitive arrays come near this, while arrays that share one block of appended data (a
+/// hostile file's amplification) are refused before they decode.
+const VALUES_PER_BYTE: usize = 8;
+
+/// What the arrays read so far took: their blocks of appended data (file bytes, array name), to
+/// refuse an array whose block overlaps another's, and the values decoded in all.
+#[derive(Default)]
+struct Taken {
+    blocks: Vec<(usize, usize, String)>,
+    values: usize,
+}
+
 /// Parses the bytes of a `.vtu` file; `name` is used in errors.
 pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError> {
     let err = |at: usize, message: String| FormatError {
@@ -74,6 +91,14 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
     if root_get("byte_order").is_some_and(|b| b != "LittleEndian") {
         return Err(err(root, "only LittleEndian data is supported".into()));
     }
+    // A cut-off file would lose the arrays past the cut: the root must close.
+    let root_close = b"</VTKFile>";
+    if !bytes.windows(root_close.len()).rev().any(|w| w == root_close) {
+        return Err(err(
+            bytes.len(),
+            "the file ends without </VTKFile> (cut off?): arrays past the cut would be lost".into(),
+        ));
+    }
     let header64 = root_get("header_type") == Some("UInt64");
     let zlib = match root_get("compressor") {
         None => false,
@@ -90,39 +115,50 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
     if head[piece + 1..].contains("<Piece") {
         return Err(err(piece, "more than one <Piece> is not supported".into()));
     }
-    // DataArrays inside <Points> and <PointData>.
-    let section = |tag: &str| -> Option<(usize, usize)> {
-        let s = head.find(&format!("<{tag}"))?;
-        let e = head[s..].find(&format!("</{tag}>")).map_or(head.len(), |e| s + e);
-        Some((s, e))
+    // DataArrays inside <Points> and <PointData>: the section's span, none where the file has
+    // no such section, an error where it never closes (a cut-off file would lose arrays).
+    let section = |tag: &str| -> Result<Option<(usize, usize)>, FormatError> {
+        let Some(s) = head.find(&format!("<{tag}")) else { return Ok(None) };
+        let open_end = head[s..]
+            .find('>')
+            .map(|e| s + e)
+            .ok_or_else(|| err(s, format!("the <{tag}> tag has no closing '>'")))?;
+        if head[..open_end].ends_with('/') {
+            return Ok(Some((open_end, open_end))); // `<PointData/>`: empty
+        }
+        let e = head[s..].find(&format!("</{tag}>")).map(|e| s + e).ok_or_else(|| {
+            err(s, format!("<{tag}> has no closing </{tag}> (cut off?): its arrays would be lost"))
+        })?;
+        Ok(Some((s, e)))
     };
-    // The DataArrays of a section, or the byte of a tag that never closes.
-    let arrays_in = |(s, e): (usize, usize)| -> Result<Vec<Array>, usize> {
+    // The DataArrays of a section, or an error at a tag that never closes.
+    let arrays_in = |(s, e): (usize, usize)| -> Result<Vec<Array>, FormatError> {
         let mut out = Vec::new();
         let mut at = s;
         while let Some(k) = head[at..e].find("<DataArray") {
             let start = at + k;
             let Some(close) = head[start..e].find('>').map(|c| start + c) else {
-                return Err(start);
+                return Err(err(start, "a <DataArray tag has no closing '>'".into()));
             };
             let attrs = attributes(&head[start..close]);
             let self_closing = head[..close].ends_with('/');
             let (inline, next) = if self_closing {
                 (String::new(), close + 1)
             } else {
-                let end = head[close..e].find("</DataArray>").map_or(e, |c| close + c);
-                (head[close + 1..end.max(close + 1)].to_string(), end)
+                let end =
+                    head[close..e].find("</DataArray>").map(|c| close + c).ok_or_else(|| {
+                        let name = attrs.iter().find(|(k, _)| k == "Name").map_or("?", |(_, v)| v);
+                        err(start, format!("DataArray '{name}' has no closing </DataArray>"))
+                    })?;
+                (head[close + 1..end].to_string(), end)
             };
             out.push(Array { at: start, attrs, inline });
             at = next;
         }
         Ok(out)
     };
-    let unclosed = |at: usize| err(at, "a <DataArray tag has no closing '>'".into());
-    let points =
-        section("Points").map(arrays_in).transpose().map_err(unclosed)?.unwrap_or_default();
-    let point_data =
-        section("PointData").map(arrays_in).transpose().map_err(unclosed)?.unwrap_or_default();
+    let points = section("Points")?.map(arrays_in).transpose()?.unwrap_or_default();
+    let point_data = section("PointData")?.map(arrays_in).transpose()?.unwrap_or_default();
     // `<AppendedData encoding="base64">` (VTK's default) or raw.
     let mut appended_base64 = false;
     if head_end < bytes.len() {
@@ -150,9 +186,11 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
     } else {
         None
     };
-    let read_array = |a: &Array| -> Result<(usize, Vec<f64>), FormatError> {
+    let cap = bytes.len().saturating_mul(VALUES_PER_BYTE).saturating_add(VALUES_SLACK);
+    let read_array = |a: &Array, taken: &mut Taken| -> Result<(usize, Vec<f64>), FormatError> {
         let comps: usize = a.get("NumberOfComponents").and_then(|c| c.parse().ok()).unwrap_or(1);
         let ty = a.get("type").unwrap_or("");
+        let array = a.get("Name").unwrap_or("?");
         let size = match ty {
             "Float32" | "Int32" | "UInt32" => 4,
             "Float64" | "Int64" | "UInt64" => 8,
@@ -160,18 +198,50 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
             "Int8" | "UInt8" => 1,
             _ => return Err(err(a.at, format!("DataArray type '{ty}' is not supported"))),
         };
+        // No array can take more than isize::MAX bytes (nor a file hold them).
         let count = n
             .checked_mul(comps)
-            .filter(|c| c.checked_mul(size).is_some())
-            .ok_or_else(|| err(a.at, format!("{n} points × {comps} components overflow")))?;
+            .filter(|c| c.checked_mul(size).is_some_and(|b| b <= isize::MAX as usize))
+            .ok_or_else(|| {
+                err(
+                    a.at,
+                    format!(
+                        "DataArray '{array}': {n} points × {comps} components of {ty} overflow \
+                         (more than {} bytes)",
+                        isize::MAX
+                    ),
+                )
+            })?;
+        // The arrays together decode to no more than a small multiple of the file's bytes.
+        taken.values = taken.values.saturating_add(count);
+        if taken.values > cap {
+            return Err(err(
+                a.at,
+                format!(
+                    "DataArray '{array}': {count} values bring the file's arrays to {} values, \
+                     more than {cap} ({VALUES_PER_BYTE} per byte of the file and {VALUES_SLACK})",
+                    taken.values
+                ),
+            ));
+        }
         let values: Vec<f64> = match a.get("format") {
             Some("ascii") => {
-                let v: Vec<f64> = a
-                    .inline
-                    .split_whitespace()
-                    .map(|t| t.parse::<f64>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|e| err(a.at, format!("ascii DataArray: {e}")))?;
+                let whole = ty.contains("Int");
+                let mut v = Vec::with_capacity(count.min(a.inline.len() / 2 + 1));
+                for t in a.inline.split_whitespace() {
+                    let x = t
+                        .parse::<f64>()
+                        .map_err(|e| err(a.at, format!("ascii DataArray '{array}': '{t}': {e}")))?;
+                    if whole && !(x.is_finite() && x.fract() == 0.0) {
+                        return Err(err(
+                            a.at,
+                            format!(
+                                "ascii DataArray '{array}' of type {ty}: '{t}' is not an integer"
+                            ),
+                        ));
+                    }
+                    v.push(x);
+                }
                 v
             }
             Some(format @ ("appended" | "binary")) => {
@@ -182,7 +252,19 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
                 let (block, at): (std::borrow::Cow<[u8]>, usize) = if format == "binary" {
                     let text: Vec<u8> =
                         a.inline.bytes().filter(|b| !b.is_ascii_whitespace()).collect();
-                    let block = base64_block(&text, hsize, zlib).map_err(|m| err(a.at, m))?;
+                    let (block, used) = base64_block(&text, hsize, zlib)
+                        .map_err(|m| err(a.at, format!("DataArray '{array}': {m}")))?;
+                    // Inline data end with the array: only padding may follow its block.
+                    let extra = text[used..].iter().filter(|&&c| c != b'=').count();
+                    if extra > 0 {
+                        return Err(err(
+                            a.at,
+                            format!(
+                                "DataArray '{array}': {extra} base64 characters follow the \
+                                 block its header declares"
+                            ),
+                        ));
+                    }
                     (block.into(), a.at)
                 } else {
                     let base = data_start.ok_or_else(|| {
@@ -193,25 +275,41 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
                         .and_then(|o| o.parse().ok())
                         .ok_or_else(|| err(a.at, "appended DataArray without offset".into()))?;
                     let at = base.saturating_add(off).min(bytes.len());
-                    if appended_base64 {
+                    let (block, used): (std::borrow::Cow<[u8]>, usize) = if appended_base64 {
                         let end = bytes[at..]
                             .iter()
                             .position(|&b| b == b'<' || b.is_ascii_whitespace())
                             .map_or(bytes.len(), |e| at + e);
-                        let block =
-                            base64_block(&bytes[at..end], hsize, zlib).map_err(|m| err(at, m))?;
-                        (block.into(), at)
+                        let (block, used) = base64_block(&bytes[at..end], hsize, zlib)
+                            .map_err(|m| err(at, format!("DataArray '{array}': {m}")))?;
+                        (block.into(), used)
                     } else {
-                        (bytes[at..].into(), at)
+                        let used = block_len(&bytes[at..], hsize, zlib)
+                            .map_err(|(k, m)| err(at + k, m))?;
+                        (bytes[at..].into(), used)
+                    };
+                    // Arrays that share appended bytes would multiply what the file holds.
+                    let end = at + used;
+                    if let Some((s, e, other)) =
+                        taken.blocks.iter().find(|(s, e, _)| at < *e && *s < end)
+                    {
+                        return Err(err(
+                            a.at,
+                            format!(
+                                "DataArray '{array}' at offset {off}: its appended data (bytes \
+                                 {at}..{end}) overlap those of DataArray '{other}' (bytes {s}..{e})"
+                            ),
+                        ));
                     }
+                    taken.blocks.push((at, end, array.to_string()));
+                    (block, at)
                 };
                 let raw = unpack(&block, hsize, zlib, want).map_err(|(k, m)| err(at + k, m))?;
                 if raw.len() != want {
                     return Err(err(
                         a.at,
                         format!(
-                            "DataArray '{}' holds {} bytes, {count} {ty} values need {want}",
-                            a.get("Name").unwrap_or("?"),
+                            "DataArray '{array}' holds {} bytes, {count} {ty} values need {want}",
                             raw.len(),
                         ),
                     ));
@@ -236,19 +334,28 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
         Ok((comps, values))
     };
     let coords = points.first().ok_or_else(|| err(piece, "no <Points> DataArray".into()))?;
-    let (c, v) = read_array(coords)?;
+    let mut taken = Taken::default();
+    let (c, v) = read_array(coords, &mut taken)?;
     if c != 3 {
         return Err(err(coords.at, format!("Points have {c} components, 3 expected")));
     }
     let positions: Vec<DVec3> = v.chunks_exact(3).map(|a| DVec3::new(a[0], a[1], a[2])).collect();
     super::check_positions(&positions, name)?;
     let mut frame = ParticleFrame { positions, ..ParticleFrame::default() };
+    // Whether `id` holds the alias of `index` (which a real `id` array replaces).
+    let mut aliased = false;
     for a in &point_data {
         let name = a.get("Name").unwrap_or("unnamed").to_string();
-        let arr = read_array(a)?;
+        if frame.attributes.contains_key(&name) && !(name == "id" && aliased) {
+            return Err(err(a.at, format!("attribute '{name}' appears twice")));
+        }
+        let arr = read_array(a, &mut taken)?;
         // splashsurf calls the particle id "index"; keep it under `id` as well.
         if name == "index" && arr.0 == 1 && !frame.attributes.contains_key("id") {
             frame.attributes.insert("id".into(), arr.clone());
+            aliased = true;
+        } else if name == "id" {
+            aliased = false;
         }
         frame.attributes.insert(name, arr);
     }
@@ -457,10 +564,32 @@ fn header_word(b: &[u8], at: usize, hsize: usize) -> Result<usize, (usize, Strin
     usize::try_from(u64::from_le_bytes(w)).map_err(|_| (at, "a header word overflows".into()))
 }
 
+/// The bytes that an array's block of raw appended data spans as its header declares them
+/// (header and data, up to the end of `b`), for telling blocks that overlap.
+fn block_len(b: &[u8], hsize: usize, zlib: bool) -> Result<usize, (usize, String)> {
+    let declared = if zlib {
+        let blocks = header_word(b, 0, hsize)?;
+        let mut len = hsize.saturating_mul(3);
+        for k in 0..blocks {
+            if len >= b.len() {
+                break; // `unpack` names the size that runs past the end
+            }
+            let at = hsize.saturating_mul(3 + k);
+            len = len.saturating_add(hsize).saturating_add(header_word(b, at, hsize)?);
+        }
+        len
+    } else {
+        hsize.saturating_add(header_word(b, 0, hsize)?)
+    };
+    Ok(declared.min(b.len()))
+}
+
 /// The data bytes of an array's block (header, then data: one byte count; or, for zlib, the
 /// block count, block size, last block size and each compressed size, then the blocks),
-/// inflated no further than the `want` bytes the array needs (a bomb stops there). Errors give
-/// the byte within the block.
+/// inflated no further than the `want` bytes the array needs (a bomb stops there). Each zlib
+/// block must inflate to the size the header gives it (the block size; the last one's, where
+/// not 0, for the last) and its stream must fill its compressed size (no bytes after it).
+/// Errors give the byte within the block.
 fn unpack(b: &[u8], hsize: usize, zlib: bool, want: usize) -> Result<Vec<u8>, (usize, String)> {
     if !zlib {
         let len = header_word(b, 0, hsize)?;
@@ -470,6 +599,8 @@ fn unpack(b: &[u8], hsize: usize, zlib: bool, want: usize) -> Result<Vec<u8>, (u
         return Ok(data.to_vec());
     }
     let blocks = header_word(b, 0, hsize)?;
+    let block_size = header_word(b, hsize, hsize)?;
+    let last_size = header_word(b, 2 * hsize, hsize)?;
     let mut at = 3 * hsize;
     let mut sizes = Vec::new();
     for _ in 0..blocks {
@@ -477,17 +608,55 @@ fn unpack(b: &[u8], hsize: usize, zlib: bool, want: usize) -> Result<Vec<u8>, (u
         at += hsize;
     }
     let mut out = Vec::new();
-    for s in sizes {
+    for (k, &s) in sizes.iter().enumerate() {
         let chunk = b
             .get(at..at.saturating_add(s))
             .ok_or_else(|| (at, format!("compressed block of {s} bytes runs past the end")))?;
-        let room = (want + 1 - out.len().min(want)) as u64;
-        flate2::read::ZlibDecoder::new(chunk)
-            .take(room)
+        let expect = if k + 1 == blocks && last_size != 0 { last_size } else { block_size };
+        if expect > want - out.len() {
+            return Err((
+                at,
+                format!(
+                    "zlib block {k} of {blocks} would inflate to {expect} bytes, past the \
+                     {want} bytes declared"
+                ),
+            ));
+        }
+        let before = out.len();
+        let mut d = flate2::bufread::ZlibDecoder::new(chunk);
+        (&mut d)
+            .take(expect as u64 + 1)
             .read_to_end(&mut out)
-            .map_err(|e| (at, format!("zlib: {e}")))?;
-        if out.len() > want {
-            return Err((at, format!("compressed data inflate past the {want} bytes declared")));
+            .map_err(|e| (at, format!("zlib block {k} of {blocks}: {e}")))?;
+        let got = out.len() - before;
+        if got > expect {
+            return Err((
+                at,
+                format!(
+                    "zlib block {k} of {blocks} inflates past the {expect} bytes its header \
+                     declares"
+                ),
+            ));
+        }
+        if got < expect {
+            return Err((
+                at,
+                format!(
+                    "zlib block {k} of {blocks} inflates to {got} bytes, its header declares \
+                     {expect}"
+                ),
+            ));
+        }
+        let used = usize::try_from(d.total_in()).unwrap_or(usize::MAX);
+        if used != chunk.len() {
+            return Err((
+                at + used.min(chunk.len()),
+                format!(
+                    "zlib block {k} of {blocks}: {} of its {s} bytes follow the end of its \
+                     compressed stream",
+                    chunk.len().saturating_sub(used)
+                ),
+            ));
         }
         at += s;
     }
@@ -499,14 +668,27 @@ fn b64_chars(n: usize) -> usize {
     n.div_ceil(3).saturating_mul(4)
 }
 
-/// Decodes the base64 of a block into the raw layout that [`unpack`] reads. As VTK and meshio
-/// write it, uncompressed data are encoded with their header as one stream, and zlib data's
-/// header apart from the blocks; both are decoded by the lengths the header declares, checked
-/// against the characters there are before anything is decoded.
-fn base64_block(text: &[u8], hsize: usize, zlib: bool) -> Result<Vec<u8>, String> {
+/// Decodes the base64 of a block into the raw layout that [`unpack`] reads, with the number of
+/// characters of `text` the block takes. As VTK and meshio write it, uncompressed data are
+/// encoded with their header as one stream, and zlib data's header apart from the blocks; both
+/// are decoded by the lengths the header declares, checked against the characters there are
+/// before anything is decoded. Each stream must decode to exactly the bytes declared: more
+/// (data past the declared length, in the stream's last characters) is refused, not dropped.
+fn base64_block(text: &[u8], hsize: usize, zlib: bool) -> Result<(Vec<u8>, usize), String> {
     use base64::Engine as _;
     let decode = |t: &[u8]| {
         base64::engine::general_purpose::STANDARD.decode(t).map_err(|e| format!("base64: {e}"))
+    };
+    // A stream of `len` bytes in `chars` characters from `from`: no byte more.
+    let exact = |from: usize, chars: usize, len: usize, what: &str| -> Result<Vec<u8>, String> {
+        let all = decode(&text[from..from + chars])?;
+        if all.len() > len {
+            return Err(format!(
+                "the base64 {what} decode to {} bytes, the header declares {len}",
+                all.len()
+            ));
+        }
+        Ok(all)
     };
     let prefix = |bytes: usize| -> Result<Vec<u8>, String> {
         let c = b64_chars(bytes);
@@ -524,25 +706,23 @@ fn base64_block(text: &[u8], hsize: usize, zlib: bool) -> Result<Vec<u8>, String
     if !zlib {
         let n = word(&prefix(hsize)?, 0)?;
         let total = hsize.saturating_add(n);
-        fits(b64_chars(total), &format!("{n} bytes of data"))?;
-        let mut all = decode(&text[..b64_chars(total)])?;
-        all.truncate(total);
-        return Ok(all);
+        let chars = b64_chars(total);
+        fits(chars, &format!("{n} bytes of data"))?;
+        let all = exact(0, chars, total, "header and data")?;
+        return Ok((all, chars));
     }
     let blocks = word(&prefix(3 * hsize)?, 0)?;
     let head_len = blocks.saturating_add(3).saturating_mul(hsize);
     let head_chars = b64_chars(head_len);
     fits(head_chars, &format!("the header of {blocks} compressed blocks"))?;
-    let mut head = decode(&text[..head_chars])?;
-    head.truncate(head_len);
+    let mut head = exact(0, head_chars, head_len, "header")?;
     let mut data_len = 0usize;
     for k in 0..blocks {
         data_len = data_len.saturating_add(word(&head, 3 + k)?);
     }
     let data_chars = b64_chars(data_len);
     fits(head_chars.saturating_add(data_chars), &format!("{data_len} compressed bytes"))?;
-    let mut data = decode(&text[head_chars..head_chars + data_chars])?;
-    data.truncate(data_len);
+    let data = exact(head_chars, data_chars, data_len, "compressed blocks")?;
     head.extend_from_slice(&data);
-    Ok(head)
+    Ok((head, head_chars + data_chars))
 }

@@ -621,7 +621,7 @@ pub const BYTES_PER_FRAME_ATOM: u64 = 3 * 24 + 8;
 struct Frame {
     /// Sorted by id where the file has ids.
     atoms: Atoms,
-    /// The file's ids, sorted and deduplicated.
+    /// The file's ids, sorted (each once: `read_frame` refuses a repeated one).
     ids: Option<Vec<u64>>,
     /// Whether the file has a velocity array.
     file_velocities: bool,
@@ -692,15 +692,35 @@ fn read_frame(p: &Path, units: Units, check: Option<&FrameCheck>) -> Result<Fram
     if let Some(check) = check {
         check(p, &atoms)?;
     }
-    let ids = ids.map(|id| {
-        let mut order: Vec<usize> = (0..id.len()).collect();
-        order.sort_by_key(|&k| id[k]);
-        atoms.pos = order.iter().map(|&k| atoms.pos[k]).collect();
-        atoms.vel = order.iter().map(|&k| atoms.vel[k]).collect();
-        let mut sorted: Vec<u64> = order.iter().map(|&k| id[k]).collect();
-        sorted.dedup();
-        sorted
-    });
+    let ids = match ids {
+        None => None,
+        Some(id) => {
+            let mut order: Vec<usize> = (0..id.len()).collect();
+            // Stable: of points with one id, the file's first comes first.
+            order.sort_by_key(|&k| id[k]);
+            // An id given twice would match particles to the wrong partners across frames:
+            // refused, naming the file's point (the first repeat in the file's order).
+            if let Some((first, again)) = order
+                .windows(2)
+                .filter(|w| id[w[0]] == id[w[1]])
+                .map(|w| (w[0], w[1]))
+                .min_by_key(|&(_, again)| again)
+            {
+                return Err(crate::formats::FormatError {
+                    path: p.display().to_string(),
+                    place: format!("point {again}"),
+                    message: format!(
+                        "id {} repeats that of point {first}: ids must be unique in a frame",
+                        id[again]
+                    ),
+                }
+                .into());
+            }
+            atoms.pos = order.iter().map(|&k| atoms.pos[k]).collect();
+            atoms.vel = order.iter().map(|&k| atoms.vel[k]).collect();
+            Some(order.iter().map(|&k| id[k]).collect())
+        }
+    };
     Ok(Frame { atoms, ids, file_velocities })
 }
 
