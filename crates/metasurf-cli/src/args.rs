@@ -12,8 +12,7 @@ use clap::Args;
 use metasurf_core::scene::{Scene, DEFAULT_SCENE};
 use metasurf_core::surface::CountMode;
 use metasurf_gpu::render::{Method, Renderer, SplatBackend};
-use metasurf_gpu::sim::GpuSimulation;
-pub use metasurf_gpu::sim::{scene_camera, GpuScene};
+pub use metasurf_gpu::sim::GpuScene;
 use metasurf_gpu::{GpuContext, GpuOptions};
 use std::path::{Path, PathBuf};
 
@@ -206,14 +205,6 @@ impl LookArgs {
         r.adaptive_size = self.adaptive_size;
         r.field_normals = !self.splat_normals;
     }
-}
-
-/// The scene on the GPU (simulate --gpu, render, compare), with the context it runs on.
-pub fn gpu_simulation(scene: Scene, options: GpuOptions) -> Result<(GpuContext, GpuSimulation)> {
-    let ctx = GpuContext::new().context("opening the GPU")?;
-    let sim = metasurf_gpu::sim::gpu_simulation(scene, &ctx, options)
-        .context("building the scene on the GPU")?;
-    Ok((ctx, sim))
 }
 
 /// A scene on the GPU either way ([`metasurf_gpu::sim::GpuScene`]), with the context it runs

@@ -1,16 +1,16 @@
 //! `metasurf compare`: one scene by every method from the same view, each scored against the
 //! ray-traced exact field (FLIP, PSNR, holes) with its GPU time, and one picture of them all.
 //!
-//! How it works: the scene is stepped on the GPU through `--warmup`, then rendered once per
+//! How it works: the scene is stepped on the GPU through `--warmup` (a `pbf` scene live, its
+//! fluid on the GPU too, as `render` steps it: `args::GpuScene`), then rendered once per
 //! method: the points by every splat back end (the ones not chosen by `--splats` give table rows
 //! only), marching cubes at each `--mc-res`, and the ray tracer, whose image and coverage mask
 //! are the reference. The picture has the images in a row with each one's FLIP error map below.
 
-use crate::args::{check_mc_res, gpu_simulation, parse_size, scene_camera, LookArgs, SourceArgs};
+use crate::args::{check_mc_res, gpu_scene, parse_size, GpuScene, LookArgs, SourceArgs};
 use crate::output;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use metasurf_gpu::sim::GpuSimulationExt;
 use metasurf_gpu::GpuOptions;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -66,29 +66,30 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     let label =
         if args.source.input.is_empty() { args.source.scene.clone() } else { scene.name.clone() };
     let warm = crate::args::steps_for(args.warmup, scene.dt, "--warmup")?;
-    let (ctx, mut sim) = gpu_simulation(scene, GpuOptions::default())?;
+    let (ctx, mut sim) = gpu_scene(scene, GpuOptions::default())?;
+    let live = matches!(sim, GpuScene::Live(_));
     let bar = output::progress(warm, quiet);
     for _ in 0..warm {
-        sim.try_step().context("GPU step")?;
+        sim.step().context("GPU step")?;
         bar.inc(1);
     }
     bar.finish_and_clear();
     sim.prepare_render()?;
     let (w, h) = args.size;
-    let cam = scene_camera(&sim, (w, h));
-    let mut r = Renderer::new(&ctx, &sim.stepper.gpu, w, h)?;
-    args.look.apply(&mut r, &sim.scene);
+    let cam = sim.camera((w, h));
+    let surface = sim.surface();
+    let mut r = Renderer::new(&ctx, surface, w, h)?;
+    args.look.apply(&mut r, sim.scene());
     let gpu_ms = |r: &Renderer| {
         (!r.last_times.is_empty()).then(|| r.last_times.iter().map(|(_, ms)| ms).sum::<f64>())
     };
-    let truth_mask = r.render(&sim.stepper.gpu, &cam, Method::Raytrace, MASK)?;
-    let truth = r.render(&sim.stepper.gpu, &cam, Method::Raytrace, PICTURE)?;
+    let truth_mask = r.render(surface, &cam, Method::Raytrace, MASK)?;
+    let truth = r.render(surface, &cam, Method::Raytrace, PICTURE)?;
     let truth_ms = gpu_ms(&r);
     // One method's row, scored against the ray-traced image, and its image.
     let measure = |r: &mut Renderer, m: Method| -> Result<(CompareRow, Image)> {
-        let holes_pct =
-            100.0 * hole_fraction(&truth_mask, &r.render(&sim.stepper.gpu, &cam, m, MASK)?)?;
-        let img = r.render(&sim.stepper.gpu, &cam, m, PICTURE)?;
+        let holes_pct = 100.0 * hole_fraction(&truth_mask, &r.render(surface, &cam, m, MASK)?)?;
+        let img = r.render(surface, &cam, m, PICTURE)?;
         let method = match m {
             Method::Points if r.field_normals && r.backend == SplatBackend::Tiled => {
                 format!("points ({}, field normals)", r.backend.name())
@@ -121,6 +122,8 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     }
     let mut methods = vec![Method::Points];
     methods.extend(args.mc_res.iter().map(|&res| Method::Mc(res)));
+    // The rows from here on are the picture's panels, in order.
+    let panels = rows.len();
     for m in methods {
         let (row, img) = measure(&mut r, m)?;
         rows.push(row);
@@ -143,14 +146,15 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
     if args.json {
         let v = serde_json::json!({
             "scene": label, "size": [w, h], "device": ctx.describe(), "rows": rows,
-            "image": args.output,
+            "image": args.output, "live": live,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
-            "scene {} at {w}x{h} on {}; reference: the ray-traced exact field",
+            "scene {} at {w}x{h} on {}{}; reference: the ray-traced exact field",
             label,
-            ctx.describe()
+            ctx.describe(),
+            if live { " (live: the fluid on the GPU)" } else { "" }
         );
         println!(
             "{:<17} {:>10} {:>10} {:>8} {:>12}",
@@ -163,7 +167,7 @@ pub fn run(args: CompareArgs, quiet: bool) -> Result<()> {
                 row.method, row.flip_mean, row.psnr_db, row.holes_pct, ms
             );
         }
-        let order: Vec<&str> = rows.iter().skip(2).map(|r| r.method.as_str()).collect();
+        let order: Vec<&str> = rows.iter().skip(panels).map(|r| r.method.as_str()).collect();
         println!(
             "wrote {} (top: {}; below each: its FLIP error against the ray-traced image)",
             args.output.display(),

@@ -203,6 +203,30 @@ fn render_methods_and_compare_report_every_method() {
     }
     // Points, two marching cubes, ray traced: 4 panels of 40×24, over 2 rows.
     assert_eq!(png_size(&png), (160, 48));
+    assert_eq!(v["live"], false, "glass is not a pbf scene");
+    // A pbf scene is compared live, its fluid stepped on the GPU as `render` steps it (the
+    // CPU twin at full size would take minutes for the warm-up alone).
+    let png_live = path("compare-live.png");
+    let out = metasurf(&[
+        "compare",
+        "--scene",
+        "dam-break-large",
+        "--fluid-atoms",
+        "3000",
+        "--size",
+        "40x24",
+        "--warmup",
+        "0.05",
+        "--mc-res",
+        "8",
+        "--json",
+        "-o",
+        &png_live,
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["live"], true, "{v}");
+    assert_eq!(png_size(&png_live), (120, 48));
     let out = metasurf(&["compare", "--mc-res", "1", "--size", "8x8", "--warmup", "0"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("2..1024"), "{err}");
