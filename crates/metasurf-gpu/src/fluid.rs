@@ -141,6 +141,11 @@ pub struct GpuFluid {
     _old_sorted: wgpu::Buffer,
     speed_pending: Option<PendingRead>,
     speed_spare: Option<wgpu::Buffer>,
+    /// Requests skipped since the pending one was made (each a step whose speeds it lacks).
+    speed_skipped: u32,
+    /// Tests: a GPU that runs behind the CPU, whose readings of the top speeds arrive only
+    /// where [`Self::top_speed`] waits for them.
+    pub hold_readings: bool,
     /// The solver's parameters (iterations, substep length, …) as the CPU twin has them.
     pub pbf: PbfParams,
     /// The longest substep asked for (`PbfFluid::longest_substep`), which
@@ -260,6 +265,8 @@ impl GpuFluid {
             _old_sorted: old_sorted,
             speed_pending: None,
             speed_spare: None,
+            speed_skipped: 0,
+            hold_readings: false,
             pbf: fluid.pbf.clone(),
             longest_substep: fluid.longest_substep,
             depth_used: fluid.depth_used,
@@ -461,8 +468,10 @@ impl GpuFluid {
     ) {
         if self.speed_pending.is_some() {
             queue.submit([enc.finish()]);
+            self.speed_skipped += 1;
             return;
         }
+        self.speed_skipped = 0;
         let spare = self.speed_spare.take();
         let read = PendingRead::start(device, queue, enc, &self.top_speed, 16, spare);
         let mut reset = device.create_command_encoder(&Default::default());
@@ -471,12 +480,28 @@ impl GpuFluid {
         self.speed_pending = Some(read);
     }
 
+    /// Requests skipped since the pending one was made: the steps by which its speeds will be
+    /// late where they arrive (0 where none is pending or it is the last step's).
+    pub fn speed_skipped(&self) -> u32 {
+        if self.speed_pending.is_some() {
+            self.speed_skipped
+        } else {
+            0
+        }
+    }
+
+    /// Whether the pending request is older than the last step (a request was skipped since):
+    /// its speeds are then at least two steps old where they arrive.
+    pub fn speed_lagging(&self) -> bool {
+        self.speed_pending.is_some() && self.speed_skipped > 0
+    }
+
     /// The largest atom speeds (|motion|, m/s) over the steps of the latest request, if its
     /// copy has arrived since the last call: polls the device once and never waits (`wait`:
     /// waits for it, for tests).
     pub fn top_speed(&mut self, device: &wgpu::Device, wait: bool) -> Option<TopSpeed> {
         let read = self.speed_pending.as_mut()?;
-        if !wait && !read.ready(device) {
+        if !wait && (self.hold_readings || !read.ready(device)) {
             return None;
         }
         let (bytes, staging) = self.speed_pending.take()?.finish(device, "top speed").ok()?;

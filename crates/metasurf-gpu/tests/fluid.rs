@@ -392,6 +392,34 @@ fn the_substep_follows_the_depth_as_the_fluid_spreads() {
     assert!(sub > 1.2 * start, "1/{} -> 1/{}", 1.0 / start, 1.0 / sub);
 }
 
+/// A live scene stepped with nothing read back between steps plans each step from speeds at
+/// most a step old: where the GPU runs behind, `LiveScene::plan` waits for a reading that a
+/// later request had to skip (planned from older ones, `dam-break-1m` at full size took too few
+/// substeps as it sped up and tore: 6.8 % holes at 0.2 s on an H200). Lavapipe finishes each
+/// step before the next is planned, so the GPU's lag is played by `hold_readings` (a reading
+/// arrives only where waited for); without the wait this fails at the third step, its reading
+/// two steps late.
+#[test]
+fn a_live_scene_plans_from_speeds_at_most_a_step_old() {
+    let ctx = ctx();
+    let mut live = metasurf_gpu::live::LiveScene::new(
+        &ctx,
+        pbf_dam_break(1024, "area"),
+        metasurf_gpu::GpuOptions::default(),
+    )
+    .unwrap();
+    live.fluid.hold_readings = true;
+    let mut lagged = 0;
+    for step in 0..60 {
+        live.step().unwrap();
+        let skipped = live.fluid.speed_skipped();
+        assert!(skipped <= 1, "step {step}: the pending reading is {skipped} steps late");
+        lagged += u32::from(skipped == 1);
+    }
+    eprintln!("steps ending with the reading a step late: {lagged} of 60");
+    assert!(lagged >= 29, "the hold must have made readings late: {lagged}");
+}
+
 /// A dam break (8 × 8 × 5 atoms released at one end of a box) for 10⁴ substeps of 1/120 s:
 /// no atom non-finite or outside the box, and at the end it has come to rest.
 #[test]
