@@ -44,28 +44,45 @@ pub fn rows_vec2(a: &[DVec3], b: &[DVec3], extra: Option<&[f64]>) -> Vec<Vec<f64
 }
 
 /// Reads back a file written by [`write_ply`] (for tests and tools): property names and rows.
+/// Anything else is refused with what differs: no `ply` magic, a format other than
+/// `binary_little_endian 1.0`, another element than the one `vertex`, properties other than
+/// `double` ones, or a body whose size is not the count times the width (a count whose product
+/// overflows included).
 pub fn read_ply(bytes: &[u8]) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
+    if !bytes.starts_with(b"ply\n") {
+        return Err("no 'ply' magic line".into());
+    }
     let end = b"end_header\n";
     let at = bytes.windows(end.len()).position(|w| w == end).ok_or("no end_header")?;
     let header = std::str::from_utf8(&bytes[..at]).map_err(|e| e.to_string())?;
     let mut count = None;
     let mut names = Vec::new();
-    for line in header.lines() {
+    let mut format = None;
+    for line in header.lines().skip(1) {
         let words: Vec<&str> = line.split_whitespace().collect();
         match words.as_slice() {
-            ["element", "vertex", n] => {
+            ["format", f, v] => format = Some(format!("{f} {v}")),
+            ["element", "vertex", n] if count.is_none() => {
                 count = Some(n.parse::<usize>().map_err(|e| e.to_string())?)
             }
-            ["property", "double", n] => names.push(n.to_string()),
+            ["element", ..] => return Err(format!("unsupported element line '{line}'")),
+            ["property", "double", n] if count.is_some() => names.push(n.to_string()),
             ["property", ..] => return Err(format!("unsupported property line '{line}'")),
-            _ => {}
+            ["comment", ..] | [] => {}
+            _ => return Err(format!("unknown header line '{line}'")),
         }
+    }
+    match format.as_deref() {
+        Some("binary_little_endian 1.0") => {}
+        Some(f) => return Err(format!("format '{f}' is not binary_little_endian 1.0")),
+        None => return Err("no format line".into()),
     }
     let count = count.ok_or("no vertex element")?;
     let body = &bytes[at + end.len()..];
     let width = names.len() * 8;
-    if body.len() != count * width {
-        return Err(format!("body has {} bytes, expected {}", body.len(), count * width));
+    let need = count.checked_mul(width).ok_or("the vertex count times the width overflows")?;
+    if body.len() != need {
+        return Err(format!("body has {} bytes, expected {need}", body.len()));
     }
     let rows = body
         .chunks_exact(width.max(1))
@@ -77,4 +94,46 @@ pub fn read_ply(bytes: &[u8]) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
         })
         .collect();
     Ok((names, rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_written_ply_reads_back_and_other_plys_are_refused() {
+        let rows = vec![vec![1.0, -2.5], vec![3.0, 4.0]];
+        let mut bytes = Vec::new();
+        write_ply(&mut bytes, &["x", "y"], &rows).expect("write");
+        assert_eq!(read_ply(&bytes), Ok((vec!["x".to_string(), "y".to_string()], rows)));
+        let header = |h: &str| format!("{h}end_header\n").into_bytes();
+        let refused = [
+            ("no magic", header("format binary_little_endian 1.0\nelement vertex 0\n")),
+            ("big endian", header("ply\nformat binary_big_endian 1.0\nelement vertex 0\n")),
+            ("ascii", header("ply\nformat ascii 1.0\nelement vertex 0\n")),
+            (
+                "overflow",
+                header(
+                    "ply\nformat binary_little_endian 1.0\nelement vertex 2305843009213693952\n\
+                     property double x\n",
+                ),
+            ),
+            (
+                "two elements",
+                header(
+                    "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty double x\n\
+                     element face 0\nproperty double y\n",
+                ),
+            ),
+            (
+                "a float",
+                header(
+                    "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\n",
+                ),
+            ),
+        ];
+        for (what, b) in refused {
+            assert!(read_ply(&b).is_err(), "{what}: {:?}", read_ply(&b));
+        }
+    }
 }
