@@ -586,3 +586,27 @@ fn a_vtk_bom_is_read_and_fractions_in_integer_arrays_are_refused() {
     let e = parse_vtu(&vtu(2, "", points, id, None), "ab.vtu").unwrap_err().to_string();
     assert!(e.starts_with("ab.vtu: byte ") && e.contains("'1.5' is not an integer"), "{e}");
 }
+
+/// A VTU array's component count must be a positive whole number where given (0 or a garbled
+/// count were read as an empty array or as 1), and `<Points>` must hold one DataArray (a
+/// second was ignored).
+#[test]
+fn vtu_component_counts_and_a_second_points_array_are_refused() {
+    let points = "<DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"ascii\">0 0 0 1 0 0</DataArray>";
+    let id = |comps: &str| {
+        format!("<DataArray type=\"Int32\" Name=\"id\" {comps}format=\"ascii\">0 1</DataArray>")
+    };
+    parse_vtu(&vtu(2, "", points, &id(""), None), "ok.vtu").expect("no count: one component");
+    parse_vtu(&vtu(2, "", points, &id("NumberOfComponents=\"1\" "), None), "ok.vtu").expect("1");
+    for bad in ["0", "-1", "1x", ""] {
+        let src = vtu(2, "", points, &id(&format!("NumberOfComponents=\"{bad}\" ")), None);
+        let e = parse_vtu(&src, "c.vtu").unwrap_err().to_string();
+        assert!(
+            e.starts_with("c.vtu: byte ") && e.contains("'id' has NumberOfComponents"),
+            "{bad}: {e}"
+        );
+    }
+    let two = format!("{points}\n{points}");
+    let e = parse_vtu(&vtu(2, "", &two, &id(""), None), "p.vtu").unwrap_err().to_string();
+    assert!(e.starts_with("p.vtu: byte ") && e.contains("more than one DataArray"), "{e}");
+}

@@ -188,9 +188,22 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
     };
     let cap = bytes.len().saturating_mul(VALUES_PER_BYTE).saturating_add(VALUES_SLACK);
     let read_array = |a: &Array, taken: &mut Taken| -> Result<(usize, Vec<f64>), FormatError> {
-        let comps: usize = a.get("NumberOfComponents").and_then(|c| c.parse().ok()).unwrap_or(1);
-        let ty = a.get("type").unwrap_or("");
         let array = a.get("Name").unwrap_or("?");
+        // Absent: one component; present, it must be a positive whole number (a garbled count
+        // read as 1, or 0 read as an empty array, would misread every value after it).
+        let comps: usize = match a.get("NumberOfComponents") {
+            None => 1,
+            Some(c) => match c.parse::<usize>() {
+                Ok(k) if k > 0 => k,
+                _ => {
+                    return Err(err(
+                        a.at,
+                        format!("DataArray '{array}' has NumberOfComponents=\"{c}\": a positive whole number is expected"),
+                    ))
+                }
+            },
+        };
+        let ty = a.get("type").unwrap_or("");
         let size = match ty {
             "Float32" | "Int32" | "UInt32" => 4,
             "Float64" | "Int64" | "UInt64" => 8,
@@ -334,6 +347,12 @@ pub fn parse_vtu(bytes: &[u8], name: &str) -> Result<ParticleFrame, FormatError>
         Ok((comps, values))
     };
     let coords = points.first().ok_or_else(|| err(piece, "no <Points> DataArray".into()))?;
+    if let Some(second) = points.get(1) {
+        return Err(err(
+            second.at,
+            "<Points> holds more than one DataArray: which are the positions?".into(),
+        ));
+    }
     let mut taken = Taken::default();
     let (c, v) = read_array(coords, &mut taken)?;
     if c != 3 {
