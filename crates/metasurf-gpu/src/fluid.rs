@@ -22,11 +22,11 @@ use crate::device::{
     ComputeStage, Entry, PendingRead,
 };
 use crate::error::{FluidError, GpuError};
-use crate::gpu_data::FluidParams;
+use crate::gpu_data::{FluidParams, GridInfo};
 use crate::grid::GridBuild;
 use metasurf_core::atoms::Atoms;
 use metasurf_core::kernels::{Poly6, Spiky};
-use metasurf_core::source::pbf::{PbfConstants, PbfFluid, PbfParams};
+use metasurf_core::source::pbf::{DepthFollow, PbfConstants, PbfFluid, PbfParams};
 use metasurf_core::source::sph::Container;
 
 /// The most attractor wells a GPU fluid takes (`FluidParams::well` holds two vec4 per well).
@@ -148,14 +148,9 @@ pub struct GpuFluid {
     pub hold_readings: bool,
     /// The solver's parameters (iterations, substep length, …) as the CPU twin has them.
     pub pbf: PbfParams,
-    /// The longest substep asked for (`PbfFluid::longest_substep`), which
-    /// [`Self::follow_depth`] shortens to the fluid's depth in `pbf.substep`.
-    pub longest_substep: f64,
-    /// The depth that `pbf.substep` was set for (`PbfFluid::depth_used`).
-    pub depth_used: f64,
-    /// The fluid's spacing and |gravity| (for [`Self::follow_depth`]).
-    spacing: f64,
-    gravity: f64,
+    /// The longest substep asked for and the depth `pbf.substep` was set for, as the CPU twin
+    /// has them (`PbfFluid::depth_rule`; [`Self::follow_depth`]).
+    pub depth_rule: DepthFollow,
     pub time: f64,
     pub substeps: u64,
 }
@@ -268,10 +263,7 @@ impl GpuFluid {
             speed_skipped: 0,
             hold_readings: false,
             pbf: fluid.pbf.clone(),
-            longest_substep: fluid.longest_substep,
-            depth_used: fluid.depth_used,
-            spacing: fluid.params.spacing,
-            gravity: glam::DVec3::from(fluid.params.gravity).length(),
+            depth_rule: fluid.depth_rule,
             time: fluid.time,
             substeps: fluid.substeps,
         })
@@ -317,17 +309,10 @@ impl GpuFluid {
         encode_pipeline(enc, timer, "fluid.depth", &self.stages[6], &self.bind, None, self.m);
     }
 
-    /// Sets `pbf.substep` to [`Self::longest_substep`] shortened for fluid `depth` m deep where
-    /// the depth has moved past `DEPTH_BAND` of the one it was set for, as
-    /// `PbfFluid::follow_depth` does (`PbfParams::follow_depth`; 0, none measured, counts as
-    /// a depth of 0).
+    /// Sets `pbf.substep` for fluid `depth` m deep, as `PbfFluid::follow_depth` does
+    /// (`DepthFollow::follow`; 0, none measured, counts as a depth of 0).
     pub fn follow_depth(&mut self, depth: f64) {
-        let (g, spacing) = (self.gravity, self.spacing);
-        if let Some(s) =
-            self.pbf.follow_depth(self.longest_substep, self.depth_used, depth, spacing, g)
-        {
-            (self.pbf.substep, self.depth_used) = (s, depth);
-        }
+        self.depth_rule.follow(&mut self.pbf, depth);
     }
 
     /// The grid of the last substep as the GPU built it: each cell's first slot and the end
@@ -337,14 +322,13 @@ impl GpuFluid {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
     ) -> Result<(Vec<u32>, [u32; 3], f64), GpuError> {
-        let info: Vec<u32> =
-            crate::device::read_buffer(device, queue, &self.grid.info, 12, "fluid grid info")?;
-        let dims = [info[4], info[5], info[6]];
-        let cell = f64::from(f32::from_bits(info[3]));
+        let info: Vec<GridInfo> =
+            crate::device::read_buffer(device, queue, &self.grid.info, 1, "fluid grid info")?;
+        let GridInfo { dims, cell, .. } = info[0];
         let n = dims.iter().map(|&d| d as usize).product::<usize>() + 1;
         let starts: Vec<u32> =
             crate::device::read_buffer(device, queue, &self.grid.cells, n, "fluid grid cells")?;
-        Ok((starts, dims, cell))
+        Ok((starts, dims, f64::from(cell)))
     }
 
     /// Sets the substep length (uploads the uniform; takes effect at the next submission).
@@ -493,7 +477,7 @@ impl GpuFluid {
     /// Whether the pending request is older than the last step (a request was skipped since):
     /// its speeds are then at least two steps old where they arrive.
     pub fn speed_lagging(&self) -> bool {
-        self.speed_pending.is_some() && self.speed_skipped > 0
+        self.speed_skipped() > 0
     }
 
     /// The largest atom speeds (|motion|, m/s) over the steps of the latest request, if its

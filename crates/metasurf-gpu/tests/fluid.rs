@@ -361,7 +361,7 @@ fn the_substep_follows_the_depth_as_the_fluid_spreads() {
         1.0 / start,
         1.0 / cpu.pbf.substep
     );
-    assert!(start < cpu.longest_substep, "the start's depth must bind: 1/{}", 1.0 / start);
+    assert!(start < cpu.depth_rule.longest, "the start's depth must bind: 1/{}", 1.0 / start);
     assert!(cpu.pbf.substep > 1.2 * start, "1/{} -> 1/{}", 1.0 / start, 1.0 / cpu.pbf.substep);
 
     let src = "name = \"column\"\ndt = 0.01\nseed = 3\n[field]\nh_a = 0.02\ns_a = 2.5e-6\niso = 0.5\n\
@@ -386,7 +386,11 @@ fn the_substep_follows_the_depth_as_the_fluid_spreads() {
         1.0 / start,
         1.0 / live.fluid.pbf.substep
     );
-    assert!(start < live.fluid.longest_substep, "the start's depth must bind: 1/{}", 1.0 / start);
+    assert!(
+        start < live.fluid.depth_rule.longest,
+        "the start's depth must bind: 1/{}",
+        1.0 / start
+    );
     assert!(live.speeds.depth > 0.0 && live.speeds.depth < 0.8 * depth, "{}", live.speeds.depth);
     let sub = live.fluid.pbf.substep;
     assert!(sub > 1.2 * start, "1/{} -> 1/{}", 1.0 / start, 1.0 / sub);

@@ -69,7 +69,7 @@ pub struct PbfParams {
     /// The depth number: the substep is also at most `depth_cfl · spacing / √(g H)`, where H is
     /// the fluid's depth ([`fluid_depth`]; on the GPU `fluid.depth`, [`fluid_depth_in_cells`])
     /// and √(g H) the speed of its gravity waves; the fluid shortens `substep` to it at the
-    /// start and at every step ([`PbfFluid::follow_depth`]; 0 turns it off). A resting column N
+    /// start and at every step ([`DepthFollow::follow`]; 0 turns it off). A resting column N
     /// atoms deep, held by 4 Jacobi iterations, erupts past about 1.16 (`examples/column_depth.rs`,
     /// CPU reference, 6 × N × 6 atoms in a box, 0.4 s: spacing 0.01 m, N = 40–180; spacing
     /// 0.006 m, N = 87 and 133): it stood at 0.93–1.10 and erupted at 1.17–1.64 (one stood at
@@ -132,11 +132,56 @@ fn default_tensile_n() -> i32 {
 }
 
 /// How far the fluid's depth may move from the one its substep was set for before the substep
-/// follows it, as a ratio either way ([`PbfParams::follow_depth`]).
+/// follows it, as a ratio either way ([`DepthFollow::follow`]).
 pub const DEPTH_BAND: f64 = 1.25;
 
 /// The most substeps a PBF step takes ([`PbfParams::substeps_for`]).
 pub const MAX_SUBSTEPS: u32 = 64;
+
+/// [`PbfParams::depth_substep`] of a `longest` substep and a depth number `depth_cfl`.
+fn depth_limited(longest: f64, depth_cfl: f64, depth: f64, spacing: f64, g: f64) -> f64 {
+    let wave = (g * depth).sqrt();
+    if depth_cfl > 0.0 && wave > 0.0 && wave.is_finite() {
+        let least = longest / f64::from(MAX_SUBSTEPS);
+        longest.min(depth_cfl * spacing / wave).max(least)
+    } else {
+        longest
+    }
+}
+
+/// The depth rule as the fluid plays, the same for the CPU fluid and the GPU's (which copies
+/// it): the longest substep asked for (the scene's `substep`), and the depth the substep in
+/// place was set for (0 before the first), for a fluid `spacing` apart under gravity `g`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthFollow {
+    pub longest: f64,
+    pub used: f64,
+    pub spacing: f64,
+    pub g: f64,
+}
+
+impl DepthFollow {
+    /// Sets `pbf.substep` to [`Self::longest`] shortened for fluid `depth` m deep
+    /// ([`PbfParams::depth_substep`]), where the depth has left [`DEPTH_BAND`] of [`Self::used`]
+    /// (or none is used yet); a depth that is not finite or negative leaves it. The band keeps
+    /// the substep from following the measure's noise: a resting column 87 atoms deep
+    /// (`a_deep_resting_column_does_not_erupt_at_the_depth_substep`) read 0.87–1.05 m as its
+    /// atoms shuffled between [`fluid_depth`]'s patches, and a substep that followed it, going
+    /// from 3 to 4 a step and back, pumped its sloshing from under a spacing to 4.6 spacings
+    /// over the top. Within the band the depth number stays under `depth_cfl · √1.25` (1.12 at
+    /// the default, under the 1.16 where columns erupted).
+    pub fn follow(&mut self, pbf: &mut PbfParams, depth: f64) {
+        if !(depth.is_finite() && depth >= 0.0) {
+            return;
+        }
+        let u = self.used;
+        if u > 0.0 && depth <= DEPTH_BAND * u && depth * DEPTH_BAND >= u {
+            return;
+        }
+        pbf.substep = depth_limited(self.longest, pbf.depth_cfl, depth, self.spacing, self.g);
+        self.used = depth;
+    }
+}
 
 impl PbfParams {
     /// The longest substep for fluid `depth` m deep at `spacing` under gravity of magnitude `g`:
@@ -145,40 +190,7 @@ impl PbfParams {
     /// never below `substep /` [`MAX_SUBSTEPS`], so that a step of `substep` still takes at most
     /// that many.
     pub fn depth_substep(&self, depth: f64, spacing: f64, g: f64) -> f64 {
-        let wave = (g * depth).sqrt();
-        if self.depth_cfl > 0.0 && wave > 0.0 && wave.is_finite() {
-            let least = self.substep / f64::from(MAX_SUBSTEPS);
-            self.substep.min(self.depth_cfl * spacing / wave).max(least)
-        } else {
-            self.substep
-        }
-    }
-
-    /// The substep for fluid `depth` m deep as it plays: [`Self::depth_substep`] of a
-    /// `longest` substep; None where the depth is not finite or negative, or
-    /// within [`DEPTH_BAND`] of `used`, the depth the substep now in place was set for (0:
-    /// none yet). The band keeps the substep from following the measure's noise: a resting
-    /// column 87 atoms deep (`a_deep_resting_column_does_not_erupt_at_the_depth_substep`)
-    /// read 0.87–1.05 m as its atoms shuffled between [`fluid_depth`]'s patches, and a substep
-    /// that followed it, going from 3 to 4 a step and back, pumped its sloshing from under a
-    /// spacing to 4.6 spacings over the top. Within the band the depth number stays under
-    /// `depth_cfl · √1.25` (1.12 at the default, under the 1.16 where columns erupted).
-    pub fn follow_depth(
-        &self,
-        longest: f64,
-        used: f64,
-        depth: f64,
-        spacing: f64,
-        g: f64,
-    ) -> Option<f64> {
-        if !depth.is_finite() || depth < 0.0 {
-            return None;
-        }
-        let within = used > 0.0 && depth <= DEPTH_BAND * used && depth * DEPTH_BAND >= used;
-        if within {
-            return None;
-        }
-        Some(PbfParams { substep: longest, ..self.clone() }.depth_substep(depth, spacing, g))
+        depth_limited(self.substep, self.depth_cfl, depth, spacing, g)
     }
 
     /// The fewest equal substeps of a step of `dt`: `ceil(dt / substep)`, at least 1.
@@ -426,11 +438,9 @@ pub struct PbfFluid {
     pub constants: PbfConstants,
     pub time: f64,
     pub substeps: u64,
-    /// The longest substep asked for (the scene's `substep`), which [`Self::follow_depth`]
-    /// shortens to the fluid's depth in `pbf.substep`.
-    pub longest_substep: f64,
-    /// The depth that `pbf.substep` was set for (0 before the first).
-    pub depth_used: f64,
+    /// The longest substep asked for and the depth `pbf.substep` was set for
+    /// ([`Self::follow_depth`]).
+    pub depth_rule: DepthFollow,
 }
 
 impl PbfFluid {
@@ -439,7 +449,12 @@ impl PbfFluid {
     pub fn new(params: SphParams, pbf: PbfParams, container: Container, atoms: Atoms) -> Self {
         let constants = PbfConstants::new(&params, &pbf);
         let density = vec![params.rest_density; atoms.len()];
-        let longest_substep = pbf.substep;
+        let depth_rule = DepthFollow {
+            longest: pbf.substep,
+            used: 0.0,
+            spacing: params.spacing,
+            g: DVec3::from(params.gravity).length(),
+        };
         let mut f = Self {
             params,
             pbf,
@@ -449,8 +464,7 @@ impl PbfFluid {
             constants,
             time: 0.0,
             substeps: 0,
-            longest_substep,
-            depth_used: 0.0,
+            depth_rule,
         };
         f.follow_depth(f.depth());
         f
@@ -461,17 +475,9 @@ impl PbfFluid {
         fluid_depth(&self.atoms.pos, DVec3::from(self.params.gravity), self.params.spacing)
     }
 
-    /// Sets `pbf.substep` to [`Self::longest_substep`] shortened for fluid `depth` m deep
-    /// ([`PbfParams::follow_depth`]: only where the depth has moved past [`DEPTH_BAND`] of the
-    /// one the substep was set for).
+    /// Sets `pbf.substep` for fluid `depth` m deep ([`DepthFollow::follow`]).
     pub fn follow_depth(&mut self, depth: f64) {
-        let g = DVec3::from(self.params.gravity).length();
-        let spacing = self.params.spacing;
-        if let Some(s) =
-            self.pbf.follow_depth(self.longest_substep, self.depth_used, depth, spacing, g)
-        {
-            (self.pbf.substep, self.depth_used) = (s, depth);
-        }
+        self.depth_rule.follow(&mut self.pbf, depth);
     }
 
     /// The substeps that a step of `dt` takes now ([`PbfParams::substeps_for`] at the atoms'
