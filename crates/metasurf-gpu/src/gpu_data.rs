@@ -71,8 +71,11 @@ pub struct BuildParams {
     pub radius: f32,
     /// 1 where the build gathers velocities too (`cs_rank` writes `sorted_vel`).
     pub with_vel: u32,
+    /// The scan's levels (entries of the build's `scan_args`).
+    pub levels: u32,
+    pub _pad: [u32; 3],
 }
-const _: () = assert!(size_of::<BuildParams>() == 16);
+const _: () = assert!(size_of::<BuildParams>() == 32);
 
 /// `FateParams` of surface/fate.wgsl: the fate pass's own constants.
 #[repr(C)]
@@ -117,6 +120,22 @@ pub struct LenParams {
     pub _pad: [u32; 3],
 }
 const _: () = assert!(size_of::<LenParams>() == 16);
+
+/// `ScanParams` of grid/scan.wgsl: a level's length at most and its entry in the lengths.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct ScanParams {
+    pub n: u32,
+    pub entry: u32,
+    pub _pad: [u32; 2],
+}
+const _: () = assert!(size_of::<ScanParams>() == 16);
+
+impl ScanParams {
+    pub fn new(n: u32, entry: u32) -> Self {
+        Self { n, entry, _pad: [0; 2] }
+    }
+}
 
 /// `RenderParams` of shaders/common/render.wgsl.
 #[repr(C)]

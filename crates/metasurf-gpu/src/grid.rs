@@ -9,7 +9,7 @@ use crate::device::Entry;
 use crate::device::{dispatch, storage, storage_init, uniform};
 use crate::error::GpuError;
 use crate::gpu_data::BuildParams;
-use crate::scan::Scan;
+use crate::scan::{scan_args, scan_levels, Scan};
 use metasurf_core::atoms::AtomStructure;
 
 /// A grid over `n` points (vec4, xyz used) with cells of at least `radius`, at most `cap` cells.
@@ -25,7 +25,8 @@ pub struct GridBuild {
     pub params: wgpu::Buffer,
     /// GridInfo, written by the setup stage.
     pub info: wgpu::Buffer,
-    /// Cell counts, then (after the scan) cell starts; cap + 1 entries.
+    /// Cell counts, then (after the scan) cell starts; cap + 1 entries, of which the build
+    /// writes the grid's ncells + 1 (the rest stay zero).
     pub cells: wgpu::Buffer,
     /// (cell, rank in cell) per point.
     pub cell_rank: wgpu::Buffer,
@@ -38,6 +39,10 @@ pub struct GridBuild {
 }
 
 const ENTRIES: [&str; 5] = ["cs_bounds", "cs_setup", "cs_count", "cs_scatter", "cs_rank"];
+
+/// The bounds buffer's start: no bounds yet (min keys at u32::MAX, max keys at 0) and no cells
+/// written ([6]).
+const NO_BOUNDS: [u32; 8] = [u32::MAX, u32::MAX, u32::MAX, 0, 0, 0, 0, 0];
 
 impl GridBuild {
     pub fn new(
@@ -66,10 +71,11 @@ impl GridBuild {
         let (live, n) = (count.0, count.1.max(count.0));
         let module = create_module(device, "grid_build", AtomStructure::Grid)?;
         let with_vel = u32::from(vel.is_some());
-        let params = uniform(device, label, &BuildParams { n: live, cap, radius, with_vel });
+        let levels = scan_levels(cap + 1);
+        let build = BuildParams { n: live, cap, radius, with_vel, levels, _pad: [0; 3] };
+        let params = uniform(device, label, &build);
         let info = storage(device, &format!("metasurf.{label}.info"), 48);
-        let bounds =
-            storage_init(device, "metasurf.grid.bounds", &[u32::MAX, u32::MAX, u32::MAX, 0, 0, 0]);
+        let bounds = storage_init(device, "metasurf.grid.bounds", &NO_BOUNDS);
         let cells = storage(device, &format!("metasurf.{label}.cells"), (cap as u64 + 1) * 4);
         let cell_rank = storage(device, &format!("metasurf.{label}.cell_rank"), n as u64 * 8);
         // The identity until the first build, so `sorted` is always a permutation (constrain
@@ -80,6 +86,7 @@ impl GridBuild {
         let sorted_pos = storage(device, &format!("metasurf.{label}.sorted_pos"), n as u64 * 16);
         let vel_n = if vel.is_some() { n as u64 } else { 1 };
         let sorted_vel = storage(device, &format!("metasurf.{label}.sorted_vel"), vel_n * 16);
+        let args = scan_args(device, &format!("metasurf.{label}.scan_args"), cap + 1);
         let entries = [
             Entry::uniform("B", &params),
             Entry::read("points", points),
@@ -92,6 +99,7 @@ impl GridBuild {
             Entry::read("vel_in", vel.unwrap_or(points)),
             Entry::read_write("sorted_vel", &sorted_vel),
             Entry::read_write("scratch", &scratch),
+            Entry::read_write("scan_args", &args),
         ];
         let first =
             ComputeStage::with_module(device, "grid_build", &module, ENTRIES[0], &entries, None)?;
@@ -106,7 +114,7 @@ impl GridBuild {
             )?);
         }
         let bind = first.bind(device, &entries);
-        let scan = Scan::new(device, &cells, cap + 1)?;
+        let scan = Scan::with_lengths(device, &cells, cap + 1, &args)?;
         Ok(Self {
             stages,
             bind,
@@ -132,25 +140,18 @@ impl GridBuild {
     ) {
         let pass = timer.compute_pass(enc, name);
         let s = &self.stages;
-        let stage = |pass: &mut wgpu::ComputePass, k: usize, threads: Option<u32>| {
+        let stage = |pass: &mut wgpu::ComputePass, k: usize| {
             pass.set_pipeline(&s[k]);
             pass.set_bind_group(0, &self.bind, &[]);
-            match threads {
-                Some(t) => dispatch(pass, t),
-                None => pass.dispatch_workgroups(1, 1, 1),
-            }
+            dispatch(pass, self.n);
         };
-        stage(pass, 0, Some(self.bounds_threads()));
-        stage(pass, 1, None);
-        stage(pass, 2, Some(self.n));
+        // Bounds (and the zeroing of the last build's cells), count (with the grid's setup),
+        // the scan over the grid's cells, scatter, rank.
+        stage(pass, 0);
+        stage(pass, 2);
         self.scan.encode(pass);
-        stage(pass, 3, Some(self.n));
-        stage(pass, 4, Some(self.n));
-    }
-
-    /// `cs_bounds` also zeroes the cap + 1 cell counts: its threads are the more of the two.
-    fn bounds_threads(&self) -> u32 {
-        self.n.max(self.cap + 1)
+        stage(pass, 3);
+        stage(pass, 4);
     }
 
     /// Only the bounds and setup stages (the raster neighbour search needs the bounds alone).
@@ -163,7 +164,8 @@ impl GridBuild {
         let pass = timer.compute_pass(enc, name);
         pass.set_bind_group(0, &self.bind, &[]);
         pass.set_pipeline(&self.stages[0]);
-        // Over the points alone: the cell counts that a full build zeroes go unused here.
+        // Over the points (it zeroes the cells of the last full build too, which nothing reads
+        // here).
         dispatch(pass, self.n);
         pass.set_pipeline(&self.stages[1]);
         pass.dispatch_workgroups(1, 1, 1);

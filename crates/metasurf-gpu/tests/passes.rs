@@ -67,10 +67,15 @@ fn grid_build_matches_a_cpu_counting_sort() {
     let s = seed();
     let mut rng = Rng::new(s);
     // Clustered and spread points, a NaN-free set of n; two caps: roomy, and tight enough that the
-    // cell must grow; and one with over 2^20 cells so that the scan runs three levels.
-    for (n, cap, radius) in
-        [(20_000u32, 200_000u32, 0.05f32), (5_000, 300, 0.01), (3_000, 1_500_000, 0.004)]
-    {
+    // cell must grow; and one with over SCAN_BLOCK² cells so that the scan runs three levels.
+    // Each grid is built first over the points scaled by `first` (a larger grid, then a smaller
+    // one in the first case; the reverse in the last), since a build zeroes only the cells that
+    // the build before it wrote.
+    for (n, cap, radius, first) in [
+        (20_000u32, 200_000u32, 0.05f32, 2.0f32),
+        (5_000, 300, 0.01, 0.5),
+        (3_000, 12_000_000, 0.001, 0.1),
+    ] {
         let pts: Vec<DVec3> = (0..n)
             .map(|k| {
                 let c = if k % 3 == 0 { DVec3::splat(0.5) } else { DVec3::ZERO };
@@ -79,23 +84,34 @@ fn grid_build_matches_a_cpu_counting_sort() {
             .collect();
         let p4 = vec4s(&pts);
         let v4 = vec4s(&(0..n).map(|_| rng.vec3()).collect::<Vec<_>>());
-        let buf = storage_init(&ctx.device, "points", &p4);
+        let scaled: Vec<[f32; 4]> =
+            p4.iter().map(|p| [p[0] * first, p[1] * first, p[2] * first, 0.0]).collect();
+        let buf = storage_init(&ctx.device, "points", &scaled);
         let vel = storage_init(&ctx.device, "vel", &v4);
         let grid =
             GridBuild::new(&ctx.device, "test.grid", &buf, Some(&vel), n, cap, radius).unwrap();
-        // Every output poisoned, the cell counts too (the build zeroes them itself).
-        let poison = vec![0xdead_beefu32; 4 * (n.max(cap + 1)) as usize];
+        let build = |grid: &GridBuild| {
+            let mut timer = metasurf_gpu::device::PassTimer::new(&ctx.device, &ctx.queue, false, 1);
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            grid.encode(&mut enc, &mut timer, "grid");
+            timer.end_pass();
+            ctx.queue.submit([enc.finish()]);
+        };
+        build(&grid);
+        let before: GridInfo =
+            read_buffer(&ctx.device, &ctx.queue, &grid.info, 1, "info").unwrap()[0];
+        ctx.queue.write_buffer(&buf, 0, bytemuck::cast_slice(&p4));
+        // Every output poisoned, and the cell counts that the first build wrote (the second
+        // zeroes them itself).
+        let poison = vec![0xdead_beefu32; 4 * n as usize + before.ncells as usize + 1];
         ctx.queue.write_buffer(&grid.sorted, 0, bytemuck::cast_slice(&poison[..n as usize]));
         ctx.queue.write_buffer(&grid.cell_rank, 0, bytemuck::cast_slice(&poison[..2 * n as usize]));
-        ctx.queue.write_buffer(&grid.cells, 0, bytemuck::cast_slice(&poison[..cap as usize + 1]));
+        let written = before.ncells as usize + 1;
+        ctx.queue.write_buffer(&grid.cells, 0, bytemuck::cast_slice(&poison[..written]));
         for out in [&grid.sorted_pos, &grid.sorted_vel] {
             ctx.queue.write_buffer(out, 0, bytemuck::cast_slice(&poison[..4 * n as usize]));
         }
-        let mut timer = metasurf_gpu::device::PassTimer::new(&ctx.device, &ctx.queue, false, 1);
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        grid.encode(&mut enc, &mut timer, "grid");
-        timer.end_pass();
-        ctx.queue.submit([enc.finish()]);
+        build(&grid);
         let info: GridInfo =
             read_buffer(&ctx.device, &ctx.queue, &grid.info, 1, "info").unwrap()[0];
         let p32: Vec<[f32; 3]> = p4.iter().map(|p| [p[0], p[1], p[2]]).collect();
@@ -107,13 +123,18 @@ fn grid_build_matches_a_cpu_counting_sort() {
         }
         assert!(info.cell >= radius && info.ncells <= cap, "{info:?}");
         assert_eq!(info.ncells, info.dims[0] * info.dims[1] * info.dims[2]);
-        // What each case is there for: the tight cap grows the cell past the radius, the last
-        // has over 2^20 cells (three scan levels).
+        // What each case is there for: the first shrinks its grid, the tight cap grows the cell
+        // past the radius, the last grows its grid to over SCAN_BLOCK² cells (three scan levels).
+        if first > 1.0 {
+            assert!(info.ncells < before.ncells, "the grid did not shrink: {before:?} {info:?}");
+        }
         if cap == 300 {
             assert!(info.cell > radius, "the cell did not grow: {info:?}");
         }
-        if cap == 1_500_000 {
-            assert!(info.ncells > 1 << 20, "fewer than 2^20 cells: {info:?}");
+        if cap == 12_000_000 {
+            let block = metasurf_gpu::scan::SCAN_BLOCK;
+            assert!(info.ncells > block * block, "too few cells for three levels: {info:?}");
+            assert!(info.ncells > before.ncells, "the grid did not grow: {before:?} {info:?}");
         }
         // The CPU oracle with the same f32 cell arithmetic.
         let cell = |p: &[f32; 3]| -> usize {
@@ -138,9 +159,13 @@ fn grid_build_matches_a_cpu_counting_sort() {
         }
         let mut sorted: Vec<u32> = (0..n).collect();
         sorted.sort_by_key(|&i| (cells[i as usize], i));
-        let g_starts: Vec<u32> =
-            read_buffer(&ctx.device, &ctx.queue, &grid.cells, nc + 1, "starts").unwrap();
-        assert_eq!(g_starts, starts, "cell starts (n {n}, cap {cap})");
+        let g_cells: Vec<u32> =
+            read_buffer(&ctx.device, &ctx.queue, &grid.cells, cap as usize + 1, "starts").unwrap();
+        assert_eq!(g_cells[..=nc], starts, "cell starts (n {n}, cap {cap})");
+        // The cells past the grid's are zero, as the next build needs them.
+        if let Some(k) = (nc + 1..=cap as usize).find(|&k| g_cells[k] != 0) {
+            panic!("cell {k} past the grid's {nc} holds {:#x} (n {n}, cap {cap})", g_cells[k]);
+        }
         let g_sorted: Vec<u32> =
             read_buffer(&ctx.device, &ctx.queue, &grid.sorted, n as usize, "sorted").unwrap();
         if let Some(k) = (0..n as usize).find(|&k| g_sorted[k] != sorted[k]) {

@@ -7,7 +7,8 @@
 use metasurf_core::atoms::AtomStructure;
 use metasurf_gpu::device::shader::{compose, compose_source, PASSES};
 use metasurf_gpu::gpu_data::{
-    BuildParams, FateParams, FluidParams, GridInfo, LenParams, McParams, RenderParams, SimParams,
+    BuildParams, FateParams, FluidParams, GridInfo, LenParams, McParams, RenderParams, ScanParams,
+    SimParams,
 };
 use metasurf_gpu::render::{RenderFlags, TestSwitches};
 use std::mem::offset_of;
@@ -95,9 +96,12 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         &parse("grid_build"),
         "BuildParams",
         size_of::<BuildParams>(),
-        offsets!(BuildParams: n, cap, radius, with_vel),
+        offsets!(BuildParams: n, cap, radius, with_vel, levels),
     );
-    check_layout(&parse("scan"), "LenParams", size_of::<LenParams>(), offsets!(LenParams: n));
+    let scan = parse("scan");
+    check_layout(&scan, "ScanParams", size_of::<ScanParams>(), offsets!(ScanParams: n, entry));
+    assert_eq!(wgsl_const(&scan, "SCAN_BLOCK"), metasurf_gpu::scan::SCAN_BLOCK);
+    check_layout(&parse("copy"), "LenParams", size_of::<LenParams>(), offsets!(LenParams: n));
     check_layout(
         &parse("fate"),
         "FateParams",

@@ -53,6 +53,9 @@ struct LenParams {
 
 const WG: u32 = 256u;
 
+// Elements per workgroup of the prefix sum (scan.wgsl; scan.rs: SCAN_BLOCK): WG threads × 8.
+const SCAN_BLOCK: u32 = 2048u;
+
 // The builtins of a 1-D dispatch of WG-thread workgroups (split over x and y past 65535
 // workgroups, device/pipeline.rs: groups), taken by every such entry point as one parameter.
 struct Thread {

@@ -1,19 +1,26 @@
-// Uniform grid built on the GPU by a counting sort (used for atoms, cells ≥ h_a / 2, and for surface
-// particles, cells ≥ h_p). Stages, in order:
+// Uniform grid built on the GPU by a counting sort (used for atoms, cells ≥ h_a / 2, and for
+// surface particles, cells ≥ h_p). Stages, in order:
 //   cs_bounds   bounding box: a tree reduction per workgroup, then order-preserving integer
-//               atomics across workgroups; and the cap + 1 cell counts zeroed (its threads are
-//               the more of points and cells), inside the build's compute pass (a clear_buffer
-//               would end the shared pass, a break that costs the GPU ~12 µs);
-//   cs_setup    one thread: origin, cell size (≥ radius, grown until the grid fits `cap` cells),
-//               dims; resets the bounds for the next build;
-//   cs_count    per point: its cell, and its rank in the cell from atomicAdd;
-//   (scan.wgsl: exclusive prefix sum of the counts = cell starts)
+//               atomics across workgroups; and the cell counts that the last build wrote
+//               zeroed (its threads stride over them; those past them are zero already), inside
+//               the build's compute pass (a clear_buffer would end the shared pass, a break that
+//               costs the GPU ~12 µs);
+//   cs_count    per point: the grid of the bounds (`grid_of_bounds`: origin, cell size ≥ radius,
+//               grown until the grid fits `cap` cells, dims), which every thread works out alike
+//               (so no one-thread setup dispatch waits between the two) and thread 0 stores,
+//               with the scan's lengths and dispatch sizes for the grid's ncells + 1 cells
+//               (`scan_args`); then the point's cell, and its rank in the cell from atomicAdd;
+//   (scan.wgsl, dispatched indirectly: exclusive prefix sum of the ncells + 1 counts, not of the
+//               cap + 1 that the buffer holds = cell starts)
 //   cs_scatter  per point: scratch[start + rank] = point (atomic ranks: any order in a cell);
+//               thread 0 resets the bounds for the next build;
 //   cs_rank     per point: its stable rank = the number of points of its cell with a smaller
 //               index (a scan of the cell's scratch slots), and at slot start + stable rank the
 //               point (`sorted`), its position (`sorted_pos`, w = its index as bits) and, where
 //               B.with_vel, its velocity (`sorted_vel`), so the order is deterministic and
 //               equals a stable CPU counting sort.
+// cs_setup stores the grid of the bounds and resets them, for the builds of the bounds alone
+// (GridBuild::encode_bounds).
 #import params
 #import grid
 
@@ -22,12 +29,18 @@ struct BuildParams {
     cap: u32,
     radius: f32,
     with_vel: u32,
+    levels: u32,     // the scan's levels: entries of scan_args
+    _p0: u32,
+    _p1: u32,
+    _p2: u32,
 }
 
 @group(0) @binding(0) var<uniform> B: BuildParams;
 @group(0) @binding(1) var<storage, read> points: array<vec4f>;
 @group(0) @binding(2) var<storage, read_write> info: GridInfo;
-@group(0) @binding(3) var<storage, read_write> bounds: array<atomic<u32>, 6>;
+// [0, 6): the bounds' order keys (min, max); [6]: the cells the last full build wrote (ncells
+// + 1), which the next zeroes.
+@group(0) @binding(3) var<storage, read_write> bounds: array<atomic<u32>, 8>;
 @group(0) @binding(4) var<storage, read_write> cells: array<atomic<u32>>;
 @group(0) @binding(5) var<storage, read_write> cell_rank: array<vec2u>;
 @group(0) @binding(6) var<storage, read_write> sorted: array<u32>;
@@ -35,6 +48,10 @@ struct BuildParams {
 @group(0) @binding(8) var<storage, read> vel_in: array<vec4f>;
 @group(0) @binding(9) var<storage, read_write> sorted_vel: array<vec4f>;
 @group(0) @binding(10) var<storage, read_write> scratch: array<u32>;
+// Per scan level k: [k] its blocks' dispatch (workgroups x, y, z) and its length in w
+// (scan.wgsl reads it); [levels + k] the dispatch that adds the level's offsets back (k below
+// the top).
+@group(0) @binding(11) var<storage, read_write> scan_args: array<vec4u>;
 
 var<workgroup> wlo: array<vec3f, 256>;
 var<workgroup> whi: array<vec3f, 256>;
@@ -51,8 +68,10 @@ fn order_value(k: u32) -> f32 {
 @compute @workgroup_size(256)
 fn cs_bounds(th: Thread) {
     let i = thread_id(th);
-    if (i <= B.cap) {
-        atomicStore(&cells[i], 0u);
+    let written = min(atomicLoad(&bounds[6]), B.cap + 1u);
+    let stride = th.nwg.x * th.nwg.y * WG;
+    for (var c = i; c < written; c += stride) {
+        atomicStore(&cells[c], 0u);
     }
     // The workgroups past the points only clear (a workgroup-uniform test: from its first
     // thread's index).
@@ -92,8 +111,8 @@ fn cs_bounds(th: Thread) {
     }
 }
 
-@compute @workgroup_size(1)
-fn cs_setup() {
+// The grid of the bounds: origin, cell (≥ radius, grown until the grid fits `cap` cells), dims.
+fn grid_of_bounds() -> GridInfo {
     var lo = vec3f(0.0);
     var hi = vec3f(0.0);
     if (atomicLoad(&bounds[0]) <= atomicLoad(&bounds[3])) {
@@ -112,37 +131,80 @@ fn cs_setup() {
         }
         cell *= 1.2599211;
     }
-    info.origin = lo;
-    info.cell = cell;
-    info.dims = dims;
-    info.ncells = dims.x * dims.y * dims.z;
-    info.hi = hi;
-    info.inv_cell = 1.0 / cell;
+    var g: GridInfo;
+    g.origin = lo;
+    g.cell = cell;
+    g.dims = dims;
+    g.ncells = dims.x * dims.y * dims.z;
+    g.hi = hi;
+    g.inv_cell = 1.0 / cell;
+    return g;
+}
+
+fn reset_bounds() {
     for (var a = 0u; a < 3u; a++) {
         atomicStore(&bounds[a], 0xffffffffu);
         atomicStore(&bounds[3u + a], 0u);
     }
 }
 
-fn point_cell(p: vec3f) -> u32 {
+// Workgroups for `blocks` scan blocks, split over x and y past 65535 as device/pipeline.rs's
+// `groups` splits a dispatch.
+fn scan_groups(blocks: u32) -> vec3u {
+    if (blocks <= 65535u) {
+        return vec3u(blocks, 1u, 1u);
+    }
+    let y = (blocks + 65534u) / 65535u;
+    return vec3u((blocks + y - 1u) / y, y, 1u);
+}
+
+@compute @workgroup_size(1)
+fn cs_setup() {
+    info = grid_of_bounds();
+    reset_bounds();
+}
+
+fn point_cell(g: GridInfo, p: vec3f) -> u32 {
     if (!is_finite3(p)) {
         return 0u;
     }
-    let g = info;
     return cell_index(g, clamp_cell(g, cell_of(g, p)));
 }
 
 @compute @workgroup_size(256)
 fn cs_count(th: Thread) {
     let i = thread_id(th);
+    let g = grid_of_bounds();
+    if (i == 0u) {
+        info = g;
+        // The scan over the ncells + 1 counts: each level's length and workgroups (one per
+        // SCAN_BLOCK elements); the next build zeroes what this one writes.
+        // A level above one that fits one block has nothing to do, nor has the add below it:
+        // their dispatches get no workgroups.
+        var len = g.ncells + 1u;
+        for (var k = 0u; k < B.levels; k++) {
+            let blocks = max((len + SCAN_BLOCK - 1u) / SCAN_BLOCK, 1u);
+            let live = k == 0u || len > 1u;
+            scan_args[k] = vec4u(select(vec3u(0u, 1u, 1u), scan_groups(blocks), live), len);
+            if (k > 0u) {
+                scan_args[B.levels + k - 1u] =
+                    vec4u(select(vec3u(0u, 1u, 1u), scan_args[k - 1u].xyz, live), 0u);
+            }
+            len = blocks;
+        }
+        atomicStore(&bounds[6], g.ncells + 1u);
+    }
     if (i >= B.n) { return; }
-    let c = point_cell(points[i].xyz);
+    let c = point_cell(g, points[i].xyz);
     cell_rank[i] = vec2u(c, atomicAdd(&cells[c], 1u));
 }
 
 @compute @workgroup_size(256)
 fn cs_scatter(th: Thread) {
     let i = thread_id(th);
+    if (i == 0u) {
+        reset_bounds();
+    }
     if (i >= B.n) { return; }
     let cr = cell_rank[i];
     scratch[atomicLoad(&cells[cr.x]) + cr.y] = i;
