@@ -51,6 +51,14 @@ pub fn instance_for_display(display: Box<dyn wgpu::wgt::WgpuHasDisplayHandle>) -
 
 fn instance_with(mut desc: wgpu::InstanceDescriptor) -> wgpu::Instance {
     desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12;
+    // wgpu validates every indirect call by default, in release builds too: before each
+    // indirect dispatch it runs a one-workgroup dispatch that copies the arguments (zeroed past
+    // the limits) with barriers around it, which would add up to five dispatches to every grid
+    // build (`scan.rs`, whose indirect arguments the builds write). Every indirect argument
+    // here is written by this crate's own shaders within the limits (build.wgsl's
+    // `scan_groups`, mc.wgsl's `cs_args`, clamped to the triangle cap), so the check is off;
+    // WGPU_VALIDATION_INDIRECT_CALL=1 turns it back on.
+    desc.flags.remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
     wgpu::Instance::new(desc.with_env())
 }
 
