@@ -513,14 +513,8 @@ impl GpuFluid {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
     ) -> Result<u32, GpuError> {
-        let counts: Vec<u32> = crate::device::read_buffer(
-            device,
-            queue,
-            &self.nbr_count,
-            self.m as usize,
-            "neighbour counts",
-        )?;
-        Ok(counts.into_iter().map(|c| c & !WIDE_LIST).max().unwrap_or(0))
+        let counts = self.neighbour_counts(device, queue)?;
+        Ok(counts.into_iter().map(|c| c.0).max().unwrap_or(0))
     }
 
     /// Each slot's neighbour count at the last substep and whether its list is wide (in the

@@ -179,7 +179,7 @@ pub fn run_fluid(
             subs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
         let frame_substeps = (1.0 / 60.0 / sub).round().max(1.0) as u32;
         let counts = fluid.neighbour_counts(device, queue)?;
-        let most = counts.iter().map(|c| c.0).max().unwrap_or(0);
+        let most = counts.iter().map(|c| c.0).max().unwrap_or(0); // most_neighbours, one read
         let wide_lists = counts.iter().filter(|c| c.1).count() as f64 / counts.len().max(1) as f64;
         let row = FluidRow {
             atoms: fluid.m,
