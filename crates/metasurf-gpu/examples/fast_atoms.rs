@@ -36,8 +36,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         live.step()?;
         let motion = live.fluid.read_motion(d, q)?;
         let (now, density, _) = live.fluid.read_in_gpu_order(d, q)?;
-        let counts: Vec<u32> =
-            live.fluid.neighbour_counts(d, q)?.into_iter().map(|c| c.0).collect();
+        let counts: Vec<u32> = metasurf_gpu::device::read_buffer(
+            d,
+            q,
+            &live.fluid.nbr_count,
+            live.fluid.m as usize,
+            "counts",
+        )?;
         let mut speed: Vec<(f64, usize)> = motion.vel.iter().map(|v| v.length()).zip(0..).collect();
         speed.sort_by(|a, b| b.0.total_cmp(&a.0));
         let q999 = speed[speed.len() / 1000].0;

@@ -77,15 +77,6 @@ pub struct TopSpeed {
 /// nearly twice as dense.
 pub const MIN_NEIGHBOURS: u32 = 64;
 
-/// The farthest a neighbour's slot may be from its atom's for the atom's list to be compact
-/// (pbf.wgsl: a 16-bit offset per neighbour, two to a word; past it the list is wide, one u32
-/// per neighbour). The slots are in cell order, so the neighbours of an atom lie within about
-/// two planes of cells of it: 27k slots in `dam-break-1m` (13.3k atoms to a plane).
-pub const COMPACT_REACH: u32 = 32767;
-
-/// The bit of `nbr_count` that marks a wide list (pbf.wgsl: WIDE_LIST).
-pub const WIDE_LIST: u32 = 1 << 31;
-
 /// The neighbour slots per atom for `m` atoms under a storage binding limit of `limit` bytes:
 /// [`MAX_NEIGHBOURS`], or as many as fit when the lists (4 bytes a slot) would pass the limit.
 /// Fewer than [`MIN_NEIGHBOURS`] is an error naming the most atoms that fit.
@@ -513,17 +504,6 @@ impl GpuFluid {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
     ) -> Result<u32, GpuError> {
-        let counts = self.neighbour_counts(device, queue)?;
-        Ok(counts.into_iter().map(|c| c.0).max().unwrap_or(0))
-    }
-
-    /// Each slot's neighbour count at the last substep and whether its list is wide (in the
-    /// GPU's order; tests and tools).
-    pub fn neighbour_counts(
-        &self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-    ) -> Result<Vec<(u32, bool)>, GpuError> {
         let counts: Vec<u32> = crate::device::read_buffer(
             device,
             queue,
@@ -531,14 +511,7 @@ impl GpuFluid {
             self.m as usize,
             "neighbour counts",
         )?;
-        Ok(counts.into_iter().map(|c| (c & !WIDE_LIST, c & WIDE_LIST != 0)).collect())
-    }
-
-    /// Sets the farthest slot offset of a compact list ([`COMPACT_REACH`]; tests lower it so that
-    /// lists go wide, 0 makes every non-empty list wide).
-    pub fn set_compact_reach(&mut self, queue: &wgpu::Queue, reach: u32) {
-        self.params.compact_reach = reach;
-        write(queue, &self.uniform, &[self.params]);
+        Ok(counts.into_iter().max().unwrap_or(0))
     }
 
     /// The neighbour lists of the last substep (`fluid.neighbours`), in the atoms' order: for
@@ -566,23 +539,12 @@ impl GpuFluid {
         let ids = crate::device::cast_vec::<u32>(&raw[2]);
         let at = positions_of_atoms(&ids)?;
         let slot_atom = |t: u32| ids.get(t as usize).copied().unwrap_or(u32::MAX);
-        let n = n as usize;
-        // pbf.wgsl's two forms: a wide list's k-th slot at nbr[k n + s]; a compact list's as the
-        // 16-bit offset from s in half k mod 2 of nbr[(k / 2) n + s].
-        let slot_of = |s: usize, k: usize, wide: bool| -> u32 {
-            if wide {
-                nbr[k * n + s]
-            } else {
-                let half = (nbr[(k / 2) * n + s] >> (16 * (k % 2))) as u16 as i16;
-                (s as i64 + i64::from(half)) as u32
-            }
-        };
         Ok(at
             .iter()
             .map(|&s| {
-                let wide = count[s] & WIDE_LIST != 0;
-                let k = (count[s] & !WIDE_LIST).min(self.slots) as usize;
-                let mut list: Vec<u32> = (0..k).map(|j| slot_atom(slot_of(s, j, wide))).collect();
+                let k = count[s].min(self.slots) as usize;
+                let mut list: Vec<u32> =
+                    (0..k).map(|j| slot_atom(nbr[j * n as usize + s])).collect();
                 list.sort_unstable();
                 list
             })
@@ -645,7 +607,6 @@ fn fluid_params(fluid: &PbfFluid, slots: u32) -> FluidParams {
         spiky: Spiky::new(k.h).norm() as f32,
         max_neighbours: slots,
         dense_density: (DENSE_FRACTION * k.rest_density) as f32,
-        compact_reach: COMPACT_REACH,
         gx: g[0] as f32,
         gy: g[1] as f32,
         gz: g[2] as f32,

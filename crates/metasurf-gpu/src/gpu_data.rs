@@ -224,10 +224,7 @@ pub struct FluidParams {
     /// `cs_update`: the density from which an atom counts for the dense top speed
     /// ([`crate::fluid::DENSE_FRACTION`] of the rest density).
     pub dense_density: f32,
-    /// A neighbour list is compact (16-bit offsets from its slot) while every neighbour is
-    /// within this many slots ([`crate::fluid::COMPACT_REACH`]; tests lower it).
-    pub compact_reach: u32,
-    pub _pad: [u32; 2],
+    pub _pad: [u32; 3],
     /// Per well: (centre, strength), (axis · amplitude, period).
     pub well: [[f32; 4]; 8],
 }

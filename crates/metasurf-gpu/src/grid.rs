@@ -145,9 +145,11 @@ impl GridBuild {
             pass.set_bind_group(0, &self.bind, &[]);
             dispatch(pass, self.n);
         };
-        // Bounds (and the zeroing of the last build's cells), count (with the grid's setup),
-        // the scan over the grid's cells, scatter, rank.
+        // Bounds (and the zeroing of the last build's cells), setup (one thread), count, the
+        // scan over the grid's cells, scatter, rank.
         stage(pass, 0);
+        pass.set_pipeline(&s[1]);
+        pass.dispatch_workgroups(1, 1, 1);
         stage(pass, 2);
         self.scan.encode(pass);
         stage(pass, 3);

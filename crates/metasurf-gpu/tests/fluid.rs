@@ -17,7 +17,7 @@ use metasurf_core::source::pbf::{
 };
 use metasurf_core::source::sph::{Attractor, Container, SphParams};
 use metasurf_gpu::device::write;
-use metasurf_gpu::fluid::{GpuFluid, COMPACT_REACH, MAX_NEIGHBOURS};
+use metasurf_gpu::fluid::{GpuFluid, MAX_NEIGHBOURS};
 use metasurf_gpu::GpuContext;
 
 mod common;
@@ -156,14 +156,9 @@ fn every_fluid_pass_matches_the_cpu_reference() {
     let m = 3000;
     for (k, container) in containers(0.045 * (m as f64).cbrt()).into_iter().enumerate() {
         for iterations in [1, 2] {
-            // The lists' forms in turn: compact (16-bit offsets, as every list of so few atoms
-            // is by default), mixed (a reach of 400 slots: lists go wide as the search finds a
-            // far neighbour, rewriting what they held), and wide throughout.
-            let reach = [COMPACT_REACH, 400, 0][(2 * k + iterations as usize) % 3];
-            eprintln!("{container:?}, {iterations} iteration(s), compact reach {reach}");
+            eprintln!("{container:?}, {iterations} iteration(s)");
             let mut cpu = random_fluid(s.wrapping_add(k as u32), m, container.clone(), iterations);
             let mut gpu = GpuFluid::new(&ctx.device, &cpu).unwrap();
-            gpu.set_compact_reach(&ctx.queue, reach);
             poison(&ctx, &gpu);
             let dt = cpu.pbf.substep;
             let x0 = cpu.atoms.pos.clone();
@@ -194,15 +189,6 @@ fn every_fluid_pass_matches_the_cpu_reference() {
             assert_eq!(gpu.slots, MAX_NEIGHBOURS, "a small fluid keeps every slot");
             assert_eq!(most as usize, cpu_most, "the neighbour counts");
             assert!(most <= gpu.slots, "neighbours lost");
-            let counts = gpu.neighbour_counts(&ctx.device, &ctx.queue).unwrap();
-            let wide = counts.iter().filter(|c| c.1).count();
-            let listed = counts.iter().filter(|c| c.0 > 0).count();
-            eprintln!("{wide} of {listed} non-empty lists wide");
-            match reach {
-                0 => assert_eq!(wide, listed, "every list wide"),
-                400 => assert!(wide > listed / 10 && wide < listed, "mixed forms: {wide}"),
-                _ => assert_eq!(wide, 0, "every list compact"),
-            }
             // Every list, atom by atom (the lists were poisoned): exactly, but for pairs whose
             // distance is within f32 rounding of h (the GPU tests f32 positions against h).
             let g_nbrs = gpu.read_neighbours(&ctx.device, &ctx.queue).unwrap();

@@ -116,7 +116,7 @@ fn every_shared_struct_matches_its_wgsl_layout() {
         size_of::<FluidParams>(),
         offsets!(FluidParams: n, container, tensile_n, wells, dt, h, mass, rest_density, volume,
             epsilon, tensile, inv_w_dq, xsph, poly6, spiky, max_neighbours, gx, gy, gz, top, lox, loy, loz, radius,
-            hix, hiy, hiz, advance, dense_density, compact_reach, well),
+            hix, hiy, hiz, advance, dense_density, well),
     );
 
     check_layout(

@@ -34,9 +34,6 @@ pub struct FluidRow {
     /// The fluid's simulated seconds at the end, and the most neighbours an atom had then.
     pub seconds: f64,
     pub most_neighbours: u32,
-    /// The share of the atoms whose neighbour list was wide then (pbf.wgsl: a neighbour more
-    /// than `COMPACT_REACH` slots away).
-    pub wide_lists: f64,
     /// GPU time of one substep (sum of its passes), median and p95.
     pub substep_median_ms: f64,
     pub substep_p95_ms: f64,
@@ -178,9 +175,7 @@ pub fn run_fluid(
         let sub_range =
             subs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
         let frame_substeps = (1.0 / 60.0 / sub).round().max(1.0) as u32;
-        let counts = fluid.neighbour_counts(device, queue)?;
-        let most = counts.iter().map(|c| c.0).max().unwrap_or(0); // most_neighbours, one read
-        let wide_lists = counts.iter().filter(|c| c.1).count() as f64 / counts.len().max(1) as f64;
+        let most = fluid.most_neighbours(device, queue)?;
         let row = FluidRow {
             atoms: fluid.m,
             iterations: fluid.pbf.iterations,
@@ -188,7 +183,6 @@ pub fn run_fluid(
             substep_range_s: sub_range,
             seconds: subs.iter().sum(),
             most_neighbours: most,
-            wide_lists,
             substep_median_ms: median,
             substep_p95_ms: p95,
             passes: per_pass.into_iter().map(|(n, v)| (n.to_string(), median_p95(v).0)).collect(),
@@ -218,12 +212,12 @@ pub fn run_fluid(
 
 pub fn fluid_markdown(adapter: &str, rows: &[FluidRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| atoms | iterations | substep [s] (CFL), median (fewest–most) | simulated s at the end | most neighbours then | wide lists then | GPU ms per substep, median (a pass per stage, timed) | p95 | its first pass's start to its last's end | GPU ms per substep, one submission | then alone, untimed passes | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| atoms | iterations | substep [s] (CFL), median (fewest–most) | simulated s at the end | most neighbours then | GPU ms per substep, median (a pass per stage, timed) | p95 | its first pass's start to its last's end | GPU ms per substep, one submission | then alone, untimed passes | wall ms per substep | of it recording, submit (CPU ms) | substeps per 1/60 s | GPU ms per 1/60 s | passes (median ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> = r.passes.iter().map(|(n, m)| format!("{n} {m:.3}")).collect();
         s.push_str(&format!(
-            "| {} | {} | {:.5} ({:.5}–{:.5}) | {:.3} | {} | {:.1} % | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
+            "| {} | {} | {:.5} ({:.5}–{:.5}) | {:.3} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3}, {:.3} | {} | {:.3} | {} |\n",
             r.atoms,
             r.iterations,
             r.substep_s,
@@ -231,7 +225,6 @@ pub fn fluid_markdown(adapter: &str, rows: &[FluidRow]) -> String {
             r.substep_range_s.1,
             r.seconds,
             r.most_neighbours,
-            100.0 * r.wide_lists,
             r.substep_median_ms,
             r.substep_p95_ms,
             r.timed_span_ms,
@@ -396,7 +389,7 @@ pub fn run_live(
 
 pub fn live_markdown(adapter: &str, rows: &[LiveRow]) -> String {
     let mut s = format!(
-        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "adapter: {adapter}\n\n| scene | atoms | surface particles | image | substeps per 1/60 s | surface steps per substep | set by the speed of | largest speeds, all atoms / dense (m/s) | beyond the first | simulation wall ms, median | p95 | frame wall ms (simulation + render + read-back), median | p95 | simulation phases, waited for one by one (wall ms per frame) | render passes (GPU ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         let passes: Vec<String> =

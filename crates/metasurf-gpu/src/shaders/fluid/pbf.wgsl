@@ -57,7 +57,7 @@ struct FluidParams {
     hiz: f32,
     advance: f32,    // cs_advance: the fraction of dt that `start` moves on by
     dense_density: f32,  // cs_update: from here an atom counts for the dense top speed
-    compact_reach: u32,  // a list is compact while |t − s| ≤ this for each neighbour t (32767)
+    _pad0: u32,
     _pad1: u32,
     _pad2: u32,
     well: array<vec4f, 8>,  // per well: (centre, strength), (axis · amplitude, period)
@@ -78,13 +78,9 @@ struct FluidParams {
 @group(0) @binding(10) var<storage, read_write> density: array<f32>;
 @group(0) @binding(11) var<storage, read_write> clock: array<f32>;
 @group(0) @binding(12) var<storage, read_write> motion: array<vec4f>;
-// The neighbour lists of the substep (`cs_neighbours_lambda`), k-major so that a warp's reads
-// of one k are contiguous. A compact list (the usual: the slots are in cell order, so a
-// neighbour lies within two planes of cells of s) holds neighbour t as the 16-bit offset t − s,
-// the k-th in half k mod 2 of nbr[(k / 2) · n + s], which halves what the iterations read; a
-// list with a neighbour farther than F.compact_reach slots is wide, the k-th at nbr[k · n + s].
-// nbr_count[s]: the true count (more than K would be lost, and the tests check it never is),
-// with WIDE_LIST set for a wide list.
+// The neighbour lists of the substep (`cs_neighbours_lambda`): slot s's k-th neighbour at
+// nbr[k · n + s] (k-major, so that a warp's reads of one k are contiguous), its count in
+// nbr_count[s] (the true count: more than K would be lost, and the tests check it never is).
 @group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
 @group(0) @binding(14) var<storage, read_write> nbr_count: array<u32>;
 // The atoms at a substep's start (atoms' order), which the surface steps over.
@@ -219,32 +215,6 @@ fn cs_predict(th: Thread) {
 }
 
 
-const WIDE_LIST: u32 = 0x80000000u;
-
-// Slot s's list: its count (at most K) and its form.
-struct List {
-    s: u32,
-    count: u32,
-    wide: bool,
-}
-
-fn list_of(s: u32) -> List {
-    let c = nbr_count[s];
-    return List(s, min(c & ~WIDE_LIST, F.max_neighbours), (c & WIDE_LIST) != 0u);
-}
-
-// The k-th neighbour of list l, the k taken in order from 0 (`word` keeps a compact list's pair).
-fn list_at(l: List, k: u32, word: ptr<function, u32>) -> u32 {
-    if (l.wide) {
-        return nbr[k * F.n + l.s];
-    }
-    if ((k & 1u) == 0u) {
-        *word = nbr[(k >> 1u) * F.n + l.s];
-    }
-    let half = (*word >> ((k & 1u) * 16u)) & 0xffffu;
-    return u32(i32(l.s) + ((i32(half) << 16u) >> 16u));
-}
-
 // The neighbours of slot s: a cursor over the cell rows (y, z) of cells around its grid
 // position, yielding each slot t ≠ s within h of it there (`next_neighbour`). A row farther
 // than h from it in y and z is passed over, and of the others only the cells within
@@ -364,48 +334,14 @@ fn cs_neighbours_lambda(th: Thread) {
     let xi = own.xyz;
     var a = lambda_start(xi);
     var count = 0u;
-    // Compact while every offset fits (a pair's word is written once its second half is in, or
-    // at the end); at the first that does not, the list is rewritten wide in place, from its
-    // last entry down (wide entry k's word is compact pair k's, whose entries 2k, 2k + 1 are
-    // past k and so already moved).
-    var wide = false;
-    var word = 0u;
     while (next_neighbour(&c)) {
         if (count < F.max_neighbours) {
-            let off = i32(c.t) - i32(s);
-            if (!wide && u32(abs(off)) > F.compact_reach) {
-                if ((count & 1u) == 1u) {
-                    nbr[(count >> 1u) * F.n + s] = word;
-                }
-                var pair = 0u;
-                for (var k = count; k > 0u; k--) {
-                    let j = k - 1u;
-                    if (j == count - 1u || (j & 1u) == 1u) {
-                        pair = nbr[(j >> 1u) * F.n + s];
-                    }
-                    let half = (pair >> ((j & 1u) * 16u)) & 0xffffu;
-                    nbr[j * F.n + s] = u32(i32(s) + ((i32(half) << 16u) >> 16u));
-                }
-                wide = true;
-            }
-            if (wide) {
-                nbr[count * F.n + s] = c.t;
-            } else {
-                let half = u32(off) & 0xffffu;
-                if ((count & 1u) == 0u) {
-                    word = half;
-                } else {
-                    nbr[(count >> 1u) * F.n + s] = word | (half << 16u);
-                }
-            }
+            nbr[count * F.n + s] = c.t;
             lambda_add(&a, xi - sorted_pos[c.t].xyz);
         }
         count += 1u;
     }
-    if (!wide && (min(count, F.max_neighbours) & 1u) == 1u) {
-        nbr[(min(count, F.max_neighbours) >> 1u) * F.n + s] = word;
-    }
-    nbr_count[s] = count | select(0u, WIDE_LIST, wide);
+    nbr_count[s] = count;
     lambda_finish(s, xi, a);
 }
 
@@ -416,10 +352,9 @@ fn cs_lambda(th: Thread) {
     if (s >= F.n) { return; }
     let xi = cur[s].xyz;
     var a = lambda_start(xi);
-    let l = list_of(s);
-    var word = 0u;
-    for (var k = 0u; k < l.count; k++) {
-        lambda_add(&a, xi - cur[list_at(l, k, &word)].xyz);
+    let count = min(nbr_count[s], F.max_neighbours);
+    for (var k = 0u; k < count; k++) {
+        lambda_add(&a, xi - cur[nbr[k * F.n + s]].xyz);
     }
     lambda_finish(s, xi, a);
 }
@@ -432,10 +367,9 @@ fn cs_delta(th: Thread) {
     let xi = own.xyz;
     let li = own.w;
     var d = wall_density(xi).grad * li;
-    let l = list_of(s);
-    var word = 0u;
-    for (var k = 0u; k < l.count; k++) {
-        let pt = packed[list_at(l, k, &word)];
+    let count = min(nbr_count[s], F.max_neighbours);
+    for (var k = 0u; k < count; k++) {
+        let pt = packed[nbr[k * F.n + s]];
         let e = xi - pt.xyz;
         let q = poly6_r2(dot(e, e)) * F.inv_w_dq;
         var qn = 1.0;
@@ -462,10 +396,9 @@ fn cs_update(th: Thread) {
         let x0 = old_sorted[s].xyz;
         let vi = (xi - x0) / F.dt;
         var dv = vec3f(0.0);
-        let l = list_of(s);
-        var word = 0u;
-        for (var k = 0u; k < l.count; k++) {
-            let t = list_at(l, k, &word);
+        let count = min(nbr_count[s], F.max_neighbours);
+        for (var k = 0u; k < count; k++) {
+            let t = nbr[k * F.n + s];
             let xj = cur[t].xyz;
             let vj = (xj - old_sorted[t].xyz) / F.dt;
             let e = xi - xj;

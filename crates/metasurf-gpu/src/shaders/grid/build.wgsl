@@ -5,22 +5,24 @@
 //               zeroed (its threads stride over them; those past them are zero already), inside
 //               the build's compute pass (a clear_buffer would end the shared pass, a break that
 //               costs the GPU ~12 µs);
-//   cs_count    per point: the grid of the bounds (`grid_of_bounds`: origin, cell size ≥ radius,
-//               grown until the grid fits `cap` cells, dims), which every thread works out alike
-//               (so no one-thread setup dispatch waits between the two) and thread 0 stores,
-//               with the scan's lengths and dispatch sizes for the grid's ncells + 1 cells
-//               (`scan_args`); then the point's cell, and its rank in the cell from atomicAdd;
+//   cs_setup    one thread: the grid of the bounds (`grid_of_bounds`: origin, cell size ≥
+//               radius, grown until the grid fits `cap` cells, dims) and the scan's lengths and
+//               dispatch sizes for its ncells + 1 cells (`scan_args`); resets the bounds for the
+//               next build. (A version where every thread of cs_count worked the grid out
+//               itself, saving this dispatch, made the particle grid at 1M particles slower on
+//               an H200, 0.20 → 0.25 ms, 2026-12-24; six atomic loads of the same words per
+//               thread the likely cause.)
+//   cs_count    per point: its cell, and its rank in the cell from atomicAdd; thread 0 notes
+//               the cells that the build writes (ncells + 1), for the next build to zero;
 //   (scan.wgsl, dispatched indirectly: exclusive prefix sum of the ncells + 1 counts, not of the
 //               cap + 1 that the buffer holds = cell starts)
 //   cs_scatter  per point: scratch[start + rank] = point (atomic ranks: any order in a cell);
-//               thread 0 resets the bounds for the next build;
 //   cs_rank     per point: its stable rank = the number of points of its cell with a smaller
 //               index (a scan of the cell's scratch slots), and at slot start + stable rank the
 //               point (`sorted`), its position (`sorted_pos`, w = its index as bits) and, where
 //               B.with_vel, its velocity (`sorted_vel`), so the order is deterministic and
 //               equals a stable CPU counting sort.
-// cs_setup stores the grid of the bounds and resets them, for the builds of the bounds alone
-// (GridBuild::encode_bounds).
+// The builds of the bounds alone (GridBuild::encode_bounds) run cs_bounds and cs_setup.
 #import params
 #import grid
 
@@ -160,7 +162,23 @@ fn scan_groups(blocks: u32) -> vec3u {
 
 @compute @workgroup_size(1)
 fn cs_setup() {
-    info = grid_of_bounds();
+    let g = grid_of_bounds();
+    info = g;
+    // The scan over the ncells + 1 counts: each level's length and workgroups (one per
+    // SCAN_BLOCK elements); the next build zeroes what this one writes. A level above one
+    // that fits one block has nothing to do, nor has the add below it: their dispatches get
+    // no workgroups.
+    var len = g.ncells + 1u;
+    for (var k = 0u; k < B.levels; k++) {
+        let blocks = max((len + SCAN_BLOCK - 1u) / SCAN_BLOCK, 1u);
+        let live = k == 0u || len > 1u;
+        scan_args[k] = vec4u(select(vec3u(0u, 1u, 1u), scan_groups(blocks), live), len);
+        if (k > 0u) {
+            scan_args[B.levels + k - 1u] =
+                vec4u(select(vec3u(0u, 1u, 1u), scan_args[k - 1u].xyz, live), 0u);
+        }
+        len = blocks;
+    }
     reset_bounds();
 }
 
@@ -174,24 +192,8 @@ fn point_cell(g: GridInfo, p: vec3f) -> u32 {
 @compute @workgroup_size(256)
 fn cs_count(th: Thread) {
     let i = thread_id(th);
-    let g = grid_of_bounds();
+    let g = info;
     if (i == 0u) {
-        info = g;
-        // The scan over the ncells + 1 counts: each level's length and workgroups (one per
-        // SCAN_BLOCK elements); the next build zeroes what this one writes.
-        // A level above one that fits one block has nothing to do, nor has the add below it:
-        // their dispatches get no workgroups.
-        var len = g.ncells + 1u;
-        for (var k = 0u; k < B.levels; k++) {
-            let blocks = max((len + SCAN_BLOCK - 1u) / SCAN_BLOCK, 1u);
-            let live = k == 0u || len > 1u;
-            scan_args[k] = vec4u(select(vec3u(0u, 1u, 1u), scan_groups(blocks), live), len);
-            if (k > 0u) {
-                scan_args[B.levels + k - 1u] =
-                    vec4u(select(vec3u(0u, 1u, 1u), scan_args[k - 1u].xyz, live), 0u);
-            }
-            len = blocks;
-        }
         atomicStore(&bounds[6], g.ncells + 1u);
     }
     if (i >= B.n) { return; }
@@ -202,9 +204,6 @@ fn cs_count(th: Thread) {
 @compute @workgroup_size(256)
 fn cs_scatter(th: Thread) {
     let i = thread_id(th);
-    if (i == 0u) {
-        reset_bounds();
-    }
     if (i >= B.n) { return; }
     let cr = cell_rank[i];
     scratch[atomicLoad(&cells[cr.x]) + cr.y] = i;
