@@ -14,7 +14,9 @@ pub fn median_p95(mut v: Vec<f64>) -> (f64, f64) {
 /// particle, `atoms_per_particle` = M / N.
 pub fn bytes_per_particle(pass: &str, cap_ratio: f64, atoms_per_particle: f64) -> f64 {
     // Grid build per point: bounds 16, count 16 + 8, scatter 8 + 4 + 4, rank 8 + 4 + 4, gather
-    // 4 + 16 + 16; the scan reads and writes every cell once per level (≈ 8 B a cell).
+    // 4 + 16 + 16; the scan reads and writes every cell in use once per level (≈ 8 B a cell;
+    // the particle grid's cell grows until the grid fits its cap, so it uses half to all of
+    // the cap: the cap is taken).
     let grid = 16.0 + 24.0 + 16.0 + 16.0 + 36.0;
     match pass {
         "particles.grid" => grid + 8.0 * cap_ratio,
