@@ -3,7 +3,7 @@
 #
 #   bash scripts/sequences/make.sh OUT_ROOT [SCENE ...]
 #
-# SCENE is one of: drop dambreak-r02 dambreak-r01 emitter double-dambreak (default: the first three, in that order).
+# SCENE is one of: drop dambreak-r02 dambreak-r01 emitter double-dambreak pillar (default: the first three, in that order).
 # Each scene runs into OUT_ROOT/<scene>/; frames land in OUT_ROOT/<scene>/partio/ParticleData_Fluid_<k>.bgeo
 # (k = 1 is t = 0). Environment: VENV (default /work/splash-venv), THREADS (OpenMP threads, default 1),
 # STOP (simulated seconds, instead of each scene's own: STOP=0.33 gives its first 9 frames).
@@ -15,7 +15,7 @@ THREADS="${THREADS:-1}"
 VERSION="2.19.0"
 
 if [ $# -lt 1 ]; then
-  echo "usage: $0 OUT_ROOT [drop|dambreak-r02|dambreak-r01|emitter|double-dambreak ...]" >&2
+  echo "usage: $0 OUT_ROOT [drop|dambreak-r02|dambreak-r01|emitter|double-dambreak|pillar ...]" >&2
   exit 2
 fi
 mkdir -p "$1"
@@ -27,7 +27,7 @@ SCENES=("$@")
 # Simulated seconds per scene (frames at 25 fps: 1.2 s -> 31 files, 2 s -> 51 files).
 stop_at() {
   case "$1" in
-    drop | emitter) echo 1.2 ;;
+    drop | emitter | pillar) echo 1.2 ;;
     dambreak-r02 | dambreak-r01) echo 2.0 ;;
     double-dambreak) echo 1.6 ;;
     *) echo "unknown scene: $1" >&2; exit 2 ;;
