@@ -40,29 +40,17 @@ pub fn scan_levels(n: u32) -> u32 {
 }
 
 /// A buffer for the indirect dispatches of a scan of up to `n` elements (2 · levels entries of
-/// four u32, build.wgsl's `scan_args`), which a shader fills before each scan; it starts as the
-/// dispatches over all `n`.
+/// four u32, build.wgsl's `scan_args`), which a shader fills before each scan (zeroed until
+/// then).
 pub fn scan_args(device: &wgpu::Device, label: &str, n: u32) -> wgpu::Buffer {
-    let levels = scan_levels(n) as usize;
-    let mut words = vec![[0u32, 1, 1, 0]; 2 * levels];
-    let mut len = n;
-    for k in 0..levels {
-        let (x, y) = crate::device::groups(len.div_ceil(SCAN_BLOCK).max(1) * crate::device::WG);
-        words[k] = [x, y, 1, len];
-        if k + 1 < levels {
-            words[levels + k] = [x, y, 1, 0];
-        }
-        len = len.div_ceil(SCAN_BLOCK).max(1);
-    }
-    let bytes = bytemuck::cast_slice::<[u32; 4], u8>(&words);
-    use wgpu::util::DeviceExt;
-    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+    device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
-        contents: bytes,
+        size: 2 * u64::from(scan_levels(n)) * 16,
         usage: wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::INDIRECT
             | wgpu::BufferUsages::COPY_SRC
             | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
     })
 }
 

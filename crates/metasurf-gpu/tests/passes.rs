@@ -103,10 +103,10 @@ fn grid_build_matches_a_cpu_counting_sort() {
         ctx.queue.write_buffer(&buf, 0, bytemuck::cast_slice(&p4));
         // Every output poisoned, and the cell counts that the first build wrote (the second
         // zeroes them itself).
-        let poison = vec![0xdead_beefu32; 4 * n as usize + before.ncells as usize + 1];
+        let written = before.ncells as usize + 1;
+        let poison = vec![0xdead_beefu32; (4 * n as usize).max(written)];
         ctx.queue.write_buffer(&grid.sorted, 0, bytemuck::cast_slice(&poison[..n as usize]));
         ctx.queue.write_buffer(&grid.cell_rank, 0, bytemuck::cast_slice(&poison[..2 * n as usize]));
-        let written = before.ncells as usize + 1;
         ctx.queue.write_buffer(&grid.cells, 0, bytemuck::cast_slice(&poison[..written]));
         for out in [&grid.sorted_pos, &grid.sorted_vel] {
             ctx.queue.write_buffer(out, 0, bytemuck::cast_slice(&poison[..4 * n as usize]));

@@ -1,6 +1,6 @@
-// Exclusive prefix sum of u32, in blocks of SCAN_BLOCK (256 threads × 8, staged in workgroup memory): cs_scan_blocks scans
-// each block in place and writes its total to `sums`; the totals are scanned the same way, one
-// level up, and cs_scan_add adds each block's offset back. A level's length is the least of its
+// Exclusive prefix sum of u32, in blocks of SCAN_BLOCK (256 threads × 8, staged in workgroup
+// memory): cs_scan_blocks scans each block in place and writes its total to `sums`; the totals
+// are scanned the same way, one level up, and cs_scan_add adds each block's offset back. A level's length is the least of its
 // uniform's and of its entry in `lens` (w): the grid builds write theirs on the GPU
 // (build.wgsl's scan_args, which are also the levels' indirect dispatches), the other scans
 // bind one entry of u32::MAX.
